@@ -1,0 +1,208 @@
+"""The ``pacs`` command line (thin shell over the library).
+
+Every user error — bad option, malformed scenario, impossible geometry — ends
+with one line on standard error and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from pacs.improvement import ESTIMATORS, ModelError, learn_model, make_estimator
+from pacs.planner import Planner, SearchSpace
+from pacs.sensing import Belief
+from pacs.world import BUILTIN_SCENARIOS, Scenario, ScenarioError, builtin_text, load_scenario
+
+log = logging.getLogger("pacs")
+
+
+class UsageError(Exception):
+    """A command-line problem reported as one line with exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _scenario(args: argparse.Namespace) -> Scenario:
+    s = load_scenario(args.scenario)
+    overrides: dict[str, dict[str, Any]] = {}
+    if getattr(args, "p0", None) is not None:
+        overrides["gate_width"] = {"p0": args.p0}
+    if getattr(args, "improvement", None) is not None:
+        overrides["planner"] = {"improvement": args.improvement}
+    return s.replace(**overrides) if overrides else s
+
+
+def _fmt_point(p: tuple[float, float] | None) -> str:
+    return "detour" if p is None else f"({p[0]:g}, {p[1]:g})"
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``pacs plan``: initial FSS computation and K iterations at the start."""
+    if args.iterations < 0:
+        raise UsageError("pacs plan: --iterations must be non-negative")
+    s = _scenario(args)
+    est = make_estimator(s.planner.improvement, args.model)
+    space = SearchSpace(s)
+    x = s.start
+    planner = Planner(space, x, Belief(*s.prior()), est)
+    steps: list[dict[str, Any]] = []
+
+    def record(iteration: int, nodes: int, seconds: float) -> None:
+        t0 = time.perf_counter()
+        nxt = planner.next_nodes()
+        seconds += time.perf_counter() - t0
+        sub = planner.best_subgoal(x)
+        steps.append(
+            {
+                "iteration": iteration,
+                "best_subgoal": "detour" if sub is None else list(sub),
+                "best_cost": planner.best_cost(x),
+                "candidates": planner.n_candidates,
+                "open_nodes": planner.open_nodes(),
+                "nodes": nodes,
+                "next_nodes": nxt,
+                "seconds": seconds,
+            }
+        )
+
+    t0 = time.perf_counter()
+    nodes = planner.generate()
+    planner.prune(x)
+    record(0, nodes, time.perf_counter() - t0)
+    for k in range(1, args.iterations + 1):
+        if not planner.has_open():
+            break
+        t0 = time.perf_counter()
+        nodes = planner.iterate()
+        planner.prune(x)
+        record(k, nodes, time.perf_counter() - t0)
+    if args.json:
+        doc = {"scenario": s.name, "p0": s.gate_width.p0, "improvement": est.name, "steps": steps}
+        print(json.dumps(doc))
+        return 0
+    print(
+        f"scenario {s.name}  p0 {s.gate_width.p0:g}  improvement {est.name}  "
+        f"{space.n_points} observation points"
+    )
+    header = (
+        f"{'iter':>4}  {'best subgoal':>16}  {'best cost s':>11}  {'cands':>5}  "
+        f"{'open':>6}  {'nodes':>9}  {'next':>9}  {'seconds':>8}"
+    )
+    print(header)
+    for st in steps:
+        sub = st["best_subgoal"]
+        print(
+            f"{st['iteration']:>4}  {_fmt_point(None if sub == 'detour' else tuple(sub)):>16}  "
+            f"{st['best_cost']:>11.4f}  {st['candidates']:>5}  {st['open_nodes']:>6}  "
+            f"{st['nodes']:>9}  {st['next_nodes']:>9}  {st['seconds']:>8.4f}"
+        )
+    total = sum(st["nodes"] for st in steps)
+    secs = sum(st["seconds"] for st in steps)
+    rate = total / secs / 1e6 if secs > 0 else float("inf")
+    print(f"total {total} nodes in {secs:.3f} s ({rate:.2f} M nodes/s)")
+    return 0
+
+
+def cmd_scenario_show(args: argparse.Namespace) -> int:
+    """``pacs scenario show NAME``: a built-in scenario as TOML."""
+    sys.stdout.write(builtin_text(args.name))
+    return 0
+
+
+def cmd_scenario_list(args: argparse.Namespace) -> int:
+    """``pacs scenario list``: the built-in scenario names."""
+    for name in BUILTIN_SCENARIOS:
+        print(name)
+    return 0
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    """``pacs learn``: fit the learned improvement model from simulated cases."""
+    if args.cases < 100:
+        raise UsageError("pacs learn: --cases must be at least 100")
+    s = load_scenario(args.scenario)
+    t0 = time.perf_counter()
+    model = learn_model(s, n_cases=args.cases, seed=args.seed)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(model.to_json(), "utf-8")
+    tr = model.meta["training"]
+    ho = model.meta["held_out"]
+    print(
+        f"learned from {tr['train_cases']} cases ({tr['situations']} situations), "
+        f"held out {tr['held_out_cases']} in {time.perf_counter() - t0:.1f} s -> {out}"
+    )
+    print(f"held-out mean rho {ho['mean_rho']:.4f}")
+    for name in ("model", "constant_mean", "optimistic"):
+        print(f"  {name:<14} MAE {ho[name]['mae']:.4f}  RMSE {ho[name]['rmse']:.4f}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="pacs", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def scenario_opts(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--scenario", default="miura-shirai", help="built-in name or TOML file path")
+        p.add_argument("--p0", type=float, help="override gate_width.p0")
+
+    p = sub.add_parser("plan", help="run the planner at the start and print each step")
+    scenario_opts(p)
+    p.add_argument("--iterations", type=int, default=3, help="iterations after step 0")
+    p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
+    p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("scenario", help="built-in scenarios")
+    ssub = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
+    q = ssub.add_parser("show", help="print a built-in scenario as TOML")
+    q.add_argument("name", help="built-in scenario name")
+    q.set_defaults(func=cmd_scenario_show)
+    q = ssub.add_parser("list", help="list the built-in scenarios")
+    q.set_defaults(func=cmd_scenario_list)
+
+    p = sub.add_parser("learn", help="fit the learned improvement estimator")
+    p.add_argument("--scenario", default="miura-shirai", help="built-in name or TOML file path")
+    p.add_argument("--cases", type=int, default=20000, help="number of planning cases")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
+    p.add_argument("--out", default="learned-model.json", help="output JSON file")
+    p.set_defaults(func=cmd_learn)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``pacs``; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        logging.basicConfig(
+            level=logging.DEBUG if args.verbose else logging.WARNING,
+            format="%(levelname)s %(name)s: %(message)s",
+        )
+        func: Callable[[argparse.Namespace], int] = args.func
+        return func(args)
+    except (UsageError, ScenarioError, ModelError) as exc:
+        msg = str(exc)
+        print(msg if msg.startswith("pacs") else f"pacs: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pacs: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,95 @@
+"""Plane geometry used by the gate world (SPEC §2, §4).
+
+All lengths are in centimetres. Points are ``(x, y)`` tuples of floats or
+arrays whose last axis has length 2. Every function here is pure.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Point = tuple[float, float]
+
+#: Tolerance on cross products for "inside or on a triangle" (cm², SPEC §4).
+TRIANGLE_TOL = 1e-9
+
+
+def point(p: ArrayLike) -> Point:
+    """Return ``p`` as a ``(float, float)`` tuple."""
+    x, y = np.asarray(p, dtype=float).reshape(2)
+    return (float(x), float(y))
+
+
+def dist(p: Point, q: Point) -> float:
+    """Euclidean distance ``|pq|`` (cm)."""
+    return math.hypot(q[0] - p[0], q[1] - p[1])
+
+
+def dists(p: ArrayLike, q: ArrayLike) -> NDArray[np.float64]:
+    """Vectorised Euclidean distance between point arrays (broadcasting)."""
+    d = np.asarray(q, dtype=float) - np.asarray(p, dtype=float)
+    return np.hypot(d[..., 0], d[..., 1])
+
+
+def cross(o: ArrayLike, a: ArrayLike, p: ArrayLike) -> NDArray[np.float64]:
+    """Cross product ``(a − o) × (p − o)`` (cm²), vectorised over ``p``."""
+    o_ = np.asarray(o, dtype=float)
+    a_ = np.asarray(a, dtype=float)
+    p_ = np.asarray(p, dtype=float)
+    return (a_[..., 0] - o_[..., 0]) * (p_[..., 1] - o_[..., 1]) - (a_[..., 1] - o_[..., 1]) * (
+        p_[..., 0] - o_[..., 0]
+    )
+
+
+def in_triangle(
+    a: ArrayLike, b: ArrayLike, c: ArrayLike, p: ArrayLike, tol: float = TRIANGLE_TOL
+) -> NDArray[np.bool_]:
+    """Whether ``p`` is inside or on the closed triangle ``a, b, c``.
+
+    A point counts when its three cross products with the edges ``ab``, ``bc``,
+    ``ca`` are all ``≥ −tol`` or all ``≤ tol``, whichever the orientation
+    (SPEC §4).
+    """
+    c1 = cross(a, b, p)
+    c2 = cross(b, c, p)
+    c3 = cross(c, a, p)
+    pos = (c1 >= -tol) & (c2 >= -tol) & (c3 >= -tol)
+    neg = (c1 <= tol) & (c2 <= tol) & (c3 <= tol)
+    return np.asarray(pos | neg)
+
+
+def line_distance(a: ArrayLike, b: ArrayLike, p: ArrayLike) -> NDArray[np.float64]:
+    """Distance (cm) from ``p`` to the infinite line through ``a`` and ``b``."""
+    a_ = np.asarray(a, dtype=float)
+    b_ = np.asarray(b, dtype=float)
+    length = float(np.hypot(*(b_ - a_)))
+    return np.asarray(np.abs(cross(a_, b_, p)) / length)
+
+
+def triangle_area(a: Point, b: Point, c: Point) -> float:
+    """Unsigned area (cm²) of the triangle ``a, b, c``."""
+    return abs(float(cross(a, b, c))) / 2.0
+
+
+def lattice_in_triangle(a: Point, b: Point, c: Point, spacing: float) -> NDArray[np.float64]:
+    """Lattice points ``(i·h, j·h)`` inside or on the triangle ``a, b, c``.
+
+    The lattice is anchored at the world origin (SPEC §4). Returned as an
+    ``(n, 2)`` array in (x, y) lexicographic order.
+    """
+    xs = (a[0], b[0], c[0])
+    ys = (a[1], b[1], c[1])
+    i0, i1 = math.floor(min(xs) / spacing) - 1, math.ceil(max(xs) / spacing) + 1
+    j0, j1 = math.floor(min(ys) / spacing) - 1, math.ceil(max(ys) / spacing) + 1
+    ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1), indexing="ij")
+    pts = np.stack([ii.ravel() * spacing, jj.ravel() * spacing], axis=1)
+    inside = in_triangle(a, b, c, pts)
+    return np.asarray(pts[inside])
+
+
+def lexsort_points(pts: NDArray[np.float64]) -> NDArray[np.intp]:
+    """Indices that sort points by ascending x, then ascending y."""
+    return np.lexsort((pts[:, 1], pts[:, 0]))

@@ -1,0 +1,361 @@
+"""Estimators of plan improvement ``ΔC_p`` (SPEC §5).
+
+For a candidate ``p`` with open nodes ``n`` reached with probability ``P(n)``::
+
+    ΔC_p = Σ_open P(n) · ρ(n) · (T(n) − LB(n))
+
+with ``T`` the tentative cost and ``LB(n) = P_pass·gate(z_n) + (1 − P_pass)·detour(z_n)``.
+The estimators differ only in ``ρ``:
+
+* ``exhaustive`` — never prune (``ρ`` unused);
+* ``optimistic`` — ``ρ = 1``: the whole gap to the lower bound may be gained;
+* ``learned`` — ``ρ̂`` predicted by a small model fitted on past planning cases
+  (the paper's method): a case is an open node before expansion with the
+  observed ratio ``ρ = (T − g)/(T − LB)``, ``g`` its cost after one expansion.
+
+The learned model is a quadratic polynomial in four features, clipped to
+``[0, 1]``, stored as JSON with its feature definitions (see :func:`learn_model`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import logging
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from pacs.world import Scenario
+
+log = logging.getLogger(__name__)
+
+MODEL_FORMAT = "pacs-learned-improvement/1"
+#: Feature names, in model order, with their definitions.
+FEATURES: dict[str, str] = {
+    "width": "(b - a) / R: belief width over the prior range",
+    "p_pass": "P_pass = (b - w_r) / (b - a)",
+    "error_ratio": "e(z) / (b - a): sensing error at the node over the belief width",
+    "gate_distance": "|zG| / |SG|: distance to the gate over the start's",
+}
+DEFAULT_MODEL = "learned-miura-shirai.json"
+
+
+class ModelError(ValueError):
+    """A learned-model file is invalid (one-line message)."""
+
+
+@dataclass(frozen=True, slots=True)
+class NodeFeatures:
+    """Features of a batch of open nodes (arrays of equal length), see :data:`FEATURES`."""
+
+    width: NDArray[np.float64]
+    p_pass: NDArray[np.float64]
+    error_ratio: NDArray[np.float64]
+    gate_distance: NDArray[np.float64]
+
+    def matrix(self) -> NDArray[np.float64]:
+        """Features as an ``(n, 4)`` array in :data:`FEATURES` order."""
+        return np.stack([self.width, self.p_pass, self.error_ratio, self.gate_distance], axis=1)
+
+
+class Estimator(Protocol):
+    """What the planner needs from an improvement estimator."""
+
+    @property
+    def name(self) -> str:
+        """Registry name."""
+        ...
+
+    @property
+    def prunes(self) -> bool:
+        """Whether candidates are ever pruned."""
+        ...
+
+    def ratio(self, features: NodeFeatures) -> NDArray[np.float64]:
+        """Fraction ``ρ ∈ [0, 1]`` of the gap ``T − LB`` one expansion gains."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class Exhaustive:
+    """Never prune any candidate, finished or not."""
+
+    name: str = "exhaustive"
+    prunes: bool = False
+
+    def ratio(self, features: NodeFeatures) -> NDArray[np.float64]:
+        return np.ones_like(features.width)
+
+
+@dataclass(frozen=True, slots=True)
+class Optimistic:
+    """``ρ = 1``: every open node may reach its lower bound."""
+
+    name: str = "optimistic"
+    prunes: bool = True
+
+    def ratio(self, features: NodeFeatures) -> NDArray[np.float64]:
+        return np.ones_like(features.width)
+
+
+def _terms(n_features: int, degree: int) -> list[tuple[int, ...]]:
+    terms: list[tuple[int, ...]] = []
+    for d in range(degree + 1):
+        terms.extend(itertools.combinations_with_replacement(range(n_features), d))
+    return terms
+
+
+def _design(x: NDArray[np.float64], terms: list[tuple[int, ...]]) -> NDArray[np.float64]:
+    cols = [np.prod(x[:, list(t)], axis=1) if t else np.ones(len(x)) for t in terms]
+    return np.stack(cols, axis=1)
+
+
+@dataclass(frozen=True, slots=True)
+class LearnedModel:
+    """``ρ̂ = clip(Σ_k c_k Π_{i ∈ term_k} f_i, 0, 1)``, fitted on past planning cases.
+
+    Attributes:
+        terms: monomials as tuples of feature indices (``()`` is the constant).
+        coefficients: one per term.
+        meta: provenance and held-out quality, as stored in the file.
+    """
+
+    terms: tuple[tuple[int, ...], ...]
+    coefficients: tuple[float, ...]
+    meta: dict[str, Any]
+
+    def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``ρ̂`` for an ``(n, 4)`` feature matrix."""
+        y = _design(x, list(self.terms)) @ np.asarray(self.coefficients)
+        return np.asarray(np.clip(y, 0.0, 1.0))
+
+    def to_json(self) -> str:
+        doc = {
+            "format": MODEL_FORMAT,
+            "features": [{"name": k, "definition": v} for k, v in FEATURES.items()],
+            "model": "rho_hat = clip(sum_k coefficient_k * prod_{i in term_k} feature_i, 0, 1)",
+            "terms": [list(t) for t in self.terms],
+            "coefficients": list(self.coefficients),
+            **self.meta,
+        }
+        return json.dumps(doc, indent=2) + "\n"
+
+    @classmethod
+    def from_json(cls, text: str, source: str = "model") -> LearnedModel:
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ModelError(f"{source}: not JSON ({exc})") from None
+        if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
+            raise ModelError(f"{source}: not a {MODEL_FORMAT} file")
+        names = [f.get("name") for f in doc.get("features", []) if isinstance(f, dict)]
+        if names != list(FEATURES):
+            raise ModelError(f"{source}: features must be {list(FEATURES)}, got {names}")
+        try:
+            terms = tuple(tuple(int(i) for i in t) for t in doc["terms"])
+            coef = tuple(float(c) for c in doc["coefficients"])
+        except (KeyError, TypeError, ValueError):
+            raise ModelError(f"{source}: needs 'terms' and 'coefficients'") from None
+        if len(terms) != len(coef) or any(i < 0 or i >= len(FEATURES) for t in terms for i in t):
+            raise ModelError(f"{source}: terms and coefficients do not match")
+        meta = {
+            k: v
+            for k, v in doc.items()
+            if k not in ("format", "features", "model", "terms", "coefficients")
+        }
+        return cls(terms, coef, meta)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> LearnedModel:
+        """Load a model file; ``None`` loads the one shipped for ``miura-shirai``."""
+        if path is None:
+            text = resources.files("pacs.data").joinpath(DEFAULT_MODEL).read_text("utf-8")
+            return cls.from_json(text, DEFAULT_MODEL)
+        try:
+            text = Path(path).read_text("utf-8")
+        except OSError as exc:
+            raise ModelError(f"cannot read model {path}: {exc}") from None
+        return cls.from_json(text, str(path))
+
+
+@dataclass(frozen=True, slots=True)
+class Learned:
+    """``ρ̂`` from a :class:`LearnedModel` (the paper's method)."""
+
+    model: LearnedModel
+    name: str = "learned"
+    prunes: bool = True
+
+    def ratio(self, features: NodeFeatures) -> NDArray[np.float64]:
+        return self.model.predict(features.matrix())
+
+
+def _learned(model: str | Path | None = None) -> Estimator:
+    return Learned(LearnedModel.load(model))
+
+
+#: Estimator registry feeding the CLI: name → factory(model path or None).
+ESTIMATORS: dict[str, Any] = {
+    "exhaustive": lambda model=None: Exhaustive(),
+    "optimistic": lambda model=None: Optimistic(),
+    "learned": _learned,
+}
+
+
+def make_estimator(name: str, model: str | Path | None = None) -> Estimator:
+    """Build an estimator by registry name; ``model`` is used by ``learned`` only."""
+    try:
+        factory = ESTIMATORS[name]
+    except KeyError:
+        raise ValueError(f"unknown improvement estimator {name!r}") from None
+    est: Estimator = factory(model)
+    return est
+
+
+# -- learning from past planning cases -------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Cases:
+    """Planning cases: features ``x`` (n, 4), observed ratios ``rho`` and situation ids."""
+
+    x: NDArray[np.float64]
+    rho: NDArray[np.float64]
+    situation: NDArray[np.intp]
+
+
+def simulate_cases(
+    scenario: Scenario, n_cases: int, rng: np.random.Generator, per_situation: int = 64
+) -> Cases:
+    """Observed improvement ratios of open nodes in randomly drawn planning situations.
+
+    A situation draws ``p0 ~ U(0.05, 0.95)``, a root among the start and the
+    observation points, and a belief: the prior of ``p0`` narrowed, with
+    probability 1/2, by one simulated observation from a random observation
+    point (kept only while undecided). The planner generates the candidates and
+    runs one iteration; open nodes of both levels are sampled (at most
+    ``per_situation``), each expanded once by a one-step search to give
+    ``ρ = (T − g)/(T − LB)``.
+    """
+    from pacs.planner import Planner, SearchSpace
+    from pacs.sensing import Belief, Status, classify, posterior
+
+    xs: list[NDArray[np.float64]] = []
+    rhos: list[NDArray[np.float64]] = []
+    sits: list[NDArray[np.intp]] = []
+    total = 0
+    situation = 0
+    space = SearchSpace(scenario)  # the search space does not depend on p0
+    while total < n_cases:
+        p0 = float(rng.uniform(0.05, 0.95))
+        scen = scenario.with_p0(round(p0, 6))
+        a0, b0 = scen.prior()
+        belief = Belief(a0, b0)
+        roots = [scen.start] + [space.point(i) for i in range(space.n_points)]
+        root = roots[int(rng.integers(len(roots)))]
+        if rng.uniform() < 0.5:
+            w = float(rng.uniform(a0, b0))
+            y = space.point(int(rng.integers(space.n_points)))
+            e = space.error_at(y)
+            m = w + e * (2.0 * float(rng.uniform()) - 1.0)
+            if e > 0 and classify(m, e, scen.robot.width) is Status.UNDECIDED:
+                belief = posterior(belief, m, e)
+        if belief.status(scen.robot.width) is not Status.UNDECIDED:
+            continue
+        planner = Planner(space, root, belief, Exhaustive(), share_searches=False)
+        planner.generate()
+        if not planner.has_open():
+            continue
+        if planner.open_nodes() < 4 * per_situation:
+            planner.iterate()
+        n = planner.nodes
+        ids = np.flatnonzero(n.choice == -2)
+        if len(ids) == 0:
+            continue
+        ids = rng.choice(ids, size=min(per_situation, len(ids)), replace=False)
+        ids.sort()
+        pt, a, b = n.pt[ids], n.a[ids], n.b[ids]
+        lays = [space.layout(space.point(i)) for i in pt.tolist()]
+        res = space.search(lays, a, b)
+        pp = (b - space.w_r) / (b - a)
+        gap = space.t_obs + (1.0 - pp) * space.gap_slope[pt]
+        rho = (n.tent[ids] - res.cost) / gap
+        feats = np.stack(
+            [
+                (b - a) / scen.gate_width.prior_range,
+                pp,
+                space.error[pt] / (b - a),
+                space.d_gate[pt] / space.start_to_gate,
+            ],
+            axis=1,
+        )
+        xs.append(feats)
+        rhos.append(rho)
+        sits.append(np.full(len(ids), situation, dtype=np.intp))
+        total += len(ids)
+        situation += 1
+    x = np.concatenate(xs)[:n_cases]
+    return Cases(x, np.concatenate(rhos)[:n_cases], np.concatenate(sits)[:n_cases])
+
+
+def fit_model(
+    cases: Cases, degree: int = 2
+) -> tuple[tuple[tuple[int, ...], ...], tuple[float, ...]]:
+    """Least-squares polynomial coefficients of ``ρ`` on the features."""
+    terms = _terms(cases.x.shape[1], degree)
+    design = _design(cases.x, terms)
+    coef, *_ = np.linalg.lstsq(design, cases.rho, rcond=None)
+    return tuple(terms), tuple(float(c) for c in coef)
+
+
+def learn_model(
+    scenario: Scenario, n_cases: int = 20000, seed: int = 0, held_out: float = 0.2
+) -> LearnedModel:
+    """Fit the learned estimator from simulated cases; report held-out error.
+
+    Situations are split (not cases), so held-out cases come from planning
+    problems the model never saw. Deterministic for a seed.
+    """
+    rng = np.random.default_rng(seed)
+    cases = simulate_cases(scenario, n_cases, rng)
+    n_sit = int(cases.situation.max()) + 1
+    cut = round(n_sit * (1.0 - held_out))
+    train = cases.situation < cut
+    test = ~train
+    fit = Cases(cases.x[train], cases.rho[train], cases.situation[train])
+    terms, coef = fit_model(fit)
+    model = LearnedModel(terms, coef, {})
+    pred = model.predict(cases.x[test])
+    y = cases.rho[test]
+    mean = float(np.mean(cases.rho[train]))
+
+    def errs(p: NDArray[np.float64]) -> dict[str, float]:
+        return {
+            "mae": round(float(np.mean(np.abs(p - y))), 6),
+            "rmse": round(float(np.sqrt(np.mean((p - y) ** 2))), 6),
+        }
+
+    meta = {
+        "training": {
+            "scenario": scenario.name,
+            "cases": len(cases.rho),
+            "train_cases": int(train.sum()),
+            "held_out_cases": int(test.sum()),
+            "situations": n_sit,
+            "seed": seed,
+            "command": f"pacs learn --scenario {scenario.name} --cases {n_cases} --seed {seed}",
+        },
+        "held_out": {
+            "model": errs(pred),
+            "constant_mean": errs(np.full(len(y), mean)),
+            "optimistic": errs(np.ones(len(y))),
+            "mean_rho": round(float(np.mean(y)), 6),
+        },
+    }
+    return LearnedModel(terms, coef, meta)

@@ -1,0 +1,963 @@
+"""Anytime iterative refinement of an AND-OR observation plan (SPEC §4–5).
+
+The planner for one planning problem — a root position ``x0`` and an
+undecided belief ``I`` — keeps one *candidate* per option at ``x0`` (*detour
+now*, or *observe at y* for each successor ``y``). Each candidate is an AND-OR
+tree whose unexpanded undecided nodes (*open nodes*) carry the tentative plan
+"go to G, observe, then gate or detour". One iteration expands every open node
+of the active candidates by a one-step search; pruning drops the candidates
+whose estimated cost after the next iteration exceeds the best cost.
+
+The hot path is :meth:`SearchSpace.search`: it evaluates the one-step searches
+of a whole batch of open nodes as flat NumPy arrays (one element per predicted
+measurement bin edge of every successor of every node), so the work per
+iteration is a fixed number of whole-array operations.
+
+Costs are expected times to the destination (s); positions are in cm.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.geometry import Point, in_triangle, lattice_in_triangle, lexsort_points, line_distance
+from pacs.improvement import Estimator, NodeFeatures, make_estimator
+from pacs.sensing import BIN_DROP, BIN_SLACK, Belief
+from pacs.world import Scenario
+
+log = logging.getLogger(__name__)
+
+#: An option must be cheaper than the current choice by more than this (s).
+TIE_TOL = 1e-9
+#: Slack on the distance-to-line rule ``d(z) < d(x) − 1e-9`` (cm).
+LINE_TOL = 1e-9
+#: Slack on the re-observation rule ``e(z) ≤ γ·e(x) + 1e-12`` (cm).
+ERROR_TOL = 1e-12
+#: Largest number of flat elements evaluated in one chunk of a batch search.
+CHUNK_ELEMENTS = 1 << 21
+
+DETOUR = -1  # option index of "detour now"
+OPEN = -2  # choice of a node that has not been expanded
+
+
+@dataclass(frozen=True, slots=True)
+class Layout:
+    """The fixed shape of a one-step search from one position.
+
+    Everything that does not depend on the belief: the successors ``z`` in
+    (x, y) order and, for each, the edges of its measurement bins. Element
+    arrays have one entry per bin edge (``n_z + 1`` per successor, one for
+    ``G``); pair arrays one per successor.
+    """
+
+    position: Point
+    detour_cost: float  # detour(x) (s)
+    pair_z: NDArray[np.intp]  # successor point indices
+    pair_leg: NDArray[np.float64]  # |xz|/v + t_obs (s)
+    pair_nel: NDArray[np.intp]  # elements per successor
+    pair_is_gate: NDArray[np.bool_]
+    el_t: NDArray[np.float64]  # bin edge (cm); 0 for the gate's element
+    el_e: NDArray[np.float64]  # error half-width e(z) (cm); 1 for the gate's element
+    el_mid: NDArray[np.float64]  # midpoint of the bin that starts here (cm)
+    el_bin: NDArray[np.intp]  # bin index j starting at this edge, -1 for the last edge
+    el_c1: NDArray[np.float64]  # |zG|/v + t_obs (s)
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self.pair_z)
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.el_t)
+
+
+@dataclass(frozen=True, slots=True)
+class SearchResult:
+    """One-step searches of a batch of ``m`` (position, belief) nodes.
+
+    Attributes:
+        count: nodes searched per node (SPEC §5 counting).
+        choice: chosen option per node: ``DETOUR`` or a successor point index.
+        cost: cost ``g`` of the chosen option, tentative plans below (s).
+        fixed: the part of ``cost`` that is not the children's tentative costs.
+        p_impassable, p_pass: outcome probabilities of the chosen observation.
+        child_ptr: CSR offsets of the chosen option's undecided children.
+        child_p, child_a, child_b, child_t, child_bin: per child: probability
+            ``P_j``, posterior ``[a, b]``, tentative cost ``T`` and bin index.
+    """
+
+    count: NDArray[np.int64]
+    choice: NDArray[np.intp]
+    cost: NDArray[np.float64]
+    fixed: NDArray[np.float64]
+    p_impassable: NDArray[np.float64]
+    p_pass: NDArray[np.float64]
+    child_ptr: NDArray[np.intp]
+    child_p: NDArray[np.float64]
+    child_a: NDArray[np.float64]
+    child_b: NDArray[np.float64]
+    child_t: NDArray[np.float64]
+    child_bin: NDArray[np.intp]
+
+
+@dataclass(frozen=True, slots=True)
+class _Options:
+    """Every option of a batch of one-step searches (internal)."""
+
+    node_pair_ptr: NDArray[np.intp]  # CSR: pairs of each node
+    pair_z: NDArray[np.intp]
+    pair_cost: NDArray[np.float64]
+    pair_fixed: NDArray[np.float64]
+    pair_pimp: NDArray[np.float64]
+    pair_ppass: NDArray[np.float64]
+    pair_count: NDArray[np.int64]
+    pair_kid_ptr: NDArray[np.intp]  # CSR: kept bins of each pair
+    kid_p: NDArray[np.float64]
+    kid_a: NDArray[np.float64]
+    kid_b: NDArray[np.float64]
+    kid_t: NDArray[np.float64]
+    kid_bin: NDArray[np.intp]
+    detour: NDArray[np.float64]
+
+
+def _ranges(starts: NDArray[np.intp], lengths: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Concatenation of ``arange(s, s + n)`` for each start ``s`` and length ``n``."""
+    total = int(lengths.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.intp)
+    ends = np.cumsum(lengths)
+    shift = np.repeat(starts - (ends - lengths), lengths)
+    return np.arange(total, dtype=np.intp) + shift
+
+
+class SearchSpace:
+    """Observation points, successors and the batched one-step search (SPEC §4).
+
+    Built once per scenario; pure apart from caches.
+
+    Args:
+        scenario: the world and planner parameters.
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        s = scenario
+        v = s.robot.max_speed
+        self.w_r = s.robot.width
+        self.v = v
+        self.t_obs = s.sensor.observation_time
+        self.k = s.sensor.error_coefficient
+        self.gamma = s.planner.reobserve_ratio
+        self.delta = s.planner.granularity
+        self.gate = s.gate
+        self.entrance = s.detour_entrance
+        lattice = lattice_in_triangle(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
+        pts = [tuple(p) for p in lattice.tolist()]
+        for extra in (s.gate, s.detour_entrance):
+            if not any(abs(p[0] - extra[0]) <= 1e-9 and abs(p[1] - extra[1]) <= 1e-9 for p in pts):
+                pts.append(extra)
+        arr = np.array(pts, dtype=float)
+        arr = arr[lexsort_points(arr)]
+        self.points: NDArray[np.float64] = arr
+        self.n_points = len(arr)
+        self._index = {(float(x), float(y)): i for i, (x, y) in enumerate(arr.tolist())}
+        self.gate_index = self.nearest_index(s.gate)
+        self.entrance_index = self.nearest_index(s.detour_entrance)
+        d_g = np.hypot(arr[:, 0] - s.gate[0], arr[:, 1] - s.gate[1])
+        d_e = np.hypot(arr[:, 0] - s.detour_entrance[0], arr[:, 1] - s.detour_entrance[1])
+        gd = math.dist(s.gate, s.destination)
+        ge = math.dist(s.gate, s.detour_entrance)
+        self.d_gate = d_g
+        self.error = self.k * d_g * d_g
+        self.error[self.gate_index] = 0.0
+        self.line_dist = line_distance(s.gate, s.detour_entrance, arr)
+        self.gate_cost = (d_g + gd) / v  # gate(z)
+        self.detour_cost = (d_e + s.detour_length) / v  # detour(z)
+        self.c1 = d_g / v + self.t_obs  # |zG|/v + t_obs
+        self.gd_v = gd / v
+        self.gel_v = (ge + s.detour_length) / v
+        # Optimistic gap T - LB = t_obs + (1 - P_pass)(|zG| + |GE| - |zE|)/v.
+        self.gap_slope = (d_g + ge - d_e) / v
+        self.start_to_gate = math.dist(s.start, s.gate)
+        self._layouts: dict[Point, Layout] = {}
+        self._edge_table()
+
+    # -- points ------------------------------------------------------------
+    def nearest_index(self, p: Point) -> int:
+        """Index of the observation point at ``p`` (within 1e-9 cm), else -1."""
+        i = self._index.get((float(p[0]), float(p[1])))
+        if i is not None:
+            return i
+        d = np.hypot(self.points[:, 0] - p[0], self.points[:, 1] - p[1])
+        j = int(np.argmin(d))
+        return j if d[j] <= 1e-9 else -1
+
+    def point(self, i: int) -> Point:
+        return (float(self.points[i, 0]), float(self.points[i, 1]))
+
+    def error_at(self, p: Point) -> float:
+        """``e(p) = k·|pG|²`` (cm), exactly 0 at the gate."""
+        i = self.nearest_index(p)
+        if i >= 0:
+            return float(self.error[i])
+        d = math.dist(p, self.gate)
+        return self.k * d * d
+
+    def successors(self, p: Point) -> NDArray[np.intp]:
+        """Successor point indices of position ``p`` in (x, y) order (SPEC §4)."""
+        pts = self.points
+        i_self = self.nearest_index(p)
+        d_x = float(line_distance(self.gate, self.entrance, p))
+        e_x = self.error_at(p)
+        if d_x <= LINE_TOL:
+            ok = np.zeros(self.n_points, dtype=bool)
+        else:
+            ok = in_triangle(p, self.gate, self.entrance, pts)
+            ok &= self.line_dist < d_x - LINE_TOL
+            ok &= self.error <= self.gamma * e_x + ERROR_TOL
+        ok[self.gate_index] = True
+        if i_self >= 0:
+            ok[i_self] = False
+        return np.flatnonzero(ok)
+
+    def layout(self, p: Point) -> Layout:
+        """The (cached) one-step search layout of position ``p``."""
+        key = (float(p[0]), float(p[1]))
+        lay = self._layouts.get(key)
+        if lay is None:
+            lay = self._make_layout(key)
+            self._layouts[key] = lay
+        return lay
+
+    def _edge_table(self) -> None:
+        """Bin edges of every observation point as one flat table (vectorised)."""
+        e = self.error
+        n = np.maximum(1, np.ceil(2.0 * e / self.delta - BIN_SLACK)).astype(np.intp)
+        n_el = n + 1
+        is_gate = np.zeros(self.n_points, dtype=bool)
+        is_gate[self.gate_index] = True
+        n_el[is_gate] = 1
+        ptr = np.zeros(self.n_points + 1, dtype=np.intp)
+        np.cumsum(n_el, out=ptr[1:])
+        owner = np.repeat(np.arange(self.n_points), n_el)
+        k = np.arange(ptr[-1]) - ptr[owner]
+        width = 2.0 * e / n
+        t = (self.w_r - e[owner]) + k * width[owner]
+        last = ptr[1:] - 1
+        t[last] = self.w_r + e
+        mid = np.zeros_like(t)
+        mid[:-1] = (t[:-1] + t[1:]) / 2.0
+        binj = k.astype(np.intp)
+        binj[last] = -1
+        ee = e[owner].copy()
+        g = ptr[self.gate_index]
+        t[g], ee[g], mid[g] = 0.0, 1.0, 0.0
+        mid[last] = 0.0
+        self._tab_ptr = ptr
+        self._tab_t, self._tab_e, self._tab_mid = t, ee, mid
+        self._tab_bin, self._tab_c1 = binj, self.c1[owner]
+
+    def _make_layout(self, p: Point) -> Layout:
+        succ = self.successors(p)
+        zs = self.points[succ]
+        leg = np.hypot(zs[:, 0] - p[0], zs[:, 1] - p[1]) / self.v + self.t_obs
+        ptr = self._tab_ptr
+        nel = (ptr[succ + 1] - ptr[succ]).astype(np.intp)
+        idx = _ranges(ptr[succ], nel)
+        i = self.nearest_index(p)
+        detour = (
+            float(self.detour_cost[i])
+            if i >= 0
+            else (math.dist(p, self.entrance) + self.scenario.detour_length) / self.v
+        )
+        return Layout(
+            position=p,
+            detour_cost=detour,
+            pair_z=succ,
+            pair_leg=leg,
+            pair_nel=nel,
+            pair_is_gate=succ == self.gate_index,
+            el_t=self._tab_t[idx],
+            el_e=self._tab_e[idx],
+            el_mid=self._tab_mid[idx],
+            el_bin=self._tab_bin[idx],
+            el_c1=self._tab_c1[idx],
+        )
+
+    def count(self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]) -> int:
+        """Nodes a batch of one-step searches will count, without choosing."""
+        return int(self.search(layouts, a, b).count.sum()) if layouts else 0
+
+    # -- the batched one-step search ----------------------------------------
+    def options(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> _Options:
+        """Evaluate every option of one-step searches from ``(layouts[i], [a_i, b_i])``."""
+        m = len(layouts)
+        uniq: dict[int, int] = {}
+        ul: list[Layout] = []
+        lid = np.empty(m, dtype=np.intp)
+        for i, lay in enumerate(layouts):
+            j = uniq.get(id(lay))
+            if j is None:
+                j = len(ul)
+                uniq[id(lay)] = j
+                ul.append(lay)
+            lid[i] = j
+        el_off = np.cumsum([0] + [u.n_elements for u in ul])[:-1].astype(np.intp)
+        pr_off = np.cumsum([0] + [u.n_pairs for u in ul])[:-1].astype(np.intp)
+        n_el = np.array([u.n_elements for u in ul], dtype=np.intp)[lid]
+        n_pr = np.array([u.n_pairs for u in ul], dtype=np.intp)[lid]
+        cat = np.concatenate
+        g_t = cat([u.el_t for u in ul])
+        g_e = cat([u.el_e for u in ul])
+        g_mid = cat([u.el_mid for u in ul])
+        g_bin = cat([u.el_bin for u in ul])
+        g_c1 = cat([u.el_c1 for u in ul])
+        g_pz = cat([u.pair_z for u in ul])
+        g_leg = cat([u.pair_leg for u in ul])
+        g_nel = cat([u.pair_nel for u in ul])
+        g_isg = cat([u.pair_is_gate for u in ul])
+        detour = np.array([u.detour_cost for u in ul])[lid]
+
+        el = _ranges(el_off[lid], n_el)
+        pr = _ranges(pr_off[lid], n_pr)
+        node_of_el = np.repeat(np.arange(m), n_el)
+        node_of_pr = np.repeat(np.arange(m), n_pr)
+        t = g_t[el]
+        e = g_e[el]
+        an = a[node_of_el]
+        bn = b[node_of_el]
+        # Predictive CDF F(t) = (Φ(t − a) − Φ(t − b))/(b − a) at every bin edge.
+        s1 = t - an
+        s2 = t - bn
+        inv4e = 0.25 / e
+        phi1 = np.where(s1 >= e, s1, np.square(np.maximum(s1 + e, 0.0)) * inv4e)
+        phi2 = np.where(s2 >= e, s2, np.square(np.maximum(s2 + e, 0.0)) * inv4e)
+        cdf = (phi1 - phi2) / (bn - an)
+        binj = g_bin[el]
+        is_bin = binj >= 0
+        p = np.zeros_like(cdf)
+        p[:-1] = cdf[1:] - cdf[:-1]
+        keep = is_bin & (p > BIN_DROP)
+        mid = g_mid[el]
+        lo = np.maximum(an, mid - e)
+        hi = np.minimum(bn, mid + e)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pp = (hi - self.w_r) / (hi - lo)
+        tent = g_c1[el] + self.gel_v - pp * (self.gel_v - self.gd_v)
+        contrib = np.where(keep, p * tent, 0.0)
+
+        nel = g_nel[pr]
+        pstart = np.cumsum(nel) - nel  # pair starts in batch element space
+        child_sum = np.add.reduceat(contrib, pstart)
+        n_kept = np.add.reduceat(keep.astype(np.int64), pstart)
+        pimp = cdf[pstart]
+        ppass = 1.0 - cdf[pstart + nel - 1]
+        isg = g_isg[pr]
+        if isg.any():
+            gi = np.flatnonzero(isg)
+            ag, bg = a[node_of_pr[gi]], b[node_of_pr[gi]]
+            ppg = np.clip((bg - self.w_r) / (bg - ag), 0.0, 1.0)
+            ppass[gi] = ppg
+            pimp[gi] = 1.0 - ppg
+            child_sum[gi] = 0.0
+            n_kept[gi] = 0
+        z = g_pz[pr]
+        fixed = g_leg[pr] + pimp * self.detour_cost[z] + ppass * self.gate_cost[z]
+        cost = fixed + child_sum
+        count = 3 + n_kept
+        kid = np.flatnonzero(keep)
+        kid_pair = np.repeat(np.arange(len(pr)), nel)[kid]
+        kid_ptr = np.zeros(len(pr) + 1, dtype=np.intp)
+        np.cumsum(np.bincount(kid_pair, minlength=len(pr)), out=kid_ptr[1:])
+        node_ptr = np.zeros(m + 1, dtype=np.intp)
+        np.cumsum(n_pr, out=node_ptr[1:])
+        return _Options(
+            node_pair_ptr=node_ptr,
+            pair_z=z,
+            pair_cost=cost,
+            pair_fixed=fixed,
+            pair_pimp=pimp,
+            pair_ppass=ppass,
+            pair_count=count,
+            pair_kid_ptr=kid_ptr,
+            kid_p=p[kid],
+            kid_a=lo[kid],
+            kid_b=hi[kid],
+            kid_t=tent[kid],
+            kid_bin=binj[kid],
+            detour=detour,
+        )
+
+    def search(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> SearchResult:
+        """One-step searches from ``(layouts[i], [a_i, b_i])``, committed (SPEC §5).
+
+        Options are scanned in the order *detour now*, then successors in (x, y)
+        order; a later option replaces the current one only if it is cheaper by
+        more than ``TIE_TOL``. Batches are split into chunks of bounded size.
+        """
+        m = len(layouts)
+        if m == 0:
+            z = np.zeros(0)
+            zi = np.zeros(0, dtype=np.intp)
+            return SearchResult(
+                np.zeros(0, dtype=np.int64), zi, z, z, z, z, np.zeros(1, dtype=np.intp),
+                z, z, z, z, zi,
+            )  # fmt: skip
+        sizes = np.array([lay.n_elements for lay in layouts])
+        bounds = [0]
+        acc = 0
+        for i, sz in enumerate(sizes.tolist()):
+            if acc and acc + sz > CHUNK_ELEMENTS:
+                bounds.append(i)
+                acc = 0
+            acc += sz
+        bounds.append(m)
+        parts = [
+            self._search_chunk(layouts[lo:hi], a[lo:hi], b[lo:hi])
+            for lo, hi in itertools.pairwise(bounds)
+        ]
+        if len(parts) == 1:
+            return parts[0]
+        ptr = [np.zeros(1, dtype=np.intp)]
+        base = 0
+        for part in parts:
+            ptr.append(part.child_ptr[1:] + base)
+            base += int(part.child_ptr[-1])
+        cat = np.concatenate
+        return SearchResult(
+            count=cat([q.count for q in parts]),
+            choice=cat([q.choice for q in parts]),
+            cost=cat([q.cost for q in parts]),
+            fixed=cat([q.fixed for q in parts]),
+            p_impassable=cat([q.p_impassable for q in parts]),
+            p_pass=cat([q.p_pass for q in parts]),
+            child_ptr=cat(ptr),
+            child_p=cat([q.child_p for q in parts]),
+            child_a=cat([q.child_a for q in parts]),
+            child_b=cat([q.child_b for q in parts]),
+            child_t=cat([q.child_t for q in parts]),
+            child_bin=cat([q.child_bin for q in parts]),
+        )
+
+    def _search_chunk(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> SearchResult:
+        o = self.options(layouts, a, b)
+        m = len(layouts)
+        ptr = o.node_pair_ptr
+        starts = ptr[:-1]
+        pmin = np.minimum.reduceat(o.pair_cost, starts)
+        best = np.minimum(pmin, o.detour)
+        rep = np.repeat(best, np.diff(ptr))
+        near = np.add.reduceat((o.pair_cost <= rep + TIE_TOL).astype(np.int64), starts)
+        near += o.detour <= best + TIE_TOL
+        # Unique near-minimum: the scan ends on the minimum itself.
+        first_min = np.full(m, -1, dtype=np.intp)
+        eq = np.flatnonzero(o.pair_cost == np.repeat(pmin, np.diff(ptr)))
+        node_of_pair = np.repeat(np.arange(m), np.diff(ptr))
+        nodes_eq, first = np.unique(node_of_pair[eq], return_index=True)
+        first_min[nodes_eq] = eq[first]
+        chosen = np.where(o.detour <= pmin, -1, first_min)  # pair index or -1 for detour
+        for i in np.flatnonzero(near > 1).tolist():
+            cur_cost = o.detour[i]
+            cur = -1
+            for j in range(ptr[i], ptr[i + 1]):
+                if o.pair_cost[j] < cur_cost - TIE_TOL:
+                    cur_cost = o.pair_cost[j]
+                    cur = j
+            chosen[i] = cur
+        count = 1 + np.add.reduceat(o.pair_count, starts)
+        obs = chosen >= 0
+        q = np.where(obs, chosen, 0)
+        choice = np.where(obs, o.pair_z[q], DETOUR)
+        cost = np.where(obs, o.pair_cost[q], o.detour)
+        fixed = np.where(obs, o.pair_fixed[q], o.detour)
+        pimp = np.where(obs, o.pair_pimp[q], 0.0)
+        ppass = np.where(obs, o.pair_ppass[q], 0.0)
+        nk = np.where(obs, o.pair_kid_ptr[q + 1] - o.pair_kid_ptr[q], 0)
+        kids = _ranges(o.pair_kid_ptr[q], nk)
+        child_ptr = np.zeros(m + 1, dtype=np.intp)
+        np.cumsum(nk, out=child_ptr[1:])
+        return SearchResult(
+            count=count.astype(np.int64),
+            choice=choice.astype(np.intp),
+            cost=cost,
+            fixed=fixed,
+            p_impassable=pimp,
+            p_pass=ppass,
+            child_ptr=child_ptr,
+            child_p=o.kid_p[kids],
+            child_a=o.kid_a[kids],
+            child_b=o.kid_b[kids],
+            child_t=o.kid_t[kids],
+            child_bin=o.kid_bin[kids],
+        )
+
+    def tentative(self, z: int, a: float, b: float) -> float:
+        """Tentative cost ``T(z, [a, b])`` (s): go to G, observe, gate or detour."""
+        pp = (b - self.w_r) / (b - a)
+        return float(self.c1[z] + self.gel_v - pp * (self.gel_v - self.gd_v))
+
+
+@dataclass(frozen=True, slots=True)
+class Candidate:
+    """A view of one candidate plan for reporting.
+
+    Attributes:
+        index: position in the planner's candidate order.
+        subgoal: first subgoal ``y_p`` (cm); ``E`` for *detour now*.
+        detour: whether this is the *detour now* candidate.
+        cost: ``C_p`` from the robot position asked for (s).
+        new_cost: ``C_p^new = C_p − ΔC_p`` (s).
+        open_nodes: number of open nodes.
+    """
+
+    index: int
+    subgoal: Point
+    detour: bool
+    cost: float
+    new_cost: float
+    open_nodes: int
+
+
+@dataclass
+class _Nodes:
+    """Growable table of AND-OR tree nodes (OR nodes below a candidate's root)."""
+
+    pt: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    a: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    b: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    prob: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    tent: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    cand: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    bin: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    choice: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    pimp: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    ppass: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    kid0: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    nkid: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+
+    def __len__(self) -> int:
+        return len(self.pt)
+
+    def append(self, **cols: NDArray[Any]) -> NDArray[np.intp]:
+        n = len(next(iter(cols.values())))
+        first = len(self)
+        defaults: dict[str, Any] = {"choice": OPEN, "pimp": 0.0, "ppass": 0.0, "kid0": 0, "nkid": 0}
+        for name in (
+            "pt", "a", "b", "prob", "tent", "cand", "bin", "choice", "pimp", "ppass", "kid0",
+            "nkid",
+        ):  # fmt: skip
+            old = getattr(self, name)
+            new = cols.get(name)
+            if new is None:
+                new = np.full(n, defaults[name], dtype=old.dtype)
+            setattr(self, name, np.concatenate([old, np.asarray(new, dtype=old.dtype)]))
+        return np.arange(first, first + n, dtype=np.intp)
+
+
+class Planner:
+    """Anytime planner for one problem: root position ``x0``, belief ``I`` (SPEC §5).
+
+    Typical use (the scheduler drives the same calls)::
+
+        planner = Planner(space, x0, belief, estimator)
+        planner.generate()          # initial FSS computation
+        planner.prune(x)            # x: robot position
+        while planner.has_open():
+            planner.iterate()
+            planner.prune(x)
+
+    Args:
+        space: precomputed search space of the scenario.
+        root: root position ``x0`` (cm).
+        belief: undecided belief at the root.
+        estimator: plan-improvement estimator; default from the scenario.
+        share_searches: reuse one-step searches of equal (point, belief) nodes;
+            default from the scenario.
+    """
+
+    def __init__(
+        self,
+        space: SearchSpace,
+        root: Point,
+        belief: Belief,
+        estimator: Estimator | None = None,
+        share_searches: bool | None = None,
+    ) -> None:
+        s = space.scenario
+        self.space = space
+        self.root = (float(root[0]), float(root[1]))
+        self.belief = belief
+        self.estimator = estimator or make_estimator(s.planner.improvement)
+        self.share = s.planner.share_searches if share_searches is None else share_searches
+        self.nodes = _Nodes()
+        self.iterations = 0
+        self.nodes_searched = 0
+        self.generated = False
+        self._table: dict[tuple[int, float, float], tuple[SearchResult, int]] = {}
+        self._pending: tuple[NDArray[np.intp], SearchResult, NDArray[np.int64]] | None = None
+        # Candidates (filled by generate()).
+        self.c_sub = np.zeros(0, dtype=np.intp)  # subgoal point index (E for detour)
+        self.c_xy = np.zeros((0, 2))
+        self.c_detour = np.zeros(0, dtype=bool)
+        self.c_fixed = np.zeros(0)  # rest of the tree that is not open-node T (s)
+        self.c_active = np.zeros(0, dtype=bool)
+        self.c_pimp = np.zeros(0)
+        self.c_ppass = np.zeros(0)
+        self.c_kid0 = np.zeros(0, dtype=np.intp)
+        self.c_nkid = np.zeros(0, dtype=np.intp)
+
+    # -- state --------------------------------------------------------------
+    @property
+    def n_candidates(self) -> int:
+        return int(self.c_active.sum())
+
+    def _open(self) -> NDArray[np.intp]:
+        """Open node ids of the active candidates."""
+        n = self.nodes
+        if len(n) == 0:
+            return np.zeros(0, dtype=np.intp)
+        return np.flatnonzero((n.choice == OPEN) & self.c_active[n.cand])
+
+    def open_nodes(self) -> int:
+        """Number of open nodes of the active candidates."""
+        return len(self._open())
+
+    def has_open(self) -> bool:
+        """Whether any active candidate still has open nodes."""
+        return self.open_nodes() > 0
+
+    def _rest(self) -> NDArray[np.float64]:
+        """Per candidate: cost beyond the first leg, ``C_p − |x y_p|/v`` (s)."""
+        n = self.nodes
+        rest = self.c_fixed.copy()
+        if len(n):
+            is_open = n.choice == OPEN
+            rest += np.bincount(
+                n.cand[is_open], weights=(n.prob * n.tent)[is_open], minlength=len(rest)
+            )
+        return rest
+
+    def costs(self, x: Point) -> NDArray[np.float64]:
+        """``C_p = |x y_p|/v + rest_p`` for every candidate (s), robot at ``x``."""
+        leg = np.hypot(self.c_xy[:, 0] - x[0], self.c_xy[:, 1] - x[1]) / self.space.v
+        return leg + self._rest()
+
+    def improvements(self) -> NDArray[np.float64]:
+        """Estimated improvement ``ΔC_p`` of every candidate's next iteration (s)."""
+        n = self.nodes
+        sp = self.space
+        delta = np.zeros(len(self.c_active))
+        if len(n) == 0:
+            return delta
+        ids = np.flatnonzero(n.choice == OPEN)
+        if len(ids) == 0:
+            return delta
+        pt = n.pt[ids]
+        a, b = n.a[ids], n.b[ids]
+        pp = (b - sp.w_r) / (b - a)
+        gap = sp.t_obs + (1.0 - pp) * sp.gap_slope[pt]
+        feats = NodeFeatures(
+            width=(b - a) / sp.scenario.gate_width.prior_range,
+            p_pass=pp,
+            error_ratio=sp.error[pt] / (b - a),
+            gate_distance=sp.d_gate[pt] / sp.start_to_gate,
+        )
+        rho = self.estimator.ratio(feats)
+        delta += np.bincount(n.cand[ids], weights=n.prob[ids] * rho * gap, minlength=len(delta))
+        return delta
+
+    def best_index(self, x: Point) -> int:
+        """Index of ``fp* = argmin C_p`` among active candidates (first on ties)."""
+        c = np.where(self.c_active, self.costs(x), np.inf)
+        return int(np.argmin(c))
+
+    def best_cost(self, x: Point) -> float:
+        """``C_fp*`` (s), robot at ``x``."""
+        return float(self.costs(x)[self.best_index(x)])
+
+    def best_subgoal(self, x: Point) -> Point | None:
+        """First subgoal of ``fp*``; ``None`` for *detour now*."""
+        i = self.best_index(x)
+        return None if self.c_detour[i] else self.space.point(int(self.c_sub[i]))
+
+    def new_costs(self, x: Point) -> NDArray[np.float64]:
+        """``C_p^new`` of the active candidates (s), in candidate order."""
+        c = self.costs(x) - self.improvements()
+        return np.asarray(c[self.c_active])
+
+    def min_new_cost(self, x: Point) -> float:
+        """``C_p*^new = min_p C_p^new`` over active candidates (s)."""
+        return float(np.min(self.new_costs(x)))
+
+    def fss(self) -> NDArray[np.float64]:
+        """First subgoals of the active candidates, ``(n, 2)`` (cm)."""
+        return np.asarray(self.c_xy[self.c_active])
+
+    def candidates(self, x: Point) -> list[Candidate]:
+        """Views of the active candidates, robot at ``x``."""
+        c = self.costs(x)
+        cn = c - self.improvements()
+        n = self.nodes
+        opened = np.zeros(len(c), dtype=np.int64)
+        if len(n):
+            is_open = n.choice == OPEN
+            opened = np.bincount(n.cand[is_open], minlength=len(c))
+        return [
+            Candidate(
+                index=i,
+                subgoal=(float(self.c_xy[i, 0]), float(self.c_xy[i, 1])),
+                detour=bool(self.c_detour[i]),
+                cost=float(c[i]),
+                new_cost=float(cn[i]),
+                open_nodes=int(opened[i]),
+            )
+            for i in np.flatnonzero(self.c_active).tolist()
+        ]
+
+    # -- planning steps --------------------------------------------------------
+    def generate(self) -> int:
+        """Initial FSS computation: one candidate per option at the root.
+
+        Returns:
+            Nodes searched: 1 for *detour now* plus ``1 + outcomes`` per successor.
+        """
+        if self.generated:
+            raise RuntimeError("candidates already generated")
+        sp = self.space
+        lay = sp.layout(self.root)
+        o = sp.options([lay], np.array([self.belief.a]), np.array([self.belief.b]))
+        k = len(o.pair_z)
+        e_idx = sp.entrance_index
+        self.c_sub = np.concatenate([[e_idx], o.pair_z]).astype(np.intp)
+        self.c_xy = sp.points[self.c_sub]
+        self.c_detour = np.zeros(k + 1, dtype=bool)
+        self.c_detour[0] = True
+        # C_p - |x y_p|/v: L/v for detour now; t_obs + terminal outcomes otherwise.
+        legs = o.pair_fixed - (lay.pair_leg - sp.t_obs)
+        self.c_fixed = np.concatenate([[sp.scenario.detour_length / sp.v], legs])
+        self.c_active = np.ones(k + 1, dtype=bool)
+        self.c_pimp = np.concatenate([[0.0], o.pair_pimp])
+        self.c_ppass = np.concatenate([[0.0], o.pair_ppass])
+        nk = np.diff(o.pair_kid_ptr)
+        cand = np.repeat(np.arange(1, k + 1), nk)
+        base = len(self.nodes)
+        self.nodes.append(
+            pt=o.pair_z[cand - 1],
+            a=o.kid_a,
+            b=o.kid_b,
+            prob=o.kid_p,
+            tent=o.kid_t,
+            cand=cand,
+            bin=o.kid_bin,
+        )
+        self.c_kid0 = np.concatenate([[0], base + o.pair_kid_ptr[:-1]]).astype(np.intp)
+        self.c_nkid = np.concatenate([[0], nk]).astype(np.intp)
+        self.generated = True
+        count = 1 + int(o.pair_count.sum())
+        self.nodes_searched += count
+        log.debug("generated %d candidates, %d nodes", k + 1, count)
+        return count
+
+    def _plan_next(self) -> tuple[NDArray[np.intp], SearchResult, NDArray[np.int64]]:
+        """Searches the next iteration will make: (open ids, results, counted nodes)."""
+        ids = self._open()
+        if self._pending is not None and np.array_equal(self._pending[0], ids):
+            return self._pending
+        sp = self.space
+        n = self.nodes
+        pts = n.pt[ids]
+        if not self.share:
+            lays = [sp.layout(sp.point(i)) for i in pts.tolist()]
+            res = sp.search(lays, n.a[ids], n.b[ids])
+            out = (ids, res, res.count)
+        else:
+            out = self._plan_shared(ids)
+        self._pending = out
+        return out
+
+    def _plan_shared(
+        self, ids: NDArray[np.intp]
+    ) -> tuple[NDArray[np.intp], SearchResult, NDArray[np.int64]]:
+        """Like :meth:`_plan_next` with the transposition table: reused rows count 0."""
+        sp = self.space
+        n = self.nodes
+        keys = list(zip(n.pt[ids].tolist(), n.a[ids].tolist(), n.b[ids].tolist(), strict=True))
+        fresh: dict[tuple[int, float, float], int] = {}
+        for key in keys:
+            if key not in self._table and key not in fresh:
+                fresh[key] = len(fresh)
+        fk = list(fresh)
+        lays = [sp.layout(sp.point(k[0])) for k in fk]
+        res_new = sp.search(lays, np.array([k[1] for k in fk]), np.array([k[2] for k in fk]))
+        for key, row in fresh.items():
+            self._table[key] = (res_new, row)
+        # Gather a result per node id from the table.
+        rows = [self._table[k] for k in keys]
+        counted = np.zeros(len(ids), dtype=np.int64)
+        seen: set[tuple[int, float, float]] = set()
+        for i, key in enumerate(keys):
+            if key in fresh and key not in seen:
+                counted[i] = res_new.count[fresh[key]]
+                seen.add(key)
+        res = _gather(rows)
+        return ids, res, counted
+
+    def next_nodes(self) -> int:
+        """Nodes the next iteration will search (exact, before searching)."""
+        if not self.has_open():
+            return 0
+        return int(self._plan_next()[2].sum())
+
+    def iterate(self) -> int:
+        """One iteration: expand every open node of the active candidates.
+
+        Returns:
+            Nodes searched by this iteration.
+        """
+        if not self.generated:
+            raise RuntimeError("generate() first")
+        ids, res, counted = self._plan_next()
+        self._pending = None
+        if len(ids) == 0:
+            return 0
+        n = self.nodes
+        nk = np.diff(res.child_ptr)
+        parent = np.repeat(ids, nk)
+        first = len(n)
+        n.append(
+            pt=np.repeat(np.where(res.choice >= 0, res.choice, 0), nk),
+            a=res.child_a,
+            b=res.child_b,
+            prob=n.prob[parent] * res.child_p,
+            tent=res.child_t,
+            cand=n.cand[parent],
+            bin=res.child_bin,
+        )
+        n.choice[ids] = res.choice
+        n.pimp[ids] = res.p_impassable
+        n.ppass[ids] = res.p_pass
+        n.nkid[ids] = nk
+        n.kid0[ids] = first + res.child_ptr[:-1]
+        self.c_fixed += np.bincount(
+            n.cand[ids], weights=n.prob[ids] * res.fixed, minlength=len(self.c_fixed)
+        )
+        count = int(counted.sum())
+        self.nodes_searched += count
+        self.iterations += 1
+        log.debug("iteration %d: %d nodes expanded, %d searched", self.iterations, len(ids), count)
+        return count
+
+    def prune(self, x: Point) -> int:
+        """Remove candidates with ``C_p^new > C_fp*`` (robot at ``x``); never ``fp*``.
+
+        Returns:
+            Number of candidates removed.
+        """
+        if not self.estimator.prunes:
+            return 0
+        c = self.costs(x)
+        best = self.best_index(x)
+        c_best = c[best]
+        cn = c - self.improvements()
+        drop = self.c_active & (cn > c_best)
+        drop[best] = False
+        self.c_active &= ~drop
+        return int(drop.sum())
+
+    # -- reporting ----------------------------------------------------------
+    def tree(self, x: Point, index: int | None = None) -> dict[str, Any]:
+        """The plan of candidate ``index`` (default ``fp*``) as nested data."""
+        i = self.best_index(x) if index is None else index
+        sp = self.space
+        cost = float(self.costs(x)[i])
+        if self.c_detour[i]:
+            return {"action": "detour", "cost": cost}
+        kids = range(int(self.c_kid0[i]), int(self.c_kid0[i] + self.c_nkid[i]))
+        return {
+            "action": "observe",
+            "at": list(sp.point(int(self.c_sub[i]))),
+            "cost": cost,
+            "p_pass": float(self.c_ppass[i]),
+            "p_impassable": float(self.c_pimp[i]),
+            "undecided": [self._subtree(k) for k in kids],
+        }
+
+    def _subtree(self, k: int) -> dict[str, Any]:
+        n = self.nodes
+        sp = self.space
+        out: dict[str, Any] = {
+            "bin": int(n.bin[k]),
+            "p": float(n.prob[k]),
+            "belief": [float(n.a[k]), float(n.b[k])],
+        }
+        ch = int(n.choice[k])
+        if ch == OPEN:
+            out["plan"] = {"action": "tentative", "cost": float(n.tent[k])}
+        elif ch == DETOUR:
+            out["plan"] = {"action": "detour"}
+        else:
+            kids = range(int(n.kid0[k]), int(n.kid0[k] + n.nkid[k]))
+            out["plan"] = {
+                "action": "observe",
+                "at": list(sp.point(ch)),
+                "p_pass": float(n.ppass[k]),
+                "p_impassable": float(n.pimp[k]),
+                "undecided": [self._subtree(j) for j in kids],
+            }
+        return out
+
+    def child_index(self, x: Point, bin_index: int) -> int | None:
+        """Open or expanded node of ``fp*`` for root bin ``bin_index`` (or ``None``)."""
+        i = self.best_index(x)
+        for k in range(int(self.c_kid0[i]), int(self.c_kid0[i] + self.c_nkid[i])):
+            if int(self.nodes.bin[k]) == bin_index:
+                return k
+        return None
+
+
+def _gather(rows: list[tuple[SearchResult, int]]) -> SearchResult:
+    """Assemble a :class:`SearchResult` from rows of several results."""
+    m = len(rows)
+    count = np.empty(m, dtype=np.int64)
+    choice = np.empty(m, dtype=np.intp)
+    cost = np.empty(m)
+    fixed = np.empty(m)
+    pimp = np.empty(m)
+    ppass = np.empty(m)
+    ptr = np.zeros(m + 1, dtype=np.intp)
+    parts: list[slice] = []
+    srcs: list[SearchResult] = []
+    for i, (r, j) in enumerate(rows):
+        count[i] = r.count[j]
+        choice[i] = r.choice[j]
+        cost[i] = r.cost[j]
+        fixed[i] = r.fixed[j]
+        pimp[i] = r.p_impassable[j]
+        ppass[i] = r.p_pass[j]
+        sl = slice(int(r.child_ptr[j]), int(r.child_ptr[j + 1]))
+        ptr[i + 1] = ptr[i] + (sl.stop - sl.start)
+        parts.append(sl)
+        srcs.append(r)
+
+    def col(name: str) -> NDArray[Any]:
+        arrs = [getattr(r, name)[sl] for r, sl in zip(srcs, parts, strict=True)]
+        return np.concatenate(arrs) if arrs else np.zeros(0)
+
+    return SearchResult(
+        count, choice, cost, fixed, pimp, ppass, ptr,
+        col("child_p"), col("child_a"), col("child_b"), col("child_t"),
+        col("child_bin").astype(np.intp),
+    )  # fmt: skip

@@ -1,0 +1,70 @@
+"""SPEC §5 estimators and the learned model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pacs import LearnedModel, learn_model, load_scenario, make_estimator
+from pacs.improvement import ESTIMATORS, ModelError, NodeFeatures, simulate_cases
+
+
+def _features(n: int = 50) -> NodeFeatures:
+    rng = np.random.default_rng(0)
+    return NodeFeatures(*(rng.uniform(0, 1.5, n) for _ in range(4)))
+
+
+def test_registry() -> None:
+    assert set(ESTIMATORS) == {"exhaustive", "optimistic", "learned"}
+    assert not make_estimator("exhaustive").prunes
+    assert make_estimator("optimistic").prunes
+    np.testing.assert_array_equal(make_estimator("optimistic").ratio(_features()), 1.0)
+    with pytest.raises(ValueError):
+        make_estimator("nope")
+
+
+def test_learned_predictions_are_clipped_ratios() -> None:
+    est = make_estimator("learned")
+    wild = est.ratio(_features(500))  # far outside the training data: clipped
+    assert np.all((wild >= 0) & (wild <= 1))
+    cases = simulate_cases(load_scenario("miura-shirai"), 2000, np.random.default_rng(5))
+    rho = est.ratio(NodeFeatures(*cases.x.T))
+    assert np.all((rho >= 0) & (rho <= 1))
+    assert len(np.unique(rho)) > 20
+    # Better than a constant on fresh cases, too.
+    mae = np.mean(np.abs(rho - cases.rho))
+    assert mae < np.mean(np.abs(np.mean(cases.rho) - cases.rho))
+
+
+def test_shipped_model_is_reproduced_by_its_command() -> None:
+    shipped = LearnedModel.load()
+    tr = shipped.meta["training"]
+    assert tr["command"].startswith("pacs learn")
+    again = learn_model(load_scenario(tr["scenario"]), n_cases=tr["cases"], seed=tr["seed"])
+    assert again.terms == shipped.terms
+    np.testing.assert_allclose(again.coefficients, shipped.coefficients, rtol=1e-8, atol=1e-10)
+    assert again.meta["held_out"] == shipped.meta["held_out"]
+
+
+def test_model_beats_constant_on_held_out_cases() -> None:
+    ho = LearnedModel.load().meta["held_out"]
+    assert ho["model"]["mae"] < ho["constant_mean"]["mae"]
+    assert ho["model"]["mae"] < ho["optimistic"]["mae"]
+
+
+def test_model_json_round_trip_and_errors(tmp_path) -> None:
+    m = LearnedModel.load()
+    path = tmp_path / "m.json"
+    path.write_text(m.to_json())
+    again = LearnedModel.load(path)
+    assert again == m
+    doc = json.loads(m.to_json())
+    doc["features"] = doc["features"][:2]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ModelError, match="features must be"):
+        LearnedModel.load(path)
+    path.write_text("{")
+    with pytest.raises(ModelError, match="not JSON"):
+        LearnedModel.load(path)

@@ -1,0 +1,222 @@
+"""SPEC §4–5: successors, counting, refinement, pruning — against a naive reference."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import tiny
+from pacs import Belief, Planner, SearchSpace, load_scenario, make_estimator
+from pacs.planner import OPEN
+from reference import RefPlanner, RefWorld
+
+
+def _pair(scen, improvement="exhaustive", root=None, belief=None):
+    space = SearchSpace(scen)
+    root = root or scen.start
+    belief = belief or Belief(*scen.prior())
+    p = Planner(space, root, belief, make_estimator(improvement), share_searches=False)
+    r = RefPlanner(RefWorld(scen), root, (belief.a, belief.b), improvement)
+    return space, p, r
+
+
+def _assert_same(p: Planner, r: RefPlanner, x) -> None:
+    act = [c for c in r.cands if c["active"]]
+    assert p.n_candidates == len(act)
+    np.testing.assert_allclose(p.fss(), np.array([c["subgoal"] for c in act]))
+    assert p.best_cost(x) == pytest.approx(r.cost(r.best(x), x), abs=1e-9)
+    assert p.best_subgoal(x) == (None if r.best(x)["detour"] else r.best(x)["subgoal"])
+    assert p.next_nodes() == r.next_nodes()
+
+
+def test_observation_points_and_successors(base) -> None:
+    space = SearchSpace(base)
+    ref = RefWorld(base)
+    assert [tuple(p) for p in space.points.tolist()] == ref.points
+    for x in [base.start, *ref.points[::7]]:
+        got = [space.point(i) for i in space.successors(x)]
+        assert got == ref.successors(x)
+    # On the line G-E the triangle is degenerate: G is the only successor.
+    assert [space.point(i) for i in space.successors((25.0, 350.0))] == [base.gate]
+    assert [space.point(i) for i in space.successors(base.detour_entrance)] == [base.gate]
+
+
+@pytest.mark.parametrize("improvement", ["exhaustive", "optimistic"])
+@pytest.mark.parametrize("p0", [0.2, 0.4, 0.8])
+def test_matches_reference_step_by_step(improvement: str, p0: float) -> None:
+    scen = tiny(grid_spacing=50.0).with_p0(p0)
+    _, p, r = _pair(scen, improvement)
+    x = scen.start
+    assert p.generate() == r.generate()
+    p.prune(x)
+    r.prune(x)
+    _assert_same(p, r, x)
+    for _ in range(3):
+        assert p.iterate() == r.iterate()
+        p.prune(x)
+        r.prune(x)
+        _assert_same(p, r, x)
+
+
+def test_costs_from_another_robot_position(small) -> None:
+    _, p, r = _pair(small, "exhaustive")
+    p.generate()
+    r.generate()
+    p.iterate()
+    r.iterate()
+    for x in [(10.0, 40.0), (-30.0, 120.0)]:
+        got = p.costs(x)
+        want = [r.cost(c, x) for c in r.cands]
+        np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+def test_planning_from_an_observation_point_with_narrow_belief(small) -> None:
+    space = SearchSpace(small)
+    root = space.point(int(np.argmax(space.error * (space.error < 12))))
+    _, p, r = _pair(small, "optimistic", root=root, belief=Belief(50.0, 68.0))
+    assert p.generate() == r.generate()
+    for _ in range(2):
+        p.prune(root)
+        r.prune(root)
+        _assert_same(p, r, root)
+        assert p.iterate() == r.iterate()
+
+
+def test_hand_computed_initial_search() -> None:
+    """h = 150: the lattice, the start's successors and the node count by hand.
+
+    Lattice points in triangle S(0, 0), G(-150, 450), E(200, 250): S, G, (0, 150),
+    (0, 300); E is off the lattice and added. Successors of S need
+    e(z) ≤ 0.5·e(S) = 11.25: (0, 150) has e = 1e-4·(150² + 300²) = 11.25 (on
+    the bound), (0, 300) has 4.5, E has 16.25 (excluded); G is always one.
+    Count: 1 (detour) + G (1 + 2) + (0, 150): 2e/δ = 4.5 → 5 bins, all kept
+    under the prior [36, 76] → 1 + 2 + 5 + (0, 300): 2e/δ = 1.8 → 2 bins → 1 + 2 + 2.
+    """
+    scen = load_scenario("miura-shirai").replace(planner={"grid_spacing": 150.0})
+    space = SearchSpace(scen)
+    pts = [space.point(i) for i in range(space.n_points)]
+    assert pts == [(-150.0, 450.0), (0.0, 0.0), (0.0, 150.0), (0.0, 300.0), (200.0, 250.0)]
+    succ = [space.point(i) for i in space.successors(scen.start)]
+    assert succ == [(-150.0, 450.0), (0.0, 150.0), (0.0, 300.0)]
+    planner = Planner(space, scen.start, Belief(*scen.prior()), make_estimator("exhaustive"))
+    assert planner.generate() == 1 + 3 + 8 + 5
+    # "Observe at G" from S: |SG|/v + t_obs + P·|GD|/v + (1 − P)(|GE| + L)/v, P = 0.4.
+    sg, gd, ge = math.dist((0, 0), (-150, 450)), 200.0, math.dist((-150, 450), (200, 250))
+    want = sg / 5 + 4 + 0.4 * gd / 5 + 0.6 * (ge + 2500) / 5
+    costs = planner.costs(scen.start)
+    assert costs[1] == pytest.approx(want, abs=1e-12)
+    assert costs[0] == pytest.approx((math.dist((0, 0), (200, 250)) + 2500) / 5, abs=1e-12)
+    # From (0, 300) the only successor is G: one expansion of its open nodes
+    # costs 1 + (1 + 2) nodes each.
+    lay = space.layout((0.0, 300.0))
+    assert [space.point(int(i)) for i in lay.pair_z] == [(-150.0, 450.0)]
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    p0=st.floats(0.05, 0.95), iterations=st.integers(1, 4), spacing=st.sampled_from([50.0, 75.0])
+)
+def test_refinement_never_raises_costs(p0: float, iterations: int, spacing: float) -> None:
+    scen = tiny(grid_spacing=spacing).with_p0(round(p0, 4))
+    p = Planner(SearchSpace(scen), scen.start, Belief(*scen.prior()), make_estimator("exhaustive"))
+    p.generate()
+    prev = p.costs(scen.start)
+    for _ in range(iterations):
+        p.iterate()
+        cur = p.costs(scen.start)
+        assert np.all(cur <= prev + 1e-9)
+        prev = cur
+
+
+def test_exhaustive_never_prunes(small) -> None:
+    p = Planner(
+        SearchSpace(small), small.start, Belief(*small.prior()), make_estimator("exhaustive")
+    )
+    p.generate()
+    n = p.n_candidates
+    for _ in range(4):
+        p.prune(small.start)
+        assert p.n_candidates == n
+        p.iterate()
+
+
+def test_pruning_keeps_best_and_is_monotone(base) -> None:
+    for name in ("optimistic", "learned"):
+        p = Planner(SearchSpace(base), base.start, Belief(*base.prior()), make_estimator(name))
+        p.generate()
+        sizes = []
+        for _ in range(4):
+            best = p.best_index(base.start)
+            p.prune(base.start)
+            assert p.c_active[best]
+            sizes.append(p.n_candidates)
+            p.iterate()
+        assert sizes == sorted(sizes, reverse=True)
+
+
+def test_optimistic_bounds_one_expansion(base) -> None:
+    """T − LB is at least the improvement T − g of one expansion, up to discretisation.
+
+    Measured over every open node after one iteration at several p0; the worst
+    violation (g below LB) comes from representing each bin by its midpoint and
+    stays under 0.5 % of the gap.
+    """
+    worst = 0.0
+    for p0 in (0.1, 0.4, 0.7, 0.9):
+        scen = base.with_p0(p0)
+        space = SearchSpace(scen)
+        p = Planner(space, scen.start, Belief(*scen.prior()), make_estimator("exhaustive"))
+        p.generate()
+        p.iterate()
+        n = p.nodes
+        ids = np.flatnonzero(n.choice == OPEN)
+        lays = [space.layout(space.point(i)) for i in n.pt[ids].tolist()]
+        res = space.search(lays, n.a[ids], n.b[ids])
+        pp = (n.b[ids] - space.w_r) / (n.b[ids] - n.a[ids])
+        gap = space.t_obs + (1 - pp) * space.gap_slope[n.pt[ids]]
+        gain = n.tent[ids] - res.cost
+        assert np.all(gain >= -1e-9)
+        worst = max(worst, float(np.max((gain - gap) / gap)))
+    assert worst < 5e-3
+
+
+def test_same_inputs_same_outputs(base) -> None:
+    def run():
+        p = Planner(SearchSpace(base), base.start, Belief(*base.prior()), make_estimator("learned"))
+        out = [p.generate()]
+        for _ in range(3):
+            p.prune(base.start)
+            out.append((p.next_nodes(), p.iterate(), p.best_cost(base.start)))
+        return out, p.tree(base.start)
+
+    assert run() == run()
+
+
+def test_share_searches_reuses_results(base) -> None:
+    space = SearchSpace(base)
+    plain = Planner(space, base.start, Belief(*base.prior()), make_estimator("exhaustive"), False)
+    shared = Planner(space, base.start, Belief(*base.prior()), make_estimator("exhaustive"), True)
+    assert plain.generate() == shared.generate()
+    for _ in range(3):
+        predicted = shared.next_nodes()
+        a, b = plain.iterate(), shared.iterate()
+        assert b == predicted
+        assert b <= a
+        np.testing.assert_allclose(plain.costs(base.start), shared.costs(base.start), atol=1e-9)
+    assert shared.nodes_searched < plain.nodes_searched
+
+
+def test_tree_of_best_plan(base) -> None:
+    p = Planner(SearchSpace(base), base.start, Belief(*base.prior()), make_estimator("optimistic"))
+    p.generate()
+    p.iterate()
+    tree = p.tree(base.start)
+    assert tree["action"] == "observe"
+    assert list(tree["at"]) == list(p.best_subgoal(base.start))
+    total = tree["p_pass"] + tree["p_impassable"] + sum(k["p"] for k in tree["undecided"])
+    assert total == pytest.approx(1.0, abs=1e-9)
+    assert all(k["plan"]["action"] in {"observe", "detour", "tentative"} for k in tree["undecided"])
