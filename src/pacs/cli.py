@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from pacs import kernels
 from pacs.improvement import ESTIMATORS, ModelError, learn_model, make_estimator
 from pacs.planner import Planner, SearchSpace
 from pacs.sensing import Belief
@@ -53,6 +54,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     s = _scenario(args)
     est = make_estimator(s.planner.improvement, args.model)
     space = SearchSpace(s)
+    kernels.warm_up()  # load the compiled kernel before timing the planner
     x = s.start
     planner = Planner(space, x, Belief(*s.prior()), est)
     steps: list[dict[str, Any]] = []

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs import kernels
 from pacs.geometry import Point, in_triangle, lattice_in_triangle, lexsort_points, line_distance
 from pacs.improvement import Estimator, NodeFeatures, make_estimator
 from pacs.sensing import BIN_DROP, BIN_SLACK, Belief
@@ -57,6 +58,7 @@ class Layout:
     ``G``); pair arrays one per successor.
     """
 
+    uid: int  # index in the search space's layout registry
     position: Point
     detour_cost: float  # detour(x) (s)
     pair_z: NDArray[np.intp]  # successor point indices
@@ -76,6 +78,27 @@ class Layout:
     @property
     def n_elements(self) -> int:
         return len(self.el_t)
+
+
+@dataclass(frozen=True, slots=True)
+class _Global:
+    """Every registered layout concatenated; offsets per layout (internal)."""
+
+    el_off: NDArray[np.intp]
+    pr_off: NDArray[np.intp]
+    n_el: NDArray[np.intp]
+    n_pr: NDArray[np.intp]
+    detour: NDArray[np.float64]
+    t: NDArray[np.float64]
+    e: NDArray[np.float64]
+    mid: NDArray[np.float64]
+    bin: NDArray[np.intp]
+    c1: NDArray[np.float64]
+    pz: NDArray[np.intp]
+    leg: NDArray[np.float64]
+    nel: NDArray[np.intp]
+    isg: NDArray[np.bool_]
+    pair_el: NDArray[np.intp]
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,6 +210,9 @@ class SearchSpace:
         self.gap_slope = (d_g + ge - d_e) / v
         self.start_to_gate = math.dist(s.start, s.gate)
         self._layouts: dict[Point, Layout] = {}
+        self._registry: list[Layout] = []
+        self._glob: _Global | None = None
+        self.use_kernel = kernels.AVAILABLE
         self._edge_table()
 
     # -- points ------------------------------------------------------------
@@ -234,6 +260,8 @@ class SearchSpace:
         if lay is None:
             lay = self._make_layout(key)
             self._layouts[key] = lay
+            self._registry.append(lay)
+            self._glob = None
         return lay
 
     def _edge_table(self) -> None:
@@ -278,6 +306,7 @@ class SearchSpace:
             else (math.dist(p, self.entrance) + self.scenario.detour_length) / self.v
         )
         return Layout(
+            uid=len(self._registry),
             position=p,
             detour_cost=detour,
             pair_z=succ,
@@ -291,6 +320,33 @@ class SearchSpace:
             el_c1=self._tab_c1[idx],
         )
 
+    def _global(self) -> _Global:
+        """All layouts concatenated (rebuilt when a layout was added)."""
+        if self._glob is None:
+            reg = self._registry
+            cat = np.concatenate
+            n_el = np.array([u.n_elements for u in reg], dtype=np.intp)
+            n_pr = np.array([u.n_pairs for u in reg], dtype=np.intp)
+            nel = cat([u.pair_nel for u in reg]).astype(np.intp)
+            self._glob = _Global(
+                el_off=(np.cumsum(n_el) - n_el).astype(np.intp),
+                pr_off=(np.cumsum(n_pr) - n_pr).astype(np.intp),
+                n_el=n_el,
+                n_pr=n_pr,
+                detour=np.array([u.detour_cost for u in reg]),
+                t=cat([u.el_t for u in reg]),
+                e=cat([u.el_e for u in reg]),
+                mid=cat([u.el_mid for u in reg]),
+                bin=cat([u.el_bin for u in reg]).astype(np.intp),
+                c1=cat([u.el_c1 for u in reg]),
+                pz=cat([u.pair_z for u in reg]).astype(np.intp),
+                leg=cat([u.pair_leg for u in reg]),
+                nel=nel,
+                isg=cat([u.pair_is_gate for u in reg]),
+                pair_el=(np.cumsum(nel) - nel).astype(np.intp),
+            )
+        return self._glob
+
     def count(self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]) -> int:
         """Nodes a batch of one-step searches will count, without choosing."""
         return int(self.search(layouts, a, b).count.sum()) if layouts else 0
@@ -301,31 +357,14 @@ class SearchSpace:
     ) -> _Options:
         """Evaluate every option of one-step searches from ``(layouts[i], [a_i, b_i])``."""
         m = len(layouts)
-        uniq: dict[int, int] = {}
-        ul: list[Layout] = []
-        lid = np.empty(m, dtype=np.intp)
-        for i, lay in enumerate(layouts):
-            j = uniq.get(id(lay))
-            if j is None:
-                j = len(ul)
-                uniq[id(lay)] = j
-                ul.append(lay)
-            lid[i] = j
-        el_off = np.cumsum([0] + [u.n_elements for u in ul])[:-1].astype(np.intp)
-        pr_off = np.cumsum([0] + [u.n_pairs for u in ul])[:-1].astype(np.intp)
-        n_el = np.array([u.n_elements for u in ul], dtype=np.intp)[lid]
-        n_pr = np.array([u.n_pairs for u in ul], dtype=np.intp)[lid]
-        cat = np.concatenate
-        g_t = cat([u.el_t for u in ul])
-        g_e = cat([u.el_e for u in ul])
-        g_mid = cat([u.el_mid for u in ul])
-        g_bin = cat([u.el_bin for u in ul])
-        g_c1 = cat([u.el_c1 for u in ul])
-        g_pz = cat([u.pair_z for u in ul])
-        g_leg = cat([u.pair_leg for u in ul])
-        g_nel = cat([u.pair_nel for u in ul])
-        g_isg = cat([u.pair_is_gate for u in ul])
-        detour = np.array([u.detour_cost for u in ul])[lid]
+        gl = self._global()
+        lid = np.fromiter((lay.uid for lay in layouts), dtype=np.intp, count=m)
+        el_off, pr_off = gl.el_off, gl.pr_off
+        n_el = gl.n_el[lid]
+        n_pr = gl.n_pr[lid]
+        g_t, g_e, g_mid, g_bin, g_c1 = gl.t, gl.e, gl.mid, gl.bin, gl.c1
+        g_pz, g_leg, g_nel, g_isg = gl.pz, gl.leg, gl.nel, gl.isg
+        detour = gl.detour[lid]
 
         el = _ranges(el_off[lid], n_el)
         pr = _ranges(pr_off[lid], n_pr)
@@ -453,6 +492,60 @@ class SearchSpace:
     def _search_chunk(
         self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
     ) -> SearchResult:
+        if self.use_kernel:
+            return self._search_kernel(layouts, a, b)
+        return self._search_numpy(layouts, a, b)
+
+    def _search_kernel(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> SearchResult:
+        """The compiled path: same formulas and scan as :meth:`_search_numpy`."""
+        m = len(layouts)
+        gl = self._global()
+        lid = np.fromiter((lay.uid for lay in layouts), dtype=np.intp, count=m)
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        count = np.empty(m, dtype=np.int64)
+        pair = np.empty(m, dtype=np.intp)
+        cost, fixed, pimp, ppass = (np.empty(m) for _ in range(4))
+        nkid = np.empty(m, dtype=np.intp)
+        consts = (self.w_r, self.gel_v, self.gd_v)
+        kernels.search_nodes(
+            lid, a, b, gl.el_off, gl.pr_off, gl.n_pr, gl.detour,
+            gl.t, gl.e, gl.mid, gl.c1, gl.pz, gl.leg, gl.nel, gl.isg, gl.pair_el,
+            self.detour_cost, self.gate_cost, *consts, BIN_DROP, TIE_TOL,
+            count, pair, cost, fixed, pimp, ppass, nkid,
+        )  # fmt: skip
+        child_ptr = np.zeros(m + 1, dtype=np.intp)
+        np.cumsum(nkid, out=child_ptr[1:])
+        k = int(child_ptr[-1])
+        cp, ca, cb, ct = (np.empty(k) for _ in range(4))
+        cbin = np.empty(k, dtype=np.intp)
+        kernels.chosen_children(
+            lid, a, b, pair, child_ptr, gl.pr_off, gl.t, gl.e, gl.mid, gl.c1, gl.bin,
+            gl.nel, gl.pair_el, *consts, BIN_DROP, cp, ca, cb, ct, cbin,
+        )  # fmt: skip
+        obs = pair >= 0
+        choice = np.where(obs, gl.pz[gl.pr_off[lid] + np.maximum(pair, 0)], DETOUR)
+        return SearchResult(
+            count=count,
+            choice=choice.astype(np.intp),
+            cost=cost,
+            fixed=fixed,
+            p_impassable=pimp,
+            p_pass=ppass,
+            child_ptr=child_ptr,
+            child_p=cp,
+            child_a=ca,
+            child_b=cb,
+            child_t=ct,
+            child_bin=cbin,
+        )
+
+    def _search_numpy(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> SearchResult:
+        """The NumPy path: whole-array evaluation of every option, then the scan."""
         o = self.options(layouts, a, b)
         m = len(layouts)
         ptr = o.node_pair_ptr

@@ -1,0 +1,180 @@
+"""Compiled kernel of the batched one-step search (Numba).
+
+:meth:`pacs.planner.SearchSpace.search` evaluates, for every open node of an
+iteration, every option at that node. In NumPy this is a few dozen passes over
+flat arrays of about one element per searched node; this kernel makes one pass
+and keeps each element in registers, which measured about 4× faster on the
+``miura-shirai-fine`` benchmark (see ``benchmarks/bench_planner.py``). The
+formulas are those of the NumPy path, in the same order, and a test checks that
+both give identical choices, counts and children.
+
+Without Numba, :data:`AVAILABLE` is false and the planner uses NumPy.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+try:  # pragma: no cover - exercised by the import itself
+    from numba import njit
+
+    AVAILABLE = True
+except ImportError:  # pragma: no cover
+    AVAILABLE = False
+
+    def njit(*args: Any, **kwargs: Any) -> Any:
+        def wrap(f: Any) -> Any:
+            return f
+
+        return wrap
+
+
+@njit(cache=True, nogil=True)
+def _edge_cdf(t: float, a: float, b: float, e: float) -> float:
+    s1 = t - a
+    s2 = t - b
+    inv4e = 0.25 / e
+    if s1 >= e:
+        p1 = s1
+    else:
+        u = s1 + e
+        p1 = u * u * inv4e if u > 0.0 else 0.0
+    if s2 >= e:
+        p2 = s2
+    else:
+        u = s2 + e
+        p2 = u * u * inv4e if u > 0.0 else 0.0
+    return (p1 - p2) / (b - a)
+
+
+@njit(cache=True, nogil=True)
+def search_nodes(
+    lid: Any, a: Any, b: Any,
+    el_off: Any, pr_off: Any, n_pr: Any, detour: Any,
+    g_t: Any, g_e: Any, g_mid: Any, g_c1: Any,
+    g_pz: Any, g_leg: Any, g_nel: Any, g_isg: Any,
+    pair_el: Any, det_cost: Any, gate_cost: Any,
+    w_r: float, gel_v: float, gd_v: float, drop: float, tie: float,
+    out_count: Any, out_pair: Any, out_cost: Any, out_fixed: Any,
+    out_pimp: Any, out_ppass: Any, out_nkid: Any,
+) -> None:  # fmt: skip
+    """Choose an option per node by the SPEC §5 scan; write per-node results.
+
+    ``out_pair`` receives the chosen pair index within the node's layout
+    (``-1`` for *detour now*).
+    """
+    m = lid.shape[0]
+    for i in range(m):
+        u = lid[i]
+        ai = a[i]
+        bi = b[i]
+        best_cost = detour[u]
+        best_pair = -1
+        best_fixed = detour[u]
+        best_pimp = 0.0
+        best_ppass = 0.0
+        best_nkid = 0
+        count = 1
+        p0 = pr_off[u]
+        for q in range(p0, p0 + n_pr[u]):
+            z = g_pz[q]
+            nel = g_nel[q]
+            e0 = pair_el[q]
+            if g_isg[q]:
+                pp = (bi - w_r) / (bi - ai)
+                pp = min(1.0, max(0.0, pp))
+                pimp = 1.0 - pp
+                ppass = pp
+                child = 0.0
+                nk = 0
+            else:
+                e = g_e[e0]
+                f_prev = _edge_cdf(g_t[e0], ai, bi, e)
+                pimp = f_prev
+                child = 0.0
+                nk = 0
+                for k in range(e0 + 1, e0 + nel):
+                    f = _edge_cdf(g_t[k], ai, bi, e)
+                    p = f - f_prev
+                    if p > drop:
+                        mid = g_mid[k - 1]
+                        lo = max(ai, mid - e)
+                        hi = min(bi, mid + e)
+                        pp = (hi - w_r) / (hi - lo)
+                        tent = g_c1[k - 1] + gel_v - pp * (gel_v - gd_v)
+                        child += p * tent
+                        nk += 1
+                    f_prev = f
+                ppass = 1.0 - f_prev
+            fixed = g_leg[q] + pimp * det_cost[z] + ppass * gate_cost[z]
+            cost = fixed + child
+            count += 3 + nk
+            if cost < best_cost - tie:
+                best_cost = cost
+                best_pair = q - p0
+                best_fixed = fixed
+                best_pimp = pimp
+                best_ppass = ppass
+                best_nkid = nk
+        out_count[i] = count
+        out_pair[i] = best_pair
+        out_cost[i] = best_cost
+        out_fixed[i] = best_fixed
+        out_pimp[i] = best_pimp
+        out_ppass[i] = best_ppass
+        out_nkid[i] = best_nkid
+
+
+@njit(cache=True, nogil=True)
+def chosen_children(
+    lid: Any, a: Any, b: Any, pair: Any, child_ptr: Any,
+    pr_off: Any, g_t: Any, g_e: Any, g_mid: Any, g_c1: Any, g_bin: Any, g_nel: Any,
+    pair_el: Any, w_r: float, gel_v: float, gd_v: float, drop: float,
+    out_p: Any, out_a: Any, out_b: Any, out_t: Any, out_bin: Any,
+) -> None:  # fmt: skip
+    """Undecided children (kept bins) of each node's chosen observation."""
+    m = lid.shape[0]
+    for i in range(m):
+        if pair[i] < 0:
+            continue
+        q = pr_off[lid[i]] + pair[i]
+        ai = a[i]
+        bi = b[i]
+        e0 = pair_el[q]
+        nel = g_nel[q]
+        if nel == 1:
+            continue
+        e = g_e[e0]
+        j = child_ptr[i]
+        f_prev = _edge_cdf(g_t[e0], ai, bi, e)
+        for k in range(e0 + 1, e0 + nel):
+            f = _edge_cdf(g_t[k], ai, bi, e)
+            p = f - f_prev
+            if p > drop:
+                mid = g_mid[k - 1]
+                lo = max(ai, mid - e)
+                hi = min(bi, mid + e)
+                pp = (hi - w_r) / (hi - lo)
+                out_p[j] = p
+                out_a[j] = lo
+                out_b[j] = hi
+                out_t[j] = g_c1[k - 1] + gel_v - pp * (gel_v - gd_v)
+                out_bin[j] = g_bin[k - 1]
+                j += 1
+            f_prev = f
+
+
+def warm_up() -> None:
+    """Compile (or load from cache) the kernels on a tiny input."""
+    if not AVAILABLE:
+        return
+    f = np.zeros(1)
+    i = np.zeros(1, dtype=np.intp)
+    bo = np.zeros(1, dtype=np.bool_)
+    search_nodes(
+        i, f + 40.0, f + 80.0, i, i, i, f, f, f + 1.0, f, f, i, f, i + 1, bo | True,
+        i, f, f, 60.0, 1.0, 1.0, 1e-12, 1e-9, i.copy(), i.copy(), f.copy(), f.copy(),
+        f.copy(), f.copy(), i.copy(),
+    )  # fmt: skip
