@@ -89,7 +89,8 @@ def main() -> None:
     out["estimators"] = rows
     print()
     print(
-        "| scenario | p0 | improvement | best cost (s) | best subgoal | nodes | FSS | nearest (cm) |"
+        "| scenario | p0 | improvement | best cost (s) | best subgoal | nodes | FSS"
+        " | nearest (cm) |"
     )
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:

@@ -24,7 +24,7 @@ try:  # pragma: no cover - exercised by the import itself
 except ImportError:  # pragma: no cover
     AVAILABLE = False
 
-    def njit(*args: Any, **kwargs: Any) -> Any:
+    def njit(*args: Any, **kwargs: Any) -> Any:  # type: ignore[no-redef]
         def wrap(f: Any) -> Any:
             return f
 
