@@ -91,3 +91,81 @@ def test_learn_command(capsys, tmp_path) -> None:
     assert doc["training"]["seed"] == 3 and doc["training"]["cases"] == 600
     code, _, _ = run(capsys, "plan", "--model", str(out_file), "--iterations", "1")
     assert code == 0
+
+
+def test_run_json(capsys) -> None:
+    code, out, _ = run(capsys, "run", "--mode", "both", "--seed", "2", "--json")
+    assert code == 0
+    doc = json.loads(out)
+    for key in (
+        "mode", "seed", "width", "route", "t_decide", "t_arrive", "planning_time",
+        "hidden_planning_time", "stopped_planning_time", "nodes", "observations", "cases", "pwa",
+    ):  # fmt: skip
+        assert key in doc
+    assert set(doc["cases"]) == {"1", "2a", "2b", "stop"}
+    assert set(doc["pwa"]) == {"states_predicted", "options_run", "resumed"}
+    assert doc["route"] in ("gate", "detour") and doc["mode"] == "both"
+
+
+def test_run_trace_is_deterministic_and_complete(capsys, tmp_path) -> None:
+    a, b = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
+    for path in (a, b):
+        code, _, _ = run(capsys, "run", "--seed", "5", "--p0", "0.7", "--trace", str(path))
+        assert code == 0
+    assert a.read_bytes() == b.read_bytes()
+    events = [json.loads(line) for line in a.read_text().splitlines()]
+    kinds = {e["event"] for e in events}
+    assert {"plan", "move", "observe", "commit", "decide", "arrive"} <= kinds
+    for e in events:
+        assert {"t", "event", "position"} <= set(e)
+        if e["event"] == "move":
+            assert {"to", "speed", "duration"} <= set(e)
+        if e["event"] == "plan" and e["case"] != "pwa":
+            assert {
+                "iteration",
+                "nodes",
+                "duration",
+                "case",
+                "fss",
+                "best_subgoal",
+                "d_a",
+                "d_all",
+            } <= set(e)
+        if e["event"] == "observe":
+            assert {"measurement", "outcome"} <= set(e)
+
+
+def test_run_compare_and_width(capsys) -> None:
+    code, out, _ = run(capsys, "run", "--compare", "--width", "75")
+    assert code == 0
+    for mode in ("sequential", "awp", "pwa", "both"):
+        assert mode in out
+    code, out, _ = run(capsys, "run", "--compare", "--json", "--width", "30")
+    doc = json.loads(out)
+    assert [t["mode"] for t in doc["trials"]] == ["sequential", "awp", "pwa", "both"]
+    assert all(t["route"] == "detour" and t["width"] == 30.0 for t in doc["trials"])
+    assert doc["trials"][0]["reduction_decide"] == 0.0
+
+
+def test_run_plots(capsys, tmp_path) -> None:
+    plot, timing = tmp_path / "run.png", tmp_path / "timing.png"
+    code, _, _ = run(
+        capsys, "run", "--plot", str(plot), "--timing", str(timing), "--node-time", "0.01"
+    )
+    assert code == 0
+    assert plot.read_bytes()[:4] == b"\x89PNG" and timing.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["run", "--mode", "fast"], "invalid choice"),
+        (["run", "--speed", "-5"], "max_speed must be positive"),
+        (["run", "--width", "-3"], "--width must be a positive"),
+        (["run", "--node-time", "-1"], "node_time must be non-negative"),
+        (["run", "--clock", "sundial"], "invalid choice"),
+    ],
+)
+def test_run_bad_input(capsys, argv: list[str], needle: str) -> None:
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and needle in err and err.count("\n") == 1

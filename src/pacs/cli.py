@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -16,9 +17,11 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from pacs import kernels
+from pacs.gate import GateDomain
 from pacs.improvement import ESTIMATORS, ModelError, learn_model, make_estimator
 from pacs.planner import Planner, SearchSpace
 from pacs.sensing import Belief
+from pacs.sim import CLOCKS, MODES, Trial, reduction, run_trial
 from pacs.world import BUILTIN_SCENARIOS, Scenario, ScenarioError, builtin_text, load_scenario
 
 log = logging.getLogger("pacs")
@@ -38,8 +41,15 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     overrides: dict[str, dict[str, Any]] = {}
     if getattr(args, "p0", None) is not None:
         overrides["gate_width"] = {"p0": args.p0}
+    planner: dict[str, Any] = {}
     if getattr(args, "improvement", None) is not None:
-        overrides["planner"] = {"improvement": args.improvement}
+        planner["improvement"] = args.improvement
+    if getattr(args, "node_time", None) is not None:
+        planner["node_time"] = args.node_time
+    if planner:
+        overrides["planner"] = planner
+    if getattr(args, "speed", None) is not None:
+        overrides["robot"] = {"max_speed": args.speed}
     return s.replace(**overrides) if overrides else s
 
 
@@ -115,6 +125,76 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_trial(t: Trial) -> None:
+    print(
+        f"mode {t.mode}  seed {t.seed}  width {t.width:.3f} cm  route {t.route}\n"
+        f"  decided at {t.t_decide:.3f} s, arrived at {t.t_arrive:.3f} s\n"
+        f"  planning {t.planning_time:.3f} s ({t.nodes} nodes): hidden "
+        f"{t.hidden_planning_time:.3f} s, stopped {t.stopped_planning_time:.3f} s\n"
+        f"  observations at {', '.join(_fmt_point((o[0], o[1])) for o in t.observations) or '-'}\n"
+        f"  AWP cases {t.cases}  PWA {t.pwa}"
+    )
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``pacs run``: one simulated trial (or all four modes with ``--compare``)."""
+    if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
+        raise UsageError("pacs run: --width must be a positive number of cm")
+    s = _scenario(args)
+    domain = GateDomain(s, model=args.model)
+    kernels.warm_up()
+    modes = list(MODES) if args.compare else [args.mode]
+    trials = [run_trial(domain, m, args.seed, args.width, args.clock) for m in modes]
+    main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
+    if args.trace:
+        main_trial.write_trace(args.trace)
+    if args.plot or args.timing:
+        try:
+            from pacs import plotting
+        except ImportError:
+            raise UsageError(
+                "pacs run: --plot/--timing need matplotlib (pip install 'pacs[plotting]')"
+            ) from None
+        if args.plot:
+            plotting.plot_run(s, main_trial, args.plot)
+        if args.timing:
+            plotting.plot_timing(main_trial, args.timing)
+    if args.compare:
+        seq = trials[0]
+        rows = []
+        for t in trials:
+            row = t.summary()
+            row["reduction_decide"] = reduction(seq.t_decide, t.t_decide)
+            row["reduction_arrive"] = reduction(seq.t_arrive, t.t_arrive)
+            rows.append(row)
+        if args.json:
+            print(json.dumps({"scenario": s.name, "p0": s.gate_width.p0, "trials": rows}))
+            return 0
+        print(
+            f"scenario {s.name}  p0 {s.gate_width.p0:g}  seed {args.seed}  "
+            f"width {seq.width:.3f} cm  clock {args.clock}"
+        )
+        print(
+            f"{'mode':<11} {'route':<7} {'t_decide s':>10} {'reduction':>9} {'t_arrive s':>10} "
+            f"{'planning s':>10} {'hidden s':>8} {'stopped s':>9} {'nodes':>7} {'obs':>3}  cases"
+        )
+        for r in rows:
+            c = r["cases"]
+            print(
+                f"{r['mode']:<11} {r['route']:<7} {r['t_decide']:>10.3f} "
+                f"{r['reduction_decide']:>8.2f}% {r['t_arrive']:>10.3f} "
+                f"{r['planning_time']:>10.3f} {r['hidden_planning_time']:>8.3f} "
+                f"{r['stopped_planning_time']:>9.3f} {r['nodes']:>7} {len(r['observations']):>3}  "
+                f"1:{c['1']} 2a:{c['2a']} 2b:{c['2b']} stop:{c['stop']}"
+            )
+        return 0
+    if args.json:
+        print(json.dumps(main_trial.summary()))
+    else:
+        _print_trial(main_trial)
+    return 0
+
+
 def cmd_scenario_show(args: argparse.Namespace) -> int:
     """``pacs scenario show NAME``: a built-in scenario as TOML."""
     sys.stdout.write(builtin_text(args.name))
@@ -166,6 +246,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("run", help="simulate one trial")
+    scenario_opts(p)
+    p.add_argument("--mode", choices=list(MODES), default="both", help="scheduling mode")
+    p.add_argument("--seed", type=int, default=1, help="trial seed")
+    p.add_argument("--width", type=float, help="fix the true gate width (cm)")
+    p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
+    p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
+    p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
+    p.add_argument("--speed", type=float, help="override robot.max_speed (cm/s)")
+    p.add_argument("--node-time", type=float, help="override planner.node_time (s/node)")
+    p.add_argument("--compare", action="store_true", help="run all four modes side by side")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--trace", help="write the event trace as JSON lines")
+    p.add_argument("--plot", help="draw the run (map, FSS, trajectory) to this image")
+    p.add_argument("--timing", help="draw the timing chart to this image")
+    p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("scenario", help="built-in scenarios")
     ssub = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)

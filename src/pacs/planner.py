@@ -700,6 +700,7 @@ class Planner:
         self.nodes_searched = 0
         self.generated = False
         self._table: dict[tuple[int, float, float], tuple[SearchResult, int]] = {}
+        self._root: _Options | None = None
         self._pending: tuple[NDArray[np.intp], SearchResult, NDArray[np.int64]] | None = None
         # Candidates (filled by generate()).
         self.c_sub = np.zeros(0, dtype=np.intp)  # subgoal point index (E for detour)
@@ -786,6 +787,24 @@ class Planner:
         i = self.best_index(x)
         return None if self.c_detour[i] else self.space.point(int(self.c_sub[i]))
 
+    def best_target(self, x: Point) -> Point:
+        """First subgoal ``y*`` of ``fp*`` (``E`` for *detour now*)."""
+        i = self.best_index(x)
+        return (float(self.c_xy[i, 0]), float(self.c_xy[i, 1]))
+
+    def best_is_detour(self, x: Point) -> bool:
+        """Whether ``fp*`` is *detour now*."""
+        return bool(self.c_detour[self.best_index(x)])
+
+    def best_outcomes(self, x: Point) -> list[tuple[int, float, Belief]]:
+        """Predicted undecided outcomes of ``fp*``'s observation: (bin, ``P_j``, ``I_j``)."""
+        i = self.best_index(x)
+        n = self.nodes
+        ids = range(int(self.c_kid0[i]), int(self.c_kid0[i] + self.c_nkid[i]))
+        return [
+            (int(n.bin[k]), float(n.prob[k]), Belief(float(n.a[k]), float(n.b[k]))) for k in ids
+        ]
+
     def new_costs(self, x: Point) -> NDArray[np.float64]:
         """``C_p^new`` of the active candidates (s), in candidate order."""
         c = self.costs(x) - self.improvements()
@@ -831,7 +850,7 @@ class Planner:
             raise RuntimeError("candidates already generated")
         sp = self.space
         lay = sp.layout(self.root)
-        o = sp.options([lay], np.array([self.belief.a]), np.array([self.belief.b]))
+        o = self._root_options()
         k = len(o.pair_z)
         e_idx = sp.entrance_index
         self.c_sub = np.concatenate([[e_idx], o.pair_z]).astype(np.intp)
@@ -863,6 +882,18 @@ class Planner:
         self.nodes_searched += count
         log.debug("generated %d candidates, %d nodes", k + 1, count)
         return count
+
+    def _root_options(self) -> _Options:
+        if self._root is None:
+            lay = self.space.layout(self.root)
+            self._root = self.space.options(
+                [lay], np.array([self.belief.a]), np.array([self.belief.b])
+            )
+        return self._root
+
+    def initial_nodes(self) -> int:
+        """Nodes the initial FSS computation searches (without generating)."""
+        return 1 + int(self._root_options().pair_count.sum())
 
     def _plan_next(self) -> tuple[NDArray[np.intp], SearchResult, NDArray[np.int64]]:
         """Searches the next iteration will make: (open ids, results, counted nodes)."""

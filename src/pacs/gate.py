@@ -1,0 +1,114 @@
+"""The gate world as a scheduling :class:`~pacs.scheduler.Domain` (SPEC §2–3, §9).
+
+Glue between the scenario, the sensing model and the planner on one side and
+the domain-agnostic scheduler and event loop on the other.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from pacs.geometry import Point
+from pacs.improvement import Estimator, make_estimator
+from pacs.planner import Planner, SearchSpace
+from pacs.scheduler import Action, AnytimePlanner, Observation, Prediction, nearest_key
+from pacs.sensing import Belief, Status, classify, measurement_bin, outcomes
+from pacs.world import Scenario
+
+
+class GateDomain:
+    """The gate world of a scenario.
+
+    One :class:`SearchSpace` (with its layout cache) serves every planner, so
+    trials sharing a domain share geometry work.
+
+    Args:
+        scenario: the world.
+        estimator: improvement estimator (default: the scenario's).
+        model: learned-model file for ``learned`` (default: the shipped one).
+    """
+
+    def __init__(
+        self, scenario: Scenario, estimator: Estimator | None = None, model: str | None = None
+    ) -> None:
+        self.scenario = scenario
+        self.space = SearchSpace(scenario)
+        self.estimator = estimator or make_estimator(scenario.planner.improvement, model)
+
+    @property
+    def speed(self) -> float:
+        return self.scenario.robot.max_speed
+
+    @property
+    def min_turning_radius(self) -> float:
+        return self.scenario.robot.min_turning_radius
+
+    @property
+    def observation_time(self) -> float:
+        return self.scenario.sensor.observation_time
+
+    @property
+    def node_time(self) -> float:
+        return self.scenario.planner.node_time
+
+    def start(self) -> Point:
+        return self.scenario.start
+
+    def initial_state(self) -> Belief:
+        return Belief(*self.scenario.prior())
+
+    def draw_truth(self, rng: np.random.Generator, fixed: float | None) -> float:
+        """``W = rng.uniform(a0, b0)``, drawn even when the width is fixed (SPEC §9)."""
+        a0, b0 = self.scenario.prior()
+        w = float(rng.uniform(a0, b0))
+        return w if fixed is None else float(fixed)
+
+    def planner(self, position: Point, state: Any) -> Planner:
+        return Planner(self.space, position, state, self.estimator)
+
+    def action(self, planner: AnytimePlanner, x: Point) -> Action:
+        assert isinstance(planner, Planner)
+        if planner.best_is_detour(x):
+            return Action("commit", self.scenario.detour_entrance, "detour")
+        return Action("observe", planner.best_target(x))
+
+    def predictions(self, planner: AnytimePlanner, x: Point) -> list[Prediction]:
+        assert isinstance(planner, Planner)
+        return [Prediction(j, p, bel) for j, p, bel in planner.best_outcomes(x)]
+
+    def observe(self, at: Point, state: Any, truth: float, u: float) -> Observation:
+        """``M = W + e(y)(2u − 1)``; the planning belief continues from bin ``I_j`` (SPEC §3)."""
+        s = self.scenario
+        e = self.space.error_at(at)
+        m = truth + e * (2.0 * u - 1.0)
+        status = classify(m, e, s.robot.width)
+        if status is Status.PASSABLE:
+            return Observation(m, "pass", route="gate")
+        if status is Status.IMPASSABLE:
+            return Observation(m, "impassable", route="detour")
+        out = outcomes(state, e, s.robot.width, s.planner.granularity)
+        kept = out.bins.tolist()
+        j = measurement_bin(m, e, s.robot.width, s.planner.granularity)
+        if j not in kept:
+            nearest = nearest_key(j, kept)
+            assert nearest is not None, "an undecided belief always keeps a bin"
+            j = nearest
+        lo, hi = out.beliefs[kept.index(j)]
+        return Observation(m, "undecided", key=j, state=Belief(float(lo), float(hi)))
+
+    def route_legs(self, at: Point, route: str) -> list[tuple[Point, float]]:
+        s = self.scenario
+        if route == "gate":
+            legs = [
+                (s.gate, math.dist(at, s.gate)),
+                (s.destination, math.dist(s.gate, s.destination)),
+            ]
+        else:
+            legs = [
+                (s.detour_entrance, math.dist(at, s.detour_entrance)),
+                (s.destination, s.detour_length),
+            ]
+        return [leg for leg in legs if leg[1] > 0.0]

@@ -1,0 +1,198 @@
+"""Figures of a simulated run, drawn from its trace (needs the ``plotting`` extra).
+
+* :func:`plot_run` — the map like the paper's Fig. 10–12: start, gate,
+  destination, detour, the triangle of observation points, the FSS at each
+  decision, the consistent segments, the trajectory marked by what the planner
+  was doing, and the observation points.
+* :func:`plot_timing` — a timing chart like Fig. 6: planning and acting lanes
+  over time, coloured by AWP case and PWA.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch, Polygon
+
+from pacs.geometry import lattice_in_triangle
+from pacs.sim import Trial
+from pacs.world import Scenario
+
+CASE_COLOURS = {
+    "initial": "#7f7f7f",
+    "1": "#2ca02c",
+    "2a": "#ff7f0e",
+    "stop": "#d62728",
+    "pwa": "#1f77b4",
+}
+CASE_LABELS = {
+    "initial": "initial FSS computation (stopped)",
+    "1": "Case 1: refine while moving at v",
+    "2a": "Case 2a: refine while moving slower",
+    "stop": "stop and refine (no consistent motion)",
+    "pwa": "planning while acting",
+}
+
+
+def _plans(trial: Trial) -> list[dict[str, Any]]:
+    return [e for e in trial.events if e["event"] == "plan" and e["case"] != "pwa"]
+
+
+def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
+    """Draw the run on the map and save it to ``path`` (format from the suffix)."""
+    s = scenario
+    fig, ax = plt.subplots(figsize=(7.5, 8.5))
+    tri = Polygon([s.start, s.gate, s.detour_entrance], closed=True, fc="#f4f1e8", ec="#b5a77a")
+    ax.add_patch(tri)
+    grid = lattice_in_triangle(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
+    ax.plot(grid[:, 0], grid[:, 1], ".", color="#c9bf9f", ms=3, zorder=1)
+    # Routes: the gate route and the detour corridor (drawn schematically).
+    ax.plot(*zip(s.gate, s.destination, strict=True), "-", color="#444", lw=1)
+    ex, ey = s.detour_entrance
+    dx, dy = s.destination
+    ax.plot([ex, ex + 60, ex + 60, dx + 60, dx], [ey, ey, dy + 40, dy + 40, dy], ":", color="#444")
+    ax.annotate(
+        f"detour corridor ({s.detour_length:g} cm)",
+        (ex + 60, (ey + dy) / 2),
+        fontsize=8,
+        rotation=90,
+        ha="left",
+        va="center",
+    )
+    for name, p, mk in (
+        ("start", s.start, "o"),
+        ("gate", s.gate, "s"),
+        ("destination", s.destination, "*"),
+        ("detour entrance", s.detour_entrance, "D"),
+    ):
+        ax.plot(*p, mk, color="black", ms=8, zorder=5)
+        ax.annotate(name, p, textcoords="offset points", xytext=(6, -12), fontsize=8)
+    # FSS at each decision and the consistent segments.
+    plans = _plans(trial)
+    cmap = plt.get_cmap("viridis")
+    n = max(len(plans), 1)
+    for i, ev in enumerate(plans):
+        shade = cmap(i / max(n - 1, 1))
+        fss = ev["fss"]
+        if fss:
+            xs, ys = zip(*fss, strict=True)
+            ax.scatter(xs, ys, s=28, facecolors="none", edgecolors=[shade], lw=1.0, zorder=3)
+        if ev["d_a"] > 0:
+            x0, y0 = ev["position"]
+            bx, by = ev["best_subgoal"]
+            length = math.hypot(bx - x0, by - y0)
+            f = ev["d_a"] / length if length else 0.0
+            ax.plot(
+                [x0, x0 + f * (bx - x0)],
+                [y0, y0 + f * (by - y0)],
+                "-",
+                color=shade,
+                lw=6,
+                alpha=0.25,
+                solid_capstyle="butt",
+                zorder=2,
+            )
+    # Trajectory, marked by what the planner was doing.
+    moves = [e for e in trial.events if e["event"] == "move"]
+    for mv in moves:
+        (x0, y0), (x1, y1) = mv["position"], mv["to"]
+        if mv.get("route") == "detour" and mv["to"] == list(s.destination):
+            continue  # the corridor, drawn above
+        if mv.get("planning"):
+            plan = next(p for p in reversed(plans) if p["t"] == mv["t"])
+            col, lw = CASE_COLOURS[plan["case"]], 3.0
+        elif mv.get("route"):
+            col, lw = "#9467bd", 1.8
+        else:
+            col, lw = "black", 1.8
+        ax.plot([x0, x1], [y0, y1], "-", color=col, lw=lw, zorder=4)
+    for ev in trial.events:
+        if ev["event"] == "observe":
+            ax.plot(*ev["position"], "X", color="#e377c2", ms=11, mec="black", zorder=6)
+            ax.annotate(
+                f"M={ev['measurement']:.1f} ({ev['outcome']})",
+                ev["position"],
+                textcoords="offset points",
+                xytext=(8, 4),
+                fontsize=8,
+            )
+        if ev["event"] == "plan" and ev["case"] in ("stop", "initial"):
+            ax.plot(*ev["position"], "o", color=CASE_COLOURS[ev["case"]], ms=5, zorder=6)
+    handles = [
+        Line2D([], [], color=CASE_COLOURS["1"], lw=3, label="moving while refining (Case 1)"),
+        Line2D([], [], color=CASE_COLOURS["2a"], lw=3, label="moving slower (Case 2a)"),
+        Line2D([], [], color="black", lw=1.8, label="executing fp* (to the observation point)"),
+        Line2D([], [], color="#9467bd", lw=1.8, label="route decided"),
+        Line2D([], [], color="gray", lw=6, alpha=0.3, label="consistent segment (D_a*)"),
+        Line2D([], [], ls="none", marker="o", mfc="none", mec=cmap(0.5), label="FSS (by decision)"),
+        Line2D([], [], ls="none", marker="X", color="#e377c2", mec="black", label="observation"),
+        Line2D([], [], ls="none", marker="o", color=CASE_COLOURS["stop"], label="stopped to plan"),
+    ]
+    ax.legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    ax.set_title(
+        f"{s.name}, p0 = {s.gate_width.p0:g}, mode {trial.mode}, seed {trial.seed}: "
+        f"W = {trial.width:.1f} cm, route {trial.route}, decided at {trial.t_decide:.1f} s",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_timing(trial: Trial, path: str | Path, until: float | None = None) -> None:
+    """Timing chart: planning lane and acting lane over time (Fig. 6), to ``path``.
+
+    Args:
+        trial: the run.
+        path: output image.
+        until: end of the time axis (default: the decision time plus 5 %).
+    """
+    end = until if until is not None else trial.t_decide * 1.05
+    fig, ax = plt.subplots(figsize=(10, 3.2))
+    lanes = {"planning": 1.0, "acting": 0.0}
+    for ev in trial.events:
+        if ev["event"] == "plan":
+            ax.broken_barh(
+                [(ev["t"], max(ev["duration"], end * 1e-3))],
+                (lanes["planning"] - 0.35, 0.7),
+                color=CASE_COLOURS[ev["case"]],
+            )
+        elif ev["event"] == "move":
+            col = "#9467bd" if ev.get("route") else ("#8fd18f" if ev.get("planning") else "#555")
+            ax.broken_barh([(ev["t"], ev["duration"])], (lanes["acting"] - 0.35, 0.7), color=col)
+        elif ev["event"] == "observe":
+            ax.broken_barh(
+                [(ev["t"], ev["duration"])], (lanes["acting"] - 0.35, 0.7), color="#e377c2"
+            )
+        elif ev["event"] == "decide":
+            ax.axvline(ev["t"], color="black", ls="--", lw=1)
+            ax.annotate(f"route decided ({ev['route']})", (ev["t"], 1.45), fontsize=8, ha="right")
+    ax.set_yticks(list(lanes.values()), list(lanes))
+    ax.set_ylim(-0.6, 1.6)
+    ax.set_xlim(0, end)
+    ax.set_xlabel("time (s)")
+    handles = [Patch(color=c, label=CASE_LABELS[k]) for k, c in CASE_COLOURS.items()] + [
+        Patch(color="#8fd18f", label="moving while planning"),
+        Patch(color="#555", label="moving to observe"),
+        Patch(color="#e377c2", label="observing"),
+        Patch(color="#9467bd", label="driving the decided route"),
+    ]
+    ax.legend(handles=handles, fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.3))
+    ax.set_title(
+        f"mode {trial.mode}, seed {trial.seed}: planning {trial.planning_time:.2f} s, "
+        f"hidden {trial.hidden_planning_time:.2f} s, stopped {trial.stopped_planning_time:.2f} s",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

@@ -1,0 +1,468 @@
+"""Parallel scheduling of planning and action (SPEC §6–7).
+
+*Acting while planning* (AWP): at the end of each planning iteration the
+scheduler decides between Case 1 (refine while moving at full speed inside the
+consistent action space), Case 2a (refine while moving slower, or standing
+still, because the consistent segment is short but refining is still worth the
+loss) and Case 2b (stop refining and execute the best plan).
+
+*Planning while acting* (PWA): while the robot moves to and observes at the
+chosen point, plan ahead for the predicted undecided outcomes, choosing which
+planning options to run by an exact 0-1 knapsack.
+
+The scheduler sees planners and domains only through the small protocols
+below, so another domain can plug in without touching this module.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Hashable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.consistency import consistent_distance
+from pacs.geometry import Point
+
+#: Slack when comparing planning work with the time left (s, SPEC §7).
+FIT_TOL = 1e-12
+#: Knapsack values closer than this are ties (SPEC §7).
+VALUE_TOL = 1e-12
+#: Above this many options the knapsack is solved by dynamic programming.
+BRUTE_FORCE_MAX = 20
+
+
+class AnytimePlanner(Protocol):
+    """What the scheduler needs from an anytime planner (one planning problem)."""
+
+    def initial_nodes(self) -> int:
+        """Nodes the initial FSS computation will search."""
+        ...
+
+    def generate(self) -> int:
+        """Initial FSS computation; returns nodes searched."""
+        ...
+
+    def iterate(self) -> int:
+        """One refinement iteration; returns nodes searched."""
+        ...
+
+    def prune(self, x: Point) -> int:
+        """Drop candidates that cannot beat the best one; robot at ``x``."""
+        ...
+
+    def has_open(self) -> bool:
+        """Whether refinement can still change any active candidate."""
+        ...
+
+    def next_nodes(self) -> int:
+        """Nodes the next iteration will search (exact)."""
+        ...
+
+    def fss(self) -> NDArray[np.float64]:
+        """First subgoals of the active candidates, ``(n, 2)``."""
+        ...
+
+    def best_target(self, x: Point) -> Point:
+        """First subgoal ``y*`` of the best plan ``fp*``."""
+        ...
+
+    def best_cost(self, x: Point) -> float:
+        """``C_fp*`` with the robot at ``x`` (s)."""
+        ...
+
+    def min_new_cost(self, x: Point) -> float:
+        """``min_p C_p^new`` with the robot at ``x`` (s)."""
+        ...
+
+
+class PlanningClock(Protocol):
+    """How long planning takes: modelled (``τ·nodes``) or measured."""
+
+    def predict(self, nodes: int) -> float:
+        """Predicted duration (s) of work of ``nodes`` nodes: ``C_all^exp``."""
+        ...
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        """Run planning ``work``; return (nodes searched, duration in s)."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """The AWP decision at the end of an iteration (SPEC §6).
+
+    Attributes:
+        case: ``"1"``, ``"2a"``, ``"stop"`` (2a without consistent motion),
+            ``"2b"`` (execute ``fp*``) or ``"done"`` (no open nodes: execute ``fp*``).
+        target: ``y*``, the first subgoal of ``fp*`` (cm).
+        d_a: ``D_a*`` (cm).
+        d_all: ``D_all = v·C_all^exp`` (cm).
+        t_exp: ``C_all^exp`` (s).
+        speed: speed during the next iteration (cm/s).
+        best_cost: ``C_fp*`` (s).
+        min_new_cost: ``C_p*^new`` (s).
+        fss: the FSS the decision is consistent with.
+    """
+
+    case: str
+    target: Point
+    d_a: float
+    d_all: float
+    t_exp: float
+    speed: float
+    best_cost: float
+    min_new_cost: float
+    fss: NDArray[np.float64]
+
+    @property
+    def refines(self) -> bool:
+        """Whether the planner runs another iteration."""
+        return self.case in ("1", "2a", "stop")
+
+
+def decide(
+    planner: AnytimePlanner,
+    x: Point,
+    *,
+    awp: bool,
+    speed: float,
+    r_min: float,
+    t_exp: float,
+) -> Decision:
+    """Case 1 / 2a / 2b of SPEC §6 (sequential mode: ``awp=False``, so ``D_a* = 0``).
+
+    Args:
+        planner: a pruned planner.
+        x: robot position (cm).
+        awp: whether motion consistent with the FSS is allowed.
+        speed: maximum speed ``v`` (cm/s).
+        r_min: minimum turning radius of the consistency criterion (cm).
+        t_exp: predicted duration ``C_all^exp`` of the next iteration (s).
+    """
+    fss = planner.fss()
+    target = planner.best_target(x)
+    c_fp = planner.best_cost(x)
+    c_new = planner.min_new_cost(x)
+    if not planner.has_open():
+        return Decision("done", target, 0.0, 0.0, 0.0, 0.0, c_fp, c_new, fss)
+    d_a = consistent_distance(x, target, fss, r_min) if awp else 0.0
+    d_all = speed * t_exp
+    if d_all <= d_a:
+        return Decision("1", target, d_a, d_all, t_exp, speed, c_fp, c_new, fss)
+    loss = (d_all - d_a) / speed
+    if c_new + loss <= c_fp:
+        case = "2a" if d_a > 0.0 else "stop"
+        return Decision(case, target, d_a, d_all, t_exp, d_a / t_exp, c_fp, c_new, fss)
+    return Decision("2b", target, d_a, d_all, t_exp, 0.0, c_fp, c_new, fss)
+
+
+@dataclass(frozen=True, slots=True)
+class Action:
+    """What executing ``fp*`` means in a domain.
+
+    Attributes:
+        kind: ``"observe"`` (move to ``target`` and observe) or ``"commit"``
+            (the route is decided now, e.g. *detour now*).
+        target: the first subgoal ``y*`` (cm).
+        route: the route committed to, for ``"commit"``.
+    """
+
+    kind: str
+    target: Point
+    route: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """The result of a real observation.
+
+    Attributes:
+        measurement: the value measured.
+        outcome: ``"pass"``, ``"impassable"`` or ``"undecided"``.
+        key: for undecided outcomes, the predicted outcome it falls in.
+        state: the planning state after it (undecided only).
+        route: the route decided (decided outcomes only).
+    """
+
+    measurement: float
+    outcome: str
+    key: int | None = None
+    state: Hashable | None = None
+    route: str | None = None
+
+
+class Domain(Protocol):
+    """What the event loop needs from a world (the gate world is one)."""
+
+    @property
+    def speed(self) -> float:
+        """Maximum speed ``v`` (cm/s)."""
+        ...
+
+    @property
+    def min_turning_radius(self) -> float:
+        """``r_min`` of the consistency criterion (cm)."""
+        ...
+
+    @property
+    def observation_time(self) -> float:
+        """Duration of one observation (s)."""
+        ...
+
+    @property
+    def node_time(self) -> float:
+        """Modelled planning time per node ``τ`` (s)."""
+        ...
+
+    def start(self) -> Point:
+        """The robot's start position."""
+        ...
+
+    def initial_state(self) -> Hashable:
+        """The planning state at the start (the prior belief)."""
+        ...
+
+    def draw_truth(self, rng: np.random.Generator, fixed: float | None) -> float:
+        """Draw the hidden truth (first use of ``rng``); ``fixed`` replaces the draw."""
+        ...
+
+    def planner(self, position: Point, state: Any) -> AnytimePlanner:
+        """A fresh planner for the problem (position, state)."""
+        ...
+
+    def action(self, planner: AnytimePlanner, x: Point) -> Action:
+        """What executing the planner's best plan means, robot at ``x``."""
+        ...
+
+    def predictions(self, planner: AnytimePlanner, x: Point) -> list[Prediction]:
+        """Predicted undecided outcomes of the best plan's observation."""
+        ...
+
+    def observe(self, at: Point, state: Any, truth: float, u: float) -> Observation:
+        """A real observation at ``at`` with the uniform draw ``u``."""
+        ...
+
+    def route_legs(self, at: Point, route: str) -> list[tuple[Point, float]]:
+        """The legs (end point, length in cm) of a decided route to the destination."""
+        ...
+
+
+# -- the 0-1 knapsack ------------------------------------------------------------
+
+
+def knapsack(
+    values: Sequence[float],
+    times: Sequence[float],
+    nodes: Sequence[int],
+    keys: Sequence[int],
+    capacity: float,
+) -> list[int]:
+    """Exact 0-1 knapsack over planning options (SPEC §7).
+
+    Maximise ``Σ values_i w_i`` subject to ``Σ times_i w_i ≤ capacity`` (with
+    slack ``FIT_TOL``). Values within ``VALUE_TOL`` tie; ties go to fewer total
+    nodes, then to the smaller sorted list of ``keys``. Up to
+    :data:`BRUTE_FORCE_MAX` options every subset is enumerated (vectorised);
+    beyond, a dynamic programme over integer node counts is used, exact in value
+    when times are proportional to nodes.
+
+    Returns:
+        Indices of the chosen options, ascending.
+    """
+    n = len(values)
+    if n == 0:
+        return []
+    v = np.asarray(values, dtype=float)
+    t = np.asarray(times, dtype=float)
+    w = np.asarray(nodes, dtype=np.int64)
+    if n > BRUTE_FORCE_MAX:
+        return _knapsack_dp(v, t, w, capacity)
+    masks = np.arange(1 << n, dtype=np.int64)
+    bits = ((masks[:, None] >> np.arange(n)) & 1).astype(bool)
+    tot_t = bits @ t
+    ok = tot_t <= capacity + FIT_TOL
+    val = np.where(ok, bits @ v, -np.inf)
+    best = float(val.max())
+    tied = np.flatnonzero(val >= best - VALUE_TOL)
+    tot_n = bits[tied] @ w
+    tied = tied[tot_n == tot_n.min()]
+
+    def sorted_keys(mask: int) -> list[int]:
+        return sorted(int(keys[i]) for i in range(n) if mask >> i & 1)
+
+    chosen = min(tied.tolist(), key=sorted_keys)
+    return [i for i in range(n) if chosen >> i & 1]
+
+
+def _knapsack_dp(
+    v: NDArray[np.float64], t: NDArray[np.float64], w: NDArray[np.int64], capacity: float
+) -> list[int]:
+    """Dynamic programme over node counts (large instances); ties by fewer nodes."""
+    per_node = t.sum() / max(int(w.sum()), 1)
+    cap = math.floor((capacity + FIT_TOL) / per_node) if per_node > 0 else int(w.sum())
+    cap = min(cap, int(w.sum()))
+    best = np.full(cap + 1, -np.inf)
+    best[0] = 0.0
+    take = np.zeros((len(v), cap + 1), dtype=bool)
+    for i in range(len(v)):
+        wi = int(w[i])
+        cand = np.full(cap + 1, -np.inf)
+        if wi <= cap:
+            cand[wi:] = best[: cap + 1 - wi] + v[i]
+        better = cand > best + VALUE_TOL
+        take[i] = better
+        best = np.where(better, cand, best)
+    top = float(best.max())
+    c = int(np.flatnonzero(best >= top - VALUE_TOL)[0])
+    chosen = []
+    for i in range(len(v) - 1, -1, -1):
+        if take[i, c]:
+            chosen.append(i)
+            c -= int(w[i])
+    return sorted(chosen)
+
+
+# -- planning while acting ---------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Prediction:
+    """A predicted undecided outcome of the observation being executed.
+
+    Attributes:
+        key: the outcome's identity (the bin index ``j``).
+        probability: ``P_j``.
+        state: the planning state after it (the belief ``I_j``).
+    """
+
+    key: int
+    probability: float
+    state: Hashable
+
+
+@dataclass(frozen=True, slots=True)
+class PwaStep:
+    """One piece of work done while acting (for the trace)."""
+
+    offset: float  # start, seconds after the action began
+    key: int
+    level: int  # 0: initial FSS computation, k: k-th iteration
+    nodes: int
+    duration: float
+
+
+@dataclass
+class PwaResult:
+    """What planning while acting prepared."""
+
+    planners: dict[int, AnytimePlanner] = field(default_factory=dict)
+    steps: list[PwaStep] = field(default_factory=list)
+    nodes: int = 0
+    time_used: float = 0.0
+    options_run: int = 0
+    states_predicted: int = 0
+
+
+def plan_while_acting(
+    predictions: Sequence[Prediction],
+    make_planner: Callable[[Any], AnytimePlanner],
+    position: Point,
+    budget: float,
+    clock: PlanningClock,
+) -> PwaResult:
+    """Plan ahead for predicted outcomes within ``budget`` seconds (SPEC §7).
+
+    1. Generate the initial candidates of each predicted state in decreasing
+       probability (rounded to 12 decimals; ties by key), stopping at the first
+       that does not fit; prune each with the robot at ``position``.
+    2. Repeat: the planning options are one iteration of each generated planner
+       that still has open nodes, option ``j`` taking ``t_j = C_all^exp`` and
+       worth ``P_j·t_j``; drop those that do not fit; run all if they fit
+       together, else the exact knapsack's choice; subtract the time used.
+
+    Args:
+        predictions: the predicted undecided outcomes.
+        make_planner: builds the planner of a predicted state.
+        position: where the robot will be when the outcome is known (``y*``).
+        budget: ``T_pwa`` (s).
+        clock: the planning clock.
+    """
+    res = PwaResult(states_predicted=len(predictions))
+    remaining = budget
+    prob = {p.key: p.probability for p in predictions}
+    order = sorted(predictions, key=lambda p: (-round(p.probability, 12), p.key))
+    for pred in order:
+        planner = make_planner(pred.state)
+        if clock.predict(planner.initial_nodes()) > remaining + FIT_TOL:
+            break
+        nodes, dur = clock.run(planner.generate)
+        planner.prune(position)
+        res.steps.append(PwaStep(budget - remaining, pred.key, 0, nodes, dur))
+        res.planners[pred.key] = planner
+        res.nodes += nodes
+        remaining -= dur
+    levels = dict.fromkeys(res.planners, 0)
+    while True:
+        opts = []
+        for key, planner in res.planners.items():
+            if not planner.has_open():
+                continue
+            n = planner.next_nodes()
+            t = clock.predict(n)
+            if t <= remaining + FIT_TOL:
+                opts.append((key, n, t))
+        if not opts:
+            break
+        if sum(o[2] for o in opts) <= remaining + FIT_TOL:
+            chosen = opts
+        else:
+            pick = knapsack(
+                [prob[k] * t for k, _, t in opts],
+                [t for _, _, t in opts],
+                [n for _, n, _ in opts],
+                [k for k, _, _ in opts],
+                remaining,
+            )
+            chosen = [opts[i] for i in pick]
+        chosen.sort(key=lambda o: (-round(prob[o[0]], 12), o[0]))
+        for key, _, _ in chosen:
+            planner = res.planners[key]
+            nodes, dur = clock.run(planner.iterate)
+            planner.prune(position)
+            levels[key] += 1
+            res.steps.append(PwaStep(budget - remaining, key, levels[key], nodes, dur))
+            res.nodes += nodes
+            res.options_run += 1
+            remaining -= dur
+        if remaining < -FIT_TOL:  # a measured run overran its prediction
+            break
+    res.time_used = budget - remaining
+    return res
+
+
+def nearest_key(key: int, keys: Sequence[int]) -> int | None:
+    """The kept outcome nearest to ``key`` (the lower one on ties)."""
+    if not keys:
+        return None
+    return min(keys, key=lambda k: (abs(k - key), k))
+
+
+__all__ = [
+    "Action",
+    "AnytimePlanner",
+    "Decision",
+    "Domain",
+    "Observation",
+    "PlanningClock",
+    "Prediction",
+    "PwaResult",
+    "PwaStep",
+    "decide",
+    "knapsack",
+    "nearest_key",
+    "plan_while_acting",
+]

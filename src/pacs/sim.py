@@ -1,0 +1,365 @@
+"""Discrete-event simulation of a trial: modes, clocks, metrics and trace (SPEC §8–9).
+
+The event loop is domain-agnostic: it drives an
+:class:`~pacs.scheduler.AnytimePlanner` of a :class:`~pacs.scheduler.Domain`
+with the AWP decision of :func:`~pacs.scheduler.decide` and the PWA schedule of
+:func:`~pacs.scheduler.plan_while_acting`. Time is modelled (``τ·nodes``) by
+default, so a seed fixes the whole trial: the same seed gives the same trace,
+byte for byte.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pacs.consistency import along
+from pacs.geometry import Point
+from pacs.scheduler import AnytimePlanner, Domain, PlanningClock, decide, plan_while_acting
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class Mode:
+    """Which parallelism is on."""
+
+    awp: bool  # acting while planning
+    pwa: bool  # planning while acting
+
+
+#: Modes of SPEC §8, feeding the CLI.
+MODES: dict[str, Mode] = {
+    "sequential": Mode(awp=False, pwa=False),
+    "awp": Mode(awp=True, pwa=False),
+    "pwa": Mode(awp=False, pwa=True),
+    "both": Mode(awp=True, pwa=True),
+}
+
+
+class ModelledClock:
+    """Planning takes ``τ`` seconds per node searched (SPEC §9)."""
+
+    def __init__(self, node_time: float) -> None:
+        self.node_time = node_time
+
+    def predict(self, nodes: int) -> float:
+        return self.node_time * nodes
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        nodes = work()
+        return nodes, self.node_time * nodes
+
+
+class MeasuredClock:
+    """Planning takes the compute time it really takes.
+
+    ``τ`` for predictions is the observed compute time per node so far (a
+    running estimate), starting from the scenario's ``node_time``.
+    """
+
+    def __init__(self, node_time: float) -> None:
+        self.node_time = node_time
+        self.seconds = 0.0
+        self.nodes = 0
+
+    def predict(self, nodes: int) -> float:
+        tau = self.seconds / self.nodes if self.nodes else self.node_time
+        return tau * nodes
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        t0 = time.perf_counter()
+        nodes = work()
+        dt = time.perf_counter() - t0
+        self.seconds += dt
+        self.nodes += nodes
+        return nodes, dt
+
+
+#: Planning clocks, feeding the CLI: name → factory(node_time).
+CLOCKS: dict[str, Callable[[float], PlanningClock]] = {
+    "modelled": ModelledClock,
+    "measured": MeasuredClock,
+}
+
+CASES = ("1", "2a", "2b", "stop")
+
+
+@dataclass
+class Trial:
+    """Metrics and trace of one trial (SPEC §9). Times in s, positions in cm."""
+
+    mode: str
+    seed: int
+    width: float
+    route: str = ""
+    t_decide: float = math.nan
+    t_arrive: float = math.nan
+    planning_time: float = 0.0
+    hidden_planning_time: float = 0.0
+    stopped_planning_time: float = 0.0
+    nodes: int = 0
+    observations: list[list[float]] = field(default_factory=list)
+    cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CASES, 0))
+    pwa: dict[str, int] = field(
+        default_factory=lambda: {"states_predicted": 0, "options_run": 0, "resumed": 0}
+    )
+    events: list[dict[str, Any]] = field(default_factory=list, repr=False)
+
+    def summary(self) -> dict[str, Any]:
+        """Every metric (the ``pacs run --json`` object), without the trace."""
+        return {
+            "mode": self.mode,
+            "seed": self.seed,
+            "width": self.width,
+            "route": self.route,
+            "t_decide": self.t_decide,
+            "t_arrive": self.t_arrive,
+            "planning_time": self.planning_time,
+            "hidden_planning_time": self.hidden_planning_time,
+            "stopped_planning_time": self.stopped_planning_time,
+            "nodes": self.nodes,
+            "observations": self.observations,
+            "cases": dict(self.cases),
+            "pwa": dict(self.pwa),
+        }
+
+    def trace_lines(self) -> list[str]:
+        """The trace as JSON lines (deterministic)."""
+        return [json.dumps(ev) for ev in self.events]
+
+    def write_trace(self, path: str | Path) -> None:
+        Path(path).write_text("".join(line + "\n" for line in self.trace_lines()), "utf-8")
+
+
+def _pt(p: Point) -> list[float]:
+    return [float(p[0]), float(p[1])]
+
+
+class _Run:
+    """Mutable state of one trial (the only stateful part of the simulation)."""
+
+    def __init__(self, domain: Domain, mode: Mode, clock: PlanningClock, trial: Trial) -> None:
+        self.d = domain
+        self.mode = mode
+        self.clock = clock
+        self.trial = trial
+        self.t = 0.0
+        self.x = domain.start()
+
+    def emit(self, event: str, **fields: Any) -> None:
+        ev: dict[str, Any] = {"t": self.t, "event": event, "position": _pt(self.x)}
+        ev.update(fields)
+        self.trial.events.append(ev)
+
+    def move(self, to: Point, speed: float, duration: float, **extra: Any) -> None:
+        self.emit("move", to=_pt(to), speed=speed, duration=duration, **extra)
+
+    def plan_step(self, work: Callable[[], int]) -> tuple[int, float]:
+        nodes, dur = self.clock.run(work)
+        self.trial.nodes += nodes
+        self.trial.planning_time += dur
+        return nodes, dur
+
+    def refine(self, planner: AnytimePlanner) -> None:
+        """AWP loop: iterate while Case 1 / 2a / stop says so (SPEC §6)."""
+        d = self.d
+        iteration = 0
+        while True:
+            planner.prune(self.x)
+            t_exp = self.clock.predict(planner.next_nodes()) if planner.has_open() else 0.0
+            dec = decide(
+                planner,
+                self.x,
+                awp=self.mode.awp,
+                speed=d.speed,
+                r_min=d.min_turning_radius,
+                t_exp=t_exp,
+            )
+            if not dec.refines:
+                if dec.case == "2b":
+                    self.trial.cases["2b"] += 1
+                self.last = dec
+                return
+            iteration += 1
+            self.trial.cases[dec.case] += 1
+            start = self.x
+            nodes, dur = self.plan_step(planner.iterate)
+            self.emit(
+                "plan",
+                iteration=iteration,
+                nodes=nodes,
+                duration=dur,
+                case=dec.case,
+                fss=[_pt(q) for q in dec.fss.tolist()],
+                best_subgoal=_pt(dec.target),
+                d_a=dec.d_a,
+                d_all=dec.d_all,
+                predicted=dec.t_exp,
+                best_cost=dec.best_cost,
+            )
+            moved = min(dec.speed * dur, dec.d_a) if dec.speed > 0.0 else 0.0
+            moving = moved / dec.speed if moved > 0.0 else 0.0
+            if moved > 0.0:
+                end = along(start, dec.target, moved)
+                self.move(end, dec.speed, moving, planning=True)
+                self.x = end
+            self.trial.hidden_planning_time += moving
+            self.trial.stopped_planning_time += dur - moving
+            self.t += dur
+
+    def run(self, rng: np.random.Generator, fixed_width: float | None) -> Trial:
+        d = self.d
+        tr = self.trial
+        truth = d.draw_truth(rng, fixed_width)
+        tr.width = truth
+        state = d.initial_state()
+        planner: AnytimePlanner | None = None
+        while True:
+            if planner is None:
+                planner = d.planner(self.x, state)
+                nodes, dur = self.plan_step(planner.generate)
+                planner.prune(self.x)
+                self.emit(
+                    "plan",
+                    iteration=0,
+                    nodes=nodes,
+                    duration=dur,
+                    case="initial",
+                    fss=[_pt(q) for q in planner.fss().tolist()],
+                    best_subgoal=_pt(planner.best_target(self.x)),
+                    d_a=0.0,
+                    d_all=0.0,
+                    predicted=dur,
+                    best_cost=planner.best_cost(self.x),
+                )
+                tr.stopped_planning_time += dur
+                self.t += dur
+            self.refine(planner)
+            dec = self.last
+            action = d.action(planner, self.x)
+            self.emit(
+                "commit",
+                action=action.kind,
+                subgoal=_pt(action.target),
+                case=dec.case,
+                cost=dec.best_cost,
+                fss=[_pt(q) for q in dec.fss.tolist()],
+            )
+            if action.kind == "commit":
+                assert action.route is not None
+                self.finish(action.route)
+                return tr
+            y = action.target
+            leg = math.dist(self.x, y) / d.speed
+            budget = leg + d.observation_time
+            prepared: dict[int, AnytimePlanner] = {}
+            overrun = 0.0
+            if self.mode.pwa:
+                t0 = self.t
+                res = plan_while_acting(
+                    d.predictions(planner, self.x),
+                    functools.partial(d.planner, y),
+                    y,
+                    budget,
+                    self.clock,
+                )
+                for st in res.steps:
+                    tr.events.append(
+                        {
+                            "t": t0 + st.offset,
+                            "event": "plan",
+                            "position": _pt(self.x),
+                            "iteration": st.level,
+                            "nodes": st.nodes,
+                            "duration": st.duration,
+                            "case": "pwa",
+                            "state": st.key,
+                        }
+                    )
+                tr.nodes += res.nodes
+                tr.planning_time += res.time_used
+                tr.hidden_planning_time += min(res.time_used, budget)
+                overrun = max(0.0, res.time_used - budget)
+                tr.stopped_planning_time += overrun
+                tr.pwa["states_predicted"] += res.states_predicted
+                tr.pwa["options_run"] += res.options_run
+                prepared = res.planners
+            if leg > 0.0:
+                self.move(y, d.speed, leg)
+                self.t += leg
+                self.x = y
+            tr.observations.append(_pt(y))
+            obs = d.observe(y, state, truth, float(rng.uniform()))
+            self.emit(
+                "observe",
+                duration=d.observation_time,
+                measurement=obs.measurement,
+                outcome=obs.outcome,
+                bin=obs.key,
+            )
+            self.t += d.observation_time + overrun
+            if obs.route is not None:
+                self.finish(obs.route)
+                return tr
+            state = obs.state
+            planner = prepared.get(obs.key) if obs.key is not None else None
+            if planner is not None:
+                tr.pwa["resumed"] += 1
+
+    def finish(self, route: str) -> None:
+        """The route is decided: record it and drive to the destination."""
+        tr = self.trial
+        tr.route = route
+        tr.t_decide = self.t
+        self.emit("decide", route=route)
+        for end, length in self.d.route_legs(self.x, route):
+            dur = length / self.d.speed
+            self.move(end, self.d.speed, dur, route=route)
+            self.t += dur
+            self.x = end
+        tr.t_arrive = self.t
+        self.emit("arrive", route=route)
+
+
+def run_trial(
+    domain: Domain,
+    mode: str = "both",
+    seed: int = 1,
+    width: float | None = None,
+    clock: str = "modelled",
+) -> Trial:
+    """Simulate one trial of ``domain`` in ``mode`` with ``rng = default_rng(seed)``.
+
+    Args:
+        domain: the world (e.g. :class:`pacs.gate.GateDomain`).
+        mode: a key of :data:`MODES`.
+        seed: trial seed; the same seed gives the same draws in every mode.
+        width: fix the true gate width (the draw is made and replaced).
+        clock: a key of :data:`CLOCKS`.
+    """
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
+    if clock not in CLOCKS:
+        raise ValueError(f"unknown clock {clock!r} (choose from {', '.join(CLOCKS)})")
+    rng = np.random.default_rng(seed)
+    trial = Trial(mode=mode, seed=seed, width=math.nan)
+    run = _Run(domain, MODES[mode], CLOCKS[clock](domain.node_time), trial)
+    run.run(rng, width)
+    # Planning-while-acting steps overlap the move they hide behind: order by time.
+    trial.events.sort(key=lambda ev: ev["t"])
+    return trial
+
+
+def reduction(t_seq: float, t_mode: float) -> float:
+    """Reduction (%) of ``t_mode`` over the sequential ``t_seq``: ``100 (t_seq − t)/t_seq``."""
+    return 100.0 * (t_seq - t_mode) / t_seq

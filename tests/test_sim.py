@@ -1,0 +1,154 @@
+"""SPEC §6–9 end to end: invariants of simulated trials in every mode."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pacs import load_scenario
+from pacs.consistency import is_consistent
+from pacs.gate import GateDomain
+from pacs.sim import MODES, run_trial
+
+_DOMAINS: dict[tuple[float, float, float], GateDomain] = {}
+
+
+def domain(p0: float = 0.4, speed: float = 5.0, node_time: float = 5e-4) -> GateDomain:
+    key = (p0, speed, node_time)
+    if key not in _DOMAINS:
+        s = load_scenario().replace(
+            gate_width={"p0": p0}, robot={"max_speed": speed}, planner={"node_time": node_time}
+        )
+        _DOMAINS[key] = GateDomain(s)
+    return _DOMAINS[key]
+
+
+def check_invariants(d: GateDomain, t) -> None:
+    s = d.scenario
+    v = s.robot.max_speed
+    evs = t.events
+    times = [e["t"] for e in evs]
+    assert times == sorted(times), "the clock never goes back"
+    assert all(e.get("duration", 0.0) >= 0 for e in evs)
+    for e in evs:
+        if e["event"] == "move":
+            assert e["speed"] <= v + 1e-12
+            length = math.dist(e["position"], e["to"])
+            if e.get("route") != "detour" or e["to"] != list(s.destination):
+                assert length == pytest.approx(e["speed"] * e["duration"], abs=1e-6)
+    plans = [e for e in evs if e["event"] == "plan" and e["case"] not in ("initial", "pwa")]
+    moves_while_planning = [e for e in evs if e["event"] == "move" and e.get("planning")]
+    if not MODES[t.mode].awp:
+        assert not moves_while_planning, "without AWP the robot stands still while planning"
+        assert t.cases["1"] + t.cases["2a"] == 0 or s.planner.node_time == 0
+    for mv in moves_while_planning:
+        plan = next(p for p in reversed(plans) if p["t"] == mv["t"])
+        assert math.dist(mv["position"], mv["to"]) <= plan["d_a"] + 1e-9
+        u = np.subtract(plan["best_subgoal"], mv["position"])
+        u = tuple(u / np.linalg.norm(u))
+        assert is_consistent(tuple(mv["to"]), u, plan["fss"], s.robot.min_turning_radius, 1e-4)
+    for c in (e for e in evs if e["event"] == "commit"):
+        assert c["subgoal"] in c["fss"], "the committed subgoal is in the FSS"
+    assert t.route in ("gate", "detour")
+    if t.route == "gate":
+        assert t.width > s.robot.width, "never through an impassable gate"
+    assert evs[-1]["event"] == "arrive" and evs[-1]["position"] == list(s.destination)
+    assert t.t_decide <= t.t_arrive
+    assert t.planning_time == pytest.approx(
+        t.hidden_planning_time + t.stopped_planning_time, abs=1e-9
+    )
+    assert t.nodes * s.planner.node_time == pytest.approx(t.planning_time, rel=1e-9)
+    assert len(t.observations) == sum(1 for e in evs if e["event"] == "observe")
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(1, 10_000),
+    p0=st.sampled_from([0.1, 0.4, 0.7, 0.9]),
+    mode=st.sampled_from(list(MODES)),
+)
+def test_invariants_hold_for_random_trials(seed: int, p0: float, mode: str) -> None:
+    d = domain(p0)
+    check_invariants(d, run_trial(d, mode, seed))
+
+
+@pytest.mark.parametrize("speed,node_time", [(10.0, 5e-4), (5.0, 5e-3), (5.0, 0.0)])
+@pytest.mark.parametrize("mode", list(MODES))
+def test_invariants_when_planning_is_expensive_or_free(mode: str, speed: float, node_time: float):
+    d = domain(0.5, speed, node_time)
+    for seed in (1, 2, 3):
+        check_invariants(d, run_trial(d, mode, seed))
+
+
+def test_same_seed_same_trace_byte_for_byte() -> None:
+    d1, d2 = domain(0.4), GateDomain(load_scenario().with_p0(0.4))
+    for mode in MODES:
+        a, b = run_trial(d1, mode, 7), run_trial(d2, mode, 7)
+        assert a.trace_lines() == b.trace_lines()
+        assert a.summary() == b.summary()
+
+
+def test_common_random_numbers_across_modes() -> None:
+    d = domain(0.5)
+    trials = [run_trial(d, m, 11) for m in MODES]
+    assert len({t.width for t in trials}) == 1
+    seq = trials[0]
+    for t in trials:
+        if t.observations[:1] == seq.observations[:1]:
+            first = next(e for e in t.events if e["event"] == "observe")
+            first_seq = next(e for e in seq.events if e["event"] == "observe")
+            assert first["measurement"] == first_seq["measurement"]
+
+
+def test_fixed_width_replaces_the_draw() -> None:
+    d = domain(0.4)
+    wide = run_trial(d, "both", 3, width=90.0)
+    narrow = run_trial(d, "both", 3, width=30.0)
+    assert wide.width == 90.0 and wide.route == "gate"
+    assert narrow.route == "detour"
+    # The draw is made and replaced: the first observation's error term is unchanged.
+    drawn = run_trial(d, "both", 3)
+    u_wide = wide.events[[e["event"] for e in wide.events].index("observe")]["measurement"] - 90.0
+    u_drawn = (
+        drawn.events[[e["event"] for e in drawn.events].index("observe")]["measurement"]
+        - drawn.width
+    )
+    if wide.observations[0] == drawn.observations[0]:
+        assert u_wide == pytest.approx(u_drawn, abs=1e-9)
+
+
+def test_awp_moves_while_planning_and_hides_time() -> None:
+    d = domain(0.5)
+    t = run_trial(d, "awp", 1)
+    assert t.cases["1"] > 0
+    assert t.hidden_planning_time > 0
+    seq = run_trial(d, "sequential", 1)
+    assert seq.hidden_planning_time == 0 and seq.stopped_planning_time == seq.planning_time
+
+
+def test_pwa_plans_ahead_and_resumes() -> None:
+    d = domain(0.5)
+    resumed = 0
+    for seed in range(1, 30):
+        t = run_trial(d, "pwa", seed)
+        resumed += t.pwa["resumed"]
+        if len(t.observations) > 1 and t.pwa["resumed"]:
+            plans0 = [e for e in t.events if e["event"] == "plan" and e["case"] == "initial"]
+            assert len(plans0) == len(t.observations) - t.pwa["resumed"]
+    assert resumed > 0
+
+
+def test_case_2a_appears_when_planning_is_slow() -> None:
+    """With τ = 1e-2 s/node an iteration outlasts the consistent segment (Fig. 12)."""
+    seen = []
+    d = domain(0.4, node_time=1e-2)
+    for seed in range(1, 21):
+        t = run_trial(d, "awp", seed)
+        seen += [e for e in t.events if e["event"] == "plan" and e["case"] == "2a"]
+    assert seen
+    for e in seen:
+        assert e["d_all"] > e["d_a"] > 0
