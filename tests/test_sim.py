@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from pacs import load_scenario
 from pacs.consistency import is_consistent
 from pacs.gate import GateDomain
-from pacs.sim import MODES, run_trial
+from pacs.sim import MODES, TrialCache, run_trial
 
 _DOMAINS: dict[tuple[float, float, float], GateDomain] = {}
 
@@ -152,3 +152,21 @@ def test_case_2a_appears_when_planning_is_slow() -> None:
     assert seen
     for e in seen:
         assert e["d_all"] > e["d_a"] > 0
+
+
+@pytest.mark.parametrize("mode", list(MODES))
+def test_replaying_episodes_changes_nothing(mode: str) -> None:
+    fresh = GateDomain(load_scenario().with_p0(0.5))
+    cached = GateDomain(load_scenario().with_p0(0.5))
+    cache = TrialCache()
+    for seed in range(1, 40):
+        a = run_trial(fresh, mode, seed)
+        b = run_trial(cached, mode, seed, cache=cache)
+        assert a.trace_lines() == b.trace_lines()
+        assert a.summary() == b.summary()
+    assert cache.hits > cache.misses
+
+
+def test_cache_refuses_measured_clock() -> None:
+    with pytest.raises(ValueError, match="modelled"):
+        run_trial(domain(0.4), "both", 1, clock="measured", cache=TrialCache())

@@ -112,8 +112,11 @@ def _terms(n_features: int, degree: int) -> list[tuple[int, ...]]:
 
 
 def _design(x: NDArray[np.float64], terms: list[tuple[int, ...]]) -> NDArray[np.float64]:
-    cols = [np.prod(x[:, list(t)], axis=1) if t else np.ones(len(x)) for t in terms]
-    return np.stack(cols, axis=1)
+    out = np.ones((len(x), len(terms)))
+    for k, term in enumerate(terms):
+        for i in term:
+            out[:, k] *= x[:, i]
+    return out
 
 
 @dataclass(frozen=True, slots=True)

@@ -640,6 +640,7 @@ class _Nodes:
     ppass: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     kid0: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
     nkid: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    gain: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def __len__(self) -> int:
         return len(self.pt)
@@ -647,10 +648,12 @@ class _Nodes:
     def append(self, **cols: NDArray[Any]) -> NDArray[np.intp]:
         n = len(next(iter(cols.values())))
         first = len(self)
-        defaults: dict[str, Any] = {"choice": OPEN, "pimp": 0.0, "ppass": 0.0, "kid0": 0, "nkid": 0}
+        defaults: dict[str, Any] = {
+            "choice": OPEN, "pimp": 0.0, "ppass": 0.0, "kid0": 0, "nkid": 0, "gain": 0.0,
+        }  # fmt: skip
         for name in (
             "pt", "a", "b", "prob", "tent", "cand", "bin", "choice", "pimp", "ppass", "kid0",
-            "nkid",
+            "nkid", "gain",
         ):  # fmt: skip
             old = getattr(self, name)
             new = cols.get(name)
@@ -701,6 +704,9 @@ class Planner:
         self.generated = False
         self._table: dict[tuple[int, float, float], tuple[SearchResult, int]] = {}
         self._root: _Options | None = None
+        self._rest_cache: NDArray[np.float64] | None = None
+        self._delta: NDArray[np.float64] | None = None
+        self._costs_at: tuple[Point, NDArray[np.float64]] | None = None
         self._pending: tuple[NDArray[np.intp], SearchResult, NDArray[np.int64]] | None = None
         # Candidates (filled by generate()).
         self.c_sub = np.zeros(0, dtype=np.intp)  # subgoal point index (E for detour)
@@ -735,32 +741,54 @@ class Planner:
 
     def _rest(self) -> NDArray[np.float64]:
         """Per candidate: cost beyond the first leg, ``C_p − |x y_p|/v`` (s)."""
-        n = self.nodes
-        rest = self.c_fixed.copy()
-        if len(n):
-            is_open = n.choice == OPEN
-            rest += np.bincount(
-                n.cand[is_open], weights=(n.prob * n.tent)[is_open], minlength=len(rest)
-            )
-        return rest
+        if self._rest_cache is None:
+            n = self.nodes
+            rest = self.c_fixed.copy()
+            if len(n):
+                is_open = n.choice == OPEN
+                rest += np.bincount(
+                    n.cand[is_open], weights=(n.prob * n.tent)[is_open], minlength=len(rest)
+                )
+            self._rest_cache = rest
+        return self._rest_cache
+
+    def _changed(self) -> None:
+        """Forget cached costs after the trees changed."""
+        self._rest_cache = None
+        self._delta = None
+        self._costs_at = None
 
     def costs(self, x: Point) -> NDArray[np.float64]:
         """``C_p = |x y_p|/v + rest_p`` for every candidate (s), robot at ``x``."""
-        leg = np.hypot(self.c_xy[:, 0] - x[0], self.c_xy[:, 1] - x[1]) / self.space.v
-        return leg + self._rest()
+        key = (float(x[0]), float(x[1]))
+        if self._costs_at is None or self._costs_at[0] != key:
+            leg = np.hypot(self.c_xy[:, 0] - x[0], self.c_xy[:, 1] - x[1]) / self.space.v
+            self._costs_at = (key, leg + self._rest())
+        return self._costs_at[1]
 
     def improvements(self) -> NDArray[np.float64]:
-        """Estimated improvement ``ΔC_p`` of every candidate's next iteration (s)."""
-        n = self.nodes
+        """Estimated improvement ``ΔC_p`` of every candidate's next iteration (s).
+
+        ``ΔC_p = Σ_open P(n)·ρ(n)·(T(n) − LB(n))``; each open node's term is
+        fixed when the node is created.
+        """
+        if self._delta is None:
+            n = self.nodes
+            delta = np.zeros(len(self.c_active))
+            if len(n):
+                is_open = n.choice == OPEN
+                delta += np.bincount(n.cand[is_open], weights=n.gain[is_open], minlength=len(delta))
+            self._delta = delta
+        return self._delta
+
+    def _gains(
+        self, pt: NDArray[np.intp], a: NDArray[np.float64], b: NDArray[np.float64],
+        prob: NDArray[np.float64],
+    ) -> NDArray[np.float64]:  # fmt: skip
+        """``P(n)·ρ(n)·(T(n) − LB(n))`` of new open nodes."""
         sp = self.space
-        delta = np.zeros(len(self.c_active))
-        if len(n) == 0:
-            return delta
-        ids = np.flatnonzero(n.choice == OPEN)
-        if len(ids) == 0:
-            return delta
-        pt = n.pt[ids]
-        a, b = n.a[ids], n.b[ids]
+        if len(pt) == 0 or not self.estimator.prunes:
+            return np.zeros(len(pt))
         pp = (b - sp.w_r) / (b - a)
         gap = sp.t_obs + (1.0 - pp) * sp.gap_slope[pt]
         feats = NodeFeatures(
@@ -769,9 +797,7 @@ class Planner:
             error_ratio=sp.error[pt] / (b - a),
             gate_distance=sp.d_gate[pt] / sp.start_to_gate,
         )
-        rho = self.estimator.ratio(feats)
-        delta += np.bincount(n.cand[ids], weights=n.prob[ids] * rho * gap, minlength=len(delta))
-        return delta
+        return np.asarray(prob * self.estimator.ratio(feats) * gap)
 
     def best_index(self, x: Point) -> int:
         """Index of ``fp* = argmin C_p`` among active candidates (first on ties)."""
@@ -866,15 +892,18 @@ class Planner:
         nk = np.diff(o.pair_kid_ptr)
         cand = np.repeat(np.arange(1, k + 1), nk)
         base = len(self.nodes)
+        kid_pt = o.pair_z[cand - 1]
         self.nodes.append(
-            pt=o.pair_z[cand - 1],
+            pt=kid_pt,
             a=o.kid_a,
             b=o.kid_b,
             prob=o.kid_p,
             tent=o.kid_t,
             cand=cand,
             bin=o.kid_bin,
+            gain=self._gains(kid_pt, o.kid_a, o.kid_b, o.kid_p),
         )
+        self._changed()
         self.c_kid0 = np.concatenate([[0], base + o.pair_kid_ptr[:-1]]).astype(np.intp)
         self.c_nkid = np.concatenate([[0], nk]).astype(np.intp)
         self.generated = True
@@ -961,15 +990,19 @@ class Planner:
         nk = np.diff(res.child_ptr)
         parent = np.repeat(ids, nk)
         first = len(n)
+        kid_pt = np.repeat(np.where(res.choice >= 0, res.choice, 0), nk)
+        kid_prob = n.prob[parent] * res.child_p
         n.append(
-            pt=np.repeat(np.where(res.choice >= 0, res.choice, 0), nk),
+            pt=kid_pt,
             a=res.child_a,
             b=res.child_b,
-            prob=n.prob[parent] * res.child_p,
+            prob=kid_prob,
             tent=res.child_t,
             cand=n.cand[parent],
             bin=res.child_bin,
+            gain=self._gains(kid_pt, res.child_a, res.child_b, kid_prob),
         )
+        self._changed()
         n.choice[ids] = res.choice
         n.pimp[ids] = res.p_impassable
         n.ppass[ids] = res.p_pass

@@ -24,7 +24,15 @@ import numpy as np
 
 from pacs.consistency import along
 from pacs.geometry import Point
-from pacs.scheduler import AnytimePlanner, Domain, PlanningClock, decide, plan_while_acting
+from pacs.scheduler import (
+    Action,
+    AnytimePlanner,
+    Decision,
+    Domain,
+    PlanningClock,
+    decide,
+    plan_while_acting,
+)
 
 log = logging.getLogger(__name__)
 
@@ -145,6 +153,62 @@ def _pt(p: Point) -> list[float]:
     return [float(p[0]), float(p[1])]
 
 
+@dataclass
+class _Tally:
+    """Metric increments of one episode."""
+
+    nodes: int = 0
+    planning_time: float = 0.0
+    hidden: float = 0.0
+    stopped: float = 0.0
+    cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CASES, 0))
+    states_predicted: int = 0
+    options_run: int = 0
+
+
+@dataclass
+class Episode:
+    """Planning from one (position, state) until the best plan is executed.
+
+    Deterministic under the modelled clock, so trials that reach the same
+    planning problem by the same observations can replay it (see
+    :class:`TrialCache`). Event times are relative to the episode's start.
+
+    Attributes:
+        events: the episode's trace events.
+        duration: time from the start to the commit (s).
+        end: robot position at the commit.
+        action: what executing ``fp*`` means.
+        tally: metric increments.
+        prepared: planners prepared by planning while acting, by outcome key.
+        overrun: measured planning while acting that outlasted the action (s).
+    """
+
+    events: list[dict[str, Any]]
+    duration: float
+    end: Point
+    action: Action
+    tally: _Tally
+    prepared: dict[int, AnytimePlanner]
+    overrun: float
+
+
+class TrialCache:
+    """Episodes of trials of one domain and mode, keyed by the observed outcomes.
+
+    Under the modelled clock an episode depends only on the outcomes observed
+    before it (which fix the position, the planning state and the planner), so
+    replaying it changes nothing in the results; a test checks traces with and
+    without the cache byte for byte. Each cached planner is refined at most
+    once: the episode that resumes it is cached as soon as it is computed.
+    """
+
+    def __init__(self) -> None:
+        self.episodes: dict[tuple[Any, ...], Episode] = {}
+        self.hits = 0
+        self.misses = 0
+
+
 class _Run:
     """Mutable state of one trial (the only stateful part of the simulation)."""
 
@@ -164,22 +228,85 @@ class _Run:
     def move(self, to: Point, speed: float, duration: float, **extra: Any) -> None:
         self.emit("move", to=_pt(to), speed=speed, duration=duration, **extra)
 
-    def plan_step(self, work: Callable[[], int]) -> tuple[int, float]:
-        nodes, dur = self.clock.run(work)
-        self.trial.nodes += nodes
-        self.trial.planning_time += dur
-        return nodes, dur
+    # -- one episode (relative time) -------------------------------------------
+    def _episode(self, planner: AnytimePlanner | None, state: Any) -> Episode:
+        d = self.d
+        ep = _EpisodeRecorder(self.x)
+        if planner is None:
+            planner = d.planner(self.x, state)
+            nodes, dur = ep.plan_step(self.clock, planner.generate)
+            planner.prune(ep.x)
+            ep.emit(
+                "plan",
+                iteration=0,
+                nodes=nodes,
+                duration=dur,
+                case="initial",
+                fss=[_pt(q) for q in planner.fss().tolist()],
+                best_subgoal=_pt(planner.best_target(ep.x)),
+                d_a=0.0,
+                d_all=0.0,
+                predicted=dur,
+                best_cost=planner.best_cost(ep.x),
+            )
+            ep.tally.stopped += dur
+            ep.t += dur
+        dec = self._refine(planner, ep)
+        action = d.action(planner, ep.x)
+        ep.emit(
+            "commit",
+            action=action.kind,
+            subgoal=_pt(action.target),
+            case=dec.case,
+            cost=dec.best_cost,
+            fss=[_pt(q) for q in dec.fss.tolist()],
+        )
+        prepared: dict[int, AnytimePlanner] = {}
+        overrun = 0.0
+        if action.kind == "observe" and self.mode.pwa:
+            y = action.target
+            budget = math.dist(ep.x, y) / d.speed + d.observation_time
+            res = plan_while_acting(
+                d.predictions(planner, ep.x),
+                functools.partial(d.planner, y),
+                y,
+                budget,
+                self.clock,
+            )
+            for st in res.steps:
+                ep.events.append(
+                    {
+                        "t": ep.t + st.offset,
+                        "event": "plan",
+                        "position": _pt(ep.x),
+                        "iteration": st.level,
+                        "nodes": st.nodes,
+                        "duration": st.duration,
+                        "case": "pwa",
+                        "state": st.key,
+                    }
+                )
+            tl = ep.tally
+            tl.nodes += res.nodes
+            tl.planning_time += res.time_used
+            tl.hidden += min(res.time_used, budget)
+            overrun = max(0.0, res.time_used - budget)
+            tl.stopped += overrun
+            tl.states_predicted += res.states_predicted
+            tl.options_run += res.options_run
+            prepared = res.planners
+        return Episode(ep.events, ep.t, ep.x, action, ep.tally, prepared, overrun)
 
-    def refine(self, planner: AnytimePlanner) -> None:
+    def _refine(self, planner: AnytimePlanner, ep: _EpisodeRecorder) -> Decision:
         """AWP loop: iterate while Case 1 / 2a / stop says so (SPEC §6)."""
         d = self.d
         iteration = 0
         while True:
-            planner.prune(self.x)
+            planner.prune(ep.x)
             t_exp = self.clock.predict(planner.next_nodes()) if planner.has_open() else 0.0
             dec = decide(
                 planner,
-                self.x,
+                ep.x,
                 awp=self.mode.awp,
                 speed=d.speed,
                 r_min=d.min_turning_radius,
@@ -187,14 +314,13 @@ class _Run:
             )
             if not dec.refines:
                 if dec.case == "2b":
-                    self.trial.cases["2b"] += 1
-                self.last = dec
-                return
+                    ep.tally.cases["2b"] += 1
+                return dec
             iteration += 1
-            self.trial.cases[dec.case] += 1
-            start = self.x
-            nodes, dur = self.plan_step(planner.iterate)
-            self.emit(
+            ep.tally.cases[dec.case] += 1
+            start = ep.x
+            nodes, dur = ep.plan_step(self.clock, planner.iterate)
+            ep.emit(
                 "plan",
                 iteration=iteration,
                 nodes=nodes,
@@ -207,93 +333,64 @@ class _Run:
                 predicted=dec.t_exp,
                 best_cost=dec.best_cost,
             )
+            # Never beyond the consistent segment, even if planning overruns.
             moved = min(dec.speed * dur, dec.d_a) if dec.speed > 0.0 else 0.0
             moving = moved / dec.speed if moved > 0.0 else 0.0
             if moved > 0.0:
                 end = along(start, dec.target, moved)
-                self.move(end, dec.speed, moving, planning=True)
-                self.x = end
-            self.trial.hidden_planning_time += moving
-            self.trial.stopped_planning_time += dur - moving
-            self.t += dur
+                ep.emit("move", to=_pt(end), speed=dec.speed, duration=moving, planning=True)
+                ep.x = end
+            ep.tally.hidden += moving
+            ep.tally.stopped += dur - moving
+            ep.t += dur
 
-    def run(self, rng: np.random.Generator, fixed_width: float | None) -> Trial:
+    def _apply(self, ep: Episode) -> None:
+        """Append an episode (computed or replayed) at the current time."""
+        tr = self.trial
+        for ev in ep.events:
+            shifted = dict(ev)
+            shifted["t"] = self.t + ev["t"]
+            tr.events.append(shifted)
+        tl = ep.tally
+        tr.nodes += tl.nodes
+        tr.planning_time += tl.planning_time
+        tr.hidden_planning_time += tl.hidden
+        tr.stopped_planning_time += tl.stopped
+        for k, n in tl.cases.items():
+            tr.cases[k] += n
+        tr.pwa["states_predicted"] += tl.states_predicted
+        tr.pwa["options_run"] += tl.options_run
+        self.t += ep.duration
+        self.x = ep.end
+
+    # -- the trial ---------------------------------------------------------------
+    def run(
+        self, rng: np.random.Generator, fixed_width: float | None, cache: TrialCache | None
+    ) -> Trial:
         d = self.d
         tr = self.trial
         truth = d.draw_truth(rng, fixed_width)
         tr.width = truth
         state = d.initial_state()
         planner: AnytimePlanner | None = None
+        path: tuple[Any, ...] = ()
         while True:
-            if planner is None:
-                planner = d.planner(self.x, state)
-                nodes, dur = self.plan_step(planner.generate)
-                planner.prune(self.x)
-                self.emit(
-                    "plan",
-                    iteration=0,
-                    nodes=nodes,
-                    duration=dur,
-                    case="initial",
-                    fss=[_pt(q) for q in planner.fss().tolist()],
-                    best_subgoal=_pt(planner.best_target(self.x)),
-                    d_a=0.0,
-                    d_all=0.0,
-                    predicted=dur,
-                    best_cost=planner.best_cost(self.x),
-                )
-                tr.stopped_planning_time += dur
-                self.t += dur
-            self.refine(planner)
-            dec = self.last
-            action = d.action(planner, self.x)
-            self.emit(
-                "commit",
-                action=action.kind,
-                subgoal=_pt(action.target),
-                case=dec.case,
-                cost=dec.best_cost,
-                fss=[_pt(q) for q in dec.fss.tolist()],
-            )
+            ep = cache.episodes.get(path) if cache is not None else None
+            if ep is None:
+                ep = self._episode(planner, state)
+                if cache is not None:
+                    cache.episodes[path] = ep
+                    cache.misses += 1
+            elif cache is not None:
+                cache.hits += 1
+            self._apply(ep)
+            action = ep.action
             if action.kind == "commit":
                 assert action.route is not None
                 self.finish(action.route)
                 return tr
             y = action.target
             leg = math.dist(self.x, y) / d.speed
-            budget = leg + d.observation_time
-            prepared: dict[int, AnytimePlanner] = {}
-            overrun = 0.0
-            if self.mode.pwa:
-                t0 = self.t
-                res = plan_while_acting(
-                    d.predictions(planner, self.x),
-                    functools.partial(d.planner, y),
-                    y,
-                    budget,
-                    self.clock,
-                )
-                for st in res.steps:
-                    tr.events.append(
-                        {
-                            "t": t0 + st.offset,
-                            "event": "plan",
-                            "position": _pt(self.x),
-                            "iteration": st.level,
-                            "nodes": st.nodes,
-                            "duration": st.duration,
-                            "case": "pwa",
-                            "state": st.key,
-                        }
-                    )
-                tr.nodes += res.nodes
-                tr.planning_time += res.time_used
-                tr.hidden_planning_time += min(res.time_used, budget)
-                overrun = max(0.0, res.time_used - budget)
-                tr.stopped_planning_time += overrun
-                tr.pwa["states_predicted"] += res.states_predicted
-                tr.pwa["options_run"] += res.options_run
-                prepared = res.planners
             if leg > 0.0:
                 self.move(y, d.speed, leg)
                 self.t += leg
@@ -307,14 +404,15 @@ class _Run:
                 outcome=obs.outcome,
                 bin=obs.key,
             )
-            self.t += d.observation_time + overrun
+            self.t += d.observation_time + ep.overrun
             if obs.route is not None:
                 self.finish(obs.route)
                 return tr
             state = obs.state
-            planner = prepared.get(obs.key) if obs.key is not None else None
+            planner = ep.prepared.get(obs.key) if obs.key is not None else None
             if planner is not None:
                 tr.pwa["resumed"] += 1
+            path = (*path, obs.key)
 
     def finish(self, route: str) -> None:
         """The route is decided: record it and drive to the destination."""
@@ -331,12 +429,34 @@ class _Run:
         self.emit("arrive", route=route)
 
 
+class _EpisodeRecorder:
+    """Time, position, events and tally of an episode being computed."""
+
+    def __init__(self, x: Point) -> None:
+        self.t = 0.0
+        self.x = x
+        self.events: list[dict[str, Any]] = []
+        self.tally = _Tally()
+
+    def emit(self, event: str, **fields: Any) -> None:
+        ev: dict[str, Any] = {"t": self.t, "event": event, "position": _pt(self.x)}
+        ev.update(fields)
+        self.events.append(ev)
+
+    def plan_step(self, clock: PlanningClock, work: Callable[[], int]) -> tuple[int, float]:
+        nodes, dur = clock.run(work)
+        self.tally.nodes += nodes
+        self.tally.planning_time += dur
+        return nodes, dur
+
+
 def run_trial(
     domain: Domain,
     mode: str = "both",
     seed: int = 1,
     width: float | None = None,
     clock: str = "modelled",
+    cache: TrialCache | None = None,
 ) -> Trial:
     """Simulate one trial of ``domain`` in ``mode`` with ``rng = default_rng(seed)``.
 
@@ -346,6 +466,7 @@ def run_trial(
         seed: trial seed; the same seed gives the same draws in every mode.
         width: fix the true gate width (the draw is made and replaced).
         clock: a key of :data:`CLOCKS`.
+        cache: episodes to replay (modelled clock only); one per domain and mode.
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
@@ -354,7 +475,9 @@ def run_trial(
     rng = np.random.default_rng(seed)
     trial = Trial(mode=mode, seed=seed, width=math.nan)
     run = _Run(domain, MODES[mode], CLOCKS[clock](domain.node_time), trial)
-    run.run(rng, width)
+    if cache is not None and clock != "modelled":
+        raise ValueError("episodes can be replayed only under the modelled clock")
+    run.run(rng, width, cache)
     # Planning-while-acting steps overlap the move they hide behind: order by time.
     trial.events.sort(key=lambda ev: ev["t"])
     return trial
