@@ -10,6 +10,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -17,6 +18,15 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from pacs import kernels
+from pacs.experiments import (
+    ExperimentError,
+    make_config,
+    parse_floats,
+    run_experiment,
+    summarise,
+    write_sweep,
+    write_table1,
+)
 from pacs.gate import GateDomain
 from pacs.improvement import ESTIMATORS, ModelError, learn_model, make_estimator
 from pacs.planner import Planner, SearchSpace
@@ -195,6 +205,62 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _jobs(value: int | None) -> int:
+    if value is None:
+        return (
+            len(os.sched_getaffinity(0))
+            if hasattr(os, "sched_getaffinity")
+            else os.cpu_count() or 1
+        )
+    if value < 1:
+        raise UsageError("--jobs must be at least 1")
+    return value
+
+
+def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | None) -> int:
+    s = load_scenario(args.scenario)
+    p0s = parse_floats(args.p0, "--p0")
+    config = make_config(kind, s, p0s, args.trials, args.seed, node_times, args.clock)
+    out = Path(args.out)
+    kernels.warm_up()
+    t0 = time.perf_counter()
+    records = run_experiment(config, out, jobs=_jobs(args.jobs), scheduler=args.scheduler)
+    elapsed = time.perf_counter() - t0
+    rows = summarise(records)
+    if kind == "table1":
+        write_table1(rows, out)
+        figure = out / "table1.png"
+        table = out / "table.md"
+    else:
+        write_sweep(rows, out)
+        figure = out / "sweep.png"
+        table = out / "sweep.md"
+    try:
+        from pacs import plotting
+    except ImportError:
+        log.warning("matplotlib not installed: no figure")
+    else:
+        if kind == "table1":
+            plotting.plot_table1(
+                rows, figure, f"{s.name}, {config.trials} trials, clock {args.clock}"
+            )
+        else:
+            plotting.plot_sweep(rows, figure)
+    sys.stdout.write(table.read_text("utf-8"))
+    print(f"{len(records) // 4} trials x 4 modes in {elapsed:.1f} s -> {out}")
+    return 0
+
+
+def cmd_table1(args: argparse.Namespace) -> int:
+    """``pacs table1``: the paper's Table 1 on common random numbers."""
+    return _experiment(args, "table1", None)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``pacs sweep``: gains against planning speed and p0."""
+    return _experiment(args, "sweep", parse_floats(args.node_times, "--node-times"))
+
+
 def cmd_scenario_show(args: argparse.Namespace) -> int:
     """``pacs scenario show NAME``: a built-in scenario as TOML."""
     sys.stdout.write(builtin_text(args.name))
@@ -264,6 +330,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timing", help="draw the timing chart to this image")
     p.set_defaults(func=cmd_run)
 
+    def experiment_opts(p: argparse.ArgumentParser, trials: int, out: str) -> None:
+        p.add_argument("--scenario", default="miura-shirai", help="built-in name or TOML path")
+        p.add_argument("--trials", type=int, default=trials, help="trials per cell")
+        p.add_argument("--p0", default="0.1,0.3,0.5,0.7,0.9", help="comma-separated p0 values")
+        p.add_argument("--seed", type=int, default=1, help="base seed")
+        p.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+        p.add_argument("--out", default=out, help="output directory (resumable)")
+        p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+        p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
+
+    p = sub.add_parser("table1", help="reproduce the paper's Table 1")
+    experiment_opts(p, 100, "out/table1")
+    p.set_defaults(func=cmd_table1)
+
+    p = sub.add_parser("sweep", help="sweep planning speed and p0")
+    experiment_opts(p, 40, "out/sweep")
+    p.add_argument(
+        "--node-times",
+        default="1e-7,1e-6,1e-5,1e-4,5e-4,2e-3,1e-2",
+        help="comma-separated planner.node_time values (s/node)",
+    )
+    p.set_defaults(func=cmd_sweep)
+
     p = sub.add_parser("scenario", help="built-in scenarios")
     ssub = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
     q = ssub.add_parser("show", help="print a built-in scenario as TOML")
@@ -292,7 +381,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         func: Callable[[argparse.Namespace], int] = args.func
         return func(args)
-    except (UsageError, ScenarioError, ModelError) as exc:
+    except (UsageError, ScenarioError, ModelError, ExperimentError) as exc:
         msg = str(exc)
         print(msg if msg.startswith("pacs") else f"pacs: error: {msg}", file=sys.stderr)
         return 2

@@ -196,3 +196,82 @@ def plot_timing(trial: Trial, path: str | Path, until: float | None = None) -> N
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def plot_table1(rows: list[dict[str, Any]], path: str | Path, title: str = "") -> None:
+    """Reduction of ``t_decide`` against p0, ours (95 % CI) beside the paper's Table 1."""
+    from pacs.experiments import PAPER_TABLE1
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    p0 = [r["p0"] for r in rows]
+    styles = {"awp": ("#2ca02c", "o"), "pwa": ("#1f77b4", "s"), "both": ("#9467bd", "^")}
+    for mode, (col, mk) in styles.items():
+        ax.errorbar(
+            p0,
+            [r[f"{mode}_mean"] for r in rows],
+            yerr=[r[f"{mode}_ci95"] for r in rows],
+            color=col,
+            marker=mk,
+            capsize=3,
+            label=f"{mode} (ours, mean ± 95 % CI)",
+        )
+    pp = sorted(PAPER_TABLE1)
+    ax.plot(
+        pp,
+        [PAPER_TABLE1[p][0] for p in pp],
+        "--o",
+        color="#2ca02c",
+        mfc="none",
+        label="awp (paper)",
+    )
+    ax.plot(
+        pp,
+        [PAPER_TABLE1[p][1] for p in pp],
+        "--s",
+        color="#1f77b4",
+        mfc="none",
+        label="pwa (paper)",
+    )
+    ax.plot(
+        pp, [PAPER_TABLE1[p][2] for p in pp], ":s", color="#1f77b4", mfc="none",
+        label="pwa maximum (paper)",
+    )  # fmt: skip
+    ax.plot(p0, [r["pwa_max"] for r in rows], ":x", color="#1f77b4", label="pwa maximum (ours)")
+    ax.set_xlabel("initial probability p0 that the gate is passable")
+    ax.set_ylabel("reduction of time to decision (%)")
+    ax.axhline(0, color="black", lw=0.6)
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title(title or "Table 1: gain by parallel scheduling", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_sweep(rows: list[dict[str, Any]], path: str | Path) -> None:
+    """Gain and hidden share of planning against ``τ`` (log axis), one line per p0."""
+    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(13, 4))
+    p0s = sorted({r["p0"] for r in rows})
+    cmap = plt.get_cmap("viridis")
+    for i, p0 in enumerate(p0s):
+        sub = sorted((r for r in rows if r["p0"] == p0), key=lambda r: r["node_time"])
+        tau = [r["node_time"] for r in sub]
+        col = cmap(i / max(len(p0s) - 1, 1))
+        ax1.errorbar(
+            tau, [r["both_mean"] for r in sub], yerr=[r["both_ci95"] for r in sub],
+            color=col, marker="o", capsize=2, label=f"p0 = {p0:g}",
+        )  # fmt: skip
+        ax1.plot(tau, [r["awp_mean"] for r in sub], "--", color=col, lw=0.8)
+        ax2.plot(tau, [100 * r["both_hidden_share"] for r in sub], "-o", color=col)
+        ax3.plot(tau, [100 * r["planning_share_sequential"] for r in sub], "-o", color=col)
+    ax1.set_ylabel("reduction of time to decision (%)\n(solid: both, dashed: awp)")
+    ax2.set_ylabel("planning time hidden by 'both' (%)")
+    ax3.set_ylabel("planning share of sequential t_decide (%)")
+    for ax in (ax1, ax2, ax3):
+        ax.set_xscale("log")
+        ax.set_xlabel("planning time per node τ (s)")
+        ax.grid(alpha=0.3)
+    ax1.legend(fontsize=7)
+    fig.suptitle("Where parallel scheduling pays: planning speed against gain", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
