@@ -348,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     experiment_opts(p, 40, "out/sweep")
     p.add_argument(
         "--node-times",
-        default="1e-7,1e-6,1e-5,1e-4,5e-4,2e-3,1e-2",
+        default="1e-6,1e-5,1e-4,5e-4,2e-3,1e-2,3e-2",
         help="comma-separated planner.node_time values (s/node)",
     )
     p.set_defaults(func=cmd_sweep)

@@ -1,0 +1,170 @@
+"""Experiments: tables, resumption (including a real kill), refusal, Dask."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pacs import load_scenario
+from pacs.cli import main
+from pacs.experiments import (
+    ExperimentError,
+    load_trials,
+    make_config,
+    run_experiment,
+    summarise,
+    write_table1,
+)
+
+SCEN = load_scenario("miura-shirai")
+
+
+def small_config(trials: int = 6, p0s=(0.3, 0.7)):
+    return make_config("table1", SCEN, list(p0s), trials, 1)
+
+
+def test_run_summarise_and_resume_without_rework(tmp_path: Path) -> None:
+    cfg = small_config()
+    recs = run_experiment(cfg, tmp_path, jobs=1, progress=False)
+    assert len(recs) == 2 * 6 * 4
+    lines = (tmp_path / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == 48
+    rows = summarise(recs)
+    assert [r["p0"] for r in rows] == [0.3, 0.7] and all(r["trials"] == 6 for r in rows)
+    for r in rows:
+        assert r["pwa_max"] >= r["pwa_mean"]
+        assert r["paper_awp"] > 0
+    # A rerun with the same arguments runs nothing and changes nothing.
+    calls: list[int] = []
+    again = run_experiment(cfg, tmp_path, jobs=1, progress=False, on_trial=calls.append)
+    assert calls == [] and again == recs
+    assert (tmp_path / "trials.jsonl").read_text().splitlines() == lines
+
+
+def test_refuses_other_arguments(tmp_path: Path) -> None:
+    run_experiment(small_config(3), tmp_path, jobs=1, progress=False)
+    with pytest.raises(ExperimentError, match="trials differ"):
+        run_experiment(small_config(4), tmp_path, jobs=1, progress=False)
+
+
+def test_torn_tail_and_incomplete_trial_are_repaired(tmp_path: Path) -> None:
+    cfg = small_config(5)
+    full = run_experiment(cfg, tmp_path / "full", jobs=1, progress=False)
+    part = tmp_path / "part"
+    part.mkdir()
+    (part / "config.json").write_text(cfg.to_json())
+    lines = (tmp_path / "full" / "trials.jsonl").read_text().splitlines(keepends=True)
+    # Keep 2 whole trials, then 3 of the 4 lines of the next, then a torn line.
+    (part / "trials.jsonl").write_text("".join(lines[:11]) + lines[11][:17])
+    recs, dirty = load_trials(part / "trials.jsonl")
+    assert dirty and len(recs) == 8
+    resumed = run_experiment(cfg, part, jobs=1, progress=False)
+    assert resumed == full
+    got, dirty = load_trials(part / "trials.jsonl")
+    assert not dirty and len(got) == len(full)
+
+
+def test_killed_run_resumes_to_the_same_table(tmp_path: Path) -> None:
+    """Kill a real run with SIGKILL mid-way, resume it, compare with an uninterrupted run."""
+    args = [
+        sys.executable, "-m", "pacs.cli", "sweep", "--scenario", "miura-shirai-fine",
+        "--trials", "30", "--p0", "0.3,0.5,0.7", "--node-times", "1e-4,5e-4,2e-3,1e-2",
+        "--jobs", "1",
+    ]  # fmt: skip
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([*args, "--out", str(killed)], stdout=subprocess.DEVNULL)
+    trials = killed / "trials.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if trials.exists() and trials.stat().st_size > 0:
+            break
+        time.sleep(0.005)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+    recs, dirty = load_trials(trials)
+    assert not dirty, "a killed run leaves no partial or duplicated line"
+    assert 0 < len(recs) < 12 * 30 * 4
+    assert not (killed / "sweep.csv").exists()
+    subprocess.run([*args, "--out", str(killed)], check=True, stdout=subprocess.DEVNULL)
+    clean = tmp_path / "clean"
+    subprocess.run([*args, "--out", str(clean)], check=True, stdout=subprocess.DEVNULL)
+    assert (killed / "sweep.csv").read_text() == (clean / "sweep.csv").read_text()
+    assert (killed / "sweep.md").read_text() == (clean / "sweep.md").read_text()
+    k_lines = sorted(trials.read_text().splitlines())
+    c_lines = sorted((clean / "trials.jsonl").read_text().splitlines())
+    assert k_lines == c_lines
+
+
+def test_parallel_processes_match_serial(tmp_path: Path) -> None:
+    cfg = small_config(8)
+    serial = run_experiment(cfg, tmp_path / "a", jobs=1, progress=False)
+    parallel = run_experiment(cfg, tmp_path / "b", jobs=2, progress=False)
+    assert serial == parallel
+
+
+def test_dask_local_cluster(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    cfg = small_config(4)
+    serial = run_experiment(cfg, tmp_path / "serial", jobs=1, progress=False)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://")
+        got = run_experiment(cfg, tmp_path / "dask", scheduler=cluster.scheduler_address)
+    assert got == serial
+
+
+def test_unreachable_scheduler_is_a_clear_error(tmp_path: Path, capsys) -> None:
+    code = main(
+        ["table1", "--trials", "2", "--p0", "0.5", "--out", str(tmp_path),
+         "--scheduler", "tcp://127.0.0.1:9"]
+    )  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "Dask scheduler" in err and err.count("\n") == 1
+
+
+def test_table1_cli_writes_every_output(tmp_path: Path, capsys) -> None:
+    code = main(
+        ["table1", "--trials", "4", "--p0", "0.1,0.9", "--jobs", "2", "--out", str(tmp_path)]
+    )
+    out, err = capsys.readouterr()
+    assert code == 0
+    assert err == "", "no progress bar when stderr is not a terminal"
+    for name in ("trials.jsonl", "table.csv", "table.md", "table1.png", "config.json"):
+        assert (tmp_path / name).exists()
+    assert "| 0.1 | 4 |" in out and "paper AWP" in out
+    header = (tmp_path / "table.csv").read_text().splitlines()[0].split(",")
+    assert header[:7] == ["p0", "trials", "awp_mean", "awp_ci95", "pwa_mean", "pwa_ci95", "pwa_max"]
+    rows = summarise([json.loads(x) for x in (tmp_path / "trials.jsonl").read_text().splitlines()])
+    write_table1(rows, tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["table1", "--p0", "0.1,x"], "comma-separated"),
+        (["table1", "--p0", "1.5"], "p0 must be in (0, 1)"),
+        (["table1", "--trials", "0"], "at least 1"),
+        (["table1", "--jobs", "0"], "--jobs must be at least 1"),
+        (["sweep", "--node-times", "-1"], "non-negative"),
+    ],
+)
+def test_experiment_bad_input(tmp_path: Path, capsys, argv, needle) -> None:
+    code = main([*argv, "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and err.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_full_table1_runs(tmp_path: Path) -> None:
+    cfg = make_config("table1", SCEN, [0.1, 0.3, 0.5, 0.7, 0.9], 100, 1)
+    recs = run_experiment(cfg, tmp_path, jobs=2, progress=False)
+    assert len(recs) == 2000
