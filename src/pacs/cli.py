@@ -261,6 +261,37 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return _experiment(args, "sweep", parse_floats(args.node_times, "--node-times"))
 
 
+def cmd_live(args: argparse.Namespace) -> int:
+    """``pacs live``: the scheduler driving a simulated robot in real time."""
+    if not (math.isfinite(args.time_scale) and args.time_scale > 0):
+        raise UsageError("pacs live: --time-scale must be positive")
+    if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
+        raise UsageError("pacs live: --width must be a positive number of cm")
+    s = _scenario(args)
+    kernels.warm_up()
+    from pacs.live import run_live
+
+    trial = run_live(s, args.mode, args.seed, args.time_scale, args.width)
+    if args.trace:
+        trial.write_trace(args.trace)
+    if args.plot or args.timing:
+        from pacs import plotting
+
+        if args.plot:
+            plotting.plot_run(s, trial, args.plot)
+        if args.timing and not trial.cancelled:
+            plotting.plot_timing(trial, args.timing)
+    if args.json:
+        print(json.dumps(trial.summary()))
+    elif trial.cancelled:
+        print(f"cancelled at {trial.events[-1]['t']:.3f} s; robot stopped", file=sys.stderr)
+    else:
+        _print_trial(trial)
+        if trial.fallback:
+            print(f"  planner failed, fell back to the tentative plan: {trial.fallback}")
+    return 130 if trial.cancelled else 0
+
+
 def cmd_scenario_show(args: argparse.Namespace) -> int:
     """``pacs scenario show NAME``: a built-in scenario as TOML."""
     sys.stdout.write(builtin_text(args.name))
@@ -352,6 +383,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated planner.node_time values (s/node)",
     )
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("live", help="run the scheduler live with a simulated robot")
+    scenario_opts(p)
+    p.add_argument("--mode", choices=list(MODES), default="both", help="scheduling mode")
+    p.add_argument("--seed", type=int, default=1, help="trial seed")
+    p.add_argument("--width", type=float, help="fix the true gate width (cm)")
+    p.add_argument("--time-scale", type=float, default=20.0, help="robot seconds per wall second")
+    p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
+    p.add_argument("--speed", type=float, help="override robot.max_speed (cm/s)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--trace", help="write the event trace as JSON lines")
+    p.add_argument("--plot", help="draw the run to this image")
+    p.add_argument("--timing", help="draw the timing chart to this image")
+    p.set_defaults(func=cmd_live)
 
     p = sub.add_parser("scenario", help="built-in scenarios")
     ssub = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)

@@ -7,7 +7,7 @@ the domain-agnostic scheduler and event loop on the other.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -70,20 +70,27 @@ class GateDomain:
         return Planner(self.space, position, state, self.estimator)
 
     def action(self, planner: AnytimePlanner, x: Point) -> Action:
-        assert isinstance(planner, Planner)
-        if planner.best_is_detour(x):
+        gp = cast(Planner, planner)  # this domain's planners (or wrappers of them)
+        if gp.best_is_detour(x):
             return Action("commit", self.scenario.detour_entrance, "detour")
         return Action("observe", planner.best_target(x))
 
     def predictions(self, planner: AnytimePlanner, x: Point) -> list[Prediction]:
-        assert isinstance(planner, Planner)
-        return [Prediction(j, p, bel) for j, p, bel in planner.best_outcomes(x)]
+        gp = cast(Planner, planner)
+        return [Prediction(j, p, bel) for j, p, bel in gp.best_outcomes(x)]
+
+    def measure(self, at: Point, truth: float, u: float) -> float:
+        """``M = W + e(y)(2u − 1)`` (SPEC §9)."""
+        return truth + self.space.error_at(at) * (2.0 * u - 1.0)
 
     def observe(self, at: Point, state: Any, truth: float, u: float) -> Observation:
-        """``M = W + e(y)(2u − 1)``; the planning belief continues from bin ``I_j`` (SPEC §3)."""
+        """A simulated observation: :meth:`measure`, then :meth:`interpret`."""
+        return self.interpret(at, state, self.measure(at, truth, u))
+
+    def interpret(self, at: Point, state: Any, m: float) -> Observation:
+        """Classify a measurement; undecided continues from bin ``I_j`` (SPEC §3)."""
         s = self.scenario
         e = self.space.error_at(at)
-        m = truth + e * (2.0 * u - 1.0)
         status = classify(m, e, s.robot.width)
         if status is Status.PASSABLE:
             return Observation(m, "pass", route="gate")
@@ -98,6 +105,10 @@ class GateDomain:
             j = nearest
         lo, hi = out.beliefs[kept.index(j)]
         return Observation(m, "undecided", key=j, state=Belief(float(lo), float(hi)))
+
+    def fallback_target(self) -> Point:
+        """The always-feasible tentative plan: observe at the gate point."""
+        return self.scenario.gate
 
     def route_legs(self, at: Point, route: str) -> list[tuple[Point, float]]:
         s = self.scenario

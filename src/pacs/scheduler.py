@@ -246,6 +246,14 @@ class Domain(Protocol):
         """A real observation at ``at`` with the uniform draw ``u``."""
         ...
 
+    def interpret(self, at: Point, state: Any, measurement: float) -> Observation:
+        """What a real measurement taken at ``at`` means for the planning state."""
+        ...
+
+    def fallback_target(self) -> Point:
+        """Where the always-feasible plan observes (used if the planner fails)."""
+        ...
+
     def route_legs(self, at: Point, route: str) -> list[tuple[Point, float]]:
         """The legs (end point, length in cm) of a decided route to the destination."""
         ...

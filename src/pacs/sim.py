@@ -122,9 +122,16 @@ class Trial:
         default_factory=lambda: {"states_predicted": 0, "options_run": 0, "resumed": 0}
     )
     events: list[dict[str, Any]] = field(default_factory=list, repr=False)
+    fallback: str = ""  # live runs: why the planner was abandoned, if it was
+    cancelled: bool = False  # live runs: stopped by the user
 
     def summary(self) -> dict[str, Any]:
         """Every metric (the ``pacs run --json`` object), without the trace."""
+        extra: dict[str, Any] = {}
+        if self.fallback:
+            extra["fallback"] = self.fallback
+        if self.cancelled:
+            extra["cancelled"] = True
         return {
             "mode": self.mode,
             "seed": self.seed,
@@ -139,6 +146,7 @@ class Trial:
             "observations": self.observations,
             "cases": dict(self.cases),
             "pwa": dict(self.pwa),
+            **extra,
         }
 
     def trace_lines(self) -> list[str]:

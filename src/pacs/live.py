@@ -1,0 +1,517 @@
+"""Live execution: the planner computes in a background worker while a robot moves.
+
+The same scheduling rules as the simulation (:func:`pacs.scheduler.decide`,
+:func:`pacs.scheduler.plan_while_acting`) drive a :class:`Robot` in real time,
+with planning times measured and predictions calibrated online from the
+measured node rate.
+
+Safety rules:
+
+* every motion command ends at the end of the consistent segment
+  ``z(D_a*)``: if a planning step overruns its prediction the robot stops there
+  and waits — it never leaves the segment;
+* if the planner raises, the robot falls back to the always-feasible tentative
+  plan (drive to the gate point, observe, take the decided route) and the run
+  reports it;
+* cancelling (Ctrl-C in ``pacs live``) stops the robot at once; the trace so far
+  is kept.
+
+The planner runs in a worker *thread*: the one-step search kernel releases the
+GIL, planner state stays in one address space (no copying of trees between
+processes), and ``benchmarks/bench_live_worker.py`` measures that the control
+loop stays on time with it (see the README).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from pacs.consistency import along
+from pacs.geometry import Point
+from pacs.scheduler import AnytimePlanner, Domain, decide, plan_while_acting
+from pacs.sim import MODES, Trial, _pt
+from pacs.world import Scenario
+
+log = logging.getLogger(__name__)
+
+#: Control-loop period (wall seconds) while waiting on the planner or the robot.
+TICK = 0.002
+
+
+class Robot(Protocol):
+    """What the live executor needs from a robot (simulated or real).
+
+    Positions in cm, speeds in cm/s, times in the robot's seconds.
+    """
+
+    def position(self) -> Point:
+        """Current position."""
+        ...
+
+    def clock(self) -> float:
+        """Seconds since the run started, on the robot's clock."""
+        ...
+
+    def move_towards(self, target: Point, speed: float) -> None:
+        """Start moving in a straight line to ``target`` at ``speed``; stop there."""
+        ...
+
+    def follow(self, target: Point, length: float, speed: float) -> None:
+        """Start driving a known path (e.g. the detour corridor) of ``length`` to ``target``."""
+        ...
+
+    def stop(self) -> None:
+        """Stop now."""
+        ...
+
+    def moving(self) -> bool:
+        """Whether a motion command is still being executed."""
+        ...
+
+    def observe(self) -> float:
+        """Observe the gate (blocks for the observation time); return the measurement."""
+        ...
+
+    def sleep(self, seconds: float) -> None:
+        """Let ``seconds`` of robot time pass (used while waiting)."""
+        ...
+
+
+class SimulatedRobot:
+    """A robot that moves in wall-clock time, ``time_scale`` robot seconds per second.
+
+    Its measurements follow the sensing model with the draws of SPEC §9: the
+    width ``W`` first (replaced if ``width`` is given), then one uniform per
+    observation.
+
+    Args:
+        scenario: the world.
+        rng: the trial's generator.
+        time_scale: robot seconds per wall second (10 → ten times faster).
+        width: fix the true gate width (cm).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        rng: np.random.Generator,
+        time_scale: float = 10.0,
+        width: float | None = None,
+    ) -> None:
+        if not time_scale > 0:
+            raise ValueError("time scale must be positive")
+        self.scenario = scenario
+        self.rng = rng
+        self.scale = time_scale
+        a0, b0 = scenario.prior()
+        w = float(rng.uniform(a0, b0))
+        self.width = w if width is None else float(width)
+        self._lock = threading.Lock()
+        self._wall0 = time.perf_counter()
+        self._pos = scenario.start
+        self._target: Point | None = None
+        self._speed = 0.0
+        self._t_cmd = 0.0
+        self.max_commanded_speed = 0.0
+
+    def clock(self) -> float:
+        return (time.perf_counter() - self._wall0) * self.scale
+
+    def _advance(self, now: float) -> None:
+        if self._target is None:
+            return
+        length = math.dist(self._pos, self._target)
+        travelled = self._speed * (now - self._t_cmd)
+        if travelled >= length:
+            self._pos = self._target
+            self._target = None
+        else:
+            self._pos = along(self._pos, self._target, travelled)
+        self._t_cmd = now
+
+    def position(self) -> Point:
+        with self._lock:
+            self._advance(self.clock())
+            return self._pos
+
+    def move_towards(self, target: Point, speed: float) -> None:
+        if speed < 0 or speed > self.scenario.robot.max_speed * (1 + 1e-9):
+            raise ValueError(f"speed {speed} outside [0, max_speed]")
+        with self._lock:
+            now = self.clock()
+            self._advance(now)
+            self._target = (float(target[0]), float(target[1]))
+            self._speed = speed
+            self._t_cmd = now
+            self.max_commanded_speed = max(self.max_commanded_speed, speed)
+
+    def follow(self, target: Point, length: float, speed: float) -> None:
+        """A path of ``length``: drawn as the straight line, timed by its length."""
+        straight = math.dist(self.position(), target)
+        scale = straight / length if length > 0 else 1.0
+        self.move_towards(target, speed)
+        with self._lock:
+            self._speed = speed * scale
+
+    def stop(self) -> None:
+        with self._lock:
+            self._advance(self.clock())
+            self._target = None
+            self._speed = 0.0
+
+    def moving(self) -> bool:
+        with self._lock:
+            self._advance(self.clock())
+            return self._target is not None
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            time.sleep(seconds / self.scale)
+
+    def observe(self) -> float:
+        pos = self.position()
+        self.sleep(self.scenario.sensor.observation_time)
+        d = math.dist(pos, self.scenario.gate)
+        e = self.scenario.sensor.error_coefficient * d * d
+        if d <= 1e-9:
+            e = 0.0
+        return self.width + e * (2.0 * float(self.rng.uniform()) - 1.0)
+
+
+class LiveClock:
+    """Measured planning time on the robot's clock, with an online ``τ`` estimate.
+
+    Durations are wall time × ``scale`` (robot seconds); ``τ̂`` is the robot
+    time per node observed so far, starting from the scenario's ``node_time``.
+    """
+
+    def __init__(self, node_time: float, scale: float) -> None:
+        self.node_time = node_time
+        self.scale = scale
+        self.seconds = 0.0
+        self.nodes = 0
+
+    @property
+    def tau(self) -> float:
+        return self.seconds / self.nodes if self.nodes else self.node_time
+
+    def predict(self, nodes: int) -> float:
+        return self.tau * nodes
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        t0 = time.perf_counter()
+        nodes = work()
+        dt = (time.perf_counter() - t0) * self.scale
+        self.seconds += dt
+        self.nodes += nodes
+        return nodes, dt
+
+
+class PlannerFailure(RuntimeError):
+    """The planner raised; the run falls back to the tentative plan."""
+
+
+@dataclass
+class _Pending:
+    future: Future[Any]
+
+
+class LiveExecutor:
+    """Run one trial live: a planner worker thread beside a :class:`Robot`.
+
+    Args:
+        domain: the world (planners, interpretation of measurements).
+        robot: the robot to drive.
+        mode: a key of :data:`pacs.sim.MODES`.
+        time_scale: robot seconds per wall second (for the planning clock).
+        cancel: set it to stop the run (the robot stops, the trace is kept).
+        planner_factory: builds planners (default ``domain.planner``; tests
+            inject slow or failing planners here).
+    """
+
+    def __init__(
+        self,
+        domain: Domain,
+        robot: Robot,
+        mode: str = "both",
+        time_scale: float = 10.0,
+        cancel: threading.Event | None = None,
+        planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}")
+        self.d = domain
+        self.robot = robot
+        self.mode = MODES[mode]
+        self.clock = LiveClock(domain.node_time, time_scale)
+        self.cancel = cancel or threading.Event()
+        self.make_planner = planner_factory or domain.planner
+        self.trial = Trial(mode=mode, seed=-1, width=math.nan)
+        self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pacs-planner")
+
+    # -- plumbing --------------------------------------------------------------------
+    def emit(self, event: str, t: float | None = None, **fields: Any) -> None:
+        ev: dict[str, Any] = {
+            "t": self.robot.clock() if t is None else t,
+            "event": event,
+            "position": _pt(self.robot.position()),
+        }
+        ev.update(fields)
+        self.trial.events.append(ev)
+
+    def _check_cancel(self) -> None:
+        if self.cancel.is_set():
+            raise KeyboardInterrupt
+
+    def _wait(self, fut: Future[Any]) -> Any:
+        """Wait for the worker, keeping the control loop alive (cancel, robot)."""
+        while not fut.done():
+            self._check_cancel()
+            wait([fut], timeout=TICK)
+        try:
+            return fut.result()
+        except Exception as exc:  # the planner failed: never let it take the robot down
+            raise PlannerFailure(f"{type(exc).__name__}: {exc}") from exc
+
+    def _plan(self, work: Callable[[], int]) -> tuple[int, float]:
+        nodes, dur = self._wait(self.worker.submit(self.clock.run, work))
+        self.trial.nodes += nodes
+        self.trial.planning_time += dur
+        return nodes, dur
+
+    def _drive(
+        self, target: Point, speed: float, length: float | None = None, **extra: Any
+    ) -> None:
+        """Drive to ``target`` (along a known path of ``length`` if given) and wait."""
+        start, t0 = self.robot.position(), self.robot.clock()
+        straight = math.dist(start, target)
+        if length is None or abs(length - straight) <= 1e-9:
+            if straight <= 1e-9:
+                return
+            self.robot.move_towards(target, speed)
+        else:
+            self.robot.follow(target, length, speed)
+        while self.robot.moving():
+            self._check_cancel()
+            time.sleep(TICK / 4)
+        self.trial.events.append(
+            {
+                "t": t0,
+                "event": "move",
+                "position": _pt(start),
+                "to": _pt(self.robot.position()),
+                "speed": speed,
+                "duration": self.robot.clock() - t0,
+                **extra,
+            }
+        )
+
+    # -- the run --------------------------------------------------------------------
+    def run(self) -> Trial:
+        """Run until the destination (or cancel); always leaves the robot stopped."""
+        tr = self.trial
+        width = getattr(self.robot, "width", math.nan)
+        tr.width = float(width)
+        try:
+            self._run()
+        except KeyboardInterrupt:
+            self.robot.stop()
+            tr.cancelled = True
+            self.emit("cancel")
+            log.warning("live run cancelled")
+        finally:
+            self.robot.stop()
+            self.worker.shutdown(wait=False, cancel_futures=True)
+        tr.events.sort(key=lambda ev: ev["t"])
+        return tr
+
+    def _run(self) -> None:
+        d = self.d
+        tr = self.trial
+        state = d.initial_state()
+        planner: AnytimePlanner | None = None
+        while True:
+            try:
+                if planner is None:
+                    x = self.robot.position()
+                    planner = self.make_planner(x, state)
+                    t0 = self.robot.clock()
+                    nodes, dur = self._plan(planner.generate)
+                    planner.prune(x)
+                    self.emit(
+                        "plan", t=t0, iteration=0, nodes=nodes, duration=dur, case="initial",
+                        fss=[_pt(q) for q in planner.fss().tolist()],
+                        best_subgoal=_pt(planner.best_target(x)), d_a=0.0, d_all=0.0,
+                        predicted=dur, best_cost=planner.best_cost(x),
+                    )  # fmt: skip
+                    tr.stopped_planning_time += dur
+                dec_case = self._refine(planner)
+                x = self.robot.position()
+                action = d.action(planner, x)
+                self.emit("commit", action=action.kind, subgoal=_pt(action.target), case=dec_case)
+            except PlannerFailure as exc:
+                self._fallback(str(exc), state)
+                return
+            if action.kind == "commit":
+                assert action.route is not None
+                self._finish(action.route)
+                return
+            y = action.target
+            budget = math.dist(x, y) / d.speed + d.observation_time
+            pwa: Future[Any] | None = None
+            if self.mode.pwa:
+                preds = d.predictions(planner, x)
+                pwa = self.worker.submit(
+                    plan_while_acting, preds, functools.partial(d.planner, y), y, budget,
+                    self.clock,
+                )  # fmt: skip
+            t_act = self.robot.clock()
+            self._drive(y, d.speed)
+            tr.observations.append(_pt(y))
+            t_obs = self.robot.clock()
+            m = self.robot.observe()
+            obs = d.interpret(y, state, m)
+            self.emit(
+                "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
+                outcome=obs.outcome, bin=obs.key,
+            )  # fmt: skip
+            prepared: dict[int, AnytimePlanner] = {}
+            if pwa is not None:
+                t_wait = self.robot.clock()
+                try:
+                    res = self._wait(pwa)
+                except PlannerFailure as exc:
+                    log.warning("planning while acting failed: %s", exc)
+                    res = None
+                waited = self.robot.clock() - t_wait
+                if res is not None:
+                    for st in res.steps:
+                        tr.events.append(
+                            {
+                                "t": t_act + st.offset, "event": "plan", "position": _pt(x),
+                                "iteration": st.level, "nodes": st.nodes,
+                                "duration": st.duration, "case": "pwa", "state": st.key,
+                            }
+                        )  # fmt: skip
+                    tr.nodes += res.nodes
+                    tr.planning_time += res.time_used
+                    stopped = min(waited, res.time_used)
+                    tr.hidden_planning_time += res.time_used - stopped
+                    tr.stopped_planning_time += stopped
+                    tr.pwa["states_predicted"] += res.states_predicted
+                    tr.pwa["options_run"] += res.options_run
+                    prepared = res.planners
+            if obs.route is not None:
+                self._finish(obs.route)
+                return
+            state = obs.state
+            planner = prepared.get(obs.key) if obs.key is not None else None
+            if planner is not None:
+                tr.pwa["resumed"] += 1
+
+    def _refine(self, planner: AnytimePlanner) -> str:
+        """AWP loop in real time; returns the case that ended it (2b or done)."""
+        d = self.d
+        tr = self.trial
+        iteration = 0
+        while True:
+            self._check_cancel()
+            x = self.robot.position()
+            planner.prune(x)
+            t_exp = self.clock.predict(planner.next_nodes()) if planner.has_open() else 0.0
+            dec = decide(
+                planner, x, awp=self.mode.awp, speed=d.speed, r_min=d.min_turning_radius,
+                t_exp=t_exp,
+            )  # fmt: skip
+            if not dec.refines:
+                if dec.case == "2b":
+                    tr.cases["2b"] += 1
+                return dec.case
+            iteration += 1
+            tr.cases[dec.case] += 1
+            t0 = self.robot.clock()
+            segment_end = along(x, dec.target, dec.d_a)
+            if dec.speed > 0 and dec.d_a > 0:
+                # The command ends at the segment's end: an overrun stops the robot there.
+                self.robot.move_towards(segment_end, dec.speed)
+            try:
+                nodes, dur = self._plan(planner.iterate)
+            finally:
+                self.robot.stop()
+            end = self.robot.position()
+            moved = math.dist(x, end)
+            moving = moved / dec.speed if dec.speed > 0 else 0.0
+            self.emit(
+                "plan", t=t0, iteration=iteration, nodes=nodes, duration=dur, case=dec.case,
+                fss=[_pt(q) for q in dec.fss.tolist()], best_subgoal=_pt(dec.target),
+                d_a=dec.d_a, d_all=dec.d_all, predicted=dec.t_exp, best_cost=dec.best_cost,
+            )  # fmt: skip
+            if moved > 0:
+                tr.events.append(
+                    {
+                        "t": t0, "event": "move", "position": _pt(x), "to": _pt(end),
+                        "speed": dec.speed, "duration": moving, "planning": True,
+                    }
+                )  # fmt: skip
+            hidden = min(moving, dur)
+            tr.hidden_planning_time += hidden
+            tr.stopped_planning_time += dur - hidden
+
+    def _fallback(self, reason: str, state: Any) -> None:
+        """The planner failed: go to the gate point, observe, take the route."""
+        tr = self.trial
+        tr.fallback = reason
+        log.warning("planner failed (%s): falling back to the tentative plan", reason)
+        self.robot.stop()
+        g = self.d.fallback_target()
+        self.emit("commit", action="observe", subgoal=_pt(g), case="fallback", reason=reason)
+        self._drive(g, self.d.speed)
+        tr.observations.append(_pt(g))
+        t_obs = self.robot.clock()
+        m = self.robot.observe()
+        obs = self.d.interpret(g, state, m)
+        self.emit(
+            "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
+            outcome=obs.outcome, bin=obs.key,
+        )  # fmt: skip
+        self._finish(obs.route or "detour")
+
+    def _finish(self, route: str) -> None:
+        tr = self.trial
+        tr.route = route
+        tr.t_decide = self.robot.clock()
+        self.emit("decide", route=route)
+        for end, length in self.d.route_legs(self.robot.position(), route):
+            self._drive(end, self.d.speed, length=length, route=route)
+        tr.t_arrive = self.robot.clock()
+        self.emit("arrive", route=route)
+
+
+def run_live(
+    scenario: Scenario,
+    mode: str = "both",
+    seed: int = 1,
+    time_scale: float = 20.0,
+    width: float | None = None,
+    cancel: threading.Event | None = None,
+    planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
+) -> Trial:
+    """A live trial with a :class:`SimulatedRobot` (draws as SPEC §9)."""
+    from pacs.gate import GateDomain
+
+    domain = GateDomain(scenario)
+    robot = SimulatedRobot(scenario, np.random.default_rng(seed), time_scale, width)
+    ex = LiveExecutor(domain, robot, mode, time_scale, cancel, planner_factory)
+    trial = ex.run()
+    trial.seed = seed
+    return trial
