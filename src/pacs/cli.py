@@ -219,6 +219,8 @@ def _jobs(value: int | None) -> int:
 
 def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | None) -> int:
     s = load_scenario(args.scenario)
+    if args.improvement is not None:
+        s = s.replace(planner={"improvement": args.improvement})
     p0s = parse_floats(args.p0, "--p0")
     config = make_config(kind, s, p0s, args.trials, args.seed, node_times, args.clock)
     out = Path(args.out)
@@ -370,6 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", default=out, help="output directory (resumable)")
         p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
         p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
+        p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
 
     p = sub.add_parser("table1", help="reproduce the paper's Table 1")
     experiment_opts(p, 100, "out/table1")

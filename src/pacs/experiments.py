@@ -403,8 +403,8 @@ def _fmt(x: float, digits: int = 2) -> str:
 
 TABLE1_COLUMNS = [
     "p0", "trials", "awp_mean", "awp_ci95", "pwa_mean", "pwa_ci95", "pwa_max", "both_mean",
-    "both_ci95", "both_max", "t_decide_sequential", "planning_share_sequential",
-    "awp_hidden_share", "paper_awp", "paper_pwa", "paper_pwa_max",
+    "both_ci95", "both_max", "t_decide_sequential", "planning_time_sequential",
+    "planning_share_sequential", "awp_hidden_share", "paper_awp", "paper_pwa", "paper_pwa_max",
 ]  # fmt: skip
 
 
@@ -421,15 +421,17 @@ def write_table1(rows: Sequence[dict[str, Any]], out: Path) -> None:
             )
     lines = [
         "| p0 | trials | by AWP (%) | by PWA (%) | PWA max (%) | both (%) | both max (%) "
-        "| sequential t_decide (s) | planning share | paper AWP | paper PWA | paper PWA max |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| sequential t_decide (s) | sequential planning (s) | planning share "
+        "| paper AWP | paper PWA | paper PWA max |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['p0']:g} | {r['trials']} | {_fmt(r['awp_mean'])} ± {_fmt(r['awp_ci95'])} "
             f"| {_fmt(r['pwa_mean'])} ± {_fmt(r['pwa_ci95'])} | {_fmt(r['pwa_max'])} "
             f"| {_fmt(r['both_mean'])} ± {_fmt(r['both_ci95'])} | {_fmt(r['both_max'])} "
-            f"| {_fmt(r['t_decide_sequential'])} | {_fmt(100 * r['planning_share_sequential'])} % "
+            f"| {_fmt(r['t_decide_sequential'])} | {r['planning_time_sequential']:.3g} "
+            f"| {100 * r['planning_share_sequential']:.3g} % "
             f"| {_fmt(r['paper_awp'])} | {_fmt(r['paper_pwa'])} | {_fmt(r['paper_pwa_max'])} |"
         )
     (out / "table.md").write_text("\n".join(lines) + "\n", "utf-8")

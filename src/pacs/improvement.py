@@ -84,7 +84,11 @@ class Estimator(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class Exhaustive:
-    """Never prune any candidate, finished or not."""
+    """Never prune any candidate, finished or not.
+
+    ``ΔC_p`` — still needed by the scheduler's Case 2 rule — is the optimistic
+    one (``ρ = 1``); only pruning is switched off (see ``docs/spec-notes.md``).
+    """
 
     name: str = "exhaustive"
     prunes: bool = False

@@ -787,8 +787,8 @@ class Planner:
     ) -> NDArray[np.float64]:  # fmt: skip
         """``P(n)·ρ(n)·(T(n) − LB(n))`` of new open nodes."""
         sp = self.space
-        if len(pt) == 0 or not self.estimator.prunes:
-            return np.zeros(len(pt))
+        if len(pt) == 0:
+            return np.zeros(0)
         pp = (b - sp.w_r) / (b - a)
         gap = sp.t_obs + (1.0 - pp) * sp.gap_slope[pt]
         feats = NodeFeatures(
