@@ -350,14 +350,14 @@ class Stat:
 
 
 def stat(values: Sequence[float]) -> Stat:
-    from scipy import stats as sps
+    from scipy.special import stdtrit  # Student t quantile; lighter than scipy.stats
 
     x = np.asarray(values, dtype=float)
     n = len(x)
     if n == 0:
         return Stat(math.nan, math.nan, math.nan, 0)
     mean = float(np.mean(x))
-    half = float(sps.t.ppf(0.975, n - 1) * np.std(x, ddof=1) / math.sqrt(n)) if n > 1 else math.nan
+    half = float(stdtrit(n - 1, 0.975) * np.std(x, ddof=1) / math.sqrt(n)) if n > 1 else math.nan
     return Stat(mean, half, float(np.max(x)), n)
 
 

@@ -48,7 +48,7 @@ def _plans(trial: Trial) -> list[dict[str, Any]]:
 def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
     """Draw the run on the map and save it to ``path`` (format from the suffix)."""
     s = scenario
-    fig, ax = plt.subplots(figsize=(7.5, 8.5))
+    fig, ax = plt.subplots(figsize=(7.5, 9.5))
     tri = Polygon([s.start, s.gate, s.detour_entrance], closed=True, fc="#f4f1e8", ec="#b5a77a")
     ax.add_patch(tri)
     grid = lattice_in_triangle(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
@@ -107,12 +107,12 @@ def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
             continue  # the corridor, drawn above
         if mv.get("planning"):
             plan = next(p for p in reversed(plans) if p["t"] == mv["t"])
-            col, lw = CASE_COLOURS[plan["case"]], 3.0
+            col, lw, z = CASE_COLOURS[plan["case"]], 4.0, 7
         elif mv.get("route"):
-            col, lw = "#9467bd", 1.8
+            col, lw, z = "#9467bd", 1.8, 4
         else:
-            col, lw = "black", 1.8
-        ax.plot([x0, x1], [y0, y1], "-", color=col, lw=lw, zorder=4)
+            col, lw, z = "black", 1.2, 4
+        ax.plot([x0, x1], [y0, y1], "-", color=col, lw=lw, zorder=z, solid_capstyle="butt")
     for ev in trial.events:
         if ev["event"] == "observe":
             ax.plot(*ev["position"], "X", color="#e377c2", ms=11, mec="black", zorder=6)
@@ -128,14 +128,16 @@ def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
     handles = [
         Line2D([], [], color=CASE_COLOURS["1"], lw=3, label="moving while refining (Case 1)"),
         Line2D([], [], color=CASE_COLOURS["2a"], lw=3, label="moving slower (Case 2a)"),
-        Line2D([], [], color="black", lw=1.8, label="executing fp* (to the observation point)"),
+        Line2D([], [], color="black", lw=1.2, label="executing fp* (to the observation point)"),
         Line2D([], [], color="#9467bd", lw=1.8, label="route decided"),
         Line2D([], [], color="gray", lw=6, alpha=0.3, label="consistent segment (D_a*)"),
         Line2D([], [], ls="none", marker="o", mfc="none", mec=cmap(0.5), label="FSS (by decision)"),
         Line2D([], [], ls="none", marker="X", color="#e377c2", mec="black", label="observation"),
         Line2D([], [], ls="none", marker="o", color=CASE_COLOURS["stop"], label="stopped to plan"),
     ]
-    ax.legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
+    ax.legend(
+        handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8
+    )
     ax.set_aspect("equal")
     ax.set_xlabel("x (cm)")
     ax.set_ylabel("y (cm)")
