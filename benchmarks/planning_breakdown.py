@@ -24,7 +24,9 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--node-time", type=float, default=None)
     args = ap.parse_args()
-    print("| estimator | p0 | initial nodes | iteration nodes | iteration share | AWP reduction (%) |")
+    print(
+        "| estimator | p0 | initial nodes | iteration nodes | iteration share | AWP reduction (%) |"
+    )
     print("|---|---|---|---|---|---|")
     for est in ("learned", "optimistic", "exhaustive"):
         for p0 in (0.1, 0.3, 0.5, 0.7, 0.9):

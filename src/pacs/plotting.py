@@ -135,9 +135,7 @@ def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
         Line2D([], [], ls="none", marker="X", color="#e377c2", mec="black", label="observation"),
         Line2D([], [], ls="none", marker="o", color=CASE_COLOURS["stop"], label="stopped to plan"),
     ]
-    ax.legend(
-        handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8
-    )
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8)
     ax.set_aspect("equal")
     ax.set_xlabel("x (cm)")
     ax.set_ylabel("y (cm)")
