@@ -39,7 +39,14 @@ import numpy as np
 from pacs.consistency import along
 from pacs.geometry import Point
 from pacs.scheduler import AnytimePlanner, Domain, decide, plan_while_acting
-from pacs.sim import MODES, Trial, _pt
+from pacs.sim import (
+    MODES,
+    Trial,
+    _pt,
+    initial_plan_fields,
+    iteration_plan_fields,
+    pwa_plan_events,
+)
 from pacs.world import Scenario
 
 log = logging.getLogger(__name__)
@@ -348,12 +355,7 @@ class LiveExecutor:
                     t0 = self.robot.clock()
                     nodes, dur = self._plan(planner.generate)
                     planner.prune(x)
-                    self.emit(
-                        "plan", t=t0, iteration=0, nodes=nodes, duration=dur, case="initial",
-                        fss=[_pt(q) for q in planner.fss().tolist()],
-                        best_subgoal=_pt(planner.best_target(x)), d_a=0.0, d_all=0.0,
-                        predicted=dur, best_cost=planner.best_cost(x),
-                    )  # fmt: skip
+                    self.emit("plan", t=t0, **initial_plan_fields(planner, x, nodes, dur))
                     tr.stopped_planning_time += dur
                 dec_case = self._refine(planner)
                 x = self.robot.position()
@@ -395,14 +397,7 @@ class LiveExecutor:
                     res = None
                 waited = self.robot.clock() - t_wait
                 if res is not None:
-                    for st in res.steps:
-                        tr.events.append(
-                            {
-                                "t": t_act + st.offset, "event": "plan", "position": _pt(x),
-                                "iteration": st.level, "nodes": st.nodes,
-                                "duration": st.duration, "case": "pwa", "state": st.key,
-                            }
-                        )  # fmt: skip
+                    tr.events.extend(pwa_plan_events(res, t_act, x))
                     tr.nodes += res.nodes
                     tr.planning_time += res.time_used
                     stopped = min(waited, res.time_used)
@@ -451,11 +446,7 @@ class LiveExecutor:
             end = self.robot.position()
             moved = math.dist(x, end)
             moving = moved / dec.speed if dec.speed > 0 else 0.0
-            self.emit(
-                "plan", t=t0, iteration=iteration, nodes=nodes, duration=dur, case=dec.case,
-                fss=[_pt(q) for q in dec.fss.tolist()], best_subgoal=_pt(dec.target),
-                d_a=dec.d_a, d_all=dec.d_all, predicted=dec.t_exp, best_cost=dec.best_cost,
-            )  # fmt: skip
+            self.emit("plan", t=t0, **iteration_plan_fields(dec, iteration, nodes, dur))
             if moved > 0:
                 tr.events.append(
                     {

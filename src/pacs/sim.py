@@ -30,6 +30,7 @@ from pacs.scheduler import (
     Decision,
     Domain,
     PlanningClock,
+    PwaResult,
     decide,
     plan_while_acting,
 )
@@ -161,6 +162,57 @@ def _pt(p: Point) -> list[float]:
     return [float(p[0]), float(p[1])]
 
 
+def initial_plan_fields(
+    planner: AnytimePlanner, x: Point, nodes: int, dur: float
+) -> dict[str, Any]:
+    """Trace fields of an initial FSS computation (after its pruning)."""
+    return {
+        "iteration": 0,
+        "nodes": nodes,
+        "duration": dur,
+        "case": "initial",
+        "fss": [_pt(q) for q in planner.fss().tolist()],
+        "best_subgoal": _pt(planner.best_target(x)),
+        "d_a": 0.0,
+        "d_all": 0.0,
+        "predicted": dur,
+        "best_cost": planner.best_cost(x),
+    }
+
+
+def iteration_plan_fields(dec: Decision, iteration: int, nodes: int, dur: float) -> dict[str, Any]:
+    """Trace fields of a refinement iteration run under decision ``dec``."""
+    return {
+        "iteration": iteration,
+        "nodes": nodes,
+        "duration": dur,
+        "case": dec.case,
+        "fss": [_pt(q) for q in dec.fss.tolist()],
+        "best_subgoal": _pt(dec.target),
+        "d_a": dec.d_a,
+        "d_all": dec.d_all,
+        "predicted": dec.t_exp,
+        "best_cost": dec.best_cost,
+    }
+
+
+def pwa_plan_events(res: PwaResult, t0: float, x: Point) -> list[dict[str, Any]]:
+    """Trace events of the work planning while acting did, from time ``t0``."""
+    return [
+        {
+            "t": t0 + st.offset,
+            "event": "plan",
+            "position": _pt(x),
+            "iteration": st.level,
+            "nodes": st.nodes,
+            "duration": st.duration,
+            "case": "pwa",
+            "state": st.key,
+        }
+        for st in res.steps
+    ]
+
+
 @dataclass
 class _Tally:
     """Metric increments of one episode."""
@@ -244,19 +296,7 @@ class _Run:
             planner = d.planner(self.x, state)
             nodes, dur = ep.plan_step(self.clock, planner.generate)
             planner.prune(ep.x)
-            ep.emit(
-                "plan",
-                iteration=0,
-                nodes=nodes,
-                duration=dur,
-                case="initial",
-                fss=[_pt(q) for q in planner.fss().tolist()],
-                best_subgoal=_pt(planner.best_target(ep.x)),
-                d_a=0.0,
-                d_all=0.0,
-                predicted=dur,
-                best_cost=planner.best_cost(ep.x),
-            )
+            ep.emit("plan", **initial_plan_fields(planner, ep.x, nodes, dur))
             ep.tally.stopped += dur
             ep.t += dur
         dec = self._refine(planner, ep)
@@ -281,19 +321,7 @@ class _Run:
                 budget,
                 self.clock,
             )
-            for st in res.steps:
-                ep.events.append(
-                    {
-                        "t": ep.t + st.offset,
-                        "event": "plan",
-                        "position": _pt(ep.x),
-                        "iteration": st.level,
-                        "nodes": st.nodes,
-                        "duration": st.duration,
-                        "case": "pwa",
-                        "state": st.key,
-                    }
-                )
+            ep.events.extend(pwa_plan_events(res, ep.t, ep.x))
             tl = ep.tally
             tl.nodes += res.nodes
             tl.planning_time += res.time_used
@@ -328,19 +356,7 @@ class _Run:
             ep.tally.cases[dec.case] += 1
             start = ep.x
             nodes, dur = ep.plan_step(self.clock, planner.iterate)
-            ep.emit(
-                "plan",
-                iteration=iteration,
-                nodes=nodes,
-                duration=dur,
-                case=dec.case,
-                fss=[_pt(q) for q in dec.fss.tolist()],
-                best_subgoal=_pt(dec.target),
-                d_a=dec.d_a,
-                d_all=dec.d_all,
-                predicted=dec.t_exp,
-                best_cost=dec.best_cost,
-            )
+            ep.emit("plan", **iteration_plan_fields(dec, iteration, nodes, dur))
             # Never beyond the consistent segment, even if planning overruns.
             moved = min(dec.speed * dur, dec.d_a) if dec.speed > 0.0 else 0.0
             moving = moved / dec.speed if moved > 0.0 else 0.0
