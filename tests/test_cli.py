@@ -169,3 +169,13 @@ def test_run_plots(capsys, tmp_path) -> None:
 def test_run_bad_input(capsys, argv: list[str], needle: str) -> None:
     code, _, err = run(capsys, *argv)
     assert code == 2 and needle in err and err.count("\n") == 1
+
+
+def test_plan_share_searches_counts_fewer_nodes_same_plan(capsys) -> None:
+    args = ["plan", "--improvement", "exhaustive", "--iterations", "3", "--json"]
+    _, plain, _ = run(capsys, *args)
+    _, shared, _ = run(capsys, *args, "--share-searches")
+    a, b = json.loads(plain)["steps"], json.loads(shared)["steps"]
+    assert [s["best_cost"] for s in a] == pytest.approx([s["best_cost"] for s in b], abs=1e-9)
+    assert sum(s["nodes"] for s in b) < sum(s["nodes"] for s in a)
+    assert a[0]["nodes"] == b[0]["nodes"]

@@ -158,30 +158,33 @@ def test_pruning_keeps_best_and_is_monotone(base) -> None:
         assert sizes == sorted(sizes, reverse=True)
 
 
-def test_optimistic_bounds_one_expansion(base) -> None:
-    """T − LB is at least the improvement T − g of one expansion, up to discretisation.
+def test_optimistic_bounds_one_expansion() -> None:
+    """T − LB is at least the improvement T − g of one expansion.
 
-    Measured over every open node after one iteration at several p0; the worst
-    violation (g below LB) comes from representing each bin by its midpoint and
-    stays under 0.5 % of the gap.
+    SPEC allows for discretisation error (bins are represented by their
+    midpoints, so children's P_pass need not average to the parent's). Measured
+    over every open node after one iteration (both built-in scenarios, p0 = 0.1,
+    0.4, 0.7, 0.9; 20 699 nodes) the largest ratio (T − g)/(T − LB) is 0.898:
+    no violation at all, so none is tolerated here.
     """
     worst = 0.0
-    for p0 in (0.1, 0.4, 0.7, 0.9):
-        scen = base.with_p0(p0)
-        space = SearchSpace(scen)
-        p = Planner(space, scen.start, Belief(*scen.prior()), make_estimator("exhaustive"))
-        p.generate()
-        p.iterate()
-        n = p.nodes
-        ids = np.flatnonzero(n.choice == OPEN)
-        lays = [space.layout(space.point(i)) for i in n.pt[ids].tolist()]
-        res = space.search(lays, n.a[ids], n.b[ids])
-        pp = (n.b[ids] - space.w_r) / (n.b[ids] - n.a[ids])
-        gap = space.t_obs + (1 - pp) * space.gap_slope[n.pt[ids]]
-        gain = n.tent[ids] - res.cost
-        assert np.all(gain >= -1e-9)
-        worst = max(worst, float(np.max((gain - gap) / gap)))
-    assert worst < 5e-3
+    for name, p0s in (("miura-shirai", (0.1, 0.4, 0.7, 0.9)), ("miura-shirai-fine", (0.4,))):
+        for p0 in p0s:
+            scen = load_scenario(name).with_p0(p0)
+            space = SearchSpace(scen)
+            p = Planner(space, scen.start, Belief(*scen.prior()), make_estimator("exhaustive"))
+            p.generate()
+            p.iterate()
+            n = p.nodes
+            ids = np.flatnonzero(n.choice == OPEN)
+            lays = [space.layout(space.point(i)) for i in n.pt[ids].tolist()]
+            res = space.search(lays, n.a[ids], n.b[ids])
+            pp = (n.b[ids] - space.w_r) / (n.b[ids] - n.a[ids])
+            gap = space.t_obs + (1 - pp) * space.gap_slope[n.pt[ids]]
+            gain = n.tent[ids] - res.cost
+            assert np.all(gain >= -1e-9)
+            worst = max(worst, float(np.max(gain / gap)))
+    assert 0.5 < worst <= 1.0
 
 
 def test_same_inputs_same_outputs(base) -> None:

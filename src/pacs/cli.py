@@ -56,6 +56,8 @@ def _scenario(args: argparse.Namespace) -> Scenario:
         planner["improvement"] = args.improvement
     if getattr(args, "node_time", None) is not None:
         planner["node_time"] = args.node_time
+    if getattr(args, "share_searches", False):
+        planner["share_searches"] = True
     if planner:
         overrides["planner"] = planner
     if getattr(args, "speed", None) is not None:
@@ -343,6 +345,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=3, help="iterations after step 0")
     p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
     p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
+    p.add_argument(
+        "--share-searches", action="store_true", help="reuse equal one-step searches (SPEC §5)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_plan)
 
