@@ -31,7 +31,6 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor, wait
-from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -41,6 +40,7 @@ from pacs.geometry import Point
 from pacs.scheduler import AnytimePlanner, Domain, decide, plan_while_acting
 from pacs.sim import (
     MODES,
+    MeasuredClock,
     Trial,
     _pt,
     initial_plan_fields,
@@ -195,42 +195,8 @@ class SimulatedRobot:
         return self.width + e * (2.0 * float(self.rng.uniform()) - 1.0)
 
 
-class LiveClock:
-    """Measured planning time on the robot's clock, with an online ``τ`` estimate.
-
-    Durations are wall time × ``scale`` (robot seconds); ``τ̂`` is the robot
-    time per node observed so far, starting from the scenario's ``node_time``.
-    """
-
-    def __init__(self, node_time: float, scale: float) -> None:
-        self.node_time = node_time
-        self.scale = scale
-        self.seconds = 0.0
-        self.nodes = 0
-
-    @property
-    def tau(self) -> float:
-        return self.seconds / self.nodes if self.nodes else self.node_time
-
-    def predict(self, nodes: int) -> float:
-        return self.tau * nodes
-
-    def run(self, work: Callable[[], int]) -> tuple[int, float]:
-        t0 = time.perf_counter()
-        nodes = work()
-        dt = (time.perf_counter() - t0) * self.scale
-        self.seconds += dt
-        self.nodes += nodes
-        return nodes, dt
-
-
 class PlannerFailure(RuntimeError):
     """The planner raised; the run falls back to the tentative plan."""
-
-
-@dataclass
-class _Pending:
-    future: Future[Any]
 
 
 class LiveExecutor:
@@ -260,7 +226,7 @@ class LiveExecutor:
         self.d = domain
         self.robot = robot
         self.mode = MODES[mode]
-        self.clock = LiveClock(domain.node_time, time_scale)
+        self.clock = MeasuredClock(domain.node_time, time_scale)
         self.cancel = cancel or threading.Event()
         self.make_planner = planner_factory or domain.planner
         self.trial = Trial(mode=mode, seed=-1, width=math.nan)

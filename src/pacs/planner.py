@@ -347,10 +347,6 @@ class SearchSpace:
             )
         return self._glob
 
-    def count(self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]) -> int:
-        """Nodes a batch of one-step searches will count, without choosing."""
-        return int(self.search(layouts, a, b).count.sum()) if layouts else 0
-
     # -- the batched one-step search ----------------------------------------
     def options(
         self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
@@ -1075,14 +1071,6 @@ class Planner:
                 "undecided": [self._subtree(j) for j in kids],
             }
         return out
-
-    def child_index(self, x: Point, bin_index: int) -> int | None:
-        """Open or expanded node of ``fp*`` for root bin ``bin_index`` (or ``None``)."""
-        i = self.best_index(x)
-        for k in range(int(self.c_kid0[i]), int(self.c_kid0[i] + self.c_nkid[i])):
-            if int(self.nodes.bin[k]) == bin_index:
-                return k
-        return None
 
 
 def _gather(rows: list[tuple[SearchResult, int]]) -> SearchResult:

@@ -72,23 +72,30 @@ class ModelledClock:
 class MeasuredClock:
     """Planning takes the compute time it really takes.
 
-    ``τ`` for predictions is the observed compute time per node so far (a
-    running estimate), starting from the scenario's ``node_time``.
+    Durations are wall-clock seconds × ``scale`` (``scale`` robot seconds pass
+    per wall second in a time-scaled live run; 1 otherwise). ``τ`` for
+    predictions is the observed time per node so far (a running estimate),
+    starting from the scenario's ``node_time``.
     """
 
-    def __init__(self, node_time: float) -> None:
+    def __init__(self, node_time: float, scale: float = 1.0) -> None:
         self.node_time = node_time
+        self.scale = scale
         self.seconds = 0.0
         self.nodes = 0
 
+    @property
+    def tau(self) -> float:
+        """Current estimate of the planning time per node (s)."""
+        return self.seconds / self.nodes if self.nodes else self.node_time
+
     def predict(self, nodes: int) -> float:
-        tau = self.seconds / self.nodes if self.nodes else self.node_time
-        return tau * nodes
+        return self.tau * nodes
 
     def run(self, work: Callable[[], int]) -> tuple[int, float]:
         t0 = time.perf_counter()
         nodes = work()
-        dt = time.perf_counter() - t0
+        dt = (time.perf_counter() - t0) * self.scale
         self.seconds += dt
         self.nodes += nodes
         return nodes, dt
