@@ -49,6 +49,17 @@ def _edge_cdf(t: float, a: float, b: float, e: float) -> float:
     return (p1 - p2) / (b - a)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _posterior(
+    mid: float, e: float, a: float, b: float, c1: float, w_r: float, gel_v: float, gd_v: float
+) -> tuple[float, float, float]:
+    """Posterior ``I_j = [max(a, m_j − e), min(b, m_j + e)]`` and its tentative cost ``T``."""
+    lo = max(a, mid - e)
+    hi = min(b, mid + e)
+    pp = (hi - w_r) / (hi - lo)
+    return lo, hi, c1 + gel_v - pp * (gel_v - gd_v)
+
+
 @njit(cache=True, nogil=True)
 def search_nodes(
     lid: Any, a: Any, b: Any,
@@ -99,11 +110,9 @@ def search_nodes(
                     f = _edge_cdf(g_t[k], ai, bi, e)
                     p = f - f_prev
                     if p > drop:
-                        mid = g_mid[k - 1]
-                        lo = max(ai, mid - e)
-                        hi = min(bi, mid + e)
-                        pp = (hi - w_r) / (hi - lo)
-                        tent = g_c1[k - 1] + gel_v - pp * (gel_v - gd_v)
+                        _, _, tent = _posterior(
+                            g_mid[k - 1], e, ai, bi, g_c1[k - 1], w_r, gel_v, gd_v
+                        )
                         child += p * tent
                         nk += 1
                     f_prev = f
@@ -153,14 +162,11 @@ def chosen_children(
             f = _edge_cdf(g_t[k], ai, bi, e)
             p = f - f_prev
             if p > drop:
-                mid = g_mid[k - 1]
-                lo = max(ai, mid - e)
-                hi = min(bi, mid + e)
-                pp = (hi - w_r) / (hi - lo)
+                lo, hi, tent = _posterior(g_mid[k - 1], e, ai, bi, g_c1[k - 1], w_r, gel_v, gd_v)
                 out_p[j] = p
                 out_a[j] = lo
                 out_b[j] = hi
-                out_t[j] = g_c1[k - 1] + gel_v - pp * (gel_v - gd_v)
+                out_t[j] = tent
                 out_bin[j] = g_bin[k - 1]
                 j += 1
             f_prev = f
