@@ -164,6 +164,11 @@ def test_run_plots(capsys, tmp_path) -> None:
         (["run", "--width", "-3"], "--width must be a positive"),
         (["run", "--node-time", "-1"], "node_time must be non-negative"),
         (["run", "--clock", "sundial"], "invalid choice"),
+        (["run", "--seed", "-1"], "--seed must be non-negative"),
+        (["run", "--trace", "/nonexistent/dir/t.jsonl"], "cannot write"),
+        (["run", "--plot", "/"], "it is a directory"),
+        (["learn", "--out", "/nonexistent/m.json"], "cannot write"),
+        (["live", "--time-scale", "0"], "--time-scale must be positive"),
     ],
 )
 def test_run_bad_input(capsys, argv: list[str], needle: str) -> None:
@@ -179,3 +184,10 @@ def test_plan_share_searches_counts_fewer_nodes_same_plan(capsys) -> None:
     assert [s["best_cost"] for s in a] == pytest.approx([s["best_cost"] for s in b], abs=1e-9)
     assert sum(s["nodes"] for s in b) < sum(s["nodes"] for s in a)
     assert a[0]["nodes"] == b[0]["nodes"]
+
+
+def test_experiment_out_must_be_a_directory(capsys, tmp_path) -> None:
+    f = tmp_path / "file"
+    f.write_text("x")
+    code, _, err = run(capsys, "table1", "--trials", "1", "--out", str(f))
+    assert code == 2 and "not a directory" in err and err.count("\n") == 1

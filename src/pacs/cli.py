@@ -137,6 +137,47 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_outputs(*paths: str | None) -> None:
+    """Refuse unwritable output paths before computing anything."""
+    for p in paths:
+        if p is None:
+            continue
+        path = Path(p)
+        parent = path.resolve().parent
+        if path.is_dir():
+            raise UsageError(f"cannot write {p}: it is a directory")
+        if not parent.is_dir():
+            raise UsageError(f"cannot write {p}: no directory {parent}")
+        if not os.access(parent, os.W_OK):
+            raise UsageError(f"cannot write {p}: {parent} is not writable")
+
+
+def _check_seed(seed: int) -> None:
+    if seed < 0:
+        raise UsageError(f"--seed must be non-negative, got {seed}")
+
+
+def _plotting_module(args: argparse.Namespace) -> Any:
+    """The plotting module if a figure was asked for (checked before computing)."""
+    if not (args.plot or args.timing):
+        return None
+    try:
+        from pacs import plotting
+    except ImportError:
+        raise UsageError("--plot/--timing need matplotlib (pip install 'pacs[plotting]')") from None
+    return plotting
+
+
+def _write_outputs(args: argparse.Namespace, s: Scenario, trial: Trial, plotting: Any) -> None:
+    if args.trace:
+        trial.write_trace(args.trace)
+    if plotting is not None:
+        if args.plot:
+            plotting.plot_run(s, trial, args.plot)
+        if args.timing:
+            plotting.plot_timing(trial, args.timing)
+
+
 def _print_trial(t: Trial) -> None:
     print(
         f"mode {t.mode}  seed {t.seed}  width {t.width:.3f} cm  route {t.route}\n"
@@ -152,25 +193,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``pacs run``: one simulated trial (or all four modes with ``--compare``)."""
     if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
         raise UsageError("pacs run: --width must be a positive number of cm")
+    _check_seed(args.seed)
+    _check_outputs(args.trace, args.plot, args.timing)
+    plotting = _plotting_module(args)
     s = _scenario(args)
     domain = GateDomain(s, model=args.model)
     kernels.warm_up()
     modes = list(MODES) if args.compare else [args.mode]
     trials = [run_trial(domain, m, args.seed, args.width, args.clock) for m in modes]
     main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
-    if args.trace:
-        main_trial.write_trace(args.trace)
-    if args.plot or args.timing:
-        try:
-            from pacs import plotting
-        except ImportError:
-            raise UsageError(
-                "pacs run: --plot/--timing need matplotlib (pip install 'pacs[plotting]')"
-            ) from None
-        if args.plot:
-            plotting.plot_run(s, main_trial, args.plot)
-        if args.timing:
-            plotting.plot_timing(main_trial, args.timing)
+    try:
+        return _report_run(args, s, trials)
+    finally:
+        _write_outputs(args, s, main_trial, plotting)
+
+
+def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> int:
+    main_trial = trials[-1]
     if args.compare:
         seq = trials[0]
         rows = []
@@ -220,6 +259,9 @@ def _jobs(value: int | None) -> int:
 
 
 def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | None) -> int:
+    _check_seed(args.seed)
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise UsageError(f"--out {args.out} exists and is not a directory")
     s = load_scenario(args.scenario)
     if args.improvement is not None:
         s = s.replace(planner={"improvement": args.improvement})
@@ -271,20 +313,17 @@ def cmd_live(args: argparse.Namespace) -> int:
         raise UsageError("pacs live: --time-scale must be positive")
     if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
         raise UsageError("pacs live: --width must be a positive number of cm")
+    _check_seed(args.seed)
+    _check_outputs(args.trace, args.plot, args.timing)
+    plotting = _plotting_module(args)
     s = _scenario(args)
     kernels.warm_up()
     from pacs.live import run_live
 
     trial = run_live(s, args.mode, args.seed, args.time_scale, args.width)
-    if args.trace:
-        trial.write_trace(args.trace)
-    if args.plot or args.timing:
-        from pacs import plotting
-
-        if args.plot:
-            plotting.plot_run(s, trial, args.plot)
-        if args.timing and not trial.cancelled:
-            plotting.plot_timing(trial, args.timing)
+    if trial.cancelled:
+        plotting = None  # an unfinished run has no complete picture; the trace is kept
+    _write_outputs(args, s, trial, plotting)
     if args.json:
         print(json.dumps(trial.summary()))
     elif trial.cancelled:
@@ -313,11 +352,12 @@ def cmd_learn(args: argparse.Namespace) -> int:
     """``pacs learn``: fit the learned improvement model from simulated cases."""
     if args.cases < 100:
         raise UsageError("pacs learn: --cases must be at least 100")
+    _check_seed(args.seed)
+    _check_outputs(args.out)
     s = load_scenario(args.scenario)
     t0 = time.perf_counter()
     model = learn_model(s, n_cases=args.cases, seed=args.seed)
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(model.to_json(), "utf-8")
     tr = model.meta["training"]
     ho = model.meta["held_out"]
@@ -437,6 +477,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ScenarioError, ModelError, ExperimentError) as exc:
         msg = str(exc)
         print(msg if msg.startswith("pacs") else f"pacs: error: {msg}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # e.g. a disk full while writing results
+        print(
+            f"pacs: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
+            file=sys.stderr,
+        )
         return 2
     except KeyboardInterrupt:
         print("pacs: interrupted", file=sys.stderr)
