@@ -54,6 +54,7 @@ def _text(**edits: str) -> str:
         (_text(max_speed="max_speed = -5.0"), "max_speed must be positive"),
         (_text(max_speed="max_speed = 0"), "max_speed must be positive"),
         (_text(grid_spacing="grid_spacing = 0"), "grid_spacing must be positive"),
+        (_text(grid_spacing="grid_spacing = 0.5"), "use a larger spacing"),
         (_text(p0="p0 = 1.0"), "p0 must be in (0, 1)"),
         (_text(p0="p0 = 0"), "p0 must be in (0, 1)"),
         (_text(p0='p0 = "high"'), "p0 must be a number"),

@@ -27,6 +27,10 @@ from typing import Any
 from pacs.geometry import Point, cross, dist
 
 
+#: Largest observation-point lattice accepted (the planner's work grows with its square).
+MAX_POINTS = 20_000
+
+
 class ScenarioError(ValueError):
     """A scenario file or value is invalid (one-line message)."""
 
@@ -248,9 +252,11 @@ def _check_values(s: Scenario) -> None:
             f"({s.detour_time(s.start):.3f} s) from the start"
         )
     spacing = s.planner.grid_spacing
-    if area2 / 2.0 / (spacing * spacing) > 2_000_000:
+    points = area2 / 2.0 / (spacing * spacing)
+    if points > MAX_POINTS:
         raise ScenarioError(
-            f"[planner] grid_spacing {spacing} gives too many observation points for this triangle"
+            f"[planner] grid_spacing {spacing:g} gives about {points:.0f} observation points "
+            f"(at most {MAX_POINTS}); use a larger spacing"
         )
 
 
