@@ -134,11 +134,25 @@ def test_live_draws_match_the_simulation() -> None:
 def test_cli_live_and_ctrl_c(tmp_path: Path) -> None:
     trace = tmp_path / "t.jsonl"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pacs.cli", "live", "--time-scale", "5", "--trace", str(trace)],
+        [
+            sys.executable,
+            "-m",
+            "pacs.cli",
+            "-v",
+            "live",
+            "--time-scale",
+            "5",
+            "--trace",
+            str(trace),
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
-    time.sleep(4.0)  # imports, then a few robot-seconds of the run
+    assert proc.stderr is not None
+    for line in proc.stderr:  # wait until the run (not the imports) is under way
+        if b"live run started" in line:
+            break
+    time.sleep(0.5)
     os.kill(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err.decode()

@@ -468,10 +468,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        logging.basicConfig(
-            level=logging.DEBUG if args.verbose else logging.WARNING,
-            format="%(levelname)s %(name)s: %(message)s",
-        )
+        logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+        if args.verbose:
+            logging.getLogger("pacs").setLevel(logging.DEBUG)
         func: Callable[[argparse.Namespace], int] = args.func
         return func(args)
     except (UsageError, ScenarioError, ModelError, ExperimentError) as exc:

@@ -295,6 +295,7 @@ class LiveExecutor:
         tr = self.trial
         width = getattr(self.robot, "width", math.nan)
         tr.width = float(width)
+        log.info("live run started (mode %s)", tr.mode)
         try:
             self._run()
         except KeyboardInterrupt:
