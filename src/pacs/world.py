@@ -26,7 +26,6 @@ from typing import Any
 
 from pacs.geometry import Point, cross, dist
 
-
 #: Largest observation-point lattice accepted (the planner's work grows with its square).
 MAX_POINTS = 20_000
 
