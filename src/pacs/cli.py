@@ -134,6 +134,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     secs = sum(st["seconds"] for st in steps)
     rate = total / secs / 1e6 if secs > 0 else float("inf")
     print(f"total {total} nodes in {secs:.3f} s ({rate:.2f} M nodes/s)")
+    print("(a step's seconds include counting the next iteration, which runs its searches ahead)")
     return 0
 
 
