@@ -408,17 +408,20 @@ TABLE1_COLUMNS = [
 ]  # fmt: skip
 
 
-def write_table1(rows: Sequence[dict[str, Any]], out: Path) -> None:
-    """``table.csv`` and ``table.md`` with the paper's columns, ours beside theirs."""
+def _write_csv(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> None:
+    """Rows as CSV, floats at full precision (``repr``)."""
     import csv
 
-    with open(out / "table.csv", "w", newline="", encoding="utf-8") as f:
+    with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
-        w.writerow(TABLE1_COLUMNS)
+        w.writerow(columns)
         for r in rows:
-            w.writerow(
-                [r[c] if not isinstance(r[c], float) else repr(r[c]) for c in TABLE1_COLUMNS]
-            )
+            w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in columns])
+
+
+def write_table1(rows: Sequence[dict[str, Any]], out: Path) -> None:
+    """``table.csv`` and ``table.md`` with the paper's columns, ours beside theirs."""
+    _write_csv(out / "table.csv", rows, TABLE1_COLUMNS)
     lines = [
         "| p0 | trials | by AWP (%) | by PWA (%) | PWA max (%) | both (%) | both max (%) "
         "| sequential t_decide (s) | sequential planning (s) | planning share "
@@ -446,13 +449,7 @@ SWEEP_COLUMNS = [
 
 def write_sweep(rows: Sequence[dict[str, Any]], out: Path) -> None:
     """``sweep.csv`` and ``sweep.md``: gains and hidden planning against ``τ`` and p0."""
-    import csv
-
-    with open(out / "sweep.csv", "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(SWEEP_COLUMNS)
-        for r in rows:
-            w.writerow([r[c] if not isinstance(r[c], float) else repr(r[c]) for c in SWEEP_COLUMNS])
+    _write_csv(out / "sweep.csv", rows, SWEEP_COLUMNS)
     lines = [
         "| τ (s/node) | p0 | trials | sequential planning (s) | planning share "
         "| AWP (%) | PWA (%) | PWA max (%) | both (%) | hidden by both |",
