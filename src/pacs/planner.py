@@ -150,6 +150,11 @@ class _Options:
     detour: NDArray[np.float64]
 
 
+def _layout_ids(layouts: list[Layout]) -> NDArray[np.intp]:
+    """Registry indices of layouts (rows of :class:`_Global`)."""
+    return np.fromiter((lay.uid for lay in layouts), dtype=np.intp, count=len(layouts))
+
+
 def _ranges(starts: NDArray[np.intp], lengths: NDArray[np.intp]) -> NDArray[np.intp]:
     """Concatenation of ``arange(s, s + n)`` for each start ``s`` and length ``n``."""
     total = int(lengths.sum())
@@ -354,7 +359,7 @@ class SearchSpace:
         """Evaluate every option of one-step searches from ``(layouts[i], [a_i, b_i])``."""
         m = len(layouts)
         gl = self._global()
-        lid = np.fromiter((lay.uid for lay in layouts), dtype=np.intp, count=m)
+        lid = _layout_ids(layouts)
         el_off, pr_off = gl.el_off, gl.pr_off
         n_el = gl.n_el[lid]
         n_pr = gl.n_pr[lid]
@@ -498,7 +503,7 @@ class SearchSpace:
         """The compiled path: same formulas and scan as :meth:`_search_numpy`."""
         m = len(layouts)
         gl = self._global()
-        lid = np.fromiter((lay.uid for lay in layouts), dtype=np.intp, count=m)
+        lid = _layout_ids(layouts)
         a = np.ascontiguousarray(a, dtype=np.float64)
         b = np.ascontiguousarray(b, dtype=np.float64)
         count = np.empty(m, dtype=np.int64)
