@@ -153,6 +153,14 @@ def _check_outputs(*paths: str | None) -> None:
             raise UsageError(f"cannot write {p}: {parent} is not writable")
 
 
+def _check_trial_args(args: argparse.Namespace) -> None:
+    """Seed, fixed width and output paths of ``run`` / ``live``, before computing."""
+    if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
+        raise UsageError(f"pacs {args.command}: --width must be a positive number of cm")
+    _check_seed(args.seed)
+    _check_outputs(args.trace, args.plot, args.timing)
+
+
 def _check_seed(seed: int) -> None:
     if seed < 0:
         raise UsageError(f"--seed must be non-negative, got {seed}")
@@ -192,10 +200,7 @@ def _print_trial(t: Trial) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``pacs run``: one simulated trial (or all four modes with ``--compare``)."""
-    if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
-        raise UsageError("pacs run: --width must be a positive number of cm")
-    _check_seed(args.seed)
-    _check_outputs(args.trace, args.plot, args.timing)
+    _check_trial_args(args)
     plotting = _plotting_module(args)
     s = _scenario(args)
     domain = GateDomain(s, model=args.model)
@@ -312,10 +317,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     """``pacs live``: the scheduler driving a simulated robot in real time."""
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):
         raise UsageError("pacs live: --time-scale must be positive")
-    if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
-        raise UsageError("pacs live: --width must be a positive number of cm")
-    _check_seed(args.seed)
-    _check_outputs(args.trace, args.plot, args.timing)
+    _check_trial_args(args)
     plotting = _plotting_module(args)
     s = _scenario(args)
     kernels.warm_up()
@@ -392,21 +394,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_plan)
 
+    def trial_opts(p: argparse.ArgumentParser) -> None:
+        scenario_opts(p)
+        p.add_argument("--mode", choices=list(MODES), default="both", help="scheduling mode")
+        p.add_argument("--seed", type=int, default=1, help="trial seed")
+        p.add_argument("--width", type=float, help="fix the true gate width (cm)")
+        p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
+        p.add_argument("--speed", type=float, help="override robot.max_speed (cm/s)")
+
+    def output_opts(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+        p.add_argument("--trace", help="write the event trace as JSON lines")
+        p.add_argument("--plot", help="draw the run (map, FSS, trajectory) to this image")
+        p.add_argument("--timing", help="draw the timing chart to this image")
+
     p = sub.add_parser("run", help="simulate one trial")
-    scenario_opts(p)
-    p.add_argument("--mode", choices=list(MODES), default="both", help="scheduling mode")
-    p.add_argument("--seed", type=int, default=1, help="trial seed")
-    p.add_argument("--width", type=float, help="fix the true gate width (cm)")
+    trial_opts(p)
     p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
-    p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
     p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
-    p.add_argument("--speed", type=float, help="override robot.max_speed (cm/s)")
     p.add_argument("--node-time", type=float, help="override planner.node_time (s/node)")
     p.add_argument("--compare", action="store_true", help="run all four modes side by side")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--trace", help="write the event trace as JSON lines")
-    p.add_argument("--plot", help="draw the run (map, FSS, trajectory) to this image")
-    p.add_argument("--timing", help="draw the timing chart to this image")
+    output_opts(p)
     p.set_defaults(func=cmd_run)
 
     def experiment_opts(p: argparse.ArgumentParser, trials: int, out: str) -> None:
@@ -434,17 +442,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("live", help="run the scheduler live with a simulated robot")
-    scenario_opts(p)
-    p.add_argument("--mode", choices=list(MODES), default="both", help="scheduling mode")
-    p.add_argument("--seed", type=int, default=1, help="trial seed")
-    p.add_argument("--width", type=float, help="fix the true gate width (cm)")
+    trial_opts(p)
     p.add_argument("--time-scale", type=float, default=20.0, help="robot seconds per wall second")
-    p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
-    p.add_argument("--speed", type=float, help="override robot.max_speed (cm/s)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--trace", help="write the event trace as JSON lines")
-    p.add_argument("--plot", help="draw the run to this image")
-    p.add_argument("--timing", help="draw the timing chart to this image")
+    output_opts(p)
     p.set_defaults(func=cmd_live)
 
     p = sub.add_parser("scenario", help="built-in scenarios")
