@@ -46,6 +46,7 @@ from pacs.sim import (
     initial_plan_fields,
     iteration_plan_fields,
     pwa_plan_events,
+    trace_event,
 )
 from pacs.world import Scenario
 
@@ -234,13 +235,8 @@ class LiveExecutor:
 
     # -- plumbing --------------------------------------------------------------------
     def emit(self, event: str, t: float | None = None, **fields: Any) -> None:
-        ev: dict[str, Any] = {
-            "t": self.robot.clock() if t is None else t,
-            "event": event,
-            "position": _pt(self.robot.position()),
-        }
-        ev.update(fields)
-        self.trial.events.append(ev)
+        when = self.robot.clock() if t is None else t
+        self.trial.events.append(trace_event(when, event, self.robot.position(), **fields))
 
     def _check_cancel(self) -> None:
         if self.cancel.is_set():

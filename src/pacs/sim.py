@@ -169,6 +169,11 @@ def _pt(p: Point) -> list[float]:
     return [float(p[0]), float(p[1])]
 
 
+def trace_event(t: float, event: str, position: Point, **fields: Any) -> dict[str, Any]:
+    """One trace event: ``t``, ``event``, ``position``, then its own fields."""
+    return {"t": t, "event": event, "position": _pt(position), **fields}
+
+
 def initial_plan_fields(
     planner: AnytimePlanner, x: Point, nodes: int, dur: float
 ) -> dict[str, Any]:
@@ -288,9 +293,7 @@ class _Run:
         self.x = domain.start()
 
     def emit(self, event: str, **fields: Any) -> None:
-        ev: dict[str, Any] = {"t": self.t, "event": event, "position": _pt(self.x)}
-        ev.update(fields)
-        self.trial.events.append(ev)
+        self.trial.events.append(trace_event(self.t, event, self.x, **fields))
 
     def move(self, to: Point, speed: float, duration: float, **extra: Any) -> None:
         self.emit("move", to=_pt(to), speed=speed, duration=duration, **extra)
@@ -470,9 +473,7 @@ class _EpisodeRecorder:
         self.tally = _Tally()
 
     def emit(self, event: str, **fields: Any) -> None:
-        ev: dict[str, Any] = {"t": self.t, "event": event, "position": _pt(self.x)}
-        ev.update(fields)
-        self.events.append(ev)
+        self.events.append(trace_event(self.t, event, self.x, **fields))
 
     def plan_step(self, clock: PlanningClock, work: Callable[[], int]) -> tuple[int, float]:
         nodes, dur = clock.run(work)
