@@ -31,7 +31,7 @@ from pacs import kernels
 from pacs.geometry import Point, in_triangle, lattice_in_triangle, lexsort_points, line_distance
 from pacs.improvement import Estimator, NodeFeatures, make_estimator
 from pacs.sensing import BIN_DROP, BIN_SLACK, Belief
-from pacs.world import Scenario
+from pacs.world import NODE_BYTES, ResourceLimitError, Scenario, format_bytes, memory_limit
 
 log = logging.getLogger(__name__)
 
@@ -64,9 +64,10 @@ class Layout:
     pair_z: NDArray[np.intp]  # successor point indices
     pair_leg: NDArray[np.float64]  # |xz|/v + t_obs (s)
     pair_nel: NDArray[np.intp]  # elements per successor
-    pair_is_gate: NDArray[np.bool_]
-    el_t: NDArray[np.float64]  # bin edge (cm); 0 for the gate's element
-    el_e: NDArray[np.float64]  # error half-width e(z) (cm); 1 for the gate's element
+    pair_is_gate: NDArray[np.bool_]  # exact observation (e = 0): G, or any point if k = 0
+    max_bins: int  # most undecided bins of one successor (bounds a node's children)
+    el_t: NDArray[np.float64]  # bin edge (cm); 0 for an exact point's element
+    el_e: NDArray[np.float64]  # error half-width e(z) (cm); 1 for an exact point's element
     el_mid: NDArray[np.float64]  # midpoint of the bin that starts here (cm)
     el_bin: NDArray[np.intp]  # bin index j starting at this edge, -1 for the last edge
     el_c1: NDArray[np.float64]  # |zG|/v + t_obs (s)
@@ -274,9 +275,12 @@ class SearchSpace:
         e = self.error
         n = np.maximum(1, np.ceil(2.0 * e / self.delta - BIN_SLACK)).astype(np.intp)
         n_el = n + 1
-        is_gate = np.zeros(self.n_points, dtype=bool)
-        is_gate[self.gate_index] = True
-        n_el[is_gate] = 1
+        # Exact observations (e = 0: the gate, or every point of a perfect sensor)
+        # have no undecided bins: one element, outcomes pass / impassable (SPEC §3).
+        exact = e <= 0.0
+        exact[self.gate_index] = True
+        self.exact = exact
+        n_el[exact] = 1
         ptr = np.zeros(self.n_points + 1, dtype=np.intp)
         np.cumsum(n_el, out=ptr[1:])
         owner = np.repeat(np.arange(self.n_points), n_el)
@@ -290,7 +294,7 @@ class SearchSpace:
         binj = k.astype(np.intp)
         binj[last] = -1
         ee = e[owner].copy()
-        g = ptr[self.gate_index]
+        g = ptr[:-1][exact]
         t[g], ee[g], mid[g] = 0.0, 1.0, 0.0
         mid[last] = 0.0
         self._tab_ptr = ptr
@@ -317,7 +321,8 @@ class SearchSpace:
             pair_z=succ,
             pair_leg=leg,
             pair_nel=nel,
-            pair_is_gate=succ == self.gate_index,
+            pair_is_gate=self.exact[succ],
+            max_bins=int(nel.max()) - 1 if len(nel) else 0,
             el_t=self._tab_t[idx],
             el_e=self._tab_e[idx],
             el_mid=self._tab_mid[idx],
@@ -935,6 +940,7 @@ class Planner:
         pts = n.pt[ids]
         if not self.share:
             lays = [sp.layout(sp.point(i)) for i in pts.tolist()]
+            self._check_growth(lays)
             res = sp.search(lays, n.a[ids], n.b[ids])
             out = (ids, res, res.count)
         else:
@@ -955,6 +961,7 @@ class Planner:
                 fresh[key] = len(fresh)
         fk = list(fresh)
         lays = [sp.layout(sp.point(k[0])) for k in fk]
+        self._check_growth([sp.layout(sp.point(k[0])) for k in keys])
         res_new = sp.search(lays, np.array([k[1] for k in fk]), np.array([k[2] for k in fk]))
         for key, row in fresh.items():
             self._table[key] = (res_new, row)
@@ -968,6 +975,25 @@ class Planner:
                 seen.add(key)
         res = _gather(rows)
         return ids, res, counted
+
+    def _check_growth(self, layouts: list[Layout]) -> None:
+        """Refuse an iteration whose tree could outgrow the memory limit, before searching.
+
+        Each expanded node gains at most its layout's ``max_bins`` children.
+
+        Raises:
+            ResourceLimitError: naming the size and the limit.
+        """
+        kids = sum(lay.max_bins for lay in layouts)
+        need = (len(self.nodes) + kids) * NODE_BYTES
+        limit = memory_limit()
+        if need > limit:
+            raise ResourceLimitError(
+                f"planning iteration {self.iterations + 1} may grow the plan tree to "
+                f"{len(self.nodes) + kids} nodes (about {format_bytes(need)}), more than the "
+                f"memory limit {format_bytes(limit)}; use a coarser [planner] granularity or "
+                f"grid_spacing, or raise the limit with --memory-limit"
+            )
 
     def next_nodes(self) -> int:
         """Nodes the next iteration will search (exact, before searching)."""

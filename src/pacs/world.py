@@ -11,27 +11,132 @@ whose sections and keys are named as in SPEC §2::
                  improvement, share_searches
 
 Every problem with a file raises :class:`ScenarioError` with one line that
-names the problem.
+names the problem. Every number has a bounded range (:data:`RANGES`) so that
+no formula of the planner, the sensing model or the consistency criterion can
+overflow or lose all precision, and validation estimates the memory of the
+planner's tables before anything is allocated (:func:`estimate_memory`),
+refusing a scenario that would need more than :func:`memory_limit`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from pacs.geometry import Point, cross, dist
+import numpy as np
+
+from pacs.geometry import Point, cross, dist, lattice_in_triangle
 
 #: Largest observation-point lattice accepted (the planner's work grows with its square).
 MAX_POINTS = 20_000
+#: Largest lattice bounding box (cells) examined to find the observation points.
+MAX_LATTICE_CELLS = 2_000_000
+#: Largest scenario file read (bytes); a scenario is a few hundred bytes.
+MAX_FILE_BYTES = 1 << 20
+#: Default bound on the planner's tables (bytes); raise it with ``--memory-limit``
+#: or the environment variable ``PACS_MEMORY_LIMIT`` (e.g. ``8GiB``).
+DEFAULT_MEMORY_LIMIT = 4 << 30
+MEMORY_LIMIT_ENV = "PACS_MEMORY_LIMIT"
+#: Smallest non-zero sensing error (cm), relative to ``max(1, w_r, R)``, that the
+#: posterior intervals can resolve; a smaller one is refused (0 means a perfect sensor).
+ERROR_RESOLUTION = 1e-9
 
 
 class ScenarioError(ValueError):
     """A scenario file or value is invalid (one-line message)."""
+
+
+class ResourceLimitError(ScenarioError):
+    """Planning a scenario would need more memory than the limit (one-line message)."""
+
+
+#: Accepted range of every number: ``(low, high, low is exclusive, unit)``.
+#: Points: each coordinate in ``[-high, high]``.
+RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
+    ("world", "start"): (-1e6, 1e6, False, "cm"),
+    ("world", "gate"): (-1e6, 1e6, False, "cm"),
+    ("world", "destination"): (-1e6, 1e6, False, "cm"),
+    ("world", "detour_entrance"): (-1e6, 1e6, False, "cm"),
+    ("world", "detour_length"): (0.0, 1e7, False, "cm"),
+    ("robot", "width"): (1e-3, 1e6, False, "cm"),
+    ("robot", "max_speed"): (1e-6, 1e6, False, "cm/s"),
+    ("robot", "min_turning_radius"): (0.0, 1e6, False, "cm"),
+    ("sensor", "observation_time"): (0.0, 1e6, False, "s"),
+    ("sensor", "error_coefficient"): (0.0, 1e3, False, "1/cm"),
+    ("gate_width", "prior_range"): (1e-6, 1e6, False, "cm"),
+    ("gate_width", "p0"): (0.0, 1.0, True, ""),
+    ("planner", "grid_spacing"): (1e-6, 1e6, False, "cm"),
+    ("planner", "granularity"): (1e-6, 1e6, False, "cm"),
+    ("planner", "reobserve_ratio"): (1e-300, 1e3, False, ""),
+    ("planner", "node_time"): (0.0, 1e3, False, "s/node"),
+}
+
+
+def parse_bytes(text: str) -> int:
+    """A byte count such as ``4GiB``, ``512MiB``, ``2e9`` or ``1000000`` (bytes).
+
+    Raises:
+        ValueError: not a positive finite size of at most 1 PiB.
+    """
+    units = {"kib": 1 << 10, "mib": 1 << 20, "gib": 1 << 30, "tib": 1 << 40, "b": 1}
+    t = text.strip().lower()
+    scale = 1
+    for suffix, factor in units.items():
+        if t.endswith(suffix):
+            t, scale = t[: -len(suffix)].strip(), factor
+            break
+    try:
+        value = float(t) * scale
+    except (ValueError, OverflowError):
+        raise ValueError(f"not a size: {text!r} (e.g. 4GiB, 512MiB, 2e9)") from None
+    if not (math.isfinite(value) and 1 <= value <= 1 << 50):
+        raise ValueError(f"size must be between 1 byte and 1 PiB, got {text!r}")
+    return int(value)
+
+
+_memory_limit: int | None = None
+
+
+def memory_limit() -> int:
+    """The bound (bytes) on the planner's tables: set, from the environment, or the default."""
+    if _memory_limit is not None:
+        return _memory_limit
+    env = os.environ.get(MEMORY_LIMIT_ENV)
+    if env:
+        try:
+            return parse_bytes(env)
+        except ValueError as exc:
+            raise ScenarioError(f"{MEMORY_LIMIT_ENV}: {exc}") from None
+    return DEFAULT_MEMORY_LIMIT
+
+
+def set_memory_limit(limit: int | None) -> None:
+    """Set the bound (bytes) for this process and the processes it starts; ``None`` resets.
+
+    The value is also exported as :data:`MEMORY_LIMIT_ENV` so that worker
+    processes validate scenarios against the same limit.
+    """
+    global _memory_limit
+    _memory_limit = limit
+    if limit is None:
+        os.environ.pop(MEMORY_LIMIT_ENV, None)
+    else:
+        os.environ[MEMORY_LIMIT_ENV] = str(limit)
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as a short human size (GiB/MiB/KiB)."""
+    for unit, size in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} B"
 
 
 @dataclass(frozen=True, slots=True)
@@ -186,6 +291,18 @@ _SCHEMA: dict[str, dict[str, tuple[str, Any]]] = {
 }
 
 
+def _number(where: str, value: Any) -> float:
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise ScenarioError(f"{where} must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except OverflowError:
+        raise ScenarioError(f"{where} is too large: {str(value)[:20]}...") from None
+    if not math.isfinite(x):
+        raise ScenarioError(f"{where} must be finite, got {value!r}")
+    return x
+
+
 def _coerce(section: str, key: str, kind: str, value: Any) -> Any:
     where = f"[{section}] {key}"
     if kind == _POINT:
@@ -195,23 +312,32 @@ def _coerce(section: str, key: str, kind: str, value: Any) -> Any:
             or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
         ):
             raise ScenarioError(f"{where} must be a point [x, y] of two numbers, got {value!r}")
-        pt = (float(value[0]), float(value[1]))
-        if not all(math.isfinite(v) for v in pt):
-            raise ScenarioError(f"{where} must be finite, got {value!r}")
-        return pt
+        return (_number(where, value[0]), _number(where, value[1]))
     if kind == "float":
-        if not isinstance(value, int | float) or isinstance(value, bool):
-            raise ScenarioError(f"{where} must be a number, got {value!r}")
-        if not math.isfinite(float(value)):
-            raise ScenarioError(f"{where} must be finite, got {value!r}")
-        return float(value)
+        return _number(where, value)
     if kind == "bool":
         if not isinstance(value, bool):
             raise ScenarioError(f"{where} must be true or false, got {value!r}")
         return value
     if not isinstance(value, str):
         raise ScenarioError(f"{where} must be a string, got {value!r}")
+    if len(value) > 200:
+        raise ScenarioError(f"{where} must be at most 200 characters")
     return value
+
+
+def _check_ranges(s: Scenario) -> None:
+    """Every number within :data:`RANGES` (after the sign checks of the old messages)."""
+    data = scenario_to_dict(s)
+    for (section, key), (lo, hi, open_lo, unit) in RANGES.items():
+        value = data[section][key]
+        where = f"[{section}] {key}"
+        for x in value if isinstance(value, list) else [value]:
+            low = -hi if isinstance(value, list) else lo
+            if x > hi or x < low or (open_lo and x == low):
+                left = "(" if open_lo else "["
+                u = f" {unit}" if unit else ""
+                raise ScenarioError(f"{where} must be in {left}{low:g}, {hi:g}]{u}, got {x:g}")
 
 
 def _check_values(s: Scenario) -> None:
@@ -233,6 +359,7 @@ def _check_values(s: Scenario) -> None:
     for ok, message in checks:
         if not ok:
             raise ScenarioError(message)
+    _check_ranges(s)
     # Avoid a circular import: the registry lives with the estimators.
     from pacs.improvement import ESTIMATORS
 
@@ -240,6 +367,18 @@ def _check_values(s: Scenario) -> None:
         names = ", ".join(sorted(ESTIMATORS))
         raise ScenarioError(
             f"[planner] improvement must be one of {names}, got {s.planner.improvement!r}"
+        )
+    a0, b0 = s.prior()
+    w = s.robot.width
+    if a0 < 0:
+        raise ScenarioError(
+            f"[gate_width] prior_range {s.gate_width.prior_range:g} with p0 {s.gate_width.p0:g} "
+            f"gives a prior [{a0:g}, {b0:g}] cm with negative widths; need (1 - p0)·R ≤ w_r"
+        )
+    if not (a0 < w < b0 and abs((b0 - w) / (b0 - a0) - s.gate_width.p0) <= 1e-6):
+        raise ScenarioError(
+            f"[gate_width] prior_range {s.gate_width.prior_range:g} and p0 "
+            f"{s.gate_width.p0:g} are too small to resolve against the robot width {w:g} cm"
         )
     area2 = abs(float(cross(s.start, s.gate, s.detour_entrance)))
     scale = max(dist(s.start, s.gate), dist(s.gate, s.detour_entrance), 1.0)
@@ -257,6 +396,143 @@ def _check_values(s: Scenario) -> None:
             f"[planner] grid_spacing {spacing:g} gives about {points:.0f} observation points "
             f"(at most {MAX_POINTS}); use a larger spacing"
         )
+    check_memory(s)
+
+
+# -- bounded work: the planner's tables before they exist ------------------------
+
+#: Bytes per cell of the lattice bounding box (index grids, points, cross products).
+LATTICE_CELL_BYTES = 128
+#: Bytes per element of the per-point bin-edge table (with its temporaries).
+EDGE_BYTES = 128
+#: Bytes per element of a registered one-step search layout (the layout, its
+#: copy in the concatenated tables and the copy made when those are rebuilt).
+LAYOUT_BYTES = 120
+#: Bytes per AND-OR tree node of a planner (its columns and their regrowth copy).
+NODE_BYTES = 208
+
+
+@dataclass(frozen=True, slots=True)
+class MemoryEstimate:
+    """Upper bounds on the planner's static tables for a scenario.
+
+    Attributes:
+        lattice_cells: cells of the lattice bounding box examined.
+        points: observation points.
+        edge_elements: elements of the bin-edge table (``Σ_z n_z + 1``).
+        layout_elements: elements of every layout the planner may build (one
+            per position it may plan from: the start and every point), each
+            bounded by the successors the re-observation rule allows.
+        min_error: smallest non-zero error ``e(z)`` at a point (cm; ``inf`` if none).
+        total: bytes of all of these together.
+    """
+
+    lattice_cells: float
+    points: int
+    edge_elements: float
+    layout_elements: float
+    min_error: float
+    total: float
+
+
+@functools.lru_cache(maxsize=64)
+def _estimate(
+    start: Point, gate: Point, entrance: Point, k: float, h: float, delta: float, gamma: float
+) -> tuple[int, float, float, float]:
+    """Points, edge elements, layout elements and the smallest non-zero error."""
+    pts = lattice_in_triangle(start, gate, entrance, h)
+    pts = np.concatenate([pts, [gate, entrance]])
+    d2 = np.sum(np.square(pts - np.asarray(gate)), axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = k * d2
+        e[d2 <= 1e-18] = 0.0  # the gate itself (within 1e-9 cm)
+        n_el = np.where(e > 0.0, np.maximum(1.0, np.ceil(2.0 * e / delta - 1e-9)) + 1.0, 1.0)
+    positive = e[e > 0.0]
+    min_error = float(positive.min()) if positive.size else math.inf
+    # Successors z of a position x satisfy e(z) ≤ γ·e(x) + 1e-12 (or z = G).
+    order = np.argsort(e, kind="stable")
+    e_sorted = e[order]
+    cum = np.cumsum(n_el[order])
+    e_start = k * dist(start, gate) ** 2
+    positions = np.append(e, e_start)
+    with np.errstate(over="ignore", invalid="ignore"):
+        reach = np.searchsorted(e_sorted, gamma * positions + 1e-12, side="right")
+    per_position = np.where(reach > 0, cum[np.maximum(reach - 1, 0)], 0.0) + 1.0
+    return (
+        len(pts),
+        float(n_el.sum()),
+        float(per_position.sum()),
+        min_error,
+    )
+
+
+def _lattice_cells_raw(start: Point, gate: Point, entrance: Point, h: float) -> float:
+    """Cells of the bounding box :func:`lattice_in_triangle` examines (no allocation)."""
+    xs = (start[0], gate[0], entrance[0])
+    ys = (start[1], gate[1], entrance[1])
+    nx = math.ceil(max(xs) / h) - math.floor(min(xs) / h) + 3
+    ny = math.ceil(max(ys) / h) - math.floor(min(ys) / h) + 3
+    return float(nx) * float(ny)
+
+
+def estimate_memory(s: Scenario) -> MemoryEstimate:
+    """Upper bounds on the planner's tables, computed without building them.
+
+    Raises:
+        ScenarioError: the lattice bounding box alone exceeds :data:`MAX_LATTICE_CELLS`.
+    """
+    cells = _lattice_cells_raw(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
+    if cells > MAX_LATTICE_CELLS:
+        raise ScenarioError(
+            f"[planner] grid_spacing {s.planner.grid_spacing:g} gives a lattice of {cells:.3g} "
+            f"cells around the triangle (at most {MAX_LATTICE_CELLS}); use a larger spacing"
+        )
+    n, edges, layouts, min_error = _estimate(
+        s.start,
+        s.gate,
+        s.detour_entrance,
+        s.sensor.error_coefficient,
+        s.planner.grid_spacing,
+        s.planner.granularity,
+        s.planner.reobserve_ratio,
+    )
+    total = cells * LATTICE_CELL_BYTES + edges * EDGE_BYTES + layouts * LAYOUT_BYTES
+    return MemoryEstimate(cells, n, edges, layouts, min_error, total)
+
+
+def check_memory(s: Scenario) -> MemoryEstimate:
+    """Refuse a scenario whose planner tables may exceed :func:`memory_limit`.
+
+    Raises:
+        ResourceLimitError: naming the keys that drive the size and the limit.
+        ScenarioError: a sensing error too small to resolve.
+    """
+    est = estimate_memory(s)
+    limit = memory_limit()
+    if not est.total <= limit:
+        if not est.edge_elements * EDGE_BYTES <= limit / 2:
+            key = (
+                f"[planner] granularity {s.planner.granularity:g} with [sensor] "
+                f"error_coefficient {s.sensor.error_coefficient:g}"
+            )
+        else:
+            key = (
+                f"[planner] grid_spacing {s.planner.grid_spacing:g} (with granularity "
+                f"{s.planner.granularity:g}, reobserve_ratio {s.planner.reobserve_ratio:g})"
+            )
+        raise ResourceLimitError(
+            f"{key} needs planner tables of about {format_bytes(est.total)}, more than the "
+            f"memory limit {format_bytes(limit)} (raise it with --memory-limit or "
+            f"{MEMORY_LIMIT_ENV})"
+        )
+    resolution = ERROR_RESOLUTION * max(1.0, s.robot.width, s.gate_width.prior_range)
+    if est.min_error < resolution:
+        raise ScenarioError(
+            f"[sensor] error_coefficient {s.sensor.error_coefficient:g} gives an error of "
+            f"{est.min_error:.3g} cm at an observation point, too small to resolve "
+            f"(at least {resolution:.3g} cm, or error_coefficient = 0 for a perfect sensor)"
+        )
+    return est
 
 
 def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> Scenario:
@@ -354,10 +630,14 @@ def builtin_text(name: str) -> str:
 
 def parse_scenario(text: str, name: str = "custom") -> Scenario:
     """Parse and validate TOML ``text``."""
+    if len(text) > MAX_FILE_BYTES:
+        raise ScenarioError(f"scenario text larger than {format_bytes(MAX_FILE_BYTES)}")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"malformed TOML: {exc}") from None
+        raise ScenarioError(f"malformed TOML: {str(exc).splitlines()[0]}") from None
+    except RecursionError:
+        raise ScenarioError("malformed TOML: nested too deeply") from None
     return scenario_from_dict(data, name)
 
 
@@ -370,8 +650,23 @@ def load_scenario(name_or_path: str | Path = "miura-shirai") -> Scenario:
     if not path.exists():
         names = ", ".join(BUILTIN_SCENARIOS)
         raise ScenarioError(f"no built-in scenario or file named {key!r} (built-ins: {names})")
+    return parse_scenario(read_bounded(path, MAX_FILE_BYTES, ScenarioError), path.stem)
+
+
+def read_bounded(path: Path, limit: int, error: type[Exception]) -> str:
+    """The UTF-8 text of ``path``, refusing more than ``limit`` bytes (``/dev/zero`` too).
+
+    Raises:
+        error: with one line, for an unreadable, oversized or non-UTF-8 file.
+    """
     try:
-        text = path.read_text("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"cannot read {key}: {exc}") from None
-    return parse_scenario(text, path.stem)
+        with path.open("rb") as f:
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise error(f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(data) > limit:
+        raise error(f"cannot read {path}: larger than {format_bytes(limit)}")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"cannot read {path}: not UTF-8 text") from None
