@@ -32,7 +32,15 @@ from pacs.improvement import ESTIMATORS, ModelError, learn_model, make_estimator
 from pacs.planner import Planner, SearchSpace
 from pacs.sensing import Belief
 from pacs.sim import CLOCKS, MODES, Trial, reduction, run_trial
-from pacs.world import BUILTIN_SCENARIOS, Scenario, ScenarioError, builtin_text, load_scenario
+from pacs.world import (
+    BUILTIN_SCENARIOS,
+    Scenario,
+    ScenarioError,
+    builtin_text,
+    load_scenario,
+    parse_bytes,
+    set_memory_limit,
+)
 
 log = logging.getLogger("pacs")
 
@@ -46,7 +54,32 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
+#: Bounds of the numeric options of ``plan``, ``run`` and ``learn``.
+MAX_ITERATIONS = 100_000
+MAX_CASES = 10_000_000
+MAX_SEED = 2**63 - 1
+MAX_WIDTH = 1e6  # cm, as [robot] width
+
+
+def _memory_limit_arg(text: str) -> int:
+    try:
+        return parse_bytes(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _dumps(doc: Any) -> str:
+    """``doc`` as strict JSON (no NaN or Infinity, which JSON does not have)."""
+    try:
+        return json.dumps(doc, allow_nan=False)
+    except ValueError:
+        raise UsageError("the result has a value that is not finite: no valid JSON") from None
+
+
 def _scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario of ``--scenario`` with the option overrides, validated (memory included)."""
+    if getattr(args, "memory_limit", None) is not None:
+        set_memory_limit(args.memory_limit)
     s = load_scenario(args.scenario)
     overrides: dict[str, dict[str, Any]] = {}
     if getattr(args, "p0", None) is not None:
@@ -71,8 +104,8 @@ def _fmt_point(p: tuple[float, float] | None) -> str:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     """``pacs plan``: initial FSS computation and K iterations at the start."""
-    if args.iterations < 0:
-        raise UsageError("pacs plan: --iterations must be non-negative")
+    if not 0 <= args.iterations <= MAX_ITERATIONS:
+        raise UsageError(f"pacs plan: --iterations must be in [0, {MAX_ITERATIONS}]")
     s = _scenario(args)
     est = make_estimator(s.planner.improvement, args.model)
     space = SearchSpace(s)
@@ -112,7 +145,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         record(k, nodes, time.perf_counter() - t0)
     if args.json:
         doc = {"scenario": s.name, "p0": s.gate_width.p0, "improvement": est.name, "steps": steps}
-        print(json.dumps(doc))
+        print(_dumps(doc))
         return 0
     print(
         f"scenario {s.name}  p0 {s.gate_width.p0:g}  improvement {est.name}  "
@@ -155,8 +188,10 @@ def _check_outputs(*paths: str | None) -> None:
 
 def _check_trial_args(args: argparse.Namespace) -> None:
     """Seed, fixed width and output paths of ``run`` / ``live``, before computing."""
-    if args.width is not None and not (math.isfinite(args.width) and args.width > 0):
-        raise UsageError(f"pacs {args.command}: --width must be a positive number of cm")
+    if args.width is not None and not (math.isfinite(args.width) and 0 < args.width <= MAX_WIDTH):
+        raise UsageError(
+            f"pacs {args.command}: --width must be a positive number of cm (at most {MAX_WIDTH:g})"
+        )
     _check_seed(args.seed)
     _check_outputs(args.trace, args.plot, args.timing)
 
@@ -164,6 +199,8 @@ def _check_trial_args(args: argparse.Namespace) -> None:
 def _check_seed(seed: int) -> None:
     if seed < 0:
         raise UsageError(f"--seed must be non-negative, got {seed}")
+    if seed > MAX_SEED:
+        raise UsageError(f"--seed must be at most {MAX_SEED}")
 
 
 def _plotting_module(args: argparse.Namespace) -> Any:
@@ -225,7 +262,7 @@ def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> i
             row["reduction_arrive"] = reduction(seq.t_arrive, t.t_arrive)
             rows.append(row)
         if args.json:
-            print(json.dumps({"scenario": s.name, "p0": s.gate_width.p0, "trials": rows}))
+            print(_dumps({"scenario": s.name, "p0": s.gate_width.p0, "trials": rows}))
             return 0
         print(
             f"scenario {s.name}  p0 {s.gate_width.p0:g}  seed {args.seed}  "
@@ -246,7 +283,7 @@ def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> i
             )
         return 0
     if args.json:
-        print(json.dumps(main_trial.summary()))
+        print(_dumps(main_trial.summary()))
     else:
         _print_trial(main_trial)
     return 0
@@ -353,11 +390,11 @@ def cmd_scenario_list(args: argparse.Namespace) -> int:
 
 def cmd_learn(args: argparse.Namespace) -> int:
     """``pacs learn``: fit the learned improvement model from simulated cases."""
-    if args.cases < 100:
-        raise UsageError("pacs learn: --cases must be at least 100")
+    if not 100 <= args.cases <= MAX_CASES:
+        raise UsageError(f"pacs learn: --cases must be in [100, {MAX_CASES}]")
     _check_seed(args.seed)
     _check_outputs(args.out)
-    s = load_scenario(args.scenario)
+    s = _scenario(args)
     t0 = time.perf_counter()
     model = learn_model(s, n_cases=args.cases, seed=args.seed)
     out = Path(args.out)
@@ -382,6 +419,15 @@ def build_parser() -> argparse.ArgumentParser:
     def scenario_opts(p: argparse.ArgumentParser) -> None:
         p.add_argument("--scenario", default="miura-shirai", help="built-in name or TOML file path")
         p.add_argument("--p0", type=float, help="override gate_width.p0")
+        memory_opt(p)
+
+    def memory_opt(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--memory-limit",
+            type=_memory_limit_arg,
+            metavar="SIZE",
+            help="bound on the planner's tables, e.g. 8GiB (default 4GiB, or $PACS_MEMORY_LIMIT)",
+        )
 
     p = sub.add_parser("plan", help="run the planner at the start and print each step")
     scenario_opts(p)
@@ -460,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cases", type=int, default=20000, help="number of planning cases")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--out", default="learned-model.json", help="output JSON file")
+    memory_opt(p)
     p.set_defaults(func=cmd_learn)
     return parser
 

@@ -9,7 +9,9 @@ consistent advance is
 
     D_a* = max(0, min(|y* − x|, min_q bound(q))).
 
-All functions are pure. Lengths in cm.
+All functions are pure. Lengths in cm. Safety first: a NaN or an infinity
+anywhere in the computation (inputs or intermediate values) means "do not
+move", ``D_a* = 0``.
 """
 
 from __future__ import annotations
@@ -42,11 +44,15 @@ def consistent_distance(x: Point, y_star: Point, fss: ArrayLike, r_min: float) -
     Zero when the robot is already at ``y*`` or when no motion is consistent.
     """
     length = math.dist(x, y_star)
-    if length == 0.0:
+    if length == 0.0 or not (math.isfinite(length) and math.isfinite(r_min)):
         return 0.0
-    bounds = subgoal_bounds(x, y_star, fss, r_min)
+    with np.errstate(all="ignore"):
+        bounds = subgoal_bounds(x, y_star, fss, r_min)
+    if not np.all(np.isfinite(bounds)):
+        return 0.0  # no consistent motion can be vouched for
     limit = float(np.min(bounds)) if bounds.size else length
-    return max(0.0, min(length, limit))
+    d_a = max(0.0, min(length, limit))
+    return d_a if math.isfinite(d_a) else 0.0
 
 
 def along(x: Point, y_star: Point, s: float) -> Point:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import itertools
 import json
 import logging
+import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -30,12 +31,21 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.world import read_bounded
+
 if TYPE_CHECKING:
     from pacs.world import Scenario
 
 log = logging.getLogger(__name__)
 
 MODEL_FORMAT = "pacs-learned-improvement/1"
+#: Largest model file read (bytes), most terms and largest coefficient accepted.
+MAX_MODEL_BYTES = 1 << 20
+MAX_TERMS = 1000
+MAX_DEGREE = 8
+MAX_COEFFICIENT = 1e6
+#: Planning situations without a single open node after which ``learn`` gives up.
+MAX_BARREN_SITUATIONS = 2000
 #: Feature names, in model order, with their definitions.
 FEATURES: dict[str, str] = {
     "width": "(b - a) / R: belief width over the prior range",
@@ -123,6 +133,21 @@ def _design(x: NDArray[np.float64], terms: list[tuple[int, ...]]) -> NDArray[np.
     return out
 
 
+def _index(i: Any) -> int:
+    if not isinstance(i, int) or isinstance(i, bool):
+        raise TypeError("feature index must be an integer")
+    return i
+
+
+def _coefficient(c: Any) -> float:
+    if not isinstance(c, int | float) or isinstance(c, bool):
+        raise TypeError("coefficient must be a number")
+    x = float(c)
+    if not (math.isfinite(x) and abs(x) <= MAX_COEFFICIENT):
+        raise ValueError("coefficient out of range")
+    return x
+
+
 @dataclass(frozen=True, slots=True)
 class LearnedModel:
     """``ρ̂ = clip(Σ_k c_k Π_{i ∈ term_k} f_i, 0, 1)``, fitted on past planning cases.
@@ -139,7 +164,10 @@ class LearnedModel:
 
     def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """``ρ̂`` for an ``(n, 4)`` feature matrix."""
-        y = _design(x, list(self.terms)) @ np.asarray(self.coefficients)
+        with np.errstate(all="ignore"):
+            y = _design(x, list(self.terms)) @ np.asarray(self.coefficients)
+        # A value that is not finite must not make costs NaN: ρ̂ = 1 never prunes wrongly.
+        y = np.where(np.isfinite(y), y, 1.0)
         return np.asarray(np.clip(y, 0.0, 1.0))
 
     def to_json(self) -> str:
@@ -151,24 +179,40 @@ class LearnedModel:
             "coefficients": list(self.coefficients),
             **self.meta,
         }
-        return json.dumps(doc, indent=2) + "\n"
+        return json.dumps(doc, indent=2, allow_nan=False) + "\n"
 
     @classmethod
     def from_json(cls, text: str, source: str = "model") -> LearnedModel:
+        if len(text) > MAX_MODEL_BYTES:
+            raise ModelError(f"{source}: larger than {MAX_MODEL_BYTES} bytes")
         try:
             doc = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ModelError(f"{source}: not JSON ({exc})") from None
+        except RecursionError:
+            raise ModelError(f"{source}: not JSON (nested too deeply)") from None
         if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
             raise ModelError(f"{source}: not a {MODEL_FORMAT} file")
         names = [f.get("name") for f in doc.get("features", []) if isinstance(f, dict)]
         if names != list(FEATURES):
             raise ModelError(f"{source}: features must be {list(FEATURES)}, got {names}")
+        raw_terms, raw_coef = doc.get("terms"), doc.get("coefficients")
+        if not (isinstance(raw_terms, list) and isinstance(raw_coef, list)):
+            raise ModelError(f"{source}: needs 'terms' and 'coefficients' lists")
+        if len(raw_terms) > MAX_TERMS or any(
+            not isinstance(t, list) or len(t) > MAX_DEGREE for t in raw_terms
+        ):
+            raise ModelError(
+                f"{source}: at most {MAX_TERMS} terms of at most {MAX_DEGREE} feature indices"
+            )
         try:
-            terms = tuple(tuple(int(i) for i in t) for t in doc["terms"])
-            coef = tuple(float(c) for c in doc["coefficients"])
-        except (KeyError, TypeError, ValueError):
-            raise ModelError(f"{source}: needs 'terms' and 'coefficients'") from None
+            terms = tuple(tuple(_index(i) for i in t) for t in raw_terms)
+            coef = tuple(_coefficient(c) for c in raw_coef)
+        except (TypeError, ValueError, OverflowError):
+            raise ModelError(
+                f"{source}: terms must be lists of feature indices and coefficients finite "
+                f"numbers of magnitude at most {MAX_COEFFICIENT:g}"
+            ) from None
         if len(terms) != len(coef) or any(i < 0 or i >= len(FEATURES) for t in terms for i in t):
             raise ModelError(f"{source}: terms and coefficients do not match")
         meta = {
@@ -184,11 +228,7 @@ class LearnedModel:
         if path is None:
             text = resources.files("pacs.data").joinpath(DEFAULT_MODEL).read_text("utf-8")
             return cls.from_json(text, DEFAULT_MODEL)
-        try:
-            text = Path(path).read_text("utf-8")
-        except OSError as exc:
-            raise ModelError(f"cannot read model {path}: {exc}") from None
-        return cls.from_json(text, str(path))
+        return cls.from_json(read_bounded(Path(path), MAX_MODEL_BYTES, ModelError), str(path))
 
 
 @dataclass(frozen=True, slots=True)
@@ -258,8 +298,17 @@ def simulate_cases(
     sits: list[NDArray[np.intp]] = []
     total = 0
     situation = 0
+    barren = 0  # situations in a row that gave no case
     space = SearchSpace(scenario)  # the search space does not depend on p0
     while total < n_cases:
+        if barren >= MAX_BARREN_SITUATIONS:
+            raise ModelError(
+                f"pacs learn: {barren} planning situations in a row of scenario {scenario.name} "
+                f"gave no open node to learn from ({total} of {n_cases} cases so far): every "
+                f"plan is decided at once (a perfect sensor, error_coefficient = 0, a tiny "
+                f"reobserve_ratio or a coarse grid_spacing?)"
+            )
+        barren += 1
         p0 = float(rng.uniform(0.05, 0.95))
         scen = scenario.with_p0(round(p0, 6))
         a0, b0 = scen.prior()
@@ -292,7 +341,8 @@ def simulate_cases(
         res = space.search(lays, a, b)
         pp = (b - space.w_r) / (b - a)
         gap = space.t_obs + (1.0 - pp) * space.gap_slope[pt]
-        rho = (n.tent[ids] - res.cost) / gap
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rho = (n.tent[ids] - res.cost) / gap
         feats = np.stack(
             [
                 (b - a) / scen.gate_width.prior_range,
@@ -302,10 +352,16 @@ def simulate_cases(
             ],
             axis=1,
         )
+        # A zero gap (t_obs = 0 at a sure node) gives no ratio: such cases teach nothing.
+        finite = np.isfinite(rho) & np.all(np.isfinite(feats), axis=1)
+        if not finite.any():
+            continue
+        feats, rho = feats[finite], rho[finite]
+        barren = 0
         xs.append(feats)
         rhos.append(rho)
-        sits.append(np.full(len(ids), situation, dtype=np.intp))
-        total += len(ids)
+        sits.append(np.full(len(rho), situation, dtype=np.intp))
+        total += len(rho)
         situation += 1
     x = np.concatenate(xs)[:n_cases]
     return Cases(x, np.concatenate(rhos)[:n_cases], np.concatenate(sits)[:n_cases])

@@ -16,6 +16,7 @@ below, so another domain can plug in without touching this module.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
@@ -26,6 +27,8 @@ from numpy.typing import NDArray
 
 from pacs.consistency import consistent_distance
 from pacs.geometry import Point
+
+log = logging.getLogger(__name__)
 
 #: Slack when comparing planning work with the time left (s, SPEC §7).
 FIT_TOL = 1e-12
@@ -143,6 +146,23 @@ def decide(
         r_min: minimum turning radius of the consistency criterion (cm).
         t_exp: predicted duration ``C_all^exp`` of the next iteration (s).
     """
+    dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=t_exp)
+    log.debug(
+        "AWP decision at (%g, %g): case %s, target (%g, %g), D_a* %.6g cm, D_all %.6g cm, "
+        "C_all^exp %.6g s, speed %.6g cm/s, C_fp* %.6g s, C_p*^new %.6g s, %d subgoals in FSS",
+        x[0], x[1], dec.case, dec.target[0], dec.target[1], dec.d_a, dec.d_all, dec.t_exp,
+        dec.speed, dec.best_cost, dec.min_new_cost, len(dec.fss),
+    )  # fmt: skip
+    return dec
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _decide(
+    planner: AnytimePlanner, x: Point, *, awp: bool, speed: float, r_min: float, t_exp: float
+) -> Decision:
     fss = planner.fss()
     target = planner.best_target(x)
     c_fp = planner.best_cost(x)
@@ -150,13 +170,21 @@ def decide(
     if not planner.has_open():
         return Decision("done", target, 0.0, 0.0, 0.0, 0.0, c_fp, c_new, fss)
     d_a = consistent_distance(x, target, fss, r_min) if awp else 0.0
+    if not _finite(d_a, *x, *target):
+        log.warning("non-finite consistency input or result: the robot does not move")
+        d_a = 0.0  # safety: a value that is not finite never moves the robot
     d_all = speed * t_exp
     if d_all <= d_a:
+        if not _finite(speed, t_exp):
+            return Decision("stop", target, 0.0, d_all, t_exp, 0.0, c_fp, c_new, fss)
         return Decision("1", target, d_a, d_all, t_exp, speed, c_fp, c_new, fss)
     loss = (d_all - d_a) / speed
     if c_new + loss <= c_fp:
         case = "2a" if d_a > 0.0 else "stop"
-        return Decision(case, target, d_a, d_all, t_exp, d_a / t_exp, c_fp, c_new, fss)
+        slow = d_a / t_exp if d_a > 0.0 else 0.0
+        if not (_finite(slow) and 0.0 <= slow <= speed * (1.0 + 1e-9)):
+            case, d_a, slow = "stop", 0.0, 0.0
+        return Decision(case, target, d_a, d_all, t_exp, slow, c_fp, c_new, fss)
     return Decision("2b", target, d_a, d_all, t_exp, 0.0, c_fp, c_new, fss)
 
 
@@ -427,6 +455,7 @@ def plan_while_acting(
             break
         if sum(o[2] for o in opts) <= remaining + FIT_TOL:
             chosen = opts
+            log.debug("PWA: all %d planning options fit in %.6g s", len(opts), remaining)
         else:
             pick = knapsack(
                 [prob[k] * t for k, _, t in opts],
@@ -436,6 +465,12 @@ def plan_while_acting(
                 remaining,
             )
             chosen = [opts[i] for i in pick]
+            log.debug(
+                "PWA knapsack: %.6g s left; options (bin, nodes, s) %s; chose bins %s",
+                remaining,
+                [(k, n, round(t, 9)) for k, n, t in opts],
+                [opts[i][0] for i in pick],
+            )
         chosen.sort(key=lambda o: (-round(prob[o[0]], 12), o[0]))
         for key, _, _ in chosen:
             planner = res.planners[key]
@@ -449,6 +484,10 @@ def plan_while_acting(
         if remaining < -FIT_TOL:  # a measured run overran its prediction
             break
     res.time_used = budget - remaining
+    log.debug(
+        "PWA: %d of %d predicted states planned, %d options run, %d nodes, %.6g of %.6g s used",
+        len(res.planners), res.states_predicted, res.options_run, res.nodes, res.time_used, budget,
+    )  # fmt: skip
     return res
 
 
