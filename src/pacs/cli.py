@@ -105,7 +105,9 @@ def _fmt_point(p: tuple[float, float] | None) -> str:
 def cmd_plan(args: argparse.Namespace) -> int:
     """``pacs plan``: initial FSS computation and K iterations at the start."""
     if not 0 <= args.iterations <= MAX_ITERATIONS:
-        raise UsageError(f"pacs plan: --iterations must be in [0, {MAX_ITERATIONS}]")
+        raise UsageError(
+            f"pacs plan: --iterations must be non-negative and at most {MAX_ITERATIONS}"
+        )
     s = _scenario(args)
     est = make_estimator(s.planner.improvement, args.model)
     space = SearchSpace(s)

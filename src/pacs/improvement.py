@@ -228,7 +228,9 @@ class LearnedModel:
         if path is None:
             text = resources.files("pacs.data").joinpath(DEFAULT_MODEL).read_text("utf-8")
             return cls.from_json(text, DEFAULT_MODEL)
-        return cls.from_json(read_bounded(Path(path), MAX_MODEL_BYTES, ModelError), str(path))
+        return cls.from_json(
+            read_bounded(Path(path), MAX_MODEL_BYTES, ModelError, "model "), str(path)
+        )
 
 
 @dataclass(frozen=True, slots=True)

@@ -653,8 +653,10 @@ def load_scenario(name_or_path: str | Path = "miura-shirai") -> Scenario:
     return parse_scenario(read_bounded(path, MAX_FILE_BYTES, ScenarioError), path.stem)
 
 
-def read_bounded(path: Path, limit: int, error: type[Exception]) -> str:
+def read_bounded(path: Path, limit: int, error: type[Exception], what: str = "") -> str:
     """The UTF-8 text of ``path``, refusing more than ``limit`` bytes (``/dev/zero`` too).
+
+    ``what`` (e.g. ``"model "``) prefixes the path in messages.
 
     Raises:
         error: with one line, for an unreadable, oversized or non-UTF-8 file.
@@ -663,10 +665,10 @@ def read_bounded(path: Path, limit: int, error: type[Exception]) -> str:
         with path.open("rb") as f:
             data = f.read(limit + 1)
     except OSError as exc:
-        raise error(f"cannot read {path}: {exc.strerror or exc}") from None
+        raise error(f"cannot read {what}{path}: {exc.strerror or exc}") from None
     if len(data) > limit:
-        raise error(f"cannot read {path}: larger than {format_bytes(limit)}")
+        raise error(f"cannot read {what}{path}: larger than {format_bytes(limit)}")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:
-        raise error(f"cannot read {path}: not UTF-8 text") from None
+        raise error(f"cannot read {what}{path}: not UTF-8 text") from None
