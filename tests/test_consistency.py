@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -50,3 +51,82 @@ def test_closed_form_matches_criterion(x, y, others, r_min) -> None:
     # ... and just beyond it (when not capped by the target) it fails.
     if 1e-6 < d_a < length - 1e-3:
         assert not is_consistent(along(x, y, d_a + 1e-3), u, fss, r_min, tol=0.0)
+
+
+# -- safety: a value that is not finite never moves the robot -------------------------
+
+BAD = [math.nan, math.inf, -math.inf]
+
+
+def test_overflowing_turning_radius_does_not_move() -> None:
+    # 2·r_min overflows: the bound used to be NaN and the robot drove the full segment.
+    assert consistent_distance((0, 0), (0, 226), [(0, 226), (40, 200)], 1e308) == 0.0
+    assert consistent_distance((0, 0), (0, 226), [(0, 226)], math.inf) == 0.0
+    assert consistent_distance((0, 0), (0, 226), [(0, 226)], math.nan) == 0.0
+
+
+@settings(max_examples=200)
+@given(
+    points,
+    points,
+    st.lists(points, min_size=1, max_size=5),
+    st.floats(0.0, 200.0),
+    st.sampled_from(BAD),
+    st.integers(0, 5),
+)
+def test_any_non_finite_value_means_zero(x, y, others, r_min, bad, where) -> None:
+    fss = [list(q) for q in [y, *others]]
+    x, y = list(x), list(y)
+    if where == 0:
+        x[0] = bad
+    elif where == 1:
+        y[1] = bad
+    elif where == 2:
+        fss[-1][0] = bad
+    elif where == 3:
+        r_min = bad
+    elif where == 4:
+        fss[0][1] = bad
+    else:
+        x[1] = bad
+    assert consistent_distance(tuple(x), tuple(y), np.array(fss), r_min) == 0.0
+
+
+class _FakePlanner:
+    def __init__(self, fss, cost=100.0, new_cost=90.0):
+        self._fss = np.asarray(fss, dtype=float)
+        self.cost, self.new_cost = cost, new_cost
+
+    def fss(self):
+        return self._fss
+
+    def best_target(self, x):
+        return (float(self._fss[0, 0]), float(self._fss[0, 1]))
+
+    def best_cost(self, x):
+        return self.cost
+
+    def min_new_cost(self, x):
+        return self.new_cost
+
+    def has_open(self):
+        return True
+
+
+@pytest.mark.parametrize("bad", BAD)
+def test_awp_decision_with_non_finite_values_does_not_move(bad) -> None:
+    from pacs.scheduler import decide
+
+    # A NaN subgoal in the FSS: no consistent motion.
+    dec = decide(_FakePlanner([(0, 200), (bad, 50)]), (0, 0), awp=True, speed=5, r_min=100,
+                 t_exp=0.5)  # fmt: skip
+    assert dec.d_a == 0.0 and dec.speed == 0.0 and dec.case in ("stop", "2b")
+    # A non-finite turning radius.
+    dec = decide(_FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=bad, t_exp=0.5)
+    assert dec.d_a == 0.0 and dec.speed == 0.0
+    # A non-finite predicted planning time: no refinement while moving.
+    dec = decide(_FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=100, t_exp=bad)
+    assert dec.speed == 0.0 or dec.case == "2b"
+    # The finite case still moves (the guard is not a blanket stop).
+    dec = decide(_FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=100, t_exp=0.5)
+    assert dec.case == "1" and dec.d_a == 200.0 and dec.speed == 5.0

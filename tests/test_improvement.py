@@ -68,3 +68,55 @@ def test_model_json_round_trip_and_errors(tmp_path) -> None:
     path.write_text("{")
     with pytest.raises(ModelError, match="not JSON"):
         LearnedModel.load(path)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d.update(coefficients=[float("nan")] * len(d["terms"])), "finite numbers"),
+        (lambda d: d.update(coefficients=[1e308] * len(d["terms"])), "finite numbers"),
+        (lambda d: d.update(coefficients=[True] * len(d["terms"])), "finite numbers"),
+        (lambda d: d.update(terms=[[0.5]] * len(d["terms"])), "feature indices"),
+        (lambda d: d.update(terms=[[0] * 20] * len(d["terms"])), "at most"),
+        (lambda d: d.update(terms=[[]] * 5000, coefficients=[0.0] * 5000), "at most"),
+        (lambda d: d.update(terms={"a": 1}), "lists"),
+        (lambda d: d.update(terms=[[9]] * len(d["terms"])), "do not match"),
+    ],
+)
+def test_model_values_are_checked(tmp_path, edit, message: str) -> None:
+    doc = json.loads(LearnedModel.load().to_json())
+    edit(doc)
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(doc))  # json.dumps writes NaN as the literal NaN
+    with pytest.raises(ModelError, match=message) as info:
+        LearnedModel.load(path)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [(b"[" * 100_000, "nested too deeply"), (b" " * (2 << 20), "larger than"), (b"\xff", "UTF-8")],
+)
+def test_model_files_are_bounded(tmp_path, content: bytes, message: str) -> None:
+    path = tmp_path / "m.json"
+    path.write_bytes(content)
+    with pytest.raises(ModelError, match=message):
+        LearnedModel.load(path)
+    with pytest.raises(ModelError, match="larger than"):
+        LearnedModel.load("/dev/zero")
+
+
+def test_predictions_stay_finite() -> None:
+    m = LearnedModel(((), (2, 2, 2)), (0.5, 1e6), {})
+    x = np.array([[0.5, 0.5, 1e120, 0.5], [0.5, 0.5, np.nan, 0.5], [0.1, 0.2, 0.3, 0.4]])
+    rho = m.predict(x)
+    assert np.all(np.isfinite(rho)) and np.all((rho >= 0) & (rho <= 1))
+
+
+@pytest.mark.parametrize("planner", [{"reobserve_ratio": 1e-300}, {"grid_spacing": 1e6}, {}])
+def test_learn_stops_when_no_situation_has_open_nodes(planner) -> None:
+    s = load_scenario("miura-shirai")
+    s = s.replace(planner=planner) if planner else s.replace(sensor={"error_coefficient": 0.0})
+    with pytest.raises(ModelError, match="gave no open node") as info:
+        learn_model(s, n_cases=200, seed=0)
+    assert "\n" not in str(info.value)

@@ -247,3 +247,90 @@ def test_compiled_kernel_matches_numpy(p0: float) -> None:
             np.testing.assert_allclose(getattr(rf, name), getattr(rs, name), rtol=0, atol=1e-11)
         assert pf.iterate() == ps.iterate()
     np.testing.assert_allclose(pf.costs(scen.start), ps.costs(scen.start), rtol=0, atol=1e-10)
+
+
+# -- a perfect sensor (error_coefficient = 0): every observation decides at once ----------
+
+
+def _perfect(**planner: float | str | bool):
+    return tiny(grid_spacing=50.0, **planner).replace(sensor={"error_coefficient": 0.0})
+
+
+@pytest.mark.parametrize("improvement", ["exhaustive", "optimistic", "learned"])
+@pytest.mark.parametrize("p0", [0.1, 0.4, 0.9])
+def test_perfect_sensor_decides_at_once(improvement: str, p0: float) -> None:
+    scen = _perfect().with_p0(p0)
+    space, p, r = _pair(scen, "exhaustive" if improvement == "learned" else improvement)
+    p = Planner(space, scen.start, Belief(*scen.prior()), make_estimator(improvement))
+    x = scen.start
+    assert p.generate() == r.generate()
+    p.prune(x)
+    costs = p.costs(x)
+    assert np.all(np.isfinite(costs))
+    assert not p.has_open() and p.next_nodes() == 0
+    # Every candidate's cost matches the naive reference (no bins: pass or impassable).
+    np.testing.assert_allclose(costs, [r.cost(c, x) for c in r.cands], rtol=0, atol=1e-9)
+    # Hand-computed: observing exactly at z costs |xz|/v + t_obs + P·gate(z) + (1 − P)·detour(z),
+    # P = p0; the best plan observes at the cheapest such z.
+    pts = [space.point(i) for i in space.successors(x)]
+    want = min(
+        math.dist(x, z) / 5.0 + 4.0 + p0 * scen.gate_time(z) + (1 - p0) * scen.detour_time(z)
+        for z in pts
+    )
+    assert p.best_cost(x) == pytest.approx(min(want, scen.detour_time(x)), abs=1e-9)
+
+
+@pytest.mark.parametrize("use_kernel", [False, True] if kernels.AVAILABLE else [False])
+def test_perfect_sensor_one_step_searches_match_reference(use_kernel: bool) -> None:
+    scen = _perfect()
+    space = SearchSpace(scen)
+    space.use_kernel = use_kernel
+    ref = RefPlanner(RefWorld(scen), scen.start, scen.prior())
+    # Every point but G (an observation at G decides: nothing is planned from there).
+    roots = [space.point(i) for i in range(space.n_points) if i != space.gate_index]
+    beliefs = [(40.0, 70.0), (59.0, 61.0), (36.0, 76.0)]
+    lays, a, b, nodes = [], [], [], []
+    for z in roots:
+        for lo, hi in beliefs:
+            lays.append(space.layout(z))
+            a.append(lo)
+            b.append(hi)
+            nodes.append({"z": z, "a": lo, "b": hi, "p": 1.0, "bin": 0, "plan": None})
+    res = space.search(lays, np.array(a), np.array(b))
+    assert np.all(np.isfinite(res.cost)) and np.all(np.diff(res.child_ptr) == 0)
+    for i, node in enumerate(nodes):
+        assert res.count[i] == ref.expand(node)
+        plan = node["plan"]
+        if plan.get("detour"):
+            assert res.choice[i] == -1
+            assert res.cost[i] == pytest.approx(plan["cost"], abs=1e-9)
+        else:
+            assert space.point(int(res.choice[i])) == plan["z"]
+            assert res.cost[i] == pytest.approx(ref.option_value(plan), abs=1e-9)
+
+
+def test_perfect_sensor_trial_observes_once() -> None:
+    from pacs.gate import GateDomain
+    from pacs.sim import run_trial
+
+    scen = _perfect()
+    domain = GateDomain(scen)
+    for mode in ("sequential", "both"):
+        t = run_trial(domain, mode, 3)
+        assert len(t.observations) == 1 and t.route in ("gate", "detour")
+        assert math.isfinite(t.t_decide) and math.isfinite(t.t_arrive)
+        assert t.route == ("gate" if t.width > scen.robot.width else "detour")
+
+
+def test_iteration_that_would_outgrow_the_memory_limit_is_refused(monkeypatch) -> None:
+    from pacs import world
+
+    scen = load_scenario("miura-shirai").replace(planner={"granularity": 0.05})
+    p = Planner(SearchSpace(scen), scen.start, Belief(*scen.prior()), make_estimator("exhaustive"))
+    p.generate()
+    monkeypatch.setattr(world, "_memory_limit", len(p.nodes) * world.NODE_BYTES * 2)
+    with pytest.raises(world.ResourceLimitError, match="memory limit") as info:
+        p.next_nodes()
+    assert "\n" not in str(info.value)
+    monkeypatch.setattr(world, "_memory_limit", None)
+    assert p.next_nodes() > 0

@@ -85,3 +85,133 @@ def test_with_p0_validates(base) -> None:
     assert base.with_p0(0.7).prior() == pytest.approx((48.0, 88.0))
     with pytest.raises(ScenarioError):
         base.with_p0(1.5)
+
+
+# -- every number bounded; the planner's memory estimated before anything is built ------
+
+from pacs import world  # noqa: E402
+from pacs.world import RANGES, estimate_memory, parse_bytes, set_memory_limit  # noqa: E402
+
+
+def _set(section: str, key: str, value: str) -> str:
+    text = builtin_text("miura-shirai")
+    lines = text.splitlines()
+    sec = lines.index(f"[{section}]")
+    i = next(j for j in range(sec, len(lines)) if lines[j].startswith(key + " "))
+    lines[i] = f"{key} = {value}"
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize(("section", "key"), list(RANGES))
+@pytest.mark.parametrize(
+    "value", ["1e308", "-1e308", "1e-300", "nan", "inf", "-inf", "1" + "0" * 400]
+)
+def test_every_number_is_bounded_and_named(section: str, key: str, value: str) -> None:
+    lo, hi, _, _ = RANGES[(section, key)]
+    text_value = f"[{value}, 0.0]" if lo < 0 else value
+    x = float(value) if len(value) < 400 else math.inf
+    if lo <= x <= hi:  # inside the range (e.g. 1e-300 for reobserve_ratio): must still validate
+        try:
+            parse_scenario(_set(section, key, text_value))
+        except ScenarioError as exc:
+            assert "\n" not in str(exc)
+        return
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(_set(section, key, text_value))
+    msg = str(info.value)
+    assert f"[{section}] {key}" in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize(
+    ("section", "key", "value", "message"),
+    [
+        ("robot", "min_turning_radius", "1e308", "min_turning_radius must be in"),
+        ("robot", "width", "1e20", "width must be in"),
+        ("gate_width", "prior_range", "1e-300", "prior_range must be in"),
+        ("gate_width", "prior_range", "1000.0", "negative widths"),
+        ("gate_width", "p0", "1e-300", "too small to resolve"),
+        ("sensor", "error_coefficient", "1e-30", "too small to resolve"),
+        ("sensor", "error_coefficient", "1000.0", "too large against"),
+        ("planner", "granularity", "1e-5", "granularity 1e-05 with [sensor] error_coefficient"),
+        ("planner", "grid_spacing", "1.79", "grid_spacing 1.79"),
+        ("world", "detour_length", "1e308", "detour_length must be in"),
+    ],
+)
+def test_values_whose_arithmetic_breaks_are_refused(section, key, value, message) -> None:
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(_set(section, key, value))
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_memory_refusal_names_the_limit_and_can_be_raised(monkeypatch) -> None:
+    text = _set("planner", "grid_spacing", "1.79")
+    with pytest.raises(world.ResourceLimitError, match=r"memory limit 4 GiB.*--memory-limit"):
+        parse_scenario(text)
+    monkeypatch.setenv(world.MEMORY_LIMIT_ENV, "64GiB")
+    assert parse_scenario(text).planner.grid_spacing == 1.79  # validated, nothing allocated
+    monkeypatch.setenv(world.MEMORY_LIMIT_ENV, "1MiB")
+    with pytest.raises(world.ResourceLimitError, match="1 MiB"):
+        load_scenario("miura-shirai")
+    try:
+        set_memory_limit(32 << 30)
+        assert parse_scenario(text).planner.grid_spacing == 1.79
+    finally:
+        set_memory_limit(None)
+    monkeypatch.setenv(world.MEMORY_LIMIT_ENV, "lots")
+    with pytest.raises(ScenarioError, match="PACS_MEMORY_LIMIT"):
+        load_scenario("miura-shirai")
+
+
+def test_parse_bytes() -> None:
+    assert parse_bytes("4GiB") == 4 << 30
+    assert parse_bytes("512 MiB") == 512 << 20
+    assert parse_bytes("2e9") == 2_000_000_000
+    for bad in ("", "nan", "inf", "-1", "0", "1e300", "4GB!", "1" + "0" * 400):
+        with pytest.raises(ValueError):
+            parse_bytes(bad)
+
+
+@pytest.mark.parametrize("name", ["miura-shirai", "miura-shirai-fine"])
+def test_memory_estimate_bounds_the_real_tables(name: str) -> None:
+    from pacs import Belief, Planner, SearchSpace, make_estimator
+
+    s = load_scenario(name)
+    est = estimate_memory(s)
+    space = SearchSpace(s)
+    assert est.points >= space.n_points
+    assert est.edge_elements >= len(space._tab_t)
+    p = Planner(space, s.start, Belief(*s.prior()), make_estimator("exhaustive"))
+    p.generate()
+    for _ in range(3 if name == "miura-shirai" else 1):
+        if p.has_open():
+            p.iterate()
+    built = sum(lay.n_elements for lay in space._registry)
+    assert 0 < built <= est.layout_elements
+    assert est.total < world.DEFAULT_MEMORY_LIMIT
+
+
+def test_integer_too_large_for_a_float() -> None:
+    with pytest.raises(ScenarioError, match=r"\[robot\] width is too large"):
+        parse_scenario(_set("robot", "width", "1" + "0" * 400))
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"\0" * (world.MAX_FILE_BYTES + 10), "larger than"),
+        (b"\xff\xfe[world]", "not UTF-8"),
+        (b"a = " + b"[" * 100_000, "nested too deeply"),
+        (b"a = " + b"{b = " * 50_000, "nested too deeply"),
+    ],
+)
+def test_scenario_files_are_bounded(tmp_path, content: bytes, message: str) -> None:
+    path = tmp_path / "s.toml"
+    path.write_bytes(content)
+    with pytest.raises(ScenarioError, match=message) as info:
+        load_scenario(path)
+    assert "\n" not in str(info.value)
+
+
+def test_dev_zero_is_refused() -> None:
+    with pytest.raises(ScenarioError, match="larger than"):
+        load_scenario("/dev/zero")

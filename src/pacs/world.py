@@ -47,6 +47,8 @@ MEMORY_LIMIT_ENV = "PACS_MEMORY_LIMIT"
 #: Smallest non-zero sensing error (cm), relative to ``max(1, w_r, R)``, that the
 #: posterior intervals can resolve; a smaller one is refused (0 means a perfect sensor).
 ERROR_RESOLUTION = 1e-9
+#: Largest sensing error accepted, as a multiple of the prior range ``R``.
+MAX_ERROR_RATIO = 1e6
 
 
 class ScenarioError(ValueError):
@@ -424,6 +426,7 @@ class MemoryEstimate:
             per position it may plan from: the start and every point), each
             bounded by the successors the re-observation rule allows.
         min_error: smallest non-zero error ``e(z)`` at a point (cm; ``inf`` if none).
+        max_error: largest error ``e(z)`` at a point (cm).
         total: bytes of all of these together.
     """
 
@@ -432,14 +435,15 @@ class MemoryEstimate:
     edge_elements: float
     layout_elements: float
     min_error: float
+    max_error: float
     total: float
 
 
 @functools.lru_cache(maxsize=64)
 def _estimate(
     start: Point, gate: Point, entrance: Point, k: float, h: float, delta: float, gamma: float
-) -> tuple[int, float, float, float]:
-    """Points, edge elements, layout elements and the smallest non-zero error."""
+) -> tuple[int, float, float, float, float]:
+    """Points, edge elements, layout elements, the smallest non-zero and the largest error."""
     pts = lattice_in_triangle(start, gate, entrance, h)
     pts = np.concatenate([pts, [gate, entrance]])
     d2 = np.sum(np.square(pts - np.asarray(gate)), axis=1)
@@ -449,6 +453,7 @@ def _estimate(
         n_el = np.where(e > 0.0, np.maximum(1.0, np.ceil(2.0 * e / delta - 1e-9)) + 1.0, 1.0)
     positive = e[e > 0.0]
     min_error = float(positive.min()) if positive.size else math.inf
+    max_error = float(positive.max()) if positive.size else 0.0
     # Successors z of a position x satisfy e(z) ≤ γ·e(x) + 1e-12 (or z = G).
     order = np.argsort(e, kind="stable")
     e_sorted = e[order]
@@ -463,6 +468,7 @@ def _estimate(
         float(n_el.sum()),
         float(per_position.sum()),
         min_error,
+        max_error,
     )
 
 
@@ -487,7 +493,7 @@ def estimate_memory(s: Scenario) -> MemoryEstimate:
             f"[planner] grid_spacing {s.planner.grid_spacing:g} gives a lattice of {cells:.3g} "
             f"cells around the triangle (at most {MAX_LATTICE_CELLS}); use a larger spacing"
         )
-    n, edges, layouts, min_error = _estimate(
+    n, edges, layouts, min_error, max_error = _estimate(
         s.start,
         s.gate,
         s.detour_entrance,
@@ -497,7 +503,7 @@ def estimate_memory(s: Scenario) -> MemoryEstimate:
         s.planner.reobserve_ratio,
     )
     total = cells * LATTICE_CELL_BYTES + edges * EDGE_BYTES + layouts * LAYOUT_BYTES
-    return MemoryEstimate(cells, n, edges, layouts, min_error, total)
+    return MemoryEstimate(cells, n, edges, layouts, min_error, max_error, total)
 
 
 def check_memory(s: Scenario) -> MemoryEstimate:
@@ -508,6 +514,21 @@ def check_memory(s: Scenario) -> MemoryEstimate:
         ScenarioError: a sensing error too small to resolve.
     """
     est = estimate_memory(s)
+    resolution = ERROR_RESOLUTION * max(1.0, s.robot.width, s.gate_width.prior_range)
+    if est.min_error < resolution:
+        raise ScenarioError(
+            f"[sensor] error_coefficient {s.sensor.error_coefficient:g} gives an error of "
+            f"{est.min_error:.3g} cm at an observation point, too small to resolve "
+            f"(at least {resolution:.3g} cm, or error_coefficient = 0 for a perfect sensor)"
+        )
+    # Bin edges near w_r are computed from w_r − e: keep their rounding far below R.
+    largest = MAX_ERROR_RATIO * s.gate_width.prior_range
+    if est.max_error > largest:
+        raise ScenarioError(
+            f"[sensor] error_coefficient {s.sensor.error_coefficient:g} gives errors up to "
+            f"{est.max_error:.3g} cm, too large against [gate_width] prior_range "
+            f"{s.gate_width.prior_range:g} cm (at most {largest:.3g} cm)"
+        )
     limit = memory_limit()
     if not est.total <= limit:
         if not est.edge_elements * EDGE_BYTES <= limit / 2:
@@ -524,13 +545,6 @@ def check_memory(s: Scenario) -> MemoryEstimate:
             f"{key} needs planner tables of about {format_bytes(est.total)}, more than the "
             f"memory limit {format_bytes(limit)} (raise it with --memory-limit or "
             f"{MEMORY_LIMIT_ENV})"
-        )
-    resolution = ERROR_RESOLUTION * max(1.0, s.robot.width, s.gate_width.prior_range)
-    if est.min_error < resolution:
-        raise ScenarioError(
-            f"[sensor] error_coefficient {s.sensor.error_coefficient:g} gives an error of "
-            f"{est.min_error:.3g} cm at an observation point, too small to resolve "
-            f"(at least {resolution:.3g} cm, or error_coefficient = 0 for a perfect sensor)"
         )
     return est
 
