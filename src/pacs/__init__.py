@@ -13,9 +13,9 @@ from pacs.improvement import (
     LearnedModel,
     NodeFeatures,
     Optimistic,
-    learn_model,
     make_estimator,
 )
+from pacs.learning import learn_model
 from pacs.planner import Candidate, Planner, SearchSpace
 from pacs.sensing import Belief, Outcomes, Status, classify, outcomes, posterior, predictive_cdf
 from pacs.world import (

@@ -28,7 +28,8 @@ from pacs.experiments import (
     write_table1,
 )
 from pacs.gate import GateDomain
-from pacs.improvement import ESTIMATORS, ModelError, learn_model, make_estimator
+from pacs.improvement import ESTIMATORS, ModelError, make_estimator
+from pacs.learning import learn_model
 from pacs.planner import Planner, SearchSpace
 from pacs.sensing import Belief
 from pacs.sim import CLOCKS, MODES, Trial, reduction, run_trial

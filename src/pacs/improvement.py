@@ -14,7 +14,8 @@ The estimators differ only in ``ρ``:
   observed ratio ``ρ = (T − g)/(T − LB)``, ``g`` its cost after one expansion.
 
 The learned model is a quadratic polynomial in four features, clipped to
-``[0, 1]``, stored as JSON with its feature definitions (see :func:`learn_model`).
+``[0, 1]``, stored as JSON with its feature definitions; it is fitted by
+:func:`pacs.learning.learn_model`.
 """
 
 from __future__ import annotations
@@ -26,15 +27,12 @@ import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.world import read_bounded
-
-if TYPE_CHECKING:
-    from pacs.world import Scenario
+from pacs.world import IMPROVEMENTS, read_bounded
 
 log = logging.getLogger(__name__)
 
@@ -44,8 +42,7 @@ MAX_MODEL_BYTES = 1 << 20
 MAX_TERMS = 1000
 MAX_DEGREE = 8
 MAX_COEFFICIENT = 1e6
-#: Planning situations without a single open node after which ``learn`` gives up.
-MAX_BARREN_SITUATIONS = 2000
+
 #: Feature names, in model order, with their definitions.
 FEATURES: dict[str, str] = {
     "width": "(b - a) / R: belief width over the prior range",
@@ -118,14 +115,16 @@ class Optimistic:
         return np.ones_like(features.width)
 
 
-def _terms(n_features: int, degree: int) -> list[tuple[int, ...]]:
+def poly_terms(n_features: int, degree: int) -> list[tuple[int, ...]]:
+    """Monomials of degree at most ``degree`` as tuples of feature indices (``()`` first)."""
     terms: list[tuple[int, ...]] = []
     for d in range(degree + 1):
         terms.extend(itertools.combinations_with_replacement(range(n_features), d))
     return terms
 
 
-def _design(x: NDArray[np.float64], terms: list[tuple[int, ...]]) -> NDArray[np.float64]:
+def design_matrix(x: NDArray[np.float64], terms: list[tuple[int, ...]]) -> NDArray[np.float64]:
+    """The value of every monomial of ``terms`` at every row of ``x``."""
     out = np.ones((len(x), len(terms)))
     for k, term in enumerate(terms):
         for i in term:
@@ -165,7 +164,7 @@ class LearnedModel:
     def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """``ρ̂`` for an ``(n, 4)`` feature matrix."""
         with np.errstate(all="ignore"):
-            y = _design(x, list(self.terms)) @ np.asarray(self.coefficients)
+            y = design_matrix(x, list(self.terms)) @ np.asarray(self.coefficients)
         # A value that is not finite must not make costs NaN: ρ̂ = 1 never prunes wrongly.
         y = np.where(np.isfinite(y), y, 1.0)
         return np.asarray(np.clip(y, 0.0, 1.0))
@@ -255,6 +254,7 @@ ESTIMATORS: dict[str, Any] = {
     "optimistic": lambda model=None: Optimistic(),
     "learned": _learned,
 }
+assert tuple(ESTIMATORS) == IMPROVEMENTS, "the registry names the vocabulary of pacs.world"
 
 
 def make_estimator(name: str, model: str | Path | None = None) -> Estimator:
@@ -265,162 +265,3 @@ def make_estimator(name: str, model: str | Path | None = None) -> Estimator:
         raise ValueError(f"unknown improvement estimator {name!r}") from None
     est: Estimator = factory(model)
     return est
-
-
-# -- learning from past planning cases -------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class Cases:
-    """Planning cases: features ``x`` (n, 4), observed ratios ``rho`` and situation ids."""
-
-    x: NDArray[np.float64]
-    rho: NDArray[np.float64]
-    situation: NDArray[np.intp]
-
-
-def simulate_cases(
-    scenario: Scenario, n_cases: int, rng: np.random.Generator, per_situation: int = 64
-) -> Cases:
-    """Observed improvement ratios of open nodes in randomly drawn planning situations.
-
-    A situation draws ``p0 ~ U(0.05, 0.95)``, a root among the start and the
-    observation points, and a belief: the prior of ``p0`` narrowed, with
-    probability 1/2, by one simulated observation from a random observation
-    point (kept only while undecided). The planner generates the candidates and
-    runs one iteration; open nodes of both levels are sampled (at most
-    ``per_situation``), each expanded once by a one-step search to give
-    ``ρ = (T − g)/(T − LB)``.
-    """
-    from pacs.planner import Planner, SearchSpace
-    from pacs.sensing import Belief, Status, classify, posterior
-
-    xs: list[NDArray[np.float64]] = []
-    rhos: list[NDArray[np.float64]] = []
-    sits: list[NDArray[np.intp]] = []
-    total = 0
-    situation = 0
-    barren = 0  # situations in a row that gave no case
-    space = SearchSpace(scenario)  # the search space does not depend on p0
-    while total < n_cases:
-        if barren >= MAX_BARREN_SITUATIONS:
-            raise ModelError(
-                f"pacs learn: {barren} planning situations in a row of scenario {scenario.name} "
-                f"gave no open node to learn from ({total} of {n_cases} cases so far): every "
-                f"plan is decided at once (a perfect sensor, error_coefficient = 0, a tiny "
-                f"reobserve_ratio or a coarse grid_spacing?)"
-            )
-        barren += 1
-        p0 = float(rng.uniform(0.05, 0.95))
-        scen = scenario.with_p0(round(p0, 6))
-        a0, b0 = scen.prior()
-        belief = Belief(a0, b0)
-        roots = [scen.start] + [space.point(i) for i in range(space.n_points)]
-        root = roots[int(rng.integers(len(roots)))]
-        if rng.uniform() < 0.5:
-            w = float(rng.uniform(a0, b0))
-            y = space.point(int(rng.integers(space.n_points)))
-            e = space.error_at(y)
-            m = w + e * (2.0 * float(rng.uniform()) - 1.0)
-            if e > 0 and classify(m, e, scen.robot.width) is Status.UNDECIDED:
-                belief = posterior(belief, m, e)
-        if belief.status(scen.robot.width) is not Status.UNDECIDED:
-            continue
-        planner = Planner(space, root, belief, Exhaustive(), share_searches=False)
-        planner.generate()
-        if not planner.has_open():
-            continue
-        if planner.open_nodes() < 4 * per_situation:
-            planner.iterate()
-        n = planner.nodes
-        ids = np.flatnonzero(n.choice == -2)
-        if len(ids) == 0:
-            continue
-        ids = rng.choice(ids, size=min(per_situation, len(ids)), replace=False)
-        ids.sort()
-        pt, a, b = n.pt[ids], n.a[ids], n.b[ids]
-        lays = [space.layout(space.point(i)) for i in pt.tolist()]
-        res = space.search(lays, a, b)
-        pp = (b - space.w_r) / (b - a)
-        gap = space.t_obs + (1.0 - pp) * space.gap_slope[pt]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rho = (n.tent[ids] - res.cost) / gap
-        feats = np.stack(
-            [
-                (b - a) / scen.gate_width.prior_range,
-                pp,
-                space.error[pt] / (b - a),
-                space.d_gate[pt] / space.start_to_gate,
-            ],
-            axis=1,
-        )
-        # A zero gap (t_obs = 0 at a sure node) gives no ratio: such cases teach nothing.
-        finite = np.isfinite(rho) & np.all(np.isfinite(feats), axis=1)
-        if not finite.any():
-            continue
-        feats, rho = feats[finite], rho[finite]
-        barren = 0
-        xs.append(feats)
-        rhos.append(rho)
-        sits.append(np.full(len(rho), situation, dtype=np.intp))
-        total += len(rho)
-        situation += 1
-    x = np.concatenate(xs)[:n_cases]
-    return Cases(x, np.concatenate(rhos)[:n_cases], np.concatenate(sits)[:n_cases])
-
-
-def fit_model(
-    cases: Cases, degree: int = 2
-) -> tuple[tuple[tuple[int, ...], ...], tuple[float, ...]]:
-    """Least-squares polynomial coefficients of ``ρ`` on the features."""
-    terms = _terms(cases.x.shape[1], degree)
-    design = _design(cases.x, terms)
-    coef, *_ = np.linalg.lstsq(design, cases.rho, rcond=None)
-    return tuple(terms), tuple(float(c) for c in coef)
-
-
-def learn_model(
-    scenario: Scenario, n_cases: int = 20000, seed: int = 0, held_out: float = 0.2
-) -> LearnedModel:
-    """Fit the learned estimator from simulated cases; report held-out error.
-
-    Situations are split (not cases), so held-out cases come from planning
-    problems the model never saw. Deterministic for a seed.
-    """
-    rng = np.random.default_rng(seed)
-    cases = simulate_cases(scenario, n_cases, rng)
-    n_sit = int(cases.situation.max()) + 1
-    cut = round(n_sit * (1.0 - held_out))
-    train = cases.situation < cut
-    test = ~train
-    fit = Cases(cases.x[train], cases.rho[train], cases.situation[train])
-    terms, coef = fit_model(fit)
-    model = LearnedModel(terms, coef, {})
-    pred = model.predict(cases.x[test])
-    y = cases.rho[test]
-    mean = float(np.mean(cases.rho[train]))
-
-    def errs(p: NDArray[np.float64]) -> dict[str, float]:
-        return {
-            "mae": round(float(np.mean(np.abs(p - y))), 6),
-            "rmse": round(float(np.sqrt(np.mean((p - y) ** 2))), 6),
-        }
-
-    meta = {
-        "training": {
-            "scenario": scenario.name,
-            "cases": len(cases.rho),
-            "train_cases": int(train.sum()),
-            "held_out_cases": int(test.sum()),
-            "situations": n_sit,
-            "seed": seed,
-            "command": f"pacs learn --scenario {scenario.name} --cases {n_cases} --seed {seed}",
-        },
-        "held_out": {
-            "model": errs(pred),
-            "constant_mean": errs(np.full(len(y), mean)),
-            "optimistic": errs(np.ones(len(y))),
-            "mean_rho": round(float(np.mean(y)), 6),
-        },
-    }
-    return LearnedModel(terms, coef, meta)

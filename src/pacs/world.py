@@ -28,7 +28,7 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -49,6 +49,12 @@ MEMORY_LIMIT_ENV = "PACS_MEMORY_LIMIT"
 ERROR_RESOLUTION = 1e-9
 #: Largest sensing error accepted, as a multiple of the prior range ``R``.
 MAX_ERROR_RATIO = 1e6
+
+
+#: Names of the plan-improvement estimators (SPEC §5); :data:`pacs.improvement.ESTIMATORS`
+#: implements exactly these.
+Improvement = Literal["exhaustive", "optimistic", "learned"]
+IMPROVEMENTS: tuple[str, ...] = get_args(Improvement)
 
 
 class ScenarioError(ValueError):
@@ -362,11 +368,8 @@ def _check_values(s: Scenario) -> None:
         if not ok:
             raise ScenarioError(message)
     _check_ranges(s)
-    # Avoid a circular import: the registry lives with the estimators.
-    from pacs.improvement import ESTIMATORS
-
-    if s.planner.improvement not in ESTIMATORS:
-        names = ", ".join(sorted(ESTIMATORS))
+    if s.planner.improvement not in IMPROVEMENTS:
+        names = ", ".join(sorted(IMPROVEMENTS))
         raise ScenarioError(
             f"[planner] improvement must be one of {names}, got {s.planner.improvement!r}"
         )
