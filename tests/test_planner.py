@@ -334,3 +334,36 @@ def test_iteration_that_would_outgrow_the_memory_limit_is_refused(monkeypatch) -
     assert "\n" not in str(info.value)
     monkeypatch.setattr(world, "_memory_limit", None)
     assert p.next_nodes() > 0
+
+
+def test_search_space_validates_a_directly_built_scenario() -> None:
+    import dataclasses
+
+    from pacs import ScenarioError
+    from pacs.world import PlannerConfig
+
+    s = load_scenario("miura-shirai")
+    bad = dataclasses.replace(s, planner=PlannerConfig(granularity=1e-9))
+    with pytest.raises(ScenarioError, match="granularity"):
+        SearchSpace(bad)
+
+
+@pytest.mark.skipif(not kernels.AVAILABLE, reason="Numba not installed")
+def test_kernels_degrade_without_a_writable_numba_cache() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import numba.core.caching as c\n"
+        "c.CacheImpl._locator_classes = []\n"
+        "from pacs import kernels\n"
+        "from pacs.cli import main\n"
+        "assert not kernels.CACHING\n"
+        "raise SystemExit(main(['scenario', 'list']))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["miura-shirai", "miura-shirai-fine"]
+    assert proc.stderr.count("\n") == 1 and "no writable Numba cache" in proc.stderr

@@ -57,7 +57,7 @@ class _Parser(argparse.ArgumentParser):
 
 #: Bounds of the numeric options of ``plan``, ``run`` and ``learn``.
 MAX_ITERATIONS = 100_000
-MAX_CASES = 10_000_000
+MAX_CASES = 1_000_000
 MAX_SEED = 2**63 - 1
 MAX_WIDTH = 1e6  # cm, as [robot] width
 

@@ -31,7 +31,14 @@ from pacs import kernels
 from pacs.geometry import Point, in_triangle, lattice_in_triangle, lexsort_points, line_distance
 from pacs.improvement import Estimator, NodeFeatures, make_estimator
 from pacs.sensing import BIN_DROP, BIN_SLACK, Belief
-from pacs.world import NODE_BYTES, ResourceLimitError, Scenario, format_bytes, memory_limit
+from pacs.world import (
+    NODE_BYTES,
+    ResourceLimitError,
+    Scenario,
+    format_bytes,
+    memory_limit,
+    validate,
+)
 
 log = logging.getLogger(__name__)
 
@@ -169,13 +176,19 @@ def _ranges(starts: NDArray[np.intp], lengths: NDArray[np.intp]) -> NDArray[np.i
 class SearchSpace:
     """Observation points, successors and the batched one-step search (SPEC §4).
 
-    Built once per scenario; pure apart from caches.
+    Built once per scenario; pure apart from caches. The scenario is validated
+    first (a :class:`Scenario` built directly has not been), so its tables fit
+    the memory limit.
 
     Args:
         scenario: the world and planner parameters.
+
+    Raises:
+        ScenarioError: an invalid scenario, or one whose tables would not fit.
     """
 
     def __init__(self, scenario: Scenario) -> None:
+        validate(scenario)
         self.scenario = scenario
         s = scenario
         v = s.robot.max_speed

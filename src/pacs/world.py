@@ -348,6 +348,17 @@ def _check_ranges(s: Scenario) -> None:
                 raise ScenarioError(f"{where} must be in {left}{low:g}, {hi:g}]{u}, got {x:g}")
 
 
+def validate(s: Scenario) -> None:
+    """Check a scenario built without :func:`scenario_from_dict` (e.g. ``Scenario(...)``).
+
+    The same checks as loading: types, ranges, geometry and the memory estimate.
+
+    Raises:
+        ScenarioError: with one line naming the problem.
+    """
+    scenario_from_dict(scenario_to_dict(s), s.name)
+
+
 def _check_values(s: Scenario) -> None:
     """Range and geometry checks (SPEC §2). Raises :class:`ScenarioError`."""
     checks = [
