@@ -130,3 +130,17 @@ def test_awp_decision_with_non_finite_values_does_not_move(bad) -> None:
     # The finite case still moves (the guard is not a blanket stop).
     dec = decide(_FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=100, t_exp=0.5)
     assert dec.case == "1" and dec.d_a == 200.0 and dec.speed == 5.0
+
+
+def test_scheduler_logs_its_decisions(caplog) -> None:
+    import logging
+
+    from pacs.gate import GateDomain
+    from pacs.sim import run_trial
+    from pacs.world import load_scenario
+
+    with caplog.at_level(logging.DEBUG, logger="pacs.scheduler"):
+        run_trial(GateDomain(load_scenario("miura-shirai")), "both", 2)
+    msgs = [r.getMessage() for r in caplog.records if r.name == "pacs.scheduler"]
+    assert any("AWP decision" in m and "case 1" in m and "D_a*" in m for m in msgs)
+    assert any(m.startswith("PWA") for m in msgs)
