@@ -215,3 +215,17 @@ def test_scenario_files_are_bounded(tmp_path, content: bytes, message: str) -> N
 def test_dev_zero_is_refused() -> None:
     with pytest.raises(ScenarioError, match="larger than"):
         load_scenario("/dev/zero")
+
+
+@pytest.mark.parametrize("name", ['"a\\nb"', '""', '"' + "x" * 300 + '"', "3"])
+def test_scenario_names_stay_one_printable_line(name: str) -> None:
+    with pytest.raises(ScenarioError, match="name must be"):
+        parse_scenario(
+            builtin_text("miura-shirai").replace('name = "miura-shirai"', f"name = {name}")
+        )
+
+
+def test_file_name_fallback_is_printable(tmp_path) -> None:
+    path = tmp_path / "odd\tname.toml"
+    path.write_text(builtin_text("miura-shirai").replace('name = "miura-shirai"', ""))
+    assert load_scenario(path).name == "odd?name"

@@ -343,20 +343,21 @@ def _knapsack_dp(
     cap = min(cap, int(w.sum()))
     best = np.full(cap + 1, -np.inf)
     best[0] = 0.0
-    take = np.zeros((len(v), cap + 1), dtype=bool)
+    # One bit per (option, capacity): the choices, packed 8 to a byte.
+    take = np.zeros((len(v), (cap + 8) // 8), dtype=np.uint8)
     for i in range(len(v)):
         wi = int(w[i])
         cand = np.full(cap + 1, -np.inf)
         if wi <= cap:
             cand[wi:] = best[: cap + 1 - wi] + v[i]
         better = cand > best + VALUE_TOL
-        take[i] = better
+        take[i] = np.packbits(better, bitorder="little")
         best = np.where(better, cand, best)
     top = float(best.max())
     c = int(np.flatnonzero(best >= top - VALUE_TOL)[0])
     chosen = []
     for i in range(len(v) - 1, -1, -1):
-        if take[i, c]:
+        if take[i, c >> 3] >> (c & 7) & 1:
             chosen.append(i)
             c -= int(w[i])
     return sorted(chosen)

@@ -38,6 +38,8 @@ from pacs.geometry import Point, cross, dist, lattice_in_triangle
 MAX_POINTS = 20_000
 #: Largest lattice bounding box (cells) examined to find the observation points.
 MAX_LATTICE_CELLS = 2_000_000
+#: Longest scenario name accepted (characters).
+MAX_NAME = 200
 #: Largest scenario file read (bytes); a scenario is a few hundred bytes.
 MAX_FILE_BYTES = 1 << 20
 #: Default bound on the planner's tables (bytes); raise it with ``--memory-limit``
@@ -586,10 +588,18 @@ def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> Scenario:
                 values[section][key] = default
             else:
                 values[section][key] = _coerce(section, key, kind, given[key])
-    if "name" in data and not isinstance(data["name"], str):
-        raise ScenarioError("name must be a string")
+    if "name" in data:
+        given_name = data["name"]
+        if (
+            not isinstance(given_name, str)
+            or not given_name.isprintable()
+            or not 0 < len(given_name) <= MAX_NAME
+        ):
+            raise ScenarioError(f"name must be a string of 1 to {MAX_NAME} printable characters")
+    else:  # e.g. a file name: keep messages and titles on one line
+        given_name = "".join(c if c.isprintable() else "?" for c in str(name))[:MAX_NAME]
     scenario = Scenario(
-        name=str(data.get("name", name)),
+        name=given_name,
         **values["world"],
         robot=Robot(**values["robot"]),
         sensor=Sensor(**values["sensor"]),
