@@ -106,6 +106,8 @@ def _call(argv: list[str]) -> tuple[int, str, str, float]:
 
 def _check(code: int, out: str, err: str, argv: list[str]) -> None:
     assert "Traceback" not in err, err
+    # A result that is not finite is a defect, even when refused cleanly at the end.
+    assert "not finite" not in err, (argv, err)
     if code == 0:
         if "--json" in argv:
             json.loads(out)  # strict: no NaN, no Infinity
@@ -140,12 +142,12 @@ def _plausible(key: tuple[str, str]) -> st.SearchStrategy[str]:
     builtin = world.parse_scenario(builtin_text("miura-shirai"))
     current = world.scenario_to_dict(builtin)[key[0]][key[1]]
     if isinstance(current, list):
-        return st.tuples(st.floats(-400.0, 400.0), st.floats(-100.0, 700.0)).map(
-            lambda p: f"[{p[0]!r}, {p[1]!r}]"
-        )
+        coordinate = st.one_of(st.floats(-400.0, 700.0), st.sampled_from([lo, hi, 0.0]))
+        return st.tuples(coordinate, coordinate).map(lambda p: f"[{p[0]!r}, {p[1]!r}]")
     return st.one_of(
         st.floats(0.1, 10.0).map(lambda f: repr(current * f)),
         st.floats(max(lo, 0.0), hi).map(repr),
+        st.sampled_from([lo, hi]).map(repr),
     )
 
 

@@ -367,3 +367,59 @@ def test_kernels_degrade_without_a_writable_numba_cache() -> None:
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["miura-shirai", "miura-shirai-fine"]
     assert proc.stderr.count("\n") == 1 and "no writable Numba cache" in proc.stderr
+
+
+# -- numerics audit: every accepted scenario gives finite costs ---------------------------
+
+_SCALE = st.sampled_from([1e-3, 0.1, 0.5, 2.0, 10.0, 1e3])
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@given(
+    width=_SCALE,
+    speed=_SCALE,
+    r_min=st.sampled_from([0.0, 1.0, 1e6]),
+    k=st.sampled_from([0.0, 1e-12, 1e-6, 1e-4, 1e-2]),
+    prior=_SCALE,
+    p0=st.sampled_from([1e-4, 0.1, 0.5, 0.9, 1 - 1e-4]),
+    t_obs=st.sampled_from([0.0, 4.0, 1e6]),
+    gamma=st.sampled_from([1e-300, 0.5, 1.0, 10.0]),
+    delta=st.sampled_from([1.0, 5.0, 1e6]),
+)
+def test_accepted_scenarios_give_finite_costs(width, speed, r_min, k, prior, p0, t_obs, gamma,
+                                              delta) -> None:  # fmt: skip
+    from pacs import ScenarioError, world
+
+    base = tiny(grid_spacing=50.0)
+    world.set_memory_limit(64 << 20)  # bounds the work of heavy (but valid) scenarios
+    try:
+        s = base.replace(
+            robot={"width": 60.0 * width, "max_speed": 5.0 * speed, "min_turning_radius": r_min},
+            sensor={"error_coefficient": k, "observation_time": t_obs},
+            gate_width={"prior_range": min(40.0 * prior, 60.0 * width), "p0": p0},
+            planner={"reobserve_ratio": gamma, "granularity": delta, "improvement": "optimistic"},
+        )
+        _finite_planning(s)
+    except ScenarioError as exc:  # refused up front, or a tree outgrowing the limit
+        assert "\n" not in str(exc)
+    finally:
+        world.set_memory_limit(None)
+
+
+def _finite_planning(s) -> None:
+    from pacs.gate import GateDomain
+    from pacs.sim import run_trial
+
+    space = SearchSpace(s)
+    p = Planner(space, s.start, Belief(*s.prior()), make_estimator("optimistic"))
+    p.generate()
+    for _ in range(2):
+        p.prune(s.start)
+        assert np.all(np.isfinite(p.costs(s.start))) and np.all(np.isfinite(p.improvements()))
+        if p.has_open():
+            p.iterate()
+    assert np.all(np.isfinite(p.nodes.prob)) and np.all(np.isfinite(p.nodes.tent))
+    assert np.all(p.nodes.b > p.nodes.a)
+    t = run_trial(GateDomain(s), "both", 1)
+    for value in (t.t_decide, t.t_arrive, t.planning_time, t.hidden_planning_time):
+        assert math.isfinite(value) and value >= 0

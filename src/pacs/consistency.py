@@ -58,8 +58,8 @@ def consistent_distance(x: Point, y_star: Point, fss: ArrayLike, r_min: float) -
 def along(x: Point, y_star: Point, s: float) -> Point:
     """``z(s) = x + s·u`` (cm); ``x`` itself when ``x = y*``."""
     length = math.dist(x, y_star)
-    if length == 0.0 or s == 0.0:
-        return x
+    if length == 0.0 or s == 0.0 or not (math.isfinite(s) and math.isfinite(length)):
+        return x  # never a step on a value that is not finite
     f = s / length
     return (x[0] + f * (y_star[0] - x[0]), x[1] + f * (y_star[1] - x[1]))
 
