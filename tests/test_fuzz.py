@@ -67,7 +67,11 @@ def _vm_bytes() -> int:
 def _capped(extra: int = 2 << 30) -> Iterator[None]:
     """Soft address-space cap of the current size plus ``extra`` bytes (restored after)."""
     soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-    cap = _vm_bytes() + extra
+    size = _vm_bytes()
+    if size == 0:  # no /proc (not Linux): run uncapped rather than guess
+        yield
+        return
+    cap = size + extra
     if hard != resource.RLIM_INFINITY:
         cap = min(cap, hard)
     resource.setrlimit(resource.RLIMIT_AS, (cap, hard))

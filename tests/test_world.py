@@ -182,7 +182,9 @@ def test_memory_estimate_bounds_the_real_tables(name: str) -> None:
     assert est.edge_elements >= len(space._tab_t)
     p = Planner(space, s.start, Belief(*s.prior()), make_estimator("exhaustive"))
     p.generate()
-    for _ in range(3 if name == "miura-shirai" else 1):
+    p.iterate()
+    assert 0 < len(p.nodes) <= est.tree_nodes  # the tree after one iteration, nothing pruned
+    for _ in range(2 if name == "miura-shirai" else 0):
         if p.has_open():
             p.iterate()
     built = sum(lay.n_elements for lay in space._registry)

@@ -441,6 +441,8 @@ class MemoryEstimate:
         layout_elements: elements of every layout the planner may build (one
             per position it may plan from: the start and every point), each
             bounded by the successors the re-observation rule allows.
+        tree_nodes: nodes of the plan tree from the start after one iteration, if
+            no candidate is pruned.
         min_error: smallest non-zero error ``e(z)`` at a point (cm; ``inf`` if none).
         max_error: largest error ``e(z)`` at a point (cm).
         total: bytes of all of these together.
@@ -450,6 +452,7 @@ class MemoryEstimate:
     points: int
     edge_elements: float
     layout_elements: float
+    tree_nodes: float
     min_error: float
     max_error: float
     total: float
@@ -458,8 +461,8 @@ class MemoryEstimate:
 @functools.lru_cache(maxsize=64)
 def _estimate(
     start: Point, gate: Point, entrance: Point, k: float, h: float, delta: float, gamma: float
-) -> tuple[int, float, float, float, float]:
-    """Points, edge elements, layout elements, the smallest non-zero and the largest error."""
+) -> tuple[int, float, float, float, float, float]:
+    """Points, edge elements, layout elements, tree nodes, smallest non-zero and largest error."""
     pts = lattice_in_triangle(start, gate, entrance, h)
     pts = np.concatenate([pts, [gate, entrance]])
     d2 = np.sum(np.square(pts - np.asarray(gate)), axis=1)
@@ -479,10 +482,19 @@ def _estimate(
     with np.errstate(over="ignore", invalid="ignore"):
         reach = np.searchsorted(e_sorted, gamma * positions + 1e-12, side="right")
     per_position = np.where(reach > 0, cum[np.maximum(reach - 1, 0)], 0.0) + 1.0
+    # The plan tree from the start after its first iteration: every successor z of the
+    # start contributes its bins, and each of those at most the most bins of z's successors.
+    bins = n_el - 1.0
+    most = np.maximum.accumulate(bins[order])
+    most_after = np.where(reach[:-1] > 0, most[np.maximum(reach[:-1] - 1, 0)], 0.0)
+    first = e <= gamma * e_start + 1e-12
+    with np.errstate(over="ignore", invalid="ignore"):
+        tree = float(np.sum(bins[first]) + np.sum(bins[first] * most_after[first]))
     return (
         len(pts),
         float(n_el.sum()),
         float(per_position.sum()),
+        tree,
         min_error,
         max_error,
     )
@@ -509,7 +521,7 @@ def estimate_memory(s: Scenario) -> MemoryEstimate:
             f"[planner] grid_spacing {s.planner.grid_spacing:g} gives a lattice of {cells:.3g} "
             f"cells around the triangle (at most {MAX_LATTICE_CELLS}); use a larger spacing"
         )
-    n, edges, layouts, min_error, max_error = _estimate(
+    n, edges, layouts, tree, min_error, max_error = _estimate(
         s.start,
         s.gate,
         s.detour_entrance,
@@ -518,8 +530,10 @@ def estimate_memory(s: Scenario) -> MemoryEstimate:
         s.planner.granularity,
         s.planner.reobserve_ratio,
     )
-    total = cells * LATTICE_CELL_BYTES + edges * EDGE_BYTES + layouts * LAYOUT_BYTES
-    return MemoryEstimate(cells, n, edges, layouts, min_error, max_error, total)
+    total = (
+        cells * LATTICE_CELL_BYTES + edges * EDGE_BYTES + layouts * LAYOUT_BYTES + tree * NODE_BYTES
+    )
+    return MemoryEstimate(cells, n, edges, layouts, tree, min_error, max_error, total)
 
 
 def check_memory(s: Scenario) -> MemoryEstimate:
@@ -547,7 +561,7 @@ def check_memory(s: Scenario) -> MemoryEstimate:
         )
     limit = memory_limit()
     if not est.total <= limit:
-        if not est.edge_elements * EDGE_BYTES <= limit / 2:
+        if not est.edge_elements * EDGE_BYTES + est.tree_nodes * NODE_BYTES <= limit / 2:
             key = (
                 f"[planner] granularity {s.planner.granularity:g} with [sensor] "
                 f"error_coefficient {s.sensor.error_coefficient:g}"
