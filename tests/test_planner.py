@@ -247,3 +247,179 @@ def test_compiled_kernel_matches_numpy(p0: float) -> None:
             np.testing.assert_allclose(getattr(rf, name), getattr(rs, name), rtol=0, atol=1e-11)
         assert pf.iterate() == ps.iterate()
     np.testing.assert_allclose(pf.costs(scen.start), ps.costs(scen.start), rtol=0, atol=1e-10)
+
+
+# -- a perfect sensor (error_coefficient = 0): every observation decides at once ----------
+
+
+def _perfect(**planner: float | str | bool):
+    return tiny(grid_spacing=50.0, **planner).replace(sensor={"error_coefficient": 0.0})
+
+
+@pytest.mark.parametrize("improvement", ["exhaustive", "optimistic", "learned"])
+@pytest.mark.parametrize("p0", [0.1, 0.4, 0.9])
+def test_perfect_sensor_decides_at_once(improvement: str, p0: float) -> None:
+    scen = _perfect().with_p0(p0)
+    space, p, r = _pair(scen, "exhaustive" if improvement == "learned" else improvement)
+    p = Planner(space, scen.start, Belief(*scen.prior()), make_estimator(improvement))
+    x = scen.start
+    assert p.generate() == r.generate()
+    p.prune(x)
+    costs = p.costs(x)
+    assert np.all(np.isfinite(costs))
+    assert not p.has_open() and p.next_nodes() == 0
+    # Every candidate's cost matches the naive reference (no bins: pass or impassable).
+    np.testing.assert_allclose(costs, [r.cost(c, x) for c in r.cands], rtol=0, atol=1e-9)
+    # Hand-computed: observing exactly at z costs |xz|/v + t_obs + P·gate(z) + (1 − P)·detour(z),
+    # P = p0; the best plan observes at the cheapest such z.
+    pts = [space.point(i) for i in space.successors(x)]
+    want = min(
+        math.dist(x, z) / 5.0 + 4.0 + p0 * scen.gate_time(z) + (1 - p0) * scen.detour_time(z)
+        for z in pts
+    )
+    assert p.best_cost(x) == pytest.approx(min(want, scen.detour_time(x)), abs=1e-9)
+
+
+@pytest.mark.parametrize("use_kernel", [False, True] if kernels.AVAILABLE else [False])
+def test_perfect_sensor_one_step_searches_match_reference(use_kernel: bool) -> None:
+    scen = _perfect()
+    space = SearchSpace(scen)
+    space.use_kernel = use_kernel
+    ref = RefPlanner(RefWorld(scen), scen.start, scen.prior())
+    # Every point but G (an observation at G decides: nothing is planned from there).
+    roots = [space.point(i) for i in range(space.n_points) if i != space.gate_index]
+    beliefs = [(40.0, 70.0), (59.0, 61.0), (36.0, 76.0)]
+    lays, a, b, nodes = [], [], [], []
+    for z in roots:
+        for lo, hi in beliefs:
+            lays.append(space.layout(z))
+            a.append(lo)
+            b.append(hi)
+            nodes.append({"z": z, "a": lo, "b": hi, "p": 1.0, "bin": 0, "plan": None})
+    res = space.search(lays, np.array(a), np.array(b))
+    assert np.all(np.isfinite(res.cost)) and np.all(np.diff(res.child_ptr) == 0)
+    for i, node in enumerate(nodes):
+        assert res.count[i] == ref.expand(node)
+        plan = node["plan"]
+        if plan.get("detour"):
+            assert res.choice[i] == -1
+            assert res.cost[i] == pytest.approx(plan["cost"], abs=1e-9)
+        else:
+            assert space.point(int(res.choice[i])) == plan["z"]
+            assert res.cost[i] == pytest.approx(ref.option_value(plan), abs=1e-9)
+
+
+def test_perfect_sensor_trial_observes_once() -> None:
+    from pacs.gate import GateDomain
+    from pacs.sim import run_trial
+
+    scen = _perfect()
+    domain = GateDomain(scen)
+    for mode in ("sequential", "both"):
+        t = run_trial(domain, mode, 3)
+        assert len(t.observations) == 1 and t.route in ("gate", "detour")
+        assert math.isfinite(t.t_decide) and math.isfinite(t.t_arrive)
+        assert t.route == ("gate" if t.width > scen.robot.width else "detour")
+
+
+def test_iteration_that_would_outgrow_the_memory_limit_is_refused(monkeypatch) -> None:
+    from pacs import world
+
+    scen = load_scenario("miura-shirai").replace(planner={"granularity": 0.05})
+    p = Planner(SearchSpace(scen), scen.start, Belief(*scen.prior()), make_estimator("exhaustive"))
+    p.generate()
+    monkeypatch.setattr(world, "_memory_limit", len(p.nodes) * world.NODE_BYTES * 2)
+    with pytest.raises(world.ResourceLimitError, match="memory limit") as info:
+        p.next_nodes()
+    assert "\n" not in str(info.value)
+    monkeypatch.setattr(world, "_memory_limit", None)
+    assert p.next_nodes() > 0
+
+
+def test_search_space_validates_a_directly_built_scenario() -> None:
+    import dataclasses
+
+    from pacs import ScenarioError
+    from pacs.world import PlannerConfig
+
+    s = load_scenario("miura-shirai")
+    bad = dataclasses.replace(s, planner=PlannerConfig(granularity=1e-9))
+    with pytest.raises(ScenarioError, match="granularity"):
+        SearchSpace(bad)
+
+
+@pytest.mark.skipif(not kernels.AVAILABLE, reason="Numba not installed")
+def test_kernels_degrade_without_a_writable_numba_cache() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import numba.core.caching as c\n"
+        "c.CacheImpl._locator_classes = []\n"
+        "from pacs import kernels\n"
+        "from pacs.cli import main\n"
+        "assert not kernels.CACHING\n"
+        "raise SystemExit(main(['scenario', 'list']))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["miura-shirai", "miura-shirai-fine"]
+    assert proc.stderr.count("\n") == 1 and "no writable Numba cache" in proc.stderr
+
+
+# -- numerics audit: every accepted scenario gives finite costs ---------------------------
+
+_SCALE = st.sampled_from([1e-3, 0.1, 0.5, 2.0, 10.0, 1e3])
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@given(
+    width=_SCALE,
+    speed=_SCALE,
+    r_min=st.sampled_from([0.0, 1.0, 1e6]),
+    k=st.sampled_from([0.0, 1e-12, 1e-6, 1e-4, 1e-2]),
+    prior=_SCALE,
+    p0=st.sampled_from([1e-4, 0.1, 0.5, 0.9, 1 - 1e-4]),
+    t_obs=st.sampled_from([0.0, 4.0, 1e6]),
+    gamma=st.sampled_from([1e-300, 0.5, 1.0, 10.0]),
+    delta=st.sampled_from([1.0, 5.0, 1e6]),
+)
+def test_accepted_scenarios_give_finite_costs(width, speed, r_min, k, prior, p0, t_obs, gamma,
+                                              delta) -> None:  # fmt: skip
+    from pacs import ScenarioError, world
+
+    base = tiny(grid_spacing=50.0)
+    world.set_memory_limit(64 << 20)  # bounds the work of heavy (but valid) scenarios
+    try:
+        s = base.replace(
+            robot={"width": 60.0 * width, "max_speed": 5.0 * speed, "min_turning_radius": r_min},
+            sensor={"error_coefficient": k, "observation_time": t_obs},
+            gate_width={"prior_range": min(40.0 * prior, 60.0 * width), "p0": p0},
+            planner={"reobserve_ratio": gamma, "granularity": delta, "improvement": "optimistic"},
+        )
+        _finite_planning(s)
+    except ScenarioError as exc:  # refused up front, or a tree outgrowing the limit
+        assert "\n" not in str(exc)
+    finally:
+        world.set_memory_limit(None)
+
+
+def _finite_planning(s) -> None:
+    from pacs.gate import GateDomain
+    from pacs.sim import run_trial
+
+    space = SearchSpace(s)
+    p = Planner(space, s.start, Belief(*s.prior()), make_estimator("optimistic"))
+    p.generate()
+    for _ in range(2):
+        p.prune(s.start)
+        assert np.all(np.isfinite(p.costs(s.start))) and np.all(np.isfinite(p.improvements()))
+        if p.has_open():
+            p.iterate()
+    assert np.all(np.isfinite(p.nodes.prob)) and np.all(np.isfinite(p.nodes.tent))
+    assert np.all(p.nodes.b > p.nodes.a)
+    t = run_trial(GateDomain(s), "both", 1)
+    for value in (t.t_decide, t.t_arrive, t.planning_time, t.hidden_planning_time):
+        assert math.isfinite(value) and value >= 0
