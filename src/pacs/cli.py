@@ -1,7 +1,11 @@
 """The ``pacs`` command line (thin shell over the library).
 
 Every user error — bad option, malformed scenario, impossible geometry — ends
-with one line on standard error and exit status 2.
+with one line on standard error and exit status 2. A closed standard output
+(``pacs table1 | head -1``) ends quietly with exit status 141 (128 + SIGPIPE,
+as a Unix filter killed by SIGPIPE), every file already written. ``pacs live``
+stopped by SIGINT, SIGTERM or SIGHUP stops the robot, writes the trace and
+exits 130, 143 or 129 (128 + the signal's number).
 """
 
 from __future__ import annotations
@@ -11,9 +15,13 @@ import json
 import logging
 import math
 import os
+import signal
 import sys
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -29,6 +37,7 @@ from pacs.experiments import (
 )
 from pacs.gate import GateDomain
 from pacs.improvement import ESTIMATORS, ModelError, learn_model, make_estimator
+from pacs.live import run_live
 from pacs.planner import Planner, SearchSpace
 from pacs.sensing import Belief
 from pacs.sim import CLOCKS, MODES, Trial, reduction, run_trial
@@ -44,6 +53,84 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         raise UsageError(f"{self.prog}: {message}")
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the examples' line breaks and shows every option's default."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if "default" in text or action.default is argparse.SUPPRESS or not action.option_strings:
+            return text
+        if action.nargs == 0:  # a flag
+            return f"{text} (default: off)"
+        if action.default is None:
+            return f"{text} (default: none)"
+        return f"{text} (default: %(default)s)"
+
+
+#: Per subcommand: a short description and an example (shown by ``pacs CMD --help``).
+_ABOUT: dict[str, tuple[str, str]] = {
+    "plan": (
+        "Run the planner at the start: the initial FSS computation, then K refinement "
+        "iterations, one row per step (costs in s).",
+        "pacs plan --p0 0.7 --iterations 5",
+    ),
+    "run": (
+        "Simulate one trial (times on the modelled or measured planning clock, in s).",
+        "pacs run --mode both --seed 3 --trace t.jsonl --plot run.png",
+    ),
+    "table1": (
+        "Reproduce the paper's Table 1 on common random numbers (resumable, parallel).",
+        "pacs table1 --trials 20 --out out/quick",
+    ),
+    "sweep": (
+        "Sweep the planning time per node (s) and p0: where parallel scheduling pays.",
+        "pacs sweep --trials 10 --node-times 1e-4,1e-2 --p0 0.3,0.7",
+    ),
+    "live": (
+        "Run the scheduler live: the planner in a worker thread, a simulated robot moving in "
+        "real time. Ctrl-C, SIGTERM or SIGHUP stop the robot, write the trace and exit "
+        "130, 143 or 129.",
+        "pacs live --time-scale 20 --trace live.jsonl",
+    ),
+    "scenario": ("Print or list the built-in scenarios.", "pacs scenario list"),
+    "learn": (
+        "Fit the learned improvement estimator from simulated planning cases.",
+        "pacs learn --cases 2000 --out my-model.json",
+    ),
+    "show": (
+        "Print a built-in scenario as TOML, a starting point for your own.",
+        "pacs scenario show miura-shirai > my.toml",
+    ),
+    "list": ("List the built-in scenario names.", "pacs scenario list"),
+}
+
+
+def _package_version() -> str:
+    try:
+        return version("pacs")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        return "unknown"
+
+
+def _finish_parsers(parser: argparse.ArgumentParser) -> None:
+    """Help format, description, example and ``-v`` on ``parser`` and every subcommand.
+
+    ``-v`` is accepted before and after the subcommand (``pacs -v run``, ``pacs run -v``).
+    """
+    parser.formatter_class = _HelpFormatter
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                description, example = _ABOUT[name]
+                sub.description = description
+                sub.epilog = f"example:\n  {example}"
+                sub.add_argument(
+                    "-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                    help="log the planner's and scheduler's decisions to stderr",
+                )  # fmt: skip
+                _finish_parsers(sub)
 
 
 def _scenario(args: argparse.Namespace) -> Scenario:
@@ -167,24 +254,32 @@ def _check_seed(seed: int) -> None:
 
 
 def _plotting_module(args: argparse.Namespace) -> Any:
-    """The plotting module if a figure was asked for (checked before computing)."""
+    """The plotting module if a figure was asked for; formats checked before computing."""
     if not (args.plot or args.timing):
         return None
     try:
+        # Optional extra: imported only when a figure is asked for.
         from pacs import plotting
     except ImportError:
         raise UsageError("--plot/--timing need matplotlib (pip install 'pacs[plotting]')") from None
+    for option, path in (("--plot", args.plot), ("--timing", args.timing)):
+        if path:
+            try:
+                plotting.check_image_path(path)
+            except ValueError as exc:
+                raise UsageError(f"pacs {args.command}: {option} {exc}") from None
     return plotting
 
 
 def _write_outputs(args: argparse.Namespace, s: Scenario, trial: Trial, plotting: Any) -> None:
+    clock = getattr(args, "clock", "measured")  # live runs plan on the measured clock
     if args.trace:
         trial.write_trace(args.trace)
     if plotting is not None:
         if args.plot:
-            plotting.plot_run(s, trial, args.plot)
+            plotting.plot_run(s, trial, args.plot, clock)
         if args.timing:
-            plotting.plot_timing(trial, args.timing)
+            plotting.plot_timing(trial, args.timing, scenario=s, clock=clock)
 
 
 def _print_trial(t: Trial) -> None:
@@ -294,10 +389,10 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
     else:
         if kind == "table1":
             plotting.plot_table1(
-                rows, figure, f"{s.name}, {config.trials} trials, clock {args.clock}"
+                rows, figure, f"{config.trials} trials, clock {args.clock}", scenario=s
             )
         else:
-            plotting.plot_sweep(rows, figure)
+            plotting.plot_sweep(rows, figure, scenario=s)
     sys.stdout.write(table.read_text("utf-8"))
     print(f"{len(records) // 4} trials x 4 modes in {elapsed:.1f} s -> {out}")
     return 0
@@ -319,23 +414,55 @@ def cmd_live(args: argparse.Namespace) -> int:
         raise UsageError("pacs live: --time-scale must be positive")
     _check_trial_args(args)
     plotting = _plotting_module(args)
-    s = _scenario(args)
-    kernels.warm_up()
-    from pacs.live import run_live
-
-    trial = run_live(s, args.mode, args.seed, args.time_scale, args.width)
+    cancel = threading.Event()
+    with _stop_signals(cancel) as received:
+        s = _scenario(args)
+        kernels.warm_up()
+        trial = run_live(s, args.mode, args.seed, args.time_scale, args.width, cancel)
     if trial.cancelled:
         plotting = None  # an unfinished run has no complete picture; the trace is kept
+        if received:
+            trial.events[-1]["signal"] = signal.Signals(received[0]).name
     _write_outputs(args, s, trial, plotting)
     if args.json:
         print(json.dumps(trial.summary()))
     elif trial.cancelled:
-        print(f"cancelled at {trial.events[-1]['t']:.3f} s; robot stopped", file=sys.stderr)
+        by = f" by {signal.Signals(received[0]).name}" if received else ""
+        print(
+            f"pacs live: cancelled{by} at {trial.events[-1]['t']:.3f} s; robot stopped",
+            file=sys.stderr,
+        )
     else:
         _print_trial(trial)
         if trial.fallback:
             print(f"  planner failed, fell back to the tentative plan: {trial.fallback}")
-    return 130 if trial.cancelled else 0
+    if not trial.cancelled:
+        return 0
+    return 128 + (received[0] if received else signal.SIGINT)
+
+
+#: Signals that stop ``pacs live`` cleanly (Ctrl-C, ``docker stop``/``timeout``, a closed
+#: terminal); the exit status is 128 + the signal's number.
+STOP_SIGNALS = tuple(
+    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+
+
+@contextmanager
+def _stop_signals(cancel: threading.Event) -> Iterator[list[int]]:
+    """While inside, :data:`STOP_SIGNALS` set ``cancel``; yields the signals received."""
+    received: list[int] = []
+
+    def handler(signum: int, frame: object) -> None:
+        received.append(signum)
+        cancel.set()
+
+    previous = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+    try:
+        yield received
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def cmd_scenario_show(args: argparse.Namespace) -> int:
@@ -375,18 +502,29 @@ def cmd_learn(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="pacs", description=__doc__.splitlines()[0] if __doc__ else None)
-    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    parser = _Parser(
+        prog="pacs",
+        description=__doc__.splitlines()[0] if __doc__ else None,
+        epilog="example:\n  pacs run --compare\n\n'pacs COMMAND --help' describes each command.",
+    )
+    parser.add_argument(
+        "-v", "--verbose", action="store_true", help="log the planner's and scheduler's decisions"
+    )
+    parser.add_argument("--version", action="version", version=f"pacs {_package_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def scenario_opts(p: argparse.ArgumentParser) -> None:
         p.add_argument("--scenario", default="miura-shirai", help="built-in name or TOML file path")
-        p.add_argument("--p0", type=float, help="override gate_width.p0")
+        p.add_argument("--p0", type=float, help="override gate_width.p0 (default: the scenario's)")
 
     p = sub.add_parser("plan", help="run the planner at the start and print each step")
     scenario_opts(p)
     p.add_argument("--iterations", type=int, default=3, help="iterations after step 0")
-    p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
+    p.add_argument(
+        "--improvement",
+        choices=sorted(ESTIMATORS),
+        help="improvement estimator (default: the scenario's)",
+    )
     p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
     p.add_argument(
         "--share-searches", action="store_true", help="reuse equal one-step searches (SPEC §5)"
@@ -398,21 +536,37 @@ def build_parser() -> argparse.ArgumentParser:
         scenario_opts(p)
         p.add_argument("--mode", choices=list(MODES), default="both", help="scheduling mode")
         p.add_argument("--seed", type=int, default=1, help="trial seed")
-        p.add_argument("--width", type=float, help="fix the true gate width (cm)")
-        p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
-        p.add_argument("--speed", type=float, help="override robot.max_speed (cm/s)")
+        p.add_argument(
+            "--width",
+            type=float,
+            help="fix the true gate width (cm; default: drawn from the prior)",
+        )
+        p.add_argument(
+            "--improvement",
+            choices=sorted(ESTIMATORS),
+            help="improvement estimator (default: the scenario's)",
+        )
+        p.add_argument(
+            "--speed", type=float, help="override robot.max_speed (cm/s; default: the scenario's)"
+        )
 
     def output_opts(p: argparse.ArgumentParser) -> None:
         p.add_argument("--json", action="store_true", help="print one JSON object")
         p.add_argument("--trace", help="write the event trace as JSON lines")
-        p.add_argument("--plot", help="draw the run (map, FSS, trajectory) to this image")
-        p.add_argument("--timing", help="draw the timing chart to this image")
+        p.add_argument(
+            "--plot", help="draw the run (map, FSS, trajectory) to this image (.png, .pdf, .svg…)"
+        )
+        p.add_argument("--timing", help="draw the timing chart to this image (.png, .pdf, .svg…)")
 
     p = sub.add_parser("run", help="simulate one trial")
     trial_opts(p)
     p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
     p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
-    p.add_argument("--node-time", type=float, help="override planner.node_time (s/node)")
+    p.add_argument(
+        "--node-time",
+        type=float,
+        help="override planner.node_time (s/node; default: the scenario's)",
+    )
     p.add_argument("--compare", action="store_true", help="run all four modes side by side")
     output_opts(p)
     p.set_defaults(func=cmd_run)
@@ -450,7 +604,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scenario", help="built-in scenarios")
     ssub = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
     q = ssub.add_parser("show", help="print a built-in scenario as TOML")
-    q.add_argument("name", help="built-in scenario name")
+    q.add_argument("name", metavar="NAME", help=f"one of: {', '.join(BUILTIN_SCENARIOS)}")
     q.set_defaults(func=cmd_scenario_show)
     q = ssub.add_parser("list", help="list the built-in scenarios")
     q.set_defaults(func=cmd_scenario_list)
@@ -461,7 +615,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--out", default="learned-model.json", help="output JSON file")
     p.set_defaults(func=cmd_learn)
+    _finish_parsers(parser)
     return parser
+
+
+def _configure_logging(verbose: bool) -> None:
+    """Log records of the ``pacs`` loggers to stderr: warnings, or everything with ``-v``."""
+    logger = logging.getLogger("pacs")
+    if not any(getattr(h, "_pacs_cli", False) for h in logger.handlers):
+        handler = logging.StreamHandler()  # stderr
+        handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+        handler._pacs_cli = True  # type: ignore[attr-defined]
+        logger.addHandler(handler)
+        logger.propagate = False
+    logger.setLevel(logging.DEBUG if verbose else logging.WARNING)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -469,11 +636,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-        if args.verbose:
-            logging.getLogger("pacs").setLevel(logging.DEBUG)
+        _configure_logging(args.verbose)
         func: Callable[[argparse.Namespace], int] = args.func
-        return func(args)
+        code = func(args)
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return code
+    except BrokenPipeError:
+        # The reader went away (``pacs table1 | head -1``); files are already written.
+        # Python docs recipe: point stdout at devnull so the exit flush cannot fail again.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except (UsageError, ScenarioError, ModelError, ExperimentError) as exc:
         msg = str(exc)
         print(msg if msg.startswith("pacs") else f"pacs: error: {msg}", file=sys.stderr)
@@ -487,8 +660,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("pacs: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return 0
 
 
 if __name__ == "__main__":

@@ -13,8 +13,14 @@ Safety rules:
 * if the planner raises, the robot falls back to the always-feasible tentative
   plan (drive to the gate point, observe, take the decided route) and the run
   reports it;
-* cancelling (Ctrl-C in ``pacs live``) stops the robot at once; the trace so far
-  is kept.
+* cancelling (Ctrl-C, SIGTERM or SIGHUP in ``pacs live``) stops the robot at
+  once; the trace is kept complete: the move in flight up to where the robot
+  stopped, and the planning done during it (the step in flight is given
+  :data:`GRACE` wall seconds to finish, planning while acting starts no new
+  step, and a step still running is recorded as ``interrupted``).
+
+Trace events mean what they mean in the simulation: a ``plan`` event's
+``t`` and ``position`` are where its planning step started.
 
 The planner runs in a worker *thread*: the one-step search kernel releases the
 GIL, planner state stays in one address space (no copying of trees between
@@ -36,8 +42,17 @@ from typing import Any, Protocol
 import numpy as np
 
 from pacs.consistency import along
+from pacs.gate import GateDomain
 from pacs.geometry import Point
-from pacs.scheduler import AnytimePlanner, Domain, decide, plan_while_acting
+from pacs.scheduler import (
+    AnytimePlanner,
+    Decision,
+    Domain,
+    PlanningClock,
+    PwaResult,
+    decide,
+    plan_while_acting,
+)
 from pacs.sim import (
     MODES,
     MeasuredClock,
@@ -54,6 +69,29 @@ log = logging.getLogger(__name__)
 
 #: Control-loop period (wall seconds) while waiting on the planner or the robot.
 TICK = 0.002
+#: After a cancel, wall seconds the planning step in flight may take to finish.
+GRACE = 1.0
+
+
+class Cancelled(Exception):
+    """The run was cancelled (its ``cancel`` event was set)."""
+
+
+class _CancellableClock:
+    """A planning clock that predicts no further work fits once ``cancel`` is set.
+
+    Planning while acting then starts no new step and returns what it did.
+    """
+
+    def __init__(self, clock: PlanningClock, cancel: threading.Event) -> None:
+        self.clock = clock
+        self.cancel = cancel
+
+    def predict(self, nodes: int) -> float:
+        return math.inf if self.cancel.is_set() else self.clock.predict(nodes)
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        return self.clock.run(work)
 
 
 class Robot(Protocol):
@@ -232,15 +270,23 @@ class LiveExecutor:
         self.make_planner = planner_factory or domain.planner
         self.trial = Trial(mode=mode, seed=-1, width=math.nan)
         self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pacs-planner")
+        #: Robot time at which the cancel was noticed (and the robot stopped).
+        self.t_cancel: float | None = None
 
     # -- plumbing --------------------------------------------------------------------
-    def emit(self, event: str, t: float | None = None, **fields: Any) -> None:
+    def emit(
+        self, event: str, t: float | None = None, at: Point | None = None, **fields: Any
+    ) -> None:
+        """Record an event at time ``t`` and position ``at`` (default: now, here)."""
         when = self.robot.clock() if t is None else t
-        self.trial.events.append(trace_event(when, event, self.robot.position(), **fields))
+        where = self.robot.position() if at is None else at
+        self.trial.events.append(trace_event(when, event, where, **fields))
 
     def _check_cancel(self) -> None:
         if self.cancel.is_set():
-            raise KeyboardInterrupt
+            if self.t_cancel is None:
+                self.t_cancel = self.robot.clock()
+            raise Cancelled
 
     def _wait(self, fut: Future[Any]) -> Any:
         """Wait for the worker, keeping the control loop alive (cancel, robot)."""
@@ -252,16 +298,48 @@ class LiveExecutor:
         except Exception as exc:  # the planner failed: never let it take the robot down
             raise PlannerFailure(f"{type(exc).__name__}: {exc}") from exc
 
-    def _plan(self, work: Callable[[], int]) -> tuple[int, float]:
-        nodes, dur = self._wait(self.worker.submit(self.clock.run, work))
-        self.trial.nodes += nodes
-        self.trial.planning_time += dur
-        return nodes, dur
+    def _settle(self, fut: Future[Any]) -> Any:
+        """After a cancel (robot stopped): the step in flight's result, or ``None``.
+
+        Waits at most :data:`GRACE` wall seconds; a failed step counts as unfinished.
+        """
+        done, _ = wait([fut], timeout=GRACE)
+        if not done or fut.exception() is not None:
+            return None
+        return fut.result()
+
+    def _account(self, nodes: int, dur: float, moving: float) -> None:
+        """Add a planning step of ``dur`` s, ``moving`` s of it with the robot moving."""
+        tr = self.trial
+        tr.nodes += nodes
+        tr.planning_time += dur
+        hidden = min(moving, dur)
+        tr.hidden_planning_time += hidden
+        tr.stopped_planning_time += dur - hidden
+
+    def _stopped_move(self, start: Point, t0: float, speed: float, **extra: Any) -> None:
+        """Record the move from ``start`` (begun at ``t0``) to where the robot is now."""
+        end = self.robot.position()
+        if math.dist(start, end) > 0:
+            self.trial.events.append(
+                {
+                    "t": t0,
+                    "event": "move",
+                    "position": _pt(start),
+                    "to": _pt(end),
+                    "speed": speed,
+                    "duration": self.robot.clock() - t0,
+                    **extra,
+                }
+            )
 
     def _drive(
         self, target: Point, speed: float, length: float | None = None, **extra: Any
     ) -> None:
-        """Drive to ``target`` (along a known path of ``length`` if given) and wait."""
+        """Drive to ``target`` (along a known path of ``length`` if given) and wait.
+
+        On a cancel the robot stops and the move is recorded up to where it stopped.
+        """
         start, t0 = self.robot.position(), self.robot.clock()
         straight = math.dist(start, target)
         if length is None or abs(length - straight) <= 1e-9:
@@ -270,20 +348,15 @@ class LiveExecutor:
             self.robot.move_towards(target, speed)
         else:
             self.robot.follow(target, length, speed)
-        while self.robot.moving():
-            self._check_cancel()
-            time.sleep(TICK / 4)
-        self.trial.events.append(
-            {
-                "t": t0,
-                "event": "move",
-                "position": _pt(start),
-                "to": _pt(self.robot.position()),
-                "speed": speed,
-                "duration": self.robot.clock() - t0,
-                **extra,
-            }
-        )
+        try:
+            while self.robot.moving():
+                self._check_cancel()
+                time.sleep(TICK / 4)
+        except Cancelled:
+            self.robot.stop()
+            self._stopped_move(start, t0, speed, cancelled=True, **extra)
+            raise
+        self._stopped_move(start, t0, speed, **extra)
 
     # -- the run --------------------------------------------------------------------
     def run(self) -> Trial:
@@ -294,7 +367,7 @@ class LiveExecutor:
         log.info("live run started (mode %s)", tr.mode)
         try:
             self._run()
-        except KeyboardInterrupt:
+        except (Cancelled, KeyboardInterrupt):
             self.robot.stop()
             tr.cancelled = True
             self.emit("cancel")
@@ -304,6 +377,34 @@ class LiveExecutor:
             self.worker.shutdown(wait=False, cancel_futures=True)
         tr.events.sort(key=lambda ev: ev["t"])
         return tr
+
+    def _generate(self, planner: AnytimePlanner, x: Point) -> None:
+        """Initial FSS computation with the robot standing at ``x``."""
+        t0 = self.robot.clock()
+        fut = self.worker.submit(self.clock.run, planner.generate)
+        try:
+            nodes, dur = self._wait(fut)
+        except Cancelled:
+            res = self._settle(fut)
+            if res is None:
+                self._interrupted("initial", 0, t0, x, 0.0)
+            else:
+                planner.prune(x)
+                self._account(res[0], res[1], 0.0)
+                self.emit("plan", t=t0, at=x, **initial_plan_fields(planner, x, *res))
+            raise
+        planner.prune(x)
+        self._account(nodes, dur, 0.0)
+        self.emit("plan", t=t0, at=x, **initial_plan_fields(planner, x, nodes, dur))
+
+    def _interrupted(self, case: str, iteration: int, t0: float, x: Point, moving: float) -> None:
+        """A planning step still running after the grace period: what is known of it."""
+        dur = self.robot.clock() - t0
+        self._account(0, dur, moving)
+        self.emit(
+            "plan", t=t0, at=x, iteration=iteration, nodes=None, duration=dur, case=case,
+            interrupted=True,
+        )  # fmt: skip
 
     def _run(self) -> None:
         d = self.d
@@ -315,15 +416,14 @@ class LiveExecutor:
                 if planner is None:
                     x = self.robot.position()
                     planner = self.make_planner(x, state)
-                    t0 = self.robot.clock()
-                    nodes, dur = self._plan(planner.generate)
-                    planner.prune(x)
-                    self.emit("plan", t=t0, **initial_plan_fields(planner, x, nodes, dur))
-                    tr.stopped_planning_time += dur
-                dec_case = self._refine(planner)
+                    self._generate(planner, x)
+                dec = self._refine(planner)
                 x = self.robot.position()
                 action = d.action(planner, x)
-                self.emit("commit", action=action.kind, subgoal=_pt(action.target), case=dec_case)
+                self.emit(
+                    "commit", action=action.kind, subgoal=_pt(action.target), case=dec.case,
+                    cost=dec.best_cost, fss=[_pt(q) for q in dec.fss.tolist()],
+                )  # fmt: skip
             except PlannerFailure as exc:
                 self._fallback(str(exc), state)
                 return
@@ -338,37 +438,18 @@ class LiveExecutor:
                 preds = d.predictions(planner, x)
                 pwa = self.worker.submit(
                     plan_while_acting, preds, functools.partial(d.planner, y), y, budget,
-                    self.clock,
+                    _CancellableClock(self.clock, self.cancel),
                 )  # fmt: skip
             t_act = self.robot.clock()
-            self._drive(y, d.speed)
-            tr.observations.append(_pt(y))
-            t_obs = self.robot.clock()
-            m = self.robot.observe()
-            obs = d.interpret(y, state, m)
-            self.emit(
-                "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
-                outcome=obs.outcome, bin=obs.key,
-            )  # fmt: skip
-            prepared: dict[int, AnytimePlanner] = {}
-            if pwa is not None:
-                t_wait = self.robot.clock()
-                try:
-                    res = self._wait(pwa)
-                except PlannerFailure as exc:
-                    log.warning("planning while acting failed: %s", exc)
-                    res = None
-                waited = self.robot.clock() - t_wait
-                if res is not None:
-                    tr.events.extend(pwa_plan_events(res, t_act, x))
-                    tr.nodes += res.nodes
-                    tr.planning_time += res.time_used
-                    stopped = min(waited, res.time_used)
-                    tr.hidden_planning_time += res.time_used - stopped
-                    tr.stopped_planning_time += stopped
-                    tr.pwa["states_predicted"] += res.states_predicted
-                    tr.pwa["options_run"] += res.options_run
-                    prepared = res.planners
+            try:
+                obs, prepared = self._act(y, state, pwa, t_act, x)
+            except Cancelled:
+                if pwa is not None:
+                    res = self._settle(pwa)
+                    if res is not None:
+                        t_stop = self.robot.clock() if self.t_cancel is None else self.t_cancel
+                        self._record_pwa(res, t_act, x, max(t_stop - t_act, 0.0))
+                raise
             if obs.route is not None:
                 self._finish(obs.route)
                 return
@@ -377,8 +458,42 @@ class LiveExecutor:
             if planner is not None:
                 tr.pwa["resumed"] += 1
 
-    def _refine(self, planner: AnytimePlanner) -> str:
-        """AWP loop in real time; returns the case that ended it (2b or done)."""
+    def _act(
+        self, y: Point, state: Any, pwa: Future[Any] | None, t_act: float, x: Point
+    ) -> tuple[Any, dict[int, AnytimePlanner]]:
+        """Drive to ``y`` and observe while planning while acting runs; collect it."""
+        tr = self.trial
+        self._drive(y, self.d.speed)
+        tr.observations.append(_pt(y))
+        t_obs = self.robot.clock()
+        m = self.robot.observe()
+        obs = self.d.interpret(y, state, m)
+        self.emit(
+            "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
+            outcome=obs.outcome, bin=obs.key,
+        )  # fmt: skip
+        if pwa is None:
+            return obs, {}
+        t_wait = self.robot.clock()
+        try:
+            res = self._wait(pwa)
+        except PlannerFailure as exc:
+            log.warning("planning while acting failed: %s", exc)
+            return obs, {}
+        waited = self.robot.clock() - t_wait
+        self._record_pwa(res, t_act, x, max(res.time_used - waited, 0.0))
+        return obs, res.planners
+
+    def _record_pwa(self, res: PwaResult, t_act: float, x: Point, hidden: float) -> None:
+        """Trace and metrics of planning while acting, at most ``hidden`` s of it hidden."""
+        tr = self.trial
+        tr.events.extend(pwa_plan_events(res, t_act, x))
+        self._account(res.nodes, res.time_used, hidden)
+        tr.pwa["states_predicted"] += res.states_predicted
+        tr.pwa["options_run"] += res.options_run
+
+    def _refine(self, planner: AnytimePlanner) -> Decision:
+        """AWP loop in real time; returns the decision that ended it (2b or done)."""
         d = self.d
         tr = self.trial
         iteration = 0
@@ -394,7 +509,7 @@ class LiveExecutor:
             if not dec.refines:
                 if dec.case == "2b":
                     tr.cases["2b"] += 1
-                return dec.case
+                return dec
             iteration += 1
             tr.cases[dec.case] += 1
             t0 = self.robot.clock()
@@ -402,24 +517,34 @@ class LiveExecutor:
             if dec.speed > 0 and dec.d_a > 0:
                 # The command ends at the segment's end: an overrun stops the robot there.
                 self.robot.move_towards(segment_end, dec.speed)
+            fut = self.worker.submit(self.clock.run, planner.iterate)
             try:
-                nodes, dur = self._plan(planner.iterate)
+                res = self._wait(fut)
+            except Cancelled:
+                self.robot.stop()
+                moving = math.dist(x, self.robot.position()) / dec.speed if dec.speed > 0 else 0.0
+                settled = self._settle(fut)
+                if settled is None:
+                    self._interrupted(dec.case, iteration, t0, x, moving)
+                else:
+                    self._account(settled[0], settled[1], moving)
+                    self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, *settled))
+                self._stopped_move(x, t0, dec.speed, planning=True, cancelled=True)
+                raise
             finally:
                 self.robot.stop()
+            nodes, dur = res
             end = self.robot.position()
-            moved = math.dist(x, end)
-            moving = moved / dec.speed if dec.speed > 0 else 0.0
-            self.emit("plan", t=t0, **iteration_plan_fields(dec, iteration, nodes, dur))
-            if moved > 0:
+            moving = math.dist(x, end) / dec.speed if dec.speed > 0 else 0.0
+            self._account(nodes, dur, moving)
+            self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, nodes, dur))
+            if end != x:
                 tr.events.append(
                     {
                         "t": t0, "event": "move", "position": _pt(x), "to": _pt(end),
                         "speed": dec.speed, "duration": moving, "planning": True,
                     }
                 )  # fmt: skip
-            hidden = min(moving, dur)
-            tr.hidden_planning_time += hidden
-            tr.stopped_planning_time += dur - hidden
 
     def _fallback(self, reason: str, state: Any) -> None:
         """The planner failed: go to the gate point, observe, take the route."""
@@ -461,8 +586,6 @@ def run_live(
     planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
 ) -> Trial:
     """A live trial with a :class:`SimulatedRobot` (draws as SPEC §9)."""
-    from pacs.gate import GateDomain
-
     domain = GateDomain(scenario)
     robot = SimulatedRobot(scenario, np.random.default_rng(seed), time_scale, width)
     ex = LiveExecutor(domain, robot, mode, time_scale, cancel, planner_factory)

@@ -6,11 +6,16 @@
   was doing, and the observation points.
 * :func:`plot_timing` — a timing chart like Fig. 6: planning and acting lanes
   over time, coloured by AWP case and PWA.
+
+Each title names the scenario, the improvement estimator and ``τ``; text from
+the user (a scenario's ``name``) is drawn literally, never parsed as mathtext.
+Legends list only what is drawn, in the colours it is drawn with.
 """
 
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -18,9 +23,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+from matplotlib.backend_bases import FigureCanvasBase
+from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
+from PIL import Image
 
+from pacs.experiments import PAPER_TABLE1
 from pacs.geometry import lattice_in_triangle
 from pacs.sim import Trial
 from pacs.world import Scenario
@@ -41,23 +50,79 @@ CASE_LABELS = {
 }
 
 
+#: Formats that matplotlib writes through Pillow (available if Pillow reads them).
+_PILLOW_FORMATS = {"jpg", "jpeg", "tif", "tiff", "webp", "gif", "avif"}
+#: Formats that need a LaTeX installation.
+_LATEX_FORMATS = {"pgf"}
+
+
+def image_formats() -> list[str]:
+    """Image formats (file suffixes without the dot) figures can be saved in here."""
+    pillow = {ext.lstrip(".") for ext in Image.registered_extensions()}
+    latex = any(shutil.which(tex) for tex in ("pdflatex", "lualatex", "xelatex"))
+    return sorted(
+        fmt
+        for fmt in FigureCanvasBase.get_supported_filetypes()
+        if (fmt not in _PILLOW_FORMATS or fmt in pillow) and (fmt not in _LATEX_FORMATS or latex)
+    )
+
+
+def check_image_path(path: str | Path) -> None:
+    """Refuse a figure path whose suffix is not a format :func:`image_formats` lists.
+
+    A path without a suffix is refused too (matplotlib would silently add ``.png``).
+
+    Raises:
+        ValueError: with a one-line reason.
+    """
+    suffix = Path(path).suffix.lower().lstrip(".")
+    formats = image_formats()
+    if not suffix:
+        raise ValueError(f"{path}: no image suffix (one of .{', .'.join(formats)})")
+    if suffix not in formats:
+        raise ValueError(
+            f"{path}: unsupported image format .{suffix} (one of .{', .'.join(formats)})"
+        )
+
+
+def describe(scenario: Scenario, clock: str = "modelled") -> str:
+    """``name, estimator E, τ = … s/node`` for a figure title."""
+    p = scenario.planner
+    tau = (
+        f"τ = {p.node_time:g} s/node"
+        if clock == "modelled"
+        else f"τ measured (prior {p.node_time:g} s/node)"
+    )
+    return f"{scenario.name}, estimator {p.improvement}, {tau}"
+
+
 def _plans(trial: Trial) -> list[dict[str, Any]]:
     return [e for e in trial.events if e["event"] == "plan" and e["case"] != "pwa"]
 
 
-def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
+def plot_run(scenario: Scenario, trial: Trial, path: str | Path, clock: str = "modelled") -> None:
     """Draw the run on the map and save it to ``path`` (format from the suffix)."""
+    fig = run_figure(scenario, trial, clock)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Figure:
+    """The map of the run (see :func:`plot_run`); ``clock`` names the planning clock."""
     s = scenario
     fig, ax = plt.subplots(figsize=(7.5, 9.5))
+    drawn: dict[str, Any] = {}  # legend entries of what is drawn, in order
     tri = Polygon([s.start, s.gate, s.detour_entrance], closed=True, fc="#f4f1e8", ec="#b5a77a")
     ax.add_patch(tri)
     grid = lattice_in_triangle(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
     ax.plot(grid[:, 0], grid[:, 1], ".", color="#c9bf9f", ms=3, zorder=1)
     # Routes: the gate route and the detour corridor (drawn schematically).
     ax.plot(*zip(s.gate, s.destination, strict=True), "-", color="#444", lw=1)
+    drawn["gate route"] = Line2D([], [], color="#444", lw=1, label="gate route")
     ex, ey = s.detour_entrance
     dx, dy = s.destination
     ax.plot([ex, ex + 60, ex + 60, dx + 60, dx], [ey, ey, dy + 40, dy + 40, dy], ":", color="#444")
+    drawn["detour"] = Line2D([], [], color="#444", ls=":", label="detour corridor (schematic)")
     ax.annotate(
         f"detour corridor ({s.detour_length:g} cm)",
         (ex + 60, (ey + dy) / 2),
@@ -84,7 +149,11 @@ def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
         if fss:
             xs, ys = zip(*fss, strict=True)
             ax.scatter(xs, ys, s=28, facecolors="none", edgecolors=[shade], lw=1.0, zorder=3)
-        if ev["d_a"] > 0:
+            drawn["fss"] = Line2D(
+                [], [], ls="none", marker="o", mfc="none", mec=cmap(0.5),
+                label="FSS at each decision (viridis: early → late)",
+            )  # fmt: skip
+        if ev.get("d_a", 0.0) > 0:
             x0, y0 = ev["position"]
             bx, by = ev["best_subgoal"]
             length = math.hypot(bx - x0, by - y0)
@@ -99,6 +168,10 @@ def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
                 solid_capstyle="butt",
                 zorder=2,
             )
+            drawn["segment"] = Line2D(
+                [], [], color=cmap(0.5), lw=6, alpha=0.25,
+                label="consistent segment D_a* (viridis: early → late)",
+            )  # fmt: skip
     # Trajectory, marked by what the planner was doing.
     moves = [e for e in trial.events if e["event"] == "move"]
     for mv in moves:
@@ -108,14 +181,24 @@ def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
         if mv.get("planning"):
             plan = next(p for p in reversed(plans) if p["t"] == mv["t"])
             col, lw, z = CASE_COLOURS[plan["case"]], 4.0, 7
+            key, label = (
+                f"move {plan['case']}",
+                f"moving while refining: {CASE_LABELS[plan['case']]}",
+            )
         elif mv.get("route"):
             col, lw, z = "#9467bd", 1.8, 4
+            key, label = "route", "driving the decided route"
         else:
             col, lw, z = "black", 1.2, 4
+            key, label = "fp", "executing fp* (to the observation point)"
         ax.plot([x0, x1], [y0, y1], "-", color=col, lw=lw, zorder=z, solid_capstyle="butt")
+        drawn.setdefault(key, Line2D([], [], color=col, lw=lw, label=label))
     for ev in trial.events:
         if ev["event"] == "observe":
             ax.plot(*ev["position"], "X", color="#e377c2", ms=11, mec="black", zorder=6)
+            drawn["observe"] = Line2D(
+                [], [], ls="none", marker="X", color="#e377c2", mec="black", label="observation"
+            )
             ax.annotate(
                 f"M={ev['measurement']:.1f} ({ev['outcome']})",
                 ev["position"],
@@ -124,56 +207,81 @@ def plot_run(scenario: Scenario, trial: Trial, path: str | Path) -> None:
                 fontsize=8,
             )
         if ev["event"] == "plan" and ev["case"] in ("stop", "initial"):
-            ax.plot(*ev["position"], "o", color=CASE_COLOURS[ev["case"]], ms=5, zorder=6)
-    handles = [
-        Line2D([], [], color=CASE_COLOURS["1"], lw=3, label="moving while refining (Case 1)"),
-        Line2D([], [], color=CASE_COLOURS["2a"], lw=3, label="moving slower (Case 2a)"),
-        Line2D([], [], color="black", lw=1.2, label="executing fp* (to the observation point)"),
-        Line2D([], [], color="#9467bd", lw=1.8, label="route decided"),
-        Line2D([], [], color="gray", lw=6, alpha=0.3, label="consistent segment (D_a*)"),
-        Line2D([], [], ls="none", marker="o", mfc="none", mec=cmap(0.5), label="FSS (by decision)"),
-        Line2D([], [], ls="none", marker="X", color="#e377c2", mec="black", label="observation"),
-        Line2D([], [], ls="none", marker="o", color=CASE_COLOURS["stop"], label="stopped to plan"),
-    ]
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8)
+            col = CASE_COLOURS[ev["case"]]
+            ax.plot(*ev["position"], "o", color=col, ms=5, zorder=6)
+            drawn[f"plan {ev['case']}"] = Line2D(
+                [], [], ls="none", marker="o", color=col, label=CASE_LABELS[ev["case"]]
+            )
+    ax.legend(
+        handles=list(drawn.values()), loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2,
+        fontsize=8,
+    )  # fmt: skip
     ax.set_aspect("equal")
     ax.set_xlabel("x (cm)")
     ax.set_ylabel("y (cm)")
     ax.set_title(
-        f"{s.name}, p0 = {s.gate_width.p0:g}, mode {trial.mode}, seed {trial.seed}: "
+        f"{describe(s, clock)}\np0 = {s.gate_width.p0:g}, mode {trial.mode}, seed {trial.seed}: "
         f"W = {trial.width:.1f} cm, route {trial.route}, decided at {trial.t_decide:.1f} s",
         fontsize=9,
+        parse_math=False,
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig
 
 
-def plot_timing(trial: Trial, path: str | Path, until: float | None = None) -> None:
+def plot_timing(
+    trial: Trial,
+    path: str | Path,
+    until: float | None = None,
+    scenario: Scenario | None = None,
+    clock: str = "modelled",
+) -> None:
     """Timing chart: planning lane and acting lane over time (Fig. 6), to ``path``.
 
     Args:
         trial: the run.
         path: output image.
-        until: end of the time axis (default: the decision time plus 5 %).
+        until: end of the time axis (s; default: the decision time plus 5 %).
+        scenario: the run's scenario, named in the title with its estimator and ``τ``.
+        clock: the planning clock (``modelled`` or ``measured``).
     """
+    fig = timing_figure(trial, until, scenario, clock)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def timing_figure(
+    trial: Trial,
+    until: float | None = None,
+    scenario: Scenario | None = None,
+    clock: str = "modelled",
+) -> Figure:
+    """The timing chart of :func:`plot_timing`."""
     end = until if until is not None else trial.t_decide * 1.05
     fig, ax = plt.subplots(figsize=(10, 3.2))
     lanes = {"planning": 1.0, "acting": 0.0}
+    drawn: dict[str, Patch] = {}
+    acting = {
+        "route": ("#9467bd", "driving the decided route"),
+        "planning": ("#8fd18f", "moving while planning"),
+        "fp": ("#555", "moving to observe"),
+        "observe": ("#e377c2", "observing"),
+    }
+
+    def bar(lane: str, start: float, length: float, key: str, col: str, label: str) -> None:
+        ax.broken_barh([(start, length)], (lanes[lane] - 0.35, 0.7), color=col)
+        drawn.setdefault(key, Patch(color=col, label=label))
+
     for ev in trial.events:
         if ev["event"] == "plan":
-            ax.broken_barh(
-                [(ev["t"], max(ev["duration"], end * 1e-3))],
-                (lanes["planning"] - 0.35, 0.7),
-                color=CASE_COLOURS[ev["case"]],
-            )
+            case = ev["case"]
+            length = max(ev["duration"], end * 1e-3)
+            bar("planning", ev["t"], length, case, CASE_COLOURS[case], CASE_LABELS[case])
         elif ev["event"] == "move":
-            col = "#9467bd" if ev.get("route") else ("#8fd18f" if ev.get("planning") else "#555")
-            ax.broken_barh([(ev["t"], ev["duration"])], (lanes["acting"] - 0.35, 0.7), color=col)
+            kind = "route" if ev.get("route") else ("planning" if ev.get("planning") else "fp")
+            bar("acting", ev["t"], ev["duration"], kind, *acting[kind])
         elif ev["event"] == "observe":
-            ax.broken_barh(
-                [(ev["t"], ev["duration"])], (lanes["acting"] - 0.35, 0.7), color="#e377c2"
-            )
+            bar("acting", ev["t"], ev["duration"], "observe", *acting["observe"])
         elif ev["event"] == "decide":
             ax.axvline(ev["t"], color="black", ls="--", lw=1)
             ax.annotate(f"route decided ({ev['route']})", (ev["t"], 1.45), fontsize=8, ha="right")
@@ -181,26 +289,37 @@ def plot_timing(trial: Trial, path: str | Path, until: float | None = None) -> N
     ax.set_ylim(-0.6, 1.6)
     ax.set_xlim(0, end)
     ax.set_xlabel("time (s)")
-    handles = [Patch(color=c, label=CASE_LABELS[k]) for k, c in CASE_COLOURS.items()] + [
-        Patch(color="#8fd18f", label="moving while planning"),
-        Patch(color="#555", label="moving to observe"),
-        Patch(color="#e377c2", label="observing"),
-        Patch(color="#9467bd", label="driving the decided route"),
-    ]
-    ax.legend(handles=handles, fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.3))
+    order = [*CASE_COLOURS, *acting]
+    handles = sorted(drawn.items(), key=lambda kv: order.index(kv[0]))
+    ax.legend(
+        handles=[h for _, h in handles], fontsize=7, ncol=3, loc="upper center",
+        bbox_to_anchor=(0.5, -0.3),
+    )  # fmt: skip
+    head = f"{describe(scenario, clock)}\n" if scenario is not None else ""
     ax.set_title(
-        f"mode {trial.mode}, seed {trial.seed}: planning {trial.planning_time:.2f} s, "
+        f"{head}mode {trial.mode}, seed {trial.seed}: planning {trial.planning_time:.2f} s, "
         f"hidden {trial.hidden_planning_time:.2f} s, stopped {trial.stopped_planning_time:.2f} s",
         fontsize=9,
+        parse_math=False,
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig
 
 
-def plot_table1(rows: list[dict[str, Any]], path: str | Path, title: str = "") -> None:
-    """Reduction of ``t_decide`` against p0, ours (95 % CI) beside the paper's Table 1."""
-    from pacs.experiments import PAPER_TABLE1
+def plot_table1(
+    rows: list[dict[str, Any]],
+    path: str | Path,
+    title: str = "",
+    scenario: Scenario | None = None,
+) -> None:
+    """Reduction of ``t_decide`` against p0, ours (95 % CI) beside the paper's Table 1.
+
+    Args:
+        rows: the summary rows (:func:`pacs.experiments.summarise`).
+        path: output image.
+        title: the title's second part (e.g. trials and clock).
+        scenario: the scenario, named in the title with its estimator and ``τ``.
+    """
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
     p0 = [r["p0"] for r in rows]
@@ -241,14 +360,23 @@ def plot_table1(rows: list[dict[str, Any]], path: str | Path, title: str = "") -
     ax.set_ylabel("reduction of time to decision (%)")
     ax.axhline(0, color="black", lw=0.6)
     ax.legend(fontsize=7, ncol=2)
-    ax.set_title(title or "Table 1: gain by parallel scheduling", fontsize=9)
+    head = describe(scenario) if scenario is not None else "Table 1: gain by parallel scheduling"
+    ax.set_title(f"{head}\n{title}" if title else head, fontsize=9, parse_math=False)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
 
-def plot_sweep(rows: list[dict[str, Any]], path: str | Path) -> None:
-    """Gain and hidden share of planning against ``τ`` (log axis), one line per p0."""
+def plot_sweep(
+    rows: list[dict[str, Any]], path: str | Path, scenario: Scenario | None = None
+) -> None:
+    """Gain and hidden share of planning against ``τ`` (log axis), one line per p0.
+
+    Args:
+        rows: the summary rows (:func:`pacs.experiments.summarise`).
+        path: output image.
+        scenario: the scenario, named in the title with its estimator (``τ`` is the axis).
+    """
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(13, 4))
     p0s = sorted({r["p0"] for r in rows})
     cmap = plt.get_cmap("viridis")
@@ -271,7 +399,16 @@ def plot_sweep(rows: list[dict[str, Any]], path: str | Path) -> None:
         ax.set_xlabel("planning time per node τ (s)")
         ax.grid(alpha=0.3)
     ax1.legend(fontsize=7)
-    fig.suptitle("Where parallel scheduling pays: planning speed against gain", fontsize=10)
+    head = (
+        f"{scenario.name}, estimator {scenario.planner.improvement}, τ swept: "
+        if scenario is not None
+        else ""
+    )
+    fig.suptitle(
+        f"{head}where parallel scheduling pays: planning speed against gain",
+        fontsize=10,
+        parse_math=False,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
