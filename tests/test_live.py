@@ -6,6 +6,7 @@ the tests hold on a loaded two-core machine.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -108,14 +109,60 @@ def test_slow_planner_overruns_and_the_robot_waits_on_the_segment() -> None:
     assert trial.route in ("gate", "detour")
 
 
-def test_cancel_stops_the_robot_and_keeps_the_trace() -> None:
+def assert_trace_complete(trial) -> None:
+    """Every move starts where the robot was; every planning step is in the trace.
+
+    Planning steps: the ``plan`` events' durations add up to the planning time,
+    which splits into hidden and stopped; each planning move starts with the
+    ``plan`` event of its step, at the same time and position (as in the simulation).
+    """
+    events = trial.events
+    assert [e["t"] for e in events] == sorted(e["t"] for e in events)
+    here = list(SCEN.start)
+    for e in events:
+        if e["event"] == "move":
+            assert e["position"] == pytest.approx(here, abs=1e-9), e
+            here = e["to"]
+        elif e["event"] in ("cancel", "arrive", "decide", "commit", "observe"):
+            assert e["position"] == pytest.approx(here, abs=1e-9), e
+    plans = [e for e in events if e["event"] == "plan"]
+    assert sum(p["duration"] for p in plans) == pytest.approx(trial.planning_time, abs=1e-9)
+    assert trial.planning_time == pytest.approx(
+        trial.hidden_planning_time + trial.stopped_planning_time, abs=1e-9
+    )
+    assert trial.nodes == sum(p["nodes"] or 0 for p in plans)
+    for mv in (e for e in events if e["event"] == "move" and e.get("planning")):
+        assert any(p["t"] == mv["t"] and p["position"] == mv["position"] for p in plans), mv
+
+
+@pytest.mark.parametrize("at", [0.05, 0.3, 0.8])
+def test_cancel_stops_the_robot_and_keeps_the_whole_trace(at: float) -> None:
     cancel = threading.Event()
-    threading.Timer(0.3, cancel.set).start()
+    threading.Timer(at, cancel.set).start()
     trial, robot = live(mode="both", cancel=cancel)
     assert trial.cancelled
     assert not robot.moving()
-    assert trial.events and trial.events[-1]["event"] in ("cancel", "move", "observe")
-    assert any(e["event"] == "cancel" for e in trial.events)
+    assert trial.events[-1]["event"] == "cancel"
+    assert trial.events[-1]["position"] == pytest.approx(list(robot.position()), abs=1e-9)
+    assert_trace_complete(trial)
+
+
+@pytest.mark.parametrize(("mode", "seed"), [("awp", 2), ("both", 1), ("pwa", 3)])
+def test_finished_live_trace_is_complete_and_means_what_the_simulation_means(
+    mode: str, seed: int
+) -> None:
+    from pacs.sim import run_trial
+
+    trial, _ = live(mode=mode, seed=seed)
+    assert not trial.cancelled
+    assert_trace_complete(trial)
+    sim = run_trial(GateDomain(SCEN), mode, seed)
+    assert_trace_complete(sim)
+    # Same fields on the shared events (the simulation's commit carries cost and FSS).
+    for kind in ("commit", "observe", "decide", "arrive"):
+        live_keys = {frozenset(e) for e in trial.events if e["event"] == kind}
+        sim_keys = {frozenset(e) for e in sim.events if e["event"] == kind}
+        assert live_keys <= sim_keys or not live_keys, kind
 
 
 def test_live_draws_match_the_simulation() -> None:
@@ -131,31 +178,40 @@ def test_live_draws_match_the_simulation() -> None:
         assert first["measurement"] == pytest.approx(first_sim["measurement"], abs=1e-9)
 
 
-def test_cli_live_and_ctrl_c(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("sig", "code"),
+    [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)],
+)
+def test_cli_live_stops_cleanly_on_each_signal(tmp_path: Path, sig: int, code: int) -> None:
+    """The real CLI: the robot stops, the trace is written whole, exit 128 + signal."""
     trace = tmp_path / "t.jsonl"
     proc = subprocess.Popen(
         [
-            sys.executable,
-            "-m",
-            "pacs.cli",
-            "-v",
-            "live",
-            "--time-scale",
-            "5",
-            "--trace",
-            str(trace),
+            sys.executable, "-m", "pacs.cli", "-v", "live", "--time-scale", "5",
+            "--trace", str(trace), "--plot", str(tmp_path / "p.png"),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-    )
+    )  # fmt: skip
     assert proc.stderr is not None
     for line in proc.stderr:  # wait until the run (not the imports) is under way
         if b"live run started" in line:
             break
     time.sleep(0.5)
-    os.kill(proc.pid, signal.SIGINT)
+    t_sent = time.monotonic()
+    os.kill(proc.pid, sig)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err.decode()
-    assert b"Traceback" not in err and b"robot stopped" in err
-    lines = trace.read_text().splitlines()
-    assert lines and '"cancel"' in lines[-1]
+    assert time.monotonic() - t_sent < 10  # stops within the grace of one planning step
+    assert proc.returncode == code, err.decode()
+    name = signal.Signals(sig).name
+    assert b"Traceback" not in err
+    assert f"cancelled by {name}".encode() in err and b"robot stopped" in err
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert events[-1]["event"] == "cancel" and events[-1]["signal"] == name
+    here = list(SCEN.start)
+    for e in events:  # no gap: the move in flight is there up to where the robot stopped
+        if e["event"] == "move":
+            assert e["position"] == pytest.approx(here, abs=1e-9), e
+            here = e["to"]
+    assert events[-1]["position"] == pytest.approx(here, abs=1e-9)
+    assert not (tmp_path / "p.png").exists()  # an unfinished run draws no figure
