@@ -149,9 +149,12 @@ def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Fig
         if fss:
             xs, ys = zip(*fss, strict=True)
             ax.scatter(xs, ys, s=28, facecolors="none", edgecolors=[shade], lw=1.0, zorder=3)
-            drawn["fss"] = Line2D(
-                [], [], ls="none", marker="o", mfc="none", mec=cmap(0.5),
-                label="FSS at each decision (viridis: early → late)",
+            drawn.setdefault(
+                "fss",
+                Line2D(
+                    [], [], ls="none", marker="o", mfc="none", mec=shade,
+                    label="FSS at each decision (viridis: first → last)",
+                ),
             )  # fmt: skip
         if ev.get("d_a", 0.0) > 0:
             x0, y0 = ev["position"]
@@ -168,9 +171,12 @@ def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Fig
                 solid_capstyle="butt",
                 zorder=2,
             )
-            drawn["segment"] = Line2D(
-                [], [], color=cmap(0.5), lw=6, alpha=0.25,
-                label="consistent segment D_a* (viridis: early → late)",
+            drawn.setdefault(
+                "segment",
+                Line2D(
+                    [], [], color=shade, lw=6, alpha=0.25,
+                    label="consistent segment D_a* (viridis: first → last)",
+                ),
             )  # fmt: skip
     # Trajectory, marked by what the planner was doing.
     moves = [e for e in trial.events if e["event"] == "move"]
