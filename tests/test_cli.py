@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import argparse
 import itertools
 import json
+import os
+import subprocess
+import sys
+import time
+from importlib.metadata import version
 
 import pytest
 
-from pacs.cli import main
-from pacs.world import parse_scenario
+from pacs.cli import build_parser, main
+from pacs.world import BUILTIN_SCENARIOS, parse_scenario
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -191,3 +197,86 @@ def test_experiment_out_must_be_a_directory(capsys, tmp_path) -> None:
     f.write_text("x")
     code, _, err = run(capsys, "table1", "--trials", "1", "--out", str(f))
     assert code == 2 and "not a directory" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "--plot", "out.xyz"],
+        ["run", "--timing", "noext"],
+        ["live", "--plot", "noext"],
+        ["live", "--timing", "t.docx"],
+    ],
+)
+def test_figure_formats_are_checked_before_computing(capsys, argv: list[str]) -> None:
+    t0 = time.perf_counter()
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "suffix" in err or "unsupported image format" in err
+    assert time.perf_counter() - t0 < 2.0  # refused up front, not after the run
+
+
+def test_version(capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"pacs {version('pacs')}"
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_verbose_before_or_after_the_subcommand(capsys, where: str) -> None:
+    cmd = ["plan", "--iterations", "1", "--json"]
+    argv = ["-v", *cmd] if where == "before" else [*cmd, "-v"]
+    code, out, err = run(capsys, *argv)
+    assert code == 0 and json.loads(out)["steps"]
+    assert "DEBUG pacs.planner" in err
+    code, _, err = run(capsys, *cmd)
+    assert code == 0 and err == ""
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    out = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out += [sub, *_subparsers(sub)]
+    return out
+
+
+def test_help_shows_defaults_descriptions_and_working_examples() -> None:
+    parser = build_parser()
+    subs = _subparsers(parser)
+    assert len(subs) == 9  # plan run table1 sweep live scenario(show list) learn
+    for sub in subs:
+        text = sub.format_help()
+        assert sub.description and "example:\n  pacs " in text, sub.prog
+        example = sub.epilog.split("example:\n  ", 1)[1].split(">")[0].split()
+        assert example[0] == "pacs"
+        parser.parse_args(example[1:])  # the example is a valid command
+        formatter = sub._get_formatter()
+        for action in sub._actions:
+            if not action.option_strings or action.help == argparse.SUPPRESS:
+                continue
+            if action.dest in ("help", "verbose"):
+                continue
+            assert "default" in formatter._get_help_string(action), (sub.prog, action.dest)
+    show = next(s for s in subs if s.prog.endswith("scenario show"))
+    for name in BUILTIN_SCENARIOS:
+        assert name in show.format_help()
+
+
+def test_closed_stdout_exits_quietly_with_141(tmp_path) -> None:
+    r, w = os.pipe()
+    os.close(r)  # the reader is gone before pacs writes (``pacs table1 | head -1``)
+    trace = tmp_path / "t.jsonl"
+    proc = subprocess.run(
+        [sys.executable, "-m", "pacs.cli", "run", "--trace", str(trace)],
+        stdout=w,
+        stderr=subprocess.PIPE,
+        timeout=120,
+        check=False,
+    )
+    os.close(w)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr == b""
+    assert trace.read_text().count("\n") > 5  # the files are still written
