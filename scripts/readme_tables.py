@@ -1,0 +1,411 @@
+"""Regenerate the README's numbers from the commands that produce them.
+
+Run:  .venv/bin/python scripts/readme_tables.py [NAME ...] [--check] [--list] [--out DIR]
+
+Every block of ``README.md`` between a line ``<!-- table:NAME -->`` and a line
+``<!-- /table:NAME -->`` is the output of the generator ``NAME`` below, which
+runs the same code as the command the README names (``pacs table1``, ``pacs
+sweep``, ``pacs run --compare``, the benchmarks), so the README cannot drift
+from what the commands print. Without names, every block is regenerated (a few
+minutes on two cores: three Table 1 campaigns and a sweep); ``--check`` writes
+nothing and exits 1 if a block differs. Experiments run in a fresh temporary
+directory unless ``--out`` keeps them (then reruns resume what is there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.util
+import io
+import json
+import math
+import re
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from pacs import load_scenario
+from pacs.cli import main as pacs_main
+from pacs.gate import GateDomain
+from pacs.sim import run_trial
+
+ROOT = Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
+MARKER = re.compile(r"^<!-- (/?)table:([a-z0-9-]+) -->$")
+
+
+class MarkerError(ValueError):
+    """The README's marker lines are not well formed."""
+
+
+def blocks(text: str) -> dict[str, tuple[int, int]]:
+    """Block name → (index of its opening line, index of its closing line).
+
+    Raises:
+        MarkerError: a block opened twice, nested, closed without being opened
+            or never closed.
+    """
+    found: dict[str, tuple[int, int]] = {}
+    open_name: str | None = None
+    start = 0
+    for i, line in enumerate(text.splitlines()):
+        m = MARKER.match(line.strip())
+        if m is None:
+            if "table:" in line and "<!--" in line:
+                raise MarkerError(f"line {i + 1}: malformed marker {line.strip()!r}")
+            continue
+        closing, name = m.group(1) == "/", m.group(2)
+        if not closing:
+            if open_name is not None:
+                raise MarkerError(f"line {i + 1}: table:{name} opened inside table:{open_name}")
+            if name in found:
+                raise MarkerError(f"line {i + 1}: table:{name} appears twice")
+            open_name, start = name, i
+        else:
+            if open_name != name:
+                raise MarkerError(f"line {i + 1}: /table:{name} closes nothing open")
+            found[name] = (start, i)
+            open_name = None
+    if open_name is not None:
+        raise MarkerError(f"table:{open_name} is never closed")
+    return found
+
+
+def block_text(text: str, name: str) -> str:
+    """The current content of block ``name`` (without its marker lines)."""
+    a, b = blocks(text)[name]
+    lines = text.splitlines()
+    return "\n".join(lines[a + 1 : b]) + "\n"
+
+
+def replace_block(text: str, name: str, body: str) -> str:
+    """``text`` with block ``name``'s content replaced by ``body``."""
+    a, b = blocks(text)[name]
+    lines = text.splitlines()
+    new = [*lines[: a + 1], *body.rstrip("\n").splitlines(), *lines[b:]]
+    return "\n".join(new) + ("\n" if text.endswith("\n") else "")
+
+
+# -- running the commands ----------------------------------------------------------------
+
+
+@dataclass
+class Context:
+    """Where experiments are written, and results shared between generators."""
+
+    out: Path
+    cache: dict[str, Any] = field(default_factory=dict)
+
+
+def pacs(*argv: str) -> str:
+    """Run ``pacs ARGV`` in-process (the command's own code); its standard output."""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = pacs_main(list(argv))
+    if code != 0:
+        raise SystemExit(f"pacs {' '.join(argv)} exited with status {code}")
+    return buf.getvalue()
+
+
+def _benchmark(name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _experiment(ctx: Context, key: str, *argv: str) -> Path:
+    """``pacs table1|sweep ARGV --out DIR`` once per run of this script; the directory."""
+    if key not in ctx.cache:
+        out = ctx.out / key
+        pacs(*argv, "--out", str(out))
+        ctx.cache[key] = out
+    path: Path = ctx.cache[key]
+    return path
+
+
+def _md_rows(md: str) -> list[list[str]]:
+    """Cells of a markdown table's body rows."""
+    rows = [line.strip().strip("|").split("|") for line in md.splitlines()[2:] if line.strip()]
+    return [[c.strip() for c in r] for r in rows]
+
+
+def _num(cell: str) -> float:
+    return float(cell.split("±")[0].strip().rstrip("%").replace(" ", ""))
+
+
+def _span(values: list[float], digits: int = 0) -> str:
+    """``lo–hi`` (or one value) with ``digits`` decimals."""
+    lo, hi = f"{min(values):.{digits}f}", f"{max(values):.{digits}f}"
+    return lo if lo == hi else f"{lo}–{hi}"
+
+
+# -- generators (one per README block) ---------------------------------------------------
+
+
+def table1(ctx: Context, improvement: str | None) -> str:
+    extra = ("--improvement", improvement) if improvement else ()
+    out = _experiment(ctx, f"table1-{improvement or 'default'}", "table1", *extra)
+    return (out / "table.md").read_text("utf-8")
+
+
+def table1_learned(ctx: Context) -> str:
+    """``pacs table1`` (the default learned estimator)."""
+    return table1(ctx, None)
+
+
+def table1_optimistic(ctx: Context) -> str:
+    """``pacs table1 --improvement optimistic``."""
+    return table1(ctx, "optimistic")
+
+
+def table1_exhaustive(ctx: Context) -> str:
+    """``pacs table1 --improvement exhaustive``."""
+    return table1(ctx, "exhaustive")
+
+
+def table1_summary(ctx: Context) -> str:
+    """The ranges the prose quotes from the optimistic and exhaustive Table 1."""
+    rows = {e: _md_rows(table1(ctx, e)) for e in ("optimistic", "exhaustive")}
+    opt = rows["optimistic"]
+    awp = [_num(r[2]) for r in opt]
+    pwa = [_num(r[3]) for r in opt]
+    pwa_max = [_num(r[4]) for r in opt + rows["exhaustive"]]
+    share = [_num(r[9]) for r in opt]
+    planning = [_num(r[8]) for r in opt]
+    peak = opt[awp.index(max(awp))]
+    return (
+        f"With the optimistic estimator the planner plans {_span(planning, 1)} s per "
+        f"sequential trial ({_span(share)} % of the decision time, the order the paper's "
+        f"planner must have had), and the gains have the paper's shape: AWP "
+        f"{_span(awp, 1)} %, peaking at p0 = {peak[0]} ({_num(peak[2]):.1f} %); PWA "
+        f"{_span(pwa, 2)} % on average with maxima of {_span(pwa_max, 2)} % over both "
+        f"estimators (the paper: 0.01–0.20 %, maxima 1.07–3.29 %).\n"
+    )
+
+
+def breakdown(ctx: Context) -> str:
+    """``python benchmarks/planning_breakdown.py`` (100 trials)."""
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "planning_breakdown.py")],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return proc.stdout
+
+
+SWEEP_SHOWN = ("1e-05", "0.0005", "0.002", "0.01", "0.03")
+
+
+def sweep(ctx: Context) -> str:
+    """``pacs sweep``: every p0 at τ = 1e-2, and p0 = 0.5 at the other τ shown."""
+    md = (_experiment(ctx, "sweep", "sweep") / "sweep.md").read_text("utf-8").splitlines()
+    keep = md[:2]
+    for line in md[2:]:
+        tau, p0 = (c.strip() for c in line.strip("|").split("|")[:2])
+        if tau == "0.01" or (p0 == "0.5" and tau in SWEEP_SHOWN):
+            keep.append(line)
+    return "\n".join(keep) + "\n"
+
+
+def sweep_summary(ctx: Context) -> str:
+    """What the sweep says about τ = 2e-3 and 1e-2."""
+    md = (_experiment(ctx, "sweep", "sweep") / "sweep.md").read_text("utf-8")
+    rows = _md_rows(md)
+
+    def at(tau: str) -> list[list[str]]:
+        return [r for r in rows if r[0] == tau]
+
+    fast = [_num(r[8]) for r in rows if float(r[0]) <= 1e-4]
+    mid = [_num(r[8]) for r in at("0.002")]
+    slow = at("0.01")
+    by_p0 = ", ".join(f"{_num(r[8]):.1f} % at p0 = {r[1]}" for r in slow)
+    share = [_num(r[4]) for r in slow]
+    return (
+        f"`both` gains at most {max(fast):.2f} % for τ ≤ 10⁻⁴ s/node, {_span(mid, 1)} % at "
+        f"2·10⁻³, and at 10⁻² s/node (20× the default) {by_p0}, where planning is "
+        f"{_span(share)} % of the sequential decision time.\n"
+    )
+
+
+RUNS = [
+    (0.4, 1, "learned"),
+    (0.4, 1, "optimistic"),
+    (0.4, 2, "optimistic"),
+    (0.7, 1, "learned"),
+    (0.7, 2, "optimistic"),
+]
+
+
+def runs(ctx: Context) -> str:
+    """``pacs run --compare --json --p0 P --seed N --improvement E`` for a few cases."""
+    lines = [
+        "| p0 | seed | W (cm) | estimator | sequential | awp | pwa | both |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for p0, seed, est in RUNS:
+        doc = json.loads(pacs("run", "--compare", "--json", "--p0", f"{p0}", "--seed", f"{seed}",
+                         "--improvement", est))  # fmt: skip
+        trials = {t["mode"]: t for t in doc["trials"]}
+        seq = trials["sequential"]
+        cells = [
+            f"{trials[m]['t_decide']:.2f} ({trials[m]['reduction_decide']:.1f} %)"
+            for m in ("awp", "pwa", "both")
+        ]
+        lines.append(
+            f"| {p0} | {seed} | {seq['width']:.1f} | {est} | {seq['t_decide']:.2f} | "
+            + " | ".join(cells)
+            + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+#: τ grid (s/node) on which Case 2a's first appearance is looked for.
+CASE2A_GRID = [round(k * 1e-4, 10) for k in range(1, 101)]
+
+
+def case2a(ctx: Context) -> str:
+    """Smallest τ (grid step 1e-4) where Case 2a appears, p0 = 0.4, seeds 1–20, awp."""
+    s = load_scenario().with_p0(0.4)
+    v = s.robot.max_speed
+    first = None
+    slowest_at_1e2 = math.inf
+    for tau in CASE2A_GRID:
+        d = GateDomain(s.replace(planner={"node_time": tau}))
+        for seed in range(1, 21):
+            trial = run_trial(d, "awp", seed)
+            if trial.cases["2a"] == 0:
+                continue
+            first = tau if first is None else first
+            if tau == 1e-2:
+                plans = {e["t"]: e for e in trial.events if e["event"] == "plan"}
+                for mv in (e for e in trial.events if e["event"] == "move" and e.get("planning")):
+                    if plans[mv["t"]]["case"] == "2a":
+                        slowest_at_1e2 = min(slowest_at_1e2, mv["speed"] / v)
+    if first is None:
+        return "Case 2a does not appear for τ ≤ 10⁻² s/node over seeds 1–20 at p0 = 0.4.\n"
+    return (
+        f"Over seeds 1–20 at p0 = 0.4 (τ on a grid of step 10⁻⁴) it first appears at "
+        f"τ = {first:.1e} s/node, and at τ = 10⁻² the robot moves at "
+        f"{100 * slowest_at_1e2:.1f} % of v to stay in the consistent space — the paper "
+        f'reports "about 92 %".\n'
+    )
+
+
+def estimators(ctx: Context) -> str:
+    """``benchmarks/bench_planner.py``'s comparison of the estimators (3 iterations)."""
+    rows = _estimator_rows(ctx)
+    lines = [
+        "| scenario | p0 | estimator | best cost (s) | nodes (step 0 + 3 it.) | FSS size "
+        "| nearest FSS point (cm) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['scenario']} | {r['p0']} | {r['improvement']} | {r['best_cost']:.4f} "
+            f"| {r['nodes']:,} | {r['fss']} | {r['fss_nearest_cm']} |".replace(",", " ")
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _estimator_rows(ctx: Context) -> list[dict[str, Any]]:
+    if "estimators" not in ctx.cache:
+        compare = _benchmark("bench_planner").compare
+        ctx.cache["estimators"] = [
+            compare(sc, p0, est)
+            for sc in ("miura-shirai", "miura-shirai-fine")
+            for p0 in (0.1, 0.5, 0.9)
+            for est in ("exhaustive", "optimistic", "learned")
+        ]
+    rows: list[dict[str, Any]] = ctx.cache["estimators"]
+    return rows
+
+
+def estimators_summary(ctx: Context) -> str:
+    """The ratios the prose quotes from the estimator comparison."""
+    rows = _estimator_rows(ctx)
+    by = {(r["scenario"], r["p0"], r["improvement"]): r for r in rows}
+    ratios, costs, near_l, near_e, fss_e = [], [], [], [], set()
+    for (sc, p0, est), r in by.items():
+        if est == "learned":
+            o = by[(sc, p0, "optimistic")]
+            ratios.append(o["nodes"] / r["nodes"])
+            costs.append(100 * (r["best_cost"] - o["best_cost"]) / o["best_cost"])
+            near_l.append(r["fss_nearest_cm"])
+        if est == "exhaustive":
+            near_e.append(r["fss_nearest_cm"])
+            fss_e.add(r["fss"])
+    sizes = " or ".join(str(n) for n in sorted(fss_e))
+    return (
+        f"`learned` searches {_span(ratios)}× fewer nodes than `optimistic` for plans "
+        f"within {_span(costs, 1)} % of the cost, and its FSS is compact and far from the "
+        f"robot (nearest point {_span(near_l)} cm away): the scheduler can move while "
+        f"planning. `exhaustive` keeps the whole FSS ({sizes} points, the nearest "
+        f"{_span(near_e)} cm away).\n"
+    )
+
+
+GENERATORS: dict[str, Callable[[Context], str]] = {
+    "table1-learned": table1_learned,
+    "table1-optimistic": table1_optimistic,
+    "table1-exhaustive": table1_exhaustive,
+    "table1-summary": table1_summary,
+    "breakdown": breakdown,
+    "sweep": sweep,
+    "sweep-summary": sweep_summary,
+    "runs": runs,
+    "case2a": case2a,
+    "estimators": estimators,
+    "estimators-summary": estimators_summary,
+}
+
+
+def regenerate(text: str, names: list[str], ctx: Context) -> str:
+    """``text`` with the named blocks regenerated."""
+    for name in names:
+        text = replace_block(text, name, GENERATORS[name](ctx))
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", help="blocks to regenerate (default: all)")
+    ap.add_argument("--readme", type=Path, default=README, help="the file to rewrite")
+    ap.add_argument("--check", action="store_true", help="write nothing; exit 1 on a difference")
+    ap.add_argument("--list", action="store_true", help="list the blocks and exit")
+    ap.add_argument("--out", type=Path, help="keep the experiments here (default: a temp dir)")
+    args = ap.parse_args(argv)
+    if args.list:
+        for name, gen in GENERATORS.items():
+            print(f"{name:<20} {(gen.__doc__ or '').splitlines()[0]}")
+        return 0
+    text = args.readme.read_text("utf-8")
+    present = blocks(text)
+    names = args.names or list(GENERATORS)
+    unknown = [n for n in names if n not in GENERATORS or n not in present]
+    if unknown:
+        print(f"readme_tables: unknown or absent block(s): {', '.join(unknown)}", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory(prefix="pacs-readme-") as tmp:
+        ctx = Context(args.out or Path(tmp))
+        new = regenerate(text, names, ctx)
+    if args.check:
+        changed = [n for n in names if block_text(new, n) != block_text(text, n)]
+        for n in changed:
+            print(f"block {n} differs from what the commands print", file=sys.stderr)
+        return 1 if changed else 0
+    args.readme.write_text(new, "utf-8")
+    print(f"regenerated {len(names)} block(s) of {args.readme}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
