@@ -57,7 +57,7 @@ def blocks(text: str) -> dict[str, tuple[int, int]]:
     for i, line in enumerate(text.splitlines()):
         m = MARKER.match(line.strip())
         if m is None:
-            if "table:" in line and "<!--" in line:
+            if line.lstrip().startswith("<!--") and "table:" in line:
                 raise MarkerError(f"line {i + 1}: malformed marker {line.strip()!r}")
             continue
         closing, name = m.group(1) == "/", m.group(2)
@@ -141,6 +141,14 @@ def _num(cell: str) -> float:
     return float(cell.split("±")[0].strip().rstrip("%").replace(" ", ""))
 
 
+def _sci(x: float) -> str:
+    """``9.3·10⁻³``."""
+    mantissa, exp = f"{x:.1e}".split("e")
+    mantissa = mantissa.removesuffix(".0")
+    sup = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+    return f"{mantissa}·10{str(int(exp)).translate(sup)}"
+
+
 def _span(values: list[float], digits: int = 0) -> str:
     """``lo–hi`` (or one value) with ``digits`` decimals."""
     lo, hi = f"{min(values):.{digits}f}", f"{max(values):.{digits}f}"
@@ -171,6 +179,19 @@ def table1_exhaustive(ctx: Context) -> str:
     return table1(ctx, "exhaustive")
 
 
+def learned_summary(ctx: Context) -> str:
+    """How much planning the default (learned) Table 1 has to hide."""
+    rows = _md_rows(table1(ctx, None))
+    tau = load_scenario().planner.node_time
+    planning = [_num(r[8]) for r in rows]
+    share = [_num(r[9]) for r in rows]
+    decide = [_num(r[7]) for r in rows]
+    return (
+        f"Little refinement is left: a sequential trial plans {_span(planning, 1)} s in "
+        f"all at τ = {_sci(tau)} s/node, {_span(share, 1)} % of a {_span(decide)} s decision.\n"
+    )
+
+
 def table1_summary(ctx: Context) -> str:
     """The ranges the prose quotes from the optimistic and exhaustive Table 1."""
     rows = {e: _md_rows(table1(ctx, e)) for e in ("optimistic", "exhaustive")}
@@ -178,6 +199,8 @@ def table1_summary(ctx: Context) -> str:
     awp = [_num(r[2]) for r in opt]
     pwa = [_num(r[3]) for r in opt]
     pwa_max = [_num(r[4]) for r in opt + rows["exhaustive"]]
+    paper_pwa = [_num(r[11]) for r in opt]
+    paper_max = [_num(r[12]) for r in opt]
     share = [_num(r[9]) for r in opt]
     planning = [_num(r[8]) for r in opt]
     peak = opt[awp.index(max(awp))]
@@ -186,8 +209,9 @@ def table1_summary(ctx: Context) -> str:
         f"sequential trial ({_span(share)} % of the decision time, the order the paper's "
         f"planner must have had), and the gains have the paper's shape: AWP "
         f"{_span(awp, 1)} %, peaking at p0 = {peak[0]} ({_num(peak[2]):.1f} %); PWA "
-        f"{_span(pwa, 2)} % on average with maxima of {_span(pwa_max, 2)} % over both "
-        f"estimators (the paper: 0.01–0.20 %, maxima 1.07–3.29 %).\n"
+        f"{_span(pwa, 2)} % on average, its best single trial at most {max(pwa_max):.2f} % "
+        f"with either estimator (the paper: {_span(paper_pwa, 2)} %, maxima "
+        f"{_span(paper_max, 2)} %).\n"
     )
 
 
@@ -206,12 +230,12 @@ SWEEP_SHOWN = ("1e-05", "0.0005", "0.002", "0.01", "0.03")
 
 
 def sweep(ctx: Context) -> str:
-    """``pacs sweep``: every p0 at τ = 1e-2, and p0 = 0.5 at the other τ shown."""
+    """``pacs sweep``: every p0 at τ = 1e-2 and 3e-2, p0 = 0.5 at the other τ shown."""
     md = (_experiment(ctx, "sweep", "sweep") / "sweep.md").read_text("utf-8").splitlines()
     keep = md[:2]
     for line in md[2:]:
         tau, p0 = (c.strip() for c in line.strip("|").split("|")[:2])
-        if tau == "0.01" or (p0 == "0.5" and tau in SWEEP_SHOWN):
+        if tau in ("0.01", "0.03") or (p0 == "0.5" and tau in SWEEP_SHOWN):
             keep.append(line)
     return "\n".join(keep) + "\n"
 
@@ -290,14 +314,37 @@ def case2a(ctx: Context) -> str:
                 for mv in (e for e in trial.events if e["event"] == "move" and e.get("planning")):
                     if plans[mv["t"]]["case"] == "2a":
                         slowest_at_1e2 = min(slowest_at_1e2, mv["speed"] / v)
-    if first is None:
-        return "Case 2a does not appear for τ ≤ 10⁻² s/node over seeds 1–20 at p0 = 0.4.\n"
-    return (
-        f"Over seeds 1–20 at p0 = 0.4 (τ on a grid of step 10⁻⁴) it first appears at "
-        f"τ = {first:.1e} s/node, and at τ = 10⁻² the robot moves at "
-        f"{100 * slowest_at_1e2:.1f} % of v to stay in the consistent space — the paper "
-        f'reports "about 92 %".\n'
+    speeds = {}
+    for est in ("learned", "optimistic"):
+        speeds[est] = next(
+            (
+                k
+                for k in (1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
+                if _has_2a(s.replace(robot={"max_speed": k * v}, planner={"improvement": est}))
+            ),
+            None,
+        )
+    appear = [f"with `{e}` from {k:g}× v" for e, k in speeds.items() if k is not None]
+    never = [f"`{e}`" for e, k in speeds.items() if k is None]
+    faster = (
+        "With the default τ and a faster robot (1.5–4× v in steps of 0.5), Case 2a appears "
+        + (" and ".join(appear) or "with neither estimator")
+        + (f" (never with {' or '.join(never)})" if never and appear else "")
+        + ".\n"
     )
+    if first is None:
+        return f"Case 2a does not appear for τ ≤ 10⁻² s/node over seeds 1–20 at p0 = 0.4. {faster}"
+    return (
+        f"Over seeds 1–20 at p0 = 0.4 (τ on a grid of step 10⁻⁴) Case 2a first appears at "
+        f"τ = {_sci(first)} s/node, and at τ = 10⁻² the robot moves at "
+        f"{100 * slowest_at_1e2:.1f} % of v to stay in the consistent space — the paper "
+        f'reports "about 92 %". {faster}'
+    )
+
+
+def _has_2a(s: Any) -> bool:
+    d = GateDomain(s)
+    return any(run_trial(d, "awp", seed).cases["2a"] for seed in range(1, 21))
 
 
 def estimators(ctx: Context) -> str:
@@ -358,6 +405,7 @@ GENERATORS: dict[str, Callable[[Context], str]] = {
     "table1-optimistic": table1_optimistic,
     "table1-exhaustive": table1_exhaustive,
     "table1-summary": table1_summary,
+    "learned-summary": learned_summary,
     "breakdown": breakdown,
     "sweep": sweep,
     "sweep-summary": sweep_summary,
@@ -388,7 +436,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name:<20} {(gen.__doc__ or '').splitlines()[0]}")
         return 0
     text = args.readme.read_text("utf-8")
-    present = blocks(text)
+    try:
+        present = blocks(text)
+    except MarkerError as exc:
+        print(f"readme_tables: {args.readme}: {exc}", file=sys.stderr)
+        return 2
     names = args.names or list(GENERATORS)
     unknown = [n for n in names if n not in GENERATORS or n not in present]
     if unknown:
