@@ -1,0 +1,92 @@
+"""The README's generated blocks: well formed, and small ones regenerate identically.
+
+The full campaigns (Table 1, sweep) are not run here; ``python
+scripts/readme_tables.py --check`` compares every block.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
+
+
+def _load() -> ModuleType:
+    spec = importlib.util.spec_from_file_location(
+        "readme_tables", ROOT / "scripts" / "readme_tables.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["readme_tables"] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+rt = _load()
+
+
+def test_every_block_is_well_formed_and_has_a_generator() -> None:
+    text = README.read_text("utf-8")
+    found = rt.blocks(text)
+    assert set(found) == set(rt.GENERATORS)
+    for name in found:
+        assert rt.block_text(text, name).strip(), f"block {name} is empty"
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("<!-- table:a -->\nx\n", "never closed"),
+        ("x\n<!-- /table:a -->\n", "closes nothing"),
+        ("<!-- table:a -->\n<!-- table:b -->\n<!-- /table:b -->\n<!-- /table:a -->\n", "inside"),
+        ("<!-- table:a -->\n<!-- /table:a -->\n<!-- table:a -->\n<!-- /table:a -->\n", "twice"),
+        ("<!-- table:a -->\n<!-- /table:b -->\n", "closes nothing"),
+        ("<!-- table: a -->\n", "malformed"),
+    ],
+)
+def test_malformed_markers_are_refused(text: str, needle: str) -> None:
+    with pytest.raises(rt.MarkerError, match=needle):
+        rt.blocks(text)
+
+
+def test_replace_block_changes_only_that_block() -> None:
+    text = (
+        "a\n<!-- table:x -->\nold\n<!-- /table:x -->\n"
+        "b\n<!-- table:y -->\nkeep\n<!-- /table:y -->\n"
+    )
+    new = rt.replace_block(text, "x", "new 1\nnew 2\n")
+    assert rt.block_text(new, "x") == "new 1\nnew 2\n"
+    assert rt.block_text(new, "y") == "keep\n"
+    assert new.startswith("a\n") and "\nb\n" in new and new.endswith("\n")
+
+
+@pytest.mark.parametrize("name", ["runs", "estimators", "estimators-summary"])
+def test_small_blocks_regenerate_identically(name: str) -> None:
+    """What ``pacs run --compare`` and the planner benchmark print now is in the README."""
+    assert rt.main(["--check", name]) == 0
+
+
+def test_check_reports_a_stale_block(tmp_path: Path, capsys) -> None:
+    text = README.read_text("utf-8")
+    stale = rt.replace_block(text, "runs", "| stale |\n")
+    path = tmp_path / "README.md"
+    path.write_text(stale, "utf-8")
+    assert rt.main(["--check", "--readme", str(path), "runs"]) == 1
+    assert "runs differs" in capsys.readouterr().err
+    assert rt.main(["--readme", str(path), "runs"]) == 0
+    assert path.read_text("utf-8") == text
+
+
+def test_the_first_two_commands_are_the_documented_ones() -> None:
+    first_block = README.read_text("utf-8").split("```bash\n", 1)[1].split("```", 1)[0]
+    setup = "python3 -m venv .venv && .venv/bin/pip install -q -e '.[dev]' && "
+    assert first_block.splitlines() == [
+        setup + ".venv/bin/pacs table1",
+        setup + ".venv/bin/python -m pytest",
+    ]
