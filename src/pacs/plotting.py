@@ -96,6 +96,13 @@ def describe(scenario: Scenario, clock: str = "modelled") -> str:
     return f"{scenario.name}, estimator {p.improvement}, {tau}"
 
 
+#: Run-map labels of the trajectory drawn while refining, by AWP case.
+MOVE_LABELS = {
+    "1": "moving while refining at v (Case 1)",
+    "2a": "moving slower while refining (Case 2a)",
+}
+
+
 def _plans(trial: Trial) -> list[dict[str, Any]]:
     return [e for e in trial.events if e["event"] == "plan" and e["case"] != "pwa"]
 
@@ -187,10 +194,8 @@ def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Fig
         if mv.get("planning"):
             plan = next(p for p in reversed(plans) if p["t"] == mv["t"])
             col, lw, z = CASE_COLOURS[plan["case"]], 4.0, 7
-            key, label = (
-                f"move {plan['case']}",
-                f"moving while refining: {CASE_LABELS[plan['case']]}",
-            )
+            key = f"move {plan['case']}"
+            label = MOVE_LABELS.get(plan["case"], CASE_LABELS[plan["case"]])
         elif mv.get("route"):
             col, lw, z = "#9467bd", 1.8, 4
             key, label = "route", "driving the decided route"
