@@ -6,8 +6,8 @@ Every block of ``README.md`` between a line ``<!-- table:NAME -->`` and a line
 ``<!-- /table:NAME -->`` is the output of the generator ``NAME`` below, which
 runs the same code as the command the README names (``pacs table1``, ``pacs
 sweep``, ``pacs run --compare``, the benchmarks), so the README cannot drift
-from what the commands print. Without names, every block is regenerated (a few
-minutes on two cores: three Table 1 campaigns and a sweep); ``--check`` writes
+from what the commands print. Without names, every block is regenerated (about
+a minute on two cores: three Table 1 campaigns and a sweep); ``--check`` writes
 nothing and exits 1 if a block differs. Experiments run in a fresh temporary
 directory unless ``--out`` keeps them (then reruns resume what is there).
 """

@@ -419,17 +419,18 @@ def cmd_live(args: argparse.Namespace) -> int:
         s = _scenario(args)
         kernels.warm_up()
         trial = run_live(s, args.mode, args.seed, args.time_scale, args.width, cancel)
-    if trial.cancelled:
+    stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
+    if stop is not None:
         plotting = None  # an unfinished run has no complete picture; the trace is kept
         if received:
-            trial.events[-1]["signal"] = signal.Signals(received[0]).name
+            stop["signal"] = signal.Signals(received[0]).name
     _write_outputs(args, s, trial, plotting)
     if args.json:
         print(json.dumps(trial.summary()))
-    elif trial.cancelled:
+    elif stop is not None:
         by = f" by {signal.Signals(received[0]).name}" if received else ""
         print(
-            f"pacs live: cancelled{by} at {trial.events[-1]['t']:.3f} s; robot stopped",
+            f"pacs live: cancelled{by} at {stop['t']:.3f} s; robot stopped",
             file=sys.stderr,
         )
     else:
