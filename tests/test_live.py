@@ -215,3 +215,22 @@ def test_cli_live_stops_cleanly_on_each_signal(tmp_path: Path, sig: int, code: i
             here = e["to"]
     assert events[-1]["position"] == pytest.approx(here, abs=1e-9)
     assert not (tmp_path / "p.png").exists()  # an unfinished run draws no figure
+
+
+def test_cancel_during_a_long_planning_step_records_it_as_interrupted(monkeypatch) -> None:
+    monkeypatch.setattr("pacs.live.GRACE", 0.05)
+    domain = GateDomain(SCEN)
+
+    def factory(x, state):
+        return Wrapped(domain.planner(x, state), delay=1.0)  # every iteration outlasts the grace
+
+    cancel = threading.Event()
+    threading.Timer(0.3, cancel.set).start()
+    t0 = time.perf_counter()
+    trial, robot = live(mode="awp", factory=factory, cancel=cancel)
+    assert time.perf_counter() - t0 < 1.0  # the robot does not wait for the planner
+    assert trial.cancelled and not robot.moving()
+    last_plan = [e for e in trial.events if e["event"] == "plan"][-1]
+    assert last_plan["interrupted"] is True and last_plan["nodes"] is None
+    assert last_plan["duration"] > 0
+    assert_trace_complete(trial)

@@ -631,14 +631,20 @@ class _StderrHandler(logging.Handler):
 
 
 def _configure_logging(verbose: bool) -> None:
-    """Log records of the ``pacs`` loggers to stderr: warnings, or everything with ``-v``."""
+    """Log records of the ``pacs`` loggers to stderr: warnings, or everything with ``-v``.
+
+    One handler on the ``pacs`` logger, which still propagates (an application or a
+    test harness embedding :func:`main` sees the records too); without ``-v`` the
+    logger's level is left to the root's.
+    """
     logger = logging.getLogger("pacs")
-    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+    handler = next((h for h in logger.handlers if isinstance(h, _StderrHandler)), None)
+    if handler is None:
         handler = _StderrHandler()
         handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
         logger.addHandler(handler)
-        logger.propagate = False
-    logger.setLevel(logging.DEBUG if verbose else logging.WARNING)
+    handler.setLevel(logging.DEBUG if verbose else logging.WARNING)
+    logger.setLevel(logging.DEBUG if verbose else logging.NOTSET)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

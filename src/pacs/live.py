@@ -371,7 +371,7 @@ class LiveExecutor:
             self.robot.stop()
             tr.cancelled = True
             self.emit("cancel")
-            log.warning("live run cancelled")
+            log.info("live run cancelled")
         finally:
             self.robot.stop()
             self.worker.shutdown(wait=False, cancel_futures=True)
