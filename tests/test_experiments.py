@@ -63,12 +63,12 @@ def test_torn_tail_and_incomplete_trial_are_repaired(tmp_path: Path) -> None:
     lines = (tmp_path / "full" / "trials.jsonl").read_text().splitlines(keepends=True)
     # Keep 2 whole trials, then 3 of the 4 lines of the next, then a torn line.
     (part / "trials.jsonl").write_text("".join(lines[:11]) + lines[11][:17])
-    recs, dirty = load_trials(part / "trials.jsonl")
-    assert dirty and len(recs) == 8
+    loaded = load_trials(part / "trials.jsonl", cfg)
+    assert loaded.dirty and len(loaded.records) == 8
     resumed = run_experiment(cfg, part, jobs=1, progress=False)
     assert resumed == full
-    got, dirty = load_trials(part / "trials.jsonl")
-    assert not dirty and len(got) == len(full)
+    got = load_trials(part / "trials.jsonl", cfg)
+    assert not got.dirty and len(got.records) == len(full)
 
 
 def test_killed_run_resumes_to_the_same_table(tmp_path: Path) -> None:
@@ -89,9 +89,17 @@ def test_killed_run_resumes_to_the_same_table(tmp_path: Path) -> None:
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
-    recs, dirty = load_trials(trials)
-    assert not dirty, "a killed run leaves no partial or duplicated line"
-    assert 0 < len(recs) < 12 * 30 * 4
+    cfg = make_config(
+        "sweep",
+        load_scenario("miura-shirai-fine"),
+        [0.3, 0.5, 0.7],
+        30,
+        1,
+        [1e-4, 5e-4, 2e-3, 1e-2],
+    )
+    loaded = load_trials(trials, cfg)
+    assert not loaded.dirty, "a killed run leaves no partial or duplicated line"
+    assert 0 < len(loaded.records) < 12 * 30 * 4
     assert not (killed / "sweep.csv").exists()
     subprocess.run([*args, "--out", str(killed)], check=True, stdout=subprocess.DEVNULL)
     clean = tmp_path / "clean"
@@ -125,10 +133,15 @@ def test_dask_local_cluster(tmp_path: Path) -> None:
 def test_unreachable_scheduler_is_a_clear_error(tmp_path: Path, capsys) -> None:
     code = main(
         ["table1", "--trials", "2", "--p0", "0.5", "--out", str(tmp_path),
-         "--scheduler", "tcp://127.0.0.1:9"]
+         "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "0.5"]
     )  # fmt: skip
     err = capsys.readouterr().err
     assert code == 2 and "Dask scheduler" in err and err.count("\n") == 1
+    assert not (tmp_path / "config.json").exists(), "a failed start leaves no configuration"
+    # The corrected rerun (other arguments, no scheduler) is not refused.
+    assert (
+        main(["table1", "--trials", "3", "--p0", "0.5", "--jobs", "1", "--out", str(tmp_path)]) == 0
+    )
 
 
 def test_table1_cli_writes_every_output(tmp_path: Path, capsys) -> None:
@@ -153,7 +166,14 @@ def test_table1_cli_writes_every_output(tmp_path: Path, capsys) -> None:
         (["table1", "--p0", "0.1,x"], "comma-separated"),
         (["table1", "--p0", "1.5"], "p0 must be in (0, 1)"),
         (["table1", "--trials", "0"], "at least 1"),
-        (["table1", "--jobs", "0"], "--jobs must be at least 1"),
+        (["table1", "--jobs", "0"], "--jobs must be between 1 and"),
+        (["table1", "--jobs", "99999999999999999999"], "--jobs must be between 1 and"),
+        (["table1", "--trials", "1000000000"], "exceed the limit"),
+        (["table1", "--scheduler", "foo"], "--scheduler must look like"),
+        (["table1", "--scheduler", "tcp://localhost"], "--scheduler must look like"),
+        (["table1", "--scheduler", "http://localhost:8787"], "web address"),
+        (["table1", "--scheduler-timeout", "nan"], "--scheduler-timeout"),
+        (["sweep", "--node-times", "1e308"], "at most"),
         (["sweep", "--node-times", "-1"], "non-negative"),
     ],
 )

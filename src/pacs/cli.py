@@ -19,19 +19,27 @@ from typing import Any, NoReturn
 
 from pacs import kernels
 from pacs.experiments import (
+    DASK_TIMEOUT,
+    ExperimentConfig,
     ExperimentError,
+    check_scheduler_address,
     make_config,
     parse_floats,
     run_experiment,
     summarise,
+    sweep_markdown,
+    table1_markdown,
+    usable_cores,
     write_sweep,
     write_table1,
 )
+from pacs.experiments_store import atomic_path
 from pacs.gate import GateDomain
 from pacs.improvement import ESTIMATORS, ModelError, learn_model, make_estimator
 from pacs.planner import Planner, SearchSpace
 from pacs.sensing import Belief
 from pacs.sim import CLOCKS, MODES, Trial, reduction, run_trial
+from pacs.workers import Stopped, stop_on_signals
 from pacs.world import BUILTIN_SCENARIOS, Scenario, ScenarioError, builtin_text, load_scenario
 
 log = logging.getLogger("pacs")
@@ -252,55 +260,88 @@ def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> i
     return 0
 
 
-def _jobs(value: int | None) -> int:
+def _jobs(value: int | None) -> int | None:
+    """``--jobs``: ``None`` (automatic) or a worker count bounded by the machine."""
     if value is None:
-        return (
-            len(os.sched_getaffinity(0))
-            if hasattr(os, "sched_getaffinity")
-            else os.cpu_count() or 1
-        )
-    if value < 1:
-        raise UsageError("--jobs must be at least 1")
+        return None
+    limit = 4 * usable_cores()
+    if not 1 <= value <= limit:
+        raise UsageError(f"--jobs must be between 1 and {limit} (4 × the usable cores)")
     return value
 
 
 def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | None) -> int:
     _check_seed(args.seed)
-    if Path(args.out).exists() and not Path(args.out).is_dir():
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
         raise UsageError(f"--out {args.out} exists and is not a directory")
+    timeout = args.scheduler_timeout
+    if not (math.isfinite(timeout) and 0 < timeout <= 86400):
+        raise UsageError("--scheduler-timeout must be a positive number of seconds (at most a day)")
     s = load_scenario(args.scenario)
     if args.improvement is not None:
         s = s.replace(planner={"improvement": args.improvement})
     p0s = parse_floats(args.p0, "--p0")
     config = make_config(kind, s, p0s, args.trials, args.seed, node_times, args.clock)
-    out = Path(args.out)
+    jobs = _jobs(args.jobs)
+    if args.scheduler:
+        check_scheduler_address(args.scheduler)
     kernels.warm_up()
+    with stop_on_signals():
+        try:
+            return _run_and_report(args, config, s, out, jobs, timeout)
+        except Stopped as stop:
+            print(
+                f"pacs: stopped by {stop.name}; every completed trial is kept in {out} "
+                "(the same command resumes)",
+                file=sys.stderr,
+            )
+            return stop.exit_status
+
+
+def _run_and_report(
+    args: argparse.Namespace,
+    config: ExperimentConfig,
+    s: Scenario,
+    out: Path,
+    jobs: int | None,
+    timeout: float,
+) -> int:
     t0 = time.perf_counter()
-    records = run_experiment(config, out, jobs=_jobs(args.jobs), scheduler=args.scheduler)
+    records = run_experiment(
+        config, out, jobs=jobs, scheduler=args.scheduler, scheduler_timeout=timeout
+    )
     elapsed = time.perf_counter() - t0
     rows = summarise(records)
-    if kind == "table1":
+    table = table1_markdown(rows) if config.kind == "table1" else sweep_markdown(rows)
+    if not os.access(out, os.W_OK):
+        log.warning("%s is not writable: the tables are printed, not written", out)
+    else:
+        _write_results(config, s, rows, out)
+    sys.stdout.write(table)
+    print(f"{len(records) // 4} trials x 4 modes in {elapsed:.1f} s -> {out}")
+    return 0
+
+
+def _write_results(
+    config: ExperimentConfig, s: Scenario, rows: list[dict[str, Any]], out: Path
+) -> None:
+    if config.kind == "table1":
         write_table1(rows, out)
-        figure = out / "table1.png"
-        table = out / "table.md"
     else:
         write_sweep(rows, out)
-        figure = out / "sweep.png"
-        table = out / "sweep.md"
     try:
         from pacs import plotting
     except ImportError:
         log.warning("matplotlib not installed: no figure")
-    else:
-        if kind == "table1":
-            plotting.plot_table1(
-                rows, figure, f"{s.name}, {config.trials} trials, clock {args.clock}"
-            )
+        return
+    figure = out / f"{config.kind}.png"
+    with atomic_path(figure) as tmp:
+        if config.kind == "table1":
+            title = f"{s.name}, {config.trials} trials, clock {config.clock}"
+            plotting.plot_table1(rows, tmp, title)
         else:
-            plotting.plot_sweep(rows, figure)
-    sys.stdout.write(table.read_text("utf-8"))
-    print(f"{len(records) // 4} trials x 4 modes in {elapsed:.1f} s -> {out}")
-    return 0
+            plotting.plot_sweep(rows, tmp)
 
 
 def cmd_table1(args: argparse.Namespace) -> int:
@@ -422,9 +463,20 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--trials", type=int, default=trials, help="trials per cell")
         p.add_argument("--p0", default="0.1,0.3,0.5,0.7,0.9", help="comma-separated p0 values")
         p.add_argument("--seed", type=int, default=1, help="base seed")
-        p.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+        p.add_argument(
+            "--jobs",
+            type=int,
+            help="worker processes (default: in this process, moving to up to all cores "
+            "when the work left pays for starting them)",
+        )
         p.add_argument("--out", default=out, help="output directory (resumable)")
         p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+        p.add_argument(
+            "--scheduler-timeout",
+            type=float,
+            default=DASK_TIMEOUT,
+            help="seconds to wait to reach the Dask scheduler and for it to have a worker",
+        )
         p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
         p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
 

@@ -3,39 +3,67 @@
 An experiment is a grid of planning speeds ``τ`` (``planner.node_time``) and
 initial probabilities ``p0``; each cell runs trials with seeds ``s … s+n−1``
 in the four modes on common random numbers. Work is split into tasks (a cell
-and a block of seeds) that run in local processes or on a Dask distributed
-cluster; each worker keeps one domain and one episode cache per cell.
+and a block of seeds) that run in this process, in local worker processes
+(:mod:`pacs.workers`) or on a Dask distributed cluster; each worker keeps one
+domain and one episode cache per cell. The results directory and its
+guarantees are :mod:`pacs.experiments_store`'s.
 
-Output directory layout::
-
-    config.json   the experiment's arguments (a rerun must match them)
-    trials.jsonl  one line per trial and mode, appended as each trial finishes
-    table.csv, table.md, and a figure    written when every trial is done
+By default (``jobs=None``) a run starts in this process and moves what remains
+to a pool only when the measured work left would pay for starting the pool, so
+the default is never slower than one worker.
 
 Loss-free resumption: the four lines of a trial are appended with one
-``write`` call on a file opened with ``O_APPEND``, so a killed run leaves whole
-trials only; on restart any torn tail or incomplete trial is dropped (the file
-is rewritten atomically) and only the missing trials run.
+``write`` call on a file opened with ``O_APPEND``, so a killed or interrupted
+run leaves whole trials only; on restart anything else is dropped (and
+reported) and only the missing trials run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
 import os
+import re
 import sys
-from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+import time
+from collections.abc import Callable, Generator, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pacs.experiments_store import (
+    CONFIG_FILE,
+    TRIALS_FILE,
+    ExperimentConfig,
+    ExperimentError,
+    Store,
+    TrialKey,
+    atomic_write,
+    load_trials,
+    make_config,
+    record_key,
+)
 from pacs.gate import GateDomain
 from pacs.sim import MODES, TrialCache, reduction, run_trial
-from pacs.world import Scenario, parse_scenario, scenario_to_toml
+from pacs.workers import WorkerPool
+from pacs.world import parse_scenario
+
+__all__ = [
+    "CONFIG_FILE",
+    "TRIALS_FILE",
+    "ExperimentConfig",
+    "ExperimentError",
+    "load_trials",
+    "make_config",
+    "run_experiment",
+    "summarise",
+]
 
 log = logging.getLogger(__name__)
 
@@ -47,83 +75,25 @@ PAPER_TABLE1: dict[float, tuple[float, float, float]] = {
     0.7: (16.48, 0.20, 3.04),
     0.9: (10.87, 0.15, 2.58),
 }
+#: Seeds per task sent to a Dask cluster.
 SEEDS_PER_TASK = 25
-TRIALS_FILE = "trials.jsonl"
-CONFIG_FILE = "config.json"
+#: Seeds per task sent to a local worker (what an interrupted worker loses at most).
+LOCAL_SEEDS_PER_TASK = 5
+#: Wall seconds a worker process takes to start (interpreter, imports, kernels): the
+#: automatic choice moves work to a pool only if that pays for it.
+POOL_STARTUP = 2.5
+#: Wall seconds of in-process work measured before the automatic choice is made.
+MEASURE_WINDOW = 0.5
+#: Default wait (s) to reach a Dask scheduler and for it to have a worker.
+DASK_TIMEOUT = 10.0
+_ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
 
 
-class ExperimentError(ValueError):
-    """An experiment cannot run as asked (one-line message)."""
-
-
-@dataclass(frozen=True, slots=True)
-class ExperimentConfig:
-    """What an experiment runs; stored as ``config.json`` in its directory.
-
-    Attributes:
-        kind: ``"table1"`` or ``"sweep"``.
-        scenario: the scenario as TOML (so the directory is self-describing).
-        p0s: initial probabilities.
-        node_times: planning speeds ``τ`` (s/node).
-        trials: trials per cell.
-        seed: base seed.
-        clock: ``"modelled"`` or ``"measured"``.
-    """
-
-    kind: str
-    scenario: str
-    p0s: tuple[float, ...]
-    node_times: tuple[float, ...]
-    trials: int
-    seed: int
-    clock: str = "modelled"
-
-    def to_json(self) -> str:
-        doc = asdict(self)
-        doc["p0s"] = list(self.p0s)
-        doc["node_times"] = list(self.node_times)
-        return json.dumps(doc, indent=2, sort_keys=True) + "\n"
-
-    @classmethod
-    def from_json(cls, text: str) -> ExperimentConfig:
-        doc = json.loads(text)
-        doc["p0s"] = tuple(doc["p0s"])
-        doc["node_times"] = tuple(doc["node_times"])
-        return cls(**doc)
-
-    def cells(self) -> list[tuple[float, float]]:
-        return [(tau, p0) for tau in self.node_times for p0 in self.p0s]
-
-    def seeds(self) -> range:
-        return range(self.seed, self.seed + self.trials)
-
-
-def make_config(
-    kind: str,
-    scenario: Scenario,
-    p0s: Sequence[float],
-    trials: int,
-    seed: int,
-    node_times: Sequence[float] | None = None,
-    clock: str = "modelled",
-) -> ExperimentConfig:
-    """Validate arguments into an :class:`ExperimentConfig`."""
-    if trials < 1:
-        raise ExperimentError("--trials must be at least 1")
-    if not p0s:
-        raise ExperimentError("--p0 needs at least one value")
-    for p0 in p0s:
-        if not 0.0 < p0 < 1.0:
-            raise ExperimentError(f"p0 must be in (0, 1), got {p0:g}")
-    taus = tuple(node_times) if node_times else (scenario.planner.node_time,)
-    for tau in taus:
-        if not (tau >= 0.0 and math.isfinite(tau)):
-            raise ExperimentError(f"node time must be non-negative, got {tau:g}")
-    if clock not in ("modelled", "measured"):
-        raise ExperimentError(f"unknown clock {clock!r}")
-    if len(set(p0s)) != len(p0s) or len(set(taus)) != len(taus):
-        raise ExperimentError("p0 and node-time values must be distinct")
-    return ExperimentConfig(kind, scenario_to_toml(scenario), tuple(p0s), taus, trials, seed, clock)
+def usable_cores() -> int:
+    """CPUs this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 # -- work done in workers ------------------------------------------------------------
@@ -134,17 +104,17 @@ _WORKER: dict[tuple[str, float, float], tuple[GateDomain, dict[str, TrialCache]]
 def _cell(scenario: str, tau: float, p0: float) -> tuple[GateDomain, dict[str, TrialCache]]:
     key = (scenario, tau, p0)
     if key not in _WORKER:
+        log.debug("pid %d: preparing cell node_time %g p0 %g", os.getpid(), tau, p0)
         s = parse_scenario(scenario).replace(gate_width={"p0": p0}, planner={"node_time": tau})
         _WORKER[key] = (GateDomain(s), {m: TrialCache() for m in MODES})
     return _WORKER[key]
 
 
-def run_task(
+def run_trials(
     scenario: str, tau: float, p0: float, seeds: Sequence[int], clock: str
-) -> list[tuple[tuple[float, float, int], bytes]]:
-    """Run the trials of one task; return, per seed, its four JSON lines as one block."""
+) -> Iterator[tuple[TrialKey, bytes]]:
+    """Run the trials of one task, yielding per seed its four JSON lines as one block."""
     domain, caches = _cell(scenario, tau, p0)
-    out = []
     for seed in seeds:
         lines = []
         for mode in MODES:
@@ -152,188 +122,225 @@ def run_task(
             t = run_trial(domain, mode, seed, clock=clock, cache=cache)
             rec = {"node_time": tau, "p0": p0, **t.summary()}
             lines.append(json.dumps(rec, sort_keys=True))
-        out.append(((tau, p0, seed), ("\n".join(lines) + "\n").encode()))
-    return out
+        yield (tau, p0, seed), ("\n".join(lines) + "\n").encode()
 
 
-# -- the store --------------------------------------------------------------------
+def run_task(
+    scenario: str, tau: float, p0: float, seeds: Sequence[int], clock: str
+) -> list[tuple[TrialKey, bytes]]:
+    """Run the trials of one task; return, per seed, its four JSON lines as one block."""
+    return list(run_trials(scenario, tau, p0, seeds, clock))
 
 
-def _group_key(rec: dict[str, Any]) -> tuple[float, float, int]:
-    return (float(rec["node_time"]), float(rec["p0"]), int(rec["seed"]))
+# -- where tasks run ---------------------------------------------------------------
+
+Task = tuple[str, float, float, list[int], str]
 
 
-def load_trials(path: Path) -> tuple[list[dict[str, Any]], bool]:
-    """Complete trials in ``path`` and whether the file needs repair.
-
-    A torn last line, a malformed line, an incomplete trial (fewer than the four
-    modes) or a duplicated trial means the file must be rewritten.
-    """
-    if not path.exists():
-        return [], False
-    raw = path.read_bytes()
-    dirty = bool(raw) and not raw.endswith(b"\n")
-    groups: dict[tuple[float, float, int], dict[str, dict[str, Any]]] = {}
-    order: list[tuple[float, float, int]] = []
-    for line in raw.split(b"\n"):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-            key = _group_key(rec)
-            mode = rec["mode"]
-        except (ValueError, KeyError, TypeError):
-            dirty = True
-            continue
-        g = groups.setdefault(key, {})
-        if key not in order:
-            order.append(key)
-        if mode in g:
-            dirty = True
-        g[mode] = rec
-    records: list[dict[str, Any]] = []
-    for key in order:
-        g = groups[key]
-        if set(g) != set(MODES):
-            dirty = True
-            continue
-        records.extend(g[m] for m in MODES)
-    return records, dirty
-
-
-def _rewrite(path: Path, records: Iterable[dict[str, Any]]) -> None:
-    tmp = path.with_suffix(".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        for rec in records:
-            f.write(json.dumps(rec, sort_keys=True) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def prepare_dir(out: Path, config: ExperimentConfig) -> list[dict[str, Any]]:
-    """Create or reopen an experiment directory; return the trials already done."""
-    out.mkdir(parents=True, exist_ok=True)
-    cfg_path = out / CONFIG_FILE
-    if cfg_path.exists():
-        try:
-            old = ExperimentConfig.from_json(cfg_path.read_text("utf-8"))
-        except (ValueError, KeyError, TypeError):
-            raise ExperimentError(f"{cfg_path} is not an experiment configuration") from None
-        if old != config:
-            diff = [k for k in asdict(config) if getattr(old, k) != getattr(config, k)]
-            raise ExperimentError(
-                f"{out} holds an experiment with other arguments ({', '.join(diff)} differ); "
-                "use another --out or the same arguments"
-            )
-    else:
-        tmp = cfg_path.with_suffix(".tmp")
-        tmp.write_text(config.to_json(), "utf-8")
-        os.replace(tmp, cfg_path)
-    path = out / TRIALS_FILE
-    records, dirty = load_trials(path)
-    wanted = {(tau, p0, s) for tau, p0 in config.cells() for s in config.seeds()}
-    kept = [r for r in records if _group_key(r) in wanted]
-    if dirty or len(kept) != len(records):
-        log.info("repairing %s: keeping %d complete trials", path, len(kept) // len(MODES))
-        _rewrite(path, kept)
-    return kept
-
-
-# -- running -------------------------------------------------------------------------
-
-
-def _tasks(config: ExperimentConfig, done: set[tuple[float, float, int]]) -> list[tuple[Any, ...]]:
-    tasks = []
+def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Task]:
+    tasks: list[Task] = []
     for tau, p0 in config.cells():
         todo = [s for s in config.seeds() if (tau, p0, s) not in done]
-        for i in range(0, len(todo), SEEDS_PER_TASK):
-            tasks.append((config.scenario, tau, p0, todo[i : i + SEEDS_PER_TASK], config.clock))
+        for i in range(0, len(todo), size):
+            tasks.append((config.scenario, tau, p0, todo[i : i + size], config.clock))
     return tasks
 
 
-def _local(tasks: list[tuple[Any, ...]], jobs: int) -> Iterator[list[Any]]:
-    if jobs <= 1:
-        for task in tasks:
-            yield run_task(*task)
-        return
-    import multiprocessing as mp
+def _split(tasks: list[Task], size: int) -> list[Task]:
+    return [
+        (sc, tau, p0, seeds[i : i + size], clock)
+        for sc, tau, p0, seeds, clock in tasks
+        for i in range(0, len(seeds), size)
+    ]
 
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+
+def _pays_for_a_pool(elapsed: float, done: int, left: int, cores: int) -> int:
+    """Workers worth starting for ``left`` trials after ``done`` took ``elapsed`` s (0: none)."""
+    workers = min(cores, left)
+    if workers < 2 or done == 0:
+        return 0
+    remaining = elapsed / done * left
+    return workers if remaining > POOL_STARTUP * workers / (workers - 1) else 0
+
+
+def _local(tasks: list[Task], jobs: int | None) -> Generator[tuple[TrialKey, bytes]]:
+    """Run ``tasks`` here or in a pool; ``jobs=None`` chooses by the measured work."""
+    tasks = _split(tasks, LOCAL_SEEDS_PER_TASK)
+    if jobs is None:
+        cores, t0, done = usable_cores(), time.perf_counter(), 0
+        left = sum(len(t[3]) for t in tasks)
+        while tasks:
+            task = tasks.pop(0)
+            for trial in run_trials(*task):
+                yield trial
+                done, left = done + 1, left - 1
+            elapsed = time.perf_counter() - t0
+            if elapsed >= MEASURE_WINDOW and (jobs := _pays_for_a_pool(elapsed, done, left, cores)):
+                log.info("%d trials left at %.3g s each: %d workers", left, elapsed / done, jobs)
+                break
+        if not tasks:
+            return
+    if jobs is None or jobs <= 1 or len(tasks) <= 1:
+        for task in tasks:
+            yield from run_trials(*task)
+        return
+    with WorkerPool(min(jobs, len(tasks))) as pool:
         pending = {pool.submit(run_task, *task) for task in tasks}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
-                yield fut.result()
+                try:
+                    chunk = fut.result()
+                except BrokenProcessPool:
+                    raise ExperimentError(
+                        "a worker process died (out of memory or killed?)"
+                    ) from None
+                yield from chunk
 
 
-def _dask(tasks: list[tuple[Any, ...]], address: str) -> Iterator[list[Any]]:
+def check_scheduler_address(address: str) -> None:
+    """Refuse an address that is not ``tcp://host:port`` or ``tls://host:port``."""
+    if address.startswith(("http://", "https://")):
+        raise ExperimentError(
+            f"--scheduler {address} is a web address (the dashboard?); "
+            "give the scheduler's, e.g. tcp://host:8786"
+        )
+    m = _ADDRESS.fullmatch(address)
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        raise ExperimentError(
+            f"--scheduler must look like tcp://host:8786 (scheme, host and port), got {address!r}"
+        )
+
+
+def _dask(tasks: list[Task], address: str, timeout: float) -> Generator[tuple[TrialKey, bytes]]:
+    check_scheduler_address(address)
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
+        from distributed import wait as dask_wait
     except ImportError:
         raise ExperimentError(
             "--scheduler needs Dask distributed (pip install 'pacs[distributed]')"
         ) from None
     try:
-        client = Client(address, timeout="10s")
-    except (OSError, TimeoutError) as exc:
-        raise ExperimentError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+        client = Client(address, timeout=timeout)
+    except Exception as exc:  # Dask raises many kinds; all mean "unreachable"
+        raise ExperimentError(
+            f"cannot reach the Dask scheduler at {address} within {timeout:g} s "
+            f"({type(exc).__name__}: {_first_line(exc)})"
+        ) from None
     try:
-        futures = [client.submit(run_task, *task, pure=False) for task in tasks]
-        for fut in as_completed(futures):
-            yield fut.result()
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except Exception:  # a timeout (or the scheduler gone)
+            raise ExperimentError(
+                f"the Dask scheduler at {address} has no workers (waited {timeout:g} s)"
+            ) from None
+        pending = {client.submit(run_task, *task, pure=False) for task in tasks}
+        while pending:
+            try:
+                done, pending = dask_wait(pending, timeout=timeout, return_when="FIRST_COMPLETED")
+                chunks = [fut.result() for fut in done]
+            except TimeoutError:
+                if client.status == "running" and client.scheduler_info().get("workers"):
+                    continue
+                raise ExperimentError(
+                    f"the Dask scheduler at {address} lost its workers (none for {timeout:g} s)"
+                ) from None
+            except Exception as exc:  # the scheduler died, a task failed
+                raise ExperimentError(
+                    f"the Dask run failed ({type(exc).__name__}: {_first_line(exc)})"
+                ) from None
+            for chunk in chunks:
+                yield from chunk
     finally:
-        client.close()
+        with contextlib.suppress(Exception):
+            client.close(timeout=min(timeout, 2.0))
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else "no detail"
 
 
 def run_experiment(
     config: ExperimentConfig,
     out: str | Path,
-    jobs: int = 1,
+    jobs: int | None = 1,
     scheduler: str | None = None,
     progress: bool | None = None,
     on_trial: Callable[[int], None] | None = None,
+    scheduler_timeout: float = DASK_TIMEOUT,
 ) -> list[dict[str, Any]]:
     """Run every missing trial of ``config`` into ``out``; return all records.
+
+    The directory is locked for the run. If it is not writable but holds every
+    trial, the records are returned without writing.
 
     Args:
         config: the experiment.
         out: its directory (created, or resumed if it holds the same experiment).
-        jobs: local worker processes (ignored with ``scheduler``).
+        jobs: local worker processes (ignored with ``scheduler``); ``None`` runs in
+            this process until the measured work left pays for a pool of up to all
+            cores.
         scheduler: a Dask scheduler address such as ``tcp://host:8786``.
         progress: show a progress bar (default: when stderr is a terminal).
         on_trial: called with the number of trials written so far (for tests).
+        scheduler_timeout: seconds to wait to reach the scheduler and for a worker.
     """
-    out = Path(out)
-    records = prepare_dir(out, config)
-    done = {_group_key(r) for r in records}
-    total = len(config.cells()) * config.trials
-    tasks = _tasks(config, done)
-    path = out / TRIALS_FILE
-    if progress is None:
-        progress = sys.stderr.isatty()
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    if jobs is not None and jobs < 1:
+        raise ExperimentError("--jobs must be at least 1")
+    if not (math.isfinite(scheduler_timeout) and scheduler_timeout > 0):
+        raise ExperimentError("the scheduler timeout must be a positive number of seconds")
+    with Store(Path(out), config) as store:
+        if not store.complete:
+            _run(store, jobs, scheduler, progress, on_trial, scheduler_timeout)
+        records = store.records
+    return sorted(records, key=lambda r: (*record_key(r), list(MODES).index(r["mode"])))
 
-        bar = tqdm(total=total, initial=len(done), unit="trial", desc=config.kind)
-    results = _dask(tasks, scheduler) if scheduler else _local(tasks, jobs)
-    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-    try:
-        for chunk in results:
-            for _, block in chunk:
-                os.write(fd, block)  # one trial, four lines, one write
-                records.extend(json.loads(line) for line in block.decode().splitlines())
-                done_n = len(records) // len(MODES)
+
+def _run(
+    store: Store,
+    jobs: int | None,
+    scheduler: str | None,
+    progress: bool | None,
+    on_trial: Callable[[int], None] | None,
+    timeout: float,
+) -> None:
+    config = store.config
+    if store.read_only:
+        store.start()  # refuses with the reason
+    if scheduler:
+        results = _dask(_tasks(config, store.done, SEEDS_PER_TASK), scheduler, timeout)
+    else:
+        results = _local(_tasks(config, store.done, LOCAL_SEEDS_PER_TASK), jobs)
+    bar = None
+    with contextlib.closing(results):
+        first = next(results, None)  # the backend is up (or the work is done)
+        store.start()
+        if progress if progress is not None else sys.stderr.isatty():
+            from tqdm import tqdm
+
+            done = len(store.records) // len(MODES)
+            bar = tqdm(total=config.total, initial=done, unit="trial", desc=config.kind)
+        try:
+            if first is None:
+                return
+            for _, block in _chain(first, results):
+                store.append(block)
                 if bar is not None:
                     bar.update(1)
                 if on_trial is not None:
-                    on_trial(done_n)
-    finally:
-        os.close(fd)
-        if bar is not None:
-            bar.close()
-    return sorted(records, key=lambda r: (*_group_key(r), list(MODES).index(r["mode"])))
+                    on_trial(len(store.records) // len(MODES))
+        finally:
+            if bar is not None:
+                bar.close()
+
+
+def _chain(
+    first: tuple[TrialKey, bytes], rest: Iterator[tuple[TrialKey, bytes]]
+) -> Iterator[tuple[TrialKey, bytes]]:
+    yield first
+    yield from rest
 
 
 # -- summaries -----------------------------------------------------------------------
@@ -408,20 +415,27 @@ TABLE1_COLUMNS = [
 ]  # fmt: skip
 
 
-def _write_csv(path: Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> None:
+def _csv(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
     """Rows as CSV, floats at full precision (``repr``)."""
     import csv
+    import io
 
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in columns])
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in columns])
+    return buf.getvalue()
 
 
 def write_table1(rows: Sequence[dict[str, Any]], out: Path) -> None:
     """``table.csv`` and ``table.md`` with the paper's columns, ours beside theirs."""
-    _write_csv(out / "table.csv", rows, TABLE1_COLUMNS)
+    atomic_write(out / "table.csv", _csv(rows, TABLE1_COLUMNS).encode())
+    atomic_write(out / "table.md", table1_markdown(rows).encode())
+
+
+def table1_markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The Table 1 rows as a Markdown table."""
     lines = [
         "| p0 | trials | by AWP (%) | by PWA (%) | PWA max (%) | both (%) | both max (%) "
         "| sequential t_decide (s) | sequential planning (s) | planning share "
@@ -437,7 +451,7 @@ def write_table1(rows: Sequence[dict[str, Any]], out: Path) -> None:
             f"| {100 * r['planning_share_sequential']:.3g} % "
             f"| {_fmt(r['paper_awp'])} | {_fmt(r['paper_pwa'])} | {_fmt(r['paper_pwa_max'])} |"
         )
-    (out / "table.md").write_text("\n".join(lines) + "\n", "utf-8")
+    return "\n".join(lines) + "\n"
 
 
 SWEEP_COLUMNS = [
@@ -449,7 +463,12 @@ SWEEP_COLUMNS = [
 
 def write_sweep(rows: Sequence[dict[str, Any]], out: Path) -> None:
     """``sweep.csv`` and ``sweep.md``: gains and hidden planning against ``τ`` and p0."""
-    _write_csv(out / "sweep.csv", rows, SWEEP_COLUMNS)
+    atomic_write(out / "sweep.csv", _csv(rows, SWEEP_COLUMNS).encode())
+    atomic_write(out / "sweep.md", sweep_markdown(rows).encode())
+
+
+def sweep_markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The sweep rows as a Markdown table."""
     lines = [
         "| τ (s/node) | p0 | trials | sequential planning (s) | planning share "
         "| AWP (%) | PWA (%) | PWA max (%) | both (%) | hidden by both |",
@@ -464,7 +483,7 @@ def write_sweep(rows: Sequence[dict[str, Any]], out: Path) -> None:
             f"| {_fmt(r['pwa_max'])} | {_fmt(r['both_mean'])} ± {_fmt(r['both_ci95'])} "
             f"| {_fmt(100 * r['both_hidden_share'], 1)} % |"
         )
-    (out / "sweep.md").write_text("\n".join(lines) + "\n", "utf-8")
+    return "\n".join(lines) + "\n"
 
 
 def parse_floats(text: str, what: str) -> list[float]:
