@@ -294,6 +294,8 @@ def run_experiment(
     with Store(Path(out), config) as store:
         if not store.complete:
             _run(store, jobs, scheduler, progress, on_trial, scheduler_timeout)
+        elif not store.read_only:
+            store.start()  # nothing to run: repair the file, restore a missing config
         records = store.records
     return sorted(records, key=lambda r: (*record_key(r), list(MODES).index(r["mode"])))
 

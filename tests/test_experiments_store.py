@@ -1,0 +1,241 @@
+"""The experiments store: lock, record validation, links, bounded reads, restarts."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from pacs import load_scenario
+from pacs.cli import main
+from pacs.experiments import run_experiment
+from pacs.experiments_store import (
+    LOCK_FILE,
+    REJECTED_FILE,
+    ExperimentError,
+    Store,
+    load_trials,
+    make_config,
+)
+
+SCEN = load_scenario("miura-shirai")
+
+
+def cfg(trials: int = 3, p0s: tuple[float, ...] = (0.3, 0.7)):
+    return make_config("table1", SCEN, list(p0s), trials, 1)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]]:
+    """A finished 2-cell experiment of 3 trials (built once, copied by the tests)."""
+    out = tmp_path_factory.mktemp("finished")
+    recs = run_experiment(cfg(), out, jobs=1, progress=False)
+    return out, recs
+
+
+def copy_of(finished: tuple[Path, list[dict]], dest: Path) -> Path:
+    shutil.copytree(finished[0], dest)
+    (dest / LOCK_FILE).unlink(missing_ok=True)
+    return dest
+
+
+def lines_of(path: Path) -> list[str]:
+    return path.read_text().splitlines()
+
+
+def test_second_run_on_a_locked_directory_is_refused(tmp_path: Path) -> None:
+    config = cfg()
+    with Store(tmp_path, config), pytest.raises(ExperimentError, match="in use by another run"):
+        run_experiment(config, tmp_path, jobs=1, progress=False)
+    # Released on exit: the run now goes through.
+    assert len(run_experiment(config, tmp_path, jobs=1, progress=False)) == 24
+
+
+def test_lock_is_refused_by_another_process_in_one_line(tmp_path: Path) -> None:
+    config = cfg(2, (0.5,))
+    with Store(tmp_path, config):
+        proc = subprocess.run(
+            [sys.executable, "-m", "pacs.cli", "table1", "--trials", "2", "--p0", "0.5",
+             "--jobs", "1", "--out", str(tmp_path)],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "in use by another run" in proc.stderr
+    assert not (tmp_path / "trials.jsonl").exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "why"),
+    [
+        (lambda r: {"mode": r["mode"], "seed": r["seed"]}, "wrong fields"),
+        (lambda r: {**r, "seed": True}, "seed not one of"),
+        (lambda r: {**r, "seed": 99}, "seed not one of"),
+        (lambda r: {**r, "p0": 0.5}, "cell not in the configuration"),
+        (lambda r: {**r, "t_decide": float("nan")}, "times not finite"),
+        (lambda r: {**r, "t_decide": "1"}, "times not finite"),
+        (lambda r: {**r, "cases": {"1": -1}}, "bad case"),
+        (lambda r: {**r, "nodes": 1.5}, "bad node count"),
+        (lambda r: [r], "not an object"),
+    ],
+)
+def test_an_invalid_line_never_replaces_a_valid_record(
+    tmp_path: Path, finished, edit, why, caplog
+) -> None:
+    out = copy_of(finished, tmp_path / "d")
+    trials = out / "trials.jsonl"
+    genuine = lines_of(trials)
+    forged = json.dumps(edit(json.loads(genuine[0])))
+    with open(trials, "a") as f:
+        f.write(forged + "\n")
+    loaded = load_trials(trials, cfg())
+    [(reason, dropped)] = loaded.dropped.items()
+    assert why in reason and dropped == [forged.encode() + b"\n"]
+    # The rerun keeps every genuine record, runs nothing, reports and sets the line aside.
+    calls: list[int] = []
+    recs = run_experiment(cfg(), out, jobs=1, progress=False, on_trial=calls.append)
+    assert recs == finished[1] and calls == []
+    assert "dropped 1 lines" in caplog.text
+    assert lines_of(trials) == genuine
+    assert lines_of(out / REJECTED_FILE) == [forged]
+
+
+def test_a_duplicate_or_altered_copy_never_replaces_the_first(tmp_path: Path, finished) -> None:
+    out = copy_of(finished, tmp_path / "d")
+    trials = out / "trials.jsonl"
+    genuine = lines_of(trials)
+    altered = {**json.loads(genuine[1]), "t_decide": 1.0}
+    with open(trials, "a") as f:
+        f.write(genuine[0] + "\n" + json.dumps(altered) + "\n")
+    loaded = load_trials(trials, cfg())
+    assert len(loaded.dropped["duplicate"]) == 2
+    assert run_experiment(cfg(), out, jobs=1, progress=False) == finished[1]
+    assert lines_of(trials) == genuine
+
+
+def test_a_stub_then_its_real_record_keeps_the_real_one(tmp_path: Path, finished) -> None:
+    """The reported crash: one appended stub made every rerun fail (KeyError t_decide)."""
+    out = copy_of(finished, tmp_path / "d")
+    trials = out / "trials.jsonl"
+    genuine = lines_of(trials)
+    stub = json.dumps({k: json.loads(genuine[0])[k] for k in ("mode", "seed", "p0", "node_time")})
+    trials.write_text("\n".join([stub, *genuine]) + "\n")
+    assert run_experiment(cfg(), out, jobs=1, progress=False) == finished[1]
+    assert main(["table1", "--trials", "3", "--p0", "0.3,0.7", "--out", str(out)]) == 0
+
+
+def test_deep_or_long_lines_are_dropped_not_crashing(tmp_path: Path, finished) -> None:
+    out = copy_of(finished, tmp_path / "d")
+    trials = out / "trials.jsonl"
+    genuine = lines_of(trials)
+    with open(trials, "a") as f:
+        f.write("[" * 60000 + "\n")
+        f.write('{"a": "' + "x" * 200_000 + '"}\n')
+    loaded = load_trials(trials, cfg())
+    assert set(loaded.dropped) == {"unparsable", "too long"}
+    assert run_experiment(cfg(), out, jobs=1, progress=False) == finished[1]
+    assert lines_of(trials) == genuine
+
+
+@pytest.mark.parametrize("name", ["trials.jsonl", "config.json"])
+def test_symlinked_store_files_are_refused(tmp_path: Path, finished, name: str) -> None:
+    out = copy_of(finished, tmp_path / "d")
+    victim = tmp_path / "victim"
+    (out / name).rename(victim)
+    (out / name).symlink_to(victim)
+    before = victim.read_bytes()
+    with pytest.raises(ExperimentError, match="symbolic link"):
+        run_experiment(cfg(), out, jobs=1, progress=False)
+    assert victim.read_bytes() == before
+
+
+def test_planted_links_are_replaced_not_followed(tmp_path: Path, finished) -> None:
+    """Outputs and the repair go through exclusive temporary files renamed into place."""
+    out = copy_of(finished, tmp_path / "d")
+    victim = tmp_path / "victim"
+    victim.write_text("precious\n")
+    for name in ("table.md", "table.csv", "table1.png", "trials.tmp", ".trials.jsonl.tmp"):
+        (out / name).unlink(missing_ok=True)
+        (out / name).symlink_to(victim)
+    with open(out / "trials.jsonl", "a") as f:
+        f.write("torn")  # forces the repair
+    assert main(["table1", "--trials", "3", "--p0", "0.3,0.7", "--out", str(out)]) == 0
+    assert victim.read_text() == "precious\n"
+    assert not (out / "table.md").is_symlink() and "| 0.3 | 3 |" in (out / "table.md").read_text()
+
+
+def test_fifo_trials_file_is_refused_without_blocking(tmp_path: Path) -> None:
+    os.mkfifo(tmp_path / "trials.jsonl")
+    with pytest.raises(ExperimentError, match="not a regular file"):
+        run_experiment(cfg(), tmp_path, jobs=1, progress=False)
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["[" * 100_000, "x" * (2 << 20), '{"kind": "table1"}', "[]", "\xff"],
+    ids=["deep", "huge", "fields", "list", "binary"],
+)
+def test_bad_config_json_is_one_line(tmp_path: Path, capsys, text: str) -> None:
+    (tmp_path / "config.json").write_text(text, "latin-1")
+    code = main(["table1", "--trials", "2", "--p0", "0.5", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert "config.json" in err
+
+
+def test_reordered_p0_is_the_same_experiment(tmp_path: Path, finished) -> None:
+    out = copy_of(finished, tmp_path / "d")
+    calls: list[int] = []
+    recs = run_experiment(cfg(p0s=(0.7, 0.3)), out, jobs=1, progress=False, on_trial=calls.append)
+    assert recs == finished[1] and calls == []
+
+
+def test_config_without_trials_is_replaceable(tmp_path: Path) -> None:
+    (tmp_path / "config.json").write_text(cfg(5).to_json())  # left by an older failed start
+    assert len(run_experiment(cfg(2, (0.5,)), tmp_path, jobs=1, progress=False)) == 8
+    assert json.loads((tmp_path / "config.json").read_text())["trials"] == 2
+    with pytest.raises(ExperimentError, match="trials differ"):
+        run_experiment(cfg(5, (0.5,)), tmp_path, jobs=1, progress=False)
+
+
+@contextlib.contextmanager
+def read_only(path: Path) -> Iterator[None]:
+    """Make ``path`` unwritable even for root (``chattr +i``), or skip."""
+    if os.geteuid() != 0:
+        path.chmod(0o555)
+        try:
+            yield
+        finally:
+            path.chmod(0o755)
+        return
+    if shutil.which("chattr") is None:
+        pytest.skip("root without chattr: cannot make a directory read-only")
+    if subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not supported here")
+    try:
+        yield
+    finally:
+        subprocess.run(["chattr", "-i", str(path)], check=True)
+
+
+def test_read_only_finished_directory_is_summarised(tmp_path: Path, finished) -> None:
+    out = copy_of(finished, tmp_path / "d")
+    argv = [sys.executable, "-m", "pacs.cli", "table1", "--trials", "3", "--p0", "0.3,0.7",
+            "--out", str(out)]  # fmt: skip
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    with read_only(out):
+        assert not os.access(out, os.W_OK)
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 0 and "| 0.3 | 3 |" in proc.stdout
+        assert proc.stderr.count("\n") == 1 and "not writable" in proc.stderr
+        # An unfinished experiment there is refused in one line.
+        proc = subprocess.run([*argv[:5], "4", *argv[6:]], capture_output=True, text=True)
+        assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+        assert "trials differ" in proc.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
