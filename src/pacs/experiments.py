@@ -29,8 +29,6 @@ import re
 import sys
 import time
 from collections.abc import Callable, Generator, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,7 +49,7 @@ from pacs.experiments_store import (
 )
 from pacs.gate import GateDomain
 from pacs.sim import MODES, TrialCache, reduction, run_trial
-from pacs.workers import WorkerPool
+from pacs.workers import WorkerDied, WorkerPool
 from pacs.world import parse_scenario
 
 __all__ = [
@@ -75,10 +73,8 @@ PAPER_TABLE1: dict[float, tuple[float, float, float]] = {
     0.7: (16.48, 0.20, 3.04),
     0.9: (10.87, 0.15, 2.58),
 }
-#: Seeds per task sent to a Dask cluster.
+#: Seeds per task (local workers stream each trial as it finishes; Dask returns a task).
 SEEDS_PER_TASK = 25
-#: Seeds per task sent to a local worker (what an interrupted worker loses at most).
-LOCAL_SEEDS_PER_TASK = 5
 #: Wall seconds a worker process takes to start (interpreter, imports, kernels): the
 #: automatic choice moves work to a pool only if that pays for it.
 POOL_STARTUP = 2.5
@@ -86,7 +82,7 @@ POOL_STARTUP = 2.5
 MEASURE_WINDOW = 0.5
 #: Default wait (s) to reach a Dask scheduler and for it to have a worker.
 DASK_TIMEOUT = 10.0
-_ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
+_ADDRESS = re.compile(r"(tcp|tls|ws|wss)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
 
 
 def usable_cores() -> int:
@@ -146,14 +142,6 @@ def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Tas
     return tasks
 
 
-def _split(tasks: list[Task], size: int) -> list[Task]:
-    return [
-        (sc, tau, p0, seeds[i : i + size], clock)
-        for sc, tau, p0, seeds, clock in tasks
-        for i in range(0, len(seeds), size)
-    ]
-
-
 def _pays_for_a_pool(elapsed: float, done: int, left: int, cores: int) -> int:
     """Workers worth starting for ``left`` trials after ``done`` took ``elapsed`` s (0: none)."""
     workers = min(cores, left)
@@ -165,7 +153,7 @@ def _pays_for_a_pool(elapsed: float, done: int, left: int, cores: int) -> int:
 
 def _local(tasks: list[Task], jobs: int | None) -> Generator[tuple[TrialKey, bytes]]:
     """Run ``tasks`` here or in a pool; ``jobs=None`` chooses by the measured work."""
-    tasks = _split(tasks, LOCAL_SEEDS_PER_TASK)
+    tasks = list(tasks)
     if jobs is None:
         cores, t0, done = usable_cores(), time.perf_counter(), 0
         left = sum(len(t[3]) for t in tasks)
@@ -185,17 +173,10 @@ def _local(tasks: list[Task], jobs: int | None) -> Generator[tuple[TrialKey, byt
             yield from run_trials(*task)
         return
     with WorkerPool(min(jobs, len(tasks))) as pool:
-        pending = {pool.submit(run_task, *task) for task in tasks}
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                try:
-                    chunk = fut.result()
-                except BrokenProcessPool:
-                    raise ExperimentError(
-                        "a worker process died (out of memory or killed?)"
-                    ) from None
-                yield from chunk
+        try:
+            yield from pool.run(run_trials, tasks)
+        except WorkerDied as exc:
+            raise ExperimentError(f"{exc}; the trials done are kept, rerun to resume") from None
 
 
 def check_scheduler_address(address: str) -> None:
@@ -205,6 +186,8 @@ def check_scheduler_address(address: str) -> None:
             f"--scheduler {address} is a web address (the dashboard?); "
             "give the scheduler's, e.g. tcp://host:8786"
         )
+    if address.startswith("inproc://"):  # a cluster inside this process
+        return
     m = _ADDRESS.fullmatch(address)
     if m is None or not 0 < int(m.group(3)) < 65536:
         raise ExperimentError(
@@ -314,7 +297,7 @@ def _run(
     if scheduler:
         results = _dask(_tasks(config, store.done, SEEDS_PER_TASK), scheduler, timeout)
     else:
-        results = _local(_tasks(config, store.done, LOCAL_SEEDS_PER_TASK), jobs)
+        results = _local(_tasks(config, store.done, SEEDS_PER_TASK), jobs)
     bar = None
     with contextlib.closing(results):
         first = next(results, None)  # the backend is up (or the work is done)

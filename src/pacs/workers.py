@@ -1,11 +1,12 @@
 """Local worker processes that die with their parent, stop at once and log through it.
 
-* :class:`WorkerPool` — a ``spawn`` process pool whose workers ask the kernel
-  to kill them when the parent dies (``prctl(PR_SET_PDEATHSIG)`` on Linux) and
-  watch the parent's pid as a portable fallback; once the workers are gone the
-  multiprocessing resource tracker sees its pipe close and exits too. Workers
-  ignore SIGINT and SIGHUP (the parent decides) and send their log records to
-  the parent, which hands them to its own loggers: ``pacs -v`` shows them.
+* :class:`WorkerPool` — ``spawn`` worker processes, one pipe each, whose
+  workers ask the kernel to kill them when the parent dies
+  (``prctl(PR_SET_PDEATHSIG)`` on Linux) and watch the parent's pid as a
+  portable fallback. The pool uses no semaphore, so no multiprocessing
+  resource tracker is started to outlive anyone. Workers ignore SIGINT and
+  SIGHUP (the parent decides) and send their log records to the parent, which
+  hands them to its own loggers at its levels: ``pacs -v`` shows them.
 * :func:`stop_on_signals` — SIGINT, SIGTERM and SIGHUP raise :class:`Stopped`
   in the main thread, so a run stops at once and can say so in one line.
 """
@@ -18,13 +19,14 @@ import logging
 import logging.handlers
 import multiprocessing as mp
 import os
-import queue
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ProcessPoolExecutor
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
 from typing import Any
 
 log = logging.getLogger(__name__)
@@ -92,88 +94,171 @@ def die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="pacs-parent-watchdog", daemon=True).start()
 
 
-def _init_worker(parent_pid: int, levels: dict[str, int], records: Any) -> None:
+class _Sender:
+    """Sends messages to the parent over the worker's pipe, one thread at a time."""
+
+    def __init__(self, conn: Connection) -> None:
+        self.conn = conn
+        self._lock = threading.Lock()
+
+    def send(self, kind: str, payload: Any) -> None:
+        with self._lock:
+            self.conn.send((kind, payload))
+
+    def put_nowait(self, record: logging.LogRecord) -> None:  # for QueueHandler
+        self.send("log", record)
+
+
+def _worker_main(conn: Connection, parent_pid: int, levels: dict[str, int]) -> None:
+    """A worker: run ``fn(*args)`` for each task received, streaming what it yields."""
     die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    out = _Sender(conn)
     root = logging.getLogger()
     for h in list(root.handlers):
         root.removeHandler(h)
-    root.addHandler(logging.handlers.QueueHandler(records))
+    root.addHandler(logging.handlers.QueueHandler(out))  # type: ignore[arg-type]
     for name, level in levels.items():
         logging.getLogger(name or None).setLevel(level)
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        fn, args = task
+        try:
+            for item in fn(*args):
+                out.send("item", item)
+        except Exception as exc:
+            out.send("error", f"{type(exc).__name__}: {exc}")
+        else:
+            out.send("done", None)
 
 
-class _LogRelay:
-    """A thread handing worker log records to the parent's loggers."""
+class WorkerDied(RuntimeError):
+    """A worker process ended while it had work (killed, out of memory, or failed)."""
 
-    def __init__(self, records: Any) -> None:
-        self.records = records
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="pacs-log-relay", daemon=True)
-        self._thread.start()
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                rec = self.records.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            except (OSError, EOFError, ValueError):
-                return
-            logging.getLogger(rec.name).handle(rec)
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=1.0)
+@dataclass(slots=True)
+class _Worker:
+    process: Any
+    conn: Connection
 
 
 class WorkerPool:
-    """``workers`` spawned processes for :meth:`submit` (use as a context manager).
+    """``workers`` spawned processes running tasks (use as a context manager).
 
-    Leaving the block normally waits for the workers; leaving it by an
-    exception (a signal, an error) kills them at once.
+    Unlike :class:`concurrent.futures.ProcessPoolExecutor`, it can be stopped
+    at once: leaving the block by an exception (a signal, an error) kills the
+    workers, and nothing (no manager thread, no queue feeder) is left to wait
+    for. Each worker streams what its task yields, so an interrupted run keeps
+    everything a worker finished.
+
+    Args:
+        workers: processes to start.
     """
 
     def __init__(self, workers: int) -> None:
         ctx = mp.get_context("spawn")
-        self._records = ctx.Queue()
-        levels = {
-            "": logging.getLogger().level,
-            "pacs": logging.getLogger("pacs").getEffectiveLevel(),
-        }
-        self._executor = ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=ctx,
-            initializer=_init_worker,
-            initargs=(os.getpid(), levels, self._records),
-        )
-        self._relay = _LogRelay(self._records)
-        self.workers = workers
-
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Future[Any]:
-        return self._executor.submit(fn, *args)
+        pacs_level = logging.getLogger("pacs").getEffectiveLevel()
+        levels = {"": logging.getLogger().level, "pacs": pacs_level}
+        self._workers: list[_Worker] = []
+        try:
+            for _ in range(workers):
+                mine, theirs = ctx.Pipe()
+                proc = ctx.Process(
+                    target=_worker_main, args=(theirs, os.getpid(), levels), daemon=True
+                )
+                proc.start()
+                theirs.close()
+                self._workers.append(_Worker(proc, mine))
+        except BaseException:
+            self.kill()
+            raise
 
     def __enter__(self) -> WorkerPool:
         return self
 
     def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
         if exc_type is None:
-            self._executor.shutdown(wait=True)
+            self.close()
         else:
             self.kill()
-        self._relay.close()
-        self._records.close()
-        self._records.cancel_join_thread()
+
+    def run(
+        self, fn: Callable[..., Iterable[Any]], tasks: Iterable[tuple[Any, ...]]
+    ) -> Iterator[Any]:
+        """Run ``fn(*task)`` for every task; yield the items as they come, from any worker.
+
+        Raises:
+            WorkerDied: a worker ended or its task raised (the message says which).
+        """
+        todo = deque(tasks)
+        idle = list(self._workers)
+        busy: dict[Connection, _Worker] = {}
+        while todo or busy:
+            while idle and todo:
+                w = idle.pop()
+                try:
+                    w.conn.send((fn, todo.popleft()))
+                except OSError:
+                    raise WorkerDied(
+                        f"a worker process died (exit status {w.process.exitcode})"
+                    ) from None
+                busy[w.conn] = w
+            sentinels = {w.process.sentinel: w for w in busy.values()}
+            for ready in wait([*busy, *sentinels]):
+                if ready in sentinels:
+                    w = sentinels[ready]
+                    yield from self._drain(w)
+                    raise WorkerDied(f"a worker process died (exit status {w.process.exitcode})")
+                if ready not in busy:
+                    continue
+                try:
+                    kind, payload = ready.recv()
+                except (EOFError, OSError):
+                    continue  # its sentinel tells why
+                if kind == "item":
+                    yield payload
+                elif kind == "log":
+                    logging.getLogger(payload.name).handle(payload)
+                elif kind == "done":
+                    idle.append(busy.pop(ready))
+                else:
+                    raise WorkerDied(f"a worker failed: {payload}")
+
+    def _drain(self, w: _Worker) -> Iterator[Any]:
+        """The items a dead worker sent before it died."""
+        while True:
+            try:
+                if not w.conn.poll():
+                    return
+                kind, payload = w.conn.recv()
+            except (EOFError, OSError):
+                return
+            if kind == "item":
+                yield payload
+
+    def close(self) -> None:
+        """Ask every worker to finish, wait for them (briefly), kill any left."""
+        for w in self._workers:
+            with contextlib.suppress(OSError):
+                w.conn.send(None)
+        deadline = time.monotonic() + 5.0
+        for w in self._workers:
+            w.process.join(timeout=max(0.0, deadline - time.monotonic()))
+        self.kill()
 
     def kill(self) -> None:
-        """Cancel what has not started and kill every worker now."""
-        self._executor.shutdown(wait=False, cancel_futures=True)
-        procs = list((getattr(self._executor, "_processes", None) or {}).values())
-        if hasattr(self._executor, "kill_workers"):  # Python 3.14
-            self._executor.kill_workers()
-        for p in procs:
-            with contextlib.suppress(OSError, AttributeError):
-                p.kill()
-        for p in procs:
-            p.join(timeout=1.0)
+        """Kill every worker now."""
+        for w in self._workers:
+            with contextlib.suppress(OSError, AttributeError, ValueError):
+                w.process.kill()
+        for w in self._workers:
+            with contextlib.suppress(OSError, AttributeError, ValueError):
+                w.process.join(timeout=1.0)
+                w.conn.close()
+        self._workers = []
