@@ -204,6 +204,28 @@ def _dask(tasks: list[Task], address: str, timeout: float) -> Generator[tuple[Tr
         raise ExperimentError(
             "--scheduler needs Dask distributed (pip install 'pacs[distributed]')"
         ) from None
+    with _quiet_dask():
+        yield from _dask_run(Client, dask_wait, tasks, address, timeout)
+
+
+@contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Silence Dask's own loggers (a lost scheduler logs tracebacks); we say it in one line."""
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]
+    loggers = [logging.getLogger(n) for n in ["distributed", *names]]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
+
+
+def _dask_run(
+    Client: Any, dask_wait: Any, tasks: list[Task], address: str, timeout: float
+) -> Generator[tuple[TrialKey, bytes]]:
     try:
         client = Client(address, timeout=timeout)
     except Exception as exc:  # Dask raises many kinds; all mean "unreachable"
@@ -231,13 +253,14 @@ def _dask(tasks: list[Task], address: str, timeout: float) -> Generator[tuple[Tr
                 ) from None
             except Exception as exc:  # the scheduler died, a task failed
                 raise ExperimentError(
-                    f"the Dask run failed ({type(exc).__name__}: {_first_line(exc)})"
+                    f"the Dask run at {address} failed ({type(exc).__name__}: "
+                    f"{_first_line(exc)}); the completed trials are kept, the same command resumes"
                 ) from None
             for chunk in chunks:
                 yield from chunk
     finally:
         with contextlib.suppress(Exception):
-            client.close(timeout=min(timeout, 2.0))
+            client.close(timeout=min(timeout, 0.5))
 
 
 def _first_line(exc: BaseException) -> str:

@@ -59,8 +59,9 @@ MAX_CONFIG_BYTES = 1 << 20
 #: Longest line of ``trials.jsonl`` parsed (bytes); a real record is under 1 kB.
 MAX_LINE_BYTES = 1 << 16
 #: Most trials (cells × trials per cell) in one experiment: its records are held in
-#: memory (about 6 kB per trial of four modes), so this bounds a run to about 6 GB.
-MAX_TRIALS = 1_000_000
+#: memory (measured: about 11 kB per trial of four modes), so a run's records stay
+#: under about 2.2 GB.
+MAX_TRIALS = 200_000
 #: Largest planning speed accepted (s/node); the paper's is 5e-4.
 MAX_NODE_TIME = 1.0
 PWA_KEYS = ("options_run", "resumed", "states_predicted")
