@@ -4,26 +4,33 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from pacs import load_scenario
 from pacs.cli import main
-from pacs.experiments import run_experiment
+from pacs.experiments import check_scheduler_address, run_experiment
 from pacs.experiments_store import (
     LOCK_FILE,
+    MAX_TRIALS,
     REJECTED_FILE,
+    ExperimentConfig,
     ExperimentError,
     Store,
     load_trials,
     make_config,
 )
+from pacs.world import ScenarioError
 
 SCEN = load_scenario("miura-shirai")
 
@@ -239,3 +246,86 @@ def test_read_only_finished_directory_is_summarised(tmp_path: Path, finished) ->
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1
         assert "trials differ" in proc.stderr
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+# -- fuzzing ---------------------------------------------------------------------------
+
+JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=6),
+    lambda inner: (
+        st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner, max_size=3)
+    ),
+    max_leaves=8,
+)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_fuzzed_appended_lines_never_replace_genuine_records(finished, data) -> None:
+    out, genuine = finished
+    lines = (out / "trials.jsonl").read_bytes().splitlines(keepends=True)
+    forged: list[bytes] = []
+    for _ in range(data.draw(st.integers(1, 4))):
+        rec = json.loads(data.draw(st.sampled_from(lines)))
+        kind = data.draw(st.sampled_from(["field", "drop", "value", "bytes"]))
+        if kind == "field":
+            rec[data.draw(st.sampled_from(sorted(rec)))] = data.draw(JSON)
+            forged.append(json.dumps(rec).encode() + b"\n")
+        elif kind == "drop":
+            rec.pop(data.draw(st.sampled_from(sorted(rec))))
+            forged.append(json.dumps(rec).encode() + b"\n")
+        elif kind == "value":
+            forged.append(json.dumps(data.draw(JSON)).encode() + b"\n")
+        else:
+            forged.append(data.draw(st.binary(max_size=80)).replace(b"\n", b"") + b"\n")
+    torn = data.draw(st.binary(max_size=40)).replace(b"\n", b"")
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "trials.jsonl"
+        path.write_bytes(b"".join([*lines, *forged]) + torn)
+        loaded = load_trials(path, cfg())
+    assert sorted(loaded.records, key=lambda r: (r["p0"], r["seed"], r["mode"])) == sorted(
+        genuine, key=lambda r: (r["p0"], r["seed"], r["mode"])
+    )
+    blank = sum(not line.strip() for line in forged)  # blank lines are skipped
+    assert sum(map(len, loaded.dropped.values())) == len(forged) - blank + bool(torn)
+
+
+@settings(max_examples=300, deadline=None)
+@given(text=st.one_of(st.text(max_size=200), JSON.map(json.dumps)))
+def test_fuzzed_config_json_is_a_config_or_one_error(text: str) -> None:
+    try:
+        config = ExperimentConfig.from_json(text)
+    except ExperimentError:
+        return
+    assert config.kind in ("table1", "sweep") and all(math.isfinite(p) for p in config.p0s)
+
+
+FLOATS = st.floats(allow_nan=True, allow_infinity=True) | st.integers(-10, 10**30).map(float)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    p0s=st.lists(FLOATS, max_size=4),
+    taus=st.lists(FLOATS, max_size=4),
+    trials=st.integers(-5, 10**20),
+    seed=st.integers(-5, 10**20),
+)
+def test_fuzzed_experiment_values_are_a_bounded_config_or_one_error(p0s, taus, trials, seed):
+    try:
+        config = make_config("sweep", SCEN, p0s, trials, seed, taus)
+    except (ExperimentError, ScenarioError) as exc:
+        assert "\n" not in str(exc)
+        return
+    assert config.total <= MAX_TRIALS
+    assert all(0 < p < 1 for p in config.p0s) and all(0 <= t <= 1 for t in config.node_times)
+
+
+@settings(max_examples=300, deadline=None)
+@given(address=st.text(max_size=40) | st.from_regex(r"(tcp|tls|http)://[a-z0-9.]{0,9}(:\d{0,6})?"))
+def test_fuzzed_scheduler_addresses_are_checked_in_one_line(address: str) -> None:
+    try:
+        check_scheduler_address(address)
+    except ExperimentError as exc:
+        assert "\n" not in str(exc)
+    else:
+        assert address.startswith(("tcp://", "tls://", "ws://", "wss://", "inproc://"))

@@ -235,8 +235,10 @@ def check_record(rec: object, cells: Collection[tuple[float, float]], seeds: ran
     seed = rec["seed"]
     if not (_is_int(seed) and seed in seeds):
         return "seed not one of the experiment's"
-    if rec["mode"] not in MODES or not isinstance(rec["route"], str):
-        return "bad mode or route"
+    if not (isinstance(rec["mode"], str) and rec["mode"] in MODES):
+        return "bad mode"
+    if not isinstance(rec["route"], str):
+        return "bad route"
     times = [rec[k] for k in (*_FLOAT_FIELDS, "stopped_planning_time")]
     if not all(_is_finite(t) and t >= 0 for t in times[1:]) or not _is_finite(rec["width"]):
         return "times not finite non-negative numbers"
