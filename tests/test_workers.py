@@ -8,13 +8,14 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from pacs import experiments, load_scenario
 from pacs.cli import main
-from pacs.experiments import ExperimentError, _pays_for_a_pool, run_experiment
+from pacs.experiments import ExperimentError, Measured, _pays_for_a_pool, run_experiment
 from pacs.experiments_store import load_trials, make_config
 
 SCEN = load_scenario("miura-shirai")
@@ -121,11 +122,15 @@ def test_worker_logs_reach_the_parent_at_its_level(tmp_path: Path, caplog) -> No
     assert not [r for r in caplog.records if r.process != os.getpid()]
 
 
-def test_pool_pays_only_for_enough_work() -> None:
-    assert _pays_for_a_pool(0.5, 100, 400, 2) == 0  # 2 s left: a pool costs more
-    assert _pays_for_a_pool(1.0, 10, 1000, 2) == 2  # 100 s left
-    assert _pays_for_a_pool(1.0, 10, 1000, 1) == 0  # one core
-    assert _pays_for_a_pool(1.0, 10, 1, 8) == 0  # one trial left
+def test_pool_pays_only_for_enough_work_and_idle_cores() -> None:
+    idle = Measured(wall=1.0, cpu=1.0, done=10, left=1000, cores=2, load=1.0)
+    assert _pays_for_a_pool(idle) == 2  # 100 s left on an idle machine
+    assert _pays_for_a_pool(replace(idle, left=40)) == 0  # 4 s left: a pool costs more
+    assert _pays_for_a_pool(replace(idle, cores=1)) == 0
+    assert _pays_for_a_pool(replace(idle, left=1)) == 0
+    assert _pays_for_a_pool(replace(idle, load=12.0)) == 0  # the machine is busy
+    assert _pays_for_a_pool(replace(idle, cpu=0.5)) == 0  # this process got half a core
+    assert _pays_for_a_pool(replace(idle, cores=8, load=4.0)) == 5  # 5 cores idle
 
 
 def test_default_jobs_runs_small_work_in_process(tmp_path: Path, monkeypatch) -> None:
@@ -143,6 +148,8 @@ def test_default_jobs_moves_large_work_to_a_pool(tmp_path: Path, monkeypatch) ->
     monkeypatch.setattr(experiments, "usable_cores", lambda: 2)
     monkeypatch.setattr(experiments, "MEASURE_WINDOW", 0.0)
     monkeypatch.setattr(experiments, "POOL_STARTUP", 0.0)  # any work pays for a pool
+    monkeypatch.setattr(experiments, "MIN_CPU_SHARE", 0.0)  # even on a busy machine
+    monkeypatch.setattr(experiments, "_load", lambda: 0.0)
     monkeypatch.setattr(experiments, "SEEDS_PER_TASK", 2)
     sizes: list[int] = []
     real = experiments.WorkerPool

@@ -75,9 +75,12 @@ PAPER_TABLE1: dict[float, tuple[float, float, float]] = {
 }
 #: Seeds per task (local workers stream each trial as it finishes; Dask returns a task).
 SEEDS_PER_TASK = 25
-#: Wall seconds a worker process takes to start (interpreter, imports, kernels): the
+#: CPU seconds a worker process takes to start (interpreter, imports, kernels): the
 #: automatic choice moves work to a pool only if that pays for it.
 POOL_STARTUP = 2.5
+#: Least share of a core this process must get for a pool to be worth it (below, the
+#: machine is saturated and more processes would only compete).
+MIN_CPU_SHARE = 0.8
 #: Wall seconds of in-process work measured before the automatic choice is made.
 MEASURE_WINDOW = 0.5
 #: Default wait (s) to reach a Dask scheduler and for it to have a worker.
@@ -142,29 +145,75 @@ def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Tas
     return tasks
 
 
-def _pays_for_a_pool(elapsed: float, done: int, left: int, cores: int) -> int:
-    """Workers worth starting for ``left`` trials after ``done`` took ``elapsed`` s (0: none)."""
-    workers = min(cores, left)
-    if workers < 2 or done == 0:
+def _cell_of(task: tuple[Any, ...]) -> tuple[float, float]:
+    return (task[1], task[2])
+
+
+@dataclass(frozen=True, slots=True)
+class Measured:
+    """The in-process work measured before choosing a pool.
+
+    Attributes:
+        wall: wall seconds spent.
+        cpu: CPU seconds this process got meanwhile.
+        done: trials finished.
+        left: trials left.
+        cores: usable cores.
+        load: the machine's 1-minute load average (this run included).
+    """
+
+    wall: float
+    cpu: float
+    done: int
+    left: int
+    cores: int
+    load: float
+
+
+def _pays_for_a_pool(m: Measured) -> int:
+    """Workers worth starting for the trials left (0: keep running in this process).
+
+    A pool costs :data:`POOL_STARTUP` CPU seconds per worker and pays only with
+    idle cores: none if this process got less than :data:`MIN_CPU_SHARE` of a
+    core, or if the load average leaves no core idle; otherwise the workers the
+    idle cores allow, if the measured work left outlasts their start.
+    """
+    if m.done == 0 or m.wall <= 0:
         return 0
-    remaining = elapsed / done * left
-    return workers if remaining > POOL_STARTUP * workers / (workers - 1) else 0
+    share = m.cpu / m.wall
+    idle = m.cores - max(0.0, m.load - 1.0)  # cores not used by others
+    workers = min(m.cores, m.left, int(idle + 0.5))
+    if workers < 2 or share < MIN_CPU_SHARE:
+        return 0
+    remaining = m.wall / m.done * m.left
+    startup = POOL_STARTUP / min(share, 1.0)
+    return workers if remaining > startup * workers / (workers - 1) else 0
+
+
+def _load() -> float:
+    try:
+        return os.getloadavg()[0]
+    except OSError:  # not available on this system
+        return 0.0
 
 
 def _local(tasks: list[Task], jobs: int | None) -> Generator[tuple[TrialKey, bytes]]:
     """Run ``tasks`` here or in a pool; ``jobs=None`` chooses by the measured work."""
     tasks = list(tasks)
     if jobs is None:
-        cores, t0, done = usable_cores(), time.perf_counter(), 0
+        cores, t0, c0, done = usable_cores(), time.perf_counter(), time.process_time(), 0
         left = sum(len(t[3]) for t in tasks)
         while tasks:
             task = tasks.pop(0)
             for trial in run_trials(*task):
                 yield trial
                 done, left = done + 1, left - 1
-            elapsed = time.perf_counter() - t0
-            if elapsed >= MEASURE_WINDOW and (jobs := _pays_for_a_pool(elapsed, done, left, cores)):
-                log.info("%d trials left at %.3g s each: %d workers", left, elapsed / done, jobs)
+            wall = time.perf_counter() - t0
+            if wall < MEASURE_WINDOW or cores < 2:
+                continue
+            m = Measured(wall, time.process_time() - c0, done, left, cores, _load())
+            if jobs := _pays_for_a_pool(m):
+                log.info("%d trials left at %.3g s each: %d workers", left, wall / done, jobs)
                 break
         if not tasks:
             return
@@ -174,7 +223,7 @@ def _local(tasks: list[Task], jobs: int | None) -> Generator[tuple[TrialKey, byt
         return
     with WorkerPool(min(jobs, len(tasks))) as pool:
         try:
-            yield from pool.run(run_trials, tasks)
+            yield from pool.run(run_trials, tasks, key=_cell_of)
         except WorkerDied as exc:
             raise ExperimentError(f"{exc}; the trials done are kept, rerun to resume") from None
 

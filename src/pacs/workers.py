@@ -23,8 +23,7 @@ import signal
 import sys
 import threading
 import time
-from collections import deque
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Hashable, Iterable, Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
@@ -138,6 +137,25 @@ def _worker_main(conn: Connection, parent_pid: int, levels: dict[str, int]) -> N
             out.send("done", None)
 
 
+def _pick(
+    todo: list[tuple[Any, ...]],
+    key: Callable[[tuple[Any, ...]], Hashable] | None,
+    mine: Hashable,
+    taken: set[Hashable],
+) -> int:
+    """Index of the task a free worker takes (see :meth:`WorkerPool.run`)."""
+    if key is None:
+        return 0
+    free = None
+    for i, task in enumerate(todo):
+        k = key(task)
+        if k == mine:
+            return i
+        if free is None and k not in taken:
+            free = i
+    return free if free is not None else 0
+
+
 class WorkerDied(RuntimeError):
     """A worker process ended while it had work (killed, out of memory, or failed)."""
 
@@ -189,21 +207,34 @@ class WorkerPool:
             self.kill()
 
     def run(
-        self, fn: Callable[..., Iterable[Any]], tasks: Iterable[tuple[Any, ...]]
+        self,
+        fn: Callable[..., Iterable[Any]],
+        tasks: Iterable[tuple[Any, ...]],
+        key: Callable[[tuple[Any, ...]], Hashable] | None = None,
     ) -> Iterator[Any]:
         """Run ``fn(*task)`` for every task; yield the items as they come, from any worker.
+
+        Args:
+            fn: a module-level function (sent by name) returning an iterable.
+            tasks: argument tuples.
+            key: tasks of one key share a worker's warm state: a worker takes the
+                next task of its last key, else of a key nobody works on, else any.
 
         Raises:
             WorkerDied: a worker ended or its task raised (the message says which).
         """
-        todo = deque(tasks)
+        todo = list(tasks)
         idle = list(self._workers)
         busy: dict[Connection, _Worker] = {}
+        last: dict[Connection, Hashable] = {}
         while todo or busy:
             while idle and todo:
                 w = idle.pop()
+                task = todo.pop(_pick(todo, key, last.get(w.conn), {last.get(c) for c in busy}))
+                if key is not None:
+                    last[w.conn] = key(task)
                 try:
-                    w.conn.send((fn, todo.popleft()))
+                    w.conn.send((fn, task))
                 except OSError:
                     raise WorkerDied(
                         f"a worker process died (exit status {w.process.exitcode})"
