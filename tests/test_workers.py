@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -15,8 +16,16 @@ import pytest
 
 from pacs import experiments, load_scenario
 from pacs.cli import main
-from pacs.experiments import ExperimentError, Measured, _pays_for_a_pool, run_experiment
+from pacs.experiments import (
+    ExperimentError,
+    Measured,
+    _pays_for_a_pool,
+    run_experiment,
+    run_trials,
+)
 from pacs.experiments_store import load_trials, make_config
+from pacs.sim import MODES
+from pacs.workers import WorkerPool
 
 SCEN = load_scenario("miura-shirai")
 BIG = ["table1", "--trials", "4000", "--p0", "0.3,0.5,0.7"]
@@ -193,3 +202,20 @@ def test_dask_scheduler_dying_mid_run_is_one_error_store_consistent(tmp_path: Pa
     assert "\n" not in str(info.value)
     loaded = load_trials(tmp_path / "trials.jsonl", cfg)
     assert not loaded.dirty and 5 <= len(loaded.records) // 4 < 300
+
+
+@pytest.mark.slow
+def test_killing_the_pool_returns_the_trials_sent_but_not_read() -> None:
+    cfg = small_config(40, (0.5,))
+    task = (cfg.scenario, cfg.node_times[0], 0.5, list(cfg.seeds()), cfg.clock)
+    with WorkerPool(1) as pool:
+        items = pool.run(run_trials, [task])
+        first = next(items)
+        time.sleep(1.0)  # the worker goes on sending into the pipe
+        rest = pool.kill()
+        items.close()
+    keys = [first[0], *(key for key, _ in rest)]
+    assert rest and len(set(keys)) == len(keys)
+    for _, block in rest:  # whole trials only
+        lines = block.decode().splitlines()
+        assert sorted(json.loads(x)["mode"] for x in lines) == sorted(MODES)

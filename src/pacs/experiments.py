@@ -224,8 +224,14 @@ def _local(tasks: list[Task], jobs: int | None) -> Generator[tuple[TrialKey, byt
     with WorkerPool(min(jobs, len(tasks))) as pool:
         try:
             yield from pool.run(run_trials, tasks, key=_cell_of)
+        except GeneratorExit:
+            raise  # the consumer stopped: it takes nothing more
         except WorkerDied as exc:
+            yield from pool.kill()
             raise ExperimentError(f"{exc}; the trials done are kept, rerun to resume") from None
+        except BaseException as exc:  # a signal (Stopped) or an error: keep what was sent
+            yield from pool.kill()
+            raise exc
 
 
 def check_scheduler_address(address: str) -> None:

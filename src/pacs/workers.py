@@ -33,7 +33,10 @@ log = logging.getLogger(__name__)
 #: How often a worker checks that its parent is alive (s), where prctl is missing.
 WATCHDOG_PERIOD = 0.5
 _PR_SET_PDEATHSIG = 1
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: Signals that stop a run (those this system has).
+STOP_SIGNALS = tuple(
+    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
 
 
 class Stopped(BaseException):
@@ -111,8 +114,9 @@ class _Sender:
 def _worker_main(conn: Connection, parent_pid: int, levels: dict[str, int]) -> None:
     """A worker: run ``fn(*args)`` for each task received, streaming what it yields."""
     die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
-    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    for sig in STOP_SIGNALS:  # the parent decides when to stop (it kills with SIGKILL)
+        if sig != signal.SIGTERM:
+            signal.signal(sig, signal.SIG_IGN)
     out = _Sender(conn)
     root = logging.getLogger()
     for h in list(root.handlers):
@@ -170,10 +174,11 @@ class WorkerPool:
     """``workers`` spawned processes running tasks (use as a context manager).
 
     Unlike :class:`concurrent.futures.ProcessPoolExecutor`, it can be stopped
-    at once: leaving the block by an exception (a signal, an error) kills the
+    at once: :meth:`kill` (or leaving the block by an exception) kills the
     workers, and nothing (no manager thread, no queue feeder) is left to wait
-    for. Each worker streams what its task yields, so an interrupted run keeps
-    everything a worker finished.
+    for. Each worker streams what its task yields, and :meth:`kill` returns
+    what was sent but not yet read, so a stopped run keeps everything a
+    worker finished.
 
     Args:
         workers: processes to start.
@@ -244,7 +249,6 @@ class WorkerPool:
             for ready in wait([*busy, *sentinels]):
                 if ready in sentinels:
                     w = sentinels[ready]
-                    yield from self._drain(w)
                     raise WorkerDied(f"a worker process died (exit status {w.process.exitcode})")
                 if ready not in busy:
                     continue
@@ -283,13 +287,16 @@ class WorkerPool:
             w.process.join(timeout=max(0.0, deadline - time.monotonic()))
         self.kill()
 
-    def kill(self) -> None:
-        """Kill every worker now."""
+    def kill(self) -> list[Any]:
+        """Kill every worker now; return the items they had sent but not yet read."""
         for w in self._workers:
             with contextlib.suppress(OSError, AttributeError, ValueError):
                 w.process.kill()
+        items: list[Any] = []
         for w in self._workers:
             with contextlib.suppress(OSError, AttributeError, ValueError):
                 w.process.join(timeout=1.0)
+                items.extend(self._drain(w))  # whole messages only: a torn one ends it
                 w.conn.close()
         self._workers = []
+        return items
