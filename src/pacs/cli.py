@@ -466,16 +466,21 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--jobs",
             type=int,
-            help="worker processes (default: in this process, moving to up to all cores "
-            "when the work left pays for starting them)",
+            help="worker processes (default: this process, moving to the idle cores "
+            "when the measured work left pays for starting them)",
         )
-        p.add_argument("--out", default=out, help="output directory (resumable)")
+        p.add_argument(
+            "--out",
+            default=out,
+            help="output directory (resumable; locked while a run writes it; a read-only "
+            "finished one is summarised without writing)",
+        )
         p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
         p.add_argument(
             "--scheduler-timeout",
             type=float,
             default=DASK_TIMEOUT,
-            help="seconds to wait to reach the Dask scheduler and for it to have a worker",
+            help="seconds (s) to wait to reach the Dask scheduler and for it to have a worker",
         )
         p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
         p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
