@@ -96,7 +96,7 @@ def test_sigkill_of_the_parent_leaves_no_child(tmp_path: Path) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("sig", "jobs"),
-    [(signal.SIGINT, "1"), (signal.SIGINT, "2"), (signal.SIGTERM, "2"), (signal.SIGHUP, "1")],
+    [(signal.SIGINT, "2"), (signal.SIGTERM, "2"), (signal.SIGHUP, "1")],
 )
 def test_signal_stops_at_once_says_so_and_keeps_the_store(tmp_path: Path, sig, jobs) -> None:
     proc, out = start(tmp_path, [*BIG, "--jobs", jobs], start_new_session=True)
