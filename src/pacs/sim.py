@@ -75,12 +75,19 @@ class MeasuredClock:
     Durations are wall-clock seconds × ``scale`` (``scale`` robot seconds pass
     per wall second in a time-scaled live run; 1 otherwise). ``τ`` for
     predictions is the observed time per node so far (a running estimate),
-    starting from the scenario's ``node_time``.
+    starting from the scenario's ``node_time``. ``timer`` is the wall clock
+    (s; a test passes a deterministic fake).
     """
 
-    def __init__(self, node_time: float, scale: float = 1.0) -> None:
+    def __init__(
+        self,
+        node_time: float,
+        scale: float = 1.0,
+        timer: Callable[[], float] = time.perf_counter,
+    ) -> None:
         self.node_time = node_time
         self.scale = scale
+        self.timer = timer
         self.seconds = 0.0
         self.nodes = 0
 
@@ -93,9 +100,9 @@ class MeasuredClock:
         return self.tau * nodes
 
     def run(self, work: Callable[[], int]) -> tuple[int, float]:
-        t0 = time.perf_counter()
+        t0 = self.timer()
         nodes = work()
-        dt = (time.perf_counter() - t0) * self.scale
+        dt = (self.timer() - t0) * self.scale
         self.seconds += dt
         self.nodes += nodes
         return nodes, dt
