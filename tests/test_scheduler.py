@@ -7,14 +7,26 @@ the scheduler needs nothing of the gate world.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from unittest import mock
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pacs.scheduler import Prediction, decide, knapsack, nearest_key, plan_while_acting
+import pacs.scheduler as scheduler
+from pacs.scheduler import (
+    BRUTE_FORCE_MAX,
+    FIT_TOL,
+    VALUE_TOL,
+    Prediction,
+    decide,
+    knapsack,
+    nearest_key,
+    plan_while_acting,
+)
 from pacs.sim import ModelledClock
 
 
@@ -99,6 +111,52 @@ def test_stop_case_and_sequential_rule() -> None:
     assert done.case == "done"
 
 
+def _decisions() -> dict[str, tuple[FakePlanner, dict]]:
+    two = [(0.0, 300.0), (100.0, 200.0)]  # D_a* = 100 towards (0, 300)
+    return {
+        "1": (fake(), {"awp": True, "t_exp": 10.0}),
+        "2a": (fake(fss_points=two, new_cost=90.0), {"awp": True, "t_exp": 25.0}),
+        "stop": (fake(new_cost=90.0), {"awp": False, "t_exp": 5.0}),
+        "2b": (fake(fss_points=two, new_cost=99.9), {"awp": True, "t_exp": 25.0}),
+    }
+
+
+@pytest.mark.parametrize("case", ["1", "2a", "stop", "2b"])
+def test_every_decision_reports_the_planner_and_its_motion(case: str) -> None:
+    p, kw = _decisions()[case]
+    d = decide(p, (0.0, 0.0), speed=5.0, r_min=100.0, **kw)
+    assert d.case == case
+    assert d.target == p.target and d.best_cost == p.cost and d.min_new_cost == p.new_cost
+    np.testing.assert_array_equal(d.fss, p.fss())
+    assert d.t_exp == kw["t_exp"] and d.d_all == 5.0 * kw["t_exp"]
+    assert d.d_a == pytest.approx(300.0 if case == "1" else 100.0 if kw["awp"] else 0.0)
+    want_speed = {"1": 5.0, "2a": d.d_a / d.t_exp, "stop": 0.0, "2b": 0.0}[case]
+    assert d.speed == pytest.approx(want_speed)
+    assert d.refines == (case != "2b")
+
+
+def test_done_decision_predicts_nothing_and_does_not_move() -> None:
+    p = fake(open_levels=[], cost=80.0, new_cost=70.0)
+    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, t_exp=3.0)
+    assert d.case == "done" and not d.refines
+    assert d.target == p.target and d.best_cost == 80.0 and d.min_new_cost == 70.0
+    assert (d.d_a, d.d_all, d.t_exp, d.speed) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_refining_is_worth_it_when_the_gain_equals_the_loss() -> None:
+    """Case 2a/stop holds when C_p*^new + loss ≤ C_fp*, equality included."""
+    p = fake(cost=100.0, new_cost=99.0)  # gain 1 s
+    d = decide(p, (0.0, 0.0), awp=False, speed=4.0, r_min=100.0, t_exp=1.0)  # loss 1 s
+    assert d.case == "stop"
+
+
+def test_any_consistent_motion_is_case_2a_not_stop() -> None:
+    """Only D_a* = 0 is 'stop'; a consistent segment of half a centimetre is Case 2a."""
+    p = fake(fss_points=[(0.0, 0.5)], target=(0.0, 0.5), new_cost=90.0)
+    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, t_exp=1.0)
+    assert d.case == "2a" and d.d_a == 0.5 and d.speed == 0.5
+
+
 def _brute(values, times, nodes, keys, cap):
     best = None
     n = len(values)
@@ -142,18 +200,84 @@ def test_knapsack_ties_prefer_fewer_nodes_then_smaller_keys() -> None:
     assert knapsack([1.0, 1.0], [1.0, 1.0], [5, 5], [7, 3], 1.0) == [1]
 
 
-def test_knapsack_dynamic_programme_for_many_options() -> None:
+def _exact_optimum(values, times, nodes, cap) -> tuple[float, int]:
+    """Best value and, among the subsets within VALUE_TOL of it, fewest nodes (vectorised)."""
+    n = len(values)
+    v, t, w = np.asarray(values), np.asarray(times), np.asarray(nodes)
+    best_v, best_n = -np.inf, 0
+    chunk = 1 << 16
+    for start in range(0, 1 << n, chunk):
+        masks = np.arange(start, min(start + chunk, 1 << n), dtype=np.int64)
+        bits = ((masks[:, None] >> np.arange(n)) & 1).astype(float)
+        ok = bits @ t <= cap + FIT_TOL
+        val, cnt = (bits @ v)[ok], (bits @ w)[ok]
+        top = val.max()
+        if top > best_v + VALUE_TOL:
+            best_v, best_n = top, int(cnt[val >= top - VALUE_TOL].min())
+        elif top >= best_v - VALUE_TOL:
+            best_n = min(best_n, int(cnt[val >= top - VALUE_TOL].min()))
+    return float(best_v), best_n
+
+
+def test_knapsack_dynamic_programme_is_optimal_beyond_brute_force() -> None:
+    n = BRUTE_FORCE_MAX + 1  # the dynamic programme's path
     rng = np.random.default_rng(1)
-    nodes = rng.integers(1, 40, 24).tolist()
-    tau = 0.001
-    times = [tau * n for n in nodes]
-    values = [float(p) * t for p, t in zip(rng.uniform(0, 1, 24), times, strict=True)]
+    nodes = rng.integers(1, 40, n).tolist()
+    tau = 2.0**-10
+    times = [tau * k for k in nodes]
+    values = [float(p) * t for p, t in zip(rng.uniform(0, 1, n), times, strict=True)]
     cap = tau * 150
-    got = knapsack(values, times, nodes, list(range(24)), cap)
-    assert sum(times[i] for i in got) <= cap + 1e-12
-    # Compare with the brute-force path on the first 16 options only.
-    sub = knapsack(values[:16], times[:16], nodes[:16], list(range(16)), cap)
-    assert sum(values[i] for i in got) >= sum(values[i] for i in sub) - 1e-12
+    got = knapsack(values, times, nodes, list(range(n)), cap)
+    assert sum(times[i] for i in got) <= cap + FIT_TOL
+    best_v, best_n = _exact_optimum(values, times, nodes, cap)
+    assert sum(values[i] for i in got) == pytest.approx(best_v, abs=1e-12)
+    assert sum(nodes[i] for i in got) == best_n
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(0.01, 1.0), st.integers(1, 60)), min_size=1, max_size=8),
+    st.integers(0, 300),
+    st.sampled_from([2.0**-6, 0.01, 0.0]),
+)
+def test_knapsack_dynamic_programme_is_optimal_on_small_instances(items, cap_nodes, tau) -> None:
+    """The DP alone (brute force switched off) against brute force, τ = 0 included."""
+    probs = [p for p, _ in items]
+    nodes = [n for _, n in items]
+    times = [tau * n for n in nodes]
+    values = [p * t for p, t in zip(probs, times, strict=True)] if tau else probs
+    keys = list(range(len(items)))
+    cap = (tau or 0.01) * cap_nodes
+    with mock.patch.object(scheduler, "BRUTE_FORCE_MAX", 0):
+        got = knapsack(values, times, nodes, keys, cap)
+    want = _brute(values, times, nodes, keys, cap)
+    assert len(set(got)) == len(got) and all(0 <= i < len(items) for i in got)
+    assert sum(times[i] for i in got) <= cap + FIT_TOL
+    assert sum(values[i] for i in got) == pytest.approx(want[0], abs=1e-12)
+    assert sum(nodes[i] for i in got) == want[1][1]
+
+
+def test_knapsack_is_exact_up_to_the_brute_force_limit() -> None:
+    """Up to BRUTE_FORCE_MAX options the optimum holds even if times are not ∝ nodes."""
+    n = BRUTE_FORCE_MAX
+    # One long option worth everything, n − 1 short ones worth little; one node each.
+    times = [10.0] + [0.1] * (n - 1)
+    values = [10.0] + [0.05] * (n - 1)
+    got = knapsack(values, times, [1] * n, list(range(n)), 10.0)
+    assert got == [0]
+
+
+def test_knapsack_tolerances_are_inclusive() -> None:
+    # Work that exceeds the capacity by exactly FIT_TOL still fits (SPEC §7: τN ≤ rem + 1e-12).
+    assert knapsack([1.0], [1.0 + FIT_TOL], [1], [0], 1.0) == [0]
+    # Values exactly VALUE_TOL apart tie, and the tie goes to fewer nodes.
+    assert knapsack([1.0, 1.0 - VALUE_TOL], [1.0, 1.0], [9, 3], [0, 1], 1.0) == [1]
+
+
+def test_knapsack_ties_compare_the_sorted_keys_of_every_option() -> None:
+    # Three equal singletons: the smallest key wins, wherever it sits.
+    assert knapsack([1.0] * 3, [1.0] * 3, [5] * 3, [9, 7, 3], 1.0) == [2]
+    assert knapsack([1.0] * 3, [1.0] * 3, [5] * 3, [9, 3, 7], 1.0) == [1]
 
 
 def test_pwa_generates_by_probability_and_respects_budget() -> None:
@@ -185,3 +309,99 @@ def test_nearest_key() -> None:
     assert nearest_key(0, [1, 2, 3]) == 1
     assert nearest_key(2, [1, 3]) == 1
     assert nearest_key(2, []) is None
+
+
+@dataclass
+class OverrunClock:
+    """Predicts ``τ·nodes``; the work takes ``factor`` times as long (a slow measured run)."""
+
+    tau: float
+    factor: float = 1.0
+
+    def predict(self, nodes: int) -> float:
+        return self.tau * nodes
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        nodes = work()
+        return nodes, self.tau * nodes * self.factor
+
+
+def _maker(**kw) -> Callable[[object], FakePlanner]:
+    def make(state) -> FakePlanner:
+        return fake(**kw[state]) if state in kw else fake(init_nodes=0)
+
+    return make
+
+
+def test_pwa_stops_generating_at_the_first_state_that_does_not_fit() -> None:
+    """SPEC §7.1: stop at the first predicted state that does not fit; never skip it."""
+    preds = [Prediction(0, 0.6, "big"), Prediction(1, 0.4, "small")]
+    make = _maker(big={"init_nodes": 300}, small={"init_nodes": 50})
+    res = plan_while_acting(preds, make, (0.0, 0.0), budget=2.0, clock=OverrunClock(0.01))
+    assert res.steps == [] and res.planners == {} and res.time_used == 0.0
+    assert res.states_predicted == 2
+
+
+def test_pwa_runs_the_knapsack_choice_when_the_options_do_not_all_fit() -> None:
+    """SPEC §7.2: all options run only if their total fits; else the knapsack's subset."""
+    preds = [Prediction(0, 0.3, "a"), Prediction(1, 0.7, "b")]
+    levels = {"init_nodes": 0, "open_levels": [100]}  # one 1 s iteration each
+    make = _maker(a=levels, b=levels)
+    # 2 s of options, 1.5 s left (they would fit in 1.5× the time left): only one runs.
+    res = plan_while_acting(preds, make, (0.0, 0.0), budget=1.5, clock=OverrunClock(0.01))
+    run = [(s.key, s.level) for s in res.steps if s.level > 0]
+    assert run == [(1, 1)], "the most valuable option, alone"
+    assert res.time_used <= 1.5 + FIT_TOL
+    # With 2 s left they all fit and all run.
+    res = plan_while_acting(preds, make, (0.0, 0.0), budget=2.0, clock=OverrunClock(0.01))
+    assert sorted((s.key, s.level) for s in res.steps if s.level > 0) == [(0, 1), (1, 1)]
+
+
+def test_pwa_work_that_fits_to_the_slack_is_run() -> None:
+    """Generation and options fit when their time is ≤ the time left + FIT_TOL, exactly."""
+    tau = 1.0 + FIT_TOL  # one node takes exactly 1 s + FIT_TOL; budget 1 s
+    preds = [Prediction(0, 1.0, "a")]
+    res = plan_while_acting(
+        preds, _maker(a={"init_nodes": 1}), (0.0, 0.0), budget=1.0, clock=OverrunClock(tau)
+    )
+    assert [(s.key, s.level) for s in res.steps] == [(0, 0)]
+    res = plan_while_acting(
+        preds,
+        _maker(a={"init_nodes": 0, "open_levels": [1]}),
+        (0.0, 0.0),
+        budget=1.0,
+        clock=OverrunClock(tau),
+    )
+    assert [(s.key, s.level) for s in res.steps] == [(0, 0), (0, 1)]
+
+
+def test_pwa_runs_every_option_when_they_fit_together_even_one_worth_nothing() -> None:
+    """'If the rest fit together, run them all' — also at the slack's edge."""
+    preds = [Prediction(0, 0.5, "a"), Prediction(1, 1e-13, "b")]
+    levels = {"init_nodes": 0, "open_levels": [1]}
+    budget = 1.0 - FIT_TOL  # the two 0.5 s options fit exactly to the slack
+    res = plan_while_acting(
+        preds, _maker(a=levels, b=levels), (0.0, 0.0), budget=budget, clock=OverrunClock(0.5)
+    )
+    assert sorted(s.key for s in res.steps if s.level > 0) == [0, 1]
+
+
+def test_pwa_probabilities_equal_to_12_decimals_tie_and_go_by_key() -> None:
+    preds = [Prediction(0, 0.3, "a"), Prediction(1, 0.3 + 4e-13, "b")]
+    levels = {"init_nodes": 1, "open_levels": [1]}
+    res = plan_while_acting(
+        preds, _maker(a=levels, b=levels), (0.0, 0.0), budget=10.0, clock=OverrunClock(0.01)
+    )
+    assert [(s.key, s.level) for s in res.steps] == [(0, 0), (1, 0), (0, 1), (1, 1)]
+
+
+def test_pwa_accounts_for_every_second_of_an_overrun() -> None:
+    """A measured run slower than predicted: nothing more is started, all time is counted."""
+    preds = [Prediction(0, 0.6, "a"), Prediction(1, 0.4, "b")]
+    levels = {"init_nodes": 10, "open_levels": [100, 100]}
+    clock = OverrunClock(0.01, factor=3.0)  # generation 0.3 s, each iteration 3 s
+    res = plan_while_acting(preds, _maker(a=levels, b=levels), (0.0, 0.0), budget=2.0, clock=clock)
+    assert res.time_used == pytest.approx(sum(s.duration for s in res.steps))
+    assert res.time_used > 2.0
+    # Both 1 s options fit the 1.4 s left only one at a time: one ran, then nothing more.
+    assert [(s.key, s.level) for s in res.steps] == [(0, 0), (1, 0), (0, 1)]

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Mutation testing of the scheduler, consistency, sensing and the planner's
+# pruning and cost code (docs/testing.md). Needs the `mutation` extra:
+#   .venv/bin/pip install -e '.[mutation]'
+#   bash tests/mutation.sh            # or: bash tests/mutation.sh --max-children 1
+# Mutants and results live in mutants/ (git-ignored); `.venv/bin/mutmut results`
+# lists the survivors, `.venv/bin/mutmut show NAME` shows one.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+planner=()
+for f in prune costs new_costs min_new_cost _rest improvements _gains best_index best_cost _changed; do
+    planner+=("pacs.planner.x?Planner?${f}__mutmut_*")
+done
+planner+=("pacs.planner.x?SearchSpace?tentative__mutmut_*")
+exec .venv/bin/mutmut run --max-children 2 "$@" \
+    "pacs.scheduler.*" "pacs.consistency.*" "pacs.sensing.*" "${planner[@]}"
