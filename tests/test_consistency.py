@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from pacs.consistency import along, consistent_distance, is_consistent, subgoal_bounds
@@ -35,18 +35,28 @@ def test_behind_or_at_target_gives_zero() -> None:
 @settings(max_examples=300)
 @given(points, points, st.lists(points, min_size=0, max_size=6), st.floats(0.0, 200.0))
 def test_closed_form_matches_criterion(x, y, others, r_min) -> None:
-    if math.dist(x, y) < 1.0:
-        return
+    length = math.dist(x, y)
+    assume(length >= 1.0)
     fss = np.array([y, *others])
     d_a = consistent_distance(x, y, fss, r_min)
-    length = math.dist(x, y)
     u = ((y[0] - x[0]) / length, (y[1] - x[1]) / length)
     assert 0.0 <= d_a <= length + 1e-9
-    # Every point of the segment [x, z(D_a*)] satisfies the criterion (the
-    # square root amplifies rounding near a subgoal: tolerance 1e-4 cm) ...
-    for s in np.linspace(0.0, d_a, 7):
-        if s > 0:
-            assert is_consistent(along(x, y, s), u, fss, r_min, tol=1e-4)
-    # ... and just beyond it (when not capped by the target) it fails.
-    if 1e-6 < d_a < length - 1e-3:
-        assert not is_consistent(along(x, y, d_a + 1e-3), u, fss, r_min, tol=0.0)
+    # Every point of the segment (x, z(D_a*)] satisfies the criterion (the
+    # square root amplifies rounding near a subgoal: tolerance 1e-4 cm).
+    # (Nothing to check when D_a* = 0: the robot may not move.)
+    samples = np.linspace(0.0, d_a, 7)
+    for s in samples[samples > 0]:
+        assert is_consistent(along(x, y, s), u, fss, r_min, tol=1e-4)
+
+
+@settings(max_examples=200)
+@given(points, points, st.lists(points, min_size=1, max_size=6), st.floats(0.0, 200.0))
+def test_just_beyond_the_consistent_segment_the_criterion_fails(x, y, others, r_min) -> None:
+    """When D_a* is bounded by the FSS (not by the target), it is the largest such s."""
+    length = math.dist(x, y)
+    assume(length >= 1.0)
+    fss = np.array([y, *others])
+    d_a = consistent_distance(x, y, fss, r_min)
+    assume(1e-6 < d_a < length - 1e-3)
+    u = ((y[0] - x[0]) / length, (y[1] - x[1]) / length)
+    assert not is_consistent(along(x, y, d_a + 1e-3), u, fss, r_min, tol=0.0)

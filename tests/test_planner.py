@@ -247,3 +247,46 @@ def test_compiled_kernel_matches_numpy(p0: float) -> None:
             np.testing.assert_allclose(getattr(rf, name), getattr(rs, name), rtol=0, atol=1e-11)
         assert pf.iterate() == ps.iterate()
     np.testing.assert_allclose(pf.costs(scen.start), ps.costs(scen.start), rtol=0, atol=1e-10)
+
+
+class _ScriptedCosts(Planner):
+    """A real planner whose candidate costs ``C_p`` and improvements ``ΔC_p`` are set."""
+
+    def script(self, costs: list[float], deltas: list[float]) -> None:
+        self.scripted = (np.array(costs), np.array(deltas))
+
+    def costs(self, x):
+        return self.scripted[0]
+
+    def improvements(self):
+        return self.scripted[1]
+
+
+def test_pruning_removes_only_candidates_that_cannot_beat_the_best(small) -> None:
+    """SPEC §5: remove p iff C_p − ΔC_p > C_fp*; a tie with the best cost stays."""
+    p = _ScriptedCosts(
+        SearchSpace(small), small.start, Belief(*small.prior()), make_estimator("optimistic")
+    )
+    p.generate()
+    n = len(p.c_active)
+    assert n >= 6
+    costs = [10.5, 10.0, 10.0, 12.0, 12.0, 11.0] + [20.0] * (n - 6)
+    deltas = [0.0, 0.0, 0.0, 2.0, 1.5, 0.0] + [0.0] * (n - 6)
+    p.script(costs, deltas)
+    assert p.best_index(small.start) == 1  # the first of the tied best
+    removed = p.prune(small.start)
+    # Kept: fp* (1), its tie (2), and 3, whose C^new = 12 − 2 equals C_fp*.
+    assert p.c_active.tolist() == [False, True, True, True, False, False] + [False] * (n - 6)
+    assert removed == n - 3
+
+
+def test_pruning_never_removes_the_best_plan_even_if_its_new_cost_is_higher(small) -> None:
+    p = _ScriptedCosts(
+        SearchSpace(small), small.start, Belief(*small.prior()), make_estimator("optimistic")
+    )
+    p.generate()
+    n = len(p.c_active)
+    # Whatever the estimator says (here ΔC < 0 for fp* alone, so C_fp*^new > C_fp*).
+    p.script([5.0] + [9.0] * (n - 1), [-1.0] + [0.0] * (n - 1))
+    p.prune(small.start)
+    assert p.c_active.tolist() == [True] + [False] * (n - 1)

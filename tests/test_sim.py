@@ -92,16 +92,21 @@ def test_same_seed_same_trace_byte_for_byte() -> None:
         assert a.summary() == b.summary()
 
 
+def _first_draws(d: GateDomain, t) -> float:
+    """``2u₁ − 1`` of the first observation: ``(M − W)/e(y₁)`` (SPEC §9)."""
+    first = next(e for e in t.events if e["event"] == "observe")
+    e = d.space.error_at(tuple(first["position"]))
+    assert e > 0, "the first observation is not at the gate point"
+    return (first["measurement"] - t.width) / e
+
+
 def test_common_random_numbers_across_modes() -> None:
+    """The same seed gives the same width and the same u₁, wherever each mode observes."""
     d = domain(0.5)
     trials = [run_trial(d, m, 11) for m in MODES]
     assert len({t.width for t in trials}) == 1
-    seq = trials[0]
-    for t in trials:
-        if t.observations[:1] == seq.observations[:1]:
-            first = next(e for e in t.events if e["event"] == "observe")
-            first_seq = next(e for e in seq.events if e["event"] == "observe")
-            assert first["measurement"] == first_seq["measurement"]
+    draws = [_first_draws(d, t) for t in trials]
+    assert draws == pytest.approx([draws[0]] * len(draws), abs=1e-9)
 
 
 def test_fixed_width_replaces_the_draw() -> None:
@@ -110,15 +115,10 @@ def test_fixed_width_replaces_the_draw() -> None:
     narrow = run_trial(d, "both", 3, width=30.0)
     assert wide.width == 90.0 and wide.route == "gate"
     assert narrow.route == "detour"
-    # The draw is made and replaced: the first observation's error term is unchanged.
+    # The draw is made and replaced: the first observation's u₁ is unchanged.
     drawn = run_trial(d, "both", 3)
-    u_wide = wide.events[[e["event"] for e in wide.events].index("observe")]["measurement"] - 90.0
-    u_drawn = (
-        drawn.events[[e["event"] for e in drawn.events].index("observe")]["measurement"]
-        - drawn.width
-    )
-    if wide.observations[0] == drawn.observations[0]:
-        assert u_wide == pytest.approx(u_drawn, abs=1e-9)
+    assert _first_draws(d, wide) == pytest.approx(_first_draws(d, drawn), abs=1e-9)
+    assert _first_draws(d, narrow) == pytest.approx(_first_draws(d, drawn), abs=1e-9)
 
 
 def test_awp_moves_while_planning_and_hides_time() -> None:
@@ -131,14 +131,15 @@ def test_awp_moves_while_planning_and_hides_time() -> None:
 
 
 def test_pwa_plans_ahead_and_resumes() -> None:
+    """Each episode starts with an initial FSS computation unless PWA prepared it."""
     d = domain(0.5)
     resumed = 0
     for seed in range(1, 30):
         t = run_trial(d, "pwa", seed)
         resumed += t.pwa["resumed"]
-        if len(t.observations) > 1 and t.pwa["resumed"]:
-            plans0 = [e for e in t.events if e["event"] == "plan" and e["case"] == "initial"]
-            assert len(plans0) == len(t.observations) - t.pwa["resumed"]
+        plans0 = [e for e in t.events if e["event"] == "plan" and e["case"] == "initial"]
+        undecided = [e for e in t.events if e["event"] == "observe" and e["outcome"] == "undecided"]
+        assert len(plans0) == 1 + len(undecided) - t.pwa["resumed"]
     assert resumed > 0
 
 
