@@ -60,3 +60,20 @@ def test_just_beyond_the_consistent_segment_the_criterion_fails(x, y, others, r_
     assume(1e-6 < d_a < length - 1e-3)
     u = ((y[0] - x[0]) / length, (y[1] - x[1]) / length)
     assert not is_consistent(along(x, y, d_a + 1e-3), u, fss, r_min, tol=0.0)
+
+
+def test_no_subgoal_to_keep_consistent_with_allows_reaching_the_target() -> None:
+    assert consistent_distance((0, 0), (0, 100), np.zeros((0, 2)), 100.0) == 100.0
+
+
+def test_along_moves_s_centimetres_towards_the_target() -> None:
+    assert along((0.0, 0.0), (0.0, 1.0), 0.5) == (0.0, 0.5)  # a unit-length segment
+    assert along((0.0, 0.0), (0.0, 10.0), 1.0) == (0.0, 1.0)  # one centimetre
+    assert along((3.0, 4.0), (3.0, 4.0), 5.0) == (3.0, 4.0)  # at the target: stay
+    assert along((3.0, 4.0), (6.0, 8.0), 0.0) == (3.0, 4.0)
+
+
+def test_a_subgoal_exactly_level_with_the_robot_is_still_ahead() -> None:
+    """α ≥ 0 (equality included) with no tolerance; half a centimetre behind is not."""
+    assert is_consistent((0.0, 0.0), (0.0, 1.0), [(0.0, 0.0)], 100.0, tol=0.0)
+    assert not is_consistent((0.0, 0.5), (0.0, 1.0), [(0.0, 0.0)], 100.0)  # default tol

@@ -83,6 +83,9 @@ def test_observation_at_gate_decides() -> None:
     assert out.p_pass == pytest.approx(0.6)
     assert out.p_impassable == pytest.approx(0.4)
     assert len(out.p_bins) == 0 and out.count == 2
+    # No undecided outcome, in the same shapes and types as any other observation's.
+    assert out.beliefs.shape == (0, 2) and out.bins.shape == (0,)
+    assert out.bins.dtype == outcomes(Belief(44.0, 84.0), 10.0, W_R, 5.0).bins.dtype
 
 
 def test_classify_and_posterior() -> None:
@@ -102,6 +105,25 @@ def test_classify_and_posterior() -> None:
 def test_p_pass() -> None:
     assert Belief(44.0, 84.0).p_pass(W_R) == pytest.approx(0.6)
     assert math.isclose(Belief(50.0, 70.0).p_pass(W_R), 0.5)
+    # A probability, also for a decided belief (b − w_r > b − a).
+    assert Belief(65.0, 70.0).p_pass(W_R) == 1.0
+    # Degenerate beliefs: the width is known; passable iff W > w_r (strictly).
+    assert Belief(65.0, 65.0).p_pass(W_R) == 1.0
+    assert Belief(55.0, 55.0).p_pass(W_R) == 0.0
+    assert Belief(W_R, W_R).p_pass(W_R) == 0.0
+
+
+def test_status_boundaries_are_inclusive() -> None:
+    """Passable if a ≥ w_r, impassable if b ≤ w_r (SPEC §3), equality included."""
+    assert Belief(W_R, 70.0).status(W_R) is Status.PASSABLE
+    assert Belief(50.0, W_R).status(W_R) is Status.IMPASSABLE
+    assert Belief(50.0, 70.0).status(W_R) is Status.UNDECIDED
+
+
+def test_only_an_exact_observation_is_decided_by_the_width_itself() -> None:
+    # e = 0.5 cm is small but not zero: a measurement inside (w_r − e, w_r + e) is undecided.
+    assert classify(W_R + 0.2, 0.5, W_R) is Status.UNDECIDED
+    assert classify(W_R - 0.2, 0.5, W_R) is Status.UNDECIDED
 
 
 @settings(max_examples=50)
