@@ -139,7 +139,7 @@ def test_exhaustive_never_prunes(small) -> None:
     p.generate()
     n = p.n_candidates
     for _ in range(4):
-        p.prune(small.start)
+        assert p.prune(small.start) == 0, "nothing removed, and it says so"
         assert p.n_candidates == n
         p.iterate()
 
@@ -290,3 +290,12 @@ def test_pruning_never_removes_the_best_plan_even_if_its_new_cost_is_higher(smal
     p.script([5.0] + [9.0] * (n - 1), [-1.0] + [0.0] * (n - 1))
     p.prune(small.start)
     assert p.c_active.tolist() == [True] + [False] * (n - 1)
+
+
+def test_tentative_cost_is_the_spec_formula(base) -> None:
+    """T(z, [a, b]) = |zG|/v + t_obs + P_pass·|GD|/v + (1 − P_pass)·(|GE| + L)/v."""
+    space, ref = SearchSpace(base), RefWorld(base)
+    for i in range(0, space.n_points, 11):
+        z = space.point(i)
+        for a, b in [(44.0, 84.0), (55.0, 61.0), (59.0, 90.0)]:
+            assert space.tentative(i, a, b) == pytest.approx(ref.tentative(z, a, b), abs=1e-9)
