@@ -68,7 +68,8 @@ def test_costs_from_another_robot_position(small) -> None:
     r.generate()
     p.iterate()
     r.iterate()
-    for x in [(10.0, 40.0), (-30.0, 120.0)]:
+    # Consecutive positions share a coordinate: costs follow the robot, not a stale cache.
+    for x in [(10.0, 40.0), (-30.0, 40.0), (-30.0, 120.0), (10.0, 40.0)]:
         got = p.costs(x)
         want = [r.cost(c, x) for c in r.cands]
         np.testing.assert_allclose(got, want, atol=1e-9)
