@@ -10,9 +10,10 @@ Three settings, each stored as one gzipped JSON-lines file in ``tests/golden/``
   plus ``pacs plan --json`` per estimator;
 - ``pressure``: planning under time pressure (granularity 2.5, τ = 2·10⁻³
   s/node, p0 = 0.3) for :data:`PRESSURE_SEEDS` × the four modes × the
-  ``optimistic`` and ``learned`` estimators — the setting where planning while
-  acting runs short of time, the knapsack chooses a strict subset and Cases 2a,
-  2b and stop occur (``tests/test_golden.py`` asserts that it still does);
+  estimators of :data:`PRESSURE_VARIANTS` — the setting where planning while
+  acting runs short of time; with ``optimistic`` the knapsack chooses a strict
+  subset in every seed and Cases 2a, 2b and stop occur (``tests/test_golden.py``
+  asserts that it still does);
 - ``fakeclock``: the measured clock's code path driven by a deterministic fake
   wall clock (:class:`FakeTimer`) in the time-pressure setting.
 
@@ -46,16 +47,18 @@ GOLDEN_DIR = Path(__file__).with_name("golden")
 DEFAULT_SEEDS = (1, 2, 3, 4, 5)
 DEFAULT_P0 = (0.1, 0.4, 0.7)
 PRESSURE_SEEDS = (1, 2, 3, 4, 5, 6)
-PRESSURE_ESTIMATORS = ("optimistic", "learned")
+#: (estimator, τ in s/node); the exhaustive one at τ = 10⁻³ is where running every
+#: option whenever they fit in 1.5× the time left would change the traces.
+PRESSURE_VARIANTS = (("optimistic", 2e-3), ("learned", 2e-3), ("exhaustive", 1e-3))
 FAKECLOCK_SEEDS = (1, 2)
 PLAN_ITERATIONS = 3
 
 
-def pressure_scenario(improvement: str) -> Scenario:
+def pressure_scenario(improvement: str, node_time: float = 2e-3) -> Scenario:
     """Granularity 2.5, τ = 2·10⁻³ s/node, p0 = 0.3: planning runs short of time."""
     return load_scenario().replace(
         gate_width={"p0": 0.3},
-        planner={"granularity": 2.5, "node_time": 2e-3, "improvement": improvement},
+        planner={"granularity": 2.5, "node_time": node_time, "improvement": improvement},
     )
 
 
@@ -119,7 +122,6 @@ class Coverage:
     knapsack_calls: int = 0
     strict_subsets: int = 0
     seeds_with_strict_subset: set[int] = field(default_factory=set)
-    pwa_generation_cut: int = 0  # predicted states not generated for lack of time
 
     def add(self, trial: Trial, spy: KnapsackSpy) -> None:
         for k, n in trial.cases.items():
@@ -129,12 +131,6 @@ class Coverage:
         self.strict_subsets += strict
         if strict:
             self.seeds_with_strict_subset.add(trial.seed)
-        generated = sum(
-            1
-            for e in trial.events
-            if e["event"] == "plan" and e["case"] == "pwa" and not e["iteration"]
-        )
-        self.pwa_generation_cut += trial.pwa["states_predicted"] - generated
 
 
 def default_runs() -> Iterator[tuple[str, str]]:
@@ -168,16 +164,16 @@ def plan_text(improvement: str) -> str:
 
 
 def pressure_runs(coverage: Coverage | None = None) -> Iterator[tuple[str, str]]:
-    for est in PRESSURE_ESTIMATORS:
-        d = GateDomain(pressure_scenario(est))
+    for est, node_time in PRESSURE_VARIANTS:
+        d = GateDomain(pressure_scenario(est, node_time))
         for seed in PRESSURE_SEEDS:
             for mode in MODES:
                 spy = KnapsackSpy()
                 with patched(scheduler, "knapsack", spy):
                     trial = run_trial(d, mode, seed)
-                if coverage is not None and est == "optimistic":
+                if coverage is not None and (est, node_time) == PRESSURE_VARIANTS[0]:
                     coverage.add(trial, spy)
-                yield f"run {est} {mode} seed={seed}", trial_text(trial)
+                yield f"run {est} tau={node_time:g} {mode} seed={seed}", trial_text(trial)
 
 
 def fakeclock_runs() -> Iterator[tuple[str, str]]:
