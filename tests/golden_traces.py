@@ -32,7 +32,7 @@ import gzip
 import io
 import json
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -95,7 +95,14 @@ class KnapsackSpy:
 
     calls: list[tuple[int, int]] = field(default_factory=list)
 
-    def __call__(self, values, times, nodes, keys, capacity):  # type: ignore[no-untyped-def]
+    def __call__(
+        self,
+        values: Sequence[float],
+        times: Sequence[float],
+        nodes: Sequence[int],
+        keys: Sequence[int],
+        capacity: float,
+    ) -> list[int]:
         chosen = _KNAPSACK(values, times, nodes, keys, capacity)
         self.calls.append((len(values), len(chosen)))
         return chosen
