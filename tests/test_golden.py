@@ -35,7 +35,9 @@ def test_the_time_pressure_set_keeps_its_coverage() -> None:
     for _ in pressure_runs(cov):
         pass
     assert cov.seeds_with_strict_subset == set(PRESSURE_SEEDS), (
-        "in every seed the knapsack chooses a strict, non-empty subset of the options"
+        "in every seed the knapsack chooses a strict, non-empty subset of the options "
+        f"({cov.knapsack_calls} calls seen; if the knapsack moved out of pacs.scheduler, "
+        "point golden_traces.KnapsackSpy at its new home)"
     )
     assert cov.cases["2a"] > 0 and cov.cases["2b"] > 0 and cov.cases["stop"] > 0, cov.cases
     assert cov.cases["1"] > 0, cov.cases
