@@ -68,7 +68,8 @@ def test_costs_from_another_robot_position(small) -> None:
     r.generate()
     p.iterate()
     r.iterate()
-    for x in [(10.0, 40.0), (-30.0, 120.0)]:
+    # Consecutive positions share a coordinate: costs follow the robot, not a stale cache.
+    for x in [(10.0, 40.0), (-30.0, 40.0), (-30.0, 120.0), (10.0, 40.0)]:
         got = p.costs(x)
         want = [r.cost(c, x) for c in r.cands]
         np.testing.assert_allclose(got, want, atol=1e-9)
@@ -139,7 +140,7 @@ def test_exhaustive_never_prunes(small) -> None:
     p.generate()
     n = p.n_candidates
     for _ in range(4):
-        p.prune(small.start)
+        assert p.prune(small.start) == 0, "nothing removed, and it says so"
         assert p.n_candidates == n
         p.iterate()
 
@@ -423,3 +424,55 @@ def _finite_planning(s) -> None:
     t = run_trial(GateDomain(s), "both", 1)
     for value in (t.t_decide, t.t_arrive, t.planning_time, t.hidden_planning_time):
         assert math.isfinite(value) and value >= 0
+
+
+class _ScriptedCosts(Planner):
+    """A real planner whose candidate costs ``C_p`` and improvements ``ΔC_p`` are set."""
+
+    def script(self, costs: list[float], deltas: list[float]) -> None:
+        self.scripted = (np.array(costs), np.array(deltas))
+
+    def costs(self, x):
+        return self.scripted[0]
+
+    def improvements(self):
+        return self.scripted[1]
+
+
+def test_pruning_removes_only_candidates_that_cannot_beat_the_best(small) -> None:
+    """SPEC §5: remove p iff C_p − ΔC_p > C_fp*; a tie with the best cost stays."""
+    p = _ScriptedCosts(
+        SearchSpace(small), small.start, Belief(*small.prior()), make_estimator("optimistic")
+    )
+    p.generate()
+    n = len(p.c_active)
+    assert n >= 6
+    costs = [10.5, 10.0, 10.0, 12.0, 12.0, 11.0] + [20.0] * (n - 6)
+    deltas = [0.0, 0.0, 0.0, 2.0, 1.5, 0.0] + [0.0] * (n - 6)
+    p.script(costs, deltas)
+    assert p.best_index(small.start) == 1  # the first of the tied best
+    removed = p.prune(small.start)
+    # Kept: fp* (1), its tie (2), and 3, whose C^new = 12 − 2 equals C_fp*.
+    assert p.c_active.tolist() == [False, True, True, True, False, False] + [False] * (n - 6)
+    assert removed == n - 3
+
+
+def test_pruning_never_removes_the_best_plan_even_if_its_new_cost_is_higher(small) -> None:
+    p = _ScriptedCosts(
+        SearchSpace(small), small.start, Belief(*small.prior()), make_estimator("optimistic")
+    )
+    p.generate()
+    n = len(p.c_active)
+    # Whatever the estimator says (here ΔC < 0 for fp* alone, so C_fp*^new > C_fp*).
+    p.script([5.0] + [9.0] * (n - 1), [-1.0] + [0.0] * (n - 1))
+    p.prune(small.start)
+    assert p.c_active.tolist() == [True] + [False] * (n - 1)
+
+
+def test_tentative_cost_is_the_spec_formula(base) -> None:
+    """T(z, [a, b]) = |zG|/v + t_obs + P_pass·|GD|/v + (1 − P_pass)·(|GE| + L)/v."""
+    space, ref = SearchSpace(base), RefWorld(base)
+    for i in range(0, space.n_points, 11):
+        z = space.point(i)
+        for a, b in [(44.0, 84.0), (55.0, 61.0), (59.0, 90.0)]:
+            assert space.tentative(i, a, b) == pytest.approx(ref.tentative(z, a, b), abs=1e-9)
