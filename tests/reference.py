@@ -1,4 +1,4 @@
-"""A deliberately naive, independent implementation of SPEC §3–5 for cross-checks.
+"""A deliberately naive, independent implementation of model §3–5 for cross-checks.
 
 Plain Python loops over nodes, a recursive AND-OR tree of dicts and its own
 predictive CDF (exact trapezoid integration of a piecewise-linear integrand).

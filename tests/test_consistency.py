@@ -1,4 +1,4 @@
-"""SPEC §6 consistent action space: the closed form against the criterion itself."""
+"""model §6 consistent action space: the closed form against the criterion itself."""
 
 from __future__ import annotations
 

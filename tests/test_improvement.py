@@ -1,4 +1,4 @@
-"""SPEC §5 estimators and the learned model."""
+"""model §5 estimators and the learned model."""
 
 from __future__ import annotations
 

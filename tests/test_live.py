@@ -174,8 +174,15 @@ def test_live_draws_match_the_simulation() -> None:
     assert trial.width == sim.width
     first = next(e for e in trial.events if e["event"] == "observe")
     first_sim = next(e for e in sim.events if e["event"] == "observe")
-    if trial.observations[0] == sim.observations[0]:
-        assert first["measurement"] == pytest.approx(first_sim["measurement"], abs=1e-9)
+
+    # The measured clock may choose another point than the simulation: compare the
+    # draw itself, (M − W)/e(y) = 2u − 1, which does not depend on the point.
+    def draw(ev: dict) -> float:
+        e = SCEN.sensor.error_coefficient * math.dist(ev["position"], SCEN.gate) ** 2
+        assert e > 0, "the first observation is not at the gate"
+        return (ev["measurement"] - trial.width) / e
+
+    assert draw(first) == pytest.approx(draw(first_sim), abs=1e-9)
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""SPEC §4–5: successors, counting, refinement, pruning — against a naive reference."""
+"""model §4–5: successors, counting, refinement, pruning — against a naive reference."""
 
 from __future__ import annotations
 
@@ -162,7 +162,7 @@ def test_pruning_keeps_best_and_is_monotone(base) -> None:
 def test_optimistic_bounds_one_expansion() -> None:
     """T − LB is at least the improvement T − g of one expansion.
 
-    SPEC allows for discretisation error (bins are represented by their
+    the model allows for discretisation error (bins are represented by their
     midpoints, so children's P_pass need not average to the parent's). Measured
     over every open node after one iteration (both built-in scenarios, p0 = 0.1,
     0.4, 0.7, 0.9; 20 699 nodes) the largest ratio (T − g)/(T − LB) is 0.898:
@@ -440,7 +440,7 @@ class _ScriptedCosts(Planner):
 
 
 def test_pruning_removes_only_candidates_that_cannot_beat_the_best(small) -> None:
-    """SPEC §5: remove p iff C_p − ΔC_p > C_fp*; a tie with the best cost stays."""
+    """model §5: remove p iff C_p − ΔC_p > C_fp*; a tie with the best cost stays."""
     p = _ScriptedCosts(
         SearchSpace(small), small.start, Belief(*small.prior()), make_estimator("optimistic")
     )

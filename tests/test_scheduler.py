@@ -1,4 +1,4 @@
-"""SPEC §6–7 decisions, knapsack and planning while acting, with fake planners.
+"""model §6–7 decisions, knapsack and planning while acting, with fake planners.
 
 The fakes implement only the :class:`pacs.scheduler.AnytimePlanner` protocol:
 the scheduler needs nothing of the gate world.
@@ -268,7 +268,7 @@ def test_knapsack_is_exact_up_to_the_brute_force_limit() -> None:
 
 
 def test_knapsack_tolerances_are_inclusive() -> None:
-    # Work that exceeds the capacity by exactly FIT_TOL still fits (SPEC §7: τN ≤ rem + 1e-12).
+    # Work that exceeds the capacity by exactly FIT_TOL still fits (model §7: τN ≤ rem + 1e-12).
     assert knapsack([1.0], [1.0 + FIT_TOL], [1], [0], 1.0) == [0]
     # Values exactly VALUE_TOL apart tie, and the tie goes to fewer nodes.
     assert knapsack([1.0, 1.0 - VALUE_TOL], [1.0, 1.0], [9, 3], [0, 1], 1.0) == [1]
@@ -334,7 +334,7 @@ def _maker(**kw) -> Callable[[object], FakePlanner]:
 
 
 def test_pwa_stops_generating_at_the_first_state_that_does_not_fit() -> None:
-    """SPEC §7.1: stop at the first predicted state that does not fit; never skip it."""
+    """model §7.1: stop at the first predicted state that does not fit; never skip it."""
     preds = [Prediction(0, 0.6, "big"), Prediction(1, 0.4, "small")]
     make = _maker(big={"init_nodes": 300}, small={"init_nodes": 50})
     res = plan_while_acting(preds, make, (0.0, 0.0), budget=2.0, clock=OverrunClock(0.01))
@@ -343,7 +343,7 @@ def test_pwa_stops_generating_at_the_first_state_that_does_not_fit() -> None:
 
 
 def test_pwa_runs_the_knapsack_choice_when_the_options_do_not_all_fit() -> None:
-    """SPEC §7.2: all options run only if their total fits; else the knapsack's subset."""
+    """model §7.2: all options run only if their total fits; else the knapsack's subset."""
     preds = [Prediction(0, 0.3, "a"), Prediction(1, 0.7, "b")]
     levels = {"init_nodes": 0, "open_levels": [100]}  # one 1 s iteration each
     make = _maker(a=levels, b=levels)

@@ -1,4 +1,4 @@
-"""SPEC §3: predictive distribution, outcomes, posteriors."""
+"""model §3: predictive distribution, outcomes, posteriors."""
 
 from __future__ import annotations
 
@@ -114,7 +114,7 @@ def test_p_pass() -> None:
 
 
 def test_status_boundaries_are_inclusive() -> None:
-    """Passable if a ≥ w_r, impassable if b ≤ w_r (SPEC §3), equality included."""
+    """Passable if a ≥ w_r, impassable if b ≤ w_r (model §3), equality included."""
     assert Belief(W_R, 70.0).status(W_R) is Status.PASSABLE
     assert Belief(50.0, W_R).status(W_R) is Status.IMPASSABLE
     assert Belief(50.0, 70.0).status(W_R) is Status.UNDECIDED

@@ -1,4 +1,4 @@
-"""SPEC §6–9 end to end: invariants of simulated trials in every mode."""
+"""model §6–9 end to end: invariants of simulated trials in every mode."""
 
 from __future__ import annotations
 
@@ -93,7 +93,7 @@ def test_same_seed_same_trace_byte_for_byte() -> None:
 
 
 def _first_draws(d: GateDomain, t) -> float:
-    """``2u₁ − 1`` of the first observation: ``(M − W)/e(y₁)`` (SPEC §9)."""
+    """``2u₁ − 1`` of the first observation: ``(M − W)/e(y₁)`` (model §9)."""
     first = next(e for e in t.events if e["event"] == "observe")
     e = d.space.error_at(tuple(first["position"]))
     assert e > 0, "the first observation is not at the gate point"

@@ -1,4 +1,4 @@
-"""SPEC §2: scenarios, route times, loading and validation."""
+"""model §2: scenarios, route times, loading and validation."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 A reference implementation of J. Miura and Y. Shirai, "Parallel Scheduling of
 Planning and Action of a Mobile Robot Based on Planning-Action Consistency".
-See ``SPEC.md`` for the contract every quantity follows.
+See ``docs/model.md`` for the contract every quantity follows.
 """
 
 from pacs.improvement import (

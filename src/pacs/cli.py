@@ -618,7 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
     p.add_argument(
-        "--share-searches", action="store_true", help="reuse equal one-step searches (SPEC §5)"
+        "--share-searches", action="store_true", help="reuse equal one-step searches (model §5)"
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_plan)

@@ -1,4 +1,4 @@
-"""Planning-action consistency: the consistent action space along ``x → y*`` (SPEC §6).
+"""Planning-action consistency: the consistent action space along ``x → y*`` (model §6).
 
 A point ``z(s) = x + s·u``, ``u = (y* − x)/|y* − x|``, is consistent with the
 feasible subgoal space (FSS) when every subgoal ``q`` is ahead of it and

@@ -1,4 +1,4 @@
-"""Experiments at scale: the paper's Table 1 and sweeps, resumable and parallel (SPEC §9–10).
+"""Experiments at scale: the paper's Table 1 and sweeps, resumable and parallel (model §9–10).
 
 An experiment is a grid of planning speeds ``τ`` (``planner.node_time``) and
 initial probabilities ``p0``; each cell runs trials with seeds ``s … s+n−1``

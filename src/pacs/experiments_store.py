@@ -1,4 +1,4 @@
-"""The experiments store: one results directory, locked, validated, never lost (SPEC §10).
+"""The experiments store: one results directory, locked, validated, never lost (model §10).
 
 Layout of a results directory::
 

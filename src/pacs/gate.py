@@ -1,4 +1,4 @@
-"""The gate world as a scheduling :class:`~pacs.scheduler.Domain` (SPEC §2–3, §9).
+"""The gate world as a scheduling :class:`~pacs.scheduler.Domain` (model §2–3, §9).
 
 Glue between the scenario, the sensing model and the planner on one side and
 the domain-agnostic scheduler and event loop on the other.
@@ -61,7 +61,7 @@ class GateDomain:
         return Belief(*self.scenario.prior())
 
     def draw_truth(self, rng: np.random.Generator, fixed: float | None) -> float:
-        """``W = rng.uniform(a0, b0)``, drawn even when the width is fixed (SPEC §9)."""
+        """``W = rng.uniform(a0, b0)``, drawn even when the width is fixed (model §9)."""
         a0, b0 = self.scenario.prior()
         w = float(rng.uniform(a0, b0))
         return w if fixed is None else float(fixed)
@@ -80,7 +80,7 @@ class GateDomain:
         return [Prediction(j, p, bel) for j, p, bel in gp.best_outcomes(x)]
 
     def measure(self, at: Point, truth: float, u: float) -> float:
-        """``M = W + e(y)(2u − 1)`` (SPEC §9)."""
+        """``M = W + e(y)(2u − 1)`` (model §9)."""
         return truth + self.space.error_at(at) * (2.0 * u - 1.0)
 
     def observe(self, at: Point, state: Any, truth: float, u: float) -> Observation:
@@ -88,7 +88,7 @@ class GateDomain:
         return self.interpret(at, state, self.measure(at, truth, u))
 
     def interpret(self, at: Point, state: Any, m: float) -> Observation:
-        """Classify a measurement; undecided continues from bin ``I_j`` (SPEC §3)."""
+        """Classify a measurement; undecided continues from bin ``I_j`` (model §3)."""
         s = self.scenario
         e = self.space.error_at(at)
         status = classify(m, e, s.robot.width)

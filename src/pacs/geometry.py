@@ -1,4 +1,4 @@
-"""Plane geometry used by the gate world (SPEC §2, §4).
+"""Plane geometry used by the gate world (model §2, §4).
 
 All lengths are in centimetres. Points are ``(x, y)`` tuples of floats or
 arrays whose last axis has length 2. Every function here is pure.
@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 Point = tuple[float, float]
 
-#: Tolerance on cross products for "inside or on a triangle" (cm², SPEC §4).
+#: Tolerance on cross products for "inside or on a triangle" (cm², model §4).
 TRIANGLE_TOL = 1e-9
 
 
@@ -51,7 +51,7 @@ def in_triangle(
 
     A point counts when its three cross products with the edges ``ab``, ``bc``,
     ``ca`` are all ``≥ −tol`` or all ``≤ tol``, whichever the orientation
-    (SPEC §4).
+    (model §4).
     """
     c1 = cross(a, b, p)
     c2 = cross(b, c, p)
@@ -77,7 +77,7 @@ def triangle_area(a: Point, b: Point, c: Point) -> float:
 def lattice_in_triangle(a: Point, b: Point, c: Point, spacing: float) -> NDArray[np.float64]:
     """Lattice points ``(i·h, j·h)`` inside or on the triangle ``a, b, c``.
 
-    The lattice is anchored at the world origin (SPEC §4). Returned as an
+    The lattice is anchored at the world origin (model §4). Returned as an
     ``(n, 2)`` array in (x, y) lexicographic order.
     """
     xs = (a[0], b[0], c[0])

@@ -1,4 +1,4 @@
-"""Estimators of plan improvement ``ΔC_p`` (SPEC §5).
+"""Estimators of plan improvement ``ΔC_p`` (model §5).
 
 For a candidate ``p`` with open nodes ``n`` reached with probability ``P(n)``::
 
@@ -94,7 +94,7 @@ class Exhaustive:
     """Never prune any candidate, finished or not.
 
     ``ΔC_p`` — still needed by the scheduler's Case 2 rule — is the optimistic
-    one (``ρ = 1``); only pruning is switched off (see ``docs/spec-notes.md``).
+    one (``ρ = 1``); only pruning is switched off (see ``docs/model.md``).
     """
 
     name: str = "exhaustive"

@@ -100,7 +100,7 @@ def search_nodes(
     out_count: Any, out_pair: Any, out_cost: Any, out_fixed: Any,
     out_pimp: Any, out_ppass: Any, out_nkid: Any,
 ) -> None:  # fmt: skip
-    """Choose an option per node by the SPEC §5 scan; write per-node results.
+    """Choose an option per node by the model §5 scan; write per-node results.
 
     ``out_pair`` receives the chosen pair index within the node's layout
     (``-1`` for *detour now*).

@@ -1,4 +1,4 @@
-"""Learning the improvement ratio ``ρ`` from simulated planning cases (SPEC §5).
+"""Learning the improvement ratio ``ρ`` from simulated planning cases (model §5).
 
 A case is an open node before expansion with its observed ratio
 ``ρ = (T − g)/(T − LB)``, ``g`` its cost after one one-step search. Cases come

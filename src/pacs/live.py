@@ -136,7 +136,7 @@ class Robot(Protocol):
 class SimulatedRobot:
     """A robot that moves in wall-clock time, ``time_scale`` robot seconds per second.
 
-    Its measurements follow the sensing model with the draws of SPEC §9: the
+    Its measurements follow the sensing model with the draws of model §9: the
     width ``W`` first (replaced if ``width`` is given), then one uniform per
     observation.
 
@@ -585,7 +585,7 @@ def run_live(
     cancel: threading.Event | None = None,
     planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
 ) -> Trial:
-    """A live trial with a :class:`SimulatedRobot` (draws as SPEC §9)."""
+    """A live trial with a :class:`SimulatedRobot` (draws as model §9)."""
     domain = GateDomain(scenario)
     robot = SimulatedRobot(scenario, np.random.default_rng(seed), time_scale, width)
     ex = LiveExecutor(domain, robot, mode, time_scale, cancel, planner_factory)

@@ -1,4 +1,4 @@
-"""Anytime iterative refinement of an AND-OR observation plan (SPEC §4–5).
+"""Anytime iterative refinement of an AND-OR observation plan (model §4–5).
 
 The planner for one planning problem — a root position ``x0`` and an
 undecided belief ``I`` — keeps one *candidate* per option at ``x0`` (*detour
@@ -114,7 +114,7 @@ class SearchResult:
     """One-step searches of a batch of ``m`` (position, belief) nodes.
 
     Attributes:
-        count: nodes searched per node (SPEC §5 counting).
+        count: nodes searched per node (model §5 counting).
         choice: chosen option per node: ``DETOUR`` or a successor point index.
         cost: cost ``g`` of the chosen option, tentative plans below (s).
         fixed: the part of ``cost`` that is not the children's tentative costs.
@@ -174,7 +174,7 @@ def _ranges(starts: NDArray[np.intp], lengths: NDArray[np.intp]) -> NDArray[np.i
 
 
 class SearchSpace:
-    """Observation points, successors and the batched one-step search (SPEC §4).
+    """Observation points, successors and the batched one-step search (model §4).
 
     Built once per scenario; pure apart from caches. The scenario is validated
     first (a :class:`Scenario` built directly has not been), so its tables fit
@@ -256,7 +256,7 @@ class SearchSpace:
         return self.k * d * d
 
     def successors(self, p: Point) -> NDArray[np.intp]:
-        """Successor point indices of position ``p`` in (x, y) order (SPEC §4)."""
+        """Successor point indices of position ``p`` in (x, y) order (model §4)."""
         pts = self.points
         i_self = self.nearest_index(p)
         d_x = float(line_distance(self.gate, self.entrance, p))
@@ -289,7 +289,7 @@ class SearchSpace:
         n = np.maximum(1, np.ceil(2.0 * e / self.delta - BIN_SLACK)).astype(np.intp)
         n_el = n + 1
         # Exact observations (e = 0: the gate, or every point of a perfect sensor)
-        # have no undecided bins: one element, outcomes pass / impassable (SPEC §3).
+        # have no undecided bins: one element, outcomes pass / impassable (model §3).
         exact = e <= 0.0
         exact[self.gate_index] = True
         self.exact = exact
@@ -458,7 +458,7 @@ class SearchSpace:
     def search(
         self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
     ) -> SearchResult:
-        """One-step searches from ``(layouts[i], [a_i, b_i])``, committed (SPEC §5).
+        """One-step searches from ``(layouts[i], [a_i, b_i])``, committed (model §5).
 
         Options are scanned in the order *detour now*, then successors in (x, y)
         order; a later option replaces the current one only if it is cheaper by
@@ -683,7 +683,7 @@ class _Nodes:
 
 
 class Planner:
-    """Anytime planner for one problem: root position ``x0``, belief ``I`` (SPEC §5).
+    """Anytime planner for one problem: root position ``x0``, belief ``I`` (model §5).
 
     Typical use (the scheduler drives the same calls)::
 

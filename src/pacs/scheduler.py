@@ -1,4 +1,4 @@
-"""Parallel scheduling of planning and action (SPEC §6–7).
+"""Parallel scheduling of planning and action (model §6–7).
 
 *Acting while planning* (AWP): at the end of each planning iteration the
 scheduler decides between Case 1 (refine while moving at full speed inside the
@@ -30,9 +30,9 @@ from pacs.geometry import Point
 
 log = logging.getLogger(__name__)
 
-#: Slack when comparing planning work with the time left (s, SPEC §7).
+#: Slack when comparing planning work with the time left (s, model §7).
 FIT_TOL = 1e-12
-#: Knapsack values closer than this are ties (SPEC §7).
+#: Knapsack values closer than this are ties (model §7).
 VALUE_TOL = 1e-12
 #: Above this many options the knapsack is solved by dynamic programming.
 BRUTE_FORCE_MAX = 20
@@ -96,7 +96,7 @@ class PlanningClock(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class Decision:
-    """The AWP decision at the end of an iteration (SPEC §6).
+    """The AWP decision at the end of an iteration (model §6).
 
     Attributes:
         case: ``"1"``, ``"2a"``, ``"stop"`` (2a without consistent motion),
@@ -136,7 +136,7 @@ def decide(
     r_min: float,
     t_exp: float,
 ) -> Decision:
-    """Case 1 / 2a / 2b of SPEC §6 (sequential mode: ``awp=False``, so ``D_a* = 0``).
+    """Case 1 / 2a / 2b of model §6 (sequential mode: ``awp=False``, so ``D_a* = 0``).
 
     Args:
         planner: a pruned planner.
@@ -297,7 +297,7 @@ def knapsack(
     keys: Sequence[int],
     capacity: float,
 ) -> list[int]:
-    """Exact 0-1 knapsack over planning options (SPEC §7).
+    """Exact 0-1 knapsack over planning options (model §7).
 
     Maximise ``Σ values_i w_i`` subject to ``Σ times_i w_i ≤ capacity`` (with
     slack ``FIT_TOL``). Values within ``VALUE_TOL`` tie; ties go to fewer total
@@ -411,7 +411,7 @@ def plan_while_acting(
     budget: float,
     clock: PlanningClock,
 ) -> PwaResult:
-    """Plan ahead for predicted outcomes within ``budget`` seconds (SPEC §7).
+    """Plan ahead for predicted outcomes within ``budget`` seconds (model §7).
 
     1. Generate the initial candidates of each predicted state in decreasing
        probability (rounded to 12 decimals; ties by key), stopping at the first

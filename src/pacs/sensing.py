@@ -1,4 +1,4 @@
-"""Gate-width belief, the stereo sensing model and observation outcomes (SPEC §3).
+"""Gate-width belief, the stereo sensing model and observation outcomes (model §3).
 
 Widths and errors are in cm. A belief is a uniform interval ``[a, b]``.
 Everything here is a pure function; the vectorised :func:`predictive_cdf` is the
@@ -53,7 +53,7 @@ class Belief:
 
 @dataclass(frozen=True, slots=True)
 class Outcomes:
-    """Outcomes of one observation with error half-width ``e`` (SPEC §3).
+    """Outcomes of one observation with error half-width ``e`` (model §3).
 
     Attributes:
         p_impassable: probability that the gate is then known impassable.
@@ -119,7 +119,7 @@ def outcomes(belief: Belief, e: float, robot_width: float, granularity: float) -
     otherwise. Else *impassable* when ``M ≤ w_r − e``, *pass* when
     ``M ≥ w_r + e``, and one undecided bin per cell of ``U`` with probability
     ``P_j = F(hi_j) − F(lo_j)`` and posterior
-    ``I_j = [max(a, m_j − e), min(b, m_j + e)]`` (SPEC §3).
+    ``I_j = [max(a, m_j − e), min(b, m_j + e)]`` (model §3).
     """
     a, b = belief.a, belief.b
     if e <= 0.0:
@@ -141,7 +141,7 @@ def posterior(belief: Belief, measurement: float, e: float) -> Belief:
 
 
 def classify(measurement: float, e: float, robot_width: float) -> Status:
-    """Decision from a real measurement: depends only on ``M`` and ``e`` (SPEC §3).
+    """Decision from a real measurement: depends only on ``M`` and ``e`` (model §3).
 
     With ``e = 0`` the measurement is the width itself.
     """

@@ -1,4 +1,4 @@
-"""Discrete-event simulation of a trial: modes, clocks, metrics and trace (SPEC §8–9).
+"""Discrete-event simulation of a trial: modes, clocks, metrics and trace (model §8–9).
 
 The event loop is domain-agnostic: it drives an
 :class:`~pacs.scheduler.AnytimePlanner` of a :class:`~pacs.scheduler.Domain`
@@ -46,7 +46,7 @@ class Mode:
     pwa: bool  # planning while acting
 
 
-#: Modes of SPEC §8, feeding the CLI.
+#: Modes of model §8, feeding the CLI.
 MODES: dict[str, Mode] = {
     "sequential": Mode(awp=False, pwa=False),
     "awp": Mode(awp=True, pwa=False),
@@ -56,7 +56,7 @@ MODES: dict[str, Mode] = {
 
 
 class ModelledClock:
-    """Planning takes ``τ`` seconds per node searched (SPEC §9)."""
+    """Planning takes ``τ`` seconds per node searched (model §9)."""
 
     def __init__(self, node_time: float) -> None:
         self.node_time = node_time
@@ -119,7 +119,7 @@ CASES = ("1", "2a", "2b", "stop")
 
 @dataclass
 class Trial:
-    """Metrics and trace of one trial (SPEC §9). Times in s, positions in cm."""
+    """Metrics and trace of one trial (model §9). Times in s, positions in cm."""
 
     mode: str
     seed: int
@@ -351,7 +351,7 @@ class _Run:
         return Episode(ep.events, ep.t, ep.x, action, ep.tally, prepared, overrun)
 
     def _refine(self, planner: AnytimePlanner, ep: _EpisodeRecorder) -> Decision:
-        """AWP loop: iterate while Case 1 / 2a / stop says so (SPEC §6)."""
+        """AWP loop: iterate while Case 1 / 2a / stop says so (model §6)."""
         d = self.d
         iteration = 0
         while True:

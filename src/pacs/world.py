@@ -1,7 +1,7 @@
-"""The gate world: scenario values, route times and TOML loading (SPEC §2).
+"""The gate world: scenario values, route times and TOML loading (model §2).
 
 A :class:`Scenario` is an immutable value. Scenarios are read from TOML files
-whose sections and keys are named as in SPEC §2::
+whose sections and keys are named as in model §2::
 
     [world]      start, gate, destination, detour_entrance, detour_length
     [robot]      width, max_speed, min_turning_radius
@@ -53,7 +53,7 @@ ERROR_RESOLUTION = 1e-9
 MAX_ERROR_RATIO = 1e6
 
 
-#: Names of the plan-improvement estimators (SPEC §5); :data:`pacs.improvement.ESTIMATORS`
+#: Names of the plan-improvement estimators (model §5); :data:`pacs.improvement.ESTIMATORS`
 #: implements exactly these.
 Improvement = Literal["exhaustive", "optimistic", "learned"]
 IMPROVEMENTS: tuple[str, ...] = get_args(Improvement)
@@ -199,7 +199,7 @@ class PlannerConfig:
         granularity: discretisation step ``δ`` (cm) of predicted measurements.
         reobserve_ratio: ``γ``; a new observation needs ``e(z) ≤ γ·e(x)``.
         node_time: ``τ`` (s) of modelled planning time per searched node.
-        improvement: name of the plan-improvement estimator (SPEC §5).
+        improvement: name of the plan-improvement estimator (model §5).
         share_searches: reuse one-step searches between candidates.
     """
 
@@ -213,7 +213,7 @@ class PlannerConfig:
 
 @dataclass(frozen=True, slots=True)
 class Scenario:
-    """A complete gate-world problem (SPEC §2). Units: cm, s."""
+    """A complete gate-world problem (model §2). Units: cm, s."""
 
     name: str
     start: Point
@@ -362,7 +362,7 @@ def validate(s: Scenario) -> None:
 
 
 def _check_values(s: Scenario) -> None:
-    """Range and geometry checks (SPEC §2). Raises :class:`ScenarioError`."""
+    """Range and geometry checks (model §2). Raises :class:`ScenarioError`."""
     checks = [
         (s.robot.width > 0, "[robot] width must be positive"),
         (s.robot.max_speed > 0, "[robot] max_speed must be positive"),
