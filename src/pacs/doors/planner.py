@@ -1,0 +1,384 @@
+"""The doors world's anytime planner (doors spec §5, model §5).
+
+:class:`DoorsPlanner` plans from one root ``(x0, B)``: the initial FSS
+computation makes one candidate per option of the root (*safe route now*,
+*tour now*, *observe at y* per successor), each iteration expands every open
+node of the active candidates by a one-step search (:mod:`pacs.doors.search`),
+and pruning drops candidates that cannot beat the best plan. It has the methods
+of the scheduler's ``AnytimePlanner`` protocol.
+
+A candidate's cost with the robot at ``x`` is ``C_p = |x y_p|/v + rest_p`` (s),
+``rest_p`` kept additively: the fixed part of every expanded node plus
+``Σ_open P(n)·T(n)``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.doors.features import node_features
+from pacs.doors.model import (
+    FALLBACK,
+    PASSABLE,
+    RULED_OUT,
+    JointBelief,
+    interpret,
+    normalise,
+    tour_cost,
+    undecided,
+)
+from pacs.doors.scenario import DoorsScenario
+from pacs.doors.search import ObserveOption, Outcome, Searcher, SearchResult
+from pacs.geometry import Point, dist
+from pacs.improvement import Estimator
+from pacs.sensing import Belief
+
+log = logging.getLogger(__name__)
+
+Kind = Literal["safe", "tour", "observe"]
+
+
+@dataclass(slots=True)
+class OpenNode:
+    """An open OR node of a candidate's tree.
+
+    Attributes:
+        point: observation-point index ``z``.
+        belief: its normalised undecided belief.
+        probability: ``P(n)``, the probability of reaching it.
+        tentative: ``T(z, B)`` (s); lower: ``LB(z, B)`` (s).
+        gain: ``P(n)·ρ(n)·(T − LB)`` (s) and optimistic: ``P(n)·(T − LB)`` (s).
+    """
+
+    point: int
+    belief: JointBelief
+    probability: float
+    tentative: float
+    lower: float
+    gain: float
+    optimistic: float
+
+
+@dataclass(slots=True)
+class Candidate:
+    """One candidate plan at the root (mutable bookkeeping of the planner).
+
+    Attributes:
+        kind: ``safe``, ``tour`` or ``observe``.
+        subgoal: first subgoal ``y_p`` (cm).
+        fixed: the fixed part of ``rest_p`` (s).
+        open: its open nodes.
+        route: for ``safe``, the route (−1 fallback, else a door); tour: the doors.
+        outcomes: for ``observe``, the root's merged outcomes at ``y_p``.
+        nodes: nodes searched in this candidate's tree.
+    """
+
+    kind: Kind
+    subgoal: Point
+    fixed: float
+    open: list[OpenNode] = field(default_factory=list)
+    route: int = FALLBACK
+    tour: tuple[int, ...] = ()
+    outcomes: tuple[Outcome, ...] = ()
+    point: int = -1
+
+    def rest(self) -> float:
+        """``rest_p`` (s): fixed part plus ``Σ_open P·T``."""
+        total = self.fixed
+        for n in self.open:
+            total += n.probability * n.tentative
+        return total
+
+
+@dataclass(frozen=True, slots=True)
+class Action:
+    """What executing the best plan means (for the scheduler's domain adapter).
+
+    Attributes:
+        kind: ``route`` (drive a decided route) or ``observe`` (go to ``target``
+            and observe there).
+        target: the first subgoal (cm).
+        route: for ``route``, −1 fallback or the door index.
+    """
+
+    kind: Literal["route", "observe"]
+    target: Point
+    route: int = FALLBACK
+
+
+@dataclass(frozen=True, slots=True)
+class Predicted:
+    """A predicted OR-node outcome of the best plan's observation (spec §7)."""
+
+    key: tuple[int, ...]
+    probability: float
+    belief: JointBelief
+
+
+class DoorsPlanner:
+    """Anytime AND-OR planner of the doors world from one root ``(x0, B)``.
+
+    Args:
+        scenario: the doors scenario.
+        x0: root position (cm).
+        belief: root belief (normalised here; must stay undecided).
+        estimator: improvement estimator (:mod:`pacs.improvement`).
+        searcher: shared search tables of the scenario (made if ``None``).
+
+    Raises:
+        ValueError: the normalised root belief is decided.
+    """
+
+    def __init__(
+        self,
+        scenario: DoorsScenario,
+        x0: Point,
+        belief: JointBelief,
+        estimator: Estimator,
+        searcher: Searcher | None = None,
+    ) -> None:
+        self.s = scenario
+        self.x0 = (float(x0[0]), float(x0[1]))
+        self.belief = normalise(scenario, self.x0, belief)
+        if not undecided(self.belief):
+            raise ValueError("the root belief is decided: nothing to plan")
+        self.estimator = estimator
+        self.searcher = searcher if searcher is not None else Searcher(scenario)
+        self.candidates: list[Candidate] = []
+        self.active: list[int] = []
+        self._pending: dict[int, SearchResult] = {}
+        self._shared: dict[tuple[int, JointBelief], SearchResult] = {}
+        self._root: SearchResult | None = None
+        self.nodes_searched = 0
+
+    # -- nodes ------------------------------------------------------------------------
+    def _open_node(self, z: int, o: Outcome, probability: float) -> OpenNode:
+        p = probability * o.probability
+        gap = o.cost - o.lower
+        f = node_features(self.s, self.searcher, z, o.belief)
+        rho = float(self.estimator.ratio(f)[0])
+        return OpenNode(z, o.belief, p, o.cost, o.lower, p * rho * gap, p * gap)
+
+    def _expand_fixed(self, opt: ObserveOption, x: Point, probability: float) -> float:
+        """Fixed part (s) of choosing ``opt`` at a node reached with ``probability``."""
+        fixed = dist(x, self.searcher.points.point(opt.point)) / self.s.max_speed
+        fixed += self.s.observation_time
+        for o in opt.outcomes:
+            if o.decided:
+                fixed += o.probability * o.cost
+        return probability * fixed
+
+    # -- the protocol -------------------------------------------------------------------
+    def initial_nodes(self) -> int:
+        """Nodes the initial FSS computation will search (it is computed here and kept)."""
+        if self._root is None:
+            self._root = self.searcher.search(self.x0, self.belief)
+        return self._root.nodes
+
+    def generate(self) -> int:
+        """Initial FSS computation: one candidate per root option; returns nodes searched."""
+        n = self.initial_nodes()
+        r = self._root
+        assert r is not None
+        s, pts = self.s, self.searcher.points
+        v = s.max_speed
+        route = r.safe[1]
+        sub = s.fallback_entrance if route == FALLBACK else s.doors[route].position
+        length = s.fallback_length if route == FALLBACK else s.doors[route].route_length
+        self.candidates = [Candidate("safe", sub, length / v, route=route)]
+        _, seq = r.tour
+        g1 = s.doors[seq[0]].position
+        rest = _tour_rest(s, self.belief, seq)
+        self.candidates.append(Candidate("tour", g1, rest, tour=seq))
+        for opt in r.observe:
+            c = Candidate(
+                "observe", pts.point(opt.point), 0.0, outcomes=opt.outcomes, point=opt.point
+            )
+            c.fixed = self._expand_fixed(opt, c.subgoal, 1.0)
+            c.open = [self._open_node(opt.point, o, 1.0) for o in opt.outcomes if not o.decided]
+            self.candidates.append(c)
+        self.active = list(range(len(self.candidates)))
+        self.nodes_searched += n
+        return n
+
+    def _plan_next(self) -> int:
+        """Search (once) every open node of the active candidates; nodes the iteration counts."""
+        total = 0
+        seen: set[tuple[int, JointBelief]] = set()
+        for ci in self.active:
+            for node in self.candidates[ci].open:
+                key = (node.point, node.belief)
+                nid = id(node)
+                if nid not in self._pending:
+                    got = self._shared.get(key) if self.s.share_searches else None
+                    if got is None:
+                        got = self.searcher.search(pts_point(self, node.point), node.belief)
+                    self._pending[nid] = got
+                if self.s.share_searches:
+                    if key in self._shared or key in seen:
+                        continue
+                    seen.add(key)
+                total += self._pending[nid].nodes
+        return total
+
+    def next_nodes(self) -> int:
+        """Nodes the next iteration will search (exact; the searches are done and kept)."""
+        return self._plan_next() if self.has_open() else 0
+
+    def iterate(self) -> int:
+        """Expand every open node of the active candidates; returns nodes searched."""
+        total = self._plan_next()
+        for ci in self.active:
+            c = self.candidates[ci]
+            new: list[OpenNode] = []
+            for node in c.open:
+                r = self._pending.pop(id(node))
+                if self.s.share_searches:
+                    self._shared.setdefault((node.point, node.belief), r)
+                z = pts_point(self, node.point)
+                if r.choice < 2:
+                    c.fixed += node.probability * r.cost
+                    continue
+                opt = r.observe[r.choice - 2]
+                c.fixed += self._expand_fixed(opt, z, node.probability)
+                new.extend(
+                    self._open_node(opt.point, o, node.probability)
+                    for o in opt.outcomes
+                    if not o.decided
+                )
+            c.open = new
+        self._pending.clear()
+        self.nodes_searched += total
+        return total
+
+    def costs(self, x: Point) -> NDArray[np.float64]:
+        """``C_p`` (s) of the active candidates with the robot at ``x``."""
+        v = self.s.max_speed
+        return np.array(
+            [
+                dist(x, self.candidates[i].subgoal) / v + self.candidates[i].rest()
+                for i in self.active
+            ]
+        )
+
+    def improvements(self, optimistic: bool = False) -> NDArray[np.float64]:
+        """``ΔC_p`` (s) of the active candidates (``ρ = 1`` with ``optimistic``)."""
+        out = np.zeros(len(self.active))
+        for j, i in enumerate(self.active):
+            total = 0.0
+            for n in self.candidates[i].open:
+                total += n.optimistic if optimistic else n.gain
+            out[j] = total
+        return out
+
+    def _best(self, x: Point) -> int:
+        return int(np.argmin(self.costs(x)))
+
+    def prune(self, x: Point) -> int:
+        """Drop candidates with ``C_p − ΔC_p > C_fp*``; returns how many were dropped."""
+        if not self.estimator.prunes:
+            return 0
+        c = self.costs(x)
+        best = int(np.argmin(c))
+        new = c - self.improvements()
+        keep = [i for j, i in enumerate(self.active) if j == best or not new[j] > c[best]]
+        dropped = len(self.active) - len(keep)
+        self.active = keep
+        return dropped
+
+    def has_open(self) -> bool:
+        """Whether any active candidate has open nodes."""
+        return any(self.candidates[i].open for i in self.active)
+
+    def fss(self) -> NDArray[np.float64]:
+        """First subgoals of the active candidates, ``(n, 2)``, candidate order."""
+        return np.array([self.candidates[i].subgoal for i in self.active], dtype=np.float64)
+
+    def best_target(self, x: Point) -> Point:
+        """First subgoal ``y*`` of ``fp*``."""
+        return self.candidates[self.active[self._best(x)]].subgoal
+
+    def best_cost(self, x: Point) -> float:
+        """``C_fp*`` (s) with the robot at ``x``."""
+        return float(np.min(self.costs(x)))
+
+    def min_new_cost(self, x: Point) -> float:
+        """``min_p C_p^new`` (s); ``exhaustive`` uses the optimistic ``ΔC``."""
+        return float(np.min(self.costs(x) - self.improvements(not self.estimator.prunes)))
+
+    # -- what the domain adapter needs --------------------------------------------------------
+    def best_action(self, x: Point) -> Action:
+        """The best plan's action: drive its route, or observe at its first subgoal."""
+        c = self.candidates[self.active[self._best(x)]]
+        if c.kind == "safe":
+            return Action("route", c.subgoal, c.route)
+        return Action("observe", c.subgoal)
+
+    def best_outcomes(self, x: Point) -> list[Predicted]:
+        """Predicted OR-node outcomes of the best plan's observation (empty for a route)."""
+        c = self.candidates[self.active[self._best(x)]]
+        if c.kind == "safe":
+            return []
+        if c.kind == "tour":
+            z = self.searcher.points.index(c.subgoal)
+            outs = self.searcher.observe(x, self.belief, z).outcomes
+        else:
+            outs = c.outcomes
+        return [Predicted(o.key, o.probability, o.belief) for o in outs if not o.decided]
+
+    def interpret(
+        self, at: Point, belief: JointBelief, measurements: list[float] | tuple[float, ...]
+    ) -> tuple[tuple[int, ...], JointBelief, bool]:
+        """A real observation at ``at`` (spec §9): its merged outcome's key, belief, decided.
+
+        Args:
+            at: where the robot observed (an observation point, cm).
+            belief: the belief it observed under.
+            measurements: one measurement ``M_k`` (cm) per door, ``k = 1…K``.
+
+        Raises:
+            ValueError: a measurement is not finite, or ``at`` is not an observation point.
+        """
+        if len(measurements) != self.s.k or not all(np.isfinite(measurements)):
+            raise ValueError("need one finite measurement per door")
+        z = self.searcher.points.index(at)
+        if self.searcher.points.point(z) != (float(at[0]), float(at[1])):
+            raise ValueError(f"{at} is not an observation point")
+        codes, _ = interpret(self.s, at, belief, measurements)
+        for o in self.searcher.observe(at, belief, z).outcomes:
+            member = _member(self.s, self.searcher, z, belief, codes)
+            if o.belief == member:
+                return o.key, o.belief, o.decided
+        raise AssertionError("every real observation lands in an outcome")  # pragma: no cover
+
+
+def pts_point(p: DoorsPlanner, i: int) -> Point:
+    """Observation point ``i`` of planner ``p``."""
+    return p.searcher.points.point(i)
+
+
+def _member(
+    s: DoorsScenario, searcher: Searcher, z: int, b: JointBelief, codes: tuple[int, ...]
+) -> JointBelief:
+    """The normalised belief of the joint outcome with code tuple ``codes`` at ``z``."""
+    new = list(b)
+    for k, c in zip(undecided(b), codes, strict=True):
+        if c == -2:
+            new[k] = RULED_OUT
+        elif c == -1:
+            new[k] = PASSABLE
+        else:
+            tab = searcher.door_table(z, k, b[k])  # type: ignore[arg-type]
+            row = int(np.flatnonzero(tab[0] == c)[0])
+            new[k] = Belief(float(tab[2][row, 0]), float(tab[2][row, 1]))
+    return normalise(s, searcher.points.point(z), tuple(new))
+
+
+def _tour_rest(s: DoorsScenario, b: JointBelief, seq: tuple[int, ...]) -> float:
+    """The tour candidate's ``rest_p`` (s): its cost from ``G_σ1`` onwards (spec §5)."""
+    return tour_cost(s, s.doors[seq[0]].position, b, seq)

@@ -1,0 +1,1 @@
+"""Built-in doors-world scenarios (TOML)."""

@@ -1,0 +1,287 @@
+"""The one-step search of an OR node of the doors world (doors spec §4–5).
+
+:class:`Searcher` evaluates every option of an open node ``(z, B)`` — *safe
+route now*, *tour now*, *observe at z'* for each successor — with their costs
+(s), commits to the cheapest (option order, switching only when cheaper by more
+than 1e-9 s) and counts the nodes searched: 2 plus, per successor, 1 + its
+merged outcomes.
+
+The joint outcomes of a successor are the product of per-door outcomes, merged
+by normalised belief. Both the per-door outcomes (per point, door and interval)
+and the successor layouts (per point and undecided-door mask) are computed once
+and kept. The merging and costing of the joint outcomes runs in a compiled
+kernel (:mod:`pacs.doors.kernels`) or, with ``backend="numpy"``, in NumPy; both
+give identical results (tested).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.doors import kernels
+from pacs.doors.model import (
+    IMPASSABLE,
+    PASS,
+    PASSABLE,
+    RULED_OUT,
+    TIME_TOL,
+    JointBelief,
+    Points,
+    best_tour,
+    door_outcomes,
+    lower_bound,
+    make_points,
+    safe_route,
+    undecided,
+)
+from pacs.doors.scenario import DoorsScenario
+from pacs.geometry import Point, dist
+from pacs.sensing import Belief
+
+log = logging.getLogger(__name__)
+
+Backend = Literal["numba", "numpy"]
+#: Option kinds, in option order.
+SAFE, TOUR, OBSERVE = 0, 1, 2
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """A merged joint outcome with its cost (spec §4).
+
+    Attributes:
+        key: code tuple of its first member (one code per door of ``U(B)``).
+        probability: its probability.
+        belief: normalised belief after it.
+        decided: terminal (``U`` empty).
+        cost: ``S(z, B')`` when decided, else the tentative ``T(z, B')`` (s).
+        lower: ``LB(z, B')`` (s), equal to ``cost`` when decided.
+    """
+
+    key: tuple[int, ...]
+    probability: float
+    belief: JointBelief
+    decided: bool
+    cost: float
+    lower: float
+
+
+@dataclass(frozen=True, slots=True)
+class ObserveOption:
+    """*Observe at z'*: its successor, its cost from the node (s) and its outcomes."""
+
+    point: int
+    cost: float
+    outcomes: tuple[Outcome, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class SearchResult:
+    """Every option of one OR node and the committed choice.
+
+    Attributes:
+        safe: ``S(z, B)`` (s) and its route (−1 fallback, else a door index).
+        tour: ``T_tour(z, B)`` (s) and the best tour (door indices).
+        observe: the *observe at* options, successors in lexicographic order.
+        choice: option index: 0 safe, 1 tour, ``2 + i`` observe option ``i``.
+        cost: the chosen option's cost (s).
+        nodes: nodes searched, ``2 + Σ_z' (1 + merged outcomes)``.
+    """
+
+    safe: tuple[float, int]
+    tour: tuple[float, tuple[int, ...]]
+    observe: tuple[ObserveOption, ...]
+    choice: int
+    cost: float
+    nodes: int
+
+    def costs(self) -> NDArray[np.float64]:
+        """Every option's cost (s), in option order."""
+        return np.array([self.safe[0], self.tour[0], *(o.cost for o in self.observe)])
+
+
+class Searcher:
+    """One-step searches for one scenario (tables shared by every planner of it).
+
+    Args:
+        scenario: the doors scenario.
+        backend: ``"numba"`` (default when available) or ``"numpy"``.
+    """
+
+    def __init__(self, scenario: DoorsScenario, backend: Backend | None = None) -> None:
+        self.s = scenario
+        self.points: Points = make_points(scenario)
+        if backend is None:
+            backend = "numba" if kernels.AVAILABLE else "numpy"
+        self.backend: Backend = backend
+        xy = self.points.xy
+        n, k_doors = len(xy), scenario.k
+        #: ``e_k(z)`` (cm) and ``door_k(z)`` (s) per point and door: the floats of the model.
+        self.errors = np.zeros((n, k_doors))
+        self.door_times = np.zeros((n, k_doors))
+        for i in range(n):
+            p = self.points.point(i)
+            for k in range(k_doors):
+                self.errors[i, k] = 0.0 if self.points.door[i] == k else scenario.error(k, p)
+                self.door_times[i, k] = scenario.door_time(k, p)
+        self.fallback_times = np.array(
+            [scenario.fallback_time(self.points.point(i)) for i in range(len(xy))]
+        )
+        self._layouts: dict[tuple[Point, int], NDArray[np.intp]] = {}
+        self._door_out: dict[tuple[int, int, float, float], tuple[NDArray, NDArray, NDArray]] = {}
+        self._node_cache: dict[tuple[int, JointBelief], tuple[float, float]] = {}
+
+    # -- geometry -------------------------------------------------------------------
+    def error_sum(self, x: Point, mask: int) -> float:
+        """``Σ_{k ∈ mask} e_k(x)`` (cm), doors summed in index order."""
+        total = 0.0
+        for k in range(self.s.k):
+            if mask >> k & 1:
+                total += self.s.error(k, x)
+        return total
+
+    def successors(self, x: Point, b: JointBelief) -> NDArray[np.intp]:
+        """Successor indices of ``x`` under ``B`` (spec §4), cached per (x, U-mask)."""
+        mask = sum(1 << k for k in undecided(b))
+        key = (x, mask)
+        got = self._layouts.get(key)
+        if got is None:
+            limit = self.s.reobserve_ratio * self.error_sum(x, mask) + 1e-12
+            door = self.points.door
+            sums = np.zeros(len(door))
+            for k in range(self.s.k):
+                if mask >> k & 1:
+                    sums = sums + self.errors[:, k]
+            in_u = np.array([d >= 0 and bool(mask >> int(d) & 1) for d in door])
+            ok = np.where(door >= 0, in_u, sums <= limit)
+            xy = self.points.xy
+            ok &= ~((xy[:, 0] == x[0]) & (xy[:, 1] == x[1]))
+            got = np.flatnonzero(ok).astype(np.intp)
+            self._layouts[key] = got
+        return got
+
+    # -- per-door outcomes ------------------------------------------------------------
+    def door_table(self, z: int, k: int, x: Belief) -> tuple[NDArray, NDArray, NDArray]:
+        """Codes, probabilities and ``(a, b)`` (NaN for decided) of door ``k`` seen from ``z``."""
+        key = (z, k, x.a, x.b)
+        got = self._door_out.get(key)
+        if got is None:
+            outs = door_outcomes(self.s, x, float(self.errors[z, k]))
+            codes = np.array([o.code for o in outs], dtype=np.int64)
+            probs = np.array([o.probability for o in outs], dtype=np.float64)
+            ab = np.array(
+                [
+                    (o.entry.a, o.entry.b) if isinstance(o.entry, Belief) else (math.nan, math.nan)
+                    for o in outs
+                ],
+                dtype=np.float64,
+            ).reshape(-1, 2)
+            got = (codes, probs, ab)
+            self._door_out[key] = got
+        return got
+
+    def node_costs(self, z: int, b: JointBelief) -> tuple[float, float]:
+        """``(T, LB)`` (s) of the OR node ``(z, B)`` (cached)."""
+        key = (z, b)
+        got = self._node_cache.get(key)
+        if got is None:
+            p = self.points.point(z)
+            got = (
+                min(safe_route(self.s, p, b)[0], best_tour(self.s, p, b)[0]),
+                lower_bound(self.s, p, b),
+            )
+            self._node_cache[key] = got
+        return got
+
+    # -- observe at z' ---------------------------------------------------------------------
+    def observe(self, x: Point, b: JointBelief, z: int) -> ObserveOption:
+        """The option *observe at z* from ``(x, B)``: merged outcomes and cost (spec §4)."""
+        s = self.s
+        u = undecided(b)
+        tables = [self.door_table(z, k, b[k]) for k in u]  # type: ignore[arg-type]
+        status = np.array(
+            [0 if isinstance(e, Belief) else (1 if e is PASSABLE else 2) for e in b], dtype=np.int64
+        )
+        args = (
+            np.array(u, dtype=np.int64),
+            np.concatenate([t[0] for t in tables]),
+            np.concatenate([t[1] for t in tables]),
+            np.concatenate([t[2] for t in tables]),
+            np.array([len(t[0]) for t in tables], dtype=np.int64),
+            status,
+            self.door_times[z],
+            float(self.fallback_times[z]),
+            s.observation_time,
+        )
+        if self.backend == "numba":
+            first, prob, combos = kernels.merge_outcomes_numba(*args)
+        else:
+            first, prob, combos = kernels.merge_outcomes_numpy(*args)
+        outs = []
+        base = np.cumsum([0, *(len(t[0]) for t in tables)])
+        zp = self.points.point(z)
+        for m in range(len(first)):
+            combo = combos[m]
+            new = list(b)
+            codes = []
+            for i, k in enumerate(u):
+                row = base[i] + combo[i]
+                codes.append(int(args[1][row]))
+                c = codes[-1]
+                new[k] = (
+                    RULED_OUT
+                    if c == IMPASSABLE
+                    else PASSABLE
+                    if c == PASS
+                    else Belief(float(args[3][row, 0]), float(args[3][row, 1]))
+                )
+            nb = kernels_normalise(s, self.door_times[z], float(self.fallback_times[z]), new)
+            if undecided(nb):
+                cost, lower = self.node_costs(z, nb)
+                outs.append(Outcome(tuple(codes), float(prob[m]), nb, False, cost, lower))
+            else:
+                done = safe_route(s, zp, nb)[0]
+                outs.append(Outcome(tuple(codes), float(prob[m]), nb, True, done, done))
+        expected = 0.0
+        for o in outs:
+            expected += o.probability * o.cost
+        cost = dist(x, zp) / s.max_speed + s.observation_time + expected
+        return ObserveOption(z, cost, tuple(outs))
+
+    # -- the one-step search -------------------------------------------------------------
+    def search(self, x: Point, b: JointBelief) -> SearchResult:
+        """All options of the OR node ``(x, B)`` and the committed choice."""
+        safe = safe_route(self.s, x, b)
+        tour = best_tour(self.s, x, b)
+        obs = tuple(self.observe(x, b, int(z)) for z in self.successors(x, b))
+        choice: int = 0
+        cost: float = safe[0]
+        if tour[0] < cost - TIME_TOL:
+            choice, cost = 1, tour[0]
+        for i, o in enumerate(obs):
+            if o.cost < cost - TIME_TOL:
+                choice, cost = 2 + i, o.cost
+        nodes = 2 + sum(1 + len(o.outcomes) for o in obs)
+        return SearchResult(safe, tour, obs, choice, cost, nodes)
+
+
+def kernels_normalise(
+    s: DoorsScenario, door_times: NDArray[np.float64], fallback: float, b: list
+) -> JointBelief:
+    """Normalise ``B`` at a point given its route times (as :func:`model.normalise`)."""
+    safe = fallback
+    for k, e in enumerate(b):
+        if e is PASSABLE and door_times[k] < safe:
+            safe = float(door_times[k])
+    return tuple(
+        RULED_OUT
+        if isinstance(e, Belief) and not door_times[k] + s.observation_time < safe - TIME_TOL
+        else e
+        for k, e in enumerate(b)
+    )
