@@ -1,0 +1,91 @@
+"""The fast doors planner against the naive reference, and its kernels against each other."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from doors.reference import OUT, PASS_, Ref, RefPlanner
+from pacs.doors import kernels
+from pacs.doors.model import PASSABLE, RULED_OUT, normalise, prior_belief
+from pacs.doors.planner import DoorsPlanner
+from pacs.doors.scenario import load_scenario
+from pacs.doors.search import Searcher
+from pacs.improvement import make_estimator
+from pacs.sensing import Belief
+
+
+def to_ref(b):
+    return tuple(
+        PASS_ if e is PASSABLE else OUT if e is RULED_OUT else (e.a, e.b) for e in b
+    )
+
+
+def root(s, name):
+    b = prior_belief(s)
+    if name == "start":
+        return s.start, b
+    return s.doors[0].position, (RULED_OUT, *b[1:])
+
+
+@pytest.mark.parametrize("p0", [0.3, 0.5, 0.8])
+@pytest.mark.parametrize("where", ["start", "G1-ruled-out"])
+@pytest.mark.parametrize("improvement", ["exhaustive", "optimistic"])
+def test_planner_matches_reference(p0, where, improvement):
+    s = load_scenario("building-small").with_p0(p0)
+    x, b = root(s, where)
+    fast = DoorsPlanner(s, x, b, make_estimator(improvement))
+    ref = RefPlanner(Ref(s), x, to_ref(b), improvement)
+    steps = 3
+    for step in range(steps + 1):
+        if step == 0:
+            n_fast, n_ref = fast.generate(), ref.generate()
+        else:
+            if not fast.has_open():
+                break
+            n_fast, n_ref = fast.iterate(), ref.iterate()
+        fast.prune(x)
+        ref.prune(x)
+        assert n_fast == n_ref
+        assert len(fast.active) == len(ref.active)
+        cost, sub = ref.best(x)
+        assert fast.best_cost(x) == pytest.approx(cost, abs=1e-9)
+        assert fast.best_target(x) == sub
+        assert np.allclose(fast.costs(x), ref.costs(x), atol=1e-9, rtol=0)
+
+
+def test_numba_and_numpy_searches_are_identical():
+    s = load_scenario("building-small").with_p0(0.5)
+    b = normalise(s, s.start, prior_belief(s))
+    a, n = Searcher(s, "numba"), Searcher(s, "numpy")
+    ra, rn = a.search(s.start, b), n.search(s.start, b)
+    assert ra == rn
+    # and one level deeper, on every open node of every option
+    for opt in ra.observe:
+        z = a.points.point(opt.point)
+        for o in opt.outcomes:
+            if not o.decided:
+                assert a.search(z, o.belief) == n.search(z, o.belief)
+
+
+def test_kernel_available_flag_matches_import():
+    assert kernels.AVAILABLE in (True, False)
+    if not kernels.AVAILABLE:  # pragma: no cover
+        pytest.skip("Numba is not installed")
+
+
+def test_interpret_lands_in_an_outcome():
+    s = load_scenario("building-small")
+    b = normalise(s, s.start, prior_belief(s))
+    p = DoorsPlanner(s, s.start, b, make_estimator("optimistic"))
+    z = (0.0, 300.0)
+    keys = [o.key for o in p.searcher.observe(s.start, b, p.searcher.points.index(z)).outcomes]
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        m = rng.uniform(20, 100, size=2)
+        key, belief, _decided = p.interpret(z, b, m.tolist())
+        assert key in keys
+        assert len(belief) == 2
+    with pytest.raises(ValueError):
+        p.interpret(z, b, [float("nan"), 60.0])
+    assert isinstance(b[0], Belief)
