@@ -1,0 +1,217 @@
+"""Learning the doors world's improvement ratio ``ρ`` (doors spec §5, model §5).
+
+A case is an open node ``n`` before expansion with its observed ratio
+``ρ = (T(n) − g(n))/(T(n) − LB(n))``, ``g`` its cost after one one-step search,
+and the four features of :mod:`pacs.doors.features`. Situations draw one
+``p0 ~ U(0.05, 0.95)`` (rounded to 6 decimals) for all doors, a root among
+``S`` and the observation points, and, with probability 1/2, narrow the prior
+by one simulated observation from a random observation point that measures
+every door (each door keeps its posterior only when that is undecided). The
+exhaustive planner generates its candidates and, with fewer than 256 open
+nodes, runs one iteration; at most 64 open nodes per situation are sampled and
+expanded once. The model is the gate world's: the full quadratic polynomial
+(15 terms) fitted by least squares, clipped to ``[0, 1]``, stored in the
+:class:`pacs.improvement.LearnedModel` JSON format with the doors world's
+feature definitions. Held-out cases come from the last 20 % of situations.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.doors.features import DOORS_FEATURES, feature_row
+from pacs.doors.model import JointBelief, normalise, prior_belief, undecided
+from pacs.doors.planner import DoorsPlanner
+from pacs.doors.scenario import DoorsScenario, load_scenario
+from pacs.doors.search import Searcher
+from pacs.improvement import (
+    Estimator,
+    Exhaustive,
+    Learned,
+    LearnedModel,
+    ModelError,
+    design_matrix,
+    poly_terms,
+)
+from pacs.improvement import make_estimator as base_estimator
+from pacs.sensing import Belief, Status, classify, posterior
+
+log = logging.getLogger(__name__)
+
+#: Situations in a row without a case after which learning gives up.
+MAX_BARREN_SITUATIONS = 2000
+#: Shipped model of ``building-small``.
+DEFAULT_MODEL = "learned-building-small.json"
+
+
+@dataclass(frozen=True, slots=True)
+class Cases:
+    """Planning cases: features ``x`` (n, 4), observed ratios ``rho``, situation ids."""
+
+    x: NDArray[np.float64]
+    rho: NDArray[np.float64]
+    situation: NDArray[np.intp]
+
+
+def _narrowed(
+    s: DoorsScenario, searcher: Searcher, b: JointBelief, rng: np.random.Generator
+) -> JointBelief:
+    y = searcher.points.point(int(rng.integers(len(searcher.points.xy))))
+    new = list(b)
+    for k, x in enumerate(b):
+        assert isinstance(x, Belief)
+        w = float(rng.uniform(x.a, x.b))
+        e = s.error(k, y)
+        m = w + e * (2.0 * float(rng.uniform()) - 1.0)
+        if e > 0 and classify(m, e, s.robot_width) is Status.UNDECIDED:
+            new[k] = posterior(x, m, e)
+    return tuple(new)
+
+
+def simulate_cases(
+    scenario: DoorsScenario, n_cases: int, rng: np.random.Generator, per_situation: int = 64
+) -> Cases:
+    """Observed improvement ratios of open nodes in random planning situations.
+
+    Raises:
+        ModelError: too many situations in a row gave no case.
+    """
+    xs: list[list[float]] = []
+    rhos: list[float] = []
+    sits: list[int] = []
+    situation = barren = 0
+    base = Searcher(scenario)
+    while len(rhos) < n_cases:
+        if barren >= MAX_BARREN_SITUATIONS:
+            raise ModelError(
+                f"doors learning: {barren} situations in a row of {scenario.name} gave no case"
+            )
+        barren += 1
+        p0 = round(float(rng.uniform(0.05, 0.95)), 6)
+        s = scenario.with_p0(p0)
+        searcher = Searcher(s)
+        pts = searcher.points
+        roots = [s.start] + [pts.point(i) for i in range(len(pts.xy))]
+        root = roots[int(rng.integers(len(roots)))]
+        b = prior_belief(s)
+        if rng.uniform() < 0.5:
+            b = _narrowed(s, base, b, rng)
+        b = normalise(s, root, b)
+        if not undecided(b):
+            continue
+        planner = DoorsPlanner(s, root, b, Exhaustive(), searcher)
+        planner.generate()
+        opens = [n for c in planner.candidates for n in c.open]
+        if not opens:
+            continue
+        if len(opens) < 4 * per_situation:
+            planner.iterate()
+            opens = [n for c in planner.candidates for n in c.open]
+        if not opens:
+            continue
+        ids = np.sort(rng.choice(len(opens), size=min(per_situation, len(opens)), replace=False))
+        got = 0
+        for i in ids.tolist():
+            n = opens[i]
+            z = pts.point(n.point)
+            g = searcher.search(z, n.belief).cost
+            gap = n.tentative - n.lower
+            if not gap > 0:
+                continue
+            row = feature_row(s, z, n.belief)
+            xs.append(row)
+            rhos.append((n.tentative - g) / gap)
+            sits.append(situation)
+            got += 1
+        if got:
+            barren = 0
+            situation += 1
+    return Cases(
+        np.asarray(xs[:n_cases], dtype=np.float64),
+        np.asarray(rhos[:n_cases], dtype=np.float64),
+        np.asarray(sits[:n_cases], dtype=np.intp),
+    )
+
+
+def learn_model(
+    scenario: DoorsScenario, n_cases: int = 20000, seed: int = 0, held_out: float = 0.2
+) -> LearnedModel:
+    """Fit the learned estimator from simulated cases (deterministic for a seed)."""
+    rng = np.random.default_rng(seed)
+    cases = simulate_cases(scenario, n_cases, rng)
+    n_sit = int(cases.situation.max()) + 1
+    cut = round(n_sit * (1.0 - held_out))
+    train = cases.situation < cut
+    terms = poly_terms(4, 2)
+    coef, *_ = np.linalg.lstsq(design_matrix(cases.x[train], terms), cases.rho[train], rcond=None)
+    model = LearnedModel(tuple(terms), tuple(float(c) for c in coef), {})
+    y = cases.rho[~train]
+    pred = model.predict(cases.x[~train])
+
+    def errs(p: NDArray[np.float64]) -> dict[str, float]:
+        if len(y) == 0:
+            return {"mae": 0.0, "rmse": 0.0}
+        return {
+            "mae": round(float(np.mean(np.abs(p - y))), 6),
+            "rmse": round(float(np.sqrt(np.mean((p - y) ** 2))), 6),
+        }
+
+    meta = {
+        "domain": "doors",
+        "training": {
+            "scenario": scenario.name,
+            "cases": len(cases.rho),
+            "train_cases": int(train.sum()),
+            "held_out_cases": int((~train).sum()),
+            "situations": n_sit,
+            "seed": seed,
+            "command": f"pacs.doors.learning.learn_model(building-small, {n_cases}, seed={seed})",
+        },
+        "held_out": {
+            "model": errs(pred),
+            "optimistic": errs(np.ones(len(y))),
+            "mean_rho": round(float(np.mean(y)), 6) if len(y) else 0.0,
+        },
+    }
+    return LearnedModel(model.terms, model.coefficients, meta)
+
+
+def model_json(model: LearnedModel) -> str:
+    """The model file text, with the doors world's feature definitions."""
+    doc = json.loads(model.to_json())
+    doc["features"] = [{"name": k, "definition": v} for k, v in DOORS_FEATURES.items()]
+    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+
+
+def load_default() -> LearnedModel:
+    """The model shipped for ``building-small``."""
+    text = resources.files("pacs.doors.data").joinpath(DEFAULT_MODEL).read_text("utf-8")
+    return LearnedModel.from_json(text, DEFAULT_MODEL)
+
+
+#: Cases and seed of the shipped model (small enough that a test refits it exactly).
+SHIPPED_CASES, SHIPPED_SEED = 3000, 0
+
+
+def shipped_model() -> str:
+    """Refit the shipped model's file text: ``building-small``, :data:`SHIPPED_CASES`, seed."""
+    return model_json(learn_model(load_scenario("building-small"), SHIPPED_CASES, SHIPPED_SEED))
+
+
+if __name__ == "__main__":  # python -m pacs.doors.learning rewrites the shipped model
+    out = resources.files("pacs.doors.data").joinpath(DEFAULT_MODEL)
+    with resources.as_file(out) as path:
+        path.write_text(shipped_model(), encoding="utf-8")
+
+
+def make_estimator(name: str, model: LearnedModel | None = None) -> Estimator:
+    """An estimator by name; ``learned`` uses ``model`` or the shipped ``building-small`` one."""
+    if name == "learned":
+        return Learned(model if model is not None else load_default())
+    return base_estimator(name)
