@@ -95,15 +95,17 @@ class Ref:
 
     def joint(self, z, b):
         u = [k for k, e in enumerate(b) if isinstance(e, tuple)]
-        lists = [self.per_door(b[k], 0.0 if (z == self.s.doors[k].position) else self.err(k, z))
-                 for k in u]
+        lists = [
+            self.per_door(b[k], 0.0 if (z == self.s.doors[k].position) else self.err(k, z))
+            for k in u
+        ]
         groups = []  # [key, prob, belief]
         for combo in itertools.product(*lists):
             p = combo[0][1]
             for c in combo[1:]:
                 p = p * c[1]
             nb = list(b)
-            for k, c in zip(u, combo):
+            for k, c in zip(u, combo, strict=False):
                 nb[k] = c[2]
             nb = self.norm(z, tuple(nb))
             for g in groups:
@@ -124,7 +126,9 @@ class Ref:
                 for k in sig:
                     g = self.s.doors[k]
                     pk = self.pi(b[k])
-                    c = c + r * (d(p, g.position) / v + self.s.observation_time + pk * g.route_length / v)
+                    c = c + r * (
+                        d(p, g.position) / v + self.s.observation_time + pk * g.route_length / v
+                    )
                     r = r * (1 - pk)
                     p = g.position
                 c = c + r * self.safe(p, b)
@@ -136,7 +140,9 @@ class Ref:
         return min(self.safe(z, b), self.tour(z, b)[0])
 
     def LB(self, z, b):
-        u = sorted((k for k, e in enumerate(b) if isinstance(e, tuple)), key=lambda k: (self.door(k, z), k))
+        u = sorted(
+            (k for k, e in enumerate(b) if isinstance(e, tuple)), key=lambda k: (self.door(k, z), k)
+        )
         tot, r = 0.0, 1.0
         for k in u:
             pk = self.pi(b[k])
@@ -159,7 +165,7 @@ class Ref:
             children = []
             c = d(x, z) / v + self.s.observation_time
             tot = 0.0
-            for key, p, nb in outs:
+            for _key, p, nb in outs:
                 if any(isinstance(e, tuple) for e in nb):
                     ch = self.node(z, nb)
                     children.append((p, ch))
@@ -178,7 +184,7 @@ class Ref:
         kind, val = n["choice"]
         if kind != "observe":
             return val
-        z, children, c0 = val
+        _z, children, c0 = val
         return c0 + sum(p * self.cost(ch) for p, ch in children)
 
     def opens(self, n, p, acc):
@@ -202,7 +208,10 @@ class Ref:
         n["open"] = False
         if kind == "observe":
             z, children = data
-            n["choice"] = ("observe", (z, children, d(n["z"], z) / self.s.max_speed + self.s.observation_time))
+            n["choice"] = (
+                "observe",
+                (z, children, d(n["z"], z) / self.s.max_speed + self.s.observation_time),
+            )
         else:
             n["choice"] = (kind, c)
         return count
@@ -229,10 +238,14 @@ class RefPlanner:
         tcost, sig = r.tour(self.x0, self.b)
         g1 = s.doors[sig[0]].position
         self.cands.append((g1, tcost - d(self.x0, g1) / v, None))
-        for c, kind, data in opts[2:]:
+        for _c, _kind, data in opts[2:]:
             z, children = data
-            root = {"z": self.x0, "b": self.b, "open": False,
-                    "choice": ("observe", (z, children, s.observation_time))}
+            root = {
+                "z": self.x0,
+                "b": self.b,
+                "open": False,
+                "choice": ("observe", (z, children, s.observation_time)),
+            }
             self.cands.append((z, None, root))
         self.active = list(range(len(self.cands)))
         return count
@@ -286,7 +299,7 @@ def outcomes_of(x, e, s):
 
     o = outcomes(Belief(*x), e, s.robot_width, s.granularity)
     res = [(-2, o.p_impassable, OUT), (-1, o.p_pass, PASS_)]
-    for j, p, ab in zip(o.bins, o.p_bins, o.beliefs):
+    for j, p, ab in zip(o.bins, o.p_bins, o.beliefs, strict=False):
         res.append((int(j), float(p), (float(ab[0]), float(ab[1]))))
     return res
 

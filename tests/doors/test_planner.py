@@ -16,9 +16,7 @@ from pacs.sensing import Belief
 
 
 def to_ref(b):
-    return tuple(
-        PASS_ if e is PASSABLE else OUT if e is RULED_OUT else (e.a, e.b) for e in b
-    )
+    return tuple(PASS_ if e is PASSABLE else OUT if e is RULED_OUT else (e.a, e.b) for e in b)
 
 
 def root(s, name):
