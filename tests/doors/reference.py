@@ -324,3 +324,24 @@ def _hull(pts):
 
 def _inside(hull, q):
     return all(_cross(hull[i], hull[(i + 1) % len(hull)], q) >= -1e-9 for i in range(len(hull)))
+
+
+def learned_rho(ref, model):
+    """ρ̂ of an open node from the spec's four features, written out plainly (§5)."""
+    import numpy as np
+
+    s = ref.s
+
+    def rho(z, b):
+        u = [k for k, e in enumerate(b) if isinstance(e, tuple)]
+        widths = [(b[k][1] - b[k][0]) / s.doors[k].prior_range for k in u]
+        miss = 1.0
+        for k in u:
+            miss *= 1 - ref.pi(b[k])
+        errs = [ref.err(k, z) / (b[k][1] - b[k][0]) for k in u]
+        near = min(d(z, s.doors[k].position) for k in u)
+        base = min(d(s.start, g.position) for g in s.doors)
+        f = [sum(widths) / len(u), 1 - miss, sum(errs) / len(u), near / base]
+        return float(model.predict(np.array([f]))[0])
+
+    return rho

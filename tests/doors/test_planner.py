@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from doors.reference import OUT, PASS_, Ref, RefPlanner
+from doors.reference import OUT, PASS_, Ref, RefPlanner, learned_rho
 from pacs.doors import kernels
+from pacs.doors.learning import load_default, make_estimator
 from pacs.doors.model import PASSABLE, RULED_OUT, normalise, prior_belief
 from pacs.doors.planner import DoorsPlanner
 from pacs.doors.scenario import load_scenario
 from pacs.doors.search import Searcher
-from pacs.improvement import make_estimator
 from pacs.sensing import Belief
 
 
@@ -28,12 +28,15 @@ def root(s, name):
 
 @pytest.mark.parametrize("p0", [0.3, 0.5, 0.8])
 @pytest.mark.parametrize("where", ["start", "G1-ruled-out"])
-@pytest.mark.parametrize("improvement", ["exhaustive", "optimistic"])
+@pytest.mark.parametrize("improvement", ["exhaustive", "optimistic", "learned"])
 def test_planner_matches_reference(p0, where, improvement):
     s = load_scenario("building-small").with_p0(p0)
     x, b = root(s, where)
     fast = DoorsPlanner(s, x, b, make_estimator(improvement))
-    ref = RefPlanner(Ref(s), x, to_ref(b), improvement)
+    r = Ref(s)
+    if improvement == "learned":
+        r.rho = learned_rho(r, load_default())
+    ref = RefPlanner(r, x, to_ref(b), improvement)
     steps = 3
     for step in range(steps + 1):
         if step == 0:
