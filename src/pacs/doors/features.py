@@ -51,8 +51,10 @@ def feature_row(s: DoorsScenario, z: tuple[float, float], b: JointBelief) -> lis
     ]
 
 
-def node_features(s: DoorsScenario, searcher: object, z: int, b: JointBelief) -> NodeFeatures:
-    """:class:`pacs.improvement.NodeFeatures` of one open node at point index ``z``."""
+def node_features(
+    s: DoorsScenario, searcher: object, z: int, beliefs: list[JointBelief]
+) -> NodeFeatures:
+    """:class:`pacs.improvement.NodeFeatures` of open nodes at point index ``z``."""
     pts = searcher.points  # type: ignore[attr-defined]
-    row = feature_row(s, pts.point(z), b)
-    return NodeFeatures(*(np.array([v]) for v in row))
+    x = np.array([feature_row(s, pts.point(z), b) for b in beliefs], dtype=np.float64)
+    return NodeFeatures(x[:, 0], x[:, 1], x[:, 2], x[:, 3])

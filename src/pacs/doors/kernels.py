@@ -1,74 +1,154 @@
-"""Kernels of the doors world's one-step search: joint outcomes and their merging.
+"""Kernels of the doors world's one-step search: merged joint outcomes and their costs.
 
 For one successor ``z`` of an OR node ``(x, B)``, the joint outcomes are the
 product of the per-door outcome tables of the doors of ``U(B)`` (spec §4),
 enumerated in lexicographic order of their code tuples (each table sorted by
-code). For each one the kernels compute
+code). The kernels compute, for each one,
 
 * its probability, the product of the per-door probabilities in door order;
-* its normalised belief's signature: per door of ``U``, *ruled out* (impassable,
-  or a bin no longer worth trying at ``z``: ``door_k(z) + t_obs ≥ S(z, B') −
-  1e-9``), *passable*, or the bin's interval ``[a, b]`` (cm);
+* its normalised belief's signature: per door of ``U``, *ruled out*
+  (impassable, or a bin no longer worth trying at ``z``: ``door_k(z) + t_obs ≥
+  S(z, B') − 1e-9``), *passable*, or the bin's interval ``[a, b]`` (cm);
 
-and merge equal signatures (exact float comparison): the first member gives
-the key and the order, the probabilities are added in enumeration order.
+merge equal signatures (exact float comparison; the first member gives the key
+and the order, probabilities are added in enumeration order), and cost every
+merged outcome: ``S(z, B')`` (s) when decided, else the tentative
+``T(z, B') = min(S(z, B'), T_tour(z, B'))`` and the lower bound ``LB(z, B')``
+(spec §4), with the tours taken from a table of every tour of ``U(B)``
+(by length, then lexicographically) restricted to the doors still undecided.
 
-:func:`merge_outcomes_numba` (compiled with Numba, ``nogil=True`` so that
-threads can run searches in parallel) and :func:`merge_outcomes_numpy` (flat
-array passes) give identical results; a test checks it. Without Numba,
-:data:`AVAILABLE` is false and the compiled function is the plain Python one.
+:func:`search_numba` (Numba, ``nogil=True`` so that threads can search in
+parallel) and :func:`search_numpy` (array passes) do the same floating-point
+operations in the same order and give identical results (tested). Without
+Numba, :data:`AVAILABLE` is false and the "compiled" function runs as Python.
 """
 
 from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pacs.kernels import AVAILABLE, njit
 
-#: Slack (s) of "worth trying".
+#: Slack (s) of "worth trying" and of the tour minimum's switching rule.
 TIME_TOL = 1e-9
 #: Signature states: ruled out, passable, undecided interval.
 S_OUT, S_PASS, S_BIN = 0, 1, 2
 
-__all__ = ["AVAILABLE", "merge_outcomes_numba", "merge_outcomes_numpy"]
+__all__ = ["AVAILABLE", "Geometry", "Merged", "search_numba", "search_numpy", "tour_table"]
 
-Merged = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]
+
+@dataclass(frozen=True, slots=True)
+class Geometry:
+    """Route data of one successor ``z`` and of the door points (s, cm).
+
+    Attributes:
+        dt_z: ``door_k(z)`` (s) per door; fb_z: ``fallback(z)`` (s).
+        dz: ``|z G_k|`` (cm); dgg: ``|G_j G_k|`` (cm), ``(K, K)``.
+        dt_g: ``door_k(G_j)`` (s), ``(K, K)``; fb_g: ``fallback(G_j)`` (s).
+        length: ``ℓ_k`` (cm); v: speed (cm/s); t_obs (s); w_r (cm).
+    """
+
+    dt_z: NDArray[np.float64]
+    fb_z: float
+    dz: NDArray[np.float64]
+    dgg: NDArray[np.float64]
+    dt_g: NDArray[np.float64]
+    fb_g: NDArray[np.float64]
+    length: NDArray[np.float64]
+    v: float
+    t_obs: float
+    w_r: float
+
+
+@dataclass(frozen=True, slots=True)
+class Merged:
+    """Merged joint outcomes of one observation, in order of their first members.
+
+    Attributes:
+        combo: per door of ``U``, the first member's row in its table (the search
+            replaces it by the code: the key), ``(n, |U|)``.
+        prob: merged probabilities.
+        state, a, b: the normalised signature per door of ``U`` (``(n, |U|)``).
+        decided: whether ``U(B')`` is empty.
+        cost: ``S(z, B')`` if decided, else ``T(z, B')`` (s).
+        lower: ``LB(z, B')`` (s), ``cost`` when decided.
+    """
+
+    combo: NDArray[np.int64]
+    prob: NDArray[np.float64]
+    state: NDArray[np.int64]
+    a: NDArray[np.float64]
+    b: NDArray[np.float64]
+    decided: NDArray[np.bool_]
+    cost: NDArray[np.float64]
+    lower: NDArray[np.float64]
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Merged):
+            return NotImplemented
+        return all(
+            np.array_equal(getattr(self, f), getattr(other, f), equal_nan=True)
+            for f in self.__slots__
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def tour_table(u: list[int]) -> NDArray[np.int64]:
+    """Every tour of the doors ``u``: by length, then lexicographically; ``−1`` pads."""
+    rows = [t for n in range(1, len(u) + 1) for t in itertools.permutations(u, n)]
+    out = np.full((len(rows), max(1, len(u))), -1, dtype=np.int64)
+    for i, t in enumerate(rows):
+        out[i, : len(t)] = t
+    return out
 
 
 @njit(cache=True, nogil=True)
-def _merge_loop(
-    u: NDArray[np.int64],
-    codes: NDArray[np.int64],
-    probs: NDArray[np.float64],
-    ab: NDArray[np.float64],
-    counts: NDArray[np.int64],
-    status: NDArray[np.int64],
-    door_times: NDArray[np.float64],
-    fallback: float,
-    t_obs: float,
-) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+def _search_loop(  # the Numba kernel: arrays as described in search_numba
+    u: Any,
+    codes: Any,
+    probs: Any,
+    ab: Any,
+    counts: Any,
+    status: Any,
+    dt_z: Any,
+    fb_z: Any,
+    dz: Any,
+    dgg: Any,
+    dt_g: Any,
+    fb_g: Any,
+    length: Any,
+    v: Any,
+    t_obs: Any,
+    w_r: Any,
+    tours: Any,
+    lb_order: Any,
+) -> Any:
     nu = u.shape[0]
+    nk = status.shape[0]
     base = np.zeros(nu, dtype=np.int64)
     total = 1
     for i in range(nu):
         if i > 0:
             base[i] = base[i - 1] + counts[i - 1]
         total *= counts[i]
-    safe0 = fallback
-    for k in range(status.shape[0]):
-        if status[k] == 1 and door_times[k] < safe0:
-            safe0 = door_times[k]
-    sig_state = np.empty((total, nu), dtype=np.int64)
-    sig_a = np.zeros((total, nu))
-    sig_b = np.zeros((total, nu))
-    group_first = np.empty(total, dtype=np.int64)
-    group_prob = np.zeros(total)
-    group_combo = np.empty((total, nu), dtype=np.int64)
+    safe0 = fb_z
+    for k in range(nk):
+        if status[k] == 1 and dt_z[k] < safe0:
+            safe0 = dt_z[k]
+    st = np.empty((total, nu), dtype=np.int64)
+    sa = np.zeros((total, nu))
+    sb = np.zeros((total, nu))
+    prob = np.zeros(total)
+    gcombo = np.empty((total, nu), dtype=np.int64)
     combo = np.zeros(nu, dtype=np.int64)
-    n_groups = 0
+    ng = 0
     for c in range(total):
-        # mixed-radix digits, the first door the slowest
         rem = c
         for i in range(nu - 1, -1, -1):
             combo[i] = rem % counts[i]
@@ -78,100 +158,180 @@ def _merge_loop(
             p = p * probs[base[i] + combo[i]]
         safe = safe0
         for i in range(nu):
-            row = base[i] + combo[i]
-            if codes[row] == -1 and door_times[u[i]] < safe:
-                safe = door_times[u[i]]
+            if codes[base[i] + combo[i]] == -1 and dt_z[u[i]] < safe:
+                safe = dt_z[u[i]]
         for i in range(nu):
             row = base[i] + combo[i]
             code = codes[row]
-            if code == -2:
-                sig_state[n_groups, i] = 0
-                sig_a[n_groups, i] = 0.0
-                sig_b[n_groups, i] = 0.0
-            elif code == -1:
-                sig_state[n_groups, i] = 1
-                sig_a[n_groups, i] = 0.0
-                sig_b[n_groups, i] = 0.0
-            elif not door_times[u[i]] + t_obs < safe - 1e-9:
-                sig_state[n_groups, i] = 0
-                sig_a[n_groups, i] = 0.0
-                sig_b[n_groups, i] = 0.0
+            if code == -1:
+                st[ng, i] = 1
+                sa[ng, i] = 0.0
+                sb[ng, i] = 0.0
+            elif code == -2 or not dt_z[u[i]] + t_obs < safe - 1e-9:
+                st[ng, i] = 0
+                sa[ng, i] = 0.0
+                sb[ng, i] = 0.0
             else:
-                sig_state[n_groups, i] = 2
-                sig_a[n_groups, i] = ab[row, 0]
-                sig_b[n_groups, i] = ab[row, 1]
+                st[ng, i] = 2
+                sa[ng, i] = ab[row, 0]
+                sb[ng, i] = ab[row, 1]
         found = -1
-        for g in range(n_groups):
+        for g in range(ng):
             same = True
             for i in range(nu):
-                if (
-                    sig_state[g, i] != sig_state[n_groups, i]
-                    or sig_a[g, i] != sig_a[n_groups, i]
-                    or sig_b[g, i] != sig_b[n_groups, i]
-                ):
+                if st[g, i] != st[ng, i] or sa[g, i] != sa[ng, i] or sb[g, i] != sb[ng, i]:
                     same = False
                     break
             if same:
                 found = g
                 break
         if found >= 0:
-            group_prob[found] = group_prob[found] + p
+            prob[found] = prob[found] + p
         else:
-            group_first[n_groups] = c
-            group_prob[n_groups] = p
+            prob[ng] = p
             for i in range(nu):
-                group_combo[n_groups, i] = combo[i]
-            n_groups += 1
+                gcombo[ng, i] = combo[i]
+            ng += 1
+    # costs of the merged outcomes
+    pos = np.full(nk, -1, dtype=np.int64)  # door -> column in U
+    for i in range(nu):
+        pos[u[i]] = i
+    decided = np.zeros(ng, dtype=np.bool_)
+    cost = np.zeros(ng)
+    lower = np.zeros(ng)
+    passable = np.zeros(nk, dtype=np.bool_)
+    pi = np.zeros(nk)
+    for g in range(ng):
+        n_open = 0
+        for k in range(nk):
+            i = pos[k]
+            if i >= 0:
+                passable[k] = st[g, i] == 1
+                if st[g, i] == 2:
+                    n_open += 1
+                    pi[k] = (sb[g, i] - w_r) / (sb[g, i] - sa[g, i])
+            else:
+                passable[k] = status[k] == 1
+        s_z = fb_z
+        for k in range(nk):
+            if passable[k] and dt_z[k] < s_z:
+                s_z = dt_z[k]
+        if n_open == 0:
+            decided[g] = True
+            cost[g] = s_z
+            lower[g] = s_z
+            continue
+        best = np.inf
+        for t in range(tours.shape[0]):
+            ok = True
+            for j in range(tours.shape[1]):
+                k = tours[t, j]
+                if k < 0:
+                    break
+                if st[g, pos[k]] != 2:
+                    ok = False
+                    break
+            if not ok:
+                continue
+            cc = 0.0
+            r = 1.0
+            prev = -1
+            for j in range(tours.shape[1]):
+                k = tours[t, j]
+                if k < 0:
+                    break
+                dd = dz[k] if prev < 0 else dgg[prev, k]
+                cc = cc + r * (dd / v + t_obs + pi[k] * length[k] / v)
+                r = r * (1.0 - pi[k])
+                prev = k
+            s_end = fb_g[prev]
+            for k in range(nk):
+                if passable[k] and dt_g[prev, k] < s_end:
+                    s_end = dt_g[prev, k]
+            cc = cc + r * s_end
+            if cc < best - 1e-9:
+                best = cc
+        cost[g] = s_z if s_z <= best else best
+        tot = 0.0
+        r = 1.0
+        for j in range(lb_order.shape[0]):
+            k = lb_order[j]
+            if st[g, pos[k]] == 2:
+                tot += r * pi[k] * dt_z[k]
+                r *= 1.0 - pi[k]
+        lower[g] = tot + r * s_z
     return (
-        group_first[:n_groups].copy(),
-        group_prob[:n_groups].copy(),
-        group_combo[:n_groups].copy(),
+        gcombo[:ng].copy(),
+        prob[:ng].copy(),
+        st[:ng].copy(),
+        sa[:ng].copy(),
+        sb[:ng].copy(),
+        decided,
+        cost,
+        lower,
     )
 
 
-def merge_outcomes_numba(
+def search_numba(
     u: NDArray[np.int64],
     codes: NDArray[np.int64],
     probs: NDArray[np.float64],
     ab: NDArray[np.float64],
     counts: NDArray[np.int64],
     status: NDArray[np.int64],
-    door_times: NDArray[np.float64],
-    fallback: float,
-    t_obs: float,
+    geo: Geometry,
+    tours: NDArray[np.int64],
+    lb_order: NDArray[np.int64],
 ) -> Merged:
-    """Merged joint outcomes, compiled.
+    """Merged, costed joint outcomes of one observation (compiled).
 
     Args:
         u: the doors of ``U(B)`` (0-based, ascending).
         codes, probs, ab: the per-door outcome tables of ``u`` concatenated in
             door order: codes (−2, −1, bins), probabilities, bin intervals (cm).
         counts: outcomes per door of ``u``.
-        status: per door of the scenario, 0 undecided, 1 passable, 2 ruled out.
-        door_times: ``door_k(z)`` (s) for every door; fallback: ``fallback(z)`` (s).
-        t_obs: observation time (s).
-
-    Returns:
-        Per merged outcome, in enumeration order of its first member: that
-        member's enumeration index, the merged probability and the member's
-        per-door indices into the tables (``(n, |U|)``).
+        status: per door, 0 undecided, 1 passable, 2 ruled out (in ``B``).
+        geo: route data of ``z`` and of the door points.
+        tours: :func:`tour_table` of ``u``.
+        lb_order: ``u`` sorted by ``door_k(z)``, ties by index.
     """
-    return _merge_loop(u, codes, probs, ab, counts, status, door_times, fallback, t_obs)
+    return Merged(
+        *_search_loop(
+            u,
+            codes,
+            probs,
+            ab,
+            counts,
+            status,
+            geo.dt_z,
+            geo.fb_z,
+            geo.dz,
+            geo.dgg,
+            geo.dt_g,
+            geo.fb_g,
+            geo.length,
+            geo.v,
+            geo.t_obs,
+            geo.w_r,
+            tours,
+            lb_order,
+        )
+    )
 
 
-def merge_outcomes_numpy(
+def search_numpy(
     u: NDArray[np.int64],
     codes: NDArray[np.int64],
     probs: NDArray[np.float64],
     ab: NDArray[np.float64],
     counts: NDArray[np.int64],
     status: NDArray[np.int64],
-    door_times: NDArray[np.float64],
-    fallback: float,
-    t_obs: float,
+    geo: Geometry,
+    tours: NDArray[np.int64],
+    lb_order: NDArray[np.int64],
 ) -> Merged:
-    """Merged joint outcomes in NumPy: the same results as :func:`merge_outcomes_numba`."""
-    nu = len(u)
+    """:func:`search_numba` in NumPy array passes, with identical results."""
+    nu, nk = len(u), len(status)
     base = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     grids = np.meshgrid(*(np.arange(c) for c in counts), indexing="ij")
     combo = np.stack([g.ravel() for g in grids], axis=1).astype(np.int64)  # lexicographic
@@ -179,17 +339,17 @@ def merge_outcomes_numpy(
     p = probs[rows[:, 0]].copy()
     for i in range(1, nu):
         p = p * probs[rows[:, i]]
-    safe0 = float(fallback)
-    for k in range(len(status)):
-        if status[k] == 1 and door_times[k] < safe0:
-            safe0 = float(door_times[k])
+    safe0 = float(geo.fb_z)
+    for k in range(nk):
+        if status[k] == 1 and geo.dt_z[k] < safe0:
+            safe0 = float(geo.dt_z[k])
     c = codes[rows]
-    dt = door_times[u][None, :]
+    dtu = geo.dt_z[u]
     safe = np.full(len(combo), safe0)
-    for i in range(nu):  # scanned as the loop does: strictly smaller replaces
-        safe = np.where((c[:, i] == -1) & (dt[0, i] < safe), dt[0, i], safe)
-    worth = dt + t_obs < safe[:, None] - TIME_TOL
-    state = np.where(c == -2, S_OUT, np.where(c == -1, S_PASS, np.where(worth, S_BIN, S_OUT)))
+    for i in range(nu):
+        safe = np.where((c[:, i] == -1) & (dtu[i] < safe), dtu[i], safe)
+    worth = dtu[None, :] + geo.t_obs < safe[:, None] - TIME_TOL
+    state = np.where(c == -1, S_PASS, np.where((c == -2) | ~worth, S_OUT, S_BIN))
     is_bin = state == S_BIN
     sa = np.where(is_bin, ab[rows, 0], 0.0)
     sb = np.where(is_bin, ab[rows, 1], 0.0)
@@ -201,5 +361,55 @@ def merge_outcomes_numpy(
     group = rank[np.asarray(inverse).ravel()]
     prob = np.zeros(len(first))
     np.add.at(prob, group, p)  # unbuffered: added in enumeration order
-    first_sorted = first[order].astype(np.int64)
-    return first_sorted, prob, combo[first_sorted]
+    f = first[order]
+    st, ga, gb = state[f].astype(np.int64), sa[f], sb[f]
+    ng = len(f)
+    # costs
+    pos = np.full(nk, -1, dtype=np.int64)
+    pos[u] = np.arange(nu)
+    passable = np.zeros((ng, nk), dtype=bool)
+    is_open = np.zeros((ng, nk), dtype=bool)
+    pi = np.zeros((ng, nk))
+    for k in range(nk):
+        i = pos[k]
+        if i >= 0:
+            passable[:, k] = st[:, i] == S_PASS
+            is_open[:, k] = st[:, i] == S_BIN
+            with np.errstate(invalid="ignore", divide="ignore"):
+                pi[:, k] = np.where(
+                    is_open[:, k], (gb[:, i] - geo.w_r) / (gb[:, i] - ga[:, i]), 0.0
+                )
+        else:
+            passable[:, k] = status[k] == 1
+    s_z = np.full(ng, float(geo.fb_z))
+    for k in range(nk):
+        s_z = np.where(passable[:, k] & (geo.dt_z[k] < s_z), geo.dt_z[k], s_z)
+    decided = np.asarray(~is_open.any(axis=1))
+    best = np.full(ng, np.inf)
+    for t in tours:
+        doors = t[t >= 0]
+        ok = is_open[:, doors].all(axis=1)
+        cc = np.zeros(ng)
+        r = np.ones(ng)
+        prev = -1
+        for k in doors:
+            dd = geo.dz[k] if prev < 0 else geo.dgg[prev, k]
+            cc = cc + r * (dd / geo.v + geo.t_obs + pi[:, k] * geo.length[k] / geo.v)
+            r = r * (1.0 - pi[:, k])
+            prev = int(k)
+        s_end = np.full(ng, float(geo.fb_g[prev]))
+        for k in range(nk):
+            s_end = np.where(passable[:, k] & (geo.dt_g[prev, k] < s_end), geo.dt_g[prev, k], s_end)
+        cc = cc + r * s_end
+        best = np.where(ok & (cc < best - TIME_TOL), cc, best)
+    tent = np.where(s_z <= best, s_z, best)
+    tot = np.zeros(ng)
+    r = np.ones(ng)
+    for k in lb_order:
+        o = is_open[:, k]
+        tot = np.where(o, tot + r * pi[:, k] * geo.dt_z[k], tot)
+        r = np.where(o, r * (1.0 - pi[:, k]), r)
+    lower = tot + r * s_z
+    cost = np.where(decided, s_z, tent)
+    lower = np.where(decided, s_z, lower)
+    return Merged(combo[f], prob, st, ga, gb, decided, cost, lower)

@@ -157,20 +157,28 @@ class DoorsPlanner:
         self.nodes_searched = 0
 
     # -- nodes ------------------------------------------------------------------------
-    def _open_node(self, z: int, o: Outcome, probability: float) -> OpenNode:
-        p = probability * o.probability
-        gap = o.cost - o.lower
-        f = node_features(self.s, self.searcher, z, o.belief)
-        rho = float(self.estimator.ratio(f)[0])
-        return OpenNode(z, o.belief, p, o.cost, o.lower, p * rho * gap, p * gap)
+    def _open_nodes(self, z: int, outs: list[Outcome], probability: float) -> list[OpenNode]:
+        """Open nodes for the undecided ``outs`` at ``z``, with ``ρ`` computed once, batched."""
+        if not outs:
+            return []
+        rho = self.estimator.ratio(
+            node_features(self.s, self.searcher, z, [o.belief for o in outs])
+        )
+        nodes = []
+        for o, r in zip(outs, rho.tolist(), strict=True):
+            p = probability * o.probability
+            gap = o.cost - o.lower
+            nodes.append(OpenNode(z, o.belief, p, o.cost, o.lower, p * r * gap, p * gap))
+        return nodes
 
     def _expand_fixed(self, opt: ObserveOption, x: Point, probability: float) -> float:
         """Fixed part (s) of choosing ``opt`` at a node reached with ``probability``."""
         fixed = dist(x, self.searcher.points.point(opt.point)) / self.s.max_speed
         fixed += self.s.observation_time
-        for o in opt.outcomes:
-            if o.decided:
-                fixed += o.probability * o.cost
+        m = opt.merged
+        for p, c, done in zip(m.prob.tolist(), m.cost.tolist(), m.decided.tolist(), strict=True):
+            if done:
+                fixed += p * c
         return probability * fixed
 
     # -- the protocol -------------------------------------------------------------------
@@ -196,11 +204,10 @@ class DoorsPlanner:
         rest = _tour_rest(s, self.belief, seq)
         self.candidates.append(Candidate("tour", g1, rest, tour=seq))
         for opt in r.observe:
-            c = Candidate(
-                "observe", pts.point(opt.point), 0.0, outcomes=opt.outcomes, point=opt.point
-            )
-            c.fixed = self._expand_fixed(opt, c.subgoal, 1.0)
-            c.open = [self._open_node(opt.point, o, 1.0) for o in opt.outcomes if not o.decided]
+            outs = opt.outcomes
+            c = Candidate("observe", pts.point(opt.point), 0.0, outcomes=outs, point=opt.point)
+            c.fixed = self._expand_fixed(opt, c.subgoal, 1.0)  # |x y_p| is added by costs()
+            c.open = self._open_nodes(opt.point, [o for o in outs if not o.decided], 1.0)
             self.candidates.append(c)
         self.active = list(range(len(self.candidates)))
         self.nodes_searched += n
@@ -247,9 +254,9 @@ class DoorsPlanner:
                 opt = r.observe[r.choice - 2]
                 c.fixed += self._expand_fixed(opt, z, node.probability)
                 new.extend(
-                    self._open_node(opt.point, o, node.probability)
-                    for o in opt.outcomes
-                    if not o.decided
+                    self._open_nodes(
+                        opt.point, [o for o in opt.outcomes if not o.decided], node.probability
+                    )
                 )
             c.open = new
         self._pending.clear()

@@ -26,8 +26,6 @@ from numpy.typing import NDArray
 
 from pacs.doors import kernels
 from pacs.doors.model import (
-    IMPASSABLE,
-    PASS,
     PASSABLE,
     RULED_OUT,
     TIME_TOL,
@@ -35,7 +33,6 @@ from pacs.doors.model import (
     Points,
     best_tour,
     door_outcomes,
-    lower_bound,
     make_points,
     safe_route,
     undecided,
@@ -74,11 +71,59 @@ class Outcome:
 
 @dataclass(frozen=True, slots=True)
 class ObserveOption:
-    """*Observe at z'*: its successor, its cost from the node (s) and its outcomes."""
+    """*Observe at z'* from ``(x, B)``: its successor, its cost (s) and its outcomes.
+
+    Attributes:
+        point: the successor's index.
+        cost: ``|xz'|/v + t_obs + Σ P·cost`` (s).
+        merged: the kernel's merged, costed outcomes.
+        belief: ``B`` (the outcomes' beliefs are built from it on demand).
+    """
 
     point: int
     cost: float
-    outcomes: tuple[Outcome, ...]
+    merged: kernels.Merged
+    belief: JointBelief
+
+    @property
+    def count(self) -> int:
+        """Number of merged outcomes."""
+        return len(self.merged.prob)
+
+    @property
+    def outcomes(self) -> tuple[Outcome, ...]:
+        """The merged outcomes with keys and beliefs (built on each call)."""
+        m, b = self.merged, self.belief
+        u = undecided(b)
+        return tuple(
+            Outcome(
+                _key(self, g),
+                float(m.prob[g]),
+                _belief(b, u, m, g),
+                bool(m.decided[g]),
+                float(m.cost[g]),
+                float(m.lower[g]),
+            )
+            for g in range(len(m.prob))
+        )
+
+
+def _belief(b: JointBelief, u: list[int], m: kernels.Merged, g: int) -> JointBelief:
+    new = list(b)
+    for i, k in enumerate(u):
+        state = int(m.state[g, i])
+        new[k] = (
+            RULED_OUT
+            if state == kernels.S_OUT
+            else PASSABLE
+            if state == kernels.S_PASS
+            else Belief(float(m.a[g, i]), float(m.b[g, i]))
+        )
+    return tuple(new)
+
+
+def _key(opt: ObserveOption, g: int) -> tuple[int, ...]:
+    return tuple(int(c) for c in opt.merged.combo[g])
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,7 +180,8 @@ class Searcher:
         )
         self._layouts: dict[tuple[Point, int], NDArray[np.intp]] = {}
         self._door_out: dict[tuple[int, int, float, float], tuple[NDArray, NDArray, NDArray]] = {}
-        self._node_cache: dict[tuple[int, JointBelief], tuple[float, float]] = {}
+        self._geo: dict[int, kernels.Geometry] = {}
+        self._tours: dict[int, NDArray[np.int64]] = {}
 
     # -- geometry -------------------------------------------------------------------
     def error_sum(self, x: Point, mask: int) -> float:
@@ -186,73 +232,69 @@ class Searcher:
             self._door_out[key] = got
         return got
 
-    def node_costs(self, z: int, b: JointBelief) -> tuple[float, float]:
-        """``(T, LB)`` (s) of the OR node ``(z, B)`` (cached)."""
-        key = (z, b)
-        got = self._node_cache.get(key)
+    # -- observe at z' ---------------------------------------------------------------------
+    def geometry(self, z: int) -> kernels.Geometry:
+        """Route data of successor ``z`` for the kernels (cached)."""
+        got = self._geo.get(z)
         if got is None:
-            p = self.points.point(z)
-            got = (
-                min(safe_route(self.s, p, b)[0], best_tour(self.s, p, b)[0]),
-                lower_bound(self.s, p, b),
+            s = self.s
+            zp = self.points.point(z)
+            gs = [d.position for d in s.doors]
+            got = kernels.Geometry(
+                dt_z=self.door_times[z].copy(),
+                fb_z=float(self.fallback_times[z]),
+                dz=np.array([dist(zp, g) for g in gs]),
+                dgg=np.array([[dist(g, h) for h in gs] for g in gs]),
+                dt_g=np.array([[s.door_time(k, g) for k in range(s.k)] for g in gs]),
+                fb_g=np.array([s.fallback_time(g) for g in gs]),
+                length=np.array([d.route_length for d in s.doors]),
+                v=s.max_speed,
+                t_obs=s.observation_time,
+                w_r=s.robot_width,
             )
-            self._node_cache[key] = got
+            self._geo[z] = got
         return got
 
-    # -- observe at z' ---------------------------------------------------------------------
     def observe(self, x: Point, b: JointBelief, z: int) -> ObserveOption:
         """The option *observe at z* from ``(x, B)``: merged outcomes and cost (spec §4)."""
         s = self.s
         u = undecided(b)
+        mask = sum(1 << k for k in u)
         tables = [self.door_table(z, k, b[k]) for k in u]  # type: ignore[arg-type]
         status = np.array(
             [0 if isinstance(e, Belief) else (1 if e is PASSABLE else 2) for e in b], dtype=np.int64
         )
+        tours = self._tours.get(mask)
+        if tours is None:
+            tours = self._tours[mask] = kernels.tour_table(u)
+        geo = self.geometry(z)
+        lb_order = np.array(sorted(u, key=lambda k: (geo.dt_z[k], k)), dtype=np.int64)
+        codes = np.concatenate([t[0] for t in tables])
         args = (
             np.array(u, dtype=np.int64),
-            np.concatenate([t[0] for t in tables]),
+            codes,
             np.concatenate([t[1] for t in tables]),
             np.concatenate([t[2] for t in tables]),
             np.array([len(t[0]) for t in tables], dtype=np.int64),
             status,
-            self.door_times[z],
-            float(self.fallback_times[z]),
-            s.observation_time,
+            geo,
+            tours,
+            lb_order,
         )
         if self.backend == "numba":
-            first, prob, combos = kernels.merge_outcomes_numba(*args)
+            m = kernels.search_numba(*args)
         else:
-            first, prob, combos = kernels.merge_outcomes_numpy(*args)
-        outs = []
-        base = np.cumsum([0, *(len(t[0]) for t in tables)])
-        zp = self.points.point(z)
-        for m in range(len(first)):
-            combo = combos[m]
-            new = list(b)
-            codes = []
-            for i, k in enumerate(u):
-                row = base[i] + combo[i]
-                codes.append(int(args[1][row]))
-                c = codes[-1]
-                new[k] = (
-                    RULED_OUT
-                    if c == IMPASSABLE
-                    else PASSABLE
-                    if c == PASS
-                    else Belief(float(args[3][row, 0]), float(args[3][row, 1]))
-                )
-            nb = kernels_normalise(s, self.door_times[z], float(self.fallback_times[z]), new)
-            if undecided(nb):
-                cost, lower = self.node_costs(z, nb)
-                outs.append(Outcome(tuple(codes), float(prob[m]), nb, False, cost, lower))
-            else:
-                done = safe_route(s, zp, nb)[0]
-                outs.append(Outcome(tuple(codes), float(prob[m]), nb, True, done, done))
+            m = kernels.search_numpy(*args)
+        # the key is the first member's code tuple: its rows in the tables
+        base = np.concatenate([[0], np.cumsum(args[4])[:-1]])
+        m = kernels.Merged(
+            codes[m.combo + base[None, :]], m.prob, m.state, m.a, m.b, m.decided, m.cost, m.lower
+        )
         expected = 0.0
-        for o in outs:
-            expected += o.probability * o.cost
-        cost = dist(x, zp) / s.max_speed + s.observation_time + expected
-        return ObserveOption(z, cost, tuple(outs))
+        for p, c in zip(m.prob.tolist(), m.cost.tolist(), strict=True):
+            expected += p * c
+        cost = dist(x, self.points.point(z)) / s.max_speed + s.observation_time + expected
+        return ObserveOption(z, cost, m, b)
 
     # -- the one-step search -------------------------------------------------------------
     def search(self, x: Point, b: JointBelief) -> SearchResult:
@@ -267,21 +309,5 @@ class Searcher:
         for i, o in enumerate(obs):
             if o.cost < cost - TIME_TOL:
                 choice, cost = 2 + i, o.cost
-        nodes = 2 + sum(1 + len(o.outcomes) for o in obs)
+        nodes = 2 + sum(1 + o.count for o in obs)
         return SearchResult(safe, tour, obs, choice, cost, nodes)
-
-
-def kernels_normalise(
-    s: DoorsScenario, door_times: NDArray[np.float64], fallback: float, b: list
-) -> JointBelief:
-    """Normalise ``B`` at a point given its route times (as :func:`model.normalise`)."""
-    safe = fallback
-    for k, e in enumerate(b):
-        if e is PASSABLE and door_times[k] < safe:
-            safe = float(door_times[k])
-    return tuple(
-        RULED_OUT
-        if isinstance(e, Belief) and not door_times[k] + s.observation_time < safe - TIME_TOL
-        else e
-        for k, e in enumerate(b)
-    )
