@@ -43,12 +43,7 @@ def feature_row(s: DoorsScenario, z: tuple[float, float], b: JointBelief) -> lis
         errs.append(s.error(k, z) / w)
         dists.append(dist(z, s.doors[k].position))
     base = min(dist(s.start, d.position) for d in s.doors)
-    return [
-        float(np.mean(widths)),
-        1.0 - miss,
-        float(np.mean(errs)),
-        min(dists) / base,
-    ]
+    return [sum(widths) / len(u), 1.0 - miss, sum(errs) / len(u), min(dists) / base]
 
 
 def node_features(

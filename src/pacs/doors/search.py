@@ -182,6 +182,7 @@ class Searcher:
         self._door_out: dict[tuple[int, int, float, float], tuple[NDArray, NDArray, NDArray]] = {}
         self._geo: dict[int, kernels.Geometry] = {}
         self._tours: dict[int, NDArray[np.int64]] = {}
+        self._lb: dict[tuple[int, int], NDArray[np.int64]] = {}
 
     # -- geometry -------------------------------------------------------------------
     def error_sum(self, x: Point, mask: int) -> float:
@@ -257,36 +258,48 @@ class Searcher:
 
     def observe(self, x: Point, b: JointBelief, z: int) -> ObserveOption:
         """The option *observe at z* from ``(x, B)``: merged outcomes and cost (spec §4)."""
-        s = self.s
+        return self._observe(x, b, z, self._context(b))
+
+    def _context(
+        self, b: JointBelief
+    ) -> tuple[list[int], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], int]:
+        """What every successor of a node shares: ``U``, its array, status, tours, mask."""
         u = undecided(b)
         mask = sum(1 << k for k in u)
-        tables = [self.door_table(z, k, b[k]) for k in u]  # type: ignore[arg-type]
         status = np.array(
             [0 if isinstance(e, Belief) else (1 if e is PASSABLE else 2) for e in b], dtype=np.int64
         )
         tours = self._tours.get(mask)
         if tours is None:
             tours = self._tours[mask] = kernels.tour_table(u)
+        return u, np.array(u, dtype=np.int64), status, tours, mask
+
+    def _observe(
+        self,
+        x: Point,
+        b: JointBelief,
+        z: int,
+        ctx: tuple[list[int], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], int],
+    ) -> ObserveOption:
+        s = self.s
+        u, u_arr, status, tours, mask = ctx
         geo = self.geometry(z)
-        lb_order = np.array(sorted(u, key=lambda k: (geo.dt_z[k], k)), dtype=np.int64)
-        codes = np.concatenate([t[0] for t in tables])
-        args = (
-            np.array(u, dtype=np.int64),
-            codes,
-            np.concatenate([t[1] for t in tables]),
-            np.concatenate([t[2] for t in tables]),
-            np.array([len(t[0]) for t in tables], dtype=np.int64),
-            status,
-            geo,
-            tours,
-            lb_order,
-        )
-        if self.backend == "numba":
-            m = kernels.search_numba(*args)
+        lb_order = self._lb.get((z, mask))
+        if lb_order is None:
+            lb_order = np.array(sorted(u, key=lambda k: (geo.dt_z[k], k)), dtype=np.int64)
+            self._lb[(z, mask)] = lb_order
+        tables = [self.door_table(z, k, b[k]) for k in u]  # type: ignore[arg-type]
+        if len(tables) == 1:
+            codes, probs, ab = tables[0]
         else:
-            m = kernels.search_numpy(*args)
+            codes = np.concatenate([t[0] for t in tables])
+            probs = np.concatenate([t[1] for t in tables])
+            ab = np.concatenate([t[2] for t in tables])
+        counts = np.array([len(t[0]) for t in tables], dtype=np.int64)
+        search = kernels.search_numba if self.backend == "numba" else kernels.search_numpy
+        m = search(u_arr, codes, probs, ab, counts, status, geo, tours, lb_order)
         # the key is the first member's code tuple: its rows in the tables
-        base = np.concatenate([[0], np.cumsum(args[4])[:-1]])
+        base = np.cumsum(counts) - counts
         m = kernels.Merged(
             codes[m.combo + base[None, :]], m.prob, m.state, m.a, m.b, m.decided, m.cost, m.lower
         )
@@ -301,7 +314,8 @@ class Searcher:
         """All options of the OR node ``(x, B)`` and the committed choice."""
         safe = safe_route(self.s, x, b)
         tour = best_tour(self.s, x, b)
-        obs = tuple(self.observe(x, b, int(z)) for z in self.successors(x, b))
+        ctx = self._context(b)
+        obs = tuple(self._observe(x, b, int(z), ctx) for z in self.successors(x, b).tolist())
         choice: int = 0
         cost: float = safe[0]
         if tour[0] < cost - TIME_TOL:
