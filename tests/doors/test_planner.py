@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -90,3 +92,45 @@ def test_interpret_lands_in_an_outcome():
     with pytest.raises(ValueError):
         p.interpret(z, b, [float("nan"), 60.0])
     assert isinstance(b[0], Belief)
+
+
+def test_share_searches_counts_each_search_once_and_changes_no_cost():
+    s = load_scenario("building-small").with_p0(0.5)
+    shared = dataclasses.replace(s, share_searches=True)
+    plain = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("exhaustive"))
+    share = DoorsPlanner(shared, s.start, prior_belief(s), make_estimator("exhaustive"))
+    assert plain.generate() == share.generate()
+    saved = 0
+    for _ in range(3):
+        predicted = share.next_nodes()
+        n_plain, n_share = plain.iterate(), share.iterate()
+        assert n_share == predicted <= n_plain
+        saved += n_plain - n_share
+        assert np.array_equal(plain.costs(s.start), share.costs(s.start))
+    assert saved > 0
+
+
+def test_best_action_and_predicted_outcomes():
+    s = load_scenario("building-small").with_p0(0.5)
+    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("optimistic"))
+    p.generate()
+    p.prune(s.start)
+    act = p.best_action(s.start)
+    assert act.kind == "observe" and act.target == p.best_target(s.start)
+    outs = p.best_outcomes(s.start)
+    assert outs and all(o.probability > 0 for o in outs)
+    assert all(any(isinstance(e, Belief) for e in o.belief) for o in outs)
+    # a door known passable at hand: nothing left to plan
+    with pytest.raises(ValueError, match="decided"):
+        DoorsPlanner(
+            s, s.doors[0].position, (PASSABLE, prior_belief(s)[1]), make_estimator("optimistic")
+        )
+    # door 2 known passable, door 1 unlikely (p0 = 0.1): driving door 2 wins
+    s = s.with_p0(0.1)
+    x = (0.0, 300.0)
+    p = DoorsPlanner(s, x, (prior_belief(s)[0], PASSABLE), make_estimator("optimistic"))
+    p.generate()
+    p.prune(x)
+    act = p.best_action(x)
+    assert (act.kind, act.route, act.target) == ("route", 1, s.doors[1].position)
+    assert p.best_outcomes(x) == []
