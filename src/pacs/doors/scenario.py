@@ -55,10 +55,11 @@ MAX_LATTICE_CELLS = 2_000_000
 #: Most observation points accepted.
 MAX_POINTS = 20_000
 #: Bytes per lattice cell examined, per layout element (point × mask × successor × door)
-#: and per joint outcome of the first search (its beliefs, codes and probabilities).
+#: and per joint outcome (the kernels' signature, index and probability arrays for up
+#: to 6 doors, with the temporaries of the NumPy path: about 10 arrays of ``8·|U|`` B).
 LATTICE_CELL_BYTES = 128
 LAYOUT_BYTES = 64
-OUTCOME_BYTES = 64
+OUTCOME_BYTES = 512
 
 #: ``(low, high, low exclusive, high exclusive, unit)`` of every number; points per coordinate.
 RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
@@ -411,8 +412,10 @@ class MemoryEstimate:
         points: observation points (lattice points in the hull plus door points).
         layout_elements: ``points · 2^K · points · K``: per (point, undecided-door
             mask) successor layouts with one error per door.
-        outcomes: joint outcomes of the initial FSS computation from the start,
-            ``Σ_z Π_k (2 + n_k(z))`` over the observation points.
+        outcomes: joint outcomes of observing once at every observation point
+            with every door undecided, ``Σ_z Π_k (2 + n_k(z))``: the initial FSS
+            computation from the start is bounded by it, and so is the largest
+            single observation the kernels enumerate (errors only shrink below).
         total: bytes of all of these together.
     """
 
