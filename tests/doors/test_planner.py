@@ -134,3 +134,11 @@ def test_best_action_and_predicted_outcomes():
     act = p.best_action(x)
     assert (act.kind, act.route, act.target) == ("route", 1, s.doors[1].position)
     assert p.best_outcomes(x) == []
+
+
+def test_numba_and_numpy_agree_with_four_doors():
+    s = load_scenario("building")
+    b = normalise(s, s.start, prior_belief(s))
+    ra = Searcher(s, "numba").search(s.start, b)
+    rn = Searcher(s, "numpy").search(s.start, b)
+    assert ra == rn and ra.nodes == rn.nodes > 1000

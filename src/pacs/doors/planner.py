@@ -357,8 +357,8 @@ class DoorsPlanner:
         if self.searcher.points.point(z) != (float(at[0]), float(at[1])):
             raise ValueError(f"{at} is not an observation point")
         codes, _ = interpret(self.s, at, belief, measurements)
+        member = _member(self.s, self.searcher, z, belief, codes)
         for o in self.searcher.observe(at, belief, z).outcomes:
-            member = _member(self.s, self.searcher, z, belief, codes)
             if o.belief == member:
                 return o.key, o.belief, o.decided
         raise AssertionError("every real observation lands in an outcome")  # pragma: no cover
