@@ -17,7 +17,8 @@ For each p0 and each improvement estimator, on the planning model of
   planning time (sequential mode plans standing still) — of pacs's sequential
   mode (from :func:`pacs.sim.run_trial`) and of the optimal policy on the same
   draws, with the mean paired difference (pacs − optimal) and its 95 % CI
-  (Student's t).
+  (Student's t); and, for reference, pacs's mean planning time (modelled
+  clock), which the execution times leave out.
 
 Prints a markdown table and writes every number as JSON. Bad input: one line
 on stderr, exit 2.
@@ -112,6 +113,7 @@ def evaluate(scenario_name: str, p0: float, seeds: list[int]) -> list[dict[str, 
                 "states_policy": len(pol.choices),
                 "exec_pacs": mean_ci(pacs_t)[0],
                 "exec_optimal": mean_ci([e.time for e in opt_exec])[0],
+                "planning_pacs": mean_ci([tr.planning_time for tr in trials])[0],
                 "diff_mean": d_mean,
                 "diff_ci95": d_ci,
                 "diff_min": min(diff, default=math.nan),
@@ -128,8 +130,8 @@ def table(rows: list[dict[str, Any]], n: int) -> str:
     head = (
         "| p0 | estimator | V* (s) | C_fp* plan (s) | policy (s) | policy gap | "
         "first move pacs / optimal | regret (s) | "
-        f"exec pacs (s) | exec optimal (s) | pacs − optimal, {n} seeds (s) |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|"
+        f"exec pacs (s) | exec optimal (s) | pacs − optimal, {n} seeds (s) | planning pacs (s) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|"
     )
     lines = [head]
     for r in rows:
@@ -138,7 +140,7 @@ def table(rows: list[dict[str, Any]], n: int) -> str:
             f"{r['policy_cost']:.2f} | {r['policy_gap_pct']:.2f} % | "
             f"{r['first_action']} / {r['optimal_action']} | {r['regret']:.2f} | "
             f"{r['exec_pacs']:.2f} | {r['exec_optimal']:.2f} | "
-            f"{r['diff_mean']:+.2f} ± {r['diff_ci95']:.2f} |"
+            f"{r['diff_mean']:+.2f} ± {r['diff_ci95']:.2f} | {r['planning_pacs']:.2f} |"
         )
     return "\n".join(lines)
 
