@@ -17,7 +17,8 @@ import time
 
 import numpy as np
 
-from pacs import Belief, Planner, SearchSpace, kernels, load_scenario, make_estimator
+from pacs import Belief, Planner, SearchSpace, load_scenario, make_estimator
+from pacs.gate import kernels
 
 PERIOD = 0.002
 SECONDS = 3.0

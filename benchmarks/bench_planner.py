@@ -18,7 +18,8 @@ import json
 import math
 import time
 
-from pacs import Belief, Planner, SearchSpace, kernels, load_scenario, make_estimator
+from pacs import Belief, Planner, SearchSpace, load_scenario, make_estimator
+from pacs.gate import kernels
 
 
 def throughput(repeat: int, use_kernel: bool) -> dict[str, float]:

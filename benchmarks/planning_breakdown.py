@@ -15,8 +15,8 @@ import argparse
 import numpy as np
 
 from pacs import load_scenario, make_estimator
-from pacs.gate import GateDomain
-from pacs.sim import TrialCache, reduction, run_trial
+from pacs.core.sim import TrialCache, reduction, run_trial
+from pacs.gate.domain import GateDomain
 
 
 def main() -> None:

@@ -32,8 +32,8 @@ from typing import Any
 
 from pacs import load_scenario
 from pacs.cli import main as pacs_main
-from pacs.gate import GateDomain
-from pacs.sim import run_trial
+from pacs.core.sim import run_trial
+from pacs.gate.domain import GateDomain
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"

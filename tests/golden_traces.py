@@ -36,12 +36,12 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import pacs.scheduler as scheduler
-import pacs.sim as sim
+import pacs.core.scheduler as scheduler
+import pacs.core.sim as sim
 from pacs import ESTIMATORS, Scenario, load_scenario
 from pacs.cli import main as cli_main
-from pacs.gate import GateDomain
-from pacs.sim import MODES, MeasuredClock, Trial, run_trial
+from pacs.core.sim import MODES, MeasuredClock, Trial, run_trial
+from pacs.gate.domain import GateDomain
 
 GOLDEN_DIR = Path(__file__).with_name("golden")
 DEFAULT_SEEDS = (1, 2, 3, 4, 5)

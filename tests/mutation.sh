@@ -9,8 +9,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 planner=()
 for f in prune costs new_costs min_new_cost _rest improvements _gains best_index best_cost _changed; do
-    planner+=("pacs.planner.x?Planner?${f}__mutmut_*")
+    planner+=("pacs.gate.planner.x?Planner?${f}__mutmut_*")
 done
-planner+=("pacs.planner.x?SearchSpace?tentative__mutmut_*")
+planner+=("pacs.gate.planner.x?SearchSpace?tentative__mutmut_*")
 exec .venv/bin/mutmut run --max-children 2 "$@" \
-    "pacs.scheduler.*" "pacs.consistency.*" "pacs.sensing.*" "${planner[@]}"
+    "pacs.core.scheduler.*" "pacs.core.consistency.*" "pacs.sensing.*" "${planner[@]}"

@@ -2,7 +2,7 @@
 
 Plain Python loops over nodes, a recursive AND-OR tree of dicts and its own
 predictive CDF (exact trapezoid integration of a piecewise-linear integrand).
-It shares no code with ``pacs.planner`` or ``pacs.sensing``; only the scenario
+It shares no code with ``pacs.gate.planner`` or ``pacs.sensing``; only the scenario
 values are read from :class:`pacs.Scenario`.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 
-from pacs.world import Scenario
+from pacs.gate.scenario import Scenario
 
 
 def _cross(o, a, p):

@@ -14,7 +14,7 @@ from importlib.metadata import version
 import pytest
 
 from pacs.cli import build_parser, main
-from pacs.world import BUILTIN_SCENARIOS, parse_scenario
+from pacs.gate.scenario import BUILTIN_SCENARIOS, parse_scenario
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -229,7 +229,7 @@ def test_verbose_before_or_after_the_subcommand(capsys, where: str) -> None:
     argv = ["-v", *cmd] if where == "before" else [*cmd, "-v"]
     code, out, err = run(capsys, *argv)
     assert code == 0 and json.loads(out)["steps"]
-    assert "DEBUG pacs.planner" in err
+    assert "DEBUG pacs.gate.planner" in err
     code, _, err = run(capsys, *cmd)
     assert code == 0 and err == ""
 

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from pacs.consistency import along, consistent_distance, is_consistent, subgoal_bounds
+from pacs.core.consistency import along, consistent_distance, is_consistent, subgoal_bounds
 
 coords = st.floats(-300.0, 300.0, allow_nan=False)
 points = st.tuples(coords, coords)
@@ -112,7 +112,7 @@ class _FakePlanner:
 
 @pytest.mark.parametrize("bad", BAD)
 def test_awp_decision_with_non_finite_values_does_not_move(bad) -> None:
-    from pacs.scheduler import decide
+    from pacs.core.scheduler import decide
 
     # A NaN subgoal in the FSS: no consistent motion.
     dec = decide(_FakePlanner([(0, 200), (bad, 50)]), (0, 0), awp=True, speed=5, r_min=100,
@@ -132,13 +132,13 @@ def test_awp_decision_with_non_finite_values_does_not_move(bad) -> None:
 def test_scheduler_logs_its_decisions(caplog) -> None:
     import logging
 
-    from pacs.gate import GateDomain
-    from pacs.sim import run_trial
-    from pacs.world import load_scenario
+    from pacs.core.sim import run_trial
+    from pacs.gate.domain import GateDomain
+    from pacs.gate.scenario import load_scenario
 
-    with caplog.at_level(logging.DEBUG, logger="pacs.scheduler"):
+    with caplog.at_level(logging.DEBUG, logger="pacs.core.scheduler"):
         run_trial(GateDomain(load_scenario("miura-shirai")), "both", 2)
-    msgs = [r.getMessage() for r in caplog.records if r.name == "pacs.scheduler"]
+    msgs = [r.getMessage() for r in caplog.records if r.name == "pacs.core.scheduler"]
     assert any("AWP decision" in m and "case 1" in m and "D_a*" in m for m in msgs)
     assert any(m.startswith("PWA") for m in msgs)
 

@@ -14,7 +14,7 @@ import pytest
 
 from pacs import load_scenario
 from pacs.cli import main
-from pacs.experiments import (
+from pacs.experiments.run import (
     ExperimentError,
     load_trials,
     make_config,

@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 
 from pacs import load_scenario
 from pacs.cli import main
-from pacs.experiments import check_scheduler_address, run_experiment
-from pacs.experiments_store import (
+from pacs.experiments.run import check_scheduler_address, run_experiment
+from pacs.experiments.store import (
     LOCK_FILE,
     MAX_TRIALS,
     REJECTED_FILE,
@@ -30,7 +30,7 @@ from pacs.experiments_store import (
     load_trials,
     make_config,
 )
-from pacs.world import ScenarioError
+from pacs.gate.scenario import ScenarioError
 
 SCEN = load_scenario("miura-shirai")
 

@@ -37,9 +37,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pacs import world
 from pacs.cli import main
-from pacs.world import RANGES, builtin_text
+from pacs.gate import scenario as world
+from pacs.gate.scenario import RANGES, builtin_text
 
 #: Wall-clock bound of one example (s); the fuzzed runs are small by construction.
 EXAMPLE_SECONDS = 30

@@ -36,7 +36,7 @@ def test_the_time_pressure_set_keeps_its_coverage() -> None:
         pass
     assert cov.seeds_with_strict_subset == set(PRESSURE_SEEDS), (
         "in every seed the knapsack chooses a strict, non-empty subset of the options "
-        f"({cov.knapsack_calls} calls seen; if the knapsack moved out of pacs.scheduler, "
+        f"({cov.knapsack_calls} calls seen; if the knapsack moved out of pacs.core.scheduler, "
         "point golden_traces.KnapsackSpy at its new home)"
     )
     assert cov.cases["2a"] > 0 and cov.cases["2b"] > 0 and cov.cases["stop"] > 0, cov.cases

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from pacs import LearnedModel, learn_model, load_scenario, make_estimator
-from pacs.improvement import ESTIMATORS, ModelError, NodeFeatures
-from pacs.learning import simulate_cases
+from pacs.gate.improvement import ESTIMATORS, ModelError, NodeFeatures
+from pacs.gate.learning import simulate_cases
 
 
 def _features(n: int = 50) -> NodeFeatures:

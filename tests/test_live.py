@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from pacs import load_scenario
-from pacs.gate import GateDomain
-from pacs.live import LiveExecutor, SimulatedRobot, run_live
+from pacs.core.live import LiveExecutor, SimulatedRobot, run_live
+from pacs.gate.domain import GateDomain
 
 SCALE = 400.0
 SCEN = load_scenario()
@@ -151,7 +151,7 @@ def test_cancel_stops_the_robot_and_keeps_the_whole_trace(at: float) -> None:
 def test_finished_live_trace_is_complete_and_means_what_the_simulation_means(
     mode: str, seed: int
 ) -> None:
-    from pacs.sim import run_trial
+    from pacs.core.sim import run_trial
 
     trial, _ = live(mode=mode, seed=seed)
     assert not trial.cancelled
@@ -167,7 +167,7 @@ def test_finished_live_trace_is_complete_and_means_what_the_simulation_means(
 
 def test_live_draws_match_the_simulation() -> None:
     """Same seed, same width and same first measurement as ``pacs run``."""
-    from pacs.sim import run_trial
+    from pacs.core.sim import run_trial
 
     sim = run_trial(GateDomain(SCEN), "sequential", 4)
     trial = run_live(SCEN, "sequential", 4, time_scale=SCALE)
@@ -225,7 +225,7 @@ def test_cli_live_stops_cleanly_on_each_signal(tmp_path: Path, sig: int, code: i
 
 
 def test_cancel_during_a_long_planning_step_records_it_as_interrupted(monkeypatch) -> None:
-    monkeypatch.setattr("pacs.live.GRACE", 0.05)
+    monkeypatch.setattr("pacs.core.live.GRACE", 0.05)
     domain = GateDomain(SCEN)
 
     def factory(x, state):

@@ -10,8 +10,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import tiny
-from pacs import Belief, Planner, SearchSpace, kernels, load_scenario, make_estimator
-from pacs.planner import OPEN
+from pacs import Belief, Planner, SearchSpace, load_scenario, make_estimator
+from pacs.gate import kernels
+from pacs.gate.planner import OPEN
 from reference import RefPlanner, RefWorld
 
 
@@ -311,8 +312,8 @@ def test_perfect_sensor_one_step_searches_match_reference(use_kernel: bool) -> N
 
 
 def test_perfect_sensor_trial_observes_once() -> None:
-    from pacs.gate import GateDomain
-    from pacs.sim import run_trial
+    from pacs.core.sim import run_trial
+    from pacs.gate.domain import GateDomain
 
     scen = _perfect()
     domain = GateDomain(scen)
@@ -324,7 +325,7 @@ def test_perfect_sensor_trial_observes_once() -> None:
 
 
 def test_iteration_that_would_outgrow_the_memory_limit_is_refused(monkeypatch) -> None:
-    from pacs import world
+    from pacs.gate import scenario as world
 
     scen = load_scenario("miura-shirai").replace(planner={"granularity": 0.05})
     p = Planner(SearchSpace(scen), scen.start, Belief(*scen.prior()), make_estimator("exhaustive"))
@@ -341,7 +342,7 @@ def test_search_space_validates_a_directly_built_scenario() -> None:
     import dataclasses
 
     from pacs import ScenarioError
-    from pacs.world import PlannerConfig
+    from pacs.gate.scenario import PlannerConfig
 
     s = load_scenario("miura-shirai")
     bad = dataclasses.replace(s, planner=PlannerConfig(granularity=1e-9))
@@ -357,7 +358,7 @@ def test_kernels_degrade_without_a_writable_numba_cache() -> None:
     code = (
         "import numba.core.caching as c\n"
         "c.CacheImpl._locator_classes = []\n"
-        "from pacs import kernels\n"
+        "from pacs.gate import kernels\n"
         "from pacs.cli import main\n"
         "assert not kernels.CACHING\n"
         "raise SystemExit(main(['scenario', 'list']))\n"
@@ -389,7 +390,8 @@ _SCALE = st.sampled_from([1e-3, 0.1, 0.5, 2.0, 10.0, 1e3])
 )
 def test_accepted_scenarios_give_finite_costs(width, speed, r_min, k, prior, p0, t_obs, gamma,
                                               delta) -> None:  # fmt: skip
-    from pacs import ScenarioError, world
+    from pacs import ScenarioError
+    from pacs.gate import scenario as world
 
     base = tiny(grid_spacing=50.0)
     world.set_memory_limit(64 << 20)  # bounds the work of heavy (but valid) scenarios
@@ -408,8 +410,8 @@ def test_accepted_scenarios_give_finite_costs(width, speed, r_min, k, prior, p0,
 
 
 def _finite_planning(s) -> None:
-    from pacs.gate import GateDomain
-    from pacs.sim import run_trial
+    from pacs.core.sim import run_trial
+    from pacs.gate.domain import GateDomain
 
     space = SearchSpace(s)
     p = Planner(space, s.start, Belief(*s.prior()), make_estimator("optimistic"))

@@ -12,7 +12,8 @@ from matplotlib.figure import Figure
 
 from pacs import load_scenario
 from pacs.cli import main
-from pacs.gate import GateDomain
+from pacs.core.sim import run_trial
+from pacs.gate.domain import GateDomain
 from pacs.plotting import (
     check_image_path,
     image_formats,
@@ -21,7 +22,6 @@ from pacs.plotting import (
     run_figure,
     timing_figure,
 )
-from pacs.sim import run_trial
 
 MATHTEXT = r"$\frac{$ 50% _odd_ ^name^"
 SCEN = dataclasses.replace(load_scenario(), name=MATHTEXT)

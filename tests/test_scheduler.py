@@ -1,6 +1,6 @@
 """model §6–7 decisions, knapsack and planning while acting, with fake planners.
 
-The fakes implement only the :class:`pacs.scheduler.AnytimePlanner` protocol:
+The fakes implement only the :class:`pacs.core.scheduler.AnytimePlanner` protocol:
 the scheduler needs nothing of the gate world.
 """
 
@@ -16,8 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import pacs.scheduler as scheduler
-from pacs.scheduler import (
+import pacs.core.scheduler as scheduler
+from pacs.core.scheduler import (
     BRUTE_FORCE_MAX,
     FIT_TOL,
     VALUE_TOL,
@@ -27,7 +27,7 @@ from pacs.scheduler import (
     nearest_key,
     plan_while_acting,
 )
-from pacs.sim import ModelledClock
+from pacs.core.sim import ModelledClock
 
 
 @dataclass

@@ -10,9 +10,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pacs import load_scenario
-from pacs.consistency import is_consistent
-from pacs.gate import GateDomain
-from pacs.sim import MODES, TrialCache, run_trial
+from pacs.core.consistency import is_consistent
+from pacs.core.sim import MODES, TrialCache, run_trial
+from pacs.gate.domain import GateDomain
 
 _DOMAINS: dict[tuple[float, float, float], GateDomain] = {}
 

@@ -14,18 +14,19 @@ from pathlib import Path
 
 import pytest
 
-from pacs import experiments, load_scenario
+from pacs import load_scenario
 from pacs.cli import main
-from pacs.experiments import (
+from pacs.core.sim import MODES
+from pacs.experiments import run as experiments
+from pacs.experiments.run import (
     ExperimentError,
     Measured,
     _pays_for_a_pool,
     run_experiment,
     run_trials,
 )
-from pacs.experiments_store import load_trials, make_config
-from pacs.sim import MODES
-from pacs.workers import WorkerPool
+from pacs.experiments.store import load_trials, make_config
+from pacs.experiments.workers import WorkerPool
 
 SCEN = load_scenario("miura-shirai")
 BIG = ["table1", "--trials", "4000", "--p0", "0.3,0.5,0.7"]

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from pacs import ScenarioError, load_scenario, parse_scenario, scenario_to_toml
-from pacs.world import BUILTIN_SCENARIOS, builtin_text
+from pacs.gate.scenario import BUILTIN_SCENARIOS, builtin_text
 
 
 def test_builtins_have_spec_values() -> None:
@@ -89,8 +89,8 @@ def test_with_p0_validates(base) -> None:
 
 # -- every number bounded; the planner's memory estimated before anything is built ------
 
-from pacs import world  # noqa: E402
-from pacs.world import RANGES, estimate_memory, parse_bytes, set_memory_limit  # noqa: E402
+from pacs.gate import scenario as world  # noqa: E402
+from pacs.gate.scenario import RANGES, estimate_memory, parse_bytes, set_memory_limit  # noqa: E402
 
 
 def _set(section: str, key: str, value: str) -> str:

@@ -5,7 +5,7 @@ Planning and Action of a Mobile Robot Based on Planning-Action Consistency".
 See ``docs/model.md`` for the contract every quantity follows.
 """
 
-from pacs.improvement import (
+from pacs.gate.improvement import (
     ESTIMATORS,
     Estimator,
     Exhaustive,
@@ -15,10 +15,9 @@ from pacs.improvement import (
     Optimistic,
     make_estimator,
 )
-from pacs.learning import learn_model
-from pacs.planner import Candidate, Planner, SearchSpace
-from pacs.sensing import Belief, Outcomes, Status, classify, outcomes, posterior, predictive_cdf
-from pacs.world import (
+from pacs.gate.learning import learn_model
+from pacs.gate.planner import Candidate, Planner, SearchSpace
+from pacs.gate.scenario import (
     BUILTIN_SCENARIOS,
     GateWidth,
     PlannerConfig,
@@ -30,6 +29,7 @@ from pacs.world import (
     parse_scenario,
     scenario_to_toml,
 )
+from pacs.sensing import Belief, Outcomes, Status, classify, outcomes, posterior, predictive_cdf
 
 __version__ = "0.1.0"
 

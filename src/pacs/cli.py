@@ -25,8 +25,9 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, NoReturn
 
-from pacs import kernels
-from pacs.experiments import (
+from pacs.core.live import run_live
+from pacs.core.sim import CLOCKS, MODES, Trial, reduction, run_trial
+from pacs.experiments.run import (
     DASK_TIMEOUT,
     ExperimentConfig,
     ExperimentError,
@@ -41,16 +42,14 @@ from pacs.experiments import (
     write_sweep,
     write_table1,
 )
-from pacs.experiments_store import atomic_path
-from pacs.gate import GateDomain
-from pacs.improvement import ESTIMATORS, ModelError, make_estimator
-from pacs.learning import learn_model
-from pacs.live import run_live
-from pacs.planner import Planner, SearchSpace
-from pacs.sensing import Belief
-from pacs.sim import CLOCKS, MODES, Trial, reduction, run_trial
-from pacs.workers import Stopped, stop_on_signals
-from pacs.world import (
+from pacs.experiments.store import atomic_path
+from pacs.experiments.workers import Stopped, stop_on_signals
+from pacs.gate import kernels
+from pacs.gate.domain import GateDomain
+from pacs.gate.improvement import ESTIMATORS, ModelError, make_estimator
+from pacs.gate.learning import learn_model
+from pacs.gate.planner import Planner, SearchSpace
+from pacs.gate.scenario import (
     BUILTIN_SCENARIOS,
     Scenario,
     ScenarioError,
@@ -59,6 +58,7 @@ from pacs.world import (
     parse_bytes,
     set_memory_limit,
 )
+from pacs.sensing import Belief
 
 log = logging.getLogger("pacs")
 

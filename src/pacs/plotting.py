@@ -29,10 +29,10 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 from PIL import Image
 
-from pacs.experiments import PAPER_TABLE1
-from pacs.geometry import lattice_in_triangle
-from pacs.sim import Trial
-from pacs.world import Scenario
+from pacs.core.geometry import lattice_in_triangle
+from pacs.core.sim import Trial
+from pacs.experiments.run import PAPER_TABLE1
+from pacs.gate.scenario import Scenario
 
 CASE_COLOURS = {
     "initial": "#7f7f7f",

@@ -32,7 +32,7 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
-from pacs.geometry import Point, cross, dist, lattice_in_triangle
+from pacs.core.geometry import Point, cross, dist, lattice_in_triangle
 
 #: Largest observation-point lattice accepted (the planner's work grows with its square).
 MAX_POINTS = 20_000
@@ -53,7 +53,7 @@ ERROR_RESOLUTION = 1e-9
 MAX_ERROR_RATIO = 1e6
 
 
-#: Names of the plan-improvement estimators (model §5); :data:`pacs.improvement.ESTIMATORS`
+#: Names of the plan-improvement estimators (model §5); :data:`pacs.gate.improvement.ESTIMATORS`
 #: implements exactly these.
 Improvement = Literal["exhaustive", "optimistic", "learned"]
 IMPROVEMENTS: tuple[str, ...] = get_args(Improvement)

@@ -3,7 +3,7 @@
 A case is an open node before expansion with its observed ratio
 ``ρ = (T − g)/(T − LB)``, ``g`` its cost after one one-step search. Cases come
 from planning runs on randomly drawn situations; :func:`learn_model` fits the
-:class:`~pacs.improvement.LearnedModel` and reports its held-out error.
+:class:`~pacs.gate.improvement.LearnedModel` and reports its held-out error.
 """
 
 from __future__ import annotations
@@ -13,16 +13,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.improvement import (
+from pacs.gate.improvement import (
     Exhaustive,
     LearnedModel,
     ModelError,
     design_matrix,
     poly_terms,
 )
-from pacs.planner import Planner, SearchSpace
+from pacs.gate.planner import Planner, SearchSpace
+from pacs.gate.scenario import Scenario
 from pacs.sensing import Belief, Status, classify, posterior
-from pacs.world import Scenario
 
 #: Planning situations in a row without a single case after which learning gives up.
 MAX_BARREN_SITUATIONS = 2000

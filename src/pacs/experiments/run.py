@@ -4,9 +4,9 @@ An experiment is a grid of planning speeds ``τ`` (``planner.node_time``) and
 initial probabilities ``p0``; each cell runs trials with seeds ``s … s+n−1``
 in the four modes on common random numbers. Work is split into tasks (a cell
 and a block of seeds) that run in this process, in local worker processes
-(:mod:`pacs.workers`) or on a Dask distributed cluster; each worker keeps one
+(:mod:`pacs.experiments.workers`) or on a Dask distributed cluster; each worker keeps one
 domain and one episode cache per cell. The results directory and its
-guarantees are :mod:`pacs.experiments_store`'s.
+guarantees are :mod:`pacs.experiments.store`'s.
 
 By default (``jobs=None``) a run starts in this process and moves what remains
 to a pool only when the measured work left would pay for starting the pool, so
@@ -35,7 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from pacs.experiments_store import (
+from pacs.core.sim import MODES, TrialCache, reduction, run_trial
+from pacs.experiments.store import (
     CONFIG_FILE,
     TRIALS_FILE,
     ExperimentConfig,
@@ -47,10 +48,9 @@ from pacs.experiments_store import (
     make_config,
     record_key,
 )
-from pacs.gate import GateDomain
-from pacs.sim import MODES, TrialCache, reduction, run_trial
-from pacs.workers import WorkerDied, WorkerPool
-from pacs.world import parse_scenario
+from pacs.experiments.workers import WorkerDied, WorkerPool
+from pacs.gate.domain import GateDomain
+from pacs.gate.scenario import parse_scenario
 
 __all__ = [
     "CONFIG_FILE",

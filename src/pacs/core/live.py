@@ -1,7 +1,7 @@
 """Live execution: the planner computes in a background worker while a robot moves.
 
-The same scheduling rules as the simulation (:func:`pacs.scheduler.decide`,
-:func:`pacs.scheduler.plan_while_acting`) drive a :class:`Robot` in real time,
+The same scheduling rules as the simulation (:func:`pacs.core.scheduler.decide`,
+:func:`pacs.core.scheduler.plan_while_acting`) drive a :class:`Robot` in real time,
 with planning times measured and predictions calibrated online from the
 measured node rate.
 
@@ -41,10 +41,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pacs.consistency import along
-from pacs.gate import GateDomain
-from pacs.geometry import Point
-from pacs.scheduler import (
+from pacs.core.consistency import along
+from pacs.core.geometry import Point
+from pacs.core.scheduler import (
     AnytimePlanner,
     Decision,
     Domain,
@@ -53,7 +52,7 @@ from pacs.scheduler import (
     decide,
     plan_while_acting,
 )
-from pacs.sim import (
+from pacs.core.sim import (
     MODES,
     MeasuredClock,
     Trial,
@@ -63,7 +62,8 @@ from pacs.sim import (
     pwa_plan_events,
     trace_event,
 )
-from pacs.world import Scenario
+from pacs.gate.domain import GateDomain
+from pacs.gate.scenario import Scenario
 
 log = logging.getLogger(__name__)
 
@@ -244,7 +244,7 @@ class LiveExecutor:
     Args:
         domain: the world (planners, interpretation of measurements).
         robot: the robot to drive.
-        mode: a key of :data:`pacs.sim.MODES`.
+        mode: a key of :data:`pacs.core.sim.MODES`.
         time_scale: robot seconds per wall second (for the planning clock).
         cancel: set it to stop the run (the robot stops, the trace is kept).
         planner_factory: builds planners (default ``domain.planner``; tests

@@ -27,11 +27,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs import kernels
-from pacs.geometry import Point, in_triangle, lattice_in_triangle, lexsort_points, line_distance
-from pacs.improvement import Estimator, NodeFeatures, make_estimator
-from pacs.sensing import BIN_DROP, BIN_SLACK, Belief
-from pacs.world import (
+from pacs.core.geometry import (
+    Point,
+    in_triangle,
+    lattice_in_triangle,
+    lexsort_points,
+    line_distance,
+)
+from pacs.gate import kernels
+from pacs.gate.improvement import Estimator, NodeFeatures, make_estimator
+from pacs.gate.scenario import (
     NODE_BYTES,
     ResourceLimitError,
     Scenario,
@@ -39,6 +44,7 @@ from pacs.world import (
     memory_limit,
     validate,
 )
+from pacs.sensing import BIN_DROP, BIN_SLACK, Belief
 
 log = logging.getLogger(__name__)
 

@@ -25,8 +25,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.consistency import consistent_distance
-from pacs.geometry import Point
+from pacs.core.consistency import consistent_distance
+from pacs.core.geometry import Point
 
 log = logging.getLogger(__name__)
 

@@ -1,9 +1,9 @@
 """Discrete-event simulation of a trial: modes, clocks, metrics and trace (model §8–9).
 
 The event loop is domain-agnostic: it drives an
-:class:`~pacs.scheduler.AnytimePlanner` of a :class:`~pacs.scheduler.Domain`
-with the AWP decision of :func:`~pacs.scheduler.decide` and the PWA schedule of
-:func:`~pacs.scheduler.plan_while_acting`. Time is modelled (``τ·nodes``) by
+:class:`~pacs.core.scheduler.AnytimePlanner` of a :class:`~pacs.core.scheduler.Domain`
+with the AWP decision of :func:`~pacs.core.scheduler.decide` and the PWA schedule of
+:func:`~pacs.core.scheduler.plan_while_acting`. Time is modelled (``τ·nodes``) by
 default, so a seed fixes the whole trial: the same seed gives the same trace,
 byte for byte.
 """
@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from pacs.consistency import along
-from pacs.geometry import Point
-from pacs.scheduler import (
+from pacs.core.consistency import along
+from pacs.core.geometry import Point
+from pacs.core.scheduler import (
     Action,
     AnytimePlanner,
     Decision,

@@ -43,8 +43,8 @@ from typing import Any
 
 from filelock import FileLock, Timeout
 
-from pacs.sim import CASES, MODES
-from pacs.world import Scenario, scenario_to_toml
+from pacs.core.sim import CASES, MODES
+from pacs.gate.scenario import Scenario, scenario_to_toml
 
 log = logging.getLogger(__name__)
 

@@ -15,7 +15,7 @@ The estimators differ only in ``ρ``:
 
 The learned model is a quadratic polynomial in four features, clipped to
 ``[0, 1]``, stored as JSON with its feature definitions; it is fitted by
-:func:`pacs.learning.learn_model`.
+:func:`pacs.gate.learning.learn_model`.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.world import IMPROVEMENTS, read_bounded
+from pacs.gate.scenario import IMPROVEMENTS, read_bounded
 
 log = logging.getLogger(__name__)
 
@@ -254,7 +254,7 @@ ESTIMATORS: dict[str, Any] = {
     "optimistic": lambda model=None: Optimistic(),
     "learned": _learned,
 }
-assert tuple(ESTIMATORS) == IMPROVEMENTS, "the registry names the vocabulary of pacs.world"
+assert tuple(ESTIMATORS) == IMPROVEMENTS, "the registry names the vocabulary of pacs.gate.scenario"
 
 
 def make_estimator(name: str, model: str | Path | None = None) -> Estimator:

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pacs.geometry import Point
+from pacs.core.geometry import Point
 
 
 def subgoal_bounds(x: Point, y_star: Point, fss: ArrayLike, r_min: float) -> NDArray[np.float64]:

@@ -1,4 +1,4 @@
-"""The gate world as a scheduling :class:`~pacs.scheduler.Domain` (model §2–3, §9).
+"""The gate world as a scheduling :class:`~pacs.core.scheduler.Domain` (model §2–3, §9).
 
 Glue between the scenario, the sensing model and the planner on one side and
 the domain-agnostic scheduler and event loop on the other.
@@ -11,12 +11,12 @@ from typing import Any, cast
 
 import numpy as np
 
-from pacs.geometry import Point
-from pacs.improvement import Estimator, make_estimator
-from pacs.planner import Planner, SearchSpace
-from pacs.scheduler import Action, AnytimePlanner, Observation, Prediction, nearest_key
+from pacs.core.geometry import Point
+from pacs.core.scheduler import Action, AnytimePlanner, Observation, Prediction, nearest_key
+from pacs.gate.improvement import Estimator, make_estimator
+from pacs.gate.planner import Planner, SearchSpace
+from pacs.gate.scenario import Scenario
 from pacs.sensing import Belief, Status, classify, measurement_bin, outcomes
-from pacs.world import Scenario
 
 
 class GateDomain:
