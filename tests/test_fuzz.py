@@ -38,6 +38,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pacs.cli import main
+from pacs.core import resources
 from pacs.gate import scenario as world
 from pacs.gate.scenario import RANGES, builtin_text
 
@@ -104,7 +105,7 @@ def _call(argv: list[str]) -> tuple[int, str, str, float]:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
         root.handlers = saved
-        world.set_memory_limit(None)
+        resources.set_memory_limit(None)
     return code, out.getvalue(), err.getvalue(), time.perf_counter() - t0
 
 
@@ -289,7 +290,7 @@ def test_subprocess_under_memory_cap(tmp_path: Path, case: list[str]) -> None:
         p = tmp_path / "r.toml"
         p.write_text(_scenario_text([(("robot", "min_turning_radius"), "1e308")]))
         argv[argv.index("RMIN")] = str(p)
-    env = {k: v for k, v in os.environ.items() if k != world.MEMORY_LIMIT_ENV}
+    env = {k: v for k, v in os.environ.items() if k != resources.MEMORY_LIMIT_ENV}
     proc = subprocess.run(
         [sys.executable, "-m", "pacs.cli", *argv],
         capture_output=True,

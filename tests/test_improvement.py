@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from pacs import LearnedModel, learn_model, load_scenario, make_estimator
-from pacs.gate.improvement import ESTIMATORS, ModelError, NodeFeatures
+from pacs.core.estimators import ESTIMATORS, ModelError
+from pacs.gate.features import FEATURES, NodeFeatures, load_model
 from pacs.gate.learning import simulate_cases
 
 
@@ -40,7 +41,7 @@ def test_learned_predictions_are_clipped_ratios() -> None:
 
 
 def test_shipped_model_is_reproduced_by_its_command() -> None:
-    shipped = LearnedModel.load()
+    shipped = load_model()
     tr = shipped.meta["training"]
     assert tr["command"].startswith("pacs learn")
     again = learn_model(load_scenario(tr["scenario"]), n_cases=tr["cases"], seed=tr["seed"])
@@ -50,25 +51,25 @@ def test_shipped_model_is_reproduced_by_its_command() -> None:
 
 
 def test_model_beats_constant_on_held_out_cases() -> None:
-    ho = LearnedModel.load().meta["held_out"]
+    ho = load_model().meta["held_out"]
     assert ho["model"]["mae"] < ho["constant_mean"]["mae"]
     assert ho["model"]["mae"] < ho["optimistic"]["mae"]
 
 
 def test_model_json_round_trip_and_errors(tmp_path) -> None:
-    m = LearnedModel.load()
+    m = load_model()
     path = tmp_path / "m.json"
     path.write_text(m.to_json())
-    again = LearnedModel.load(path)
+    again = load_model(path)
     assert again == m
     doc = json.loads(m.to_json())
     doc["features"] = doc["features"][:2]
     path.write_text(json.dumps(doc))
     with pytest.raises(ModelError, match="features must be"):
-        LearnedModel.load(path)
+        load_model(path)
     path.write_text("{")
     with pytest.raises(ModelError, match="not JSON"):
-        LearnedModel.load(path)
+        load_model(path)
 
 
 @pytest.mark.parametrize(
@@ -85,12 +86,12 @@ def test_model_json_round_trip_and_errors(tmp_path) -> None:
     ],
 )
 def test_model_values_are_checked(tmp_path, edit, message: str) -> None:
-    doc = json.loads(LearnedModel.load().to_json())
+    doc = json.loads(load_model().to_json())
     edit(doc)
     path = tmp_path / "m.json"
     path.write_text(json.dumps(doc))  # json.dumps writes NaN as the literal NaN
     with pytest.raises(ModelError, match=message) as info:
-        LearnedModel.load(path)
+        load_model(path)
     assert "\n" not in str(info.value)
 
 
@@ -102,13 +103,13 @@ def test_model_files_are_bounded(tmp_path, content: bytes, message: str) -> None
     path = tmp_path / "m.json"
     path.write_bytes(content)
     with pytest.raises(ModelError, match=message):
-        LearnedModel.load(path)
+        load_model(path)
     with pytest.raises(ModelError, match="larger than"):
-        LearnedModel.load("/dev/zero")
+        load_model("/dev/zero")
 
 
 def test_predictions_stay_finite() -> None:
-    m = LearnedModel(((), (2, 2, 2)), (0.5, 1e6), {})
+    m = LearnedModel(((), (2, 2, 2)), (0.5, 1e6), {}, FEATURES)
     x = np.array([[0.5, 0.5, 1e120, 0.5], [0.5, 0.5, np.nan, 0.5], [0.1, 0.2, 0.3, 0.4]])
     rho = m.predict(x)
     assert np.all(np.isfinite(rho)) and np.all((rho >= 0) & (rho <= 1))

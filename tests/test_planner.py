@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from conftest import tiny
 from pacs import Belief, Planner, SearchSpace, load_scenario, make_estimator
+from pacs.core import resources
 from pacs.gate import kernels
 from pacs.gate.planner import OPEN
 from reference import RefPlanner, RefWorld
@@ -330,11 +331,11 @@ def test_iteration_that_would_outgrow_the_memory_limit_is_refused(monkeypatch) -
     scen = load_scenario("miura-shirai").replace(planner={"granularity": 0.05})
     p = Planner(SearchSpace(scen), scen.start, Belief(*scen.prior()), make_estimator("exhaustive"))
     p.generate()
-    monkeypatch.setattr(world, "_memory_limit", len(p.nodes) * world.NODE_BYTES * 2)
-    with pytest.raises(world.ResourceLimitError, match="memory limit") as info:
+    monkeypatch.setattr(resources, "_memory_limit", len(p.nodes) * world.NODE_BYTES * 2)
+    with pytest.raises(resources.ResourceLimitError, match="memory limit") as info:
         p.next_nodes()
     assert "\n" not in str(info.value)
-    monkeypatch.setattr(world, "_memory_limit", None)
+    monkeypatch.setattr(resources, "_memory_limit", None)
     assert p.next_nodes() > 0
 
 
@@ -391,10 +392,9 @@ _SCALE = st.sampled_from([1e-3, 0.1, 0.5, 2.0, 10.0, 1e3])
 def test_accepted_scenarios_give_finite_costs(width, speed, r_min, k, prior, p0, t_obs, gamma,
                                               delta) -> None:  # fmt: skip
     from pacs import ScenarioError
-    from pacs.gate import scenario as world
 
     base = tiny(grid_spacing=50.0)
-    world.set_memory_limit(64 << 20)  # bounds the work of heavy (but valid) scenarios
+    resources.set_memory_limit(64 << 20)  # bounds the work of heavy (but valid) scenarios
     try:
         s = base.replace(
             robot={"width": 60.0 * width, "max_speed": 5.0 * speed, "min_turning_radius": r_min},
@@ -406,7 +406,7 @@ def test_accepted_scenarios_give_finite_costs(width, speed, r_min, k, prior, p0,
     except ScenarioError as exc:  # refused up front, or a tree outgrowing the limit
         assert "\n" not in str(exc)
     finally:
-        world.set_memory_limit(None)
+        resources.set_memory_limit(None)
 
 
 def _finite_planning(s) -> None:

@@ -7,6 +7,7 @@ import math
 import pytest
 
 from pacs import ScenarioError, load_scenario, parse_scenario, scenario_to_toml
+from pacs.core import resources
 from pacs.gate.scenario import BUILTIN_SCENARIOS, builtin_text
 
 
@@ -89,8 +90,9 @@ def test_with_p0_validates(base) -> None:
 
 # -- every number bounded; the planner's memory estimated before anything is built ------
 
+from pacs.core.resources import parse_bytes, set_memory_limit  # noqa: E402
 from pacs.gate import scenario as world  # noqa: E402
-from pacs.gate.scenario import RANGES, estimate_memory, parse_bytes, set_memory_limit  # noqa: E402
+from pacs.gate.scenario import RANGES, estimate_memory  # noqa: E402
 
 
 def _set(section: str, key: str, value: str) -> str:
@@ -145,19 +147,19 @@ def test_values_whose_arithmetic_breaks_are_refused(section, key, value, message
 
 def test_memory_refusal_names_the_limit_and_can_be_raised(monkeypatch) -> None:
     text = _set("planner", "grid_spacing", "1.79")
-    with pytest.raises(world.ResourceLimitError, match=r"memory limit 4 GiB.*--memory-limit"):
+    with pytest.raises(resources.ResourceLimitError, match=r"memory limit 4 GiB.*--memory-limit"):
         parse_scenario(text)
-    monkeypatch.setenv(world.MEMORY_LIMIT_ENV, "64GiB")
+    monkeypatch.setenv(resources.MEMORY_LIMIT_ENV, "64GiB")
     assert parse_scenario(text).planner.grid_spacing == 1.79  # validated, nothing allocated
-    monkeypatch.setenv(world.MEMORY_LIMIT_ENV, "1MiB")
-    with pytest.raises(world.ResourceLimitError, match="1 MiB"):
+    monkeypatch.setenv(resources.MEMORY_LIMIT_ENV, "1MiB")
+    with pytest.raises(resources.ResourceLimitError, match="1 MiB"):
         load_scenario("miura-shirai")
     try:
         set_memory_limit(32 << 30)
         assert parse_scenario(text).planner.grid_spacing == 1.79
     finally:
         set_memory_limit(None)
-    monkeypatch.setenv(world.MEMORY_LIMIT_ENV, "lots")
+    monkeypatch.setenv(resources.MEMORY_LIMIT_ENV, "lots")
     with pytest.raises(ScenarioError, match="PACS_MEMORY_LIMIT"):
         load_scenario("miura-shirai")
 
@@ -189,7 +191,7 @@ def test_memory_estimate_bounds_the_real_tables(name: str) -> None:
             p.iterate()
     built = sum(lay.n_elements for lay in space._registry)
     assert 0 < built <= est.layout_elements
-    assert est.total < world.DEFAULT_MEMORY_LIMIT
+    assert est.total < resources.DEFAULT_MEMORY_LIMIT
 
 
 def test_integer_too_large_for_a_float() -> None:

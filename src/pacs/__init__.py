@@ -5,16 +5,15 @@ Planning and Action of a Mobile Robot Based on Planning-Action Consistency".
 See ``docs/model.md`` for the contract every quantity follows.
 """
 
-from pacs.gate.improvement import (
+from pacs.core.estimators import (
     ESTIMATORS,
     Estimator,
     Exhaustive,
     Learned,
     LearnedModel,
-    NodeFeatures,
     Optimistic,
-    make_estimator,
 )
+from pacs.gate.features import NodeFeatures, make_estimator
 from pacs.gate.learning import learn_model
 from pacs.gate.planner import Candidate, Planner, SearchSpace
 from pacs.gate.scenario import (

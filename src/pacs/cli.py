@@ -25,7 +25,9 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, NoReturn
 
+from pacs.core.estimators import ESTIMATORS, ModelError
 from pacs.core.live import run_live
+from pacs.core.resources import ScenarioError, parse_bytes, set_memory_limit
 from pacs.core.sim import CLOCKS, MODES, Trial, reduction, run_trial
 from pacs.experiments.run import (
     DASK_TIMEOUT,
@@ -46,17 +48,14 @@ from pacs.experiments.store import atomic_path
 from pacs.experiments.workers import Stopped, stop_on_signals
 from pacs.gate import kernels
 from pacs.gate.domain import GateDomain
-from pacs.gate.improvement import ESTIMATORS, ModelError, make_estimator
+from pacs.gate.features import make_estimator
 from pacs.gate.learning import learn_model
 from pacs.gate.planner import Planner, SearchSpace
 from pacs.gate.scenario import (
     BUILTIN_SCENARIOS,
     Scenario,
-    ScenarioError,
     builtin_text,
     load_scenario,
-    parse_bytes,
-    set_memory_limit,
 )
 from pacs.sensing import Belief
 

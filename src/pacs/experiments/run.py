@@ -237,8 +237,9 @@ def _local(tasks: list[Task], jobs: int | None) -> Generator[tuple[TrialKey, byt
 def check_scheduler_address(address: str) -> None:
     """Refuse an address that is not ``tcp://host:port`` or ``tls://host:port``."""
     if address.startswith(("http://", "https://")):
+        shown = address if address.isprintable() else repr(address)
         raise ExperimentError(
-            f"--scheduler {address} is a web address (the dashboard?); "
+            f"--scheduler {shown} is a web address (the dashboard?); "
             "give the scheduler's, e.g. tcp://host:8786"
         )
     if address.startswith("inproc://"):  # a cluster inside this process

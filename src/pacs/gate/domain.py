@@ -11,9 +11,10 @@ from typing import Any, cast
 
 import numpy as np
 
+from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point
 from pacs.core.scheduler import Action, AnytimePlanner, Observation, Prediction, nearest_key
-from pacs.gate.improvement import Estimator, make_estimator
+from pacs.gate.features import make_estimator
 from pacs.gate.planner import Planner, SearchSpace
 from pacs.gate.scenario import Scenario
 from pacs.sensing import Belief, Status, classify, measurement_bin, outcomes

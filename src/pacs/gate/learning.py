@@ -3,7 +3,7 @@
 A case is an open node before expansion with its observed ratio
 ``ρ = (T − g)/(T − LB)``, ``g`` its cost after one one-step search. Cases come
 from planning runs on randomly drawn situations; :func:`learn_model` fits the
-:class:`~pacs.gate.improvement.LearnedModel` and reports its held-out error.
+:class:`~pacs.core.estimators.LearnedModel` and reports its held-out error.
 """
 
 from __future__ import annotations
@@ -13,13 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.gate.improvement import (
+from pacs.core.estimators import (
     Exhaustive,
     LearnedModel,
     ModelError,
     design_matrix,
     poly_terms,
 )
+from pacs.gate.features import FEATURES
 from pacs.gate.planner import Planner, SearchSpace
 from pacs.gate.scenario import Scenario
 from pacs.sensing import Belief, Status, classify, posterior
@@ -150,7 +151,7 @@ def learn_model(
     test = ~train
     fit = Cases(cases.x[train], cases.rho[train], cases.situation[train])
     terms, coef = fit_model(fit)
-    model = LearnedModel(terms, coef, {})
+    model = LearnedModel(terms, coef, {}, FEATURES)
     pred = model.predict(cases.x[test])
     y = cases.rho[test]
     mean = float(np.mean(cases.rho[train]))
@@ -178,4 +179,4 @@ def learn_model(
             "mean_rho": round(float(np.mean(y)), 6),
         },
     }
-    return LearnedModel(terms, coef, meta)
+    return LearnedModel(terms, coef, meta, FEATURES)

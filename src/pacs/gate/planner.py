@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.estimators import Estimator
 from pacs.core.geometry import (
     Point,
     in_triangle,
@@ -35,7 +36,7 @@ from pacs.core.geometry import (
     line_distance,
 )
 from pacs.gate import kernels
-from pacs.gate.improvement import Estimator, NodeFeatures, make_estimator
+from pacs.gate.features import NodeFeatures, make_estimator
 from pacs.gate.scenario import (
     NODE_BYTES,
     ResourceLimitError,

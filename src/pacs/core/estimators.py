@@ -1,21 +1,18 @@
-"""Estimators of plan improvement ``ΔC_p`` (model §5).
+"""Estimators of plan improvement ``ΔC_p`` (model §5), for any domain.
 
 For a candidate ``p`` with open nodes ``n`` reached with probability ``P(n)``::
 
     ΔC_p = Σ_open P(n) · ρ(n) · (T(n) − LB(n))
 
-with ``T`` the tentative cost and ``LB(n) = P_pass·gate(z_n) + (1 − P_pass)·detour(z_n)``.
-The estimators differ only in ``ρ``:
+with ``T`` the tentative cost and ``LB`` a lower bound. The estimators differ
+only in ``ρ``, computed from a batch of node features (a domain's own,
+e.g. :class:`pacs.gate.features.NodeFeatures`):
 
 * ``exhaustive`` — never prune (``ρ`` unused);
 * ``optimistic`` — ``ρ = 1``: the whole gap to the lower bound may be gained;
-* ``learned`` — ``ρ̂`` predicted by a small model fitted on past planning cases
-  (the paper's method): a case is an open node before expansion with the
-  observed ratio ``ρ = (T − g)/(T − LB)``, ``g`` its cost after one expansion.
-
-The learned model is a quadratic polynomial in four features, clipped to
-``[0, 1]``, stored as JSON with its feature definitions; it is fitted by
-:func:`pacs.gate.learning.learn_model`.
+* ``learned`` — ``ρ̂`` predicted by a polynomial in the features fitted on
+  past planning cases (the paper's method), stored as JSON with its feature
+  definitions (:class:`LearnedModel`).
 """
 
 from __future__ import annotations
@@ -24,15 +21,15 @@ import itertools
 import json
 import logging
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.gate.scenario import IMPROVEMENTS, read_bounded
+from pacs.core.resources import read_bounded
 
 log = logging.getLogger(__name__)
 
@@ -43,32 +40,21 @@ MAX_TERMS = 1000
 MAX_DEGREE = 8
 MAX_COEFFICIENT = 1e6
 
-#: Feature names, in model order, with their definitions.
-FEATURES: dict[str, str] = {
-    "width": "(b - a) / R: belief width over the prior range",
-    "p_pass": "P_pass = (b - w_r) / (b - a)",
-    "error_ratio": "e(z) / (b - a): sensing error at the node over the belief width",
-    "gate_distance": "|zG| / |SG|: distance to the gate over the start's",
-}
-DEFAULT_MODEL = "learned-miura-shirai.json"
-
 
 class ModelError(ValueError):
     """A learned-model file is invalid (one-line message)."""
 
 
-@dataclass(frozen=True, slots=True)
-class NodeFeatures:
-    """Features of a batch of open nodes (arrays of equal length), see :data:`FEATURES`."""
+class FeatureBatch(Protocol):
+    """Features of a batch of open nodes, as a domain computes them."""
 
-    width: NDArray[np.float64]
-    p_pass: NDArray[np.float64]
-    error_ratio: NDArray[np.float64]
-    gate_distance: NDArray[np.float64]
+    def __len__(self) -> int:
+        """Number of nodes."""
+        ...
 
     def matrix(self) -> NDArray[np.float64]:
-        """Features as an ``(n, 4)`` array in :data:`FEATURES` order."""
-        return np.stack([self.width, self.p_pass, self.error_ratio, self.gate_distance], axis=1)
+        """Features as an ``(n, k)`` array, in the domain's feature order."""
+        ...
 
 
 class Estimator(Protocol):
@@ -84,7 +70,7 @@ class Estimator(Protocol):
         """Whether candidates are ever pruned."""
         ...
 
-    def ratio(self, features: NodeFeatures) -> NDArray[np.float64]:
+    def ratio(self, features: FeatureBatch) -> NDArray[np.float64]:
         """Fraction ``ρ ∈ [0, 1]`` of the gap ``T − LB`` one expansion gains."""
         ...
 
@@ -100,8 +86,8 @@ class Exhaustive:
     name: str = "exhaustive"
     prunes: bool = False
 
-    def ratio(self, features: NodeFeatures) -> NDArray[np.float64]:
-        return np.ones_like(features.width)
+    def ratio(self, features: FeatureBatch) -> NDArray[np.float64]:
+        return np.ones(len(features))
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,8 +97,8 @@ class Optimistic:
     name: str = "optimistic"
     prunes: bool = True
 
-    def ratio(self, features: NodeFeatures) -> NDArray[np.float64]:
-        return np.ones_like(features.width)
+    def ratio(self, features: FeatureBatch) -> NDArray[np.float64]:
+        return np.ones(len(features))
 
 
 def poly_terms(n_features: int, degree: int) -> list[tuple[int, ...]]:
@@ -155,14 +141,16 @@ class LearnedModel:
         terms: monomials as tuples of feature indices (``()`` is the constant).
         coefficients: one per term.
         meta: provenance and held-out quality, as stored in the file.
+        features: feature name → definition, in model order (the domain's).
     """
 
     terms: tuple[tuple[int, ...], ...]
     coefficients: tuple[float, ...]
     meta: dict[str, Any]
+    features: Mapping[str, str]
 
     def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``ρ̂`` for an ``(n, 4)`` feature matrix."""
+        """``ρ̂`` for an ``(n, k)`` feature matrix."""
         with np.errstate(all="ignore"):
             y = design_matrix(x, list(self.terms)) @ np.asarray(self.coefficients)
         # A value that is not finite must not make costs NaN: ρ̂ = 1 never prunes wrongly.
@@ -172,7 +160,7 @@ class LearnedModel:
     def to_json(self) -> str:
         doc = {
             "format": MODEL_FORMAT,
-            "features": [{"name": k, "definition": v} for k, v in FEATURES.items()],
+            "features": [{"name": k, "definition": v} for k, v in self.features.items()],
             "model": "rho_hat = clip(sum_k coefficient_k * prod_{i in term_k} feature_i, 0, 1)",
             "terms": [list(t) for t in self.terms],
             "coefficients": list(self.coefficients),
@@ -181,7 +169,10 @@ class LearnedModel:
         return json.dumps(doc, indent=2, allow_nan=False) + "\n"
 
     @classmethod
-    def from_json(cls, text: str, source: str = "model") -> LearnedModel:
+    def from_json(
+        cls, text: str, features: Mapping[str, str], source: str = "model"
+    ) -> LearnedModel:
+        """Parse a model file whose features must be ``features`` (names, in order)."""
         if len(text) > MAX_MODEL_BYTES:
             raise ModelError(f"{source}: larger than {MAX_MODEL_BYTES} bytes")
         try:
@@ -193,8 +184,8 @@ class LearnedModel:
         if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
             raise ModelError(f"{source}: not a {MODEL_FORMAT} file")
         names = [f.get("name") for f in doc.get("features", []) if isinstance(f, dict)]
-        if names != list(FEATURES):
-            raise ModelError(f"{source}: features must be {list(FEATURES)}, got {names}")
+        if names != list(features):
+            raise ModelError(f"{source}: features must be {list(features)}, got {names}")
         raw_terms, raw_coef = doc.get("terms"), doc.get("coefficients")
         if not (isinstance(raw_terms, list) and isinstance(raw_coef, list)):
             raise ModelError(f"{source}: needs 'terms' and 'coefficients' lists")
@@ -212,23 +203,20 @@ class LearnedModel:
                 f"{source}: terms must be lists of feature indices and coefficients finite "
                 f"numbers of magnitude at most {MAX_COEFFICIENT:g}"
             ) from None
-        if len(terms) != len(coef) or any(i < 0 or i >= len(FEATURES) for t in terms for i in t):
+        if len(terms) != len(coef) or any(i < 0 or i >= len(features) for t in terms for i in t):
             raise ModelError(f"{source}: terms and coefficients do not match")
         meta = {
             k: v
             for k, v in doc.items()
             if k not in ("format", "features", "model", "terms", "coefficients")
         }
-        return cls(terms, coef, meta)
+        return cls(terms, coef, meta, dict(features))
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> LearnedModel:
-        """Load a model file; ``None`` loads the one shipped for ``miura-shirai``."""
-        if path is None:
-            text = resources.files("pacs.data").joinpath(DEFAULT_MODEL).read_text("utf-8")
-            return cls.from_json(text, DEFAULT_MODEL)
+    def load(cls, path: str | Path, features: Mapping[str, str]) -> LearnedModel:
+        """Load a model file (at most :data:`MAX_MODEL_BYTES`) over ``features``."""
         return cls.from_json(
-            read_bounded(Path(path), MAX_MODEL_BYTES, ModelError, "model "), str(path)
+            read_bounded(Path(path), MAX_MODEL_BYTES, ModelError, "model "), features, str(path)
         )
 
 
@@ -240,28 +228,41 @@ class Learned:
     name: str = "learned"
     prunes: bool = True
 
-    def ratio(self, features: NodeFeatures) -> NDArray[np.float64]:
+    def ratio(self, features: FeatureBatch) -> NDArray[np.float64]:
         return self.model.predict(features.matrix())
 
 
-def _learned(model: str | Path | None = None) -> Estimator:
-    return Learned(LearnedModel.load(model))
+#: Names of the estimators, in registry order; a scenario's ``improvement`` is one of them.
+ESTIMATOR_NAMES: tuple[str, ...] = ("exhaustive", "optimistic", "learned")
 
 
-#: Estimator registry feeding the CLI: name → factory(model path or None).
-ESTIMATORS: dict[str, Any] = {
-    "exhaustive": lambda model=None: Exhaustive(),
-    "optimistic": lambda model=None: Optimistic(),
+#: Estimator registry: name → factory(learned model or ``None``).
+def _exhaustive(model: LearnedModel | None = None) -> Estimator:
+    return Exhaustive()
+
+
+def _optimistic(model: LearnedModel | None = None) -> Estimator:
+    return Optimistic()
+
+
+def _learned(model: LearnedModel | None = None) -> Estimator:
+    if model is None:
+        raise ValueError("the learned estimator needs a model")
+    return Learned(model)
+
+
+ESTIMATORS: dict[str, Callable[[LearnedModel | None], Estimator]] = {
+    "exhaustive": _exhaustive,
+    "optimistic": _optimistic,
     "learned": _learned,
 }
-assert tuple(ESTIMATORS) == IMPROVEMENTS, "the registry names the vocabulary of pacs.gate.scenario"
+assert tuple(ESTIMATORS) == ESTIMATOR_NAMES
 
 
-def make_estimator(name: str, model: str | Path | None = None) -> Estimator:
+def make_estimator(name: str, model: LearnedModel | None = None) -> Estimator:
     """Build an estimator by registry name; ``model`` is used by ``learned`` only."""
     try:
         factory = ESTIMATORS[name]
     except KeyError:
         raise ValueError(f"unknown improvement estimator {name!r}") from None
-    est: Estimator = factory(model)
-    return est
+    return factory(model)

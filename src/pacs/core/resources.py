@@ -1,0 +1,107 @@
+"""Generic resource guards: errors with one-line messages, the memory bound, bounded reads.
+
+Every domain validates its inputs with these: a problem with a file or a value
+raises :class:`ScenarioError` (one line, exit 2 in the CLI); planning that would
+need more memory than :func:`memory_limit` raises :class:`ResourceLimitError`
+before anything is allocated.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+#: Default bound on the planner's tables (bytes); raise it with ``--memory-limit``
+#: or the environment variable ``PACS_MEMORY_LIMIT`` (e.g. ``8GiB``).
+DEFAULT_MEMORY_LIMIT = 4 << 30
+MEMORY_LIMIT_ENV = "PACS_MEMORY_LIMIT"
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value is invalid (one-line message)."""
+
+
+class ResourceLimitError(ScenarioError):
+    """Planning a scenario would need more memory than the limit (one-line message)."""
+
+
+def parse_bytes(text: str) -> int:
+    """A byte count such as ``4GiB``, ``512MiB``, ``2e9`` or ``1000000`` (bytes).
+
+    Raises:
+        ValueError: not a positive finite size of at most 1 PiB.
+    """
+    units = {"kib": 1 << 10, "mib": 1 << 20, "gib": 1 << 30, "tib": 1 << 40, "b": 1}
+    t = text.strip().lower()
+    scale = 1
+    for suffix, factor in units.items():
+        if t.endswith(suffix):
+            t, scale = t[: -len(suffix)].strip(), factor
+            break
+    try:
+        value = float(t) * scale
+    except (ValueError, OverflowError):
+        raise ValueError(f"not a size: {text!r} (e.g. 4GiB, 512MiB, 2e9)") from None
+    if not (math.isfinite(value) and 1 <= value <= 1 << 50):
+        raise ValueError(f"size must be between 1 byte and 1 PiB, got {text!r}")
+    return int(value)
+
+
+_memory_limit: int | None = None
+
+
+def memory_limit() -> int:
+    """The bound (bytes) on the planner's tables: set, from the environment, or the default."""
+    if _memory_limit is not None:
+        return _memory_limit
+    env = os.environ.get(MEMORY_LIMIT_ENV)
+    if env:
+        try:
+            return parse_bytes(env)
+        except ValueError as exc:
+            raise ScenarioError(f"{MEMORY_LIMIT_ENV}: {exc}") from None
+    return DEFAULT_MEMORY_LIMIT
+
+
+def set_memory_limit(limit: int | None) -> None:
+    """Set the bound (bytes) for this process and the processes it starts; ``None`` resets.
+
+    The value is also exported as :data:`MEMORY_LIMIT_ENV` so that worker
+    processes validate scenarios against the same limit.
+    """
+    global _memory_limit
+    _memory_limit = limit
+    if limit is None:
+        os.environ.pop(MEMORY_LIMIT_ENV, None)
+    else:
+        os.environ[MEMORY_LIMIT_ENV] = str(limit)
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as a short human size (GiB/MiB/KiB)."""
+    for unit, size in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def read_bounded(path: Path, limit: int, error: type[Exception], what: str = "") -> str:
+    """The UTF-8 text of ``path``, refusing more than ``limit`` bytes (``/dev/zero`` too).
+
+    ``what`` (e.g. ``"model "``) prefixes the path in messages.
+
+    Raises:
+        error: with one line, for an unreadable, oversized or non-UTF-8 file.
+    """
+    try:
+        with path.open("rb") as f:
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise error(f"cannot read {what}{path}: {exc.strerror or exc}") from None
+    if len(data) > limit:
+        raise error(f"cannot read {what}{path}: larger than {format_bytes(limit)}")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"cannot read {what}{path}: not UTF-8 text") from None
