@@ -50,7 +50,7 @@ class Wrapped:
 
 def live(mode="both", seed=1, width=None, factory=None, cancel=None, scenario=SCEN):
     domain = GateDomain(scenario)
-    robot = SimulatedRobot(scenario, np.random.default_rng(seed), SCALE, width)
+    robot = SimulatedRobot(domain, np.random.default_rng(seed), SCALE, width)
     ex = LiveExecutor(domain, robot, mode, SCALE, cancel, factory)
     return ex.run(), robot
 
@@ -170,8 +170,8 @@ def test_live_draws_match_the_simulation() -> None:
     from pacs.core.sim import run_trial
 
     sim = run_trial(GateDomain(SCEN), "sequential", 4)
-    trial = run_live(SCEN, "sequential", 4, time_scale=SCALE)
-    assert trial.width == sim.width
+    trial = run_live(GateDomain(SCEN), "sequential", 4, time_scale=SCALE)
+    assert trial.truth["width"] == sim.truth["width"]
     first = next(e for e in trial.events if e["event"] == "observe")
     first_sim = next(e for e in sim.events if e["event"] == "observe")
 
@@ -180,7 +180,7 @@ def test_live_draws_match_the_simulation() -> None:
     def draw(ev: dict) -> float:
         e = SCEN.sensor.error_coefficient * math.dist(ev["position"], SCEN.gate) ** 2
         assert e > 0, "the first observation is not at the gate"
-        return (ev["measurement"] - trial.width) / e
+        return (ev["measurement"] - trial.truth["width"]) / e
 
     assert draw(first) == pytest.approx(draw(first_sim), abs=1e-9)
 

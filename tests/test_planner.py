@@ -322,7 +322,7 @@ def test_perfect_sensor_trial_observes_once() -> None:
         t = run_trial(domain, mode, 3)
         assert len(t.observations) == 1 and t.route in ("gate", "detour")
         assert math.isfinite(t.t_decide) and math.isfinite(t.t_arrive)
-        assert t.route == ("gate" if t.width > scen.robot.width else "detour")
+        assert t.route == ("gate" if t.truth["width"] > scen.robot.width else "detour")
 
 
 def test_iteration_that_would_outgrow_the_memory_limit_is_refused(monkeypatch) -> None:

@@ -24,7 +24,6 @@ from pacs.core.scheduler import (
     Prediction,
     decide,
     knapsack,
-    nearest_key,
     plan_while_acting,
 )
 from pacs.core.sim import ModelledClock
@@ -304,11 +303,13 @@ def test_pwa_generates_by_probability_and_respects_budget() -> None:
     assert [s.key for s in res.steps] == [1] and res.options_run == 0
 
 
-def test_nearest_key() -> None:
-    assert nearest_key(5, [1, 2, 3]) == 3
-    assert nearest_key(0, [1, 2, 3]) == 1
-    assert nearest_key(2, [1, 3]) == 1
-    assert nearest_key(2, []) is None
+def test_nearest_bin() -> None:
+    from pacs.gate.domain import nearest_bin
+
+    assert nearest_bin(5, [1, 2, 3]) == 3
+    assert nearest_bin(0, [1, 2, 3]) == 1
+    assert nearest_bin(2, [1, 3]) == 1
+    assert nearest_bin(2, []) is None
 
 
 @dataclass

@@ -55,7 +55,7 @@ def check_invariants(d: GateDomain, t) -> None:
         assert c["subgoal"] in c["fss"], "the committed subgoal is in the FSS"
     assert t.route in ("gate", "detour")
     if t.route == "gate":
-        assert t.width > s.robot.width, "never through an impassable gate"
+        assert t.truth["width"] > s.robot.width, "never through an impassable gate"
     assert evs[-1]["event"] == "arrive" and evs[-1]["position"] == list(s.destination)
     assert t.t_decide <= t.t_arrive
     assert t.planning_time == pytest.approx(
@@ -97,23 +97,23 @@ def _first_draws(d: GateDomain, t) -> float:
     first = next(e for e in t.events if e["event"] == "observe")
     e = d.space.error_at(tuple(first["position"]))
     assert e > 0, "the first observation is not at the gate point"
-    return (first["measurement"] - t.width) / e
+    return (first["measurement"] - t.truth["width"]) / e
 
 
 def test_common_random_numbers_across_modes() -> None:
     """The same seed gives the same width and the same u₁, wherever each mode observes."""
     d = domain(0.5)
     trials = [run_trial(d, m, 11) for m in MODES]
-    assert len({t.width for t in trials}) == 1
+    assert len({t.truth["width"] for t in trials}) == 1
     draws = [_first_draws(d, t) for t in trials]
     assert draws == pytest.approx([draws[0]] * len(draws), abs=1e-9)
 
 
 def test_fixed_width_replaces_the_draw() -> None:
     d = domain(0.4)
-    wide = run_trial(d, "both", 3, width=90.0)
-    narrow = run_trial(d, "both", 3, width=30.0)
-    assert wide.width == 90.0 and wide.route == "gate"
+    wide = run_trial(d, "both", 3, truth=90.0)
+    narrow = run_trial(d, "both", 3, truth=30.0)
+    assert wide.truth["width"] == 90.0 and wide.route == "gate"
     assert narrow.route == "detour"
     # The draw is made and replaced: the first observation's u₁ is unchanged.
     drawn = run_trial(d, "both", 3)

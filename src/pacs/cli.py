@@ -331,7 +331,7 @@ def _write_outputs(args: argparse.Namespace, s: Scenario, trial: Trial, plotting
 
 def _print_trial(t: Trial) -> None:
     print(
-        f"mode {t.mode}  seed {t.seed}  width {t.width:.3f} cm  route {t.route}\n"
+        f"mode {t.mode}  seed {t.seed}  width {t.truth['width']:.3f} cm  route {t.route}\n"
         f"  decided at {t.t_decide:.3f} s, arrived at {t.t_arrive:.3f} s\n"
         f"  planning {t.planning_time:.3f} s ({t.nodes} nodes): hidden "
         f"{t.hidden_planning_time:.3f} s, stopped {t.stopped_planning_time:.3f} s\n"
@@ -371,7 +371,7 @@ def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> i
             return 0
         print(
             f"scenario {s.name}  p0 {s.gate_width.p0:g}  seed {args.seed}  "
-            f"width {seq.width:.3f} cm  clock {args.clock}"
+            f"width {seq.truth['width']:.3f} cm  clock {args.clock}"
         )
         print(
             f"{'mode':<11} {'route':<7} {'t_decide s':>10} {'reduction':>9} {'t_arrive s':>10} "
@@ -498,7 +498,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     with _stop_signals(cancel) as received:
         s = _scenario(args)
         kernels.warm_up()
-        trial = run_live(s, args.mode, args.seed, args.time_scale, args.width, cancel)
+        trial = run_live(GateDomain(s), args.mode, args.seed, args.time_scale, args.width, cancel)
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:
         plotting = None  # an unfinished run has no complete picture; the trace is kept

@@ -232,7 +232,8 @@ def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Fig
     ax.set_ylabel("y (cm)")
     ax.set_title(
         f"{describe(s, clock)}\np0 = {s.gate_width.p0:g}, mode {trial.mode}, seed {trial.seed}: "
-        f"W = {trial.width:.1f} cm, route {trial.route}, decided at {trial.t_decide:.1f} s",
+        f"W = {trial.truth['width']:.1f} cm, route {trial.route}, "
+        f"decided at {trial.t_decide:.1f} s",
         fontsize=9,
         parse_math=False,
     )

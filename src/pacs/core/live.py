@@ -44,9 +44,12 @@ import numpy as np
 from pacs.core.consistency import along
 from pacs.core.geometry import Point
 from pacs.core.scheduler import (
+    ActionKind,
     AnytimePlanner,
+    Case,
     Decision,
     Domain,
+    Key,
     PlanningClock,
     PwaResult,
     decide,
@@ -62,8 +65,6 @@ from pacs.core.sim import (
     pwa_plan_events,
     trace_event,
 )
-from pacs.gate.domain import GateDomain
-from pacs.gate.scenario import Scenario
 
 log = logging.getLogger(__name__)
 
@@ -136,35 +137,33 @@ class Robot(Protocol):
 class SimulatedRobot:
     """A robot that moves in wall-clock time, ``time_scale`` robot seconds per second.
 
-    Its measurements follow the sensing model with the draws of model §9: the
-    width ``W`` first (replaced if ``width`` is given), then one uniform per
-    observation.
+    Its measurements are the domain's (:meth:`Domain.measure`), with the draws
+    in the domain's order: the truth first (replaced if ``truth`` is given),
+    then what each observation draws (model §9 for the gate world).
 
     Args:
-        scenario: the world.
+        domain: the world.
         rng: the trial's generator.
         time_scale: robot seconds per wall second (10 → ten times faster).
-        width: fix the true gate width (cm).
+        truth: fix the hidden truth (e.g. the gate width in cm).
     """
 
     def __init__(
         self,
-        scenario: Scenario,
+        domain: Domain[Any, Any, Any],
         rng: np.random.Generator,
         time_scale: float = 10.0,
-        width: float | None = None,
+        truth: Any = None,
     ) -> None:
         if not time_scale > 0:
             raise ValueError("time scale must be positive")
-        self.scenario = scenario
+        self.domain = domain
         self.rng = rng
         self.scale = time_scale
-        a0, b0 = scenario.prior()
-        w = float(rng.uniform(a0, b0))
-        self.width = w if width is None else float(width)
+        self.truth = domain.draw_truth(rng, truth)
         self._lock = threading.Lock()
         self._wall0 = time.perf_counter()
-        self._pos = scenario.start
+        self._pos = domain.start()
         self._target: Point | None = None
         self._speed = 0.0
         self._t_cmd = 0.0
@@ -191,7 +190,7 @@ class SimulatedRobot:
             return self._pos
 
     def move_towards(self, target: Point, speed: float) -> None:
-        if speed < 0 or speed > self.scenario.robot.max_speed * (1 + 1e-9):
+        if speed < 0 or speed > self.domain.speed * (1 + 1e-9):
             raise ValueError(f"speed {speed} outside [0, max_speed]")
         with self._lock:
             now = self.clock()
@@ -226,12 +225,8 @@ class SimulatedRobot:
 
     def observe(self) -> float:
         pos = self.position()
-        self.sleep(self.scenario.sensor.observation_time)
-        d = math.dist(pos, self.scenario.gate)
-        e = self.scenario.sensor.error_coefficient * d * d
-        if d <= 1e-9:
-            e = 0.0
-        return self.width + e * (2.0 * float(self.rng.uniform()) - 1.0)
+        self.sleep(self.domain.observation_time)
+        return self.domain.measure(pos, self.truth, self.rng)
 
 
 class PlannerFailure(RuntimeError):
@@ -253,7 +248,7 @@ class LiveExecutor:
 
     def __init__(
         self,
-        domain: Domain,
+        domain: Domain[Any, Any, Any],
         robot: Robot,
         mode: str = "both",
         time_scale: float = 10.0,
@@ -268,7 +263,7 @@ class LiveExecutor:
         self.clock = MeasuredClock(domain.node_time, time_scale)
         self.cancel = cancel or threading.Event()
         self.make_planner = planner_factory or domain.planner
-        self.trial = Trial(mode=mode, seed=-1, width=math.nan)
+        self.trial = Trial(mode=mode, seed=-1, truth=domain.truth_fields(None))
         self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pacs-planner")
         #: Robot time at which the cancel was noticed (and the robot stopped).
         self.t_cancel: float | None = None
@@ -362,8 +357,8 @@ class LiveExecutor:
     def run(self) -> Trial:
         """Run until the destination (or cancel); always leaves the robot stopped."""
         tr = self.trial
-        width = getattr(self.robot, "width", math.nan)
-        tr.width = float(width)
+        if isinstance(self.robot, SimulatedRobot):
+            tr.truth = self.d.truth_fields(self.robot.truth)
         log.info("live run started (mode %s)", tr.mode)
         try:
             self._run()
@@ -427,7 +422,7 @@ class LiveExecutor:
             except PlannerFailure as exc:
                 self._fallback(str(exc), state)
                 return
-            if action.kind == "commit":
+            if action.kind is ActionKind.COMMIT:
                 assert action.route is not None
                 self._finish(action.route)
                 return
@@ -460,7 +455,7 @@ class LiveExecutor:
 
     def _act(
         self, y: Point, state: Any, pwa: Future[Any] | None, t_act: float, x: Point
-    ) -> tuple[Any, dict[int, AnytimePlanner]]:
+    ) -> tuple[Any, dict[Key, AnytimePlanner]]:
         """Drive to ``y`` and observe while planning while acting runs; collect it."""
         tr = self.trial
         self._drive(y, self.d.speed)
@@ -553,7 +548,7 @@ class LiveExecutor:
         log.warning("planner failed (%s): falling back to the tentative plan", reason)
         self.robot.stop()
         g = self.d.fallback_target()
-        self.emit("commit", action="observe", subgoal=_pt(g), case="fallback", reason=reason)
+        self.emit("commit", action="observe", subgoal=_pt(g), case=Case.FALLBACK, reason=reason)
         self._drive(g, self.d.speed)
         tr.observations.append(_pt(g))
         t_obs = self.robot.clock()
@@ -563,7 +558,7 @@ class LiveExecutor:
             "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
             outcome=obs.outcome, bin=obs.key,
         )  # fmt: skip
-        self._finish(obs.route or "detour")
+        self._finish(obs.route or self.d.fallback_route())
 
     def _finish(self, route: str) -> None:
         tr = self.trial
@@ -577,17 +572,16 @@ class LiveExecutor:
 
 
 def run_live(
-    scenario: Scenario,
+    domain: Domain[Any, Any, Any],
     mode: str = "both",
     seed: int = 1,
     time_scale: float = 20.0,
-    width: float | None = None,
+    truth: Any = None,
     cancel: threading.Event | None = None,
     planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
 ) -> Trial:
-    """A live trial with a :class:`SimulatedRobot` (draws as model §9)."""
-    domain = GateDomain(scenario)
-    robot = SimulatedRobot(scenario, np.random.default_rng(seed), time_scale, width)
+    """A live trial of ``domain`` with a :class:`SimulatedRobot` (its draws)."""
+    robot = SimulatedRobot(domain, np.random.default_rng(seed), time_scale, truth)
     ex = LiveExecutor(domain, robot, mode, time_scale, cancel, planner_factory)
     trial = ex.run()
     trial.seed = seed

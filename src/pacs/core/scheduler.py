@@ -20,7 +20,8 @@ import logging
 import math
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from enum import StrEnum
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,6 +37,33 @@ FIT_TOL = 1e-12
 VALUE_TOL = 1e-12
 #: Above this many options the knapsack is solved by dynamic programming.
 BRUTE_FORCE_MAX = 20
+
+
+class Case(StrEnum):
+    """The AWP decision's vocabulary (model §6); the values are the trace's strings."""
+
+    PLAN = "1"  #: Case 1: keep planning, moving consistently at full speed
+    SLOW = "2a"  #: Case 2a: keep planning, slowed to stay within ``D_a*``
+    STOP = "stop"  #: Case 2a without consistent motion: plan standing still
+    EXECUTE = "2b"  #: Case 2b: execute ``fp*`` now
+    DONE = "done"  #: no open nodes: execute ``fp*``
+    FALLBACK = "fallback"  #: live runs: the planner failed, the tentative plan runs
+
+
+#: The cases a trial counts (``Trial.cases``), in report order.
+CASES: tuple[Case, ...] = (Case.PLAN, Case.SLOW, Case.EXECUTE, Case.STOP)
+
+
+class ActionKind(StrEnum):
+    """What executing ``fp*`` means (:class:`Action`)."""
+
+    OBSERVE = "observe"  #: move to the target and observe
+    COMMIT = "commit"  #: the route is decided now (e.g. *detour now*)
+
+
+#: An outcome's identity (:attr:`Prediction.key`): hashable, and ordered among its
+#: domain's keys (ties are broken by key), e.g. a bin index or a tuple of them.
+Key = Hashable
 
 
 class AnytimePlanner(Protocol):
@@ -111,7 +139,7 @@ class Decision:
         fss: the FSS the decision is consistent with.
     """
 
-    case: str
+    case: Case
     target: Point
     d_a: float
     d_all: float
@@ -124,7 +152,7 @@ class Decision:
     @property
     def refines(self) -> bool:
         """Whether the planner runs another iteration."""
-        return self.case in ("1", "2a", "stop")
+        return self.case in (Case.PLAN, Case.SLOW, Case.STOP)
 
 
 def decide(
@@ -168,7 +196,7 @@ def _decide(
     c_fp = planner.best_cost(x)
     c_new = planner.min_new_cost(x)
     if not planner.has_open():
-        return Decision("done", target, 0.0, 0.0, 0.0, 0.0, c_fp, c_new, fss)
+        return Decision(Case.DONE, target, 0.0, 0.0, 0.0, 0.0, c_fp, c_new, fss)
     d_a = consistent_distance(x, target, fss, r_min) if awp else 0.0
     if not _finite(d_a, *x, *target):
         log.warning("non-finite consistency input or result: the robot does not move")
@@ -176,16 +204,16 @@ def _decide(
     d_all = speed * t_exp
     if d_all <= d_a:
         if not _finite(speed, t_exp):
-            return Decision("stop", target, 0.0, d_all, t_exp, 0.0, c_fp, c_new, fss)
-        return Decision("1", target, d_a, d_all, t_exp, speed, c_fp, c_new, fss)
+            return Decision(Case.STOP, target, 0.0, d_all, t_exp, 0.0, c_fp, c_new, fss)
+        return Decision(Case.PLAN, target, d_a, d_all, t_exp, speed, c_fp, c_new, fss)
     loss = (d_all - d_a) / speed
     if c_new + loss <= c_fp:
-        case = "2a" if d_a > 0.0 else "stop"
+        case = Case.SLOW if d_a > 0.0 else Case.STOP
         slow = d_a / t_exp if d_a > 0.0 else 0.0
         if not (_finite(slow) and 0.0 <= slow <= speed * (1.0 + 1e-9)):
-            case, d_a, slow = "stop", 0.0, 0.0
+            case, d_a, slow = Case.STOP, 0.0, 0.0
         return Decision(case, target, d_a, d_all, t_exp, slow, c_fp, c_new, fss)
-    return Decision("2b", target, d_a, d_all, t_exp, 0.0, c_fp, c_new, fss)
+    return Decision(Case.EXECUTE, target, d_a, d_all, t_exp, 0.0, c_fp, c_new, fss)
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,13 +221,13 @@ class Action:
     """What executing ``fp*`` means in a domain.
 
     Attributes:
-        kind: ``"observe"`` (move to ``target`` and observe) or ``"commit"``
-            (the route is decided now, e.g. *detour now*).
+        kind: :attr:`ActionKind.OBSERVE` (move to ``target`` and observe) or
+            :attr:`ActionKind.COMMIT` (the route is decided now, e.g. *detour now*).
         target: the first subgoal ``y*`` (cm).
         route: the route committed to, for ``"commit"``.
     """
 
-    kind: str
+    kind: ActionKind
     target: Point
     route: str | None = None
 
@@ -210,21 +238,33 @@ class Observation:
 
     Attributes:
         measurement: the value measured.
-        outcome: ``"pass"``, ``"impassable"`` or ``"undecided"``.
-        key: for undecided outcomes, the predicted outcome it falls in.
+        outcome: the domain's name of the outcome (e.g. ``"pass"``); an outcome
+            that leaves the route open has a ``key`` and a ``state``.
+        key: for undecided outcomes, the predicted outcome it falls in (or, if
+            it falls in none, the one the domain continues from).
         state: the planning state after it (undecided only).
         route: the route decided (decided outcomes only).
     """
 
     measurement: float
     outcome: str
-    key: int | None = None
+    key: Key | None = None
     state: Hashable | None = None
     route: str | None = None
 
 
-class Domain(Protocol):
-    """What the event loop needs from a world (the gate world is one)."""
+S = TypeVar("S", bound=Hashable)
+T = TypeVar("T")
+P = TypeVar("P", bound=AnytimePlanner)
+
+
+class Domain(Protocol[S, T, P]):
+    """What the event loop needs from a world (the gate world is one).
+
+    Generic in the planning state ``S`` (e.g. a belief), the hidden truth ``T``
+    (e.g. a gate width) and the domain's planner ``P``. The domain owns every
+    random draw: the truth first, then whatever each observation needs.
+    """
 
     @property
     def speed(self) -> float:
@@ -243,43 +283,55 @@ class Domain(Protocol):
 
     @property
     def node_time(self) -> float:
-        """Modelled planning time per node ``τ`` (s)."""
+        """Default modelled planning time per node ``τ`` (s), if the runner is given none."""
         ...
 
     def start(self) -> Point:
         """The robot's start position."""
         ...
 
-    def initial_state(self) -> Hashable:
+    def initial_state(self) -> S:
         """The planning state at the start (the prior belief)."""
         ...
 
-    def draw_truth(self, rng: np.random.Generator, fixed: float | None) -> float:
+    def draw_truth(self, rng: np.random.Generator, fixed: T | None) -> T:
         """Draw the hidden truth (first use of ``rng``); ``fixed`` replaces the draw."""
         ...
 
-    def planner(self, position: Point, state: Any) -> AnytimePlanner:
+    def truth_fields(self, truth: T | None) -> dict[str, Any]:
+        """The truth as JSON fields of a trial's summary (``None``: not drawn yet)."""
+        ...
+
+    def planner(self, position: Point, state: S) -> P:
         """A fresh planner for the problem (position, state)."""
         ...
 
-    def action(self, planner: AnytimePlanner, x: Point) -> Action:
+    def action(self, planner: P, x: Point) -> Action:
         """What executing the planner's best plan means, robot at ``x``."""
         ...
 
-    def predictions(self, planner: AnytimePlanner, x: Point) -> list[Prediction]:
+    def predictions(self, planner: P, x: Point) -> list[Prediction]:
         """Predicted undecided outcomes of the best plan's observation."""
         ...
 
-    def observe(self, at: Point, state: Any, truth: float, u: float) -> Observation:
-        """A real observation at ``at`` with the uniform draw ``u``."""
+    def measure(self, at: Point, truth: T, rng: np.random.Generator) -> float:
+        """A simulated measurement at ``at`` (draws from ``rng`` as the domain defines)."""
         ...
 
-    def interpret(self, at: Point, state: Any, measurement: float) -> Observation:
+    def observe(self, at: Point, state: S, truth: T, rng: np.random.Generator) -> Observation:
+        """A simulated observation: :meth:`measure`, then :meth:`interpret`."""
+        ...
+
+    def interpret(self, at: Point, state: S, measurement: float) -> Observation:
         """What a real measurement taken at ``at`` means for the planning state."""
         ...
 
     def fallback_target(self) -> Point:
         """Where the always-feasible plan observes (used if the planner fails)."""
+        ...
+
+    def fallback_route(self) -> str:
+        """The route the always-feasible plan takes if its observation decides nothing."""
         ...
 
     def route_legs(self, at: Point, route: str) -> list[tuple[Point, float]]:
@@ -294,7 +346,7 @@ def knapsack(
     values: Sequence[float],
     times: Sequence[float],
     nodes: Sequence[int],
-    keys: Sequence[int],
+    keys: Sequence[Key],
     capacity: float,
 ) -> list[int]:
     """Exact 0-1 knapsack over planning options (model §7).
@@ -327,8 +379,9 @@ def knapsack(
     tot_n = bits[tied] @ w
     tied = tied[tot_n == tot_n.min()]
 
-    def sorted_keys(mask: int) -> list[int]:
-        return sorted(int(keys[i]) for i in range(n) if mask >> i & 1)
+    def sorted_keys(mask: int) -> list[Any]:
+        chosen: list[Any] = [keys[i] for i in range(n) if mask >> i & 1]
+        return sorted(chosen)
 
     chosen = min(tied.tolist(), key=sorted_keys)
     return [i for i in range(n) if chosen >> i & 1]
@@ -371,12 +424,12 @@ class Prediction:
     """A predicted undecided outcome of the observation being executed.
 
     Attributes:
-        key: the outcome's identity (the bin index ``j``).
+        key: the outcome's identity (e.g. the bin index ``j``).
         probability: ``P_j``.
-        state: the planning state after it (the belief ``I_j``).
+        state: the planning state after it (e.g. the belief ``I_j``).
     """
 
-    key: int
+    key: Key
     probability: float
     state: Hashable
 
@@ -386,7 +439,7 @@ class PwaStep:
     """One piece of work done while acting (for the trace)."""
 
     offset: float  # start, seconds after the action began
-    key: int
+    key: Key
     level: int  # 0: initial FSS computation, k: k-th iteration
     nodes: int
     duration: float
@@ -396,7 +449,7 @@ class PwaStep:
 class PwaResult:
     """What planning while acting prepared."""
 
-    planners: dict[int, AnytimePlanner] = field(default_factory=dict)
+    planners: dict[Key, AnytimePlanner] = field(default_factory=dict)
     steps: list[PwaStep] = field(default_factory=list)
     nodes: int = 0
     time_used: float = 0.0
@@ -492,18 +545,15 @@ def plan_while_acting(
     return res
 
 
-def nearest_key(key: int, keys: Sequence[int]) -> int | None:
-    """The kept outcome nearest to ``key`` (the lower one on ties)."""
-    if not keys:
-        return None
-    return min(keys, key=lambda k: (abs(k - key), k))
-
-
 __all__ = [
+    "CASES",
     "Action",
+    "ActionKind",
     "AnytimePlanner",
+    "Case",
     "Decision",
     "Domain",
+    "Key",
     "Observation",
     "PlanningClock",
     "Prediction",
@@ -511,6 +561,5 @@ __all__ = [
     "PwaStep",
     "decide",
     "knapsack",
-    "nearest_key",
     "plan_while_acting",
 ]

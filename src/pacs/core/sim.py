@@ -25,10 +25,14 @@ import numpy as np
 from pacs.core.consistency import along
 from pacs.core.geometry import Point
 from pacs.core.scheduler import (
+    CASES,
     Action,
+    ActionKind,
     AnytimePlanner,
+    Case,
     Decision,
     Domain,
+    Key,
     PlanningClock,
     PwaResult,
     decide,
@@ -114,8 +118,6 @@ CLOCKS: dict[str, Callable[[float], PlanningClock]] = {
     "measured": MeasuredClock,
 }
 
-CASES = ("1", "2a", "2b", "stop")
-
 
 @dataclass
 class Trial:
@@ -123,7 +125,7 @@ class Trial:
 
     mode: str
     seed: int
-    width: float
+    truth: dict[str, Any]  # the domain's hidden truth as JSON fields, e.g. {"width": W}
     route: str = ""
     t_decide: float = math.nan
     t_arrive: float = math.nan
@@ -150,7 +152,7 @@ class Trial:
         return {
             "mode": self.mode,
             "seed": self.seed,
-            "width": self.width,
+            **self.truth,
             "route": self.route,
             "t_decide": self.t_decide,
             "t_arrive": self.t_arrive,
@@ -268,7 +270,7 @@ class Episode:
     end: Point
     action: Action
     tally: _Tally
-    prepared: dict[int, AnytimePlanner]
+    prepared: dict[Key, AnytimePlanner]
     overrun: float
 
 
@@ -291,7 +293,9 @@ class TrialCache:
 class _Run:
     """Mutable state of one trial (the only stateful part of the simulation)."""
 
-    def __init__(self, domain: Domain, mode: Mode, clock: PlanningClock, trial: Trial) -> None:
+    def __init__(
+        self, domain: Domain[Any, Any, Any], mode: Mode, clock: PlanningClock, trial: Trial
+    ) -> None:
         self.d = domain
         self.mode = mode
         self.clock = clock
@@ -326,9 +330,9 @@ class _Run:
             cost=dec.best_cost,
             fss=[_pt(q) for q in dec.fss.tolist()],
         )
-        prepared: dict[int, AnytimePlanner] = {}
+        prepared: dict[Any, AnytimePlanner] = {}
         overrun = 0.0
-        if action.kind == "observe" and self.mode.pwa:
+        if action.kind is ActionKind.OBSERVE and self.mode.pwa:
             y = action.target
             budget = math.dist(ep.x, y) / d.speed + d.observation_time
             res = plan_while_acting(
@@ -366,8 +370,8 @@ class _Run:
                 t_exp=t_exp,
             )
             if not dec.refines:
-                if dec.case == "2b":
-                    ep.tally.cases["2b"] += 1
+                if dec.case is Case.EXECUTE:
+                    ep.tally.cases[Case.EXECUTE] += 1
                 return dec
             iteration += 1
             ep.tally.cases[dec.case] += 1
@@ -405,13 +409,11 @@ class _Run:
         self.x = ep.end
 
     # -- the trial ---------------------------------------------------------------
-    def run(
-        self, rng: np.random.Generator, fixed_width: float | None, cache: TrialCache | None
-    ) -> Trial:
+    def run(self, rng: np.random.Generator, fixed: Any, cache: TrialCache | None) -> Trial:
         d = self.d
         tr = self.trial
-        truth = d.draw_truth(rng, fixed_width)
-        tr.width = truth
+        truth = d.draw_truth(rng, fixed)
+        tr.truth = d.truth_fields(truth)
         state = d.initial_state()
         planner: AnytimePlanner | None = None
         path: tuple[Any, ...] = ()
@@ -426,7 +428,7 @@ class _Run:
                 cache.hits += 1
             self._apply(ep)
             action = ep.action
-            if action.kind == "commit":
+            if action.kind is ActionKind.COMMIT:
                 assert action.route is not None
                 self.finish(action.route)
                 return tr
@@ -437,7 +439,7 @@ class _Run:
                 self.t += leg
                 self.x = y
             tr.observations.append(_pt(y))
-            obs = d.observe(y, state, truth, float(rng.uniform()))
+            obs = d.observe(y, state, truth, rng)
             self.emit(
                 "observe",
                 duration=d.observation_time,
@@ -490,10 +492,10 @@ class _EpisodeRecorder:
 
 
 def run_trial(
-    domain: Domain,
+    domain: Domain[Any, Any, Any],
     mode: str = "both",
     seed: int = 1,
-    width: float | None = None,
+    truth: Any = None,
     clock: str = "modelled",
     cache: TrialCache | None = None,
 ) -> Trial:
@@ -503,7 +505,7 @@ def run_trial(
         domain: the world (e.g. :class:`pacs.gate.GateDomain`).
         mode: a key of :data:`MODES`.
         seed: trial seed; the same seed gives the same draws in every mode.
-        width: fix the true gate width (the draw is made and replaced).
+        truth: fix the hidden truth, e.g. the gate width (the draw is made and replaced).
         clock: a key of :data:`CLOCKS`.
         cache: episodes to replay (modelled clock only); one per domain and mode.
     """
@@ -512,11 +514,11 @@ def run_trial(
     if clock not in CLOCKS:
         raise ValueError(f"unknown clock {clock!r} (choose from {', '.join(CLOCKS)})")
     rng = np.random.default_rng(seed)
-    trial = Trial(mode=mode, seed=seed, width=math.nan)
+    trial = Trial(mode=mode, seed=seed, truth=domain.truth_fields(None))
     run = _Run(domain, MODES[mode], CLOCKS[clock](domain.node_time), trial)
     if cache is not None and clock != "modelled":
         raise ValueError("episodes can be replayed only under the modelled clock")
-    run.run(rng, width, cache)
+    run.run(rng, truth, cache)
     # Planning-while-acting steps overlap the move they hide behind: order by time.
     trial.events.sort(key=lambda ev: ev["t"])
     return trial

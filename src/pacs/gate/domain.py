@@ -7,13 +7,14 @@ the domain-agnostic scheduler and event loop on the other.
 from __future__ import annotations
 
 import math
-from typing import Any, cast
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point
-from pacs.core.scheduler import Action, AnytimePlanner, Observation, Prediction, nearest_key
+from pacs.core.scheduler import Action, ActionKind, Observation, Prediction
 from pacs.gate.features import make_estimator
 from pacs.gate.planner import Planner, SearchSpace
 from pacs.gate.scenario import Scenario
@@ -67,28 +68,33 @@ class GateDomain:
         w = float(rng.uniform(a0, b0))
         return w if fixed is None else float(fixed)
 
-    def planner(self, position: Point, state: Any) -> Planner:
+    def truth_fields(self, truth: float | None) -> dict[str, Any]:
+        """``{"width": W}`` (cm); NaN before the draw."""
+        return {"width": math.nan if truth is None else truth}
+
+    def planner(self, position: Point, state: Belief) -> Planner:
         return Planner(self.space, position, state, self.estimator)
 
-    def action(self, planner: AnytimePlanner, x: Point) -> Action:
-        gp = cast(Planner, planner)  # this domain's planners (or wrappers of them)
-        if gp.best_is_detour(x):
-            return Action("commit", self.scenario.detour_entrance, "detour")
-        return Action("observe", planner.best_target(x))
+    def action(self, planner: Planner, x: Point) -> Action:
+        if planner.best_is_detour(x):
+            return Action(ActionKind.COMMIT, self.scenario.detour_entrance, "detour")
+        return Action(ActionKind.OBSERVE, planner.best_target(x))
 
-    def predictions(self, planner: AnytimePlanner, x: Point) -> list[Prediction]:
-        gp = cast(Planner, planner)
-        return [Prediction(j, p, bel) for j, p, bel in gp.best_outcomes(x)]
+    def predictions(self, planner: Planner, x: Point) -> list[Prediction]:
+        return [Prediction(j, p, bel) for j, p, bel in planner.best_outcomes(x)]
 
-    def measure(self, at: Point, truth: float, u: float) -> float:
-        """``M = W + e(y)(2u − 1)`` (model §9)."""
+    def measure(self, at: Point, truth: float, rng: np.random.Generator) -> float:
+        """``M = W + e(y)(2u − 1)`` with one uniform ``u`` from ``rng`` (model §9)."""
+        u = float(rng.uniform())
         return truth + self.space.error_at(at) * (2.0 * u - 1.0)
 
-    def observe(self, at: Point, state: Any, truth: float, u: float) -> Observation:
+    def observe(
+        self, at: Point, state: Belief, truth: float, rng: np.random.Generator
+    ) -> Observation:
         """A simulated observation: :meth:`measure`, then :meth:`interpret`."""
-        return self.interpret(at, state, self.measure(at, truth, u))
+        return self.interpret(at, state, self.measure(at, truth, rng))
 
-    def interpret(self, at: Point, state: Any, m: float) -> Observation:
+    def interpret(self, at: Point, state: Belief, m: float) -> Observation:
         """Classify a measurement; undecided continues from bin ``I_j`` (model §3)."""
         s = self.scenario
         e = self.space.error_at(at)
@@ -101,7 +107,7 @@ class GateDomain:
         kept = out.bins.tolist()
         j = measurement_bin(m, e, s.robot.width, s.planner.granularity)
         if j not in kept:
-            nearest = nearest_key(j, kept)
+            nearest = nearest_bin(j, kept)
             assert nearest is not None, "an undecided belief always keeps a bin"
             j = nearest
         lo, hi = out.beliefs[kept.index(j)]
@@ -110,6 +116,10 @@ class GateDomain:
     def fallback_target(self) -> Point:
         """The always-feasible tentative plan: observe at the gate point."""
         return self.scenario.gate
+
+    def fallback_route(self) -> str:
+        """An undecided fallback observation takes the detour (always feasible)."""
+        return "detour"
 
     def route_legs(self, at: Point, route: str) -> list[tuple[Point, float]]:
         s = self.scenario
@@ -124,3 +134,10 @@ class GateDomain:
                 (s.destination, s.detour_length),
             ]
         return [leg for leg in legs if leg[1] > 0.0]
+
+
+def nearest_bin(key: int, keys: Sequence[int]) -> int | None:
+    """The kept bin nearest to ``key`` (the lower one on ties)."""
+    if not keys:
+        return None
+    return min(keys, key=lambda k: (abs(k - key), k))
