@@ -29,6 +29,7 @@ from pacs.core.estimators import ESTIMATORS, ModelError
 from pacs.core.live import run_live
 from pacs.core.resources import ScenarioError, parse_bytes, set_memory_limit
 from pacs.core.sim import CLOCKS, MODES, Trial, reduction, run_trial
+from pacs.domains import builtin_scenarios, builtin_text, load_scenario, make_domain
 from pacs.experiments.run import (
     DASK_TIMEOUT,
     ExperimentConfig,
@@ -47,16 +48,10 @@ from pacs.experiments.run import (
 from pacs.experiments.store import atomic_path
 from pacs.experiments.workers import Stopped, stop_on_signals
 from pacs.gate import kernels
-from pacs.gate.domain import GateDomain
 from pacs.gate.features import make_estimator
 from pacs.gate.learning import learn_model
 from pacs.gate.planner import Planner, SearchSpace
-from pacs.gate.scenario import (
-    BUILTIN_SCENARIOS,
-    Scenario,
-    builtin_text,
-    load_scenario,
-)
+from pacs.gate.scenario import Scenario
 from pacs.sensing import Belief
 
 log = logging.getLogger("pacs")
@@ -345,7 +340,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_trial_args(args)
     plotting = _plotting_module(args)
     s = _scenario(args)
-    domain = GateDomain(s, model=args.model)
+    domain = make_domain(s, model=args.model)
     kernels.warm_up()
     modes = list(MODES) if args.compare else [args.mode]
     trials = [run_trial(domain, m, args.seed, args.width, args.clock) for m in modes]
@@ -498,7 +493,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     with _stop_signals(cancel) as received:
         s = _scenario(args)
         kernels.warm_up()
-        trial = run_live(GateDomain(s), args.mode, args.seed, args.time_scale, args.width, cancel)
+        trial = run_live(make_domain(s), args.mode, args.seed, args.time_scale, args.width, cancel)
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:
         plotting = None  # an unfinished run has no complete picture; the trace is kept
@@ -554,7 +549,7 @@ def cmd_scenario_show(args: argparse.Namespace) -> int:
 
 def cmd_scenario_list(args: argparse.Namespace) -> int:
     """``pacs scenario list``: the built-in scenario names."""
-    for name in BUILTIN_SCENARIOS:
+    for name in builtin_scenarios():
         print(name)
     return 0
 
@@ -710,7 +705,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scenario", help="built-in scenarios")
     ssub = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
     q = ssub.add_parser("show", help="print a built-in scenario as TOML")
-    q.add_argument("name", metavar="NAME", help=f"one of: {', '.join(BUILTIN_SCENARIOS)}")
+    q.add_argument("name", metavar="NAME", help=f"one of: {', '.join(builtin_scenarios())}")
     q.set_defaults(func=cmd_scenario_show)
     q = ssub.add_parser("list", help="list the built-in scenarios")
     q.set_defaults(func=cmd_scenario_list)

@@ -498,6 +498,7 @@ def run_trial(
     truth: Any = None,
     clock: str = "modelled",
     cache: TrialCache | None = None,
+    node_time: float | None = None,
 ) -> Trial:
     """Simulate one trial of ``domain`` in ``mode`` with ``rng = default_rng(seed)``.
 
@@ -507,7 +508,10 @@ def run_trial(
         seed: trial seed; the same seed gives the same draws in every mode.
         truth: fix the hidden truth, e.g. the gate width (the draw is made and replaced).
         clock: a key of :data:`CLOCKS`.
-        cache: episodes to replay (modelled clock only); one per domain and mode.
+        cache: episodes to replay (modelled clock only); one per domain, mode and
+            planning configuration.
+        node_time: the planning configuration: modelled time per node ``τ`` (s) of the
+            computer that plans; default the domain's (a scenario's ``[planner] node_time``).
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
@@ -515,7 +519,8 @@ def run_trial(
         raise ValueError(f"unknown clock {clock!r} (choose from {', '.join(CLOCKS)})")
     rng = np.random.default_rng(seed)
     trial = Trial(mode=mode, seed=seed, truth=domain.truth_fields(None))
-    run = _Run(domain, MODES[mode], CLOCKS[clock](domain.node_time), trial)
+    tau = domain.node_time if node_time is None else node_time
+    run = _Run(domain, MODES[mode], CLOCKS[clock](tau), trial)
     if cache is not None and clock != "modelled":
         raise ValueError("episodes can be replayed only under the modelled clock")
     run.run(rng, truth, cache)

@@ -35,7 +35,9 @@ from typing import Any
 
 import numpy as np
 
+from pacs.core.scheduler import Domain
 from pacs.core.sim import MODES, TrialCache, reduction, run_trial
+from pacs.domains import make_domain, parse_scenario, vary
 from pacs.experiments.store import (
     CONFIG_FILE,
     TRIALS_FILE,
@@ -49,8 +51,6 @@ from pacs.experiments.store import (
     record_key,
 )
 from pacs.experiments.workers import WorkerDied, WorkerPool
-from pacs.gate.domain import GateDomain
-from pacs.gate.scenario import parse_scenario
 
 __all__ = [
     "CONFIG_FILE",
@@ -97,15 +97,18 @@ def usable_cores() -> int:
 
 # -- work done in workers ------------------------------------------------------------
 
-_WORKER: dict[tuple[str, float, float], tuple[GateDomain, dict[str, TrialCache]]] = {}
+_WORKER: dict[tuple[str, float, float], tuple[Domain[Any, Any, Any], dict[str, TrialCache]]] = {}
 
 
-def _cell(scenario: str, tau: float, p0: float) -> tuple[GateDomain, dict[str, TrialCache]]:
+def _cell(
+    scenario: str, tau: float, p0: float
+) -> tuple[Domain[Any, Any, Any], dict[str, TrialCache]]:
+    """The domain of a cell (its swept parameter set) and one episode cache per mode."""
     key = (scenario, tau, p0)
     if key not in _WORKER:
         log.debug("pid %d: preparing cell node_time %g p0 %g", os.getpid(), tau, p0)
-        s = parse_scenario(scenario).replace(gate_width={"p0": p0}, planner={"node_time": tau})
-        _WORKER[key] = (GateDomain(s), {m: TrialCache() for m in MODES})
+        s = vary(parse_scenario(scenario), p0)
+        _WORKER[key] = (make_domain(s), {m: TrialCache() for m in MODES})
     return _WORKER[key]
 
 
@@ -118,7 +121,7 @@ def run_trials(
         lines = []
         for mode in MODES:
             cache = caches[mode] if clock == "modelled" else None
-            t = run_trial(domain, mode, seed, clock=clock, cache=cache)
+            t = run_trial(domain, mode, seed, clock=clock, cache=cache, node_time=tau)
             rec = {"node_time": tau, "p0": p0, **t.summary()}
             lines.append(json.dumps(rec, sort_keys=True))
         yield (tau, p0, seed), ("\n".join(lines) + "\n").encode()

@@ -44,7 +44,7 @@ from typing import Any
 from filelock import FileLock, Timeout
 
 from pacs.core.sim import CASES, MODES
-from pacs.gate.scenario import Scenario, scenario_to_toml
+from pacs.domains import scenario_to_toml, spec_of, vary
 
 log = logging.getLogger(__name__)
 
@@ -152,7 +152,7 @@ class ExperimentConfig:
 
 def make_config(
     kind: str,
-    scenario: Scenario,
+    scenario: Any,
     p0s: Sequence[float],
     trials: int,
     seed: int,
@@ -171,16 +171,14 @@ def make_config(
     for p0 in p0s:
         if not 0.0 < p0 < 1.0:
             raise ExperimentError(f"p0 must be in (0, 1), got {p0:g}")
-    taus = tuple(node_times) if node_times else (scenario.planner.node_time,)
+    taus = tuple(node_times) if node_times else (spec_of(scenario).node_time(scenario),)
     for tau in taus:
         if not 0.0 <= tau <= MAX_NODE_TIME:
             raise ExperimentError(
                 f"node time must be non-negative and at most {MAX_NODE_TIME:g} s/node, got {tau:g}"
             )
-    for tau in taus:  # each cell must be a valid scenario (ScenarioError otherwise)
-        scenario.replace(planner={"node_time": tau})
-    for p0 in p0s:
-        scenario.replace(gate_width={"p0": p0})
+    for p0 in p0s:  # each cell must be a valid scenario (ScenarioError otherwise)
+        vary(scenario, p0)
     if clock not in EXPERIMENT_CLOCKS:
         raise ExperimentError(f"unknown clock {clock!r}")
     if len(set(p0s)) != len(p0s) or len(set(taus)) != len(taus):

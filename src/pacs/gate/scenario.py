@@ -515,6 +515,10 @@ def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> Scenario:
         if section not in _SCHEMA:
             if section == "name":
                 continue
+            if section == "domain":  # the registry's key (pacs.domains): this is the gate world
+                if data[section] != "gate":
+                    raise ScenarioError(f"domain {data[section]!r} is not the gate world")
+                continue
             raise ScenarioError(f"unknown section [{section}]")
     values: dict[str, dict[str, Any]] = {}
     for section, keys in _SCHEMA.items():

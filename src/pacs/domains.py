@@ -1,0 +1,114 @@
+"""The registered domains: the one place that names them (above the domains, below the CLI).
+
+The CLI, the experiments and the plotting find domains here only; adding a
+domain is one :func:`~pacs.core.registry.register` call below. A scenario
+file picks its domain with a top-level ``domain = "..."`` key (absent: the
+gate world, so every existing file loads unchanged).
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+from typing import Any
+
+from pacs.core.registry import (
+    DEFAULT_DOMAIN,
+    MAX_SCENARIO_BYTES,
+    DomainSpec,
+    parse,
+    register,
+    registered,
+    spec,
+    spec_of,
+)
+from pacs.core.resources import ScenarioError, read_bounded
+from pacs.core.scheduler import Domain
+from pacs.gate import scenario as gate_scenario
+from pacs.gate.domain import GateDomain
+
+
+def _gate_vary(s: gate_scenario.Scenario, p0: float) -> gate_scenario.Scenario:
+    return s.replace(gate_width={"p0": p0})
+
+
+register(
+    DomainSpec(
+        name="gate",
+        scenario_type=gate_scenario.Scenario,
+        from_dict=gate_scenario.scenario_from_dict,
+        to_toml=gate_scenario.scenario_to_toml,
+        make=GateDomain,
+        vary=_gate_vary,
+        node_time=lambda s: s.planner.node_time,
+        builtins={
+            name: functools.partial(gate_scenario.builtin_text, name)
+            for name in gate_scenario.BUILTIN_SCENARIOS
+        },
+    )
+)
+
+
+def builtin_scenarios() -> dict[str, str]:
+    """Built-in scenario name → its domain, over every registered domain."""
+    return {name: d for d in registered() for name in spec(d).builtins}
+
+
+def builtin_text(name: str) -> str:
+    """The TOML text of a built-in scenario of any registered domain."""
+    for d in registered():
+        if name in spec(d).builtins:
+            return spec(d).builtins[name]()
+    names = ", ".join(builtin_scenarios())
+    raise ScenarioError(f"unknown built-in scenario {name!r} (choose from {names})")
+
+
+def parse_scenario(text: str, name: str = "custom") -> Any:
+    """Parse a scenario of any registered domain (its ``domain`` key; default gate)."""
+    return parse(text, name)
+
+
+def load_scenario(name_or_path: str | Path = "miura-shirai") -> Any:
+    """Load a built-in scenario by name, or a TOML file of any registered domain by path."""
+    key = str(name_or_path)
+    if key in builtin_scenarios():
+        return parse(builtin_text(key), key)
+    path = Path(key)
+    if not path.exists():
+        names = ", ".join(builtin_scenarios())
+        raise ScenarioError(f"no built-in scenario or file named {key!r} (built-ins: {names})")
+    return parse(read_bounded(path, MAX_SCENARIO_BYTES, ScenarioError), path.stem)
+
+
+def make_domain(scenario: Any, **options: Any) -> Domain[Any, Any, Any]:
+    """The :class:`~pacs.core.scheduler.Domain` of a scenario (e.g. ``model=`` for gate)."""
+    return spec_of(scenario).make(scenario, **options)
+
+
+def scenario_to_toml(scenario: Any) -> str:
+    """A scenario of any registered domain as TOML (the gate world's has no ``domain`` key)."""
+    text = spec_of(scenario).to_toml(scenario)
+    name = spec_of(scenario).name
+    return text if name == DEFAULT_DOMAIN else f'domain = "{name}"\n' + text
+
+
+def vary(scenario: Any, value: float) -> Any:
+    """The scenario with its domain's swept parameter (the gate world: ``p0``) set."""
+    return spec_of(scenario).vary(scenario, value)
+
+
+__all__ = [
+    "DEFAULT_DOMAIN",
+    "DomainSpec",
+    "builtin_scenarios",
+    "builtin_text",
+    "load_scenario",
+    "make_domain",
+    "parse_scenario",
+    "register",
+    "registered",
+    "scenario_to_toml",
+    "spec",
+    "spec_of",
+    "vary",
+]
