@@ -3,16 +3,43 @@
 A reference implementation of J. Miura and Y. Shirai, "Parallel Scheduling of
 Planning and Action of a Mobile Robot Based on Planning-Action Consistency".
 See ``docs/model.md`` for the contract every quantity follows.
+
+The public face: the runners (:func:`run_trial`, :func:`run_live`), the
+protocols a domain implements (:class:`Domain`, :class:`AnytimePlanner`) and
+their values, the domain registry (:func:`load_scenario`, :func:`make_domain`,
+:func:`register`), :func:`check_domain`, and the gate world.
 """
 
-from pacs.core.estimators import (
-    ESTIMATORS,
-    Estimator,
-    Exhaustive,
-    Learned,
-    LearnedModel,
-    Optimistic,
+from pacs.core.check import DomainCheckError, check_domain
+from pacs.core.estimators import ESTIMATORS, Estimator, LearnedModel
+from pacs.core.geometry import Point
+from pacs.core.live import Robot as LiveRobot
+from pacs.core.live import SimulatedRobot, run_live
+from pacs.core.registry import DomainSpec
+from pacs.core.resources import ResourceLimitError, ScenarioError
+from pacs.core.scheduler import (
+    CASES,
+    Action,
+    ActionKind,
+    AnytimePlanner,
+    Case,
+    Domain,
+    Key,
+    Observation,
+    PlanningClock,
+    Prediction,
 )
+from pacs.core.sim import CLOCKS, MODES, Mode, Trial, TrialCache, reduction, run_trial
+from pacs.domains import (
+    builtin_scenarios,
+    load_scenario,
+    make_domain,
+    parse_scenario,
+    register,
+    registered,
+    scenario_to_toml,
+)
+from pacs.gate.domain import GateDomain
 from pacs.gate.features import NodeFeatures, make_estimator
 from pacs.gate.learning import learn_model
 from pacs.gate.planner import Candidate, Planner, SearchSpace
@@ -22,11 +49,7 @@ from pacs.gate.scenario import (
     PlannerConfig,
     Robot,
     Scenario,
-    ScenarioError,
     Sensor,
-    load_scenario,
-    parse_scenario,
-    scenario_to_toml,
 )
 from pacs.sensing import Belief, Outcomes, Status, classify, outcomes, posterior, predictive_cdf
 
@@ -34,33 +57,60 @@ __version__ = "0.1.0"
 
 __all__ = [
     "BUILTIN_SCENARIOS",
+    "CASES",
+    "CLOCKS",
     "ESTIMATORS",
+    "MODES",
+    "Action",
+    "ActionKind",
+    "AnytimePlanner",
     "Belief",
     "Candidate",
+    "Case",
+    "Domain",
+    "DomainCheckError",
+    "DomainSpec",
     "Estimator",
-    "Exhaustive",
+    "GateDomain",
     "GateWidth",
-    "Learned",
+    "Key",
     "LearnedModel",
+    "LiveRobot",
+    "Mode",
     "NodeFeatures",
-    "Optimistic",
+    "Observation",
     "Outcomes",
     "Planner",
     "PlannerConfig",
+    "PlanningClock",
+    "Point",
+    "Prediction",
+    "ResourceLimitError",
     "Robot",
     "Scenario",
     "ScenarioError",
     "SearchSpace",
     "Sensor",
+    "SimulatedRobot",
     "Status",
+    "Trial",
+    "TrialCache",
     "__version__",
+    "builtin_scenarios",
+    "check_domain",
     "classify",
     "learn_model",
     "load_scenario",
+    "make_domain",
     "make_estimator",
     "outcomes",
     "parse_scenario",
     "posterior",
     "predictive_cdf",
+    "reduction",
+    "register",
+    "registered",
+    "run_live",
+    "run_trial",
     "scenario_to_toml",
 ]

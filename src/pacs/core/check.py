@@ -1,0 +1,168 @@
+"""``check_domain``: a conformance suite for any :class:`~pacs.core.scheduler.Domain`.
+
+Modelled on Gymnasium's environment checker: it runs the domain through the
+protocol and the simulation and reports every rule broken, in one
+:class:`DomainCheckError`. What it checks:
+
+* protocol types: finite speeds and times, a finite start point, a hashable
+  state, planners that count nodes in non-negative integers, actions of an
+  :class:`~pacs.core.scheduler.ActionKind`, JSON truth fields;
+* predicted outcome probabilities are finite, in ``[0, 1]``, sum to at most 1,
+  with distinct hashable keys;
+* an observation's interpretation lands in a predicted state, or is reported
+  (as a warning) as unpredicted; a decided one names a route;
+* determinism: the same seed gives the same trace, byte for byte, in every mode;
+* motion while planning never leaves the consistent segment ``z(D_a*)`` and
+  every commit's subgoal is in its FSS.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Hashable, Sequence
+from typing import Any
+
+import numpy as np
+
+from pacs.core.consistency import is_consistent
+from pacs.core.scheduler import Action, ActionKind, Domain
+from pacs.core.sim import MODES, run_trial
+
+log = logging.getLogger(__name__)
+
+
+class DomainCheckError(AssertionError):
+    """A domain breaks the protocol's rules (every problem, one per line)."""
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def check_domain(
+    domain: Domain[Any, Any, Any], seeds: Sequence[int] = (1, 2, 3), draws: int = 20
+) -> list[str]:
+    """Check ``domain`` against the protocol; return the warnings (unpredicted outcomes).
+
+    Args:
+        domain: the domain to check.
+        seeds: trial seeds run in every mode (each twice, for determinism).
+        draws: simulated observations drawn at the first action to check interpretation.
+
+    Raises:
+        DomainCheckError: listing every rule broken.
+    """
+    problems: list[str] = []
+    warnings: list[str] = []
+    for name in ("speed", "observation_time", "min_turning_radius", "node_time"):
+        v = getattr(domain, name)
+        if not (_finite(v) and v >= 0) or (name == "speed" and v <= 0):
+            problems.append(f"{name} must be a finite non-negative number (speed positive): {v!r}")
+    x = domain.start()
+    if not (len(x) == 2 and all(_finite(c) for c in x)):
+        problems.append(f"start() must be a finite point (x, y), got {x!r}")
+        raise DomainCheckError("\n".join(problems))
+    state = domain.initial_state()
+    if not isinstance(state, Hashable):
+        problems.append(f"initial_state() must be hashable, got {type(state).__name__}")
+    try:
+        json.dumps(domain.truth_fields(None), allow_nan=True)
+    except (TypeError, ValueError) as exc:
+        problems.append(f"truth_fields() must be JSON fields: {exc}")
+    _check_planner(domain, x, state, draws, problems, warnings)
+    for seed in seeds:
+        for mode in MODES:
+            a, b = run_trial(domain, mode, seed), run_trial(domain, mode, seed)
+            if a.trace_lines() != b.trace_lines():
+                problems.append(f"seed {seed} mode {mode}: the same seed gives another trace")
+            _check_trace(domain, a.events, f"seed {seed} mode {mode}", problems)
+            try:
+                json.dumps(a.summary(), allow_nan=True)
+            except (TypeError, ValueError) as exc:
+                problems.append(f"seed {seed} mode {mode}: summary is not JSON: {exc}")
+    if problems:
+        raise DomainCheckError("\n".join(problems))
+    for w in warnings:
+        log.warning("%s", w)
+    return warnings
+
+
+def _check_planner(
+    domain: Domain[Any, Any, Any],
+    x: Any,
+    state: Any,
+    draws: int,
+    problems: list[str],
+    warnings: list[str],
+) -> None:
+    planner = domain.planner(x, state)
+    for step in ("generate", "iterate"):
+        if step == "iterate" and not planner.has_open():
+            break
+        n = getattr(planner, step)()
+        if not isinstance(n, int | np.integer) or n < 0:
+            problems.append(f"planner.{step}() must return a node count >= 0, got {n!r}")
+        planner.prune(x)
+    fss = np.asarray(planner.fss(), dtype=float)
+    if fss.ndim != 2 or fss.shape[1] != 2 or not np.isfinite(fss).all():
+        problems.append(f"planner.fss() must be a finite (n, 2) array, got shape {fss.shape}")
+    for name in ("best_cost", "min_new_cost"):
+        v = getattr(planner, name)(x)
+        if not (_finite(v) or v == math.inf):
+            problems.append(f"planner.{name}() must be a number (inf allowed), got {v!r}")
+    action = domain.action(planner, x)
+    if not isinstance(action, Action) or not isinstance(action.kind, ActionKind):
+        problems.append(f"action() must be an Action with an ActionKind, got {action!r}")
+        return
+    if action.kind is ActionKind.COMMIT:
+        if action.route is None:
+            problems.append("a commit action must name its route")
+        return
+    preds = domain.predictions(planner, x)
+    probs = [p.probability for p in preds]
+    keys = [p.key for p in preds]
+    if not all(_finite(p) and 0.0 <= p <= 1.0 for p in probs) or sum(probs) > 1.0 + 1e-9:
+        problems.append(f"predicted probabilities must be in [0, 1] and sum to <= 1: {probs}")
+    if len(set(keys)) != len(keys) or not all(isinstance(k, Hashable) for k in keys):
+        problems.append(f"predicted keys must be distinct and hashable: {keys}")
+    by_key = {p.key: p.state for p in preds}
+    rng = np.random.default_rng(0)
+    for _ in range(draws):
+        truth = domain.draw_truth(rng, None)
+        obs = domain.observe(action.target, state, truth, rng)
+        if obs.route is not None:
+            continue
+        if obs.key is None or obs.state is None:
+            problems.append(f"an undecided observation needs a key and a state: {obs!r}")
+        elif obs.key not in by_key:
+            warnings.append(f"unpredicted outcome {obs.key!r} at {action.target}")
+        elif by_key[obs.key] != obs.state:
+            problems.append(
+                f"outcome {obs.key!r} lands in {obs.state!r}, predicted {by_key[obs.key]!r}"
+            )
+
+
+def _check_trace(
+    domain: Domain[Any, Any, Any], events: list[dict[str, Any]], where: str, problems: list[str]
+) -> None:
+    plans = [e for e in events if e["event"] == "plan" and "d_a" in e]
+    for mv in (e for e in events if e["event"] == "move" and e.get("planning")):
+        plan = next((p for p in reversed(plans) if p["t"] == mv["t"]), None)
+        if plan is None:
+            problems.append(f"{where}: a move while planning without its plan step")
+            continue
+        if math.dist(mv["position"], mv["to"]) > plan["d_a"] + 1e-9:
+            problems.append(f"{where}: a move while planning goes beyond D_a*")
+        u = np.subtract(plan["best_subgoal"], mv["position"])
+        heading = tuple(u / np.linalg.norm(u))
+        if not is_consistent(
+            tuple(mv["to"]), heading, plan["fss"], domain.min_turning_radius, 1e-4
+        ):
+            problems.append(f"{where}: a move while planning leaves the consistent segment")
+    for c in (e for e in events if e["event"] == "commit"):
+        if "fss" in c and c["subgoal"] not in c["fss"]:
+            problems.append(f"{where}: the committed subgoal is not in the FSS")
+    if not events or events[-1]["event"] != "arrive":
+        problems.append(f"{where}: a trial must end with an arrive event")
