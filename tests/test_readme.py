@@ -90,3 +90,15 @@ def test_the_first_two_commands_are_the_documented_ones() -> None:
         setup + ".venv/bin/pacs table1",
         setup + ".venv/bin/python -m pytest",
     ]
+
+
+@pytest.mark.parametrize("section", ["## Use from Python", "## Write your own domain"])
+def test_python_examples_run(section: str, monkeypatch, capsys) -> None:
+    """The README's Python blocks under ``section`` run as written (from the repository root)."""
+    text = README.read_text("utf-8")
+    body = text[text.index(section) :].split("\n## ", 1)[0]
+    code = body.split("```python\n", 1)[1].split("```", 1)[0]
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setattr(sys, "path", list(sys.path))
+    exec(compile(code, f"README {section}", "exec"), {})
+    assert "both" in capsys.readouterr().out
