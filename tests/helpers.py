@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+from pacs import Scenario, load_scenario
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -20,3 +22,10 @@ def example(name: str) -> ModuleType:
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def tiny(**planner: float | str | bool) -> Scenario:
+    """The built-in geometry on a coarse lattice: a planning problem of a few nodes."""
+    values = {"grid_spacing": 75.0, "granularity": 5.0, **planner}
+    scenario: Scenario = load_scenario("miura-shirai").replace(planner=values)
+    return scenario
