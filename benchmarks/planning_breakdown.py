@@ -15,7 +15,8 @@ import argparse
 import numpy as np
 
 from pacs import load_scenario, make_estimator
-from pacs.core.sim import TrialCache, reduction, run_trial
+from pacs.core.sim import TrialCache, run_trial
+from pacs.core.trace import reduction
 from pacs.gate.domain import GateDomain
 
 

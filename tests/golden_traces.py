@@ -40,7 +40,9 @@ import pacs.core.scheduler as scheduler
 import pacs.core.sim as sim
 from pacs import ESTIMATORS, Scenario, load_scenario
 from pacs.cli import main as cli_main
-from pacs.core.sim import MODES, MeasuredClock, Trial, run_trial
+from pacs.core.clocks import MeasuredClock
+from pacs.core.sim import MODES, run_trial
+from pacs.core.trace import Trial
 from pacs.gate.domain import GateDomain
 
 GOLDEN_DIR = Path(__file__).with_name("golden")

@@ -11,6 +11,7 @@ their values, the domain registry (:func:`load_scenario`, :func:`make_domain`,
 """
 
 from pacs.core.check import DomainCheckError, check_domain
+from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS, Estimator, LearnedModel
 from pacs.core.geometry import Point
 from pacs.core.live import Robot as LiveRobot
@@ -29,7 +30,8 @@ from pacs.core.scheduler import (
     PlanningClock,
     Prediction,
 )
-from pacs.core.sim import CLOCKS, MODES, Mode, Trial, TrialCache, reduction, run_trial
+from pacs.core.sim import MODES, Mode, TrialCache, run_trial
+from pacs.core.trace import Trial, reduction
 from pacs.domains import (
     builtin_scenarios,
     load_scenario,

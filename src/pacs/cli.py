@@ -25,10 +25,12 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, NoReturn
 
+from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS, ModelError
 from pacs.core.live import run_live
 from pacs.core.resources import ScenarioError, parse_bytes, set_memory_limit
-from pacs.core.sim import CLOCKS, MODES, Trial, reduction, run_trial
+from pacs.core.sim import MODES, run_trial
+from pacs.core.trace import Trial, reduction
 from pacs.domains import builtin_scenarios, builtin_text, load_scenario, make_domain
 from pacs.experiments.run import (
     DASK_TIMEOUT,

@@ -30,7 +30,7 @@ from matplotlib.patches import Patch, Polygon
 from PIL import Image
 
 from pacs.core.geometry import lattice_in_triangle
-from pacs.core.sim import Trial
+from pacs.core.trace import Trial
 from pacs.experiments.run import PAPER_TABLE1
 from pacs.gate.scenario import Scenario
 

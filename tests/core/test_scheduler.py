@@ -17,6 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pacs.core.scheduler as scheduler
+from pacs.core.clocks import ModelledClock
 from pacs.core.scheduler import (
     BRUTE_FORCE_MAX,
     FIT_TOL,
@@ -26,7 +27,6 @@ from pacs.core.scheduler import (
     knapsack,
     plan_while_acting,
 )
-from pacs.core.sim import ModelledClock
 
 
 @dataclass

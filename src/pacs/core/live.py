@@ -41,6 +41,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from pacs.core.clocks import MeasuredClock
 from pacs.core.consistency import along
 from pacs.core.geometry import Point
 from pacs.core.scheduler import (
@@ -55,13 +56,13 @@ from pacs.core.scheduler import (
     decide,
     plan_while_acting,
 )
-from pacs.core.sim import (
-    MODES,
-    MeasuredClock,
+from pacs.core.sim import MODES
+from pacs.core.trace import (
     Trial,
-    _pt,
     initial_plan_fields,
     iteration_plan_fields,
+    move_event,
+    point_list,
     pwa_plan_events,
     trace_event,
 )
@@ -316,17 +317,8 @@ class LiveExecutor:
         """Record the move from ``start`` (begun at ``t0``) to where the robot is now."""
         end = self.robot.position()
         if math.dist(start, end) > 0:
-            self.trial.events.append(
-                {
-                    "t": t0,
-                    "event": "move",
-                    "position": _pt(start),
-                    "to": _pt(end),
-                    "speed": speed,
-                    "duration": self.robot.clock() - t0,
-                    **extra,
-                }
-            )
+            dur = self.robot.clock() - t0
+            self.trial.events.append(move_event(t0, start, end, speed, dur, **extra))
 
     def _drive(
         self, target: Point, speed: float, length: float | None = None, **extra: Any
@@ -416,8 +408,8 @@ class LiveExecutor:
                 x = self.robot.position()
                 action = d.action(planner, x)
                 self.emit(
-                    "commit", action=action.kind, subgoal=_pt(action.target), case=dec.case,
-                    cost=dec.best_cost, fss=[_pt(q) for q in dec.fss.tolist()],
+                    "commit", action=action.kind, subgoal=point_list(action.target), case=dec.case,
+                    cost=dec.best_cost, fss=[point_list(q) for q in dec.fss.tolist()],
                 )  # fmt: skip
             except PlannerFailure as exc:
                 self._fallback(str(exc), state)
@@ -459,7 +451,7 @@ class LiveExecutor:
         """Drive to ``y`` and observe while planning while acting runs; collect it."""
         tr = self.trial
         self._drive(y, self.d.speed)
-        tr.observations.append(_pt(y))
+        tr.observations.append(point_list(y))
         t_obs = self.robot.clock()
         m = self.robot.observe()
         obs = self.d.interpret(y, state, m)
@@ -534,12 +526,7 @@ class LiveExecutor:
             self._account(nodes, dur, moving)
             self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, nodes, dur))
             if end != x:
-                tr.events.append(
-                    {
-                        "t": t0, "event": "move", "position": _pt(x), "to": _pt(end),
-                        "speed": dec.speed, "duration": moving, "planning": True,
-                    }
-                )  # fmt: skip
+                tr.events.append(move_event(t0, x, end, dec.speed, moving, planning=True))
 
     def _fallback(self, reason: str, state: Any) -> None:
         """The planner failed: go to the gate point, observe, take the route."""
@@ -548,9 +535,11 @@ class LiveExecutor:
         log.warning("planner failed (%s): falling back to the tentative plan", reason)
         self.robot.stop()
         g = self.d.fallback_target()
-        self.emit("commit", action="observe", subgoal=_pt(g), case=Case.FALLBACK, reason=reason)
+        self.emit(
+            "commit", action="observe", subgoal=point_list(g), case=Case.FALLBACK, reason=reason
+        )
         self._drive(g, self.d.speed)
-        tr.observations.append(_pt(g))
+        tr.observations.append(point_list(g))
         t_obs = self.robot.clock()
         m = self.robot.observe()
         obs = self.d.interpret(g, state, m)

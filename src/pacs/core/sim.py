@@ -1,4 +1,4 @@
-"""Discrete-event simulation of a trial: modes, clocks, metrics and trace (model §8–9).
+"""Discrete-event simulation of a trial: modes, episodes, replay cache, ``run_trial`` (§8–9).
 
 The event loop is domain-agnostic: it drives an
 :class:`~pacs.core.scheduler.AnytimePlanner` of a :class:`~pacs.core.scheduler.Domain`
@@ -11,17 +11,15 @@ byte for byte.
 from __future__ import annotations
 
 import functools
-import json
 import logging
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pacs.core.clocks import CLOCKS
 from pacs.core.consistency import along
 from pacs.core.geometry import Point
 from pacs.core.scheduler import (
@@ -34,9 +32,17 @@ from pacs.core.scheduler import (
     Domain,
     Key,
     PlanningClock,
-    PwaResult,
     decide,
     plan_while_acting,
+)
+from pacs.core.trace import (
+    Trial,
+    initial_plan_fields,
+    iteration_plan_fields,
+    move_event,
+    point_list,
+    pwa_plan_events,
+    trace_event,
 )
 
 log = logging.getLogger(__name__)
@@ -57,181 +63,6 @@ MODES: dict[str, Mode] = {
     "pwa": Mode(awp=False, pwa=True),
     "both": Mode(awp=True, pwa=True),
 }
-
-
-class ModelledClock:
-    """Planning takes ``τ`` seconds per node searched (model §9)."""
-
-    def __init__(self, node_time: float) -> None:
-        self.node_time = node_time
-
-    def predict(self, nodes: int) -> float:
-        return self.node_time * nodes
-
-    def run(self, work: Callable[[], int]) -> tuple[int, float]:
-        nodes = work()
-        return nodes, self.node_time * nodes
-
-
-class MeasuredClock:
-    """Planning takes the compute time it really takes.
-
-    Durations are wall-clock seconds × ``scale`` (``scale`` robot seconds pass
-    per wall second in a time-scaled live run; 1 otherwise). ``τ`` for
-    predictions is the observed time per node so far (a running estimate),
-    starting from the scenario's ``node_time``. ``timer`` is the wall clock
-    (s; a test passes a deterministic fake).
-    """
-
-    def __init__(
-        self,
-        node_time: float,
-        scale: float = 1.0,
-        timer: Callable[[], float] = time.perf_counter,
-    ) -> None:
-        self.node_time = node_time
-        self.scale = scale
-        self.timer = timer
-        self.seconds = 0.0
-        self.nodes = 0
-
-    @property
-    def tau(self) -> float:
-        """Current estimate of the planning time per node (s)."""
-        return self.seconds / self.nodes if self.nodes else self.node_time
-
-    def predict(self, nodes: int) -> float:
-        return self.tau * nodes
-
-    def run(self, work: Callable[[], int]) -> tuple[int, float]:
-        t0 = self.timer()
-        nodes = work()
-        dt = (self.timer() - t0) * self.scale
-        self.seconds += dt
-        self.nodes += nodes
-        return nodes, dt
-
-
-#: Planning clocks, feeding the CLI: name → factory(node_time).
-CLOCKS: dict[str, Callable[[float], PlanningClock]] = {
-    "modelled": ModelledClock,
-    "measured": MeasuredClock,
-}
-
-
-@dataclass
-class Trial:
-    """Metrics and trace of one trial (model §9). Times in s, positions in cm."""
-
-    mode: str
-    seed: int
-    truth: dict[str, Any]  # the domain's hidden truth as JSON fields, e.g. {"width": W}
-    route: str = ""
-    t_decide: float = math.nan
-    t_arrive: float = math.nan
-    planning_time: float = 0.0
-    hidden_planning_time: float = 0.0
-    stopped_planning_time: float = 0.0
-    nodes: int = 0
-    observations: list[list[float]] = field(default_factory=list)
-    cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CASES, 0))
-    pwa: dict[str, int] = field(
-        default_factory=lambda: {"states_predicted": 0, "options_run": 0, "resumed": 0}
-    )
-    events: list[dict[str, Any]] = field(default_factory=list, repr=False)
-    fallback: str = ""  # live runs: why the planner was abandoned, if it was
-    cancelled: bool = False  # live runs: stopped by the user
-
-    def summary(self) -> dict[str, Any]:
-        """Every metric (the ``pacs run --json`` object), without the trace."""
-        extra: dict[str, Any] = {}
-        if self.fallback:
-            extra["fallback"] = self.fallback
-        if self.cancelled:
-            extra["cancelled"] = True
-        return {
-            "mode": self.mode,
-            "seed": self.seed,
-            **self.truth,
-            "route": self.route,
-            "t_decide": self.t_decide,
-            "t_arrive": self.t_arrive,
-            "planning_time": self.planning_time,
-            "hidden_planning_time": self.hidden_planning_time,
-            "stopped_planning_time": self.stopped_planning_time,
-            "nodes": self.nodes,
-            "observations": self.observations,
-            "cases": dict(self.cases),
-            "pwa": dict(self.pwa),
-            **extra,
-        }
-
-    def trace_lines(self) -> list[str]:
-        """The trace as JSON lines (deterministic)."""
-        return [json.dumps(ev) for ev in self.events]
-
-    def write_trace(self, path: str | Path) -> None:
-        Path(path).write_text("".join(line + "\n" for line in self.trace_lines()), "utf-8")
-
-
-def _pt(p: Point) -> list[float]:
-    return [float(p[0]), float(p[1])]
-
-
-def trace_event(t: float, event: str, position: Point, **fields: Any) -> dict[str, Any]:
-    """One trace event: ``t``, ``event``, ``position``, then its own fields."""
-    return {"t": t, "event": event, "position": _pt(position), **fields}
-
-
-def initial_plan_fields(
-    planner: AnytimePlanner, x: Point, nodes: int, dur: float
-) -> dict[str, Any]:
-    """Trace fields of an initial FSS computation (after its pruning)."""
-    return {
-        "iteration": 0,
-        "nodes": nodes,
-        "duration": dur,
-        "case": "initial",
-        "fss": [_pt(q) for q in planner.fss().tolist()],
-        "best_subgoal": _pt(planner.best_target(x)),
-        "d_a": 0.0,
-        "d_all": 0.0,
-        "predicted": dur,
-        "best_cost": planner.best_cost(x),
-    }
-
-
-def iteration_plan_fields(dec: Decision, iteration: int, nodes: int, dur: float) -> dict[str, Any]:
-    """Trace fields of a refinement iteration run under decision ``dec``."""
-    return {
-        "iteration": iteration,
-        "nodes": nodes,
-        "duration": dur,
-        "case": dec.case,
-        "fss": [_pt(q) for q in dec.fss.tolist()],
-        "best_subgoal": _pt(dec.target),
-        "d_a": dec.d_a,
-        "d_all": dec.d_all,
-        "predicted": dec.t_exp,
-        "best_cost": dec.best_cost,
-    }
-
-
-def pwa_plan_events(res: PwaResult, t0: float, x: Point) -> list[dict[str, Any]]:
-    """Trace events of the work planning while acting did, from time ``t0``."""
-    return [
-        {
-            "t": t0 + st.offset,
-            "event": "plan",
-            "position": _pt(x),
-            "iteration": st.level,
-            "nodes": st.nodes,
-            "duration": st.duration,
-            "case": "pwa",
-            "state": st.key,
-        }
-        for st in res.steps
-    ]
 
 
 @dataclass
@@ -307,7 +138,7 @@ class _Run:
         self.trial.events.append(trace_event(self.t, event, self.x, **fields))
 
     def move(self, to: Point, speed: float, duration: float, **extra: Any) -> None:
-        self.emit("move", to=_pt(to), speed=speed, duration=duration, **extra)
+        self.trial.events.append(move_event(self.t, self.x, to, speed, duration, **extra))
 
     # -- one episode (relative time) -------------------------------------------
     def _episode(self, planner: AnytimePlanner | None, state: Any) -> Episode:
@@ -325,10 +156,10 @@ class _Run:
         ep.emit(
             "commit",
             action=action.kind,
-            subgoal=_pt(action.target),
+            subgoal=point_list(action.target),
             case=dec.case,
             cost=dec.best_cost,
-            fss=[_pt(q) for q in dec.fss.tolist()],
+            fss=[point_list(q) for q in dec.fss.tolist()],
         )
         prepared: dict[Any, AnytimePlanner] = {}
         overrun = 0.0
@@ -383,7 +214,7 @@ class _Run:
             moving = moved / dec.speed if moved > 0.0 else 0.0
             if moved > 0.0:
                 end = along(start, dec.target, moved)
-                ep.emit("move", to=_pt(end), speed=dec.speed, duration=moving, planning=True)
+                ep.events.append(move_event(ep.t, ep.x, end, dec.speed, moving, planning=True))
                 ep.x = end
             ep.tally.hidden += moving
             ep.tally.stopped += dur - moving
@@ -438,7 +269,7 @@ class _Run:
                 self.move(y, d.speed, leg)
                 self.t += leg
                 self.x = y
-            tr.observations.append(_pt(y))
+            tr.observations.append(point_list(y))
             obs = d.observe(y, state, truth, rng)
             self.emit(
                 "observe",
@@ -527,8 +358,3 @@ def run_trial(
     # Planning-while-acting steps overlap the move they hide behind: order by time.
     trial.events.sort(key=lambda ev: ev["t"])
     return trial
-
-
-def reduction(t_seq: float, t_mode: float) -> float:
-    """Reduction (%) of ``t_mode`` over the sequential ``t_seq``: ``100 (t_seq − t)/t_seq``."""
-    return 100.0 * (t_seq - t_mode) / t_seq

@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from pacs.core.scheduler import Domain
-from pacs.core.sim import MODES, TrialCache, reduction, run_trial
+from pacs.core.sim import MODES, TrialCache, run_trial
+from pacs.core.trace import reduction
 from pacs.domains import make_domain, parse_scenario, vary
 from pacs.experiments.store import (
     CONFIG_FILE,

@@ -43,7 +43,8 @@ from typing import Any
 
 from filelock import FileLock, Timeout
 
-from pacs.core.sim import CASES, MODES
+from pacs.core.scheduler import CASES
+from pacs.core.sim import MODES
 from pacs.domains import scenario_to_toml, spec_of, vary
 
 log = logging.getLogger(__name__)

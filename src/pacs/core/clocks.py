@@ -1,0 +1,73 @@
+"""Planning clocks: how long planning takes, modelled (``τ·nodes``) or measured (model §9).
+
+``τ`` is a property of the computer that plans, not of the world: the runner
+builds the clock from a planning configuration (:data:`CLOCKS`), and the AWP
+decision asks the clock for its prediction.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from pacs.core.scheduler import PlanningClock
+
+
+class ModelledClock:
+    """Planning takes ``τ`` seconds per node searched (model §9)."""
+
+    def __init__(self, node_time: float) -> None:
+        self.node_time = node_time
+
+    def predict(self, nodes: int) -> float:
+        return self.node_time * nodes
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        nodes = work()
+        return nodes, self.node_time * nodes
+
+
+class MeasuredClock:
+    """Planning takes the compute time it really takes.
+
+    Durations are wall-clock seconds × ``scale`` (``scale`` robot seconds pass
+    per wall second in a time-scaled live run; 1 otherwise). ``τ`` for
+    predictions is the observed time per node so far (a running estimate),
+    starting from the scenario's ``node_time``. ``timer`` is the wall clock
+    (s; a test passes a deterministic fake).
+    """
+
+    def __init__(
+        self,
+        node_time: float,
+        scale: float = 1.0,
+        timer: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.node_time = node_time
+        self.scale = scale
+        self.timer = timer
+        self.seconds = 0.0
+        self.nodes = 0
+
+    @property
+    def tau(self) -> float:
+        """Current estimate of the planning time per node (s)."""
+        return self.seconds / self.nodes if self.nodes else self.node_time
+
+    def predict(self, nodes: int) -> float:
+        return self.tau * nodes
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        t0 = self.timer()
+        nodes = work()
+        dt = (self.timer() - t0) * self.scale
+        self.seconds += dt
+        self.nodes += nodes
+        return nodes, dt
+
+
+#: Planning clocks, feeding the CLI: name → factory(node_time).
+CLOCKS: dict[str, Callable[[float], PlanningClock]] = {
+    "modelled": ModelledClock,
+    "measured": MeasuredClock,
+}

@@ -1,0 +1,146 @@
+"""A trial's metrics and its trace: one event schema for both timelines (model §9).
+
+Events: ``plan`` (initial, iteration, pwa), ``move``, ``observe``, ``commit``,
+``decide``, ``arrive`` (and, live, ``cancel``); each has ``t`` (s),
+``event``, ``position`` (cm), then its own fields.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pacs.core.geometry import Point
+from pacs.core.scheduler import CASES, AnytimePlanner, Decision, PwaResult
+
+
+@dataclass
+class Trial:
+    """Metrics and trace of one trial (model §9). Times in s, positions in cm."""
+
+    mode: str
+    seed: int
+    truth: dict[str, Any]  # the domain's hidden truth as JSON fields, e.g. {"width": W}
+    route: str = ""
+    t_decide: float = math.nan
+    t_arrive: float = math.nan
+    planning_time: float = 0.0
+    hidden_planning_time: float = 0.0
+    stopped_planning_time: float = 0.0
+    nodes: int = 0
+    observations: list[list[float]] = field(default_factory=list)
+    cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CASES, 0))
+    pwa: dict[str, int] = field(
+        default_factory=lambda: {"states_predicted": 0, "options_run": 0, "resumed": 0}
+    )
+    events: list[dict[str, Any]] = field(default_factory=list, repr=False)
+    fallback: str = ""  # live runs: why the planner was abandoned, if it was
+    cancelled: bool = False  # live runs: stopped by the user
+
+    def summary(self) -> dict[str, Any]:
+        """Every metric (the ``pacs run --json`` object), without the trace."""
+        extra: dict[str, Any] = {}
+        if self.fallback:
+            extra["fallback"] = self.fallback
+        if self.cancelled:
+            extra["cancelled"] = True
+        return {
+            "mode": self.mode,
+            "seed": self.seed,
+            **self.truth,
+            "route": self.route,
+            "t_decide": self.t_decide,
+            "t_arrive": self.t_arrive,
+            "planning_time": self.planning_time,
+            "hidden_planning_time": self.hidden_planning_time,
+            "stopped_planning_time": self.stopped_planning_time,
+            "nodes": self.nodes,
+            "observations": self.observations,
+            "cases": dict(self.cases),
+            "pwa": dict(self.pwa),
+            **extra,
+        }
+
+    def trace_lines(self) -> list[str]:
+        """The trace as JSON lines (deterministic)."""
+        return [json.dumps(ev) for ev in self.events]
+
+    def write_trace(self, path: str | Path) -> None:
+        Path(path).write_text("".join(line + "\n" for line in self.trace_lines()), "utf-8")
+
+
+def point_list(p: Point) -> list[float]:
+    return [float(p[0]), float(p[1])]
+
+
+def trace_event(t: float, event: str, position: Point, **fields: Any) -> dict[str, Any]:
+    """One trace event: ``t``, ``event``, ``position``, then its own fields."""
+    return {"t": t, "event": event, "position": point_list(position), **fields}
+
+
+def initial_plan_fields(
+    planner: AnytimePlanner, x: Point, nodes: int, dur: float
+) -> dict[str, Any]:
+    """Trace fields of an initial FSS computation (after its pruning)."""
+    return {
+        "iteration": 0,
+        "nodes": nodes,
+        "duration": dur,
+        "case": "initial",
+        "fss": [point_list(q) for q in planner.fss().tolist()],
+        "best_subgoal": point_list(planner.best_target(x)),
+        "d_a": 0.0,
+        "d_all": 0.0,
+        "predicted": dur,
+        "best_cost": planner.best_cost(x),
+    }
+
+
+def iteration_plan_fields(dec: Decision, iteration: int, nodes: int, dur: float) -> dict[str, Any]:
+    """Trace fields of a refinement iteration run under decision ``dec``."""
+    return {
+        "iteration": iteration,
+        "nodes": nodes,
+        "duration": dur,
+        "case": dec.case,
+        "fss": [point_list(q) for q in dec.fss.tolist()],
+        "best_subgoal": point_list(dec.target),
+        "d_a": dec.d_a,
+        "d_all": dec.d_all,
+        "predicted": dec.t_exp,
+        "best_cost": dec.best_cost,
+    }
+
+
+def pwa_plan_events(res: PwaResult, t0: float, x: Point) -> list[dict[str, Any]]:
+    """Trace events of the work planning while acting did, from time ``t0``."""
+    return [
+        {
+            "t": t0 + st.offset,
+            "event": "plan",
+            "position": point_list(x),
+            "iteration": st.level,
+            "nodes": st.nodes,
+            "duration": st.duration,
+            "case": "pwa",
+            "state": st.key,
+        }
+        for st in res.steps
+    ]
+
+
+def move_event(
+    t: float, start: Point, end: Point, speed: float, duration: float, **extra: Any
+) -> dict[str, Any]:
+    """A ``move`` event from ``start`` to ``end`` at ``speed`` (cm/s) for ``duration`` (s)."""
+    return trace_event(
+        t, "move", start, to=point_list(end), speed=speed, duration=duration, **extra
+    )
+
+
+def reduction(t_seq: float, t_mode: float) -> float:
+    """Reduction (%) of ``t_mode`` over the sequential ``t_seq``: ``100 (t_seq − t)/t_seq``."""
+    return 100.0 * (t_seq - t_mode) / t_seq
