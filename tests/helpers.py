@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
@@ -29,3 +31,16 @@ def tiny(**planner: float | str | bool) -> Scenario:
     values = {"grid_spacing": 75.0, "granularity": 5.0, **planner}
     scenario: Scenario = load_scenario("miura-shirai").replace(planner=values)
     return scenario
+
+
+@dataclass(frozen=True)
+class FixedClock:
+    """A planning clock that predicts (and charges) ``t`` seconds for any work."""
+
+    t: float
+
+    def predict(self, nodes: int) -> float:
+        return self.t
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        return work(), self.t

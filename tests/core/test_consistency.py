@@ -9,6 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from helpers import FixedClock
 from pacs.core.consistency import along, consistent_distance, is_consistent, subgoal_bounds
 
 coords = st.floats(-300.0, 300.0, allow_nan=False)
@@ -109,6 +110,9 @@ class _FakePlanner:
     def has_open(self):
         return True
 
+    def next_nodes(self):
+        return 1
+
 
 @pytest.mark.parametrize("bad", BAD)
 def test_awp_decision_with_non_finite_values_does_not_move(bad) -> None:
@@ -116,16 +120,22 @@ def test_awp_decision_with_non_finite_values_does_not_move(bad) -> None:
 
     # A NaN subgoal in the FSS: no consistent motion.
     dec = decide(_FakePlanner([(0, 200), (bad, 50)]), (0, 0), awp=True, speed=5, r_min=100,
-                 t_exp=0.5)  # fmt: skip
+                 clock=FixedClock(0.5))  # fmt: skip
     assert dec.d_a == 0.0 and dec.speed == 0.0 and dec.case in ("stop", "2b")
     # A non-finite turning radius.
-    dec = decide(_FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=bad, t_exp=0.5)
+    dec = decide(
+        _FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=bad, clock=FixedClock(0.5)
+    )
     assert dec.d_a == 0.0 and dec.speed == 0.0
     # A non-finite predicted planning time: no refinement while moving.
-    dec = decide(_FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=100, t_exp=bad)
+    dec = decide(
+        _FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=100, clock=FixedClock(bad)
+    )
     assert dec.speed == 0.0 or dec.case == "2b"
     # The finite case still moves (the guard is not a blanket stop).
-    dec = decide(_FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=100, t_exp=0.5)
+    dec = decide(
+        _FakePlanner([(0, 200)]), (0, 0), awp=True, speed=5, r_min=100, clock=FixedClock(0.5)
+    )
     assert dec.case == "1" and dec.d_a == 200.0 and dec.speed == 5.0
 
 

@@ -17,6 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pacs.core.scheduler as scheduler
+from helpers import FixedClock
 from pacs.core.clocks import ModelledClock
 from pacs.core.scheduler import (
     BRUTE_FORCE_MAX,
@@ -83,30 +84,34 @@ def fake(**kw) -> FakePlanner:
 
 
 def test_case_1_when_iteration_fits_in_the_segment() -> None:
-    d = decide(fake(), (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, t_exp=10.0)
+    d = decide(fake(), (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, clock=FixedClock(10.0))
     assert d.case == "1" and d.d_a == 300.0 and d.d_all == 50.0 and d.speed == 5.0
 
 
 def test_case_2a_moves_slower_to_stay_consistent() -> None:
     p = fake(fss_points=[(0.0, 300.0), (100.0, 200.0)], new_cost=90.0)  # D_a* = 100
-    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, t_exp=25.0)
+    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, clock=FixedClock(25.0))
     assert d.case == "2a"  # 90 + (125 − 100)/5 ≤ 100
     assert d.d_a == pytest.approx(100.0) and d.speed == pytest.approx(4.0)
 
 
 def test_case_2b_when_loss_exceeds_gain() -> None:
     p = fake(fss_points=[(0.0, 300.0), (100.0, 200.0)], new_cost=99.9)
-    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, t_exp=25.0)
+    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, clock=FixedClock(25.0))
     assert d.case == "2b"  # loss (125 − 100)/5 = 5 s > 0.1 s gain
 
 
 def test_stop_case_and_sequential_rule() -> None:
     p = fake(new_cost=90.0)
-    d = decide(p, (0.0, 0.0), awp=False, speed=5.0, r_min=100.0, t_exp=5.0)
+    d = decide(p, (0.0, 0.0), awp=False, speed=5.0, r_min=100.0, clock=FixedClock(5.0))
     assert d.case == "stop" and d.d_a == 0.0 and d.speed == 0.0
-    d = decide(fake(new_cost=96.0), (0.0, 0.0), awp=False, speed=5.0, r_min=100.0, t_exp=5.0)
+    d = decide(
+        fake(new_cost=96.0), (0.0, 0.0), awp=False, speed=5.0, r_min=100.0, clock=FixedClock(5.0)
+    )
     assert d.case == "2b"  # 96 + 5 > 100: sequential stops refining
-    done = decide(fake(open_levels=[]), (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, t_exp=0.0)
+    done = decide(
+        fake(open_levels=[]), (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, clock=FixedClock(0.0)
+    )
     assert done.case == "done"
 
 
@@ -123,7 +128,7 @@ def _decisions() -> dict[str, tuple[FakePlanner, dict]]:
 @pytest.mark.parametrize("case", ["1", "2a", "stop", "2b"])
 def test_every_decision_reports_the_planner_and_its_motion(case: str) -> None:
     p, kw = _decisions()[case]
-    d = decide(p, (0.0, 0.0), speed=5.0, r_min=100.0, **kw)
+    d = decide(p, (0.0, 0.0), FixedClock(kw["t_exp"]), awp=kw["awp"], speed=5.0, r_min=100.0)
     assert d.case == case
     assert d.target == p.target and d.best_cost == p.cost and d.min_new_cost == p.new_cost
     np.testing.assert_array_equal(d.fss, p.fss())
@@ -136,7 +141,7 @@ def test_every_decision_reports_the_planner_and_its_motion(case: str) -> None:
 
 def test_done_decision_predicts_nothing_and_does_not_move() -> None:
     p = fake(open_levels=[], cost=80.0, new_cost=70.0)
-    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, t_exp=3.0)
+    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, clock=FixedClock(3.0))
     assert d.case == "done" and not d.refines
     assert d.target == p.target and d.best_cost == 80.0 and d.min_new_cost == 70.0
     assert (d.d_a, d.d_all, d.t_exp, d.speed) == (0.0, 0.0, 0.0, 0.0)
@@ -145,14 +150,14 @@ def test_done_decision_predicts_nothing_and_does_not_move() -> None:
 def test_refining_is_worth_it_when_the_gain_equals_the_loss() -> None:
     """Case 2a/stop holds when C_p*^new + loss ≤ C_fp*, equality included."""
     p = fake(cost=100.0, new_cost=99.0)  # gain 1 s
-    d = decide(p, (0.0, 0.0), awp=False, speed=4.0, r_min=100.0, t_exp=1.0)  # loss 1 s
+    d = decide(p, (0.0, 0.0), awp=False, speed=4.0, r_min=100.0, clock=FixedClock(1.0))  # loss 1 s
     assert d.case == "stop"
 
 
 def test_any_consistent_motion_is_case_2a_not_stop() -> None:
     """Only D_a* = 0 is 'stop'; a consistent segment of half a centimetre is Case 2a."""
     p = fake(fss_points=[(0.0, 0.5)], target=(0.0, 0.5), new_cost=90.0)
-    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, t_exp=1.0)
+    d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, clock=FixedClock(1.0))
     assert d.case == "2a" and d.d_a == 0.5 and d.speed == 0.5
 
 

@@ -488,10 +488,9 @@ class LiveExecutor:
             self._check_cancel()
             x = self.robot.position()
             planner.prune(x)
-            t_exp = self.clock.predict(planner.next_nodes()) if planner.has_open() else 0.0
             dec = decide(
-                planner, x, awp=self.mode.awp, speed=d.speed, r_min=d.min_turning_radius,
-                t_exp=t_exp,
+                planner, x, self.clock, awp=self.mode.awp, speed=d.speed,
+                r_min=d.min_turning_radius,
             )  # fmt: skip
             if not dec.refines:
                 if dec.case == "2b":

@@ -158,22 +158,24 @@ class Decision:
 def decide(
     planner: AnytimePlanner,
     x: Point,
+    clock: PlanningClock,
     *,
     awp: bool,
     speed: float,
     r_min: float,
-    t_exp: float,
 ) -> Decision:
     """Case 1 / 2a / 2b of model §6 (sequential mode: ``awp=False``, so ``D_a* = 0``).
 
     Args:
         planner: a pruned planner.
         x: robot position (cm).
+        clock: the planning clock, asked for ``C_all^exp``, the predicted duration (s)
+            of the next iteration (``planner.next_nodes()`` nodes; 0 if none is open).
         awp: whether motion consistent with the FSS is allowed.
         speed: maximum speed ``v`` (cm/s).
         r_min: minimum turning radius of the consistency criterion (cm).
-        t_exp: predicted duration ``C_all^exp`` of the next iteration (s).
     """
+    t_exp = clock.predict(planner.next_nodes()) if planner.has_open() else 0.0
     dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=t_exp)
     log.debug(
         "AWP decision at (%g, %g): case %s, target (%g, %g), D_a* %.6g cm, D_all %.6g cm, "

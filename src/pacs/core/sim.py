@@ -191,14 +191,13 @@ class _Run:
         iteration = 0
         while True:
             planner.prune(ep.x)
-            t_exp = self.clock.predict(planner.next_nodes()) if planner.has_open() else 0.0
             dec = decide(
                 planner,
                 ep.x,
+                self.clock,
                 awp=self.mode.awp,
                 speed=d.speed,
                 r_min=d.min_turning_radius,
-                t_exp=t_exp,
             )
             if not dec.refines:
                 if dec.case is Case.EXECUTE:
