@@ -11,6 +11,6 @@ planner=()
 for f in prune costs new_costs min_new_cost _rest improvements _gains best_index best_cost _changed; do
     planner+=("pacs.gate.planner.x?Planner?${f}__mutmut_*")
 done
-planner+=("pacs.gate.planner.x?SearchSpace?tentative__mutmut_*")
+planner+=("pacs.gate.search.x?SearchSpace?tentative__mutmut_*")
 exec .venv/bin/mutmut run --max-children 2 "$@" \
     "pacs.core.scheduler.*" "pacs.core.consistency.*" "pacs.sensing.*" "${planner[@]}"

@@ -44,7 +44,7 @@ from pacs.domains import (
 from pacs.gate.domain import GateDomain
 from pacs.gate.features import NodeFeatures, make_estimator
 from pacs.gate.learning import learn_model
-from pacs.gate.planner import Candidate, Planner, SearchSpace
+from pacs.gate.planner import Candidate, Planner
 from pacs.gate.scenario import (
     BUILTIN_SCENARIOS,
     GateWidth,
@@ -53,6 +53,7 @@ from pacs.gate.scenario import (
     Scenario,
     Sensor,
 )
+from pacs.gate.search import SearchSpace
 from pacs.sensing import Belief, Outcomes, Status, classify, outcomes, posterior, predictive_cdf
 
 __version__ = "0.1.0"

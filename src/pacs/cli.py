@@ -52,8 +52,9 @@ from pacs.experiments.workers import Stopped, stop_on_signals
 from pacs.gate import kernels
 from pacs.gate.features import make_estimator
 from pacs.gate.learning import learn_model
-from pacs.gate.planner import Planner, SearchSpace
+from pacs.gate.planner import Planner
 from pacs.gate.scenario import Scenario
+from pacs.gate.search import SearchSpace
 from pacs.sensing import Belief
 
 log = logging.getLogger("pacs")

@@ -13,7 +13,7 @@ from helpers import tiny
 from pacs import Belief, Planner, SearchSpace, load_scenario, make_estimator
 from pacs.core import resources
 from pacs.gate import kernels
-from pacs.gate.planner import OPEN
+from pacs.gate.search import OPEN
 from reference import RefPlanner, RefWorld
 
 

@@ -16,8 +16,9 @@ from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point
 from pacs.core.scheduler import Action, ActionKind, Observation, Prediction
 from pacs.gate.features import make_estimator
-from pacs.gate.planner import Planner, SearchSpace
+from pacs.gate.planner import Planner
 from pacs.gate.scenario import Scenario
+from pacs.gate.search import SearchSpace
 from pacs.sensing import Belief, Status, classify, measurement_bin, outcomes
 
 

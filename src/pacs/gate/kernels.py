@@ -1,6 +1,6 @@
 """Compiled kernel of the batched one-step search (Numba).
 
-:meth:`pacs.gate.planner.SearchSpace.search` evaluates, for every open node of an
+:meth:`pacs.gate.search.SearchSpace.search` evaluates, for every open node of an
 iteration, every option at that node. In NumPy this is a few dozen passes over
 flat arrays of about one element per searched node; this kernel makes one pass
 and keeps each element in registers, which measured about 4× faster on the

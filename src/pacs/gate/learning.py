@@ -21,8 +21,9 @@ from pacs.core.estimators import (
     poly_terms,
 )
 from pacs.gate.features import FEATURES
-from pacs.gate.planner import Planner, SearchSpace
+from pacs.gate.planner import Planner
 from pacs.gate.scenario import Scenario
+from pacs.gate.search import SearchSpace
 from pacs.sensing import Belief, Status, classify, posterior
 
 #: Planning situations in a row without a single case after which learning gives up.

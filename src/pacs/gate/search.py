@@ -1,0 +1,618 @@
+"""The gate world's observation lattice and its batched one-step search (model §4).
+
+:class:`SearchSpace` holds the observation points, successors, sensing errors
+``e(z)``, the layout tables and the tentative costs of one scenario; the
+planner (:mod:`pacs.gate.planner`) asks it for one-step searches.
+
+The hot path is :meth:`SearchSpace.search`: it evaluates the one-step searches
+of a whole batch of open nodes as flat NumPy arrays (one element per predicted
+measurement bin edge of every successor of every node), so the work per
+iteration is a fixed number of whole-array operations.
+
+Costs are expected times to the destination (s); positions are in cm.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.core.geometry import (
+    Point,
+    in_triangle,
+    lattice_in_triangle,
+    lexsort_points,
+    line_distance,
+)
+from pacs.gate import kernels
+from pacs.gate.scenario import (
+    Scenario,
+    validate,
+)
+from pacs.sensing import BIN_DROP, BIN_SLACK
+
+log = logging.getLogger(__name__)
+
+#: An option must be cheaper than the current choice by more than this (s).
+TIE_TOL = 1e-9
+#: Slack on the distance-to-line rule ``d(z) < d(x) − 1e-9`` (cm).
+LINE_TOL = 1e-9
+#: Slack on the re-observation rule ``e(z) ≤ γ·e(x) + 1e-12`` (cm).
+ERROR_TOL = 1e-12
+#: Largest number of flat elements evaluated in one chunk of a batch search.
+CHUNK_ELEMENTS = 1 << 21
+
+DETOUR = -1  # option index of "detour now"
+OPEN = -2  # choice of a node that has not been expanded
+
+
+@dataclass(frozen=True, slots=True)
+class Layout:
+    """The fixed shape of a one-step search from one position.
+
+    Everything that does not depend on the belief: the successors ``z`` in
+    (x, y) order and, for each, the edges of its measurement bins. Element
+    arrays have one entry per bin edge (``n_z + 1`` per successor, one for
+    ``G``); pair arrays one per successor.
+    """
+
+    uid: int  # index in the search space's layout registry
+    position: Point
+    detour_cost: float  # detour(x) (s)
+    pair_z: NDArray[np.intp]  # successor point indices
+    pair_leg: NDArray[np.float64]  # |xz|/v + t_obs (s)
+    pair_nel: NDArray[np.intp]  # elements per successor
+    pair_is_gate: NDArray[np.bool_]  # exact observation (e = 0): G, or any point if k = 0
+    max_bins: int  # most undecided bins of one successor (bounds a node's children)
+    el_t: NDArray[np.float64]  # bin edge (cm); 0 for an exact point's element
+    el_e: NDArray[np.float64]  # error half-width e(z) (cm); 1 for an exact point's element
+    el_mid: NDArray[np.float64]  # midpoint of the bin that starts here (cm)
+    el_bin: NDArray[np.intp]  # bin index j starting at this edge, -1 for the last edge
+    el_c1: NDArray[np.float64]  # |zG|/v + t_obs (s)
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self.pair_z)
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.el_t)
+
+
+@dataclass(frozen=True, slots=True)
+class _Global:
+    """Every registered layout concatenated; offsets per layout (internal)."""
+
+    el_off: NDArray[np.intp]
+    pr_off: NDArray[np.intp]
+    n_el: NDArray[np.intp]
+    n_pr: NDArray[np.intp]
+    detour: NDArray[np.float64]
+    t: NDArray[np.float64]
+    e: NDArray[np.float64]
+    mid: NDArray[np.float64]
+    bin: NDArray[np.intp]
+    c1: NDArray[np.float64]
+    pz: NDArray[np.intp]
+    leg: NDArray[np.float64]
+    nel: NDArray[np.intp]
+    isg: NDArray[np.bool_]
+    pair_el: NDArray[np.intp]
+
+
+@dataclass(frozen=True, slots=True)
+class SearchResult:
+    """One-step searches of a batch of ``m`` (position, belief) nodes.
+
+    Attributes:
+        count: nodes searched per node (model §5 counting).
+        choice: chosen option per node: ``DETOUR`` or a successor point index.
+        cost: cost ``g`` of the chosen option, tentative plans below (s).
+        fixed: the part of ``cost`` that is not the children's tentative costs.
+        p_impassable, p_pass: outcome probabilities of the chosen observation.
+        child_ptr: CSR offsets of the chosen option's undecided children.
+        child_p, child_a, child_b, child_t, child_bin: per child: probability
+            ``P_j``, posterior ``[a, b]``, tentative cost ``T`` and bin index.
+    """
+
+    count: NDArray[np.int64]
+    choice: NDArray[np.intp]
+    cost: NDArray[np.float64]
+    fixed: NDArray[np.float64]
+    p_impassable: NDArray[np.float64]
+    p_pass: NDArray[np.float64]
+    child_ptr: NDArray[np.intp]
+    child_p: NDArray[np.float64]
+    child_a: NDArray[np.float64]
+    child_b: NDArray[np.float64]
+    child_t: NDArray[np.float64]
+    child_bin: NDArray[np.intp]
+
+
+@dataclass(frozen=True, slots=True)
+class Options:
+    """Every option of a batch of one-step searches (internal)."""
+
+    node_pair_ptr: NDArray[np.intp]  # CSR: pairs of each node
+    pair_z: NDArray[np.intp]
+    pair_cost: NDArray[np.float64]
+    pair_fixed: NDArray[np.float64]
+    pair_pimp: NDArray[np.float64]
+    pair_ppass: NDArray[np.float64]
+    pair_count: NDArray[np.int64]
+    pair_kid_ptr: NDArray[np.intp]  # CSR: kept bins of each pair
+    kid_p: NDArray[np.float64]
+    kid_a: NDArray[np.float64]
+    kid_b: NDArray[np.float64]
+    kid_t: NDArray[np.float64]
+    kid_bin: NDArray[np.intp]
+    detour: NDArray[np.float64]
+
+
+def _layout_ids(layouts: list[Layout]) -> NDArray[np.intp]:
+    """Registry indices of layouts (rows of :class:`_Global`)."""
+    return np.fromiter((lay.uid for lay in layouts), dtype=np.intp, count=len(layouts))
+
+
+def _ranges(starts: NDArray[np.intp], lengths: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Concatenation of ``arange(s, s + n)`` for each start ``s`` and length ``n``."""
+    total = int(lengths.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.intp)
+    ends = np.cumsum(lengths)
+    shift = np.repeat(starts - (ends - lengths), lengths)
+    return np.arange(total, dtype=np.intp) + shift
+
+
+class SearchSpace:
+    """Observation points, successors and the batched one-step search (model §4).
+
+    Built once per scenario; pure apart from caches. The scenario is validated
+    first (a :class:`Scenario` built directly has not been), so its tables fit
+    the memory limit.
+
+    Args:
+        scenario: the world and planner parameters.
+
+    Raises:
+        ScenarioError: an invalid scenario, or one whose tables would not fit.
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        validate(scenario)
+        self.scenario = scenario
+        s = scenario
+        v = s.robot.max_speed
+        self.w_r = s.robot.width
+        self.v = v
+        self.t_obs = s.sensor.observation_time
+        self.k = s.sensor.error_coefficient
+        self.gamma = s.planner.reobserve_ratio
+        self.delta = s.planner.granularity
+        self.gate = s.gate
+        self.entrance = s.detour_entrance
+        lattice = lattice_in_triangle(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
+        pts = [tuple(p) for p in lattice.tolist()]
+        for extra in (s.gate, s.detour_entrance):
+            if not any(abs(p[0] - extra[0]) <= 1e-9 and abs(p[1] - extra[1]) <= 1e-9 for p in pts):
+                pts.append(extra)
+        arr = np.array(pts, dtype=float)
+        arr = arr[lexsort_points(arr)]
+        self.points: NDArray[np.float64] = arr
+        self.n_points = len(arr)
+        self._index = {(float(x), float(y)): i for i, (x, y) in enumerate(arr.tolist())}
+        self.gate_index = self.nearest_index(s.gate)
+        self.entrance_index = self.nearest_index(s.detour_entrance)
+        d_g = np.hypot(arr[:, 0] - s.gate[0], arr[:, 1] - s.gate[1])
+        d_e = np.hypot(arr[:, 0] - s.detour_entrance[0], arr[:, 1] - s.detour_entrance[1])
+        gd = math.dist(s.gate, s.destination)
+        ge = math.dist(s.gate, s.detour_entrance)
+        self.d_gate = d_g
+        self.error = self.k * d_g * d_g
+        self.error[self.gate_index] = 0.0
+        self.line_dist = line_distance(s.gate, s.detour_entrance, arr)
+        self.gate_cost = (d_g + gd) / v  # gate(z)
+        self.detour_cost = (d_e + s.detour_length) / v  # detour(z)
+        self.c1 = d_g / v + self.t_obs  # |zG|/v + t_obs
+        self.gd_v = gd / v
+        self.gel_v = (ge + s.detour_length) / v
+        # Optimistic gap T - LB = t_obs + (1 - P_pass)(|zG| + |GE| - |zE|)/v.
+        self.gap_slope = (d_g + ge - d_e) / v
+        self.start_to_gate = math.dist(s.start, s.gate)
+        self._layouts: dict[Point, Layout] = {}
+        self._registry: list[Layout] = []
+        self._glob: _Global | None = None
+        self.use_kernel = kernels.AVAILABLE
+        self._edge_table()
+
+    # -- points ------------------------------------------------------------
+    def nearest_index(self, p: Point) -> int:
+        """Index of the observation point at ``p`` (within 1e-9 cm), else -1."""
+        i = self._index.get((float(p[0]), float(p[1])))
+        if i is not None:
+            return i
+        d = np.hypot(self.points[:, 0] - p[0], self.points[:, 1] - p[1])
+        j = int(np.argmin(d))
+        return j if d[j] <= 1e-9 else -1
+
+    def point(self, i: int) -> Point:
+        return (float(self.points[i, 0]), float(self.points[i, 1]))
+
+    def error_at(self, p: Point) -> float:
+        """``e(p) = k·|pG|²`` (cm), exactly 0 at the gate."""
+        i = self.nearest_index(p)
+        if i >= 0:
+            return float(self.error[i])
+        d = math.dist(p, self.gate)
+        return self.k * d * d
+
+    def successors(self, p: Point) -> NDArray[np.intp]:
+        """Successor point indices of position ``p`` in (x, y) order (model §4)."""
+        pts = self.points
+        i_self = self.nearest_index(p)
+        d_x = float(line_distance(self.gate, self.entrance, p))
+        e_x = self.error_at(p)
+        if d_x <= LINE_TOL:
+            ok = np.zeros(self.n_points, dtype=bool)
+        else:
+            ok = in_triangle(p, self.gate, self.entrance, pts)
+            ok &= self.line_dist < d_x - LINE_TOL
+            ok &= self.error <= self.gamma * e_x + ERROR_TOL
+        ok[self.gate_index] = True
+        if i_self >= 0:
+            ok[i_self] = False
+        return np.flatnonzero(ok)
+
+    def layout(self, p: Point) -> Layout:
+        """The (cached) one-step search layout of position ``p``."""
+        key = (float(p[0]), float(p[1]))
+        lay = self._layouts.get(key)
+        if lay is None:
+            lay = self._make_layout(key)
+            self._layouts[key] = lay
+            self._registry.append(lay)
+            self._glob = None
+        return lay
+
+    def _edge_table(self) -> None:
+        """Bin edges of every observation point as one flat table (vectorised)."""
+        e = self.error
+        n = np.maximum(1, np.ceil(2.0 * e / self.delta - BIN_SLACK)).astype(np.intp)
+        n_el = n + 1
+        # Exact observations (e = 0: the gate, or every point of a perfect sensor)
+        # have no undecided bins: one element, outcomes pass / impassable (model §3).
+        exact = e <= 0.0
+        exact[self.gate_index] = True
+        self.exact = exact
+        n_el[exact] = 1
+        ptr = np.zeros(self.n_points + 1, dtype=np.intp)
+        np.cumsum(n_el, out=ptr[1:])
+        owner = np.repeat(np.arange(self.n_points), n_el)
+        k = np.arange(ptr[-1]) - ptr[owner]
+        width = 2.0 * e / n
+        t = (self.w_r - e[owner]) + k * width[owner]
+        last = ptr[1:] - 1
+        t[last] = self.w_r + e
+        mid = np.zeros_like(t)
+        mid[:-1] = (t[:-1] + t[1:]) / 2.0
+        binj = k.astype(np.intp)
+        binj[last] = -1
+        ee = e[owner].copy()
+        g = ptr[:-1][exact]
+        t[g], ee[g], mid[g] = 0.0, 1.0, 0.0
+        mid[last] = 0.0
+        self._tab_ptr = ptr
+        self._tab_t, self._tab_e, self._tab_mid = t, ee, mid
+        self._tab_bin, self._tab_c1 = binj, self.c1[owner]
+
+    def _make_layout(self, p: Point) -> Layout:
+        succ = self.successors(p)
+        zs = self.points[succ]
+        leg = np.hypot(zs[:, 0] - p[0], zs[:, 1] - p[1]) / self.v + self.t_obs
+        ptr = self._tab_ptr
+        nel = (ptr[succ + 1] - ptr[succ]).astype(np.intp)
+        idx = _ranges(ptr[succ], nel)
+        i = self.nearest_index(p)
+        detour = (
+            float(self.detour_cost[i])
+            if i >= 0
+            else (math.dist(p, self.entrance) + self.scenario.detour_length) / self.v
+        )
+        return Layout(
+            uid=len(self._registry),
+            position=p,
+            detour_cost=detour,
+            pair_z=succ,
+            pair_leg=leg,
+            pair_nel=nel,
+            pair_is_gate=self.exact[succ],
+            max_bins=int(nel.max()) - 1 if len(nel) else 0,
+            el_t=self._tab_t[idx],
+            el_e=self._tab_e[idx],
+            el_mid=self._tab_mid[idx],
+            el_bin=self._tab_bin[idx],
+            el_c1=self._tab_c1[idx],
+        )
+
+    def _global(self) -> _Global:
+        """All layouts concatenated (rebuilt when a layout was added)."""
+        if self._glob is None:
+            reg = self._registry
+            cat = np.concatenate
+            n_el = np.array([u.n_elements for u in reg], dtype=np.intp)
+            n_pr = np.array([u.n_pairs for u in reg], dtype=np.intp)
+            nel = cat([u.pair_nel for u in reg]).astype(np.intp)
+            self._glob = _Global(
+                el_off=(np.cumsum(n_el) - n_el).astype(np.intp),
+                pr_off=(np.cumsum(n_pr) - n_pr).astype(np.intp),
+                n_el=n_el,
+                n_pr=n_pr,
+                detour=np.array([u.detour_cost for u in reg]),
+                t=cat([u.el_t for u in reg]),
+                e=cat([u.el_e for u in reg]),
+                mid=cat([u.el_mid for u in reg]),
+                bin=cat([u.el_bin for u in reg]).astype(np.intp),
+                c1=cat([u.el_c1 for u in reg]),
+                pz=cat([u.pair_z for u in reg]).astype(np.intp),
+                leg=cat([u.pair_leg for u in reg]),
+                nel=nel,
+                isg=cat([u.pair_is_gate for u in reg]),
+                pair_el=(np.cumsum(nel) - nel).astype(np.intp),
+            )
+        return self._glob
+
+    # -- the batched one-step search ----------------------------------------
+    def options(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> Options:
+        """Evaluate every option of one-step searches from ``(layouts[i], [a_i, b_i])``."""
+        m = len(layouts)
+        gl = self._global()
+        lid = _layout_ids(layouts)
+        el_off, pr_off = gl.el_off, gl.pr_off
+        n_el = gl.n_el[lid]
+        n_pr = gl.n_pr[lid]
+        g_t, g_e, g_mid, g_bin, g_c1 = gl.t, gl.e, gl.mid, gl.bin, gl.c1
+        g_pz, g_leg, g_nel, g_isg = gl.pz, gl.leg, gl.nel, gl.isg
+        detour = gl.detour[lid]
+
+        el = _ranges(el_off[lid], n_el)
+        pr = _ranges(pr_off[lid], n_pr)
+        node_of_el = np.repeat(np.arange(m), n_el)
+        node_of_pr = np.repeat(np.arange(m), n_pr)
+        t = g_t[el]
+        e = g_e[el]
+        an = a[node_of_el]
+        bn = b[node_of_el]
+        # Predictive CDF F(t) = (Φ(t − a) − Φ(t − b))/(b − a) at every bin edge.
+        s1 = t - an
+        s2 = t - bn
+        inv4e = 0.25 / e
+        phi1 = np.where(s1 >= e, s1, np.square(np.maximum(s1 + e, 0.0)) * inv4e)
+        phi2 = np.where(s2 >= e, s2, np.square(np.maximum(s2 + e, 0.0)) * inv4e)
+        cdf = (phi1 - phi2) / (bn - an)
+        binj = g_bin[el]
+        is_bin = binj >= 0
+        p = np.zeros_like(cdf)
+        p[:-1] = cdf[1:] - cdf[:-1]
+        keep = is_bin & (p > BIN_DROP)
+        mid = g_mid[el]
+        lo = np.maximum(an, mid - e)
+        hi = np.minimum(bn, mid + e)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pp = (hi - self.w_r) / (hi - lo)
+        tent = g_c1[el] + self.gel_v - pp * (self.gel_v - self.gd_v)
+        contrib = np.where(keep, p * tent, 0.0)
+
+        nel = g_nel[pr]
+        pstart = np.cumsum(nel) - nel  # pair starts in batch element space
+        child_sum = np.add.reduceat(contrib, pstart)
+        n_kept = np.add.reduceat(keep.astype(np.int64), pstart)
+        pimp = cdf[pstart]
+        ppass = 1.0 - cdf[pstart + nel - 1]
+        isg = g_isg[pr]
+        if isg.any():
+            gi = np.flatnonzero(isg)
+            ag, bg = a[node_of_pr[gi]], b[node_of_pr[gi]]
+            ppg = np.clip((bg - self.w_r) / (bg - ag), 0.0, 1.0)
+            ppass[gi] = ppg
+            pimp[gi] = 1.0 - ppg
+            child_sum[gi] = 0.0
+            n_kept[gi] = 0
+        z = g_pz[pr]
+        fixed = g_leg[pr] + pimp * self.detour_cost[z] + ppass * self.gate_cost[z]
+        cost = fixed + child_sum
+        count = 3 + n_kept
+        kid = np.flatnonzero(keep)
+        kid_pair = np.repeat(np.arange(len(pr)), nel)[kid]
+        kid_ptr = np.zeros(len(pr) + 1, dtype=np.intp)
+        np.cumsum(np.bincount(kid_pair, minlength=len(pr)), out=kid_ptr[1:])
+        node_ptr = np.zeros(m + 1, dtype=np.intp)
+        np.cumsum(n_pr, out=node_ptr[1:])
+        return Options(
+            node_pair_ptr=node_ptr,
+            pair_z=z,
+            pair_cost=cost,
+            pair_fixed=fixed,
+            pair_pimp=pimp,
+            pair_ppass=ppass,
+            pair_count=count,
+            pair_kid_ptr=kid_ptr,
+            kid_p=p[kid],
+            kid_a=lo[kid],
+            kid_b=hi[kid],
+            kid_t=tent[kid],
+            kid_bin=binj[kid],
+            detour=detour,
+        )
+
+    def search(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> SearchResult:
+        """One-step searches from ``(layouts[i], [a_i, b_i])``, committed (model §5).
+
+        Options are scanned in the order *detour now*, then successors in (x, y)
+        order; a later option replaces the current one only if it is cheaper by
+        more than ``TIE_TOL``. Batches are split into chunks of bounded size.
+        """
+        m = len(layouts)
+        if m == 0:
+            z = np.zeros(0)
+            zi = np.zeros(0, dtype=np.intp)
+            return SearchResult(
+                np.zeros(0, dtype=np.int64), zi, z, z, z, z, np.zeros(1, dtype=np.intp),
+                z, z, z, z, zi,
+            )  # fmt: skip
+        sizes = np.array([lay.n_elements for lay in layouts])
+        bounds = [0]
+        acc = 0
+        for i, sz in enumerate(sizes.tolist()):
+            if acc and acc + sz > CHUNK_ELEMENTS:
+                bounds.append(i)
+                acc = 0
+            acc += sz
+        bounds.append(m)
+        parts = [
+            self._search_chunk(layouts[lo:hi], a[lo:hi], b[lo:hi])
+            for lo, hi in itertools.pairwise(bounds)
+        ]
+        if len(parts) == 1:
+            return parts[0]
+        ptr = [np.zeros(1, dtype=np.intp)]
+        base = 0
+        for part in parts:
+            ptr.append(part.child_ptr[1:] + base)
+            base += int(part.child_ptr[-1])
+        cat = np.concatenate
+        return SearchResult(
+            count=cat([q.count for q in parts]),
+            choice=cat([q.choice for q in parts]),
+            cost=cat([q.cost for q in parts]),
+            fixed=cat([q.fixed for q in parts]),
+            p_impassable=cat([q.p_impassable for q in parts]),
+            p_pass=cat([q.p_pass for q in parts]),
+            child_ptr=cat(ptr),
+            child_p=cat([q.child_p for q in parts]),
+            child_a=cat([q.child_a for q in parts]),
+            child_b=cat([q.child_b for q in parts]),
+            child_t=cat([q.child_t for q in parts]),
+            child_bin=cat([q.child_bin for q in parts]),
+        )
+
+    def _search_chunk(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> SearchResult:
+        if self.use_kernel:
+            return self._search_kernel(layouts, a, b)
+        return self._search_numpy(layouts, a, b)
+
+    def _search_kernel(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> SearchResult:
+        """The compiled path: same formulas and scan as :meth:`_search_numpy`."""
+        m = len(layouts)
+        gl = self._global()
+        lid = _layout_ids(layouts)
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        count = np.empty(m, dtype=np.int64)
+        pair = np.empty(m, dtype=np.intp)
+        cost, fixed, pimp, ppass = (np.empty(m) for _ in range(4))
+        nkid = np.empty(m, dtype=np.intp)
+        consts = (self.w_r, self.gel_v, self.gd_v)
+        kernels.search_nodes(
+            lid, a, b, gl.el_off, gl.pr_off, gl.n_pr, gl.detour,
+            gl.t, gl.e, gl.mid, gl.c1, gl.pz, gl.leg, gl.nel, gl.isg, gl.pair_el,
+            self.detour_cost, self.gate_cost, *consts, BIN_DROP, TIE_TOL,
+            count, pair, cost, fixed, pimp, ppass, nkid,
+        )  # fmt: skip
+        child_ptr = np.zeros(m + 1, dtype=np.intp)
+        np.cumsum(nkid, out=child_ptr[1:])
+        k = int(child_ptr[-1])
+        cp, ca, cb, ct = (np.empty(k) for _ in range(4))
+        cbin = np.empty(k, dtype=np.intp)
+        kernels.chosen_children(
+            lid, a, b, pair, child_ptr, gl.pr_off, gl.t, gl.e, gl.mid, gl.c1, gl.bin,
+            gl.nel, gl.pair_el, *consts, BIN_DROP, cp, ca, cb, ct, cbin,
+        )  # fmt: skip
+        obs = pair >= 0
+        choice = np.where(obs, gl.pz[gl.pr_off[lid] + np.maximum(pair, 0)], DETOUR)
+        return SearchResult(
+            count=count,
+            choice=choice.astype(np.intp),
+            cost=cost,
+            fixed=fixed,
+            p_impassable=pimp,
+            p_pass=ppass,
+            child_ptr=child_ptr,
+            child_p=cp,
+            child_a=ca,
+            child_b=cb,
+            child_t=ct,
+            child_bin=cbin,
+        )
+
+    def _search_numpy(
+        self, layouts: list[Layout], a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> SearchResult:
+        """The NumPy path: whole-array evaluation of every option, then the scan."""
+        o = self.options(layouts, a, b)
+        m = len(layouts)
+        ptr = o.node_pair_ptr
+        starts = ptr[:-1]
+        pmin = np.minimum.reduceat(o.pair_cost, starts)
+        best = np.minimum(pmin, o.detour)
+        rep = np.repeat(best, np.diff(ptr))
+        near = np.add.reduceat((o.pair_cost <= rep + TIE_TOL).astype(np.int64), starts)
+        near += o.detour <= best + TIE_TOL
+        # Unique near-minimum: the scan ends on the minimum itself.
+        first_min = np.full(m, -1, dtype=np.intp)
+        eq = np.flatnonzero(o.pair_cost == np.repeat(pmin, np.diff(ptr)))
+        node_of_pair = np.repeat(np.arange(m), np.diff(ptr))
+        nodes_eq, first = np.unique(node_of_pair[eq], return_index=True)
+        first_min[nodes_eq] = eq[first]
+        chosen = np.where(o.detour <= pmin, -1, first_min)  # pair index or -1 for detour
+        for i in np.flatnonzero(near > 1).tolist():
+            cur_cost = o.detour[i]
+            cur = -1
+            for j in range(ptr[i], ptr[i + 1]):
+                if o.pair_cost[j] < cur_cost - TIE_TOL:
+                    cur_cost = o.pair_cost[j]
+                    cur = j
+            chosen[i] = cur
+        count = 1 + np.add.reduceat(o.pair_count, starts)
+        obs = chosen >= 0
+        q = np.where(obs, chosen, 0)
+        choice = np.where(obs, o.pair_z[q], DETOUR)
+        cost = np.where(obs, o.pair_cost[q], o.detour)
+        fixed = np.where(obs, o.pair_fixed[q], o.detour)
+        pimp = np.where(obs, o.pair_pimp[q], 0.0)
+        ppass = np.where(obs, o.pair_ppass[q], 0.0)
+        nk = np.where(obs, o.pair_kid_ptr[q + 1] - o.pair_kid_ptr[q], 0)
+        kids = _ranges(o.pair_kid_ptr[q], nk)
+        child_ptr = np.zeros(m + 1, dtype=np.intp)
+        np.cumsum(nk, out=child_ptr[1:])
+        return SearchResult(
+            count=count.astype(np.int64),
+            choice=choice.astype(np.intp),
+            cost=cost,
+            fixed=fixed,
+            p_impassable=pimp,
+            p_pass=ppass,
+            child_ptr=child_ptr,
+            child_p=o.kid_p[kids],
+            child_a=o.kid_a[kids],
+            child_b=o.kid_b[kids],
+            child_t=o.kid_t[kids],
+            child_bin=o.kid_bin[kids],
+        )
+
+    def tentative(self, z: int, a: float, b: float) -> float:
+        """Tentative cost ``T(z, [a, b])`` (s): go to G, observe, gate or detour."""
+        pp = (b - self.w_r) / (b - a)
+        return float(self.c1[z] + self.gel_v - pp * (self.gel_v - self.gd_v))
