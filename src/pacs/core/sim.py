@@ -10,7 +10,6 @@ byte for byte.
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 from collections.abc import Callable
@@ -21,18 +20,19 @@ import numpy as np
 
 from pacs.core.clocks import CLOCKS
 from pacs.core.consistency import along
+from pacs.core.episode import plan_episode, run_episodes
 from pacs.core.geometry import Point
 from pacs.core.scheduler import (
     CASES,
     Action,
-    ActionKind,
     AnytimePlanner,
     Case,
     Decision,
     Domain,
     Key,
+    Observation,
     PlanningClock,
-    decide,
+    PwaResult,
     plan_while_acting,
 )
 from pacs.core.trace import (
@@ -121,103 +121,134 @@ class TrialCache:
         self.misses = 0
 
 
-class _Run:
-    """Mutable state of one trial (the only stateful part of the simulation)."""
+class _VirtualTimeline:
+    """The simulation's timeline: modelled time, analytic motion, replayable episodes.
+
+    The only stateful part of the simulation; the loop itself is
+    :func:`pacs.core.episode.run_episodes`.
+    """
 
     def __init__(
-        self, domain: Domain[Any, Any, Any], mode: Mode, clock: PlanningClock, trial: Trial
+        self,
+        domain: Domain[Any, Any, Any],
+        mode: Mode,
+        clock: PlanningClock,
+        trial: Trial,
+        rng: np.random.Generator,
+        truth: Any,
+        cache: TrialCache | None,
     ) -> None:
-        self.d = domain
+        self.domain = domain
         self.mode = mode
         self.clock = clock
         self.trial = trial
+        self.rng = rng
+        self.truth = truth
+        self.cache = cache
         self.t = 0.0
         self.x = domain.start()
+        self.path: tuple[Any, ...] = ()
+        self.rec = _EpisodeRecorder(self.x)  # the episode being computed
+        self.current: Episode | None = None  # the episode being executed
 
-    def emit(self, event: str, **fields: Any) -> None:
+    @property
+    def awp(self) -> bool:
+        return self.mode.awp
+
+    @property
+    def pwa(self) -> bool:
+        return self.mode.pwa
+
+    def _emit_trial(self, event: str, **fields: Any) -> None:
         self.trial.events.append(trace_event(self.t, event, self.x, **fields))
 
-    def move(self, to: Point, speed: float, duration: float, **extra: Any) -> None:
+    def _move(self, to: Point, speed: float, duration: float, **extra: Any) -> None:
         self.trial.events.append(move_event(self.t, self.x, to, speed, duration, **extra))
 
-    # -- one episode (relative time) -------------------------------------------
-    def _episode(self, planner: AnytimePlanner | None, state: Any) -> Episode:
-        d = self.d
-        ep = _EpisodeRecorder(self.x)
-        if planner is None:
-            planner = d.planner(self.x, state)
-            nodes, dur = ep.plan_step(self.clock, planner.generate)
-            planner.prune(ep.x)
-            ep.emit("plan", **initial_plan_fields(planner, ep.x, nodes, dur))
-            ep.tally.stopped += dur
-            ep.t += dur
-        dec = self._refine(planner, ep)
-        action = d.action(planner, ep.x)
-        ep.emit(
-            "commit",
-            action=action.kind,
-            subgoal=point_list(action.target),
-            case=dec.case,
-            cost=dec.best_cost,
-            fss=[point_list(q) for q in dec.fss.tolist()],
-        )
-        prepared: dict[Any, AnytimePlanner] = {}
-        overrun = 0.0
-        if action.kind is ActionKind.OBSERVE and self.mode.pwa:
-            y = action.target
-            budget = math.dist(ep.x, y) / d.speed + d.observation_time
-            res = plan_while_acting(
-                d.predictions(planner, ep.x),
-                functools.partial(d.planner, y),
-                y,
-                budget,
-                self.clock,
-            )
-            ep.events.extend(pwa_plan_events(res, ep.t, ep.x))
-            tl = ep.tally
-            tl.nodes += res.nodes
-            tl.planning_time += res.time_used
-            tl.hidden += min(res.time_used, budget)
-            overrun = max(0.0, res.time_used - budget)
-            tl.stopped += overrun
-            tl.states_predicted += res.states_predicted
-            tl.options_run += res.options_run
-            prepared = res.planners
-        return Episode(ep.events, ep.t, ep.x, action, ep.tally, prepared, overrun)
+    # -- one episode (relative time, recorded in self.rec) -------------------------
+    def position(self) -> Point:
+        return self.rec.x
 
-    def _refine(self, planner: AnytimePlanner, ep: _EpisodeRecorder) -> Decision:
-        """AWP loop: iterate while Case 1 / 2a / stop says so (model §6)."""
-        d = self.d
-        iteration = 0
-        while True:
-            planner.prune(ep.x)
-            dec = decide(
-                planner,
-                ep.x,
-                self.clock,
-                awp=self.mode.awp,
-                speed=d.speed,
-                r_min=d.min_turning_radius,
-            )
-            if not dec.refines:
-                if dec.case is Case.EXECUTE:
-                    ep.tally.cases[Case.EXECUTE] += 1
-                return dec
-            iteration += 1
-            ep.tally.cases[dec.case] += 1
-            start = ep.x
-            nodes, dur = ep.plan_step(self.clock, planner.iterate)
-            ep.emit("plan", **iteration_plan_fields(dec, iteration, nodes, dur))
-            # Never beyond the consistent segment, even if planning overruns.
-            moved = min(dec.speed * dur, dec.d_a) if dec.speed > 0.0 else 0.0
-            moving = moved / dec.speed if moved > 0.0 else 0.0
-            if moved > 0.0:
-                end = along(start, dec.target, moved)
-                ep.events.append(move_event(ep.t, ep.x, end, dec.speed, moving, planning=True))
-                ep.x = end
-            ep.tally.hidden += moving
-            ep.tally.stopped += dur - moving
-            ep.t += dur
+    def checkpoint(self) -> None:
+        pass
+
+    def new_planner(self, x: Point, state: Any) -> AnytimePlanner:
+        return self.domain.planner(x, state)
+
+    def emit(self, event: str, **fields: Any) -> None:
+        self.rec.emit(event, **fields)
+
+    def count(self, case: Case) -> None:
+        self.rec.tally.cases[case] += 1
+
+    def generate(self, planner: AnytimePlanner) -> None:
+        ep = self.rec
+        nodes, dur = ep.plan_step(self.clock, planner.generate)
+        planner.prune(ep.x)
+        ep.emit("plan", **initial_plan_fields(planner, ep.x, nodes, dur))
+        ep.tally.stopped += dur
+        ep.t += dur
+
+    def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
+        ep = self.rec
+        start = ep.x
+        nodes, dur = ep.plan_step(self.clock, planner.iterate)
+        ep.emit("plan", **iteration_plan_fields(dec, iteration, nodes, dur))
+        # Never beyond the consistent segment, even if planning overruns.
+        moved = min(dec.speed * dur, dec.d_a) if dec.speed > 0.0 else 0.0
+        moving = moved / dec.speed if moved > 0.0 else 0.0
+        if moved > 0.0:
+            end = along(start, dec.target, moved)
+            ep.events.append(move_event(ep.t, ep.x, end, dec.speed, moving, planning=True))
+            ep.x = end
+        ep.tally.hidden += moving
+        ep.tally.stopped += dur - moving
+        ep.t += dur
+
+    def start_pwa(
+        self,
+        predictions: list[Any],
+        make: Callable[[Any], AnytimePlanner],
+        y: Point,
+        budget: float,
+    ) -> PwaResult:
+        """Planning while acting, run now in modelled time (it overlaps the action)."""
+        ep = self.rec
+        res = plan_while_acting(predictions, make, y, budget, self.clock)
+        ep.events.extend(pwa_plan_events(res, ep.t, ep.x))
+        tl = ep.tally
+        tl.nodes += res.nodes
+        tl.planning_time += res.time_used
+        tl.hidden += min(res.time_used, budget)
+        tl.stopped += max(0.0, res.time_used - budget)
+        tl.states_predicted += res.states_predicted
+        tl.options_run += res.options_run
+        return res
+
+    def episode(self, planner: AnytimePlanner | None, state: Any) -> tuple[Action, Any]:
+        """Replay the episode of this observation path, or compute (and cache) it."""
+        cache = self.cache
+        ep = cache.episodes.get(self.path) if cache is not None else None
+        if ep is None:
+            self.rec = _EpisodeRecorder(self.x)
+            action, res = plan_episode(self, planner, state)
+            rec = self.rec
+            overrun = 0.0
+            prepared: dict[Any, AnytimePlanner] = {}
+            if res is not None:
+                y = action.target
+                budget = math.dist(rec.x, y) / self.domain.speed + self.domain.observation_time
+                overrun = max(0.0, res.time_used - budget)
+                prepared = res.planners
+            ep = Episode(rec.events, rec.t, rec.x, action, rec.tally, prepared, overrun)
+            if cache is not None:
+                cache.episodes[self.path] = ep
+                cache.misses += 1
+        elif cache is not None:
+            cache.hits += 1
+        self._apply(ep)
+        self.current = ep
+        return ep.action, ep
 
     def _apply(self, ep: Episode) -> None:
         """Append an episode (computed or replayed) at the current time."""
@@ -238,68 +269,49 @@ class _Run:
         self.t += ep.duration
         self.x = ep.end
 
-    # -- the trial ---------------------------------------------------------------
-    def run(self, rng: np.random.Generator, fixed: Any, cache: TrialCache | None) -> Trial:
-        d = self.d
-        tr = self.trial
-        truth = d.draw_truth(rng, fixed)
-        tr.truth = d.truth_fields(truth)
-        state = d.initial_state()
-        planner: AnytimePlanner | None = None
-        path: tuple[Any, ...] = ()
-        while True:
-            ep = cache.episodes.get(path) if cache is not None else None
-            if ep is None:
-                ep = self._episode(planner, state)
-                if cache is not None:
-                    cache.episodes[path] = ep
-                    cache.misses += 1
-            elif cache is not None:
-                cache.hits += 1
-            self._apply(ep)
-            action = ep.action
-            if action.kind is ActionKind.COMMIT:
-                assert action.route is not None
-                self.finish(action.route)
-                return tr
-            y = action.target
-            leg = math.dist(self.x, y) / d.speed
-            if leg > 0.0:
-                self.move(y, d.speed, leg)
-                self.t += leg
-                self.x = y
-            tr.observations.append(point_list(y))
-            obs = d.observe(y, state, truth, rng)
-            self.emit(
-                "observe",
-                duration=d.observation_time,
-                measurement=obs.measurement,
-                outcome=obs.outcome,
-                bin=obs.key,
-            )
-            self.t += d.observation_time + ep.overrun
-            if obs.route is not None:
-                self.finish(obs.route)
-                return tr
-            state = obs.state
-            planner = ep.prepared.get(obs.key) if obs.key is not None else None
-            if planner is not None:
-                tr.pwa["resumed"] += 1
-            path = (*path, obs.key)
+    # -- acting (absolute time) ------------------------------------------------------
+    def act(self, y: Point, state: Any, pwa: Any) -> tuple[Observation, dict[Key, AnytimePlanner]]:
+        d = self.domain
+        ep: Episode = pwa
+        leg = math.dist(self.x, y) / d.speed
+        if leg > 0.0:
+            self._move(y, d.speed, leg)
+            self.t += leg
+            self.x = y
+        self.trial.observations.append(point_list(y))
+        obs = d.observe(y, state, self.truth, self.rng)
+        self._emit_trial(
+            "observe",
+            duration=d.observation_time,
+            measurement=obs.measurement,
+            outcome=obs.outcome,
+            bin=obs.key,
+        )
+        self.t += d.observation_time + ep.overrun
+        return obs, ep.prepared
+
+    def resumed(self, key: Key) -> None:
+        self.trial.pwa["resumed"] += 1
+
+    def observed(self, key: Key | None) -> None:
+        self.path = (*self.path, key)
+
+    def fallback(self, reason: str, state: Any) -> None:
+        raise RuntimeError(f"the planner failed in a simulation: {reason}")
 
     def finish(self, route: str) -> None:
         """The route is decided: record it and drive to the destination."""
         tr = self.trial
         tr.route = route
         tr.t_decide = self.t
-        self.emit("decide", route=route)
-        for end, length in self.d.route_legs(self.x, route):
-            dur = length / self.d.speed
-            self.move(end, self.d.speed, dur, route=route)
+        self._emit_trial("decide", route=route)
+        for end, length in self.domain.route_legs(self.x, route):
+            dur = length / self.domain.speed
+            self._move(end, self.domain.speed, dur, route=route)
             self.t += dur
             self.x = end
         tr.t_arrive = self.t
-        self.emit("arrive", route=route)
+        self._emit_trial("arrive", route=route)
 
 
 class _EpisodeRecorder:
@@ -350,10 +362,12 @@ def run_trial(
     rng = np.random.default_rng(seed)
     trial = Trial(mode=mode, seed=seed, truth=domain.truth_fields(None))
     tau = domain.node_time if node_time is None else node_time
-    run = _Run(domain, MODES[mode], CLOCKS[clock](tau), trial)
     if cache is not None and clock != "modelled":
         raise ValueError("episodes can be replayed only under the modelled clock")
-    run.run(rng, truth, cache)
+    drawn = domain.draw_truth(rng, truth)
+    trial.truth = domain.truth_fields(drawn)
+    timeline = _VirtualTimeline(domain, MODES[mode], CLOCKS[clock](tau), trial, rng, drawn, cache)
+    run_episodes(timeline)
     # Planning-while-acting steps overlap the move they hide behind: order by time.
     trial.events.sort(key=lambda ev: ev["t"])
     return trial

@@ -1,0 +1,177 @@
+"""THE plan → refine → commit → plan-while-acting → observe → resume loop (model §6–8).
+
+Written once, over a :class:`Timeline` that only changes how time advances
+(SimPy's model): the simulation's virtual timeline (:mod:`pacs.core.sim`)
+computes a planning step's duration from the planning clock and moves the robot
+analytically, and can replay whole episodes; the real-time timeline
+(:mod:`pacs.core.live`) runs the step in a planner worker thread while a robot
+drives, stopping it at the end of the consistent segment.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from pacs.core.geometry import Point
+from pacs.core.scheduler import (
+    Action,
+    ActionKind,
+    AnytimePlanner,
+    Case,
+    Decision,
+    Domain,
+    Key,
+    Observation,
+    PlanningClock,
+    Prediction,
+    decide,
+)
+from pacs.core.trace import point_list
+
+
+class PlannerFailure(RuntimeError):
+    """The planner raised; the run falls back to the domain's tentative plan."""
+
+
+class Timeline(Protocol):
+    """How time advances for :func:`plan_episode` and :func:`run_episodes`."""
+
+    domain: Domain[Any, Any, Any]
+    clock: PlanningClock
+
+    @property
+    def awp(self) -> bool:
+        """Whether the robot may move while planning (acting while planning)."""
+        ...
+
+    @property
+    def pwa(self) -> bool:
+        """Whether the robot plans while it acts (planning while acting)."""
+        ...
+
+    def position(self) -> Point:
+        """The robot's position now."""
+        ...
+
+    def checkpoint(self) -> None:
+        """Between planning steps (the real-time timeline notices a cancel here)."""
+        ...
+
+    def new_planner(self, x: Point, state: Any) -> AnytimePlanner:
+        """A planner for the problem (x, state)."""
+        ...
+
+    def generate(self, planner: AnytimePlanner) -> None:
+        """The initial FSS computation, robot standing (trace, metrics, time)."""
+        ...
+
+    def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
+        """One refinement iteration under ``dec``, moving at most ``D_a*`` towards ``y*``."""
+        ...
+
+    def count(self, case: Case) -> None:
+        """Count an AWP decision."""
+        ...
+
+    def emit(self, event: str, **fields: Any) -> None:
+        """Record an event now, here."""
+        ...
+
+    def start_pwa(
+        self,
+        predictions: list[Prediction],
+        make: Callable[[Any], AnytimePlanner],
+        y: Point,
+        budget: float,
+    ) -> Any:
+        """Start planning while acting for the action's predicted outcomes."""
+        ...
+
+    def episode(self, planner: AnytimePlanner | None, state: Any) -> tuple[Action, Any]:
+        """Plan until ``fp*`` is executed: :func:`plan_episode`, or a replay of it."""
+        ...
+
+    def act(self, y: Point, state: Any, pwa: Any) -> tuple[Observation, dict[Key, AnytimePlanner]]:
+        """Drive to ``y`` and observe; collect what planning while acting prepared."""
+        ...
+
+    def resumed(self, key: Key) -> None:
+        """The next episode resumes the planner prepared for outcome ``key``."""
+        ...
+
+    def observed(self, key: Key | None) -> None:
+        """The observation's outcome (the simulation's replay path)."""
+        ...
+
+    def finish(self, route: str) -> None:
+        """The route is decided: drive it to the destination."""
+        ...
+
+    def fallback(self, reason: str, state: Any) -> None:
+        """The planner failed: the domain's always-feasible plan."""
+        ...
+
+
+def plan_episode(tl: Timeline, planner: AnytimePlanner | None, state: Any) -> tuple[Action, Any]:
+    """Plan from where the robot is until the best plan is executed (AWP, then PWA).
+
+    Returns:
+        The action executed and the handle of planning while acting (or ``None``).
+    """
+    d = tl.domain
+    if planner is None:
+        planner = tl.new_planner(tl.position(), state)
+        tl.generate(planner)
+    iteration = 0
+    while True:  # acting while planning: Case 1 / 2a / stop refine, 2b / done execute
+        tl.checkpoint()
+        x = tl.position()
+        planner.prune(x)
+        dec = decide(planner, x, tl.clock, awp=tl.awp, speed=d.speed, r_min=d.min_turning_radius)
+        if not dec.refines:
+            if dec.case is Case.EXECUTE:
+                tl.count(Case.EXECUTE)
+            break
+        iteration += 1
+        tl.count(dec.case)
+        tl.iterate(planner, dec, iteration)
+    x = tl.position()
+    action = d.action(planner, x)
+    tl.emit(
+        "commit", action=action.kind, subgoal=point_list(action.target), case=dec.case,
+        cost=dec.best_cost, fss=[point_list(q) for q in dec.fss.tolist()],
+    )  # fmt: skip
+    pwa = None
+    if action.kind is ActionKind.OBSERVE and tl.pwa:
+        y = action.target
+        budget = math.dist(x, y) / d.speed + d.observation_time
+        pwa = tl.start_pwa(d.predictions(planner, x), functools.partial(d.planner, y), y, budget)
+    return action, pwa
+
+
+def run_episodes(tl: Timeline) -> None:
+    """The trial: episodes, observations and resumes until a route is decided and driven."""
+    state = tl.domain.initial_state()
+    planner: AnytimePlanner | None = None
+    while True:
+        try:
+            action, pwa = tl.episode(planner, state)
+        except PlannerFailure as exc:
+            tl.fallback(str(exc), state)
+            return
+        if action.kind is ActionKind.COMMIT:
+            assert action.route is not None
+            tl.finish(action.route)
+            return
+        obs, prepared = tl.act(action.target, state, pwa)
+        if obs.route is not None:
+            tl.finish(obs.route)
+            return
+        state = obs.state
+        planner = prepared.get(obs.key) if obs.key is not None else None
+        if planner is not None and obs.key is not None:
+            tl.resumed(obs.key)
+        tl.observed(obs.key)
