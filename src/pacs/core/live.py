@@ -30,7 +30,6 @@ loop stays on time with it (see the README).
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 import threading
@@ -43,17 +42,19 @@ import numpy as np
 
 from pacs.core.clocks import MeasuredClock
 from pacs.core.consistency import along
+from pacs.core.episode import PlannerFailure, plan_episode, run_episodes
 from pacs.core.geometry import Point
 from pacs.core.scheduler import (
-    ActionKind,
+    Action,
     AnytimePlanner,
     Case,
     Decision,
     Domain,
     Key,
+    Observation,
     PlanningClock,
+    Prediction,
     PwaResult,
-    decide,
     plan_while_acting,
 )
 from pacs.core.sim import MODES
@@ -230,10 +231,6 @@ class SimulatedRobot:
         return self.domain.measure(pos, self.truth, self.rng)
 
 
-class PlannerFailure(RuntimeError):
-    """The planner raised; the run falls back to the tentative plan."""
-
-
 class LiveExecutor:
     """Run one trial live: a planner worker thread beside a :class:`Robot`.
 
@@ -258,10 +255,11 @@ class LiveExecutor:
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}")
-        self.d = domain
+        self.domain = self.d = domain
         self.robot = robot
         self.mode = MODES[mode]
-        self.clock = MeasuredClock(domain.node_time, time_scale)
+        self.measured = MeasuredClock(domain.node_time, time_scale)
+        self.clock: PlanningClock = self.measured
         self.cancel = cancel or threading.Event()
         self.make_planner = planner_factory or domain.planner
         self.trial = Trial(mode=mode, seed=-1, truth=domain.truth_fields(None))
@@ -353,7 +351,7 @@ class LiveExecutor:
             tr.truth = self.d.truth_fields(self.robot.truth)
         log.info("live run started (mode %s)", tr.mode)
         try:
-            self._run()
+            run_episodes(self)
         except (Cancelled, KeyboardInterrupt):
             self.robot.stop()
             tr.cancelled = True
@@ -365,8 +363,54 @@ class LiveExecutor:
         tr.events.sort(key=lambda ev: ev["t"])
         return tr
 
-    def _generate(self, planner: AnytimePlanner, x: Point) -> None:
-        """Initial FSS computation with the robot standing at ``x``."""
+    # -- the Timeline of pacs.core.episode, in real time ----------------------------
+    @property
+    def awp(self) -> bool:
+        return self.mode.awp
+
+    @property
+    def pwa(self) -> bool:
+        return self.mode.pwa
+
+    def position(self) -> Point:
+        return self.robot.position()
+
+    def checkpoint(self) -> None:
+        self._check_cancel()
+
+    def new_planner(self, x: Point, state: Any) -> AnytimePlanner:
+        return self.make_planner(x, state)
+
+    def count(self, case: Case) -> None:
+        self.trial.cases[case] += 1
+
+    def episode(self, planner: AnytimePlanner | None, state: Any) -> tuple[Action, Any]:
+        return plan_episode(self, planner, state)
+
+    def resumed(self, key: Key) -> None:
+        self.trial.pwa["resumed"] += 1
+
+    def observed(self, key: Key | None) -> None:
+        pass
+
+    def start_pwa(
+        self,
+        predictions: list[Prediction],
+        make: Callable[[Any], AnytimePlanner],
+        y: Point,
+        budget: float,
+    ) -> tuple[Future[Any], Point]:
+        """Planning while acting in the worker thread, beside the action."""
+        x = self.robot.position()
+        fut = self.worker.submit(
+            plan_while_acting, predictions, make, y, budget,
+            _CancellableClock(self.clock, self.cancel),
+        )  # fmt: skip
+        return fut, x
+
+    def generate(self, planner: AnytimePlanner) -> None:
+        """Initial FSS computation with the robot standing."""
+        x = self.robot.position()
         t0 = self.robot.clock()
         fut = self.worker.submit(self.clock.run, planner.generate)
         try:
@@ -393,57 +437,21 @@ class LiveExecutor:
             interrupted=True,
         )  # fmt: skip
 
-    def _run(self) -> None:
-        d = self.d
-        tr = self.trial
-        state = d.initial_state()
-        planner: AnytimePlanner | None = None
-        while True:
-            try:
-                if planner is None:
-                    x = self.robot.position()
-                    planner = self.make_planner(x, state)
-                    self._generate(planner, x)
-                dec = self._refine(planner)
-                x = self.robot.position()
-                action = d.action(planner, x)
-                self.emit(
-                    "commit", action=action.kind, subgoal=point_list(action.target), case=dec.case,
-                    cost=dec.best_cost, fss=[point_list(q) for q in dec.fss.tolist()],
-                )  # fmt: skip
-            except PlannerFailure as exc:
-                self._fallback(str(exc), state)
-                return
-            if action.kind is ActionKind.COMMIT:
-                assert action.route is not None
-                self._finish(action.route)
-                return
-            y = action.target
-            budget = math.dist(x, y) / d.speed + d.observation_time
-            pwa: Future[Any] | None = None
-            if self.mode.pwa:
-                preds = d.predictions(planner, x)
-                pwa = self.worker.submit(
-                    plan_while_acting, preds, functools.partial(d.planner, y), y, budget,
-                    _CancellableClock(self.clock, self.cancel),
-                )  # fmt: skip
-            t_act = self.robot.clock()
-            try:
-                obs, prepared = self._act(y, state, pwa, t_act, x)
-            except Cancelled:
-                if pwa is not None:
-                    res = self._settle(pwa)
-                    if res is not None:
-                        t_stop = self.robot.clock() if self.t_cancel is None else self.t_cancel
-                        self._record_pwa(res, t_act, x, max(t_stop - t_act, 0.0))
-                raise
-            if obs.route is not None:
-                self._finish(obs.route)
-                return
-            state = obs.state
-            planner = prepared.get(obs.key) if obs.key is not None else None
-            if planner is not None:
-                tr.pwa["resumed"] += 1
+    def act(
+        self, y: Point, state: Any, pwa: tuple[Future[Any], Point] | None
+    ) -> tuple[Observation, dict[Key, AnytimePlanner]]:
+        """Drive to ``y`` and observe while planning while acting runs; on a cancel, settle."""
+        fut, x = pwa if pwa is not None else (None, self.robot.position())
+        t_act = self.robot.clock()
+        try:
+            return self._act(y, state, fut, t_act, x)
+        except Cancelled:
+            if fut is not None:
+                res = self._settle(fut)
+                if res is not None:
+                    t_stop = self.robot.clock() if self.t_cancel is None else self.t_cancel
+                    self._record_pwa(res, t_act, x, max(t_stop - t_act, 0.0))
+            raise
 
     def _act(
         self, y: Point, state: Any, pwa: Future[Any] | None, t_act: float, x: Point
@@ -479,55 +487,40 @@ class LiveExecutor:
         tr.pwa["states_predicted"] += res.states_predicted
         tr.pwa["options_run"] += res.options_run
 
-    def _refine(self, planner: AnytimePlanner) -> Decision:
-        """AWP loop in real time; returns the decision that ended it (2b or done)."""
-        d = self.d
+    def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
+        """One refinement iteration, moving along ``z(D_a*)`` at most (robot stopped at the end)."""
         tr = self.trial
-        iteration = 0
-        while True:
-            self._check_cancel()
-            x = self.robot.position()
-            planner.prune(x)
-            dec = decide(
-                planner, x, self.clock, awp=self.mode.awp, speed=d.speed,
-                r_min=d.min_turning_radius,
-            )  # fmt: skip
-            if not dec.refines:
-                if dec.case == "2b":
-                    tr.cases["2b"] += 1
-                return dec
-            iteration += 1
-            tr.cases[dec.case] += 1
-            t0 = self.robot.clock()
-            segment_end = along(x, dec.target, dec.d_a)
-            if dec.speed > 0 and dec.d_a > 0:
-                # The command ends at the segment's end: an overrun stops the robot there.
-                self.robot.move_towards(segment_end, dec.speed)
-            fut = self.worker.submit(self.clock.run, planner.iterate)
-            try:
-                res = self._wait(fut)
-            except Cancelled:
-                self.robot.stop()
-                moving = math.dist(x, self.robot.position()) / dec.speed if dec.speed > 0 else 0.0
-                settled = self._settle(fut)
-                if settled is None:
-                    self._interrupted(dec.case, iteration, t0, x, moving)
-                else:
-                    self._account(settled[0], settled[1], moving)
-                    self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, *settled))
-                self._stopped_move(x, t0, dec.speed, planning=True, cancelled=True)
-                raise
-            finally:
-                self.robot.stop()
-            nodes, dur = res
-            end = self.robot.position()
-            moving = math.dist(x, end) / dec.speed if dec.speed > 0 else 0.0
-            self._account(nodes, dur, moving)
-            self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, nodes, dur))
-            if end != x:
-                tr.events.append(move_event(t0, x, end, dec.speed, moving, planning=True))
+        x = self.robot.position()
+        t0 = self.robot.clock()
+        segment_end = along(x, dec.target, dec.d_a)
+        if dec.speed > 0 and dec.d_a > 0:
+            # The command ends at the segment's end: an overrun stops the robot there.
+            self.robot.move_towards(segment_end, dec.speed)
+        fut = self.worker.submit(self.clock.run, planner.iterate)
+        try:
+            res = self._wait(fut)
+        except Cancelled:
+            self.robot.stop()
+            moving = math.dist(x, self.robot.position()) / dec.speed if dec.speed > 0 else 0.0
+            settled = self._settle(fut)
+            if settled is None:
+                self._interrupted(dec.case, iteration, t0, x, moving)
+            else:
+                self._account(settled[0], settled[1], moving)
+                self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, *settled))
+            self._stopped_move(x, t0, dec.speed, planning=True, cancelled=True)
+            raise
+        finally:
+            self.robot.stop()
+        nodes, dur = res
+        end = self.robot.position()
+        moving = math.dist(x, end) / dec.speed if dec.speed > 0 else 0.0
+        self._account(nodes, dur, moving)
+        self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, nodes, dur))
+        if end != x:
+            tr.events.append(move_event(t0, x, end, dec.speed, moving, planning=True))
 
-    def _fallback(self, reason: str, state: Any) -> None:
+    def fallback(self, reason: str, state: Any) -> None:
         """The planner failed: go to the gate point, observe, take the route."""
         tr = self.trial
         tr.fallback = reason
@@ -546,9 +539,9 @@ class LiveExecutor:
             "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
             outcome=obs.outcome, bin=obs.key,
         )  # fmt: skip
-        self._finish(obs.route or self.d.fallback_route())
+        self.finish(obs.route or self.d.fallback_route())
 
-    def _finish(self, route: str) -> None:
+    def finish(self, route: str) -> None:
         tr = self.trial
         tr.route = route
         tr.t_decide = self.robot.clock()
