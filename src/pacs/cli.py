@@ -31,7 +31,7 @@ from pacs.core.live import run_live
 from pacs.core.resources import ScenarioError, parse_bytes, set_memory_limit
 from pacs.core.sim import MODES, run_trial
 from pacs.core.trace import Trial, reduction
-from pacs.domains import builtin_scenarios, builtin_text, load_scenario, make_domain
+from pacs.domains import builtin_scenarios, builtin_text, load_scenario, make_domain, override
 from pacs.experiments.run import (
     DASK_TIMEOUT,
     ExperimentConfig,
@@ -173,22 +173,14 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     """The scenario of ``--scenario`` with the option overrides, validated (memory included)."""
     if getattr(args, "memory_limit", None) is not None:
         set_memory_limit(args.memory_limit)
-    s = load_scenario(args.scenario)
-    overrides: dict[str, dict[str, Any]] = {}
-    if getattr(args, "p0", None) is not None:
-        overrides["gate_width"] = {"p0": args.p0}
-    planner: dict[str, Any] = {}
-    if getattr(args, "improvement", None) is not None:
-        planner["improvement"] = args.improvement
-    if getattr(args, "node_time", None) is not None:
-        planner["node_time"] = args.node_time
-    if getattr(args, "share_searches", False):
-        planner["share_searches"] = True
-    if planner:
-        overrides["planner"] = planner
-    if getattr(args, "speed", None) is not None:
-        overrides["robot"] = {"max_speed": args.speed}
-    return s.replace(**overrides) if overrides else s
+    return override(
+        load_scenario(args.scenario),
+        p0=getattr(args, "p0", None),
+        improvement=getattr(args, "improvement", None),
+        node_time=getattr(args, "node_time", None),
+        share_searches=getattr(args, "share_searches", False),
+        speed=getattr(args, "speed", None),
+    )
 
 
 def _fmt_point(p: tuple[float, float] | None) -> str:
@@ -412,7 +404,7 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
         raise UsageError("--scheduler-timeout must be a positive number of seconds (at most a day)")
     s = load_scenario(args.scenario)
     if args.improvement is not None:
-        s = s.replace(planner={"improvement": args.improvement})
+        s = override(s, improvement=args.improvement)
     p0s = parse_floats(args.p0, "--p0")
     config = make_config(kind, s, p0s, args.trials, args.seed, node_times, args.clock)
     jobs = _jobs(args.jobs)

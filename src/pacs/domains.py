@@ -32,6 +32,32 @@ def _gate_vary(s: gate_scenario.Scenario, p0: float) -> gate_scenario.Scenario:
     return s.replace(gate_width={"p0": p0})
 
 
+def _gate_override(
+    s: gate_scenario.Scenario,
+    p0: float | None = None,
+    improvement: str | None = None,
+    node_time: float | None = None,
+    share_searches: bool = False,
+    speed: float | None = None,
+) -> gate_scenario.Scenario:
+    """The CLI's options on a gate scenario (validated by ``replace``)."""
+    overrides: dict[str, dict[str, Any]] = {}
+    if p0 is not None:
+        overrides["gate_width"] = {"p0": p0}
+    planner: dict[str, Any] = {}
+    if improvement is not None:
+        planner["improvement"] = improvement
+    if node_time is not None:
+        planner["node_time"] = node_time
+    if share_searches:
+        planner["share_searches"] = True
+    if planner:
+        overrides["planner"] = planner
+    if speed is not None:
+        overrides["robot"] = {"max_speed": speed}
+    return s.replace(**overrides) if overrides else s
+
+
 register(
     DomainSpec(
         name="gate",
@@ -41,6 +67,7 @@ register(
         make=GateDomain,
         vary=_gate_vary,
         node_time=lambda s: s.planner.node_time,
+        override=_gate_override,
         builtins={
             name: functools.partial(gate_scenario.builtin_text, name)
             for name in gate_scenario.BUILTIN_SCENARIOS
@@ -92,6 +119,11 @@ def scenario_to_toml(scenario: Any) -> str:
     return text if name == DEFAULT_DOMAIN else f'domain = "{name}"\n' + text
 
 
+def override(scenario: Any, **options: Any) -> Any:
+    """The scenario with the CLI's options set (see :class:`DomainSpec`)."""
+    return spec_of(scenario).override(scenario, **options)
+
+
 def vary(scenario: Any, value: float) -> Any:
     """The scenario with its domain's swept parameter (the gate world: ``p0``) set."""
     return spec_of(scenario).vary(scenario, value)
@@ -104,6 +136,7 @@ __all__ = [
     "builtin_text",
     "load_scenario",
     "make_domain",
+    "override",
     "parse_scenario",
     "register",
     "registered",

@@ -36,6 +36,9 @@ class DomainSpec:
             tables and sweeps vary (the gate world: the prior ``p0``) set.
         node_time: the default planning configuration a scenario file carries
             (modelled seconds per node ``τ``), used when the runner is given none.
+        override: ``override(scenario, **options)`` → the scenario with the CLI's
+            options set (``p0``, ``improvement``, ``node_time``, ``share_searches``,
+            ``speed``; ``None`` or ``False`` leaves a value as it is).
         builtins: built-in scenario name → its TOML text loader.
     """
 
@@ -46,6 +49,7 @@ class DomainSpec:
     make: Callable[..., Domain[Any, Any, Any]]
     vary: Callable[[Any, float], Any]
     node_time: Callable[[Any], float]
+    override: Callable[..., Any]
     builtins: Mapping[str, Callable[[], str]] = field(default_factory=dict)
 
 
