@@ -21,6 +21,8 @@ reported) and only the missing trials run.
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
 import json
 import logging
 import math
@@ -485,8 +487,6 @@ TABLE1_COLUMNS = [
 
 def _csv(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
     """Rows as CSV, floats at full precision (``repr``)."""
-    import csv
-    import io
 
     buf = io.StringIO(newline="")
     w = csv.writer(buf)
