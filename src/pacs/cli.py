@@ -25,8 +25,14 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, NoReturn
 
-from pacs import kernels
-from pacs.experiments import (
+from pacs.core.clocks import CLOCKS
+from pacs.core.estimators import ESTIMATORS, ModelError
+from pacs.core.live import run_live
+from pacs.core.resources import ScenarioError, parse_bytes, set_memory_limit
+from pacs.core.sim import MODES, run_trial
+from pacs.core.trace import Trial, reduction
+from pacs.domains import builtin_scenarios, builtin_text, load_scenario, make_domain, override
+from pacs.experiments.run import (
     DASK_TIMEOUT,
     ExperimentConfig,
     ExperimentError,
@@ -41,24 +47,15 @@ from pacs.experiments import (
     write_sweep,
     write_table1,
 )
-from pacs.experiments_store import atomic_path
-from pacs.gate import GateDomain
-from pacs.improvement import ESTIMATORS, ModelError, make_estimator
-from pacs.learning import learn_model
-from pacs.live import run_live
-from pacs.planner import Planner, SearchSpace
+from pacs.experiments.store import atomic_path
+from pacs.experiments.workers import Stopped, stop_on_signals
+from pacs.gate import kernels
+from pacs.gate.features import make_estimator
+from pacs.gate.learning import learn_model
+from pacs.gate.planner import Planner
+from pacs.gate.scenario import Scenario
+from pacs.gate.search import SearchSpace
 from pacs.sensing import Belief
-from pacs.sim import CLOCKS, MODES, Trial, reduction, run_trial
-from pacs.workers import Stopped, stop_on_signals
-from pacs.world import (
-    BUILTIN_SCENARIOS,
-    Scenario,
-    ScenarioError,
-    builtin_text,
-    load_scenario,
-    parse_bytes,
-    set_memory_limit,
-)
 
 log = logging.getLogger("pacs")
 
@@ -176,22 +173,14 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     """The scenario of ``--scenario`` with the option overrides, validated (memory included)."""
     if getattr(args, "memory_limit", None) is not None:
         set_memory_limit(args.memory_limit)
-    s = load_scenario(args.scenario)
-    overrides: dict[str, dict[str, Any]] = {}
-    if getattr(args, "p0", None) is not None:
-        overrides["gate_width"] = {"p0": args.p0}
-    planner: dict[str, Any] = {}
-    if getattr(args, "improvement", None) is not None:
-        planner["improvement"] = args.improvement
-    if getattr(args, "node_time", None) is not None:
-        planner["node_time"] = args.node_time
-    if getattr(args, "share_searches", False):
-        planner["share_searches"] = True
-    if planner:
-        overrides["planner"] = planner
-    if getattr(args, "speed", None) is not None:
-        overrides["robot"] = {"max_speed": args.speed}
-    return s.replace(**overrides) if overrides else s
+    return override(
+        load_scenario(args.scenario),
+        p0=getattr(args, "p0", None),
+        improvement=getattr(args, "improvement", None),
+        node_time=getattr(args, "node_time", None),
+        share_searches=getattr(args, "share_searches", False),
+        speed=getattr(args, "speed", None),
+    )
 
 
 def _fmt_point(p: tuple[float, float] | None) -> str:
@@ -332,7 +321,7 @@ def _write_outputs(args: argparse.Namespace, s: Scenario, trial: Trial, plotting
 
 def _print_trial(t: Trial) -> None:
     print(
-        f"mode {t.mode}  seed {t.seed}  width {t.width:.3f} cm  route {t.route}\n"
+        f"mode {t.mode}  seed {t.seed}  width {t.truth['width']:.3f} cm  route {t.route}\n"
         f"  decided at {t.t_decide:.3f} s, arrived at {t.t_arrive:.3f} s\n"
         f"  planning {t.planning_time:.3f} s ({t.nodes} nodes): hidden "
         f"{t.hidden_planning_time:.3f} s, stopped {t.stopped_planning_time:.3f} s\n"
@@ -346,7 +335,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_trial_args(args)
     plotting = _plotting_module(args)
     s = _scenario(args)
-    domain = GateDomain(s, model=args.model)
+    domain = make_domain(s, model=args.model)
     kernels.warm_up()
     modes = list(MODES) if args.compare else [args.mode]
     trials = [run_trial(domain, m, args.seed, args.width, args.clock) for m in modes]
@@ -372,7 +361,7 @@ def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> i
             return 0
         print(
             f"scenario {s.name}  p0 {s.gate_width.p0:g}  seed {args.seed}  "
-            f"width {seq.width:.3f} cm  clock {args.clock}"
+            f"width {seq.truth['width']:.3f} cm  clock {args.clock}"
         )
         print(
             f"{'mode':<11} {'route':<7} {'t_decide s':>10} {'reduction':>9} {'t_arrive s':>10} "
@@ -415,7 +404,7 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
         raise UsageError("--scheduler-timeout must be a positive number of seconds (at most a day)")
     s = load_scenario(args.scenario)
     if args.improvement is not None:
-        s = s.replace(planner={"improvement": args.improvement})
+        s = override(s, improvement=args.improvement)
     p0s = parse_floats(args.p0, "--p0")
     config = make_config(kind, s, p0s, args.trials, args.seed, node_times, args.clock)
     jobs = _jobs(args.jobs)
@@ -499,7 +488,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     with _stop_signals(cancel) as received:
         s = _scenario(args)
         kernels.warm_up()
-        trial = run_live(s, args.mode, args.seed, args.time_scale, args.width, cancel)
+        trial = run_live(make_domain(s), args.mode, args.seed, args.time_scale, args.width, cancel)
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:
         plotting = None  # an unfinished run has no complete picture; the trace is kept
@@ -555,7 +544,7 @@ def cmd_scenario_show(args: argparse.Namespace) -> int:
 
 def cmd_scenario_list(args: argparse.Namespace) -> int:
     """``pacs scenario list``: the built-in scenario names."""
-    for name in BUILTIN_SCENARIOS:
+    for name in builtin_scenarios():
         print(name)
     return 0
 
@@ -711,7 +700,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scenario", help="built-in scenarios")
     ssub = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
     q = ssub.add_parser("show", help="print a built-in scenario as TOML")
-    q.add_argument("name", metavar="NAME", help=f"one of: {', '.join(BUILTIN_SCENARIOS)}")
+    q.add_argument("name", metavar="NAME", help=f"one of: {', '.join(builtin_scenarios())}")
     q.set_defaults(func=cmd_scenario_show)
     q = ssub.add_parser("list", help="list the built-in scenarios")
     q.set_defaults(func=cmd_scenario_list)

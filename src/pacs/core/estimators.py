@@ -1,0 +1,268 @@
+"""Estimators of plan improvement ``ΔC_p`` (model §5), for any domain.
+
+For a candidate ``p`` with open nodes ``n`` reached with probability ``P(n)``::
+
+    ΔC_p = Σ_open P(n) · ρ(n) · (T(n) − LB(n))
+
+with ``T`` the tentative cost and ``LB`` a lower bound. The estimators differ
+only in ``ρ``, computed from a batch of node features (a domain's own,
+e.g. :class:`pacs.gate.features.NodeFeatures`):
+
+* ``exhaustive`` — never prune (``ρ`` unused);
+* ``optimistic`` — ``ρ = 1``: the whole gap to the lower bound may be gained;
+* ``learned`` — ``ρ̂`` predicted by a polynomial in the features fitted on
+  past planning cases (the paper's method), stored as JSON with its feature
+  definitions (:class:`LearnedModel`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import logging
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.core.resources import read_bounded
+
+log = logging.getLogger(__name__)
+
+MODEL_FORMAT = "pacs-learned-improvement/1"
+#: Largest model file read (bytes), most terms and largest coefficient accepted.
+MAX_MODEL_BYTES = 1 << 20
+MAX_TERMS = 1000
+MAX_DEGREE = 8
+MAX_COEFFICIENT = 1e6
+
+
+class ModelError(ValueError):
+    """A learned-model file is invalid (one-line message)."""
+
+
+class FeatureBatch(Protocol):
+    """Features of a batch of open nodes, as a domain computes them."""
+
+    def __len__(self) -> int:
+        """Number of nodes."""
+        ...
+
+    def matrix(self) -> NDArray[np.float64]:
+        """Features as an ``(n, k)`` array, in the domain's feature order."""
+        ...
+
+
+class Estimator(Protocol):
+    """What the planner needs from an improvement estimator."""
+
+    @property
+    def name(self) -> str:
+        """Registry name."""
+        ...
+
+    @property
+    def prunes(self) -> bool:
+        """Whether candidates are ever pruned."""
+        ...
+
+    def ratio(self, features: FeatureBatch) -> NDArray[np.float64]:
+        """Fraction ``ρ ∈ [0, 1]`` of the gap ``T − LB`` one expansion gains."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class Exhaustive:
+    """Never prune any candidate, finished or not.
+
+    ``ΔC_p`` — still needed by the scheduler's Case 2 rule — is the optimistic
+    one (``ρ = 1``); only pruning is switched off (see ``docs/model.md``).
+    """
+
+    name: str = "exhaustive"
+    prunes: bool = False
+
+    def ratio(self, features: FeatureBatch) -> NDArray[np.float64]:
+        return np.ones(len(features))
+
+
+@dataclass(frozen=True, slots=True)
+class Optimistic:
+    """``ρ = 1``: every open node may reach its lower bound."""
+
+    name: str = "optimistic"
+    prunes: bool = True
+
+    def ratio(self, features: FeatureBatch) -> NDArray[np.float64]:
+        return np.ones(len(features))
+
+
+def poly_terms(n_features: int, degree: int) -> list[tuple[int, ...]]:
+    """Monomials of degree at most ``degree`` as tuples of feature indices (``()`` first)."""
+    terms: list[tuple[int, ...]] = []
+    for d in range(degree + 1):
+        terms.extend(itertools.combinations_with_replacement(range(n_features), d))
+    return terms
+
+
+def design_matrix(x: NDArray[np.float64], terms: list[tuple[int, ...]]) -> NDArray[np.float64]:
+    """The value of every monomial of ``terms`` at every row of ``x``."""
+    out = np.ones((len(x), len(terms)))
+    for k, term in enumerate(terms):
+        for i in term:
+            out[:, k] *= x[:, i]
+    return out
+
+
+def _index(i: Any) -> int:
+    if not isinstance(i, int) or isinstance(i, bool):
+        raise TypeError("feature index must be an integer")
+    return i
+
+
+def _coefficient(c: Any) -> float:
+    if not isinstance(c, int | float) or isinstance(c, bool):
+        raise TypeError("coefficient must be a number")
+    x = float(c)
+    if not (math.isfinite(x) and abs(x) <= MAX_COEFFICIENT):
+        raise ValueError("coefficient out of range")
+    return x
+
+
+@dataclass(frozen=True, slots=True)
+class LearnedModel:
+    """``ρ̂ = clip(Σ_k c_k Π_{i ∈ term_k} f_i, 0, 1)``, fitted on past planning cases.
+
+    Attributes:
+        terms: monomials as tuples of feature indices (``()`` is the constant).
+        coefficients: one per term.
+        meta: provenance and held-out quality, as stored in the file.
+        features: feature name → definition, in model order (the domain's).
+    """
+
+    terms: tuple[tuple[int, ...], ...]
+    coefficients: tuple[float, ...]
+    meta: dict[str, Any]
+    features: Mapping[str, str]
+
+    def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``ρ̂`` for an ``(n, k)`` feature matrix."""
+        with np.errstate(all="ignore"):
+            y = design_matrix(x, list(self.terms)) @ np.asarray(self.coefficients)
+        # A value that is not finite must not make costs NaN: ρ̂ = 1 never prunes wrongly.
+        y = np.where(np.isfinite(y), y, 1.0)
+        return np.asarray(np.clip(y, 0.0, 1.0))
+
+    def to_json(self) -> str:
+        doc = {
+            "format": MODEL_FORMAT,
+            "features": [{"name": k, "definition": v} for k, v in self.features.items()],
+            "model": "rho_hat = clip(sum_k coefficient_k * prod_{i in term_k} feature_i, 0, 1)",
+            "terms": [list(t) for t in self.terms],
+            "coefficients": list(self.coefficients),
+            **self.meta,
+        }
+        return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+
+    @classmethod
+    def from_json(
+        cls, text: str, features: Mapping[str, str], source: str = "model"
+    ) -> LearnedModel:
+        """Parse a model file whose features must be ``features`` (names, in order)."""
+        if len(text) > MAX_MODEL_BYTES:
+            raise ModelError(f"{source}: larger than {MAX_MODEL_BYTES} bytes")
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ModelError(f"{source}: not JSON ({exc})") from None
+        except RecursionError:
+            raise ModelError(f"{source}: not JSON (nested too deeply)") from None
+        if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
+            raise ModelError(f"{source}: not a {MODEL_FORMAT} file")
+        names = [f.get("name") for f in doc.get("features", []) if isinstance(f, dict)]
+        if names != list(features):
+            raise ModelError(f"{source}: features must be {list(features)}, got {names}")
+        raw_terms, raw_coef = doc.get("terms"), doc.get("coefficients")
+        if not (isinstance(raw_terms, list) and isinstance(raw_coef, list)):
+            raise ModelError(f"{source}: needs 'terms' and 'coefficients' lists")
+        if len(raw_terms) > MAX_TERMS or any(
+            not isinstance(t, list) or len(t) > MAX_DEGREE for t in raw_terms
+        ):
+            raise ModelError(
+                f"{source}: at most {MAX_TERMS} terms of at most {MAX_DEGREE} feature indices"
+            )
+        try:
+            terms = tuple(tuple(_index(i) for i in t) for t in raw_terms)
+            coef = tuple(_coefficient(c) for c in raw_coef)
+        except (TypeError, ValueError, OverflowError):
+            raise ModelError(
+                f"{source}: terms must be lists of feature indices and coefficients finite "
+                f"numbers of magnitude at most {MAX_COEFFICIENT:g}"
+            ) from None
+        if len(terms) != len(coef) or any(i < 0 or i >= len(features) for t in terms for i in t):
+            raise ModelError(f"{source}: terms and coefficients do not match")
+        meta = {
+            k: v
+            for k, v in doc.items()
+            if k not in ("format", "features", "model", "terms", "coefficients")
+        }
+        return cls(terms, coef, meta, dict(features))
+
+    @classmethod
+    def load(cls, path: str | Path, features: Mapping[str, str]) -> LearnedModel:
+        """Load a model file (at most :data:`MAX_MODEL_BYTES`) over ``features``."""
+        return cls.from_json(
+            read_bounded(Path(path), MAX_MODEL_BYTES, ModelError, "model "), features, str(path)
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Learned:
+    """``ρ̂`` from a :class:`LearnedModel` (the paper's method)."""
+
+    model: LearnedModel
+    name: str = "learned"
+    prunes: bool = True
+
+    def ratio(self, features: FeatureBatch) -> NDArray[np.float64]:
+        return self.model.predict(features.matrix())
+
+
+#: Names of the estimators, in registry order; a scenario's ``improvement`` is one of them.
+ESTIMATOR_NAMES: tuple[str, ...] = ("exhaustive", "optimistic", "learned")
+
+
+#: Estimator registry: name → factory(learned model or ``None``).
+def _exhaustive(model: LearnedModel | None = None) -> Estimator:
+    return Exhaustive()
+
+
+def _optimistic(model: LearnedModel | None = None) -> Estimator:
+    return Optimistic()
+
+
+def _learned(model: LearnedModel | None = None) -> Estimator:
+    if model is None:
+        raise ValueError("the learned estimator needs a model")
+    return Learned(model)
+
+
+ESTIMATORS: dict[str, Callable[[LearnedModel | None], Estimator]] = {
+    "exhaustive": _exhaustive,
+    "optimistic": _optimistic,
+    "learned": _learned,
+}
+assert tuple(ESTIMATORS) == ESTIMATOR_NAMES
+
+
+def make_estimator(name: str, model: LearnedModel | None = None) -> Estimator:
+    """Build an estimator by registry name; ``model`` is used by ``learned`` only."""
+    try:
+        factory = ESTIMATORS[name]
+    except KeyError:
+        raise ValueError(f"unknown improvement estimator {name!r}") from None
+    return factory(model)

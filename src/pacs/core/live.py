@@ -1,0 +1,574 @@
+"""Live execution: the planner computes in a background worker while a robot moves.
+
+The same scheduling rules as the simulation (:func:`pacs.core.scheduler.decide`,
+:func:`pacs.core.scheduler.plan_while_acting`) drive a :class:`Robot` in real time,
+with planning times measured and predictions calibrated online from the
+measured node rate.
+
+Safety rules:
+
+* every motion command ends at the end of the consistent segment
+  ``z(D_a*)``: if a planning step overruns its prediction the robot stops there
+  and waits — it never leaves the segment;
+* if the planner raises, the robot falls back to the always-feasible tentative
+  plan (drive to the gate point, observe, take the decided route) and the run
+  reports it;
+* cancelling (Ctrl-C, SIGTERM or SIGHUP in ``pacs live``) stops the robot at
+  once; the trace is kept complete: the move in flight up to where the robot
+  stopped, and the planning done during it (the step in flight is given
+  :data:`GRACE` wall seconds to finish, planning while acting starts no new
+  step, and a step still running is recorded as ``interrupted``).
+
+Trace events mean what they mean in the simulation: a ``plan`` event's
+``t`` and ``position`` are where its planning step started.
+
+The planner runs in a worker *thread*: the one-step search kernel releases the
+GIL, planner state stays in one address space (no copying of trees between
+processes), and ``benchmarks/bench_live_worker.py`` measures that the control
+loop stays on time with it (see the README).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor, wait
+from typing import Any, Protocol
+
+import numpy as np
+
+from pacs.core.clocks import MeasuredClock
+from pacs.core.consistency import along
+from pacs.core.episode import PlannerFailure, plan_episode, run_episodes
+from pacs.core.geometry import Point
+from pacs.core.scheduler import (
+    Action,
+    AnytimePlanner,
+    Case,
+    Decision,
+    Domain,
+    Key,
+    Observation,
+    PlanningClock,
+    Prediction,
+    PwaResult,
+    plan_while_acting,
+)
+from pacs.core.sim import MODES
+from pacs.core.trace import (
+    Trial,
+    initial_plan_fields,
+    iteration_plan_fields,
+    move_event,
+    point_list,
+    pwa_plan_events,
+    trace_event,
+)
+
+log = logging.getLogger(__name__)
+
+#: Control-loop period (wall seconds) while waiting on the planner or the robot.
+TICK = 0.002
+#: After a cancel, wall seconds the planning step in flight may take to finish.
+GRACE = 1.0
+
+
+class Cancelled(Exception):
+    """The run was cancelled (its ``cancel`` event was set)."""
+
+
+class _CancellableClock:
+    """A planning clock that predicts no further work fits once ``cancel`` is set.
+
+    Planning while acting then starts no new step and returns what it did.
+    """
+
+    def __init__(self, clock: PlanningClock, cancel: threading.Event) -> None:
+        self.clock = clock
+        self.cancel = cancel
+
+    def predict(self, nodes: int) -> float:
+        return math.inf if self.cancel.is_set() else self.clock.predict(nodes)
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        return self.clock.run(work)
+
+
+class Robot(Protocol):
+    """What the live executor needs from a robot (simulated or real).
+
+    Positions in cm, speeds in cm/s, times in the robot's seconds.
+    """
+
+    def position(self) -> Point:
+        """Current position."""
+        ...
+
+    def clock(self) -> float:
+        """Seconds since the run started, on the robot's clock."""
+        ...
+
+    def move_towards(self, target: Point, speed: float) -> None:
+        """Start moving in a straight line to ``target`` at ``speed``; stop there."""
+        ...
+
+    def follow(self, target: Point, length: float, speed: float) -> None:
+        """Start driving a known path (e.g. the detour corridor) of ``length`` to ``target``."""
+        ...
+
+    def stop(self) -> None:
+        """Stop now."""
+        ...
+
+    def moving(self) -> bool:
+        """Whether a motion command is still being executed."""
+        ...
+
+    def observe(self) -> float:
+        """Observe the gate (blocks for the observation time); return the measurement."""
+        ...
+
+    def sleep(self, seconds: float) -> None:
+        """Let ``seconds`` of robot time pass (used while waiting)."""
+        ...
+
+
+class SimulatedRobot:
+    """A robot that moves in wall-clock time, ``time_scale`` robot seconds per second.
+
+    Its measurements are the domain's (:meth:`Domain.measure`), with the draws
+    in the domain's order: the truth first (replaced if ``truth`` is given),
+    then what each observation draws (model §9 for the gate world).
+
+    Args:
+        domain: the world.
+        rng: the trial's generator.
+        time_scale: robot seconds per wall second (10 → ten times faster).
+        truth: fix the hidden truth (e.g. the gate width in cm).
+    """
+
+    def __init__(
+        self,
+        domain: Domain[Any, Any, Any],
+        rng: np.random.Generator,
+        time_scale: float = 10.0,
+        truth: Any = None,
+    ) -> None:
+        if not time_scale > 0:
+            raise ValueError("time scale must be positive")
+        self.domain = domain
+        self.rng = rng
+        self.scale = time_scale
+        self.truth = domain.draw_truth(rng, truth)
+        self._lock = threading.Lock()
+        self._wall0 = time.perf_counter()
+        self._pos = domain.start()
+        self._target: Point | None = None
+        self._speed = 0.0
+        self._t_cmd = 0.0
+        self.max_commanded_speed = 0.0
+
+    def clock(self) -> float:
+        return (time.perf_counter() - self._wall0) * self.scale
+
+    def _advance(self, now: float) -> None:
+        if self._target is None:
+            return
+        length = math.dist(self._pos, self._target)
+        travelled = self._speed * (now - self._t_cmd)
+        if travelled >= length:
+            self._pos = self._target
+            self._target = None
+        else:
+            self._pos = along(self._pos, self._target, travelled)
+        self._t_cmd = now
+
+    def position(self) -> Point:
+        with self._lock:
+            self._advance(self.clock())
+            return self._pos
+
+    def move_towards(self, target: Point, speed: float) -> None:
+        if speed < 0 or speed > self.domain.speed * (1 + 1e-9):
+            raise ValueError(f"speed {speed} outside [0, max_speed]")
+        with self._lock:
+            now = self.clock()
+            self._advance(now)
+            self._target = (float(target[0]), float(target[1]))
+            self._speed = speed
+            self._t_cmd = now
+            self.max_commanded_speed = max(self.max_commanded_speed, speed)
+
+    def follow(self, target: Point, length: float, speed: float) -> None:
+        """A path of ``length``: drawn as the straight line, timed by its length."""
+        straight = math.dist(self.position(), target)
+        scale = straight / length if length > 0 else 1.0
+        self.move_towards(target, speed)
+        with self._lock:
+            self._speed = speed * scale
+
+    def stop(self) -> None:
+        with self._lock:
+            self._advance(self.clock())
+            self._target = None
+            self._speed = 0.0
+
+    def moving(self) -> bool:
+        with self._lock:
+            self._advance(self.clock())
+            return self._target is not None
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            time.sleep(seconds / self.scale)
+
+    def observe(self) -> float:
+        pos = self.position()
+        self.sleep(self.domain.observation_time)
+        return self.domain.measure(pos, self.truth, self.rng)
+
+
+class LiveExecutor:
+    """Run one trial live: a planner worker thread beside a :class:`Robot`.
+
+    Args:
+        domain: the world (planners, interpretation of measurements).
+        robot: the robot to drive.
+        mode: a key of :data:`pacs.core.sim.MODES`.
+        time_scale: robot seconds per wall second (for the planning clock).
+        cancel: set it to stop the run (the robot stops, the trace is kept).
+        node_time: the planning configuration: the first estimate of ``τ`` (s/node)
+            before any node is measured; default the domain's.
+        planner_factory: builds planners (default ``domain.planner``; tests
+            inject slow or failing planners here).
+    """
+
+    def __init__(
+        self,
+        domain: Domain[Any, Any, Any],
+        robot: Robot,
+        mode: str = "both",
+        time_scale: float = 10.0,
+        cancel: threading.Event | None = None,
+        planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
+        node_time: float | None = None,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}")
+        self.domain = self.d = domain
+        self.robot = robot
+        self.mode = MODES[mode]
+        tau = domain.node_time if node_time is None else node_time
+        self.measured = MeasuredClock(tau, time_scale)
+        self.clock: PlanningClock = self.measured
+        self.cancel = cancel or threading.Event()
+        self.make_planner = planner_factory or domain.planner
+        self.trial = Trial(mode=mode, seed=-1, truth=domain.truth_fields(None))
+        self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pacs-planner")
+        #: Robot time at which the cancel was noticed (and the robot stopped).
+        self.t_cancel: float | None = None
+
+    # -- plumbing --------------------------------------------------------------------
+    def emit(
+        self, event: str, t: float | None = None, at: Point | None = None, **fields: Any
+    ) -> None:
+        """Record an event at time ``t`` and position ``at`` (default: now, here)."""
+        when = self.robot.clock() if t is None else t
+        where = self.robot.position() if at is None else at
+        self.trial.events.append(trace_event(when, event, where, **fields))
+
+    def _check_cancel(self) -> None:
+        if self.cancel.is_set():
+            if self.t_cancel is None:
+                self.t_cancel = self.robot.clock()
+            raise Cancelled
+
+    def _wait(self, fut: Future[Any]) -> Any:
+        """Wait for the worker, keeping the control loop alive (cancel, robot)."""
+        while not fut.done():
+            self._check_cancel()
+            wait([fut], timeout=TICK)
+        try:
+            return fut.result()
+        except Exception as exc:  # the planner failed: never let it take the robot down
+            raise PlannerFailure(f"{type(exc).__name__}: {exc}") from exc
+
+    def _settle(self, fut: Future[Any]) -> Any:
+        """After a cancel (robot stopped): the step in flight's result, or ``None``.
+
+        Waits at most :data:`GRACE` wall seconds; a failed step counts as unfinished.
+        """
+        done, _ = wait([fut], timeout=GRACE)
+        if not done or fut.exception() is not None:
+            return None
+        return fut.result()
+
+    def _account(self, nodes: int, dur: float, moving: float) -> None:
+        """Add a planning step of ``dur`` s, ``moving`` s of it with the robot moving."""
+        tr = self.trial
+        tr.nodes += nodes
+        tr.planning_time += dur
+        hidden = min(moving, dur)
+        tr.hidden_planning_time += hidden
+        tr.stopped_planning_time += dur - hidden
+
+    def _stopped_move(self, start: Point, t0: float, speed: float, **extra: Any) -> None:
+        """Record the move from ``start`` (begun at ``t0``) to where the robot is now."""
+        end = self.robot.position()
+        if math.dist(start, end) > 0:
+            dur = self.robot.clock() - t0
+            self.trial.events.append(move_event(t0, start, end, speed, dur, **extra))
+
+    def _drive(
+        self, target: Point, speed: float, length: float | None = None, **extra: Any
+    ) -> None:
+        """Drive to ``target`` (along a known path of ``length`` if given) and wait.
+
+        On a cancel the robot stops and the move is recorded up to where it stopped.
+        """
+        start, t0 = self.robot.position(), self.robot.clock()
+        straight = math.dist(start, target)
+        if length is None or abs(length - straight) <= 1e-9:
+            if straight <= 1e-9:
+                return
+            self.robot.move_towards(target, speed)
+        else:
+            self.robot.follow(target, length, speed)
+        try:
+            while self.robot.moving():
+                self._check_cancel()
+                time.sleep(TICK / 4)
+        except Cancelled:
+            self.robot.stop()
+            self._stopped_move(start, t0, speed, cancelled=True, **extra)
+            raise
+        self._stopped_move(start, t0, speed, **extra)
+
+    # -- the run --------------------------------------------------------------------
+    def run(self) -> Trial:
+        """Run until the destination (or cancel); always leaves the robot stopped."""
+        tr = self.trial
+        if isinstance(self.robot, SimulatedRobot):
+            tr.truth = self.d.truth_fields(self.robot.truth)
+        log.info("live run started (mode %s)", tr.mode)
+        try:
+            run_episodes(self)
+        except (Cancelled, KeyboardInterrupt):
+            self.robot.stop()
+            tr.cancelled = True
+            self.emit("cancel")
+            log.info("live run cancelled")
+        finally:
+            self.robot.stop()
+            self.worker.shutdown(wait=False, cancel_futures=True)
+        tr.events.sort(key=lambda ev: ev["t"])
+        return tr
+
+    # -- the Timeline of pacs.core.episode, in real time ----------------------------
+    @property
+    def awp(self) -> bool:
+        return self.mode.awp
+
+    @property
+    def pwa(self) -> bool:
+        return self.mode.pwa
+
+    def position(self) -> Point:
+        return self.robot.position()
+
+    def checkpoint(self) -> None:
+        self._check_cancel()
+
+    def new_planner(self, x: Point, state: Any) -> AnytimePlanner:
+        return self.make_planner(x, state)
+
+    def count(self, case: Case) -> None:
+        self.trial.cases[case] += 1
+
+    def episode(self, planner: AnytimePlanner | None, state: Any) -> tuple[Action, Any]:
+        return plan_episode(self, planner, state)
+
+    def resumed(self, key: Key) -> None:
+        self.trial.pwa["resumed"] += 1
+
+    def observed(self, key: Key | None) -> None:
+        pass
+
+    def start_pwa(
+        self,
+        predictions: list[Prediction],
+        make: Callable[[Any], AnytimePlanner],
+        y: Point,
+        budget: float,
+    ) -> tuple[Future[Any], Point]:
+        """Planning while acting in the worker thread, beside the action."""
+        x = self.robot.position()
+        fut = self.worker.submit(
+            plan_while_acting, predictions, make, y, budget,
+            _CancellableClock(self.clock, self.cancel),
+        )  # fmt: skip
+        return fut, x
+
+    def generate(self, planner: AnytimePlanner) -> None:
+        """Initial FSS computation with the robot standing."""
+        x = self.robot.position()
+        t0 = self.robot.clock()
+        fut = self.worker.submit(self.clock.run, planner.generate)
+        try:
+            nodes, dur = self._wait(fut)
+        except Cancelled:
+            res = self._settle(fut)
+            if res is None:
+                self._interrupted("initial", 0, t0, x, 0.0)
+            else:
+                planner.prune(x)
+                self._account(res[0], res[1], 0.0)
+                self.emit("plan", t=t0, at=x, **initial_plan_fields(planner, x, *res))
+            raise
+        planner.prune(x)
+        self._account(nodes, dur, 0.0)
+        self.emit("plan", t=t0, at=x, **initial_plan_fields(planner, x, nodes, dur))
+
+    def _interrupted(self, case: str, iteration: int, t0: float, x: Point, moving: float) -> None:
+        """A planning step still running after the grace period: what is known of it."""
+        dur = self.robot.clock() - t0
+        self._account(0, dur, moving)
+        self.emit(
+            "plan", t=t0, at=x, iteration=iteration, nodes=None, duration=dur, case=case,
+            interrupted=True,
+        )  # fmt: skip
+
+    def act(
+        self, y: Point, state: Any, pwa: tuple[Future[Any], Point] | None
+    ) -> tuple[Observation, dict[Key, AnytimePlanner]]:
+        """Drive to ``y`` and observe while planning while acting runs; on a cancel, settle."""
+        fut, x = pwa if pwa is not None else (None, self.robot.position())
+        t_act = self.robot.clock()
+        try:
+            return self._act(y, state, fut, t_act, x)
+        except Cancelled:
+            if fut is not None:
+                res = self._settle(fut)
+                if res is not None:
+                    t_stop = self.robot.clock() if self.t_cancel is None else self.t_cancel
+                    self._record_pwa(res, t_act, x, max(t_stop - t_act, 0.0))
+            raise
+
+    def _act(
+        self, y: Point, state: Any, pwa: Future[Any] | None, t_act: float, x: Point
+    ) -> tuple[Any, dict[Key, AnytimePlanner]]:
+        """Drive to ``y`` and observe while planning while acting runs; collect it."""
+        tr = self.trial
+        self._drive(y, self.d.speed)
+        tr.observations.append(point_list(y))
+        t_obs = self.robot.clock()
+        m = self.robot.observe()
+        obs = self.d.interpret(y, state, m)
+        self.emit(
+            "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
+            outcome=obs.outcome, bin=obs.key,
+        )  # fmt: skip
+        if pwa is None:
+            return obs, {}
+        t_wait = self.robot.clock()
+        try:
+            res = self._wait(pwa)
+        except PlannerFailure as exc:
+            log.warning("planning while acting failed: %s", exc)
+            return obs, {}
+        waited = self.robot.clock() - t_wait
+        self._record_pwa(res, t_act, x, max(res.time_used - waited, 0.0))
+        return obs, res.planners
+
+    def _record_pwa(self, res: PwaResult, t_act: float, x: Point, hidden: float) -> None:
+        """Trace and metrics of planning while acting, at most ``hidden`` s of it hidden."""
+        tr = self.trial
+        tr.events.extend(pwa_plan_events(res, t_act, x))
+        self._account(res.nodes, res.time_used, hidden)
+        tr.pwa["states_predicted"] += res.states_predicted
+        tr.pwa["options_run"] += res.options_run
+
+    def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
+        """One refinement iteration, moving along ``z(D_a*)`` at most (robot stopped at the end)."""
+        tr = self.trial
+        x = self.robot.position()
+        t0 = self.robot.clock()
+        segment_end = along(x, dec.target, dec.d_a)
+        if dec.speed > 0 and dec.d_a > 0:
+            # The command ends at the segment's end: an overrun stops the robot there.
+            self.robot.move_towards(segment_end, dec.speed)
+        fut = self.worker.submit(self.clock.run, planner.iterate)
+        try:
+            res = self._wait(fut)
+        except Cancelled:
+            self.robot.stop()
+            moving = math.dist(x, self.robot.position()) / dec.speed if dec.speed > 0 else 0.0
+            settled = self._settle(fut)
+            if settled is None:
+                self._interrupted(dec.case, iteration, t0, x, moving)
+            else:
+                self._account(settled[0], settled[1], moving)
+                self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, *settled))
+            self._stopped_move(x, t0, dec.speed, planning=True, cancelled=True)
+            raise
+        finally:
+            self.robot.stop()
+        nodes, dur = res
+        end = self.robot.position()
+        moving = math.dist(x, end) / dec.speed if dec.speed > 0 else 0.0
+        self._account(nodes, dur, moving)
+        self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, nodes, dur))
+        if end != x:
+            tr.events.append(move_event(t0, x, end, dec.speed, moving, planning=True))
+
+    def fallback(self, reason: str, state: Any) -> None:
+        """The planner failed: go to the gate point, observe, take the route."""
+        tr = self.trial
+        tr.fallback = reason
+        log.warning("planner failed (%s): falling back to the tentative plan", reason)
+        self.robot.stop()
+        g = self.d.fallback_target()
+        self.emit(
+            "commit", action="observe", subgoal=point_list(g), case=Case.FALLBACK, reason=reason
+        )
+        self._drive(g, self.d.speed)
+        tr.observations.append(point_list(g))
+        t_obs = self.robot.clock()
+        m = self.robot.observe()
+        obs = self.d.interpret(g, state, m)
+        self.emit(
+            "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
+            outcome=obs.outcome, bin=obs.key,
+        )  # fmt: skip
+        self.finish(obs.route or self.d.fallback_route())
+
+    def finish(self, route: str) -> None:
+        tr = self.trial
+        tr.route = route
+        tr.t_decide = self.robot.clock()
+        self.emit("decide", route=route)
+        for end, length in self.d.route_legs(self.robot.position(), route):
+            self._drive(end, self.d.speed, length=length, route=route)
+        tr.t_arrive = self.robot.clock()
+        self.emit("arrive", route=route)
+
+
+def run_live(
+    domain: Domain[Any, Any, Any],
+    mode: str = "both",
+    seed: int = 1,
+    time_scale: float = 20.0,
+    truth: Any = None,
+    cancel: threading.Event | None = None,
+    planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
+    node_time: float | None = None,
+) -> Trial:
+    """A live trial of ``domain`` with a :class:`SimulatedRobot` (its draws)."""
+    robot = SimulatedRobot(domain, np.random.default_rng(seed), time_scale, truth)
+    ex = LiveExecutor(domain, robot, mode, time_scale, cancel, planner_factory, node_time)
+    trial = ex.run()
+    trial.seed = seed
+    return trial

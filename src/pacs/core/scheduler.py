@@ -1,0 +1,567 @@
+"""Parallel scheduling of planning and action (model §6–7).
+
+*Acting while planning* (AWP): at the end of each planning iteration the
+scheduler decides between Case 1 (refine while moving at full speed inside the
+consistent action space), Case 2a (refine while moving slower, or standing
+still, because the consistent segment is short but refining is still worth the
+loss) and Case 2b (stop refining and execute the best plan).
+
+*Planning while acting* (PWA): while the robot moves to and observes at the
+chosen point, plan ahead for the predicted undecided outcomes, choosing which
+planning options to run by an exact 0-1 knapsack.
+
+The scheduler sees planners and domains only through the small protocols
+below, so another domain can plug in without touching this module.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Hashable, Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any, Protocol, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.core.consistency import consistent_distance
+from pacs.core.geometry import Point
+
+log = logging.getLogger(__name__)
+
+#: Slack when comparing planning work with the time left (s, model §7).
+FIT_TOL = 1e-12
+#: Knapsack values closer than this are ties (model §7).
+VALUE_TOL = 1e-12
+#: Above this many options the knapsack is solved by dynamic programming.
+BRUTE_FORCE_MAX = 20
+
+
+class Case(StrEnum):
+    """The AWP decision's vocabulary (model §6); the values are the trace's strings."""
+
+    PLAN = "1"  #: Case 1: keep planning, moving consistently at full speed
+    SLOW = "2a"  #: Case 2a: keep planning, slowed to stay within ``D_a*``
+    STOP = "stop"  #: Case 2a without consistent motion: plan standing still
+    EXECUTE = "2b"  #: Case 2b: execute ``fp*`` now
+    DONE = "done"  #: no open nodes: execute ``fp*``
+    FALLBACK = "fallback"  #: live runs: the planner failed, the tentative plan runs
+
+
+#: The cases a trial counts (``Trial.cases``), in report order.
+CASES: tuple[Case, ...] = (Case.PLAN, Case.SLOW, Case.EXECUTE, Case.STOP)
+
+
+class ActionKind(StrEnum):
+    """What executing ``fp*`` means (:class:`Action`)."""
+
+    OBSERVE = "observe"  #: move to the target and observe
+    COMMIT = "commit"  #: the route is decided now (e.g. *detour now*)
+
+
+#: An outcome's identity (:attr:`Prediction.key`): hashable, and ordered among its
+#: domain's keys (ties are broken by key), e.g. a bin index or a tuple of them.
+Key = Hashable
+
+
+class AnytimePlanner(Protocol):
+    """What the scheduler needs from an anytime planner (one planning problem)."""
+
+    def initial_nodes(self) -> int:
+        """Nodes the initial FSS computation will search."""
+        ...
+
+    def generate(self) -> int:
+        """Initial FSS computation; returns nodes searched."""
+        ...
+
+    def iterate(self) -> int:
+        """One refinement iteration; returns nodes searched."""
+        ...
+
+    def prune(self, x: Point) -> int:
+        """Drop candidates that cannot beat the best one; robot at ``x``."""
+        ...
+
+    def has_open(self) -> bool:
+        """Whether refinement can still change any active candidate."""
+        ...
+
+    def next_nodes(self) -> int:
+        """Nodes the next iteration will search (exact)."""
+        ...
+
+    def fss(self) -> NDArray[np.float64]:
+        """First subgoals of the active candidates, ``(n, 2)``."""
+        ...
+
+    def best_target(self, x: Point) -> Point:
+        """First subgoal ``y*`` of the best plan ``fp*``."""
+        ...
+
+    def best_cost(self, x: Point) -> float:
+        """``C_fp*`` with the robot at ``x`` (s)."""
+        ...
+
+    def min_new_cost(self, x: Point) -> float:
+        """``min_p C_p^new`` with the robot at ``x`` (s)."""
+        ...
+
+
+class PlanningClock(Protocol):
+    """How long planning takes: modelled (``τ·nodes``) or measured."""
+
+    def predict(self, nodes: int) -> float:
+        """Predicted duration (s) of work of ``nodes`` nodes: ``C_all^exp``."""
+        ...
+
+    def run(self, work: Callable[[], int]) -> tuple[int, float]:
+        """Run planning ``work``; return (nodes searched, duration in s)."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """The AWP decision at the end of an iteration (model §6).
+
+    Attributes:
+        case: ``"1"``, ``"2a"``, ``"stop"`` (2a without consistent motion),
+            ``"2b"`` (execute ``fp*``) or ``"done"`` (no open nodes: execute ``fp*``).
+        target: ``y*``, the first subgoal of ``fp*`` (cm).
+        d_a: ``D_a*`` (cm).
+        d_all: ``D_all = v·C_all^exp`` (cm).
+        t_exp: ``C_all^exp`` (s).
+        speed: speed during the next iteration (cm/s).
+        best_cost: ``C_fp*`` (s).
+        min_new_cost: ``C_p*^new`` (s).
+        fss: the FSS the decision is consistent with.
+    """
+
+    case: Case
+    target: Point
+    d_a: float
+    d_all: float
+    t_exp: float
+    speed: float
+    best_cost: float
+    min_new_cost: float
+    fss: NDArray[np.float64]
+
+    @property
+    def refines(self) -> bool:
+        """Whether the planner runs another iteration."""
+        return self.case in (Case.PLAN, Case.SLOW, Case.STOP)
+
+
+def decide(
+    planner: AnytimePlanner,
+    x: Point,
+    clock: PlanningClock,
+    *,
+    awp: bool,
+    speed: float,
+    r_min: float,
+) -> Decision:
+    """Case 1 / 2a / 2b of model §6 (sequential mode: ``awp=False``, so ``D_a* = 0``).
+
+    Args:
+        planner: a pruned planner.
+        x: robot position (cm).
+        clock: the planning clock, asked for ``C_all^exp``, the predicted duration (s)
+            of the next iteration (``planner.next_nodes()`` nodes; 0 if none is open).
+        awp: whether motion consistent with the FSS is allowed.
+        speed: maximum speed ``v`` (cm/s).
+        r_min: minimum turning radius of the consistency criterion (cm).
+    """
+    t_exp = clock.predict(planner.next_nodes()) if planner.has_open() else 0.0
+    dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=t_exp)
+    log.debug(
+        "AWP decision at (%g, %g): case %s, target (%g, %g), D_a* %.6g cm, D_all %.6g cm, "
+        "C_all^exp %.6g s, speed %.6g cm/s, C_fp* %.6g s, C_p*^new %.6g s, %d subgoals in FSS",
+        x[0], x[1], dec.case, dec.target[0], dec.target[1], dec.d_a, dec.d_all, dec.t_exp,
+        dec.speed, dec.best_cost, dec.min_new_cost, len(dec.fss),
+    )  # fmt: skip
+    return dec
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _decide(
+    planner: AnytimePlanner, x: Point, *, awp: bool, speed: float, r_min: float, t_exp: float
+) -> Decision:
+    fss = planner.fss()
+    target = planner.best_target(x)
+    c_fp = planner.best_cost(x)
+    c_new = planner.min_new_cost(x)
+    if not planner.has_open():
+        return Decision(Case.DONE, target, 0.0, 0.0, 0.0, 0.0, c_fp, c_new, fss)
+    d_a = consistent_distance(x, target, fss, r_min) if awp else 0.0
+    if not _finite(d_a, *x, *target):
+        log.warning("non-finite consistency input or result: the robot does not move")
+        d_a = 0.0  # safety: a value that is not finite never moves the robot
+    d_all = speed * t_exp
+    if d_all <= d_a:
+        if not _finite(speed, t_exp):
+            return Decision(Case.STOP, target, 0.0, d_all, t_exp, 0.0, c_fp, c_new, fss)
+        return Decision(Case.PLAN, target, d_a, d_all, t_exp, speed, c_fp, c_new, fss)
+    loss = (d_all - d_a) / speed
+    if c_new + loss <= c_fp:
+        case = Case.SLOW if d_a > 0.0 else Case.STOP
+        slow = d_a / t_exp if d_a > 0.0 else 0.0
+        if not (_finite(slow) and 0.0 <= slow <= speed * (1.0 + 1e-9)):
+            case, d_a, slow = Case.STOP, 0.0, 0.0
+        return Decision(case, target, d_a, d_all, t_exp, slow, c_fp, c_new, fss)
+    return Decision(Case.EXECUTE, target, d_a, d_all, t_exp, 0.0, c_fp, c_new, fss)
+
+
+@dataclass(frozen=True, slots=True)
+class Action:
+    """What executing ``fp*`` means in a domain.
+
+    Attributes:
+        kind: :attr:`ActionKind.OBSERVE` (move to ``target`` and observe) or
+            :attr:`ActionKind.COMMIT` (the route is decided now, e.g. *detour now*).
+        target: the first subgoal ``y*`` (cm).
+        route: the route committed to, for ``"commit"``.
+    """
+
+    kind: ActionKind
+    target: Point
+    route: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """The result of a real observation.
+
+    Attributes:
+        measurement: the value measured.
+        outcome: the domain's name of the outcome (e.g. ``"pass"``); an outcome
+            that leaves the route open has a ``key`` and a ``state``.
+        key: for undecided outcomes, the predicted outcome it falls in (or, if
+            it falls in none, the one the domain continues from).
+        state: the planning state after it (undecided only).
+        route: the route decided (decided outcomes only).
+    """
+
+    measurement: float
+    outcome: str
+    key: Key | None = None
+    state: Hashable | None = None
+    route: str | None = None
+
+
+S = TypeVar("S", bound=Hashable)
+T = TypeVar("T")
+P = TypeVar("P", bound=AnytimePlanner)
+
+
+class Domain(Protocol[S, T, P]):
+    """What the event loop needs from a world (the gate world is one).
+
+    Generic in the planning state ``S`` (e.g. a belief), the hidden truth ``T``
+    (e.g. a gate width) and the domain's planner ``P``. The domain owns every
+    random draw: the truth first, then whatever each observation needs.
+    """
+
+    @property
+    def speed(self) -> float:
+        """Maximum speed ``v`` (cm/s)."""
+        ...
+
+    @property
+    def min_turning_radius(self) -> float:
+        """``r_min`` of the consistency criterion (cm)."""
+        ...
+
+    @property
+    def observation_time(self) -> float:
+        """Duration of one observation (s)."""
+        ...
+
+    @property
+    def node_time(self) -> float:
+        """Default modelled planning time per node ``τ`` (s), if the runner is given none."""
+        ...
+
+    def start(self) -> Point:
+        """The robot's start position."""
+        ...
+
+    def initial_state(self) -> S:
+        """The planning state at the start (the prior belief)."""
+        ...
+
+    def draw_truth(self, rng: np.random.Generator, fixed: T | None) -> T:
+        """Draw the hidden truth (first use of ``rng``); ``fixed`` replaces the draw."""
+        ...
+
+    def truth_fields(self, truth: T | None) -> dict[str, Any]:
+        """The truth as JSON fields of a trial's summary (``None``: not drawn yet)."""
+        ...
+
+    def planner(self, position: Point, state: S) -> P:
+        """A fresh planner for the problem (position, state)."""
+        ...
+
+    def action(self, planner: P, x: Point) -> Action:
+        """What executing the planner's best plan means, robot at ``x``."""
+        ...
+
+    def predictions(self, planner: P, x: Point) -> list[Prediction]:
+        """Predicted undecided outcomes of the best plan's observation."""
+        ...
+
+    def measure(self, at: Point, truth: T, rng: np.random.Generator) -> float:
+        """A simulated measurement at ``at`` (draws from ``rng`` as the domain defines)."""
+        ...
+
+    def observe(self, at: Point, state: S, truth: T, rng: np.random.Generator) -> Observation:
+        """A simulated observation: :meth:`measure`, then :meth:`interpret`."""
+        ...
+
+    def interpret(self, at: Point, state: S, measurement: float) -> Observation:
+        """What a real measurement taken at ``at`` means for the planning state."""
+        ...
+
+    def fallback_target(self) -> Point:
+        """Where the always-feasible plan observes (used if the planner fails)."""
+        ...
+
+    def fallback_route(self) -> str:
+        """The route the always-feasible plan takes if its observation decides nothing."""
+        ...
+
+    def route_legs(self, at: Point, route: str) -> list[tuple[Point, float]]:
+        """The legs (end point, length in cm) of a decided route to the destination."""
+        ...
+
+
+# -- the 0-1 knapsack ------------------------------------------------------------
+
+
+def knapsack(
+    values: Sequence[float],
+    times: Sequence[float],
+    nodes: Sequence[int],
+    keys: Sequence[Key],
+    capacity: float,
+) -> list[int]:
+    """Exact 0-1 knapsack over planning options (model §7).
+
+    Maximise ``Σ values_i w_i`` subject to ``Σ times_i w_i ≤ capacity`` (with
+    slack ``FIT_TOL``). Values within ``VALUE_TOL`` tie; ties go to fewer total
+    nodes, then to the smaller sorted list of ``keys``. Up to
+    :data:`BRUTE_FORCE_MAX` options every subset is enumerated (vectorised);
+    beyond, a dynamic programme over integer node counts is used, exact in value
+    when times are proportional to nodes.
+
+    Returns:
+        Indices of the chosen options, ascending.
+    """
+    n = len(values)
+    if n == 0:
+        return []
+    v = np.asarray(values, dtype=float)
+    t = np.asarray(times, dtype=float)
+    w = np.asarray(nodes, dtype=np.int64)
+    if n > BRUTE_FORCE_MAX:
+        return _knapsack_dp(v, t, w, capacity)
+    masks = np.arange(1 << n, dtype=np.int64)
+    bits = ((masks[:, None] >> np.arange(n)) & 1).astype(bool)
+    tot_t = bits @ t
+    ok = tot_t <= capacity + FIT_TOL
+    val = np.where(ok, bits @ v, -np.inf)
+    best = float(val.max())
+    tied = np.flatnonzero(val >= best - VALUE_TOL)
+    tot_n = bits[tied] @ w
+    tied = tied[tot_n == tot_n.min()]
+
+    def sorted_keys(mask: int) -> list[Any]:
+        chosen: list[Any] = [keys[i] for i in range(n) if mask >> i & 1]
+        return sorted(chosen)
+
+    chosen = min(tied.tolist(), key=sorted_keys)
+    return [i for i in range(n) if chosen >> i & 1]
+
+
+def _knapsack_dp(
+    v: NDArray[np.float64], t: NDArray[np.float64], w: NDArray[np.int64], capacity: float
+) -> list[int]:
+    """Dynamic programme over node counts (large instances); ties by fewer nodes."""
+    per_node = t.sum() / max(int(w.sum()), 1)
+    cap = math.floor((capacity + FIT_TOL) / per_node) if per_node > 0 else int(w.sum())
+    cap = min(cap, int(w.sum()))
+    best = np.full(cap + 1, -np.inf)
+    best[0] = 0.0
+    # One bit per (option, capacity): the choices, packed 8 to a byte.
+    take = np.zeros((len(v), (cap + 8) // 8), dtype=np.uint8)
+    for i in range(len(v)):
+        wi = int(w[i])
+        cand = np.full(cap + 1, -np.inf)
+        if wi <= cap:
+            cand[wi:] = best[: cap + 1 - wi] + v[i]
+        better = cand > best + VALUE_TOL
+        take[i] = np.packbits(better, bitorder="little")
+        best = np.where(better, cand, best)
+    top = float(best.max())
+    c = int(np.flatnonzero(best >= top - VALUE_TOL)[0])
+    chosen = []
+    for i in range(len(v) - 1, -1, -1):
+        if take[i, c >> 3] >> (c & 7) & 1:
+            chosen.append(i)
+            c -= int(w[i])
+    return sorted(chosen)
+
+
+# -- planning while acting ---------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Prediction:
+    """A predicted undecided outcome of the observation being executed.
+
+    Attributes:
+        key: the outcome's identity (e.g. the bin index ``j``).
+        probability: ``P_j``.
+        state: the planning state after it (e.g. the belief ``I_j``).
+    """
+
+    key: Key
+    probability: float
+    state: Hashable
+
+
+@dataclass(frozen=True, slots=True)
+class PwaStep:
+    """One piece of work done while acting (for the trace)."""
+
+    offset: float  # start, seconds after the action began
+    key: Key
+    level: int  # 0: initial FSS computation, k: k-th iteration
+    nodes: int
+    duration: float
+
+
+@dataclass
+class PwaResult:
+    """What planning while acting prepared."""
+
+    planners: dict[Key, AnytimePlanner] = field(default_factory=dict)
+    steps: list[PwaStep] = field(default_factory=list)
+    nodes: int = 0
+    time_used: float = 0.0
+    options_run: int = 0
+    states_predicted: int = 0
+
+
+def plan_while_acting(
+    predictions: Sequence[Prediction],
+    make_planner: Callable[[Any], AnytimePlanner],
+    position: Point,
+    budget: float,
+    clock: PlanningClock,
+) -> PwaResult:
+    """Plan ahead for predicted outcomes within ``budget`` seconds (model §7).
+
+    1. Generate the initial candidates of each predicted state in decreasing
+       probability (rounded to 12 decimals; ties by key), stopping at the first
+       that does not fit; prune each with the robot at ``position``.
+    2. Repeat: the planning options are one iteration of each generated planner
+       that still has open nodes, option ``j`` taking ``t_j = C_all^exp`` and
+       worth ``P_j·t_j``; drop those that do not fit; run all if they fit
+       together, else the exact knapsack's choice; subtract the time used.
+
+    Args:
+        predictions: the predicted undecided outcomes.
+        make_planner: builds the planner of a predicted state.
+        position: where the robot will be when the outcome is known (``y*``).
+        budget: ``T_pwa`` (s).
+        clock: the planning clock.
+    """
+    res = PwaResult(states_predicted=len(predictions))
+    remaining = budget
+    prob = {p.key: p.probability for p in predictions}
+    order = sorted(predictions, key=lambda p: (-round(p.probability, 12), p.key))
+    for pred in order:
+        planner = make_planner(pred.state)
+        if clock.predict(planner.initial_nodes()) > remaining + FIT_TOL:
+            break
+        nodes, dur = clock.run(planner.generate)
+        planner.prune(position)
+        res.steps.append(PwaStep(budget - remaining, pred.key, 0, nodes, dur))
+        res.planners[pred.key] = planner
+        res.nodes += nodes
+        remaining -= dur
+    levels = dict.fromkeys(res.planners, 0)
+    while True:
+        opts = []
+        for key, planner in res.planners.items():
+            if not planner.has_open():
+                continue
+            n = planner.next_nodes()
+            t = clock.predict(n)
+            if t <= remaining + FIT_TOL:
+                opts.append((key, n, t))
+        if not opts:
+            break
+        if sum(o[2] for o in opts) <= remaining + FIT_TOL:
+            chosen = opts
+            log.debug("PWA: all %d planning options fit in %.6g s", len(opts), remaining)
+        else:
+            pick = knapsack(
+                [prob[k] * t for k, _, t in opts],
+                [t for _, _, t in opts],
+                [n for _, n, _ in opts],
+                [k for k, _, _ in opts],
+                remaining,
+            )
+            chosen = [opts[i] for i in pick]
+            log.debug(
+                "PWA knapsack: %.6g s left; options (bin, nodes, s) %s; chose bins %s",
+                remaining,
+                [(k, n, round(t, 9)) for k, n, t in opts],
+                [opts[i][0] for i in pick],
+            )
+        chosen.sort(key=lambda o: (-round(prob[o[0]], 12), o[0]))
+        for key, _, _ in chosen:
+            planner = res.planners[key]
+            nodes, dur = clock.run(planner.iterate)
+            planner.prune(position)
+            levels[key] += 1
+            res.steps.append(PwaStep(budget - remaining, key, levels[key], nodes, dur))
+            res.nodes += nodes
+            res.options_run += 1
+            remaining -= dur
+        if remaining < -FIT_TOL:  # a measured run overran its prediction
+            break
+    res.time_used = budget - remaining
+    log.debug(
+        "PWA: %d of %d predicted states planned, %d options run, %d nodes, %.6g of %.6g s used",
+        len(res.planners), res.states_predicted, res.options_run, res.nodes, res.time_used, budget,
+    )  # fmt: skip
+    return res
+
+
+__all__ = [
+    "CASES",
+    "Action",
+    "ActionKind",
+    "AnytimePlanner",
+    "Case",
+    "Decision",
+    "Domain",
+    "Key",
+    "Observation",
+    "PlanningClock",
+    "Prediction",
+    "PwaResult",
+    "PwaStep",
+    "decide",
+    "knapsack",
+    "plan_while_acting",
+]

@@ -1,0 +1,373 @@
+"""Discrete-event simulation of a trial: modes, episodes, replay cache, ``run_trial`` (§8–9).
+
+The event loop is domain-agnostic: it drives an
+:class:`~pacs.core.scheduler.AnytimePlanner` of a :class:`~pacs.core.scheduler.Domain`
+with the AWP decision of :func:`~pacs.core.scheduler.decide` and the PWA schedule of
+:func:`~pacs.core.scheduler.plan_while_acting`. Time is modelled (``τ·nodes``) by
+default, so a seed fixes the whole trial: the same seed gives the same trace,
+byte for byte.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pacs.core.clocks import CLOCKS
+from pacs.core.consistency import along
+from pacs.core.episode import plan_episode, run_episodes
+from pacs.core.geometry import Point
+from pacs.core.scheduler import (
+    CASES,
+    Action,
+    AnytimePlanner,
+    Case,
+    Decision,
+    Domain,
+    Key,
+    Observation,
+    PlanningClock,
+    PwaResult,
+    plan_while_acting,
+)
+from pacs.core.trace import (
+    Trial,
+    initial_plan_fields,
+    iteration_plan_fields,
+    move_event,
+    point_list,
+    pwa_plan_events,
+    trace_event,
+)
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class Mode:
+    """Which parallelism is on."""
+
+    awp: bool  # acting while planning
+    pwa: bool  # planning while acting
+
+
+#: Modes of model §8, feeding the CLI.
+MODES: dict[str, Mode] = {
+    "sequential": Mode(awp=False, pwa=False),
+    "awp": Mode(awp=True, pwa=False),
+    "pwa": Mode(awp=False, pwa=True),
+    "both": Mode(awp=True, pwa=True),
+}
+
+
+@dataclass
+class _Tally:
+    """Metric increments of one episode."""
+
+    nodes: int = 0
+    planning_time: float = 0.0
+    hidden: float = 0.0
+    stopped: float = 0.0
+    cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CASES, 0))
+    states_predicted: int = 0
+    options_run: int = 0
+
+
+@dataclass
+class Episode:
+    """Planning from one (position, state) until the best plan is executed.
+
+    Deterministic under the modelled clock, so trials that reach the same
+    planning problem by the same observations can replay it (see
+    :class:`TrialCache`). Event times are relative to the episode's start.
+
+    Attributes:
+        events: the episode's trace events.
+        duration: time from the start to the commit (s).
+        end: robot position at the commit.
+        action: what executing ``fp*`` means.
+        tally: metric increments.
+        prepared: planners prepared by planning while acting, by outcome key.
+        overrun: measured planning while acting that outlasted the action (s).
+    """
+
+    events: list[dict[str, Any]]
+    duration: float
+    end: Point
+    action: Action
+    tally: _Tally
+    prepared: dict[Key, AnytimePlanner]
+    overrun: float
+
+
+class TrialCache:
+    """Episodes of trials of one domain and mode, keyed by the observed outcomes.
+
+    Under the modelled clock an episode depends only on the outcomes observed
+    before it (which fix the position, the planning state and the planner), so
+    replaying it changes nothing in the results; a test checks traces with and
+    without the cache byte for byte. Each cached planner is refined at most
+    once: the episode that resumes it is cached as soon as it is computed.
+    """
+
+    def __init__(self) -> None:
+        self.episodes: dict[tuple[Any, ...], Episode] = {}
+        self.hits = 0
+        self.misses = 0
+
+
+class _VirtualTimeline:
+    """The simulation's timeline: modelled time, analytic motion, replayable episodes.
+
+    The only stateful part of the simulation; the loop itself is
+    :func:`pacs.core.episode.run_episodes`.
+    """
+
+    def __init__(
+        self,
+        domain: Domain[Any, Any, Any],
+        mode: Mode,
+        clock: PlanningClock,
+        trial: Trial,
+        rng: np.random.Generator,
+        truth: Any,
+        cache: TrialCache | None,
+    ) -> None:
+        self.domain = domain
+        self.mode = mode
+        self.clock = clock
+        self.trial = trial
+        self.rng = rng
+        self.truth = truth
+        self.cache = cache
+        self.t = 0.0
+        self.x = domain.start()
+        self.path: tuple[Any, ...] = ()
+        self.rec = _EpisodeRecorder(self.x)  # the episode being computed
+        self.current: Episode | None = None  # the episode being executed
+
+    @property
+    def awp(self) -> bool:
+        return self.mode.awp
+
+    @property
+    def pwa(self) -> bool:
+        return self.mode.pwa
+
+    def _emit_trial(self, event: str, **fields: Any) -> None:
+        self.trial.events.append(trace_event(self.t, event, self.x, **fields))
+
+    def _move(self, to: Point, speed: float, duration: float, **extra: Any) -> None:
+        self.trial.events.append(move_event(self.t, self.x, to, speed, duration, **extra))
+
+    # -- one episode (relative time, recorded in self.rec) -------------------------
+    def position(self) -> Point:
+        return self.rec.x
+
+    def checkpoint(self) -> None:
+        pass
+
+    def new_planner(self, x: Point, state: Any) -> AnytimePlanner:
+        return self.domain.planner(x, state)
+
+    def emit(self, event: str, **fields: Any) -> None:
+        self.rec.emit(event, **fields)
+
+    def count(self, case: Case) -> None:
+        self.rec.tally.cases[case] += 1
+
+    def generate(self, planner: AnytimePlanner) -> None:
+        ep = self.rec
+        nodes, dur = ep.plan_step(self.clock, planner.generate)
+        planner.prune(ep.x)
+        ep.emit("plan", **initial_plan_fields(planner, ep.x, nodes, dur))
+        ep.tally.stopped += dur
+        ep.t += dur
+
+    def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
+        ep = self.rec
+        start = ep.x
+        nodes, dur = ep.plan_step(self.clock, planner.iterate)
+        ep.emit("plan", **iteration_plan_fields(dec, iteration, nodes, dur))
+        # Never beyond the consistent segment, even if planning overruns.
+        moved = min(dec.speed * dur, dec.d_a) if dec.speed > 0.0 else 0.0
+        moving = moved / dec.speed if moved > 0.0 else 0.0
+        if moved > 0.0:
+            end = along(start, dec.target, moved)
+            ep.events.append(move_event(ep.t, ep.x, end, dec.speed, moving, planning=True))
+            ep.x = end
+        ep.tally.hidden += moving
+        ep.tally.stopped += dur - moving
+        ep.t += dur
+
+    def start_pwa(
+        self,
+        predictions: list[Any],
+        make: Callable[[Any], AnytimePlanner],
+        y: Point,
+        budget: float,
+    ) -> PwaResult:
+        """Planning while acting, run now in modelled time (it overlaps the action)."""
+        ep = self.rec
+        res = plan_while_acting(predictions, make, y, budget, self.clock)
+        ep.events.extend(pwa_plan_events(res, ep.t, ep.x))
+        tl = ep.tally
+        tl.nodes += res.nodes
+        tl.planning_time += res.time_used
+        tl.hidden += min(res.time_used, budget)
+        tl.stopped += max(0.0, res.time_used - budget)
+        tl.states_predicted += res.states_predicted
+        tl.options_run += res.options_run
+        return res
+
+    def episode(self, planner: AnytimePlanner | None, state: Any) -> tuple[Action, Any]:
+        """Replay the episode of this observation path, or compute (and cache) it."""
+        cache = self.cache
+        ep = cache.episodes.get(self.path) if cache is not None else None
+        if ep is None:
+            self.rec = _EpisodeRecorder(self.x)
+            action, res = plan_episode(self, planner, state)
+            rec = self.rec
+            overrun = 0.0
+            prepared: dict[Any, AnytimePlanner] = {}
+            if res is not None:
+                y = action.target
+                budget = math.dist(rec.x, y) / self.domain.speed + self.domain.observation_time
+                overrun = max(0.0, res.time_used - budget)
+                prepared = res.planners
+            ep = Episode(rec.events, rec.t, rec.x, action, rec.tally, prepared, overrun)
+            if cache is not None:
+                cache.episodes[self.path] = ep
+                cache.misses += 1
+        elif cache is not None:
+            cache.hits += 1
+        self._apply(ep)
+        self.current = ep
+        return ep.action, ep
+
+    def _apply(self, ep: Episode) -> None:
+        """Append an episode (computed or replayed) at the current time."""
+        tr = self.trial
+        for ev in ep.events:
+            shifted = dict(ev)
+            shifted["t"] = self.t + ev["t"]
+            tr.events.append(shifted)
+        tl = ep.tally
+        tr.nodes += tl.nodes
+        tr.planning_time += tl.planning_time
+        tr.hidden_planning_time += tl.hidden
+        tr.stopped_planning_time += tl.stopped
+        for k, n in tl.cases.items():
+            tr.cases[k] += n
+        tr.pwa["states_predicted"] += tl.states_predicted
+        tr.pwa["options_run"] += tl.options_run
+        self.t += ep.duration
+        self.x = ep.end
+
+    # -- acting (absolute time) ------------------------------------------------------
+    def act(self, y: Point, state: Any, pwa: Any) -> tuple[Observation, dict[Key, AnytimePlanner]]:
+        d = self.domain
+        ep: Episode = pwa
+        leg = math.dist(self.x, y) / d.speed
+        if leg > 0.0:
+            self._move(y, d.speed, leg)
+            self.t += leg
+            self.x = y
+        self.trial.observations.append(point_list(y))
+        obs = d.observe(y, state, self.truth, self.rng)
+        self._emit_trial(
+            "observe",
+            duration=d.observation_time,
+            measurement=obs.measurement,
+            outcome=obs.outcome,
+            bin=obs.key,
+        )
+        self.t += d.observation_time + ep.overrun
+        return obs, ep.prepared
+
+    def resumed(self, key: Key) -> None:
+        self.trial.pwa["resumed"] += 1
+
+    def observed(self, key: Key | None) -> None:
+        self.path = (*self.path, key)
+
+    def fallback(self, reason: str, state: Any) -> None:
+        raise RuntimeError(f"the planner failed in a simulation: {reason}")
+
+    def finish(self, route: str) -> None:
+        """The route is decided: record it and drive to the destination."""
+        tr = self.trial
+        tr.route = route
+        tr.t_decide = self.t
+        self._emit_trial("decide", route=route)
+        for end, length in self.domain.route_legs(self.x, route):
+            dur = length / self.domain.speed
+            self._move(end, self.domain.speed, dur, route=route)
+            self.t += dur
+            self.x = end
+        tr.t_arrive = self.t
+        self._emit_trial("arrive", route=route)
+
+
+class _EpisodeRecorder:
+    """Time, position, events and tally of an episode being computed."""
+
+    def __init__(self, x: Point) -> None:
+        self.t = 0.0
+        self.x = x
+        self.events: list[dict[str, Any]] = []
+        self.tally = _Tally()
+
+    def emit(self, event: str, **fields: Any) -> None:
+        self.events.append(trace_event(self.t, event, self.x, **fields))
+
+    def plan_step(self, clock: PlanningClock, work: Callable[[], int]) -> tuple[int, float]:
+        nodes, dur = clock.run(work)
+        self.tally.nodes += nodes
+        self.tally.planning_time += dur
+        return nodes, dur
+
+
+def run_trial(
+    domain: Domain[Any, Any, Any],
+    mode: str = "both",
+    seed: int = 1,
+    truth: Any = None,
+    clock: str = "modelled",
+    cache: TrialCache | None = None,
+    node_time: float | None = None,
+) -> Trial:
+    """Simulate one trial of ``domain`` in ``mode`` with ``rng = default_rng(seed)``.
+
+    Args:
+        domain: the world (e.g. :class:`pacs.gate.GateDomain`).
+        mode: a key of :data:`MODES`.
+        seed: trial seed; the same seed gives the same draws in every mode.
+        truth: fix the hidden truth, e.g. the gate width (the draw is made and replaced).
+        clock: a key of :data:`CLOCKS`.
+        cache: episodes to replay (modelled clock only); one per domain, mode and
+            planning configuration.
+        node_time: the planning configuration: modelled time per node ``τ`` (s) of the
+            computer that plans; default the domain's (a scenario's ``[planner] node_time``).
+    """
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
+    if clock not in CLOCKS:
+        raise ValueError(f"unknown clock {clock!r} (choose from {', '.join(CLOCKS)})")
+    rng = np.random.default_rng(seed)
+    trial = Trial(mode=mode, seed=seed, truth=domain.truth_fields(None))
+    tau = domain.node_time if node_time is None else node_time
+    if cache is not None and clock != "modelled":
+        raise ValueError("episodes can be replayed only under the modelled clock")
+    drawn = domain.draw_truth(rng, truth)
+    trial.truth = domain.truth_fields(drawn)
+    timeline = _VirtualTimeline(domain, MODES[mode], CLOCKS[clock](tau), trial, rng, drawn, cache)
+    run_episodes(timeline)
+    # Planning-while-acting steps overlap the move they hide behind: order by time.
+    trial.events.sort(key=lambda ev: ev["t"])
+    return trial

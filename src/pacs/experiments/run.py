@@ -1,0 +1,565 @@
+"""Experiments at scale: the paper's Table 1 and sweeps, resumable and parallel (model §9–10).
+
+An experiment is a grid of planning speeds ``τ`` (``planner.node_time``) and
+initial probabilities ``p0``; each cell runs trials with seeds ``s … s+n−1``
+in the four modes on common random numbers. Work is split into tasks (a cell
+and a block of seeds) that run in this process, in local worker processes
+(:mod:`pacs.experiments.workers`) or on a Dask distributed cluster; each worker keeps one
+domain and one episode cache per cell. The results directory and its
+guarantees are :mod:`pacs.experiments.store`'s.
+
+By default (``jobs=None``) a run starts in this process and moves what remains
+to a pool only when the measured work left would pay for starting the pool, so
+the default is never slower than one worker.
+
+Loss-free resumption: the four lines of a trial are appended with one
+``write`` call on a file opened with ``O_APPEND``, so a killed or interrupted
+run leaves whole trials only; on restart anything else is dropped (and
+reported) and only the missing trials run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import logging
+import math
+import os
+import re
+import sys
+import time
+from collections.abc import Callable, Generator, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pacs.core.scheduler import Domain
+from pacs.core.sim import MODES, TrialCache, run_trial
+from pacs.core.trace import reduction
+from pacs.domains import make_domain, parse_scenario, vary
+from pacs.experiments.store import (
+    CONFIG_FILE,
+    TRIALS_FILE,
+    ExperimentConfig,
+    ExperimentError,
+    Store,
+    TrialKey,
+    atomic_write,
+    load_trials,
+    make_config,
+    record_key,
+)
+from pacs.experiments.workers import WorkerDied, WorkerPool
+
+__all__ = [
+    "CONFIG_FILE",
+    "TRIALS_FILE",
+    "ExperimentConfig",
+    "ExperimentError",
+    "load_trials",
+    "make_config",
+    "run_experiment",
+    "summarise",
+]
+
+log = logging.getLogger(__name__)
+
+#: The paper's Table 1 (100 trials each): p0 → (AWP %, PWA %, PWA maximum %).
+PAPER_TABLE1: dict[float, tuple[float, float, float]] = {
+    0.1: (13.46, 0.01, 1.07),
+    0.3: (14.81, 0.16, 3.00),
+    0.5: (16.01, 0.16, 3.29),
+    0.7: (16.48, 0.20, 3.04),
+    0.9: (10.87, 0.15, 2.58),
+}
+#: Seeds per task (local workers stream each trial as it finishes; Dask returns a task).
+SEEDS_PER_TASK = 25
+#: CPU seconds a worker process takes to start (interpreter, imports, kernels): the
+#: automatic choice moves work to a pool only if that pays for it.
+POOL_STARTUP = 2.5
+#: Least share of a core this process must get for a pool to be worth it (below, the
+#: machine is saturated and more processes would only compete).
+MIN_CPU_SHARE = 0.8
+#: Wall seconds of in-process work measured before the automatic choice is made.
+MEASURE_WINDOW = 0.5
+#: Default wait (s) to reach a Dask scheduler and for it to have a worker.
+DASK_TIMEOUT = 10.0
+_ADDRESS = re.compile(r"(tcp|tls|ws|wss)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
+
+
+def usable_cores() -> int:
+    """CPUs this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+# -- work done in workers ------------------------------------------------------------
+
+_WORKER: dict[tuple[str, float, float], tuple[Domain[Any, Any, Any], dict[str, TrialCache]]] = {}
+
+
+def _cell(
+    scenario: str, tau: float, p0: float
+) -> tuple[Domain[Any, Any, Any], dict[str, TrialCache]]:
+    """The domain of a cell (its swept parameter set) and one episode cache per mode."""
+    key = (scenario, tau, p0)
+    if key not in _WORKER:
+        log.debug("pid %d: preparing cell node_time %g p0 %g", os.getpid(), tau, p0)
+        s = vary(parse_scenario(scenario), p0)
+        _WORKER[key] = (make_domain(s), {m: TrialCache() for m in MODES})
+    return _WORKER[key]
+
+
+def run_trials(
+    scenario: str, tau: float, p0: float, seeds: Sequence[int], clock: str
+) -> Iterator[tuple[TrialKey, bytes]]:
+    """Run the trials of one task, yielding per seed its four JSON lines as one block."""
+    domain, caches = _cell(scenario, tau, p0)
+    for seed in seeds:
+        lines = []
+        for mode in MODES:
+            cache = caches[mode] if clock == "modelled" else None
+            t = run_trial(domain, mode, seed, clock=clock, cache=cache, node_time=tau)
+            rec = {"node_time": tau, "p0": p0, **t.summary()}
+            lines.append(json.dumps(rec, sort_keys=True))
+        yield (tau, p0, seed), ("\n".join(lines) + "\n").encode()
+
+
+def run_task(
+    scenario: str, tau: float, p0: float, seeds: Sequence[int], clock: str
+) -> list[tuple[TrialKey, bytes]]:
+    """Run the trials of one task; return, per seed, its four JSON lines as one block."""
+    return list(run_trials(scenario, tau, p0, seeds, clock))
+
+
+# -- where tasks run ---------------------------------------------------------------
+
+Task = tuple[str, float, float, list[int], str]
+
+
+def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Task]:
+    tasks: list[Task] = []
+    for tau, p0 in config.cells():
+        todo = [s for s in config.seeds() if (tau, p0, s) not in done]
+        for i in range(0, len(todo), size):
+            tasks.append((config.scenario, tau, p0, todo[i : i + size], config.clock))
+    return tasks
+
+
+def _cell_of(task: tuple[Any, ...]) -> tuple[float, float]:
+    return (task[1], task[2])
+
+
+@dataclass(frozen=True, slots=True)
+class Measured:
+    """The in-process work measured before choosing a pool.
+
+    Attributes:
+        wall: wall seconds spent.
+        cpu: CPU seconds this process got meanwhile.
+        done: trials finished.
+        left: trials left.
+        cores: usable cores.
+        load: the machine's 1-minute load average (this run included).
+    """
+
+    wall: float
+    cpu: float
+    done: int
+    left: int
+    cores: int
+    load: float
+
+
+def _pays_for_a_pool(m: Measured) -> int:
+    """Workers worth starting for the trials left (0: keep running in this process).
+
+    A pool costs :data:`POOL_STARTUP` CPU seconds per worker and pays only with
+    idle cores: none if this process got less than :data:`MIN_CPU_SHARE` of a
+    core, or if the load average leaves no core idle; otherwise the workers the
+    idle cores allow, if the measured work left outlasts their start.
+    """
+    if m.done == 0 or m.wall <= 0:
+        return 0
+    share = m.cpu / m.wall
+    idle = m.cores - max(0.0, m.load - 1.0)  # cores not used by others
+    workers = min(m.cores, m.left, int(idle + 0.5))
+    if workers < 2 or share < MIN_CPU_SHARE:
+        return 0
+    remaining = m.wall / m.done * m.left
+    startup = POOL_STARTUP / min(share, 1.0)
+    return workers if remaining > startup * workers / (workers - 1) else 0
+
+
+def _load() -> float:
+    try:
+        return os.getloadavg()[0]
+    except OSError:  # not available on this system
+        return 0.0
+
+
+def _local(tasks: list[Task], jobs: int | None) -> Generator[tuple[TrialKey, bytes]]:
+    """Run ``tasks`` here or in a pool; ``jobs=None`` chooses by the measured work."""
+    tasks = list(tasks)
+    if jobs is None:
+        cores, t0, c0, done = usable_cores(), time.perf_counter(), time.process_time(), 0
+        left = sum(len(t[3]) for t in tasks)
+        while tasks:
+            task = tasks.pop(0)
+            for trial in run_trials(*task):
+                yield trial
+                done, left = done + 1, left - 1
+            wall = time.perf_counter() - t0
+            if wall < MEASURE_WINDOW or cores < 2:
+                continue
+            m = Measured(wall, time.process_time() - c0, done, left, cores, _load())
+            if jobs := _pays_for_a_pool(m):
+                log.info("%d trials left at %.3g s each: %d workers", left, wall / done, jobs)
+                break
+        if not tasks:
+            return
+    if jobs is None or jobs <= 1 or len(tasks) <= 1:
+        for task in tasks:
+            yield from run_trials(*task)
+        return
+    with WorkerPool(min(jobs, len(tasks))) as pool:
+        try:
+            yield from pool.run(run_trials, tasks, key=_cell_of)
+        except GeneratorExit:
+            raise  # the consumer stopped: it takes nothing more
+        except WorkerDied as exc:
+            yield from pool.kill()
+            raise ExperimentError(f"{exc}; the trials done are kept, rerun to resume") from None
+        except BaseException as exc:  # a signal (Stopped) or an error: keep what was sent
+            yield from pool.kill()
+            raise exc
+
+
+def check_scheduler_address(address: str) -> None:
+    """Refuse an address that is not ``tcp://host:port`` or ``tls://host:port``."""
+    if address.startswith(("http://", "https://")):
+        shown = address if address.isprintable() else repr(address)
+        raise ExperimentError(
+            f"--scheduler {shown} is a web address (the dashboard?); "
+            "give the scheduler's, e.g. tcp://host:8786"
+        )
+    if address.startswith("inproc://"):  # a cluster inside this process
+        return
+    m = _ADDRESS.fullmatch(address)
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        raise ExperimentError(
+            f"--scheduler must look like tcp://host:8786 (scheme, host and port), got {address!r}"
+        )
+
+
+def _dask(tasks: list[Task], address: str, timeout: float) -> Generator[tuple[TrialKey, bytes]]:
+    check_scheduler_address(address)
+    try:
+        from distributed import Client
+        from distributed import wait as dask_wait
+    except ImportError:
+        raise ExperimentError(
+            "--scheduler needs Dask distributed (pip install 'pacs[distributed]')"
+        ) from None
+    with _quiet_dask():
+        yield from _dask_run(Client, dask_wait, tasks, address, timeout)
+
+
+@contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Silence Dask's own loggers (a lost scheduler logs tracebacks); we say it in one line."""
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]
+    loggers = [logging.getLogger(n) for n in ["distributed", *names]]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
+
+
+def _dask_run(
+    Client: Any, dask_wait: Any, tasks: list[Task], address: str, timeout: float
+) -> Generator[tuple[TrialKey, bytes]]:
+    try:
+        client = Client(address, timeout=timeout)
+    except Exception as exc:  # Dask raises many kinds; all mean "unreachable"
+        raise ExperimentError(
+            f"cannot reach the Dask scheduler at {address} within {timeout:g} s "
+            f"({type(exc).__name__}: {_first_line(exc)})"
+        ) from None
+    try:
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except Exception:  # a timeout (or the scheduler gone)
+            raise ExperimentError(
+                f"the Dask scheduler at {address} has no workers (waited {timeout:g} s)"
+            ) from None
+        pending = {client.submit(run_task, *task, pure=False) for task in tasks}
+        while pending:
+            try:
+                done, pending = dask_wait(pending, timeout=timeout, return_when="FIRST_COMPLETED")
+                chunks = [fut.result() for fut in done]
+            except TimeoutError:
+                if client.status == "running" and client.scheduler_info().get("workers"):
+                    continue
+                raise ExperimentError(
+                    f"the Dask scheduler at {address} lost its workers (none for {timeout:g} s)"
+                ) from None
+            except Exception as exc:  # the scheduler died, a task failed
+                raise ExperimentError(
+                    f"the Dask run at {address} failed ({type(exc).__name__}: "
+                    f"{_first_line(exc)}); the completed trials are kept, the same command resumes"
+                ) from None
+            for chunk in chunks:
+                yield from chunk
+    finally:
+        with contextlib.suppress(Exception):
+            client.close(timeout=min(timeout, 0.5))
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else "no detail"
+
+
+def run_experiment(
+    config: ExperimentConfig,
+    out: str | Path,
+    jobs: int | None = 1,
+    scheduler: str | None = None,
+    progress: bool | None = None,
+    on_trial: Callable[[int], None] | None = None,
+    scheduler_timeout: float = DASK_TIMEOUT,
+) -> list[dict[str, Any]]:
+    """Run every missing trial of ``config`` into ``out``; return all records.
+
+    The directory is locked for the run. If it is not writable but holds every
+    trial, the records are returned without writing.
+
+    Args:
+        config: the experiment.
+        out: its directory (created, or resumed if it holds the same experiment).
+        jobs: local worker processes (ignored with ``scheduler``); ``None`` runs in
+            this process until the measured work left pays for a pool of up to all
+            cores.
+        scheduler: a Dask scheduler address such as ``tcp://host:8786``.
+        progress: show a progress bar (default: when stderr is a terminal).
+        on_trial: called with the number of trials written so far (for tests).
+        scheduler_timeout: seconds to wait to reach the scheduler and for a worker.
+    """
+    if jobs is not None and jobs < 1:
+        raise ExperimentError("--jobs must be at least 1")
+    if not (math.isfinite(scheduler_timeout) and scheduler_timeout > 0):
+        raise ExperimentError("the scheduler timeout must be a positive number of seconds")
+    with Store(Path(out), config) as store:
+        if not store.complete:
+            _run(store, jobs, scheduler, progress, on_trial, scheduler_timeout)
+        elif not store.read_only:
+            store.start()  # nothing to run: repair the file, restore a missing config
+        records = store.records
+    return sorted(records, key=lambda r: (*record_key(r), list(MODES).index(r["mode"])))
+
+
+def _run(
+    store: Store,
+    jobs: int | None,
+    scheduler: str | None,
+    progress: bool | None,
+    on_trial: Callable[[int], None] | None,
+    timeout: float,
+) -> None:
+    config = store.config
+    if store.read_only:
+        store.start()  # refuses with the reason
+    if scheduler:
+        results = _dask(_tasks(config, store.done, SEEDS_PER_TASK), scheduler, timeout)
+    else:
+        results = _local(_tasks(config, store.done, SEEDS_PER_TASK), jobs)
+    bar = None
+    with contextlib.closing(results):
+        first = next(results, None)  # the backend is up (or the work is done)
+        store.start()
+        if progress if progress is not None else sys.stderr.isatty():
+            from tqdm import tqdm
+
+            done = len(store.records) // len(MODES)
+            bar = tqdm(total=config.total, initial=done, unit="trial", desc=config.kind)
+        try:
+            if first is None:
+                return
+            for _, block in _chain(first, results):
+                store.append(block)
+                if bar is not None:
+                    bar.update(1)
+                if on_trial is not None:
+                    on_trial(len(store.records) // len(MODES))
+        finally:
+            if bar is not None:
+                bar.close()
+
+
+def _chain(
+    first: tuple[TrialKey, bytes], rest: Iterator[tuple[TrialKey, bytes]]
+) -> Iterator[tuple[TrialKey, bytes]]:
+    yield first
+    yield from rest
+
+
+# -- summaries -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Stat:
+    """Mean, 95 % confidence half-width (t distribution) and maximum."""
+
+    mean: float
+    ci95: float
+    max: float
+    n: int
+
+
+def stat(values: Sequence[float]) -> Stat:
+    from scipy.special import stdtrit  # Student t quantile; lighter than scipy.stats
+
+    x = np.asarray(values, dtype=float)
+    n = len(x)
+    if n == 0:
+        return Stat(math.nan, math.nan, math.nan, 0)
+    mean = float(np.mean(x))
+    half = float(stdtrit(n - 1, 0.975) * np.std(x, ddof=1) / math.sqrt(n)) if n > 1 else math.nan
+    return Stat(mean, half, float(np.max(x)), n)
+
+
+def summarise(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (node_time, p0): reductions of each mode over sequential on ``t_decide``."""
+    cells: dict[tuple[float, float], dict[int, dict[str, dict[str, Any]]]] = {}
+    for r in records:
+        cells.setdefault((r["node_time"], r["p0"]), {}).setdefault(r["seed"], {})[r["mode"]] = r
+    rows = []
+    for (tau, p0), by_seed in sorted(cells.items()):
+        seeds = sorted(by_seed)
+        row: dict[str, Any] = {"node_time": tau, "p0": p0, "trials": len(seeds)}
+        seq = [by_seed[s]["sequential"] for s in seeds]
+        row["t_decide_sequential"] = stat([r["t_decide"] for r in seq]).mean
+        for mode in ("awp", "pwa", "both"):
+            red = [
+                reduction(by_seed[s]["sequential"]["t_decide"], by_seed[s][mode]["t_decide"])
+                for s in seeds
+            ]
+            st = stat(red)
+            row[f"{mode}_mean"] = st.mean
+            row[f"{mode}_ci95"] = st.ci95
+            row[f"{mode}_max"] = st.max
+            runs = [by_seed[s][mode] for s in seeds]
+            plan = sum(r["planning_time"] for r in runs)
+            hidden = sum(r["hidden_planning_time"] for r in runs)
+            row[f"{mode}_hidden_share"] = hidden / plan if plan > 0 else math.nan
+        row["planning_time_sequential"] = stat([r["planning_time"] for r in seq]).mean
+        row["planning_share_sequential"] = stat(
+            [r["planning_time"] / r["t_decide"] for r in seq]
+        ).mean
+        paper = PAPER_TABLE1.get(round(p0, 6))
+        row["paper_awp"], row["paper_pwa"], row["paper_pwa_max"] = (
+            paper if paper else (math.nan,) * 3
+        )
+        rows.append(row)
+    return rows
+
+
+def _fmt(x: float, digits: int = 2) -> str:
+    return "–" if x != x else f"{x:.{digits}f}"
+
+
+TABLE1_COLUMNS = [
+    "p0", "trials", "awp_mean", "awp_ci95", "pwa_mean", "pwa_ci95", "pwa_max", "both_mean",
+    "both_ci95", "both_max", "t_decide_sequential", "planning_time_sequential",
+    "planning_share_sequential", "awp_hidden_share", "paper_awp", "paper_pwa", "paper_pwa_max",
+]  # fmt: skip
+
+
+def _csv(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
+    """Rows as CSV, floats at full precision (``repr``)."""
+
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in columns])
+    return buf.getvalue()
+
+
+def write_table1(rows: Sequence[dict[str, Any]], out: Path) -> None:
+    """``table.csv`` and ``table.md`` with the paper's columns, ours beside theirs."""
+    atomic_write(out / "table.csv", _csv(rows, TABLE1_COLUMNS).encode())
+    atomic_write(out / "table.md", table1_markdown(rows).encode())
+
+
+def table1_markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The Table 1 rows as a Markdown table."""
+    lines = [
+        "| p0 | trials | by AWP (%) | by PWA (%) | PWA max (%) | both (%) | both max (%) "
+        "| sequential t_decide (s) | sequential planning (s) | planning share "
+        "| paper AWP | paper PWA | paper PWA max |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['p0']:g} | {r['trials']} | {_fmt(r['awp_mean'])} ± {_fmt(r['awp_ci95'])} "
+            f"| {_fmt(r['pwa_mean'])} ± {_fmt(r['pwa_ci95'])} | {_fmt(r['pwa_max'])} "
+            f"| {_fmt(r['both_mean'])} ± {_fmt(r['both_ci95'])} | {_fmt(r['both_max'])} "
+            f"| {_fmt(r['t_decide_sequential'])} | {r['planning_time_sequential']:.3g} "
+            f"| {100 * r['planning_share_sequential']:.3g} % "
+            f"| {_fmt(r['paper_awp'])} | {_fmt(r['paper_pwa'])} | {_fmt(r['paper_pwa_max'])} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+SWEEP_COLUMNS = [
+    "node_time", "p0", "trials", "awp_mean", "awp_ci95", "pwa_mean", "pwa_max", "both_mean",
+    "both_ci95", "both_max", "t_decide_sequential", "planning_time_sequential",
+    "planning_share_sequential", "awp_hidden_share", "pwa_hidden_share", "both_hidden_share",
+]  # fmt: skip
+
+
+def write_sweep(rows: Sequence[dict[str, Any]], out: Path) -> None:
+    """``sweep.csv`` and ``sweep.md``: gains and hidden planning against ``τ`` and p0."""
+    atomic_write(out / "sweep.csv", _csv(rows, SWEEP_COLUMNS).encode())
+    atomic_write(out / "sweep.md", sweep_markdown(rows).encode())
+
+
+def sweep_markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The sweep rows as a Markdown table."""
+    lines = [
+        "| τ (s/node) | p0 | trials | sequential planning (s) | planning share "
+        "| AWP (%) | PWA (%) | PWA max (%) | both (%) | hidden by both |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['node_time']:g} | {r['p0']:g} | {r['trials']} "
+            f"| {_fmt(r['planning_time_sequential'], 3)} "
+            f"| {_fmt(100 * r['planning_share_sequential'])} % "
+            f"| {_fmt(r['awp_mean'])} ± {_fmt(r['awp_ci95'])} | {_fmt(r['pwa_mean'])} "
+            f"| {_fmt(r['pwa_max'])} | {_fmt(r['both_mean'])} ± {_fmt(r['both_ci95'])} "
+            f"| {_fmt(100 * r['both_hidden_share'], 1)} % |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def parse_floats(text: str, what: str) -> list[float]:
+    """``"0.1,0.3"`` → ``[0.1, 0.3]`` with a one-line error naming ``what``."""
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ExperimentError(f"{what} must be a comma-separated list of numbers") from None
+    if not vals:
+        raise ExperimentError(f"{what} needs at least one value")
+    return vals

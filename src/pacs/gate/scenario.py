@@ -1,0 +1,639 @@
+"""The gate world: scenario values, route times and TOML loading (model §2).
+
+A :class:`Scenario` is an immutable value. Scenarios are read from TOML files
+whose sections and keys are named as in model §2::
+
+    [world]      start, gate, destination, detour_entrance, detour_length
+    [robot]      width, max_speed, min_turning_radius
+    [sensor]     observation_time, error_coefficient
+    [gate_width] prior_range, p0
+    [planner]    grid_spacing, granularity, reobserve_ratio, node_time,
+                 improvement, share_searches
+
+Every problem with a file raises :class:`ScenarioError` with one line that
+names the problem. Every number has a bounded range (:data:`RANGES`) so that
+no formula of the planner, the sensing model or the consistency criterion can
+overflow or lose all precision, and validation estimates the memory of the
+planner's tables before anything is allocated (:func:`estimate_memory`),
+refusing a scenario that would need more than :func:`memory_limit`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
+from pacs.core.geometry import Point, cross, dist, lattice_in_triangle
+from pacs.core.resources import (
+    MEMORY_LIMIT_ENV,
+    ResourceLimitError,
+    ScenarioError,
+    format_bytes,
+    memory_limit,
+    read_bounded,
+)
+
+#: Largest observation-point lattice accepted (the planner's work grows with its square).
+MAX_POINTS = 20_000
+#: Largest lattice bounding box (cells) examined to find the observation points.
+MAX_LATTICE_CELLS = 2_000_000
+#: Longest scenario name accepted (characters).
+MAX_NAME = 200
+#: Largest scenario file read (bytes); a scenario is a few hundred bytes.
+MAX_FILE_BYTES = 1 << 20
+#: Smallest non-zero sensing error (cm), relative to ``max(1, w_r, R)``, that the
+#: posterior intervals can resolve; a smaller one is refused (0 means a perfect sensor).
+ERROR_RESOLUTION = 1e-9
+#: Largest sensing error accepted, as a multiple of the prior range ``R``.
+MAX_ERROR_RATIO = 1e6
+
+
+#: Accepted range of every number: ``(low, high, low is exclusive, unit)``.
+#: Points: each coordinate in ``[-high, high]``.
+RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
+    ("world", "start"): (-1e6, 1e6, False, "cm"),
+    ("world", "gate"): (-1e6, 1e6, False, "cm"),
+    ("world", "destination"): (-1e6, 1e6, False, "cm"),
+    ("world", "detour_entrance"): (-1e6, 1e6, False, "cm"),
+    ("world", "detour_length"): (0.0, 1e7, False, "cm"),
+    ("robot", "width"): (1e-3, 1e6, False, "cm"),
+    ("robot", "max_speed"): (1e-6, 1e6, False, "cm/s"),
+    ("robot", "min_turning_radius"): (0.0, 1e6, False, "cm"),
+    ("sensor", "observation_time"): (0.0, 1e6, False, "s"),
+    ("sensor", "error_coefficient"): (0.0, 1e3, False, "1/cm"),
+    ("gate_width", "prior_range"): (1e-6, 1e6, False, "cm"),
+    ("gate_width", "p0"): (0.0, 1.0, True, ""),
+    ("planner", "grid_spacing"): (1e-6, 1e6, False, "cm"),
+    ("planner", "granularity"): (1e-6, 1e6, False, "cm"),
+    ("planner", "reobserve_ratio"): (1e-300, 1e3, False, ""),
+    ("planner", "node_time"): (0.0, 1e3, False, "s/node"),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Robot:
+    """Robot parameters.
+
+    Attributes:
+        width: robot width ``w_r`` (cm); the gate is passable iff wider.
+        max_speed: maximum speed ``v`` (cm/s).
+        min_turning_radius: ``r_min`` (cm), used only by the consistency criterion.
+    """
+
+    width: float = 60.0
+    max_speed: float = 5.0
+    min_turning_radius: float = 100.0
+
+
+@dataclass(frozen=True, slots=True)
+class Sensor:
+    """Stereo sensor.
+
+    Attributes:
+        observation_time: ``t_obs`` (s) of one observation.
+        error_coefficient: ``k`` (1/cm); error half-width ``e(y) = k·|yG|²`` (cm).
+    """
+
+    observation_time: float = 4.0
+    error_coefficient: float = 1e-4
+
+
+@dataclass(frozen=True, slots=True)
+class GateWidth:
+    """Prior on the gate width.
+
+    Attributes:
+        prior_range: width ``R`` (cm) of the uniform prior.
+        p0: initial probability that the gate is passable.
+    """
+
+    prior_range: float = 40.0
+    p0: float = 0.4
+
+
+@dataclass(frozen=True, slots=True)
+class PlannerConfig:
+    """Planner parameters.
+
+    Attributes:
+        grid_spacing: observation-point lattice spacing ``h`` (cm).
+        granularity: discretisation step ``δ`` (cm) of predicted measurements.
+        reobserve_ratio: ``γ``; a new observation needs ``e(z) ≤ γ·e(x)``.
+        node_time: ``τ`` (s) of modelled planning time per searched node.
+        improvement: name of the plan-improvement estimator (model §5).
+        share_searches: reuse one-step searches between candidates.
+    """
+
+    grid_spacing: float = 25.0
+    granularity: float = 5.0
+    reobserve_ratio: float = 0.5
+    node_time: float = 5e-4
+    improvement: str = "learned"
+    share_searches: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """A complete gate-world problem (model §2). Units: cm, s."""
+
+    name: str
+    start: Point
+    gate: Point
+    destination: Point
+    detour_entrance: Point
+    detour_length: float
+    robot: Robot = Robot()
+    sensor: Sensor = Sensor()
+    gate_width: GateWidth = GateWidth()
+    planner: PlannerConfig = PlannerConfig()
+
+    # -- route times -------------------------------------------------------
+    def gate_time(self, p: Point) -> float:
+        """``gate(p) = (|pG| + |GD|)/v`` (s)."""
+        return (dist(p, self.gate) + dist(self.gate, self.destination)) / self.robot.max_speed
+
+    def detour_time(self, p: Point) -> float:
+        """``detour(p) = (|pE| + L)/v`` (s)."""
+        return (dist(p, self.detour_entrance) + self.detour_length) / self.robot.max_speed
+
+    def error(self, p: Point) -> float:
+        """Error half-width ``e(p) = k·|pG|²`` (cm) of an observation at ``p``."""
+        d = dist(p, self.gate)
+        return self.sensor.error_coefficient * d * d
+
+    def prior(self) -> tuple[float, float]:
+        """Prior interval ``[a0, b0] = [w_r − (1−p0)R, w_r + p0 R]`` (cm)."""
+        r = self.gate_width.prior_range
+        w = self.robot.width
+        p0 = self.gate_width.p0
+        return (w - (1.0 - p0) * r, w + p0 * r)
+
+    # -- variants ----------------------------------------------------------
+    def with_p0(self, p0: float) -> Scenario:
+        """This scenario with ``gate_width.p0`` replaced (validated)."""
+        return self.replace(gate_width={"p0": p0})
+
+    def replace(self, **sections: dict[str, Any]) -> Scenario:
+        """A copy with some keys replaced, e.g. ``replace(robot={"max_speed": 10})``.
+
+        The result is validated like a loaded file.
+        """
+        data = scenario_to_dict(self)
+        for section, values in sections.items():
+            if section not in data or not isinstance(data[section], dict):
+                raise ScenarioError(f"unknown section [{section}]")
+            data[section].update(values)
+        return scenario_from_dict(data, self.name)
+
+
+# -- schema and validation ----------------------------------------------------
+
+_POINT = "point"
+_SCHEMA: dict[str, dict[str, tuple[str, Any]]] = {
+    # key: (type, default or ... when required)
+    "world": {
+        "start": (_POINT, ...),
+        "gate": (_POINT, ...),
+        "destination": (_POINT, ...),
+        "detour_entrance": (_POINT, ...),
+        "detour_length": ("float", ...),
+    },
+    "robot": {
+        "width": ("float", ...),
+        "max_speed": ("float", ...),
+        "min_turning_radius": ("float", ...),
+    },
+    "sensor": {
+        "observation_time": ("float", ...),
+        "error_coefficient": ("float", ...),
+    },
+    "gate_width": {
+        "prior_range": ("float", ...),
+        "p0": ("float", ...),
+    },
+    "planner": {
+        "grid_spacing": ("float", ...),
+        "granularity": ("float", ...),
+        "reobserve_ratio": ("float", ...),
+        "node_time": ("float", ...),
+        "improvement": ("str", "learned"),
+        "share_searches": ("bool", False),
+    },
+}
+
+
+def _number(where: str, value: Any) -> float:
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise ScenarioError(f"{where} must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except OverflowError:
+        raise ScenarioError(f"{where} is too large: {str(value)[:20]}...") from None
+    if not math.isfinite(x):
+        raise ScenarioError(f"{where} must be finite, got {value!r}")
+    return x
+
+
+def _coerce(section: str, key: str, kind: str, value: Any) -> Any:
+    where = f"[{section}] {key}"
+    if kind == _POINT:
+        if (
+            not isinstance(value, list | tuple)
+            or len(value) != 2
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        ):
+            raise ScenarioError(f"{where} must be a point [x, y] of two numbers, got {value!r}")
+        return (_number(where, value[0]), _number(where, value[1]))
+    if kind == "float":
+        return _number(where, value)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{where} must be true or false, got {value!r}")
+        return value
+    if not isinstance(value, str):
+        raise ScenarioError(f"{where} must be a string, got {value!r}")
+    if len(value) > 200:
+        raise ScenarioError(f"{where} must be at most 200 characters")
+    return value
+
+
+def _check_ranges(s: Scenario) -> None:
+    """Every number within :data:`RANGES` (after the sign checks of the old messages)."""
+    data = scenario_to_dict(s)
+    for (section, key), (lo, hi, open_lo, unit) in RANGES.items():
+        value = data[section][key]
+        where = f"[{section}] {key}"
+        for x in value if isinstance(value, list) else [value]:
+            low = -hi if isinstance(value, list) else lo
+            if x > hi or x < low or (open_lo and x == low):
+                left = "(" if open_lo else "["
+                u = f" {unit}" if unit else ""
+                raise ScenarioError(f"{where} must be in {left}{low:g}, {hi:g}]{u}, got {x:g}")
+
+
+def validate(s: Scenario) -> None:
+    """Check a scenario built without :func:`scenario_from_dict` (e.g. ``Scenario(...)``).
+
+    The same checks as loading: types, ranges, geometry and the memory estimate.
+
+    Raises:
+        ScenarioError: with one line naming the problem.
+    """
+    scenario_from_dict(scenario_to_dict(s), s.name)
+
+
+def _check_values(s: Scenario) -> None:
+    """Range and geometry checks (model §2). Raises :class:`ScenarioError`."""
+    checks = [
+        (s.robot.width > 0, "[robot] width must be positive"),
+        (s.robot.max_speed > 0, "[robot] max_speed must be positive"),
+        (s.robot.min_turning_radius >= 0, "[robot] min_turning_radius must be non-negative"),
+        (s.sensor.observation_time >= 0, "[sensor] observation_time must be non-negative"),
+        (s.sensor.error_coefficient >= 0, "[sensor] error_coefficient must be non-negative"),
+        (s.gate_width.prior_range > 0, "[gate_width] prior_range must be positive"),
+        (0 < s.gate_width.p0 < 1, f"[gate_width] p0 must be in (0, 1), got {s.gate_width.p0}"),
+        (s.detour_length >= 0, "[world] detour_length must be non-negative"),
+        (s.planner.grid_spacing > 0, "[planner] grid_spacing must be positive"),
+        (s.planner.granularity > 0, "[planner] granularity must be positive"),
+        (s.planner.reobserve_ratio > 0, "[planner] reobserve_ratio must be positive"),
+        (s.planner.node_time >= 0, "[planner] node_time must be non-negative"),
+    ]
+    for ok, message in checks:
+        if not ok:
+            raise ScenarioError(message)
+    _check_ranges(s)
+    if s.planner.improvement not in IMPROVEMENTS:
+        names = ", ".join(sorted(IMPROVEMENTS))
+        raise ScenarioError(
+            f"[planner] improvement must be one of {names}, got {s.planner.improvement!r}"
+        )
+    a0, b0 = s.prior()
+    w = s.robot.width
+    if a0 < 0:
+        raise ScenarioError(
+            f"[gate_width] prior_range {s.gate_width.prior_range:g} with p0 {s.gate_width.p0:g} "
+            f"gives a prior [{a0:g}, {b0:g}] cm with negative widths; need (1 - p0)·R ≤ w_r"
+        )
+    if not (a0 < w < b0 and abs((b0 - w) / (b0 - a0) - s.gate_width.p0) <= 1e-6):
+        raise ScenarioError(
+            f"[gate_width] prior_range {s.gate_width.prior_range:g} and p0 "
+            f"{s.gate_width.p0:g} are too small to resolve against the robot width {w:g} cm"
+        )
+    area2 = abs(float(cross(s.start, s.gate, s.detour_entrance)))
+    scale = max(dist(s.start, s.gate), dist(s.gate, s.detour_entrance), 1.0)
+    if area2 <= 1e-9 * scale:
+        raise ScenarioError("degenerate geometry: start, gate and detour_entrance are collinear")
+    if not s.gate_time(s.start) < s.detour_time(s.start):
+        raise ScenarioError(
+            f"the gate route ({s.gate_time(s.start):.3f} s) must be shorter than the detour "
+            f"({s.detour_time(s.start):.3f} s) from the start"
+        )
+    spacing = s.planner.grid_spacing
+    points = area2 / 2.0 / (spacing * spacing)
+    if points > MAX_POINTS:
+        raise ScenarioError(
+            f"[planner] grid_spacing {spacing:g} gives about {points:.0f} observation points "
+            f"(at most {MAX_POINTS}); use a larger spacing"
+        )
+    check_memory(s)
+
+
+# -- bounded work: the planner's tables before they exist ------------------------
+
+#: Bytes per cell of the lattice bounding box (index grids, points, cross products).
+LATTICE_CELL_BYTES = 128
+#: Bytes per element of the per-point bin-edge table (with its temporaries).
+EDGE_BYTES = 128
+#: Bytes per element of a registered one-step search layout (the layout, its
+#: copy in the concatenated tables and the copy made when those are rebuilt).
+LAYOUT_BYTES = 120
+#: Bytes per AND-OR tree node of a planner (its columns and their regrowth copy).
+NODE_BYTES = 208
+
+
+@dataclass(frozen=True, slots=True)
+class MemoryEstimate:
+    """Upper bounds on the planner's static tables for a scenario.
+
+    Attributes:
+        lattice_cells: cells of the lattice bounding box examined.
+        points: observation points.
+        edge_elements: elements of the bin-edge table (``Σ_z n_z + 1``).
+        layout_elements: elements of every layout the planner may build (one
+            per position it may plan from: the start and every point), each
+            bounded by the successors the re-observation rule allows.
+        tree_nodes: nodes of the plan tree from the start after one iteration, if
+            no candidate is pruned.
+        min_error: smallest non-zero error ``e(z)`` at a point (cm; ``inf`` if none).
+        max_error: largest error ``e(z)`` at a point (cm).
+        total: bytes of all of these together.
+    """
+
+    lattice_cells: float
+    points: int
+    edge_elements: float
+    layout_elements: float
+    tree_nodes: float
+    min_error: float
+    max_error: float
+    total: float
+
+
+@functools.lru_cache(maxsize=64)
+def _estimate(
+    start: Point, gate: Point, entrance: Point, k: float, h: float, delta: float, gamma: float
+) -> tuple[int, float, float, float, float, float]:
+    """Points, edge elements, layout elements, tree nodes, smallest non-zero and largest error."""
+    pts = lattice_in_triangle(start, gate, entrance, h)
+    pts = np.concatenate([pts, [gate, entrance]])
+    d2 = np.sum(np.square(pts - np.asarray(gate)), axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = k * d2
+        e[d2 <= 1e-18] = 0.0  # the gate itself (within 1e-9 cm)
+        n_el = np.where(e > 0.0, np.maximum(1.0, np.ceil(2.0 * e / delta - 1e-9)) + 1.0, 1.0)
+    positive = e[e > 0.0]
+    min_error = float(positive.min()) if positive.size else math.inf
+    max_error = float(positive.max()) if positive.size else 0.0
+    # Successors z of a position x satisfy e(z) ≤ γ·e(x) + 1e-12 (or z = G).
+    order = np.argsort(e, kind="stable")
+    e_sorted = e[order]
+    cum = np.cumsum(n_el[order])
+    e_start = k * dist(start, gate) ** 2
+    positions = np.append(e, e_start)
+    with np.errstate(over="ignore", invalid="ignore"):
+        reach = np.searchsorted(e_sorted, gamma * positions + 1e-12, side="right")
+    per_position = np.where(reach > 0, cum[np.maximum(reach - 1, 0)], 0.0) + 1.0
+    # The plan tree from the start after its first iteration: every successor z of the
+    # start contributes its bins, and each of those at most the most bins of z's successors.
+    bins = n_el - 1.0
+    most = np.maximum.accumulate(bins[order])
+    most_after = np.where(reach[:-1] > 0, most[np.maximum(reach[:-1] - 1, 0)], 0.0)
+    first = e <= gamma * e_start + 1e-12
+    with np.errstate(over="ignore", invalid="ignore"):
+        tree = float(np.sum(bins[first]) + np.sum(bins[first] * most_after[first]))
+    return (
+        len(pts),
+        float(n_el.sum()),
+        float(per_position.sum()),
+        tree,
+        min_error,
+        max_error,
+    )
+
+
+def _lattice_cells_raw(start: Point, gate: Point, entrance: Point, h: float) -> float:
+    """Cells of the bounding box :func:`lattice_in_triangle` examines (no allocation)."""
+    xs = (start[0], gate[0], entrance[0])
+    ys = (start[1], gate[1], entrance[1])
+    nx = math.ceil(max(xs) / h) - math.floor(min(xs) / h) + 3
+    ny = math.ceil(max(ys) / h) - math.floor(min(ys) / h) + 3
+    return float(nx) * float(ny)
+
+
+def estimate_memory(s: Scenario) -> MemoryEstimate:
+    """Upper bounds on the planner's tables, computed without building them.
+
+    Raises:
+        ScenarioError: the lattice bounding box alone exceeds :data:`MAX_LATTICE_CELLS`.
+    """
+    cells = _lattice_cells_raw(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
+    if cells > MAX_LATTICE_CELLS:
+        raise ScenarioError(
+            f"[planner] grid_spacing {s.planner.grid_spacing:g} gives a lattice of {cells:.3g} "
+            f"cells around the triangle (at most {MAX_LATTICE_CELLS}); use a larger spacing"
+        )
+    n, edges, layouts, tree, min_error, max_error = _estimate(
+        s.start,
+        s.gate,
+        s.detour_entrance,
+        s.sensor.error_coefficient,
+        s.planner.grid_spacing,
+        s.planner.granularity,
+        s.planner.reobserve_ratio,
+    )
+    total = (
+        cells * LATTICE_CELL_BYTES + edges * EDGE_BYTES + layouts * LAYOUT_BYTES + tree * NODE_BYTES
+    )
+    return MemoryEstimate(cells, n, edges, layouts, tree, min_error, max_error, total)
+
+
+def check_memory(s: Scenario) -> MemoryEstimate:
+    """Refuse a scenario whose planner tables may exceed :func:`memory_limit`.
+
+    Raises:
+        ResourceLimitError: naming the keys that drive the size and the limit.
+        ScenarioError: a sensing error too small to resolve.
+    """
+    est = estimate_memory(s)
+    resolution = ERROR_RESOLUTION * max(1.0, s.robot.width, s.gate_width.prior_range)
+    if est.min_error < resolution:
+        raise ScenarioError(
+            f"[sensor] error_coefficient {s.sensor.error_coefficient:g} gives an error of "
+            f"{est.min_error:.3g} cm at an observation point, too small to resolve "
+            f"(at least {resolution:.3g} cm, or error_coefficient = 0 for a perfect sensor)"
+        )
+    # Bin edges near w_r are computed from w_r − e: keep their rounding far below R.
+    largest = MAX_ERROR_RATIO * s.gate_width.prior_range
+    if est.max_error > largest:
+        raise ScenarioError(
+            f"[sensor] error_coefficient {s.sensor.error_coefficient:g} gives errors up to "
+            f"{est.max_error:.3g} cm, too large against [gate_width] prior_range "
+            f"{s.gate_width.prior_range:g} cm (at most {largest:.3g} cm)"
+        )
+    limit = memory_limit()
+    if not est.total <= limit:
+        if not est.edge_elements * EDGE_BYTES + est.tree_nodes * NODE_BYTES <= limit / 2:
+            key = (
+                f"[planner] granularity {s.planner.granularity:g} with [sensor] "
+                f"error_coefficient {s.sensor.error_coefficient:g}"
+            )
+        else:
+            key = (
+                f"[planner] grid_spacing {s.planner.grid_spacing:g} (with granularity "
+                f"{s.planner.granularity:g}, reobserve_ratio {s.planner.reobserve_ratio:g})"
+            )
+        raise ResourceLimitError(
+            f"{key} needs planner tables of about {format_bytes(est.total)}, more than the "
+            f"memory limit {format_bytes(limit)} (raise it with --memory-limit or "
+            f"{MEMORY_LIMIT_ENV})"
+        )
+    return est
+
+
+def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> Scenario:
+    """Build and validate a scenario from parsed TOML ``data``."""
+    for section in data:
+        if section not in _SCHEMA:
+            if section == "name":
+                continue
+            if section == "domain":  # the registry's key (pacs.domains): this is the gate world
+                if data[section] != "gate":
+                    raise ScenarioError(f"domain {data[section]!r} is not the gate world")
+                continue
+            raise ScenarioError(f"unknown section [{section}]")
+    values: dict[str, dict[str, Any]] = {}
+    for section, keys in _SCHEMA.items():
+        given = data.get(section, {})
+        if not isinstance(given, dict):
+            raise ScenarioError(f"[{section}] must be a table")
+        for key in given:
+            if key not in keys:
+                raise ScenarioError(f"unknown key {key!r} in [{section}]")
+        values[section] = {}
+        for key, (kind, default) in keys.items():
+            if key not in given:
+                if default is ...:
+                    raise ScenarioError(f"missing value [{section}] {key}")
+                values[section][key] = default
+            else:
+                values[section][key] = _coerce(section, key, kind, given[key])
+    if "name" in data:
+        given_name = data["name"]
+        if (
+            not isinstance(given_name, str)
+            or not given_name.isprintable()
+            or not 0 < len(given_name) <= MAX_NAME
+        ):
+            raise ScenarioError(f"name must be a string of 1 to {MAX_NAME} printable characters")
+    else:  # e.g. a file name: keep messages and titles on one line
+        given_name = "".join(c if c.isprintable() else "?" for c in str(name))[:MAX_NAME]
+    scenario = Scenario(
+        name=given_name,
+        **values["world"],
+        robot=Robot(**values["robot"]),
+        sensor=Sensor(**values["sensor"]),
+        gate_width=GateWidth(**values["gate_width"]),
+        planner=PlannerConfig(**values["planner"]),
+    )
+    _check_values(scenario)
+    return scenario
+
+
+def scenario_to_dict(s: Scenario) -> dict[str, Any]:
+    """The scenario as nested plain data (the TOML layout)."""
+    return {
+        "name": s.name,
+        "world": {
+            "start": list(s.start),
+            "gate": list(s.gate),
+            "destination": list(s.destination),
+            "detour_entrance": list(s.detour_entrance),
+            "detour_length": s.detour_length,
+        },
+        "robot": dataclasses.asdict(s.robot),
+        "sensor": dataclasses.asdict(s.sensor),
+        "gate_width": dataclasses.asdict(s.gate_width),
+        "planner": dataclasses.asdict(s.planner),
+    }
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, float) and v.is_integer() and abs(v) < 1e15:
+        return f"{v:.1f}"
+    return repr(v)
+
+
+def scenario_to_toml(s: Scenario) -> str:
+    """The scenario as a TOML document that :func:`load_scenario` reads back."""
+    data = scenario_to_dict(s)
+    lines = [f"name = {_toml_value(data.pop('name'))}"]
+    for section, keys in data.items():
+        lines.append("")
+        lines.append(f"[{section}]")
+        lines.extend(f"{key} = {_toml_value(value)}" for key, value in keys.items())
+    return "\n".join(lines) + "\n"
+
+
+#: Built-in scenario names → TOML files shipped in ``pacs/scenarios``.
+BUILTIN_SCENARIOS: dict[str, str] = {
+    "miura-shirai": "miura-shirai.toml",
+    "miura-shirai-fine": "miura-shirai-fine.toml",
+}
+
+
+def builtin_text(name: str) -> str:
+    """The TOML text of a built-in scenario."""
+    if name not in BUILTIN_SCENARIOS:
+        names = ", ".join(BUILTIN_SCENARIOS)
+        raise ScenarioError(f"unknown built-in scenario {name!r} (choose from {names})")
+    return resources.files("pacs.scenarios").joinpath(BUILTIN_SCENARIOS[name]).read_text("utf-8")
+
+
+def parse_scenario(text: str, name: str = "custom") -> Scenario:
+    """Parse and validate TOML ``text``."""
+    if len(text) > MAX_FILE_BYTES:
+        raise ScenarioError(f"scenario text larger than {format_bytes(MAX_FILE_BYTES)}")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"malformed TOML: {str(exc).splitlines()[0]}") from None
+    except RecursionError:
+        raise ScenarioError("malformed TOML: nested too deeply") from None
+    return scenario_from_dict(data, name)
+
+
+def load_scenario(name_or_path: str | Path = "miura-shirai") -> Scenario:
+    """Load a built-in scenario by name, or a TOML file by path."""
+    key = str(name_or_path)
+    if key in BUILTIN_SCENARIOS:
+        return parse_scenario(builtin_text(key), key)
+    path = Path(key)
+    if not path.exists():
+        names = ", ".join(BUILTIN_SCENARIOS)
+        raise ScenarioError(f"no built-in scenario or file named {key!r} (built-ins: {names})")
+    return parse_scenario(read_bounded(path, MAX_FILE_BYTES, ScenarioError), path.stem)

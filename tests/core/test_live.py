@@ -1,0 +1,243 @@
+"""Live execution: a real worker thread beside a robot moving in wall-clock time.
+
+Time scales are high (a run lasts about a second) and the bounds generous, so
+the tests hold on a loaded two-core machine.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pacs import load_scenario
+from pacs.core.live import LiveExecutor, SimulatedRobot, run_live
+from pacs.gate.domain import GateDomain
+
+SCALE = 400.0
+SCEN = load_scenario()
+
+
+class Wrapped:
+    """A real planner with injectable faults."""
+
+    def __init__(self, inner, fail_on_iterate: int | None = None, delay: float = 0.0):
+        self.inner = inner
+        self.fail_on = fail_on_iterate
+        self.delay = delay
+        self.calls = 0
+
+    def iterate(self) -> int:
+        self.calls += 1
+        if self.fail_on is not None and self.calls >= self.fail_on:
+            raise RuntimeError("injected planner crash")
+        if self.delay:
+            time.sleep(self.delay)
+        return self.inner.iterate()
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def live(mode="both", seed=1, width=None, factory=None, cancel=None, scenario=SCEN):
+    domain = GateDomain(scenario)
+    robot = SimulatedRobot(domain, np.random.default_rng(seed), SCALE, width)
+    ex = LiveExecutor(domain, robot, mode, SCALE, cancel, factory)
+    return ex.run(), robot
+
+
+@pytest.mark.parametrize(("width", "route"), [(80.0, "gate"), (40.0, "detour")])
+def test_live_run_reaches_the_destination_by_the_right_route(width, route) -> None:
+    trial, robot = live(width=width)
+    assert trial.route == route
+    assert robot.position() == pytest.approx(SCEN.destination)
+    assert not robot.moving()
+    assert trial.t_decide < trial.t_arrive
+    times = [e["t"] for e in trial.events]
+    assert times == sorted(times)
+    assert robot.max_commanded_speed <= SCEN.robot.max_speed
+
+
+def test_planning_really_overlaps_motion() -> None:
+    trial, _ = live(mode="awp", seed=2)
+    assert trial.cases["1"] + trial.cases["2a"] > 0
+    assert trial.hidden_planning_time > 0.0
+    assert trial.planning_time == pytest.approx(
+        trial.hidden_planning_time + trial.stopped_planning_time, rel=1e-9, abs=1e-9
+    )
+    moves = [e for e in trial.events if e["event"] == "move" and e.get("planning")]
+    assert moves
+
+
+def test_injected_crash_falls_back_to_the_tentative_plan() -> None:
+    domain = GateDomain(SCEN)
+
+    def factory(x, state):
+        return Wrapped(domain.planner(x, state), fail_on_iterate=1)
+
+    trial, robot = live(width=70.0, factory=factory)
+    assert "injected planner crash" in trial.fallback
+    assert trial.observations[-1] == list(SCEN.gate)
+    assert trial.route == "gate"  # W = 70 > 60, seen exactly at the gate
+    assert robot.position() == pytest.approx(SCEN.destination)
+    assert trial.summary()["fallback"] == trial.fallback
+
+
+def test_slow_planner_overruns_and_the_robot_waits_on_the_segment() -> None:
+    domain = GateDomain(SCEN)
+
+    def factory(x, state):
+        return Wrapped(domain.planner(x, state), delay=0.05)  # ≈ 20 robot-seconds a step
+
+    trial, _ = live(mode="awp", seed=3, factory=factory)
+    plans = [e for e in trial.events if e["event"] == "plan" and e["case"] in ("1", "2a")]
+    moves = [e for e in trial.events if e["event"] == "move" and e.get("planning")]
+    assert plans
+    for mv in moves:
+        plan = next(p for p in plans if p["t"] == mv["t"])
+        assert math.dist(mv["position"], mv["to"]) <= plan["d_a"] + 1e-6
+    assert trial.stopped_planning_time > 0.0
+    assert trial.route in ("gate", "detour")
+
+
+def assert_trace_complete(trial) -> None:
+    """Every move starts where the robot was; every planning step is in the trace.
+
+    Planning steps: the ``plan`` events' durations add up to the planning time,
+    which splits into hidden and stopped; each planning move starts with the
+    ``plan`` event of its step, at the same time and position (as in the simulation).
+    """
+    events = trial.events
+    assert [e["t"] for e in events] == sorted(e["t"] for e in events)
+    here = list(SCEN.start)
+    for e in events:
+        if e["event"] == "move":
+            assert e["position"] == pytest.approx(here, abs=1e-9), e
+            here = e["to"]
+        elif e["event"] in ("cancel", "arrive", "decide", "commit", "observe"):
+            assert e["position"] == pytest.approx(here, abs=1e-9), e
+    plans = [e for e in events if e["event"] == "plan"]
+    assert sum(p["duration"] for p in plans) == pytest.approx(trial.planning_time, abs=1e-9)
+    assert trial.planning_time == pytest.approx(
+        trial.hidden_planning_time + trial.stopped_planning_time, abs=1e-9
+    )
+    assert trial.nodes == sum(p["nodes"] or 0 for p in plans)
+    for mv in (e for e in events if e["event"] == "move" and e.get("planning")):
+        assert any(p["t"] == mv["t"] and p["position"] == mv["position"] for p in plans), mv
+
+
+@pytest.mark.parametrize("at", [0.05, 0.3, 0.8])
+def test_cancel_stops_the_robot_and_keeps_the_whole_trace(at: float) -> None:
+    cancel = threading.Event()
+    threading.Timer(at, cancel.set).start()
+    trial, robot = live(mode="both", cancel=cancel)
+    assert trial.cancelled
+    assert not robot.moving()
+    assert trial.events[-1]["event"] == "cancel"
+    assert trial.events[-1]["position"] == pytest.approx(list(robot.position()), abs=1e-9)
+    assert_trace_complete(trial)
+
+
+@pytest.mark.parametrize(("mode", "seed"), [("awp", 2), ("both", 1), ("pwa", 3)])
+def test_finished_live_trace_is_complete_and_means_what_the_simulation_means(
+    mode: str, seed: int
+) -> None:
+    from pacs.core.sim import run_trial
+
+    trial, _ = live(mode=mode, seed=seed)
+    assert not trial.cancelled
+    assert_trace_complete(trial)
+    sim = run_trial(GateDomain(SCEN), mode, seed)
+    assert_trace_complete(sim)
+    # Same fields on the shared events (the simulation's commit carries cost and FSS).
+    for kind in ("commit", "observe", "decide", "arrive"):
+        live_keys = {frozenset(e) for e in trial.events if e["event"] == kind}
+        sim_keys = {frozenset(e) for e in sim.events if e["event"] == kind}
+        assert live_keys <= sim_keys or not live_keys, kind
+
+
+def test_live_draws_match_the_simulation() -> None:
+    """Same seed, same width and same first measurement as ``pacs run``."""
+    from pacs.core.sim import run_trial
+
+    sim = run_trial(GateDomain(SCEN), "sequential", 4)
+    trial = run_live(GateDomain(SCEN), "sequential", 4, time_scale=SCALE)
+    assert trial.truth["width"] == sim.truth["width"]
+    first = next(e for e in trial.events if e["event"] == "observe")
+    first_sim = next(e for e in sim.events if e["event"] == "observe")
+
+    # The measured clock may choose another point than the simulation: compare the
+    # draw itself, (M − W)/e(y) = 2u − 1, which does not depend on the point.
+    def draw(ev: dict) -> float:
+        e = SCEN.sensor.error_coefficient * math.dist(ev["position"], SCEN.gate) ** 2
+        assert e > 0, "the first observation is not at the gate"
+        return (ev["measurement"] - trial.truth["width"]) / e
+
+    assert draw(first) == pytest.approx(draw(first_sim), abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("sig", "code"),
+    [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)],
+)
+def test_cli_live_stops_cleanly_on_each_signal(tmp_path: Path, sig: int, code: int) -> None:
+    """The real CLI: the robot stops, the trace is written whole, exit 128 + signal."""
+    trace = tmp_path / "t.jsonl"
+    proc = subprocess.Popen(
+        [
+            sys.executable, "-m", "pacs.cli", "-v", "live", "--time-scale", "5",
+            "--trace", str(trace), "--plot", str(tmp_path / "p.png"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )  # fmt: skip
+    assert proc.stderr is not None
+    for line in proc.stderr:  # wait until the run (not the imports) is under way
+        if b"live run started" in line:
+            break
+    time.sleep(0.5)
+    t_sent = time.monotonic()
+    os.kill(proc.pid, sig)
+    _, err = proc.communicate(timeout=60)
+    assert time.monotonic() - t_sent < 10  # stops within the grace of one planning step
+    assert proc.returncode == code, err.decode()
+    name = signal.Signals(sig).name
+    assert b"Traceback" not in err
+    assert f"cancelled by {name}".encode() in err and b"robot stopped" in err
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert events[-1]["event"] == "cancel" and events[-1]["signal"] == name
+    here = list(SCEN.start)
+    for e in events:  # no gap: the move in flight is there up to where the robot stopped
+        if e["event"] == "move":
+            assert e["position"] == pytest.approx(here, abs=1e-9), e
+            here = e["to"]
+    assert events[-1]["position"] == pytest.approx(here, abs=1e-9)
+    assert not (tmp_path / "p.png").exists()  # an unfinished run draws no figure
+
+
+def test_cancel_during_a_long_planning_step_records_it_as_interrupted(monkeypatch) -> None:
+    monkeypatch.setattr("pacs.core.live.GRACE", 0.05)
+    domain = GateDomain(SCEN)
+
+    def factory(x, state):
+        return Wrapped(domain.planner(x, state), delay=1.0)  # every iteration outlasts the grace
+
+    cancel = threading.Event()
+    threading.Timer(0.3, cancel.set).start()
+    t0 = time.perf_counter()
+    trial, robot = live(mode="awp", factory=factory, cancel=cancel)
+    assert time.perf_counter() - t0 < 1.0  # the robot does not wait for the planner
+    assert trial.cancelled and not robot.moving()
+    last_plan = [e for e in trial.events if e["event"] == "plan"][-1]
+    assert last_plan["interrupted"] is True and last_plan["nodes"] is None
+    assert last_plan["duration"] > 0
+    assert_trace_complete(trial)
