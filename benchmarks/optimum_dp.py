@@ -29,10 +29,9 @@ from typing import Literal
 
 import numpy as np
 
-from pacs import Belief, Scenario, load_scenario, outcomes, parse_scenario
-from pacs.gate import GateDomain
-from pacs.scheduler import decide
-from pacs.sim import ModelledClock, run_trial
+from pacs import Belief, GateDomain, Scenario, load_scenario, outcomes, parse_scenario, run_trial
+from pacs.core.clocks import ModelledClock
+from pacs.core.scheduler import decide
 
 __all__ = [
     "Action",
@@ -242,9 +241,8 @@ class PacsSequentialPolicy:
             nodes = planner.generate()
             while True:
                 planner.prune(x)
-                t_exp = self.clock.predict(planner.next_nodes()) if planner.has_open() else 0.0
                 dec = decide(
-                    planner, x, awp=False, speed=d.speed, r_min=d.min_turning_radius, t_exp=t_exp
+                    planner, x, self.clock, awp=False, speed=d.speed, r_min=d.min_turning_radius
                 )
                 if not dec.refines:
                     break
@@ -286,7 +284,7 @@ def execute(domain: GateDomain, policy: Policy, seed: int) -> Execution:
         z = act.target
         t += math.dist(x, z) / m.v + m.t_obs
         n_obs += 1
-        obs = domain.observe(z, belief, truth, float(rng.uniform()))
+        obs = domain.observe(z, belief, truth, rng)
         if obs.route == "gate":
             return Execution(t + m.gate(z), "gate", n_obs)
         if obs.route == "detour":

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pacs.core.estimators import make_estimator
 from pacs.doors.features import feature_row
 from pacs.doors.learning import learn_model, load_default, model_json, shipped_model
 from pacs.doors.learning import make_estimator as doors_estimator
@@ -31,7 +32,6 @@ from pacs.doors.model import (
 from pacs.doors.planner import DoorsPlanner
 from pacs.doors.scenario import load_scenario, scenario_from_dict, scenario_to_dict
 from pacs.doors.search import Searcher
-from pacs.improvement import make_estimator
 from pacs.sensing import Belief
 
 SMALL = load_scenario("building-small")

@@ -8,6 +8,7 @@ from importlib import resources
 
 import pytest
 
+from pacs.core.resources import ResourceLimitError, ScenarioError, set_memory_limit
 from pacs.doors.scenario import (
     estimate_memory,
     load_scenario,
@@ -15,7 +16,6 @@ from pacs.doors.scenario import (
     scenario_from_dict,
     scenario_to_dict,
 )
-from pacs.world import ResourceLimitError, ScenarioError, set_memory_limit
 
 
 def base() -> dict:

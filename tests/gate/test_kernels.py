@@ -41,9 +41,9 @@ def test_kernels_degrade_without_a_writable_numba_cache() -> None:
     code = (
         "import numba.core.caching as c\n"
         "c.CacheImpl._locator_classes = []\n"
-        "from pacs.gate import kernels\n"
+        "from pacs.core import jit\n"
         "from pacs.cli import main\n"
-        "assert not kernels.CACHING\n"
+        "assert not jit.CACHING\n"
         "raise SystemExit(main(['scenario', 'list']))\n"
     )
     proc = subprocess.run(

@@ -16,6 +16,10 @@ from pathlib import Path
 #: or the environment variable ``PACS_MEMORY_LIMIT`` (e.g. ``8GiB``).
 DEFAULT_MEMORY_LIMIT = 4 << 30
 MEMORY_LIMIT_ENV = "PACS_MEMORY_LIMIT"
+#: Longest scenario name accepted (characters).
+MAX_NAME = 200
+#: Largest scenario file read (bytes); a scenario is a few hundred bytes.
+MAX_FILE_BYTES = 1 << 20
 
 
 class ScenarioError(ValueError):

@@ -1,8 +1,6 @@
 """Features of an open node for the learned improvement model (doors spec §5).
 
-With ``U = U(B)`` of an open node ``(z, B)``, in :data:`pacs.improvement.FEATURES`
-order (the gate world's names, the doors world's definitions in
-:data:`DOORS_FEATURES`):
+With ``U = U(B)`` of an open node ``(z, B)``, in :data:`DOORS_FEATURES` order:
 
 1. ``mean_{k∈U} (b_k − a_k)/R_k``;
 2. ``1 − Π_{k∈U}(1 − π_k)``;
@@ -12,21 +10,36 @@ order (the gate world's names, the doors world's definitions in
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.core.geometry import dist
 from pacs.doors.model import JointBelief, undecided
 from pacs.doors.scenario import DoorsScenario
-from pacs.geometry import dist
-from pacs.improvement import NodeFeatures
 from pacs.sensing import Belief
 
 #: The doors world's definitions of the four feature slots.
 DOORS_FEATURES: dict[str, str] = {
-    "width": "mean over undecided doors of (b_k - a_k) / R_k",
-    "p_pass": "1 - prod over undecided doors of (1 - pi_k)",
-    "error_ratio": "mean over undecided doors of e_k(z) / (b_k - a_k)",
-    "gate_distance": "min over undecided doors of |z G_k| / min over doors of |S G_k|",
+    "mean_width": "mean over undecided doors of (b_k - a_k) / R_k",
+    "p_some_pass": "1 - prod over undecided doors of (1 - pi_k)",
+    "mean_error_ratio": "mean over undecided doors of e_k(z) / (b_k - a_k)",
+    "door_distance": "min over undecided doors of |z G_k| / min over doors of |S G_k|",
 }
+
+
+@dataclass(frozen=True, slots=True)
+class DoorsNodeFeatures:
+    """Features of a batch of open nodes: an ``(n, 4)`` array in :data:`DOORS_FEATURES` order."""
+
+    x: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def matrix(self) -> NDArray[np.float64]:
+        return self.x
 
 
 def feature_row(s: DoorsScenario, z: tuple[float, float], b: JointBelief) -> list[float]:
@@ -48,8 +61,8 @@ def feature_row(s: DoorsScenario, z: tuple[float, float], b: JointBelief) -> lis
 
 def node_features(
     s: DoorsScenario, searcher: object, z: int, beliefs: list[JointBelief]
-) -> NodeFeatures:
-    """:class:`pacs.improvement.NodeFeatures` of open nodes at point index ``z``."""
+) -> DoorsNodeFeatures:
+    """:class:`DoorsNodeFeatures` of open nodes at point index ``z``."""
     pts = searcher.points  # type: ignore[attr-defined]
     x = np.array([feature_row(s, pts.point(z), b) for b in beliefs], dtype=np.float64)
-    return NodeFeatures(x[:, 0], x[:, 1], x[:, 2], x[:, 3])
+    return DoorsNodeFeatures(x.reshape(-1, len(DOORS_FEATURES)))

@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.geometry import Point, cross
+from pacs.core.geometry import Point, cross
 
 #: Tolerance (cm²) on cross products with the hull edges, and (cm) on the distance to
 #: a degenerate hull's segment and to a door point.

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.kernels import AVAILABLE, njit
+from pacs.core.jit import AVAILABLE, njit
 
 #: Slack (s) of "worth trying" and of the tour minimum's switching rule.
 TIME_TOL = 1e-9

@@ -11,13 +11,12 @@ exhaustive planner generates its candidates and, with fewer than 256 open
 nodes, runs one iteration; at most 64 open nodes per situation are sampled and
 expanded once. The model is the gate world's: the full quadratic polynomial
 (15 terms) fitted by least squares, clipped to ``[0, 1]``, stored in the
-:class:`pacs.improvement.LearnedModel` JSON format with the doors world's
+:class:`pacs.core.estimators.LearnedModel` JSON format with the doors world's
 feature definitions. Held-out cases come from the last 20 % of situations.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 from dataclasses import dataclass
 from importlib import resources
@@ -25,21 +24,20 @@ from importlib import resources
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.doors.features import DOORS_FEATURES, feature_row
-from pacs.doors.model import JointBelief, normalise, prior_belief, undecided
-from pacs.doors.planner import DoorsPlanner
-from pacs.doors.scenario import DoorsScenario, load_scenario
-from pacs.doors.search import Searcher
-from pacs.improvement import (
+from pacs.core.estimators import (
     Estimator,
     Exhaustive,
-    Learned,
     LearnedModel,
     ModelError,
     design_matrix,
     poly_terms,
 )
-from pacs.improvement import make_estimator as base_estimator
+from pacs.core.estimators import make_estimator as generic_estimator
+from pacs.doors.features import DOORS_FEATURES, feature_row
+from pacs.doors.model import JointBelief, normalise, prior_belief, undecided
+from pacs.doors.planner import DoorsPlanner
+from pacs.doors.scenario import DoorsScenario, load_scenario
+from pacs.doors.search import Searcher
 from pacs.sensing import Belief, Status, classify, posterior
 
 log = logging.getLogger(__name__)
@@ -150,7 +148,7 @@ def learn_model(
     train = cases.situation < cut
     terms = poly_terms(4, 2)
     coef, *_ = np.linalg.lstsq(design_matrix(cases.x[train], terms), cases.rho[train], rcond=None)
-    model = LearnedModel(tuple(terms), tuple(float(c) for c in coef), {})
+    model = LearnedModel(tuple(terms), tuple(float(c) for c in coef), {}, DOORS_FEATURES)
     y = cases.rho[~train]
     pred = model.predict(cases.x[~train])
 
@@ -179,20 +177,18 @@ def learn_model(
             "mean_rho": round(float(np.mean(y)), 6) if len(y) else 0.0,
         },
     }
-    return LearnedModel(model.terms, model.coefficients, meta)
+    return LearnedModel(model.terms, model.coefficients, meta, DOORS_FEATURES)
 
 
 def model_json(model: LearnedModel) -> str:
     """The model file text, with the doors world's feature definitions."""
-    doc = json.loads(model.to_json())
-    doc["features"] = [{"name": k, "definition": v} for k, v in DOORS_FEATURES.items()]
-    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    return model.to_json()
 
 
 def load_default() -> LearnedModel:
     """The model shipped for ``building-small``."""
     text = resources.files("pacs.doors.data").joinpath(DEFAULT_MODEL).read_text("utf-8")
-    return LearnedModel.from_json(text, DEFAULT_MODEL)
+    return LearnedModel.from_json(text, DOORS_FEATURES, DEFAULT_MODEL)
 
 
 #: Cases and seed of the shipped model (small enough that a test refits it exactly).
@@ -212,6 +208,6 @@ if __name__ == "__main__":  # python -m pacs.doors.learning rewrites the shipped
 
 def make_estimator(name: str, model: LearnedModel | None = None) -> Estimator:
     """An estimator by name; ``learned`` uses ``model`` or the shipped ``building-small`` one."""
-    if name == "learned":
-        return Learned(model if model is not None else load_default())
-    return base_estimator(name)
+    if name == "learned" and model is None:
+        model = load_default()
+    return generic_estimator(name, model if name == "learned" else None)

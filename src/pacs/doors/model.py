@@ -17,9 +17,9 @@ from enum import Enum
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.geometry import Point, dist
 from pacs.doors.geometry import observation_points
 from pacs.doors.scenario import DoorsScenario
-from pacs.geometry import Point, dist
 from pacs.sensing import Belief, Status, classify, measurement_bin, outcomes
 
 #: Slack (s) of "worth trying" and of the tour minimum's switching rule.

@@ -21,6 +21,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.estimators import Estimator
+from pacs.core.geometry import Point, dist
 from pacs.doors.features import node_features
 from pacs.doors.model import (
     FALLBACK,
@@ -34,8 +36,6 @@ from pacs.doors.model import (
 )
 from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import ObserveOption, Outcome, Searcher, SearchResult
-from pacs.geometry import Point, dist
-from pacs.improvement import Estimator
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
@@ -127,7 +127,7 @@ class DoorsPlanner:
         scenario: the doors scenario.
         x0: root position (cm).
         belief: root belief (normalised here; must stay undecided).
-        estimator: improvement estimator (:mod:`pacs.improvement`).
+        estimator: improvement estimator (:mod:`pacs.core.estimators`).
         searcher: shared search tables of the scenario (made if ``None``).
 
     Raises:

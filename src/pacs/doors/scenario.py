@@ -12,10 +12,10 @@ A :class:`DoorsScenario` is an immutable value read from a TOML file::
     [sensor]     observation_time, error_coefficient
     [planner]    grid_spacing, granularity, reobserve_ratio, improvement, share_searches
 
-Every problem raises :class:`pacs.world.ScenarioError` with one line naming the
+Every problem raises :class:`pacs.core.resources.ScenarioError` with one line naming the
 key; every number is finite and bounded (:data:`RANGES`) and the planner's
 tables are estimated from the scenario before anything is allocated
-(:func:`estimate_memory`), against :func:`pacs.world.memory_limit`.
+(:func:`estimate_memory`), against :func:`pacs.core.resources.memory_limit`.
 """
 
 from __future__ import annotations
@@ -30,10 +30,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.doors.geometry import lattice_box, observation_points
-from pacs.geometry import Point, dist
-from pacs.world import (
-    IMPROVEMENTS,
+from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
+from pacs.core.geometry import Point, dist
+from pacs.core.resources import (
     MAX_FILE_BYTES,
     MAX_NAME,
     ResourceLimitError,
@@ -42,6 +41,7 @@ from pacs.world import (
     memory_limit,
     read_bounded,
 )
+from pacs.doors.geometry import lattice_box, observation_points
 
 DOMAIN = "doors"
 #: Fewest and most doors (spec §2).
@@ -432,7 +432,7 @@ def estimate_memory(s: DoorsScenario) -> MemoryEstimate:
     Raises:
         ScenarioError: the lattice bounding box or the point count is too large,
             or the lattice is empty.
-        ResourceLimitError: the tables exceed :func:`pacs.world.memory_limit`.
+        ResourceLimitError: the tables exceed :func:`pacs.core.resources.memory_limit`.
     """
     i0, i1, j0, j1 = _hull_box(s)
     cells = float(i1 - i0 + 1) * float(j1 - j0 + 1)

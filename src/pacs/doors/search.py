@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.geometry import Point, dist
 from pacs.doors import kernels
 from pacs.doors.model import (
     PASSABLE,
@@ -38,7 +39,6 @@ from pacs.doors.model import (
     undecided,
 )
 from pacs.doors.scenario import DoorsScenario
-from pacs.geometry import Point, dist
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)

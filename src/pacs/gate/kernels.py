@@ -8,56 +8,19 @@ and keeps each element in registers, which measured about 4× faster on the
 formulas are those of the NumPy path, in the same order, and a test checks that
 both give identical choices, counts and children.
 
-Without Numba, :data:`AVAILABLE` is false and the planner uses NumPy. Where
-Numba finds no writable cache directory (a service account without a writable
-home, a read-only installation), the kernels are compiled in memory at every
-start instead, after one warning line.
+Without Numba (:data:`pacs.core.jit.AVAILABLE` false) the planner uses NumPy;
+:mod:`pacs.core.jit` also handles a missing Numba cache directory.
 """
 
 from __future__ import annotations
 
-import logging
 from typing import Any
 
 import numpy as np
 
-log = logging.getLogger(__name__)
+from pacs.core.jit import AVAILABLE, njit
 
-try:  # pragma: no cover - exercised by the import itself
-    from numba import njit as _numba_njit
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover
-    AVAILABLE = False
-    _numba_njit = None  # type: ignore[assignment]
-
-#: Whether compiled kernels are cached on disk (false after the warning).
-CACHING = AVAILABLE
-_warned = False
-
-
-def njit(**kwargs: Any) -> Any:
-    """``numba.njit(**kwargs)``, without the disk cache if Numba cannot write one."""
-
-    def wrap(f: Any) -> Any:
-        global CACHING, _warned
-        if _numba_njit is None:  # pragma: no cover
-            return f
-        if kwargs.get("cache") and CACHING:
-            try:
-                return _numba_njit(**kwargs)(f)
-            except RuntimeError as exc:  # "cannot cache function ...: no locator available"
-                CACHING = False
-                if not _warned:
-                    _warned = True
-                    log.warning(
-                        "no writable Numba cache directory (%s); compiling the planner "
-                        "kernels in memory (set NUMBA_CACHE_DIR to a writable directory)",
-                        str(exc).splitlines()[0],
-                    )
-        return _numba_njit(**{**kwargs, "cache": False})(f)
-
-    return wrap
+__all__ = ["AVAILABLE", "chosen_children", "search_nodes", "warm_up"]
 
 
 @njit(cache=True, nogil=True)

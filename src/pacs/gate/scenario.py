@@ -34,6 +34,8 @@ import numpy as np
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
 from pacs.core.geometry import Point, cross, dist, lattice_in_triangle
 from pacs.core.resources import (
+    MAX_FILE_BYTES,
+    MAX_NAME,
     MEMORY_LIMIT_ENV,
     ResourceLimitError,
     ScenarioError,
@@ -46,10 +48,6 @@ from pacs.core.resources import (
 MAX_POINTS = 20_000
 #: Largest lattice bounding box (cells) examined to find the observation points.
 MAX_LATTICE_CELLS = 2_000_000
-#: Longest scenario name accepted (characters).
-MAX_NAME = 200
-#: Largest scenario file read (bytes); a scenario is a few hundred bytes.
-MAX_FILE_BYTES = 1 << 20
 #: Smallest non-zero sensing error (cm), relative to ``max(1, w_r, R)``, that the
 #: posterior intervals can resolve; a smaller one is refused (0 means a perfect sensor).
 ERROR_RESOLUTION = 1e-9
