@@ -226,6 +226,23 @@ def breakdown(ctx: Context) -> str:
     return proc.stdout
 
 
+def optimum(ctx: Context) -> str:
+    """``python benchmarks/optimum.py`` (100 seeds): pacs's sequential planner against the optimum."""
+    with tempfile.TemporaryDirectory(prefix="pacs-optimum-") as tmp:
+        proc = subprocess.run(
+            [
+                sys.executable,
+                str(ROOT / "benchmarks" / "optimum.py"),
+                "--json",
+                str(Path(tmp) / "optimum.json"),
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    return "".join(line + "\n" for line in proc.stdout.splitlines() if line.startswith("|"))
+
+
 SWEEP_SHOWN = ("1e-05", "0.0005", "0.002", "0.01", "0.03")
 
 
@@ -407,6 +424,7 @@ GENERATORS: dict[str, Callable[[Context], str]] = {
     "table1-summary": table1_summary,
     "learned-summary": learned_summary,
     "breakdown": breakdown,
+    "optimum": optimum,
     "sweep": sweep,
     "sweep-summary": sweep_summary,
     "runs": runs,
