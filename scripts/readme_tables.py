@@ -227,7 +227,7 @@ def breakdown(ctx: Context) -> str:
 
 
 def optimum(ctx: Context) -> str:
-    """``python benchmarks/optimum.py`` (100 seeds): pacs's sequential planner against the optimum."""
+    """``python benchmarks/optimum.py`` (100 seeds): the sequential planner against the optimum."""
     with tempfile.TemporaryDirectory(prefix="pacs-optimum-") as tmp:
         proc = subprocess.run(
             [
