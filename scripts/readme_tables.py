@@ -114,7 +114,16 @@ def pacs(*argv: str) -> str:
 
 
 def _benchmark(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    return _benchmark_at(name)
+
+
+def _benchmark_at(path: str) -> ModuleType:
+    """The module ``benchmarks/PATH.py``, its folder importable as when run as a script."""
+    name = path.replace("/", "_")
+    file = ROOT / "benchmarks" / f"{path}.py"
+    if str(file.parent) not in sys.path:
+        sys.path.insert(0, str(file.parent))
+    spec = importlib.util.spec_from_file_location(name, file)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -241,6 +250,14 @@ def optimum(ctx: Context) -> str:
             check=True,
         )
     return "".join(line + "\n" for line in proc.stdout.splitlines() if line.startswith("|"))
+
+
+def peer(ctx: Context) -> str:
+    """The pomdp_py peer's table, from ``benchmarks/peers/peer.json`` (``run_peer.py``, ~15 min)."""
+    run_peer = _benchmark_at("peers/run_peer")
+    doc = json.loads((ROOT / "benchmarks" / "peers" / "peer.json").read_text("utf-8"))
+    pacs_rows = {int(n): by_est for n, by_est in doc["pacs"].items()}
+    return str(run_peer.table(doc["rows"], pacs_rows)) + "\n"
 
 
 SWEEP_SHOWN = ("1e-05", "0.0005", "0.002", "0.01", "0.03")
@@ -425,6 +442,7 @@ GENERATORS: dict[str, Callable[[Context], str]] = {
     "learned-summary": learned_summary,
     "breakdown": breakdown,
     "optimum": optimum,
+    "peer": peer,
     "sweep": sweep,
     "sweep-summary": sweep_summary,
     "runs": runs,

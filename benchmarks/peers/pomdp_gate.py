@@ -53,10 +53,8 @@ from typing import Literal
 import numpy as np
 import pomdp_py
 
-from pacs import Status, classify, load_scenario
-from pacs.gate import GateDomain
+from pacs import GateDomain, Status, classify, load_scenario, run_trial
 from pacs.sensing import measurement_bin
-from pacs.sim import run_trial
 
 __all__ = [
     "GateAction",
