@@ -51,6 +51,7 @@ from pacs.core.scheduler import (
     Decision,
     Domain,
     Key,
+    Measurement,
     Observation,
     PlanningClock,
     Prediction,
@@ -127,8 +128,8 @@ class Robot(Protocol):
         """Whether a motion command is still being executed."""
         ...
 
-    def observe(self) -> float:
-        """Observe the gate (blocks for the observation time); return the measurement."""
+    def observe(self) -> Measurement:
+        """Observe (blocks for the observation time); return the domain's measurement."""
         ...
 
     def sleep(self, seconds: float) -> None:
@@ -225,7 +226,7 @@ class SimulatedRobot:
         if seconds > 0:
             time.sleep(seconds / self.scale)
 
-    def observe(self) -> float:
+    def observe(self) -> Measurement:
         pos = self.position()
         self.sleep(self.domain.observation_time)
         return self.domain.measure(pos, self.truth, self.rng)

@@ -218,6 +218,11 @@ def _decide(
     return Decision(Case.EXECUTE, target, d_a, d_all, t_exp, 0.0, c_fp, c_new, fss)
 
 
+#: A measurement, as the domain defines it (the gate world: a width in cm; the
+#: doors world: one width per door, a tuple); JSON-serialisable for the trace.
+Measurement = Any
+
+
 @dataclass(frozen=True, slots=True)
 class Action:
     """What executing ``fp*`` means in a domain.
@@ -248,7 +253,7 @@ class Observation:
         route: the route decided (decided outcomes only).
     """
 
-    measurement: float
+    measurement: Measurement
     outcome: str
     key: Key | None = None
     state: Hashable | None = None
@@ -316,7 +321,7 @@ class Domain(Protocol[S, T, P]):
         """Predicted undecided outcomes of the best plan's observation."""
         ...
 
-    def measure(self, at: Point, truth: T, rng: np.random.Generator) -> float:
+    def measure(self, at: Point, truth: T, rng: np.random.Generator) -> Measurement:
         """A simulated measurement at ``at`` (draws from ``rng`` as the domain defines)."""
         ...
 
@@ -324,7 +329,7 @@ class Domain(Protocol[S, T, P]):
         """A simulated observation: :meth:`measure`, then :meth:`interpret`."""
         ...
 
-    def interpret(self, at: Point, state: S, measurement: float) -> Observation:
+    def interpret(self, at: Point, state: S, measurement: Measurement) -> Observation:
         """What a real measurement taken at ``at`` means for the planning state."""
         ...
 

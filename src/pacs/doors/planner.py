@@ -351,17 +351,34 @@ class DoorsPlanner:
         Raises:
             ValueError: a measurement is not finite, or ``at`` is not an observation point.
         """
-        if len(measurements) != self.s.k or not all(np.isfinite(measurements)):
-            raise ValueError("need one finite measurement per door")
-        z = self.searcher.points.index(at)
-        if self.searcher.points.point(z) != (float(at[0]), float(at[1])):
-            raise ValueError(f"{at} is not an observation point")
-        codes, _ = interpret(self.s, at, belief, measurements)
-        member = _member(self.s, self.searcher, z, belief, codes)
-        for o in self.searcher.observe(at, belief, z).outcomes:
-            if o.belief == member:
-                return o.key, o.belief, o.decided
-        raise AssertionError("every real observation lands in an outcome")  # pragma: no cover
+        return interpret_observation(self.s, self.searcher, at, belief, measurements)
+
+
+def interpret_observation(
+    s: DoorsScenario,
+    searcher: Searcher,
+    at: Point,
+    belief: JointBelief,
+    measurements: list[float] | tuple[float, ...],
+) -> tuple[tuple[int, ...], JointBelief, bool]:
+    """A real observation at ``at`` (spec §9): its merged outcome's key, belief, decided.
+
+    :meth:`DoorsPlanner.interpret` without a planner (the domain adapter's use).
+
+    Raises:
+        ValueError: a measurement is not finite, or ``at`` is not an observation point.
+    """
+    if len(measurements) != s.k or not all(np.isfinite(measurements)):
+        raise ValueError("need one finite measurement per door")
+    z = searcher.points.index(at)
+    if searcher.points.point(z) != (float(at[0]), float(at[1])):
+        raise ValueError(f"{at} is not an observation point")
+    codes, _ = interpret(s, at, belief, measurements)
+    member = _member(s, searcher, z, belief, codes)
+    for o in searcher.observe(at, belief, z).outcomes:
+        if o.belief == member:
+            return o.key, o.belief, o.decided
+    raise AssertionError("every real observation lands in an outcome")  # pragma: no cover
 
 
 def pts_point(p: DoorsPlanner, i: int) -> Point:
