@@ -32,6 +32,7 @@ from pacs.core.resources import ScenarioError, parse_bytes, set_memory_limit
 from pacs.core.sim import MODES, run_trial
 from pacs.core.trace import Trial, reduction
 from pacs.domains import builtin_scenarios, builtin_text, load_scenario, make_domain, override
+from pacs.doors.scenario import DoorsScenario
 from pacs.experiments.run import (
     DASK_TIMEOUT,
     ExperimentConfig,
@@ -319,9 +320,30 @@ def _write_outputs(args: argparse.Namespace, s: Scenario, trial: Trial, plotting
             plotting.plot_timing(trial, args.timing, scenario=s, clock=clock)
 
 
+def _p0(s: Any) -> float | list[float]:
+    """The scenario's ``p0``: the gate's, or one per door."""
+    if isinstance(s, DoorsScenario):
+        return [d.p0 for d in s.doors]
+    return float(s.gate_width.p0)
+
+
+def _fmt_p0(s: Any) -> str:
+    p0 = _p0(s)
+    return ",".join(f"{p:g}" for p in p0) if isinstance(p0, list) else f"{p0:g}"
+
+
+def _fmt_truth(truth: dict[str, Any]) -> str:
+    """The truth fields of a trial (cm): ``width 61.500 cm`` or ``widths 55.000, 70.000 cm``."""
+    parts = []
+    for key, v in truth.items():
+        vals = v if isinstance(v, list) else [v]
+        parts.append(f"{key} {', '.join(f'{x:.3f}' for x in vals)} cm")
+    return "  ".join(parts)
+
+
 def _print_trial(t: Trial) -> None:
     print(
-        f"mode {t.mode}  seed {t.seed}  width {t.truth['width']:.3f} cm  route {t.route}\n"
+        f"mode {t.mode}  seed {t.seed}  {_fmt_truth(t.truth)}  route {t.route}\n"
         f"  decided at {t.t_decide:.3f} s, arrived at {t.t_arrive:.3f} s\n"
         f"  planning {t.planning_time:.3f} s ({t.nodes} nodes): hidden "
         f"{t.hidden_planning_time:.3f} s, stopped {t.stopped_planning_time:.3f} s\n"
@@ -338,7 +360,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     domain = make_domain(s, model=args.model)
     kernels.warm_up()
     modes = list(MODES) if args.compare else [args.mode]
-    trials = [run_trial(domain, m, args.seed, args.width, args.clock) for m in modes]
+    tau = getattr(args, "node_time", None)
+    trials = [run_trial(domain, m, args.seed, args.width, args.clock, node_time=tau) for m in modes]
     main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
     try:
         return _report_run(args, s, trials)
@@ -357,11 +380,11 @@ def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> i
             row["reduction_arrive"] = reduction(seq.t_arrive, t.t_arrive)
             rows.append(row)
         if args.json:
-            print(_dumps({"scenario": s.name, "p0": s.gate_width.p0, "trials": rows}))
+            print(_dumps({"scenario": s.name, "p0": _p0(s), "trials": rows}))
             return 0
         print(
-            f"scenario {s.name}  p0 {s.gate_width.p0:g}  seed {args.seed}  "
-            f"width {seq.truth['width']:.3f} cm  clock {args.clock}"
+            f"scenario {s.name}  p0 {_fmt_p0(s)}  seed {args.seed}  "
+            f"{_fmt_truth(seq.truth)}  clock {args.clock}"
         )
         print(
             f"{'mode':<11} {'route':<7} {'t_decide s':>10} {'reduction':>9} {'t_arrive s':>10} "

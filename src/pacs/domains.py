@@ -8,6 +8,7 @@ gate world, so every existing file loads unchanged).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,8 @@ from pacs.core.registry import (
 )
 from pacs.core.resources import ScenarioError, read_bounded
 from pacs.core.scheduler import Domain
+from pacs.doors import scenario as doors_scenario
+from pacs.doors.domain import DEFAULT_NODE_TIME, DoorsDomain
 from pacs.gate import scenario as gate_scenario
 from pacs.gate.domain import GateDomain
 
@@ -72,6 +75,59 @@ register(
             name: functools.partial(gate_scenario.builtin_text, name)
             for name in gate_scenario.BUILTIN_SCENARIOS
         },
+    )
+)
+
+
+def _doors_from_dict(data: dict[str, Any], name: str) -> doors_scenario.DoorsScenario:
+    return doors_scenario.scenario_from_dict({**data, "domain": doors_scenario.DOMAIN}, name)
+
+
+def _doors_override(
+    s: doors_scenario.DoorsScenario,
+    p0: float | None = None,
+    improvement: str | None = None,
+    node_time: float | None = None,
+    share_searches: bool = False,
+    speed: float | None = None,
+) -> doors_scenario.DoorsScenario:
+    """The CLI's options on a doors scenario (validated); ``p0`` sets every door's.
+
+    A doors scenario carries no ``node_time`` (doors spec §12): the runner passes
+    the CLI's ``--node-time`` to the planning clock, so it is not set here.
+    """
+    del node_time
+    if p0 is not None:
+        s = s.with_p0(p0)
+    changes: dict[str, Any] = {}
+    if improvement is not None:
+        changes["improvement"] = improvement
+    if share_searches:
+        changes["share_searches"] = True
+    if speed is not None:
+        changes["max_speed"] = speed
+    if not changes:
+        return s
+    out = dataclasses.replace(s, **changes)
+    doors_scenario.validate(out)
+    return out
+
+
+register(
+    DomainSpec(
+        name=doors_scenario.DOMAIN,
+        scenario_type=doors_scenario.DoorsScenario,
+        from_dict=_doors_from_dict,
+        to_toml=doors_scenario.scenario_to_toml,
+        make=DoorsDomain,
+        vary=doors_scenario.DoorsScenario.with_p0,
+        node_time=lambda s: DEFAULT_NODE_TIME,
+        override=_doors_override,
+        builtins={
+            name: functools.partial(doors_scenario.builtin_text, name)
+            for name in doors_scenario.BUILTIN_SCENARIOS
+        },
+        truth_keys=("widths",),
     )
 )
 

@@ -31,6 +31,8 @@ from PIL import Image
 
 from pacs.core.geometry import lattice_in_triangle
 from pacs.core.trace import Trial
+from pacs.domains import spec_of
+from pacs.doors.scenario import DoorsScenario
 from pacs.experiments.run import PAPER_TABLE1
 from pacs.gate.scenario import Scenario
 
@@ -85,15 +87,22 @@ def check_image_path(path: str | Path) -> None:
         )
 
 
-def describe(scenario: Scenario, clock: str = "modelled") -> str:
+def _improvement(scenario: Scenario | DoorsScenario) -> str:
+    """The scenario's improvement estimator name (either domain)."""
+    if isinstance(scenario, DoorsScenario):
+        return scenario.improvement
+    return scenario.planner.improvement
+
+
+def describe(scenario: Scenario | DoorsScenario, clock: str = "modelled") -> str:
     """``name, estimator E, τ = … s/node`` for a figure title."""
-    p = scenario.planner
+    node_time = spec_of(scenario).node_time(scenario)
     tau = (
-        f"τ = {p.node_time:g} s/node"
+        f"τ = {node_time:g} s/node"
         if clock == "modelled"
-        else f"τ measured (prior {p.node_time:g} s/node)"
+        else f"τ measured (prior {node_time:g} s/node)"
     )
-    return f"{scenario.name}, estimator {p.improvement}, {tau}"
+    return f"{scenario.name}, estimator {_improvement(scenario)}, {tau}"
 
 
 #: Run-map labels of the trajectory drawn while refining, by AWP case.
@@ -322,7 +331,7 @@ def plot_table1(
     rows: list[dict[str, Any]],
     path: str | Path,
     title: str = "",
-    scenario: Scenario | None = None,
+    scenario: Scenario | DoorsScenario | None = None,
 ) -> None:
     """Reduction of ``t_decide`` against p0, ours (95 % CI) beside the paper's Table 1.
 
@@ -346,6 +355,22 @@ def plot_table1(
             capsize=3,
             label=f"{mode} (ours, mean ± 95 % CI)",
         )
+    if not isinstance(scenario, DoorsScenario):  # the paper measured the gate world
+        _paper_lines(ax)
+    ax.plot(p0, [r["pwa_max"] for r in rows], ":x", color="#1f77b4", label="pwa maximum (ours)")
+    ax.set_xlabel("initial probability p0 that the gate (every door) is passable")
+    ax.set_ylabel("reduction of time to decision (%)")
+    ax.axhline(0, color="black", lw=0.6)
+    ax.legend(fontsize=7, ncol=2)
+    head = describe(scenario) if scenario is not None else "Table 1: gain by parallel scheduling"
+    ax.set_title(f"{head}\n{title}" if title else head, fontsize=9, parse_math=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _paper_lines(ax: Any) -> None:
+    """The paper's Table 1 (gate world) as dashed lines."""
     pp = sorted(PAPER_TABLE1)
     ax.plot(
         pp,
@@ -367,20 +392,10 @@ def plot_table1(
         pp, [PAPER_TABLE1[p][2] for p in pp], ":s", color="#1f77b4", mfc="none",
         label="pwa maximum (paper)",
     )  # fmt: skip
-    ax.plot(p0, [r["pwa_max"] for r in rows], ":x", color="#1f77b4", label="pwa maximum (ours)")
-    ax.set_xlabel("initial probability p0 that the gate is passable")
-    ax.set_ylabel("reduction of time to decision (%)")
-    ax.axhline(0, color="black", lw=0.6)
-    ax.legend(fontsize=7, ncol=2)
-    head = describe(scenario) if scenario is not None else "Table 1: gain by parallel scheduling"
-    ax.set_title(f"{head}\n{title}" if title else head, fontsize=9, parse_math=False)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
 
 
 def plot_sweep(
-    rows: list[dict[str, Any]], path: str | Path, scenario: Scenario | None = None
+    rows: list[dict[str, Any]], path: str | Path, scenario: Scenario | DoorsScenario | None = None
 ) -> None:
     """Gain and hidden share of planning against ``τ`` (log axis), one line per p0.
 
@@ -412,7 +427,7 @@ def plot_sweep(
         ax.grid(alpha=0.3)
     ax1.legend(fontsize=7)
     head = (
-        f"{scenario.name}, estimator {scenario.planner.improvement}, τ swept: "
+        f"{scenario.name}, estimator {_improvement(scenario)}, τ swept: "
         if scenario is not None
         else ""
     )

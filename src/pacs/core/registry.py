@@ -40,6 +40,9 @@ class DomainSpec:
             options set (``p0``, ``improvement``, ``node_time``, ``share_searches``,
             ``speed``; ``None`` or ``False`` leaves a value as it is).
         builtins: built-in scenario name → its TOML text loader.
+        truth_keys: the JSON fields of the hidden truth in a trial's summary
+            (``Domain.truth_fields``; the gate world's ``width``), each a finite
+            number or a list of them; the experiments store checks records by them.
     """
 
     name: str
@@ -51,6 +54,7 @@ class DomainSpec:
     node_time: Callable[[Any], float]
     override: Callable[..., Any]
     builtins: Mapping[str, Callable[[], str]] = field(default_factory=dict)
+    truth_keys: tuple[str, ...] = ("width",)
 
 
 _REGISTRY: dict[str, DomainSpec] = {}

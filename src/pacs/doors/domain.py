@@ -106,8 +106,10 @@ class DoorsDomain:
         s = self.scenario
         return normalise(s, s.start, prior_belief(s))
 
-    def draw_truth(self, rng: np.random.Generator, fixed: Sequence[float] | None) -> Widths:
+    def draw_truth(self, rng: np.random.Generator, fixed: float | Sequence[float] | None) -> Widths:
         """``W_k = rng.uniform(a0_k, b0_k)``, door by door, drawn even when fixed (spec §9).
+
+        ``fixed`` is one width per door, or one width (cm) for every door.
 
         Raises:
             ValueError: ``fixed`` is not one finite width per door.
@@ -116,6 +118,8 @@ class DoorsDomain:
         drawn = tuple(float(rng.uniform(*s.prior(k))) for k in range(s.k))
         if fixed is None:
             return drawn
+        if isinstance(fixed, int | float):
+            fixed = [fixed] * s.k
         widths = tuple(float(w) for w in fixed)
         if len(widths) != s.k or not all(math.isfinite(w) for w in widths):
             raise ValueError(f"need one finite width per door ({s.k})")

@@ -20,6 +20,7 @@ tables are estimated from the scenario before anything is allocated
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from dataclasses import dataclass, replace
@@ -505,6 +506,47 @@ BUILTIN_SCENARIOS: dict[str, str] = {
 }
 
 
+def _toml_value(v: Any) -> str:
+    """A TOML value of the scenario's plain data (numbers, strings, bools, lists)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(float(v))
+    if isinstance(v, str):
+        return json.dumps(v)
+    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+
+
+def scenario_to_toml(s: DoorsScenario, with_domain: bool = False) -> str:
+    """The scenario as TOML that :func:`parse_scenario` reads back (``domain`` key optional).
+
+    The registry adds the ``domain`` key itself, so it asks for the text without it.
+    """
+    data = scenario_to_dict(s)
+    data.pop("domain")
+    lines = [f'domain = "{DOMAIN}"'] if with_domain else []
+    for key in ("name", "start", "destination"):
+        lines.append(f"{key} = {_toml_value(data.pop(key))}")
+    doors = data.pop("doors")
+    for section, keys in data.items():
+        lines += ["", f"[{section}]"]
+        lines.extend(f"{key} = {_toml_value(value)}" for key, value in keys.items())
+    for d in doors:
+        lines += ["", "[[doors]]"]
+        lines.extend(f"{key} = {_toml_value(value)}" for key, value in d.items())
+    return "\n".join(lines) + "\n"
+
+
+def builtin_text(name: str) -> str:
+    """The TOML text of a built-in doors scenario."""
+    if name not in BUILTIN_SCENARIOS:
+        names = ", ".join(BUILTIN_SCENARIOS)
+        raise ScenarioError(f"unknown built-in doors scenario {name!r} (choose from {names})")
+    return (
+        resources.files("pacs.doors.scenarios").joinpath(BUILTIN_SCENARIOS[name]).read_text("utf-8")
+    )
+
+
 def parse_scenario(text: str, name: str = "custom") -> DoorsScenario:
     """Parse and validate TOML ``text``.
 
@@ -546,6 +588,7 @@ def load_scenario(name_or_path: str | Path = "building-small") -> DoorsScenario:
 
 
 __all__ = [
+    "BUILTIN_SCENARIOS",
     "Door",
     "DoorsScenario",
     "MemoryEstimate",
@@ -556,5 +599,6 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
     "scenario_from_dict",
+    "scenario_to_toml",
     "validate",
 ]

@@ -45,7 +45,7 @@ from filelock import FileLock, Timeout
 
 from pacs.core.scheduler import CASES
 from pacs.core.sim import MODES
-from pacs.domains import scenario_to_toml, spec_of, vary
+from pacs.domains import parse_scenario, scenario_to_toml, spec_of, vary
 
 log = logging.getLogger(__name__)
 
@@ -66,12 +66,14 @@ MAX_TRIALS = 200_000
 #: Largest planning speed accepted (s/node); the paper's is 5e-4.
 MAX_NODE_TIME = 1.0
 PWA_KEYS = ("options_run", "resumed", "states_predicted")
-_FLOAT_FIELDS = ("width", "t_decide", "t_arrive", "planning_time", "hidden_planning_time")
+_FLOAT_FIELDS = ("t_decide", "t_arrive", "planning_time", "hidden_planning_time")
 _RECORD_KEYS = frozenset(
     {"node_time", "p0", "mode", "seed", "route", "nodes", "observations", "cases", "pwa"}
     | set(_FLOAT_FIELDS)
     | {"stopped_planning_time"}
 )
+#: The truth fields of the gate world (the default of :func:`check_record`).
+GATE_TRUTH = ("width",)
 
 TrialKey = tuple[float, float, int]
 
@@ -141,6 +143,10 @@ class ExperimentConfig:
 
     def cells(self) -> list[tuple[float, float]]:
         return [(tau, p0) for tau in self.node_times for p0 in self.p0s]
+
+    def truth_keys(self) -> tuple[str, ...]:
+        """The truth fields of its records: its scenario's domain's (e.g. ``width``)."""
+        return spec_of(parse_scenario(self.scenario)).truth_keys
 
     def seeds(self) -> range:
         return range(self.seed, self.seed + self.trials)
@@ -215,17 +221,30 @@ def _counts(x: object, keys: Sequence[str]) -> bool:
     )
 
 
-def check_record(rec: object, cells: Collection[tuple[float, float]], seeds: range) -> str | None:
+def _is_truth(x: object) -> bool:
+    """A truth field: a finite number, or a non-empty list of them (one per door)."""
+    if isinstance(x, list):
+        return bool(x) and all(_is_finite(v) for v in x)
+    return _is_finite(x)
+
+
+def check_record(
+    rec: object,
+    cells: Collection[tuple[float, float]],
+    seeds: range,
+    truth_keys: Sequence[str] = GATE_TRUTH,
+) -> str | None:
     """Why ``rec`` is not a valid trial record (``None`` if it is one).
 
     Args:
         rec: a parsed line of ``trials.jsonl``.
         cells: the experiment's ``(node_time, p0)`` cells.
         seeds: the experiment's seeds.
+        truth_keys: the domain's truth fields (``DomainSpec.truth_keys``).
     """
     if not isinstance(rec, dict):
         return "not an object"
-    if set(rec) != _RECORD_KEYS:
+    if set(rec) != _RECORD_KEYS | set(truth_keys):
         return "wrong fields"
     if not (_is_finite(rec["node_time"]) and _is_finite(rec["p0"])):
         return "cell not numeric"
@@ -239,7 +258,9 @@ def check_record(rec: object, cells: Collection[tuple[float, float]], seeds: ran
     if not isinstance(rec["route"], str):
         return "bad route"
     times = [rec[k] for k in (*_FLOAT_FIELDS, "stopped_planning_time")]
-    if not all(_is_finite(t) and t >= 0 for t in times[1:]) or not _is_finite(rec["width"]):
+    if not all(_is_finite(t) and t >= 0 for t in times) or not all(
+        _is_truth(rec[k]) for k in truth_keys
+    ):
         return "times not finite non-negative numbers"
     if not rec["t_decide"] > 0 or rec["t_arrive"] < rec["t_decide"]:
         return "inconsistent times"
@@ -286,7 +307,7 @@ def load_trials(path: Path, config: ExperimentConfig) -> Loaded:
     dropped (a torn last line too).
     """
     out = Loaded()
-    cells, seeds = set(config.cells()), config.seeds()
+    cells, seeds, truth = set(config.cells()), config.seeds(), config.truth_keys()
     groups: dict[TrialKey, dict[str, tuple[dict[str, Any], bytes]]] = {}
     with _open_regular(path, os.O_RDONLY) as fd, open(fd, "rb", closefd=False) as f:
         while line := f.readline(MAX_LINE_BYTES + 1):
@@ -306,7 +327,7 @@ def load_trials(path: Path, config: ExperimentConfig) -> Loaded:
             except (ValueError, RecursionError):
                 out.drop("unparsable", line)
                 continue
-            why = check_record(rec, cells, seeds)
+            why = check_record(rec, cells, seeds, truth)
             if why is not None:
                 out.drop(why, line)
                 continue
@@ -320,7 +341,7 @@ def load_trials(path: Path, config: ExperimentConfig) -> Loaded:
         if set(g) != set(MODES):
             for line in lines:
                 out.drop("incomplete trial", line)
-        elif len({g[m][0]["width"] for m in MODES}) != 1:
+        elif len({json.dumps([g[m][0][k] for k in truth]) for m in MODES}) != 1:
             for line in lines:
                 out.drop("modes disagree on the width", line)
         else:
@@ -415,6 +436,7 @@ class Store:
         self._fd: int | None = None
         self._config_ok = False
         self._cells = set(self.config.cells())
+        self._truth_keys = self.config.truth_keys()
 
     def __enter__(self) -> Store:
         try:
@@ -533,7 +555,8 @@ class Store:
         """Append one trial (its four lines) with one ``write``; return its records."""
         recs = [json.loads(line) for line in block.decode().splitlines()]
         cells, seeds = self._cells, self.config.seeds()
-        bad = [why for r in recs if (why := check_record(r, cells, seeds)) is not None]
+        truth = self._truth_keys
+        bad = [why for r in recs if (why := check_record(r, cells, seeds, truth)) is not None]
         if bad or sorted(r["mode"] for r in recs) != sorted(MODES):
             raise ExperimentError(f"a worker returned an invalid trial ({', '.join(bad)})")
         assert self._fd is not None, "start() the store before appending"

@@ -1,0 +1,162 @@
+"""The doors world through the command line (in-process, ``pacs.cli.main``), small and fast."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from pacs.cli import main
+from pacs.domains import parse_scenario
+from pacs.doors.scenario import DoorsScenario, load_scenario, scenario_to_toml
+from pacs.experiments.store import ExperimentConfig, check_record, load_trials
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_scenario_list_and_show_round_trip(capsys) -> None:
+    code, out, _ = run(capsys, "scenario", "list")
+    assert code == 0 and {"building-small", "building", "miura-shirai"} <= set(out.split())
+    code, text, _ = run(capsys, "scenario", "show", "building-small")
+    assert code == 0
+    s = parse_scenario(text, "building-small")
+    assert isinstance(s, DoorsScenario) and s == load_scenario("building-small")
+
+
+def test_run_compare_json_and_trace(capsys, tmp_path) -> None:
+    trace = tmp_path / "t.jsonl"
+    code, out, err = run(
+        capsys, "run", "--scenario", "building-small", "--compare", "--json", "--trace", str(trace)
+    )
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["p0"] == [0.5, 0.5]
+    trials = doc["trials"]
+    assert [t["mode"] for t in trials] == ["sequential", "awp", "pwa", "both"]
+    assert len({json.dumps(t["widths"]) for t in trials}) == 1  # same draws in every mode
+    assert all(t["route"] in {"fallback", "door 1", "door 2"} for t in trials)
+    lines = trace.read_text().splitlines()
+    assert json.loads(lines[-1])["event"] == "arrive"
+    obs = [json.loads(x) for x in lines if json.loads(x)["event"] == "observe"]
+    assert obs and all(len(o["measurement"]) == 2 for o in obs)
+    # The same seed again: the same trace, byte for byte.
+    again = tmp_path / "u.jsonl"
+    assert main(["run", "--scenario", "building-small", "--compare", "--trace", str(again)]) == 0
+    capsys.readouterr()
+    assert again.read_bytes() == trace.read_bytes()
+
+
+def test_run_text_p0_width_and_node_time(capsys) -> None:
+    code, out, err = run(
+        capsys, "run", "--scenario", "building-small", "--p0", "0.3", "--width", "40",
+        "--mode", "sequential",
+    )  # fmt: skip
+    assert code == 0, err
+    assert "widths 40.000, 40.000 cm" in out and "route fallback" in out
+    slow = main(["run", "--scenario", "building-small", "--json", "--node-time", "0.01"])
+    fast_out = capsys.readouterr().out
+    assert slow == 0
+    code, out, _ = run(capsys, "run", "--scenario", "building-small", "--json")
+    assert json.loads(fast_out)["planning_time"] > json.loads(out)["planning_time"]
+
+
+def test_table1_records_valid_and_resumable(capsys, tmp_path) -> None:
+    out_dir = tmp_path / "t1"
+    argv = ["table1", "--scenario", "building-small", "--trials", "3", "--p0", "0.3,0.7"]
+    code, _, err = run(capsys, *argv, "--out", str(out_dir))
+    assert code == 0, err
+    with (out_dir / "table.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r["p0"]) for r in rows] == [0.3, 0.7] and all(r["trials"] == "3" for r in rows)
+    recs = [json.loads(x) for x in (out_dir / "trials.jsonl").read_text().splitlines()]
+    assert len(recs) == 2 * 3 * 4 and all(len(r["widths"]) == 2 for r in recs)
+    # Every record is valid for the store (its truth fields are the domain's):
+    # the loader keeps them all, and a resume rejects and appends nothing.
+    config = ExperimentConfig.from_json((out_dir / "config.json").read_text())
+    assert config.truth_keys() == ("widths",)
+    assert len(load_trials(out_dir / "trials.jsonl", config).records) == len(recs)
+    before = (out_dir / "trials.jsonl").read_bytes()
+    code, _out, err = run(capsys, *argv, "--out", str(out_dir))
+    assert code == 0, err
+    assert not (out_dir / "trials.rejected").exists()
+    assert (out_dir / "trials.jsonl").read_bytes() == before
+    # A doors record with a gate width (or a width missing) is refused.
+    bad = {k: v for k, v in recs[0].items() if k != "widths"} | {"width": 60.0}
+    cells, seeds = set(config.cells()), config.seeds()
+    assert check_record(bad, cells, seeds, config.truth_keys()) == "wrong fields"
+    assert check_record(recs[0] | {"widths": [1.0, float("nan")]}, cells, seeds, ("widths",))
+
+
+def test_sweep(capsys, tmp_path) -> None:
+    out_dir = tmp_path / "sw"
+    code, out, err = run(
+        capsys, "sweep", "--scenario", "building-small", "--trials", "2", "--p0", "0.5",
+        "--node-times", "1e-4,1e-3", "--out", str(out_dir),
+    )  # fmt: skip
+    assert code == 0, err
+    assert (out_dir / "sweep.csv").exists() and "| 0.001 | 0.5 | 2 |" in out
+
+
+def test_live(capsys, tmp_path) -> None:
+    trace = tmp_path / "live.jsonl"
+    code, out, err = run(
+        capsys, "live", "--scenario", "building-small", "--time-scale", "400", "--json",
+        "--trace", str(trace),
+    )  # fmt: skip
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["route"] in {"fallback", "door 1", "door 2"} and len(doc["widths"]) == 2
+    assert json.loads(trace.read_text().splitlines()[-1])["event"] == "arrive"
+
+
+@pytest.mark.parametrize(
+    ("patch", "message"),
+    [
+        ({"doors.1.position": "[-200.0, 600.0]"}, "coincide"),
+        ({"doors.0.route_length": "5000.0"}, "fallback"),
+        ({"robot.max_speed": "nan"}, "max_speed"),
+        ({"planner.grid_spacing": "1e-5"}, ""),
+    ],
+)
+def test_bad_doors_scenarios_one_line_exit_2(capsys, tmp_path, patch, message) -> None:
+    text = _patched(patch)
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    code, out, err = run(capsys, "run", "--scenario", str(path))
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert message in err
+
+
+def test_bad_doors_options_one_line_exit_2(capsys) -> None:
+    for argv in (
+        ["run", "--scenario", "building-small", "--p0", "1.5"],
+        ["run", "--scenario", "building-small", "--speed", "-1"],
+        ["table1", "--scenario", "building-small", "--p0", "0", "--trials", "1"],
+    ):
+        code, _out, err = run(capsys, *argv)
+        assert code == 2 and len(err.strip().splitlines()) == 1, (argv, err)
+
+
+def _patched(patch: dict[str, str]) -> str:
+    """``building-small`` as TOML with the dotted keys replaced (``doors.<i>.key``)."""
+    s = load_scenario("building-small")
+    lines = ['domain = "doors"', *scenario_to_toml(s).splitlines()]
+    out, section, door = [], "", -1
+    for line in lines:
+        if line.startswith("[["):
+            door += 1
+            section = f"doors.{door}"
+        elif line.startswith("["):
+            section = line.strip("[]")
+        key = line.split(" = ")[0] if " = " in line else None
+        full = f"{section}.{key}" if key else None
+        if full in patch:
+            line = f"{key} = {patch[full]}"
+        out.append(line)
+    return "\n".join(out) + "\n"
