@@ -29,9 +29,18 @@ from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS, ModelError
 from pacs.core.live import run_live
 from pacs.core.resources import ScenarioError, parse_bytes, set_memory_limit
+from pacs.core.scheduler import ActionKind
 from pacs.core.sim import MODES, run_trial
 from pacs.core.trace import Trial, reduction
-from pacs.domains import builtin_scenarios, builtin_text, load_scenario, make_domain, override
+from pacs.domains import (
+    builtin_scenarios,
+    builtin_text,
+    learn,
+    load_scenario,
+    make_domain,
+    n_points,
+    override,
+)
 from pacs.doors.scenario import DoorsScenario
 from pacs.experiments.run import (
     DASK_TIMEOUT,
@@ -51,12 +60,7 @@ from pacs.experiments.run import (
 from pacs.experiments.store import atomic_path
 from pacs.experiments.workers import Stopped, stop_on_signals
 from pacs.gate import kernels
-from pacs.gate.features import make_estimator
-from pacs.gate.learning import learn_model
-from pacs.gate.planner import Planner
 from pacs.gate.scenario import Scenario
-from pacs.gate.search import SearchSpace
-from pacs.sensing import Belief
 
 log = logging.getLogger("pacs")
 
@@ -195,24 +199,26 @@ def cmd_plan(args: argparse.Namespace) -> int:
             f"pacs plan: --iterations must be non-negative and at most {MAX_ITERATIONS}"
         )
     s = _scenario(args)
-    est = make_estimator(s.planner.improvement, args.model)
-    space = SearchSpace(s)
+    domain: Any = make_domain(s, model=args.model)
+    est = domain.estimator
     kernels.warm_up()  # load the compiled kernel before timing the planner
-    x = s.start
-    planner = Planner(space, x, Belief(*s.prior()), est)
+    x = domain.start()
+    planner: Any = domain.planner(x, domain.initial_state())
     steps: list[dict[str, Any]] = []
 
     def record(iteration: int, nodes: int, seconds: float) -> None:
         t0 = time.perf_counter()
         nxt = planner.next_nodes()
         seconds += time.perf_counter() - t0
-        sub = planner.best_subgoal(x)
+        action = domain.action(planner, x)
         steps.append(
             {
                 "iteration": iteration,
-                "best_subgoal": "detour" if sub is None else list(sub),
+                "best_subgoal": (
+                    action.route if action.kind is ActionKind.COMMIT else list(action.target)
+                ),
                 "best_cost": planner.best_cost(x),
-                "candidates": planner.n_candidates,
+                "candidates": len(planner.fss()),
                 "open_nodes": planner.open_nodes(),
                 "nodes": nodes,
                 "next_nodes": nxt,
@@ -232,12 +238,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
         planner.prune(x)
         record(k, nodes, time.perf_counter() - t0)
     if args.json:
-        doc = {"scenario": s.name, "p0": s.gate_width.p0, "improvement": est.name, "steps": steps}
+        doc = {"scenario": s.name, "p0": _p0(s), "improvement": est.name, "steps": steps}
         print(_dumps(doc))
         return 0
     print(
-        f"scenario {s.name}  p0 {s.gate_width.p0:g}  improvement {est.name}  "
-        f"{space.n_points} observation points"
+        f"scenario {s.name}  p0 {_fmt_p0(s)}  improvement {est.name}  "
+        f"{n_points(domain, s)} observation points"
     )
     header = (
         f"{'iter':>4}  {'best subgoal':>16}  {'best cost s':>11}  {'cands':>5}  "
@@ -247,7 +253,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     for st in steps:
         sub = st["best_subgoal"]
         print(
-            f"{st['iteration']:>4}  {_fmt_point(None if sub == 'detour' else tuple(sub)):>16}  "
+            f"{st['iteration']:>4}  {sub if isinstance(sub, str) else _fmt_point(tuple(sub)):>16}  "
             f"{st['best_cost']:>11.4f}  {st['candidates']:>5}  {st['open_nodes']:>6}  "
             f"{st['nodes']:>9}  {st['next_nodes']:>9}  {st['seconds']:>8.4f}"
         )
@@ -580,7 +586,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     _check_outputs(args.out)
     s = _scenario(args)
     t0 = time.perf_counter()
-    model = learn_model(s, n_cases=args.cases, seed=args.seed)
+    model = learn(s, args.cases, args.seed)
     out = Path(args.out)
     out.write_text(model.to_json(), "utf-8")
     tr = model.meta["training"]
@@ -590,7 +596,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         f"held out {tr['held_out_cases']} in {time.perf_counter() - t0:.1f} s -> {out}"
     )
     print(f"held-out mean rho {ho['mean_rho']:.4f}")
-    for name in ("model", "constant_mean", "optimistic"):
+    for name in (k for k in ho if k != "mean_rho"):
         print(f"  {name:<14} MAE {ho[name]['mae']:.4f}  RMSE {ho[name]['rmse']:.4f}")
     return 0
 

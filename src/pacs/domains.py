@@ -13,6 +13,7 @@ import functools
 from pathlib import Path
 from typing import Any
 
+from pacs.core.estimators import LearnedModel
 from pacs.core.registry import (
     DEFAULT_DOMAIN,
     MAX_SCENARIO_BYTES,
@@ -25,8 +26,10 @@ from pacs.core.registry import (
 )
 from pacs.core.resources import ScenarioError, read_bounded
 from pacs.core.scheduler import Domain
+from pacs.doors import learning as doors_learning
 from pacs.doors import scenario as doors_scenario
 from pacs.doors.domain import DEFAULT_NODE_TIME, DoorsDomain
+from pacs.gate import learning as gate_learning
 from pacs.gate import scenario as gate_scenario
 from pacs.gate.domain import GateDomain
 
@@ -75,6 +78,8 @@ register(
             name: functools.partial(gate_scenario.builtin_text, name)
             for name in gate_scenario.BUILTIN_SCENARIOS
         },
+        learn=lambda s, n, seed: gate_learning.learn_model(s, n_cases=n, seed=seed),
+        n_points=lambda d: d.space.n_points,
     )
 )
 
@@ -128,6 +133,8 @@ register(
             for name in doors_scenario.BUILTIN_SCENARIOS
         },
         truth_keys=("widths",),
+        learn=lambda s, n, seed: doors_learning.learn_model(s, n, seed),
+        n_points=lambda d: len(d.searcher.points.xy),
     )
 )
 
@@ -163,6 +170,20 @@ def load_scenario(name_or_path: str | Path = "miura-shirai") -> Any:
     return parse(read_bounded(path, MAX_SCENARIO_BYTES, ScenarioError), path.stem)
 
 
+def learn(scenario: Any, n_cases: int, seed: int) -> LearnedModel:
+    """Fit the learned estimator of the scenario's domain (``pacs learn``)."""
+    fit = spec_of(scenario).learn
+    if fit is None:
+        raise ScenarioError(f"domain {spec_of(scenario).name!r} has no learned estimator")
+    return fit(scenario, n_cases, seed)
+
+
+def n_points(domain: Any, scenario: Any) -> int:
+    """Observation points of a domain made by :func:`make_domain` (0 if it does not say)."""
+    count = spec_of(scenario).n_points
+    return 0 if count is None else count(domain)
+
+
 def make_domain(scenario: Any, **options: Any) -> Domain[Any, Any, Any]:
     """The :class:`~pacs.core.scheduler.Domain` of a scenario (e.g. ``model=`` for gate)."""
     return spec_of(scenario).make(scenario, **options)
@@ -190,8 +211,10 @@ __all__ = [
     "DomainSpec",
     "builtin_scenarios",
     "builtin_text",
+    "learn",
     "load_scenario",
     "make_domain",
+    "n_points",
     "override",
     "parse_scenario",
     "register",

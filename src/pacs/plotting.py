@@ -32,6 +32,7 @@ from PIL import Image
 from pacs.core.geometry import lattice_in_triangle
 from pacs.core.trace import Trial
 from pacs.domains import spec_of
+from pacs.doors.model import make_points
 from pacs.doors.scenario import DoorsScenario
 from pacs.experiments.run import PAPER_TABLE1
 from pacs.gate.scenario import Scenario
@@ -116,18 +117,17 @@ def _plans(trial: Trial) -> list[dict[str, Any]]:
     return [e for e in trial.events if e["event"] == "plan" and e["case"] != "pwa"]
 
 
-def plot_run(scenario: Scenario, trial: Trial, path: str | Path, clock: str = "modelled") -> None:
+def plot_run(
+    scenario: Scenario | DoorsScenario, trial: Trial, path: str | Path, clock: str = "modelled"
+) -> None:
     """Draw the run on the map and save it to ``path`` (format from the suffix)."""
     fig = run_figure(scenario, trial, clock)
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
 
-def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Figure:
-    """The map of the run (see :func:`plot_run`); ``clock`` names the planning clock."""
-    s = scenario
-    fig, ax = plt.subplots(figsize=(7.5, 9.5))
-    drawn: dict[str, Any] = {}  # legend entries of what is drawn, in order
+def _draw_gate_world(ax: Any, s: Scenario, drawn: dict[str, Any]) -> None:
+    """The gate world: triangle lattice, gate route, detour corridor, named points."""
     tri = Polygon([s.start, s.gate, s.detour_entrance], closed=True, fc="#f4f1e8", ec="#b5a77a")
     ax.add_patch(tri)
     grid = lattice_in_triangle(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
@@ -155,6 +155,86 @@ def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Fig
     ):
         ax.plot(*p, mk, color="black", ms=8, zorder=5)
         ax.annotate(name, p, textcoords="offset points", xytext=(6, -12), fontsize=8)
+
+
+def _draw_doors_world(ax: Any, s: DoorsScenario, trial: Trial, drawn: dict[str, Any]) -> None:
+    """The doors world: lattice, each door by its true width's status, routes, named points."""
+    pts = make_points(s).xy
+    ax.plot(pts[:, 0], pts[:, 1], ".", color="#c9bf9f", ms=4, zorder=1)
+    drawn["lattice"] = Line2D(
+        [], [], ls="none", marker=".", color="#c9bf9f", label="observation points (lattice)"
+    )
+    widths = trial.truth.get("widths") or [math.nan] * s.k
+    for k, (d, w) in enumerate(zip(s.doors, widths, strict=True)):
+        ok = w > s.robot_width
+        col = "#2ca02c" if ok else "#d62728" if math.isfinite(w) else "#7f7f7f"
+        ax.plot(*zip(d.position, s.destination, strict=True), "--", color="#888", lw=0.8)
+        ax.plot(*d.position, "s", color=col, ms=10, mec="black", zorder=5)
+        status = "passable" if ok else "too narrow" if math.isfinite(w) else "unknown"
+        ax.annotate(
+            f"door {k + 1}: W = {w:.1f} cm ({status}), route {d.route_length:g} cm",
+            d.position, textcoords="offset points", xytext=(8, 6), fontsize=7,
+        )  # fmt: skip
+        key = "door ok" if ok else "door bad"
+        drawn.setdefault(
+            key,
+            Line2D(
+                [], [], ls="none", marker="s", color=col, mec="black",
+                label=f"door, true width {'>' if ok else '≤'} robot width {s.robot_width:g} cm",
+            ),
+        )  # fmt: skip
+    drawn["door route"] = Line2D(
+        [], [], color="#888", ls="--", lw=0.8, label="door → D (schematic)"
+    )
+    ex, ey = s.fallback_entrance
+    dx, dy = s.destination
+    ax.plot([ex, ex + 60, ex + 60, dx + 60, dx], [ey, ey, dy + 40, dy + 40, dy], ":", color="#444")
+    drawn["fallback"] = Line2D([], [], color="#444", ls=":", label="fallback route (schematic)")
+    ax.annotate(
+        f"fallback ({s.fallback_length:g} cm)", (ex + 60, (ey + dy) / 2), fontsize=8,
+        rotation=90, ha="left", va="center",
+    )  # fmt: skip
+    for name, p, mk in (
+        ("start", s.start, "o"),
+        ("destination", s.destination, "*"),
+        ("fallback entrance", s.fallback_entrance, "D"),
+    ):
+        ax.plot(*p, mk, color="black", ms=8, zorder=5)
+        ax.annotate(name, p, textcoords="offset points", xytext=(6, -12), fontsize=8)
+
+
+def _fmt_measurement(m: Any) -> str:
+    """``M=61.2`` (one width) or ``M=61.2, 55.0`` (one per door)."""
+    vals = m if isinstance(m, list) else [m]
+    return "M=" + ", ".join(f"{v:.1f}" for v in vals)
+
+
+def _run_title(s: Scenario | DoorsScenario, trial: Trial) -> str:
+    """The run's parameters and truth for its title."""
+    if isinstance(s, DoorsScenario):
+        p0 = ", ".join(f"{d.p0:g}" for d in s.doors)
+        truth = "W = " + ", ".join(f"{w:.1f}" for w in trial.truth["widths"]) + " cm"
+    else:
+        p0, truth = f"{s.gate_width.p0:g}", f"W = {trial.truth['width']:.1f} cm"
+    return f"p0 = {p0}, mode {trial.mode}, seed {trial.seed}: {truth}"
+
+
+def run_figure(scenario: Scenario | DoorsScenario, trial: Trial, clock: str = "modelled") -> Figure:
+    """The map of the run (see :func:`plot_run`); ``clock`` names the planning clock.
+
+    The world is drawn by its domain (the gate world, or the doors world with each
+    door coloured by whether its true width lets the robot pass); the FSS, the
+    consistent segments, the trajectory and the observations are drawn alike.
+    """
+    fig, ax = plt.subplots(figsize=(7.5, 9.5))
+    drawn: dict[str, Any] = {}  # legend entries of what is drawn, in order
+    if isinstance(scenario, DoorsScenario):
+        _draw_doors_world(ax, scenario, trial, drawn)
+        corridor = "fallback"
+    else:
+        _draw_gate_world(ax, scenario, drawn)
+        corridor = "detour"
+    s = scenario
     # FSS at each decision and the consistent segments.
     plans = _plans(trial)
     cmap = plt.get_cmap("viridis")
@@ -198,7 +278,7 @@ def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Fig
     moves = [e for e in trial.events if e["event"] == "move"]
     for mv in moves:
         (x0, y0), (x1, y1) = mv["position"], mv["to"]
-        if mv.get("route") == "detour" and mv["to"] == list(s.destination):
+        if mv.get("route") == corridor and mv["to"] == list(s.destination):
             continue  # the corridor, drawn above
         if mv.get("planning"):
             plan = next(p for p in reversed(plans) if p["t"] == mv["t"])
@@ -220,7 +300,7 @@ def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Fig
                 [], [], ls="none", marker="X", color="#e377c2", mec="black", label="observation"
             )
             ax.annotate(
-                f"M={ev['measurement']:.1f} ({ev['outcome']})",
+                f"{_fmt_measurement(ev['measurement'])} ({ev['outcome']})",
                 ev["position"],
                 textcoords="offset points",
                 xytext=(8, 4),
@@ -240,8 +320,7 @@ def run_figure(scenario: Scenario, trial: Trial, clock: str = "modelled") -> Fig
     ax.set_xlabel("x (cm)")
     ax.set_ylabel("y (cm)")
     ax.set_title(
-        f"{describe(s, clock)}\np0 = {s.gate_width.p0:g}, mode {trial.mode}, seed {trial.seed}: "
-        f"W = {trial.truth['width']:.1f} cm, route {trial.route}, "
+        f"{describe(s, clock)}\n{_run_title(s, trial)}, route {trial.route}, "
         f"decided at {trial.t_decide:.1f} s",
         fontsize=9,
         parse_math=False,

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 
 import pytest
 
 from pacs.cli import main
 from pacs.domains import parse_scenario
+from pacs.doors.domain import DoorsDomain
 from pacs.doors.scenario import DoorsScenario, load_scenario, scenario_to_toml
 from pacs.experiments.store import ExperimentConfig, check_record, load_trials
 
@@ -160,3 +162,48 @@ def _patched(patch: dict[str, str]) -> str:
             line = f"{key} = {patch[full]}"
         out.append(line)
     return "\n".join(out) + "\n"
+
+
+def test_plan_json_and_table(capsys) -> None:
+    code, out, err = run(
+        capsys, "plan", "--scenario", "building-small", "--iterations", "3", "--json"
+    )
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["scenario"] == "building-small" and doc["p0"] == [0.5, 0.5]
+    steps = doc["steps"]
+    assert steps[0]["iteration"] == 0 and steps[0]["nodes"] > 0
+    for prev, cur in itertools.pairwise(steps):
+        assert cur["nodes"] == prev["next_nodes"]
+        assert cur["best_cost"] <= prev["best_cost"] + 1e-9
+    code, out, _ = run(capsys, "plan", "--scenario", "building-small", "--iterations", "1")
+    assert code == 0 and "observation points" in out and "M nodes/s" in out
+
+
+def test_learn_writes_a_model_the_doors_estimator_loads(capsys, tmp_path) -> None:
+    model = tmp_path / "m.json"
+    code, out, err = run(
+        capsys, "learn", "--scenario", "building-small", "--cases", "300", "--out", str(model)
+    )
+    assert code == 0, err
+    assert "held-out mean rho" in out
+    doc = json.loads(model.read_text())
+    assert doc["domain"] == "doors" and doc["training"]["cases"] == 300
+    code, out, err = run(
+        capsys, "run", "--scenario", "building-small", "--model", str(model), "--json"
+    )
+    assert code == 0, err
+    assert DoorsDomain(load_scenario("building-small"), model=str(model)).estimator.prunes
+    # A doors model is not a gate model (its features differ): one line, exit 2.
+    code, out, err = run(capsys, "run", "--model", str(model))
+    assert code == 2 and len(err.strip().splitlines()) == 1
+
+
+def test_run_plot_draws_the_doors_map(capsys, tmp_path) -> None:
+    pytest.importorskip("matplotlib")
+    png, timing = tmp_path / "run.png", tmp_path / "timing.png"
+    code, _, err = run(
+        capsys, "run", "--scenario", "building-small", "--plot", str(png), "--timing", str(timing)
+    )
+    assert code == 0, err
+    assert png.stat().st_size > 10_000 and timing.stat().st_size > 5_000

@@ -12,6 +12,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from pacs.core.estimators import LearnedModel
 from pacs.core.resources import ScenarioError, format_bytes
 from pacs.core.scheduler import Domain
 
@@ -43,6 +44,9 @@ class DomainSpec:
         truth_keys: the JSON fields of the hidden truth in a trial's summary
             (``Domain.truth_fields``; the gate world's ``width``), each a finite
             number or a list of them; the experiments store checks records by them.
+        learn: ``learn(scenario, n_cases, seed)`` → the fitted learned model of
+            ``pacs learn`` (its ``meta`` has ``training`` and ``held_out``).
+        n_points: ``n_points(domain)`` → the number of observation points (``pacs plan``).
     """
 
     name: str
@@ -55,6 +59,8 @@ class DomainSpec:
     override: Callable[..., Any]
     builtins: Mapping[str, Callable[[], str]] = field(default_factory=dict)
     truth_keys: tuple[str, ...] = ("width",)
+    learn: Callable[[Any, int, int], LearnedModel] | None = None
+    n_points: Callable[[Any], int] | None = None
 
 
 _REGISTRY: dict[str, DomainSpec] = {}

@@ -298,6 +298,10 @@ class DoorsPlanner:
         self.active = keep
         return dropped
 
+    def open_nodes(self) -> int:
+        """Number of open nodes of the active candidates."""
+        return sum(len(self.candidates[i].open) for i in self.active)
+
     def has_open(self) -> bool:
         """Whether any active candidate has open nodes."""
         return any(self.candidates[i].open for i in self.active)
