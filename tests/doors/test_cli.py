@@ -9,6 +9,7 @@ import json
 import pytest
 
 from pacs.cli import main
+from pacs.core import resources
 from pacs.domains import parse_scenario
 from pacs.doors.domain import DoorsDomain
 from pacs.doors.scenario import DoorsScenario, load_scenario, scenario_to_toml
@@ -119,10 +120,14 @@ def test_live(capsys, tmp_path) -> None:
 @pytest.mark.parametrize(
     ("patch", "message"),
     [
-        ({"doors.1.position": "[-200.0, 600.0]"}, "coincide"),
-        ({"doors.0.route_length": "5000.0"}, "fallback"),
+        ({"doors.1.position": "[-200.0, 600.0]"}, "doors coincide"),
+        ({"doors.0.route_length": "5000.0"}, "door no shorter than the fallback"),
+        ({"doors.0.route_length": "10.0"}, "D unreachable"),
+        ({"fallback.length": "10.0"}, "D unreachable"),
+        ({"start": "[3.0, 7.0]", "planner.grid_spacing": "5000.0"}, "empty lattice"),
+        ({"planner.grid_spacing": "0.01"}, "use a larger spacing"),
         ({"robot.max_speed": "nan"}, "max_speed"),
-        ({"planner.grid_spacing": "1e-5"}, ""),
+        ({"planner.improvement": '"psychic"'}, "improvement"),
     ],
 )
 def test_bad_doors_scenarios_one_line_exit_2(capsys, tmp_path, patch, message) -> None:
@@ -133,6 +138,18 @@ def test_bad_doors_scenarios_one_line_exit_2(capsys, tmp_path, patch, message) -
     assert code == 2 and out == ""
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert message in err
+
+
+def test_too_big_for_the_memory_limit_one_line_exit_2(capsys) -> None:
+    try:
+        for command in ("run", "plan", "live"):
+            code, out, err = run(
+                capsys, command, "--scenario", "building-small", "--memory-limit", "64KiB"
+            )
+            assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+            assert "more than the memory limit" in err
+    finally:
+        resources.set_memory_limit(None)
 
 
 def test_bad_doors_options_one_line_exit_2(capsys) -> None:
@@ -157,7 +174,7 @@ def _patched(patch: dict[str, str]) -> str:
         elif line.startswith("["):
             section = line.strip("[]")
         key = line.split(" = ")[0] if " = " in line else None
-        full = f"{section}.{key}" if key else None
+        full = (f"{section}.{key}" if section else key) if key else None
         if full in patch:
             line = f"{key} = {patch[full]}"
         out.append(line)
