@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pacs import Belief, Planner, SearchSpace, load_scenario, make_estimator
+from pacs.domains import builtin_scenarios
 from pacs.gate import kernels
 
 
@@ -50,5 +51,5 @@ def test_kernels_degrade_without_a_writable_numba_cache() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
     )
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split() == ["miura-shirai", "miura-shirai-fine"]
+    assert proc.stdout.split() == list(builtin_scenarios())  # both domains' built-ins
     assert proc.stderr.count("\n") == 1 and "no writable Numba cache" in proc.stderr
