@@ -615,7 +615,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     def scenario_opts(p: argparse.ArgumentParser) -> None:
         p.add_argument("--scenario", default="miura-shirai", help="built-in name or TOML file path")
-        p.add_argument("--p0", type=float, help="override gate_width.p0 (default: the scenario's)")
+        p.add_argument(
+            "--p0",
+            type=float,
+            help="override gate_width.p0 (doors: every door's p0; default: the scenario's)",
+        )
         memory_opt(p)
 
     def memory_opt(p: argparse.ArgumentParser) -> None:
@@ -648,7 +652,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--width",
             type=float,
-            help="fix the true gate width (cm; default: drawn from the prior)",
+            help="fix the true gate width (cm; doors: every door's; default: drawn from the prior)",
         )
         p.add_argument(
             "--improvement",

@@ -21,7 +21,10 @@ def domain() -> DoorsDomain:
 
 
 def test_check_domain_passes(domain: DoorsDomain) -> None:
-    check_domain(domain, seeds=(1, 2), draws=20)
+    # No warnings: every simulated observation lands in a predicted outcome.
+    assert check_domain(domain, seeds=(1, 2), draws=20) == []
+    low = DoorsDomain(domain.scenario.with_p0(0.2))
+    assert check_domain(low, seeds=(3,), draws=20) == []
 
 
 @pytest.mark.parametrize("mode", list(MODES))

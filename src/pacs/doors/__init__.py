@@ -2,5 +2,6 @@
 
 A robot chooses between several doors of uncertain width and a long fallback
 route; one observation measures every door at once. This package holds the
-pure planning side; it is not yet wired into the scheduler or the CLI.
+planning side and its adapter to the generic core (:mod:`pacs.doors.domain`),
+registered as the ``doors`` domain in :mod:`pacs.domains`.
 """
