@@ -205,7 +205,7 @@ def _draw_doors_world(ax: Any, s: DoorsScenario, trial: Trial, drawn: dict[str, 
 
 def _fmt_measurement(m: Any) -> str:
     """``M=61.2`` (one width) or ``M=61.2, 55.0`` (one per door)."""
-    vals = m if isinstance(m, list) else [m]
+    vals = list(m) if isinstance(m, list | tuple) else [m]
     return "M=" + ", ".join(f"{v:.1f}" for v in vals)
 
 

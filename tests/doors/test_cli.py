@@ -106,15 +106,17 @@ def test_sweep(capsys, tmp_path) -> None:
 
 
 def test_live(capsys, tmp_path) -> None:
-    trace = tmp_path / "live.jsonl"
+    pytest.importorskip("matplotlib")
+    trace, png = tmp_path / "live.jsonl", tmp_path / "live.png"
     code, out, err = run(
         capsys, "live", "--scenario", "building-small", "--time-scale", "400", "--json",
-        "--trace", str(trace),
+        "--trace", str(trace), "--plot", str(png),
     )  # fmt: skip
     assert code == 0, err
     doc = json.loads(out)
     assert doc["route"] in {"fallback", "door 1", "door 2"} and len(doc["widths"]) == 2
     assert json.loads(trace.read_text().splitlines()[-1])["event"] == "arrive"
+    assert png.stat().st_size > 10_000  # live measurements (tuples) are drawn too
 
 
 @pytest.mark.parametrize(
