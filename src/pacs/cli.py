@@ -465,7 +465,7 @@ def _run_and_report(
         config, out, jobs=jobs, scheduler=args.scheduler, scheduler_timeout=timeout
     )
     elapsed = time.perf_counter() - t0
-    rows = summarise(records)
+    rows = summarise(records, paper=not isinstance(s, DoorsScenario))  # the paper's: the gate
     table = table1_markdown(rows) if config.kind == "table1" else sweep_markdown(rows)
     if not os.access(out, os.W_OK):
         log.warning("%s is not writable: the tables are printed, not written", out)

@@ -76,6 +76,8 @@ def test_table1_records_valid_and_resumable(capsys, tmp_path) -> None:
     with (out_dir / "table.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert [float(r["p0"]) for r in rows] == [0.3, 0.7] and all(r["trials"] == "3" for r in rows)
+    # The paper's columns stay (one reader serves both domains), empty: it measured the gate.
+    assert all(r["paper_awp"] in {"", "nan"} for r in rows)
     recs = [json.loads(x) for x in (out_dir / "trials.jsonl").read_text().splitlines()]
     assert len(recs) == 2 * 3 * 4 and all(len(r["widths"]) == 2 for r in recs)
     # Every record is valid for the store (its truth fields are the domain's):

@@ -438,8 +438,14 @@ def stat(values: Sequence[float]) -> Stat:
     return Stat(mean, half, float(np.max(x)), n)
 
 
-def summarise(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (node_time, p0): reductions of each mode over sequential on ``t_decide``."""
+def summarise(records: Sequence[dict[str, Any]], paper: bool = True) -> list[dict[str, Any]]:
+    """Per (node_time, p0): reductions of each mode over sequential on ``t_decide``.
+
+    Args:
+        records: the trial records.
+        paper: fill the paper's Table 1 columns (the gate world); otherwise they are
+            NaN (the columns stay, so one reader serves every domain).
+    """
     cells: dict[tuple[float, float], dict[int, dict[str, dict[str, Any]]]] = {}
     for r in records:
         cells.setdefault((r["node_time"], r["p0"]), {}).setdefault(r["seed"], {})[r["mode"]] = r
@@ -466,9 +472,9 @@ def summarise(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         row["planning_share_sequential"] = stat(
             [r["planning_time"] / r["t_decide"] for r in seq]
         ).mean
-        paper = PAPER_TABLE1.get(round(p0, 6))
+        theirs = PAPER_TABLE1.get(round(p0, 6)) if paper else None
         row["paper_awp"], row["paper_pwa"], row["paper_pwa_max"] = (
-            paper if paper else (math.nan,) * 3
+            theirs if theirs else (math.nan,) * 3
         )
         rows.append(row)
     return rows
