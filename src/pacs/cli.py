@@ -29,9 +29,19 @@ from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS, ModelError
 from pacs.core.live import run_live
 from pacs.core.resources import ScenarioError, parse_bytes, set_memory_limit
+from pacs.core.scheduler import ActionKind
 from pacs.core.sim import MODES, run_trial
 from pacs.core.trace import Trial, reduction
-from pacs.domains import builtin_scenarios, builtin_text, load_scenario, make_domain, override
+from pacs.domains import (
+    builtin_scenarios,
+    builtin_text,
+    learn,
+    load_scenario,
+    make_domain,
+    n_points,
+    override,
+)
+from pacs.doors.scenario import DoorsScenario
 from pacs.experiments.run import (
     DASK_TIMEOUT,
     ExperimentConfig,
@@ -50,12 +60,7 @@ from pacs.experiments.run import (
 from pacs.experiments.store import atomic_path
 from pacs.experiments.workers import Stopped, stop_on_signals
 from pacs.gate import kernels
-from pacs.gate.features import make_estimator
-from pacs.gate.learning import learn_model
-from pacs.gate.planner import Planner
 from pacs.gate.scenario import Scenario
-from pacs.gate.search import SearchSpace
-from pacs.sensing import Belief
 
 log = logging.getLogger("pacs")
 
@@ -194,24 +199,26 @@ def cmd_plan(args: argparse.Namespace) -> int:
             f"pacs plan: --iterations must be non-negative and at most {MAX_ITERATIONS}"
         )
     s = _scenario(args)
-    est = make_estimator(s.planner.improvement, args.model)
-    space = SearchSpace(s)
+    domain: Any = make_domain(s, model=args.model)
+    est = domain.estimator
     kernels.warm_up()  # load the compiled kernel before timing the planner
-    x = s.start
-    planner = Planner(space, x, Belief(*s.prior()), est)
+    x = domain.start()
+    planner: Any = domain.planner(x, domain.initial_state())
     steps: list[dict[str, Any]] = []
 
     def record(iteration: int, nodes: int, seconds: float) -> None:
         t0 = time.perf_counter()
         nxt = planner.next_nodes()
         seconds += time.perf_counter() - t0
-        sub = planner.best_subgoal(x)
+        action = domain.action(planner, x)
         steps.append(
             {
                 "iteration": iteration,
-                "best_subgoal": "detour" if sub is None else list(sub),
+                "best_subgoal": (
+                    action.route if action.kind is ActionKind.COMMIT else list(action.target)
+                ),
                 "best_cost": planner.best_cost(x),
-                "candidates": planner.n_candidates,
+                "candidates": len(planner.fss()),
                 "open_nodes": planner.open_nodes(),
                 "nodes": nodes,
                 "next_nodes": nxt,
@@ -231,12 +238,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
         planner.prune(x)
         record(k, nodes, time.perf_counter() - t0)
     if args.json:
-        doc = {"scenario": s.name, "p0": s.gate_width.p0, "improvement": est.name, "steps": steps}
+        doc = {"scenario": s.name, "p0": _p0(s), "improvement": est.name, "steps": steps}
         print(_dumps(doc))
         return 0
     print(
-        f"scenario {s.name}  p0 {s.gate_width.p0:g}  improvement {est.name}  "
-        f"{space.n_points} observation points"
+        f"scenario {s.name}  p0 {_fmt_p0(s)}  improvement {est.name}  "
+        f"{n_points(domain, s)} observation points"
     )
     header = (
         f"{'iter':>4}  {'best subgoal':>16}  {'best cost s':>11}  {'cands':>5}  "
@@ -246,7 +253,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     for st in steps:
         sub = st["best_subgoal"]
         print(
-            f"{st['iteration']:>4}  {_fmt_point(None if sub == 'detour' else tuple(sub)):>16}  "
+            f"{st['iteration']:>4}  {sub if isinstance(sub, str) else _fmt_point(tuple(sub)):>16}  "
             f"{st['best_cost']:>11.4f}  {st['candidates']:>5}  {st['open_nodes']:>6}  "
             f"{st['nodes']:>9}  {st['next_nodes']:>9}  {st['seconds']:>8.4f}"
         )
@@ -319,9 +326,30 @@ def _write_outputs(args: argparse.Namespace, s: Scenario, trial: Trial, plotting
             plotting.plot_timing(trial, args.timing, scenario=s, clock=clock)
 
 
+def _p0(s: Any) -> float | list[float]:
+    """The scenario's ``p0``: the gate's, or one per door."""
+    if isinstance(s, DoorsScenario):
+        return [d.p0 for d in s.doors]
+    return float(s.gate_width.p0)
+
+
+def _fmt_p0(s: Any) -> str:
+    p0 = _p0(s)
+    return ",".join(f"{p:g}" for p in p0) if isinstance(p0, list) else f"{p0:g}"
+
+
+def _fmt_truth(truth: dict[str, Any]) -> str:
+    """The truth fields of a trial (cm): ``width 61.500 cm`` or ``widths 55.000, 70.000 cm``."""
+    parts = []
+    for key, v in truth.items():
+        vals = v if isinstance(v, list) else [v]
+        parts.append(f"{key} {', '.join(f'{x:.3f}' for x in vals)} cm")
+    return "  ".join(parts)
+
+
 def _print_trial(t: Trial) -> None:
     print(
-        f"mode {t.mode}  seed {t.seed}  width {t.truth['width']:.3f} cm  route {t.route}\n"
+        f"mode {t.mode}  seed {t.seed}  {_fmt_truth(t.truth)}  route {t.route}\n"
         f"  decided at {t.t_decide:.3f} s, arrived at {t.t_arrive:.3f} s\n"
         f"  planning {t.planning_time:.3f} s ({t.nodes} nodes): hidden "
         f"{t.hidden_planning_time:.3f} s, stopped {t.stopped_planning_time:.3f} s\n"
@@ -338,7 +366,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     domain = make_domain(s, model=args.model)
     kernels.warm_up()
     modes = list(MODES) if args.compare else [args.mode]
-    trials = [run_trial(domain, m, args.seed, args.width, args.clock) for m in modes]
+    tau = getattr(args, "node_time", None)
+    trials = [run_trial(domain, m, args.seed, args.width, args.clock, node_time=tau) for m in modes]
     main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
     try:
         return _report_run(args, s, trials)
@@ -357,11 +386,11 @@ def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> i
             row["reduction_arrive"] = reduction(seq.t_arrive, t.t_arrive)
             rows.append(row)
         if args.json:
-            print(_dumps({"scenario": s.name, "p0": s.gate_width.p0, "trials": rows}))
+            print(_dumps({"scenario": s.name, "p0": _p0(s), "trials": rows}))
             return 0
         print(
-            f"scenario {s.name}  p0 {s.gate_width.p0:g}  seed {args.seed}  "
-            f"width {seq.truth['width']:.3f} cm  clock {args.clock}"
+            f"scenario {s.name}  p0 {_fmt_p0(s)}  seed {args.seed}  "
+            f"{_fmt_truth(seq.truth)}  clock {args.clock}"
         )
         print(
             f"{'mode':<11} {'route':<7} {'t_decide s':>10} {'reduction':>9} {'t_arrive s':>10} "
@@ -436,7 +465,7 @@ def _run_and_report(
         config, out, jobs=jobs, scheduler=args.scheduler, scheduler_timeout=timeout
     )
     elapsed = time.perf_counter() - t0
-    rows = summarise(records)
+    rows = summarise(records, paper=not isinstance(s, DoorsScenario))  # the paper's: the gate
     table = table1_markdown(rows) if config.kind == "table1" else sweep_markdown(rows)
     if not os.access(out, os.W_OK):
         log.warning("%s is not writable: the tables are printed, not written", out)
@@ -557,7 +586,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     _check_outputs(args.out)
     s = _scenario(args)
     t0 = time.perf_counter()
-    model = learn_model(s, n_cases=args.cases, seed=args.seed)
+    model = learn(s, args.cases, args.seed)
     out = Path(args.out)
     out.write_text(model.to_json(), "utf-8")
     tr = model.meta["training"]
@@ -567,7 +596,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         f"held out {tr['held_out_cases']} in {time.perf_counter() - t0:.1f} s -> {out}"
     )
     print(f"held-out mean rho {ho['mean_rho']:.4f}")
-    for name in ("model", "constant_mean", "optimistic"):
+    for name in (k for k in ho if k != "mean_rho"):
         print(f"  {name:<14} MAE {ho[name]['mae']:.4f}  RMSE {ho[name]['rmse']:.4f}")
     return 0
 
@@ -586,7 +615,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     def scenario_opts(p: argparse.ArgumentParser) -> None:
         p.add_argument("--scenario", default="miura-shirai", help="built-in name or TOML file path")
-        p.add_argument("--p0", type=float, help="override gate_width.p0 (default: the scenario's)")
+        p.add_argument(
+            "--p0",
+            type=float,
+            help="override gate_width.p0 (doors: every door's p0; default: the scenario's)",
+        )
         memory_opt(p)
 
     def memory_opt(p: argparse.ArgumentParser) -> None:
@@ -619,7 +652,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--width",
             type=float,
-            help="fix the true gate width (cm; default: drawn from the prior)",
+            help="fix the true gate width (cm; doors: every door's; default: drawn from the prior)",
         )
         p.add_argument(
             "--improvement",
