@@ -16,7 +16,6 @@ from typing import Any
 from pacs.core.estimators import LearnedModel
 from pacs.core.registry import (
     DEFAULT_DOMAIN,
-    MAX_SCENARIO_BYTES,
     DomainSpec,
     parse,
     register,
@@ -24,7 +23,7 @@ from pacs.core.registry import (
     spec,
     spec_of,
 )
-from pacs.core.resources import ScenarioError, read_bounded
+from pacs.core.resources import MAX_FILE_BYTES, ScenarioError, read_bounded
 from pacs.core.scheduler import Domain
 from pacs.doors import learning as doors_learning
 from pacs.doors import scenario as doors_scenario
@@ -167,7 +166,7 @@ def load_scenario(name_or_path: str | Path = "miura-shirai") -> Any:
     if not path.exists():
         names = ", ".join(builtin_scenarios())
         raise ScenarioError(f"no built-in scenario or file named {key!r} (built-ins: {names})")
-    return parse(read_bounded(path, MAX_SCENARIO_BYTES, ScenarioError), path.stem)
+    return parse(read_bounded(path, MAX_FILE_BYTES, ScenarioError), path.stem)
 
 
 def learn(scenario: Any, n_cases: int, seed: int) -> LearnedModel:

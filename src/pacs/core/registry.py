@@ -7,19 +7,16 @@ with a top-level ``domain = "..."`` key, :data:`DEFAULT_DOMAIN` when absent.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from pacs.core.estimators import LearnedModel
-from pacs.core.resources import ScenarioError, format_bytes
+from pacs.core.resources import ScenarioError, parse_toml
 from pacs.core.scheduler import Domain
 
 #: The domain of a scenario file without a ``domain`` key.
 DEFAULT_DOMAIN = "gate"
-#: Largest scenario text parsed (bytes); a scenario is a few hundred bytes.
-MAX_SCENARIO_BYTES = 1 << 20
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,14 +94,7 @@ def spec_of(scenario: Any) -> DomainSpec:
 
 def parse(text: str, name: str = "custom") -> Any:
     """Parse a scenario TOML ``text`` of any registered domain."""
-    if len(text) > MAX_SCENARIO_BYTES:
-        raise ScenarioError(f"scenario text larger than {format_bytes(MAX_SCENARIO_BYTES)}")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"malformed TOML: {str(exc).splitlines()[0]}") from None
-    except RecursionError:
-        raise ScenarioError("malformed TOML: nested too deeply") from None
+    data = parse_toml(text)
     domain = data.pop("domain", DEFAULT_DOMAIN)
     if not isinstance(domain, str):
         raise ScenarioError("domain must be a string naming a registered domain")

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 import os
+import tomllib
 from pathlib import Path
+from typing import Any
 
 #: Default bound on the planner's tables (bytes); raise it with ``--memory-limit``
 #: or the environment variable ``PACS_MEMORY_LIMIT`` (e.g. ``8GiB``).
@@ -109,3 +111,19 @@ def read_bounded(path: Path, limit: int, error: type[Exception], what: str = "")
         return data.decode("utf-8")
     except UnicodeDecodeError:
         raise error(f"cannot read {what}{path}: not UTF-8 text") from None
+
+
+def parse_toml(text: str) -> dict[str, Any]:
+    """A scenario's TOML ``text`` as a table, at most :data:`MAX_FILE_BYTES` long.
+
+    Raises:
+        ScenarioError: too long, malformed or nested too deeply (one line).
+    """
+    if len(text) > MAX_FILE_BYTES:
+        raise ScenarioError(f"scenario text larger than {format_bytes(MAX_FILE_BYTES)}")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"malformed TOML: {str(exc).splitlines()[0]}") from None
+    except RecursionError:
+        raise ScenarioError("malformed TOML: nested too deeply") from None

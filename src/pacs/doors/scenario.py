@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -40,6 +39,7 @@ from pacs.core.resources import (
     ScenarioError,
     format_bytes,
     memory_limit,
+    parse_toml,
     read_bounded,
 )
 from pacs.doors.geometry import lattice_box, observation_points
@@ -553,14 +553,7 @@ def parse_scenario(text: str, name: str = "custom") -> DoorsScenario:
     Raises:
         ScenarioError: one line.
     """
-    if len(text) > MAX_FILE_BYTES:
-        raise ScenarioError(f"scenario text larger than {format_bytes(MAX_FILE_BYTES)}")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"malformed TOML: {str(exc).splitlines()[0]}") from None
-    except RecursionError:
-        raise ScenarioError("malformed TOML: nested too deeply") from None
+    data = parse_toml(text)
     return scenario_from_dict(data, name)
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -41,6 +40,7 @@ from pacs.core.resources import (
     ScenarioError,
     format_bytes,
     memory_limit,
+    parse_toml,
     read_bounded,
 )
 
@@ -614,14 +614,7 @@ def builtin_text(name: str) -> str:
 
 def parse_scenario(text: str, name: str = "custom") -> Scenario:
     """Parse and validate TOML ``text``."""
-    if len(text) > MAX_FILE_BYTES:
-        raise ScenarioError(f"scenario text larger than {format_bytes(MAX_FILE_BYTES)}")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"malformed TOML: {str(exc).splitlines()[0]}") from None
-    except RecursionError:
-        raise ScenarioError("malformed TOML: nested too deeply") from None
+    data = parse_toml(text)
     return scenario_from_dict(data, name)
 
 
