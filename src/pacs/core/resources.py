@@ -127,3 +127,19 @@ def parse_toml(text: str) -> dict[str, Any]:
         raise ScenarioError(f"malformed TOML: {str(exc).splitlines()[0]}") from None
     except RecursionError:
         raise ScenarioError("malformed TOML: nested too deeply") from None
+
+
+def finite_number(where: str, value: Any) -> float:
+    """``value`` as a finite float, or a one-line :class:`ScenarioError` naming ``where``.
+
+    Booleans are not numbers; an integer too large for a float is refused.
+    """
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise ScenarioError(f"{where} must be a number, got {str(value)[:40]!r}")
+    try:
+        x = float(value)
+    except OverflowError:
+        raise ScenarioError(f"{where} is too large: {str(value)[:20]}...") from None
+    if not math.isfinite(x):
+        raise ScenarioError(f"{where} must be finite, got {value!r}")
+    return x

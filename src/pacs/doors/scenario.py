@@ -21,7 +21,6 @@ tables are estimated from the scenario before anything is allocated
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -37,6 +36,7 @@ from pacs.core.resources import (
     MAX_NAME,
     ResourceLimitError,
     ScenarioError,
+    finite_number,
     format_bytes,
     memory_limit,
     parse_toml,
@@ -182,14 +182,7 @@ _OPTIONAL = {"planner.improvement": "learned", "planner.share_searches": False}
 
 
 def _number(where: str, value: Any, rng: str) -> float:
-    if not isinstance(value, int | float) or isinstance(value, bool):
-        raise ScenarioError(f"{where} must be a number, got {str(value)[:40]!r}")
-    try:
-        x = float(value)
-    except OverflowError:
-        raise ScenarioError(f"{where} is too large: {str(value)[:20]}...") from None
-    if not math.isfinite(x):
-        raise ScenarioError(f"{where} must be finite, got {value!r}")
+    x = finite_number(where, value)
     lo, hi, open_lo, open_hi, unit = RANGES[rng]
     if x < lo or x > hi or (open_lo and x == lo) or (open_hi and x == hi):
         left, right = "(" if open_lo else "[", ")" if open_hi else "]"

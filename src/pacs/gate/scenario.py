@@ -38,6 +38,7 @@ from pacs.core.resources import (
     MEMORY_LIMIT_ENV,
     ResourceLimitError,
     ScenarioError,
+    finite_number,
     format_bytes,
     memory_limit,
     parse_toml,
@@ -229,18 +230,6 @@ _SCHEMA: dict[str, dict[str, tuple[str, Any]]] = {
 }
 
 
-def _number(where: str, value: Any) -> float:
-    if not isinstance(value, int | float) or isinstance(value, bool):
-        raise ScenarioError(f"{where} must be a number, got {value!r}")
-    try:
-        x = float(value)
-    except OverflowError:
-        raise ScenarioError(f"{where} is too large: {str(value)[:20]}...") from None
-    if not math.isfinite(x):
-        raise ScenarioError(f"{where} must be finite, got {value!r}")
-    return x
-
-
 def _coerce(section: str, key: str, kind: str, value: Any) -> Any:
     where = f"[{section}] {key}"
     if kind == _POINT:
@@ -250,9 +239,9 @@ def _coerce(section: str, key: str, kind: str, value: Any) -> Any:
             or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
         ):
             raise ScenarioError(f"{where} must be a point [x, y] of two numbers, got {value!r}")
-        return (_number(where, value[0]), _number(where, value[1]))
+        return (finite_number(where, value[0]), finite_number(where, value[1]))
     if kind == "float":
-        return _number(where, value)
+        return finite_number(where, value)
     if kind == "bool":
         if not isinstance(value, bool):
             raise ScenarioError(f"{where} must be true or false, got {value!r}")
