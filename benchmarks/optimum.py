@@ -34,7 +34,6 @@ import time
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
-import numpy as np
 from optimum_dp import (
     Action,
     Belief,
@@ -46,7 +45,8 @@ from optimum_dp import (
     policy_value,
     run_trial,
 )
-from scipy.special import stdtrit
+
+from pacs.experiments.run import stat
 
 ESTIMATORS = ("learned", "optimistic", "exhaustive")
 MAX_SEEDS = 100_000
@@ -59,12 +59,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def mean_ci(values: Sequence[float]) -> tuple[float, float]:
-    """Mean and 95 % CI half-width (Student's t) of ``values``."""
-    x = np.asarray(values, dtype=float)
-    if len(x) < 2:
-        return float(np.mean(x)) if len(x) else math.nan, math.nan
-    half = float(stdtrit(len(x) - 1, 0.975) * np.std(x, ddof=1) / math.sqrt(len(x)))
-    return float(np.mean(x)), half
+    """Mean and 95 % CI half-width (Student's t) of ``values``, as the experiments report."""
+    st = stat(values)
+    return st.mean, st.ci95
 
 
 def _name(a: Action) -> str:

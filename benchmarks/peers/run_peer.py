@@ -28,7 +28,6 @@ import argparse
 import contextlib
 import io
 import json
-import math
 import sys
 import time
 from collections.abc import Sequence
@@ -36,7 +35,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 from pomdp_gate import GateDomain, GateModel, PeerRun, load_scenario, run_peer, run_trial
-from scipy.special import stdtrit
+
+from pacs.experiments.run import stat
 
 ALGORITHMS = ("pouct", "pomcp")
 ESTIMATORS = ("learned", "optimistic")
@@ -52,12 +52,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def mean_ci(values: Sequence[float]) -> tuple[float, float]:
-    """Mean and 95 % CI half-width (Student's t) of ``values``."""
-    x = np.asarray(values, dtype=float)
-    if len(x) < 2:
-        return (float(np.mean(x)) if len(x) else math.nan), math.nan
-    half = float(stdtrit(len(x) - 1, 0.975) * np.std(x, ddof=1) / math.sqrt(len(x)))
-    return float(np.mean(x)), half
+    """Mean and 95 % CI half-width (Student's t) of ``values``, as the experiments report."""
+    st = stat(values)
+    return st.mean, st.ci95
 
 
 def peer(model: GateModel, alg: str, sims: int, c: float, seed: int) -> PeerRun:
