@@ -462,16 +462,7 @@ class LiveExecutor:
         self, y: Point, state: Any, pwa: Future[Any] | None, t_act: float, x: Point
     ) -> tuple[Any, dict[Key, AnytimePlanner]]:
         """Drive to ``y`` and observe while planning while acting runs; collect it."""
-        tr = self.trial
-        self._drive(y, self.d.speed)
-        tr.observations.append(point_list(y))
-        t_obs = self.robot.clock()
-        m = self.robot.observe()
-        obs = self.d.interpret(y, state, m)
-        self.emit(
-            "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
-            outcome=obs.outcome, bin=obs.key,
-        )  # fmt: skip
+        obs = self._observe_at(y, state)
         if pwa is None:
             return obs, {}
         t_wait = self.robot.clock()
@@ -483,6 +474,19 @@ class LiveExecutor:
         waited = self.robot.clock() - t_wait
         self._record_pwa(res, t_act, x, max(res.time_used - waited, 0.0))
         return obs, res.planners
+
+    def _observe_at(self, y: Point, state: Any) -> Observation:
+        """Drive to ``y``, observe there and record it; what the measurement means."""
+        self._drive(y, self.d.speed)
+        self.trial.observations.append(point_list(y))
+        t_obs = self.robot.clock()
+        m = self.robot.observe()
+        obs = self.d.interpret(y, state, m)
+        self.emit(
+            "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
+            outcome=obs.outcome, bin=obs.key,
+        )  # fmt: skip
+        return obs
 
     def _record_pwa(self, res: PwaResult, t_act: float, x: Point, hidden: float) -> None:
         """Trace and metrics of planning while acting, at most ``hidden`` s of it hidden."""
@@ -535,15 +539,7 @@ class LiveExecutor:
         self.emit(
             "commit", action="observe", subgoal=point_list(g), case=Case.FALLBACK, reason=reason
         )
-        self._drive(g, self.d.speed)
-        tr.observations.append(point_list(g))
-        t_obs = self.robot.clock()
-        m = self.robot.observe()
-        obs = self.d.interpret(g, state, m)
-        self.emit(
-            "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
-            outcome=obs.outcome, bin=obs.key,
-        )  # fmt: skip
+        obs = self._observe_at(g, state)
         self.finish(obs.route or self.d.fallback_route())
 
     def finish(self, route: str) -> None:
