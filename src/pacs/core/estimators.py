@@ -232,6 +232,76 @@ class Learned:
         return self.model.predict(features.matrix())
 
 
+# -- fitting from planning cases ----------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Cases:
+    """Planning cases: features ``x`` (n, k), observed ratios ``rho`` and situation ids."""
+
+    x: NDArray[np.float64]
+    rho: NDArray[np.float64]
+    situation: NDArray[np.intp]
+
+
+def fit_learned(
+    cases: Cases,
+    features: Mapping[str, str],
+    *,
+    scenario: str,
+    seed: int,
+    command: str,
+    held_out: float = 0.2,
+    degree: int = 2,
+    meta: Mapping[str, Any] | None = None,
+) -> LearnedModel:
+    """Least-squares polynomial ``ρ̂`` of degree ``degree``, with its held-out quality.
+
+    Situations are split (not cases): the last ``held_out`` share of situations
+    is held out, so held-out cases come from planning problems the model never
+    saw. The file records the training (``scenario``, ``seed``, the ``command``
+    that rebuilds it) and the held-out mean absolute and RMS errors of the model,
+    of the training mean and of ``ρ = 1`` (optimistic).
+    """
+    n_sit = int(cases.situation.max()) + 1 if len(cases.situation) else 0
+    cut = round(n_sit * (1.0 - held_out))
+    train = cases.situation < cut
+    test = ~train
+    terms = poly_terms(cases.x.shape[1], degree)
+    coef, *_ = np.linalg.lstsq(design_matrix(cases.x[train], terms), cases.rho[train], rcond=None)
+    model = LearnedModel(tuple(terms), tuple(float(c) for c in coef), {}, dict(features))
+    y = cases.rho[test]
+    mean = float(np.mean(cases.rho[train]))
+
+    def errs(p: NDArray[np.float64]) -> dict[str, float]:
+        if len(y) == 0:
+            return {"mae": 0.0, "rmse": 0.0}
+        return {
+            "mae": round(float(np.mean(np.abs(p - y))), 6),
+            "rmse": round(float(np.sqrt(np.mean((p - y) ** 2))), 6),
+        }
+
+    info = {
+        **(meta or {}),
+        "training": {
+            "scenario": scenario,
+            "cases": len(cases.rho),
+            "train_cases": int(train.sum()),
+            "held_out_cases": int(test.sum()),
+            "situations": n_sit,
+            "seed": seed,
+            "command": command,
+        },
+        "held_out": {
+            "model": errs(model.predict(cases.x[test])),
+            "constant_mean": errs(np.full(len(y), mean)),
+            "optimistic": errs(np.ones(len(y))),
+            "mean_rho": round(float(np.mean(y)), 6) if len(y) else 0.0,
+        },
+    }
+    return LearnedModel(model.terms, model.coefficients, info, dict(features))
+
+
 #: Names of the estimators, in registry order; a scenario's ``improvement`` is one of them.
 ESTIMATOR_NAMES: tuple[str, ...] = ("exhaustive", "optimistic", "learned")
 

@@ -18,19 +18,17 @@ feature definitions. Held-out cases come from the last 20 % of situations.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
-from numpy.typing import NDArray
 
 from pacs.core.estimators import (
+    Cases,
     Estimator,
     Exhaustive,
     LearnedModel,
     ModelError,
-    design_matrix,
-    poly_terms,
+    fit_learned,
 )
 from pacs.core.estimators import make_estimator as generic_estimator
 from pacs.doors.features import DOORS_FEATURES, feature_row
@@ -46,15 +44,6 @@ log = logging.getLogger(__name__)
 MAX_BARREN_SITUATIONS = 2000
 #: Shipped model of ``building-small``.
 DEFAULT_MODEL = "learned-building-small.json"
-
-
-@dataclass(frozen=True, slots=True)
-class Cases:
-    """Planning cases: features ``x`` (n, 4), observed ratios ``rho``, situation ids."""
-
-    x: NDArray[np.float64]
-    rho: NDArray[np.float64]
-    situation: NDArray[np.intp]
 
 
 def _narrowed(
@@ -141,43 +130,16 @@ def learn_model(
     scenario: DoorsScenario, n_cases: int = 20000, seed: int = 0, held_out: float = 0.2
 ) -> LearnedModel:
     """Fit the learned estimator from simulated cases (deterministic for a seed)."""
-    rng = np.random.default_rng(seed)
-    cases = simulate_cases(scenario, n_cases, rng)
-    n_sit = int(cases.situation.max()) + 1
-    cut = round(n_sit * (1.0 - held_out))
-    train = cases.situation < cut
-    terms = poly_terms(4, 2)
-    coef, *_ = np.linalg.lstsq(design_matrix(cases.x[train], terms), cases.rho[train], rcond=None)
-    model = LearnedModel(tuple(terms), tuple(float(c) for c in coef), {}, DOORS_FEATURES)
-    y = cases.rho[~train]
-    pred = model.predict(cases.x[~train])
-
-    def errs(p: NDArray[np.float64]) -> dict[str, float]:
-        if len(y) == 0:
-            return {"mae": 0.0, "rmse": 0.0}
-        return {
-            "mae": round(float(np.mean(np.abs(p - y))), 6),
-            "rmse": round(float(np.sqrt(np.mean((p - y) ** 2))), 6),
-        }
-
-    meta = {
-        "domain": "doors",
-        "training": {
-            "scenario": scenario.name,
-            "cases": len(cases.rho),
-            "train_cases": int(train.sum()),
-            "held_out_cases": int((~train).sum()),
-            "situations": n_sit,
-            "seed": seed,
-            "command": f"pacs.doors.learning.learn_model(building-small, {n_cases}, seed={seed})",
-        },
-        "held_out": {
-            "model": errs(pred),
-            "optimistic": errs(np.ones(len(y))),
-            "mean_rho": round(float(np.mean(y)), 6) if len(y) else 0.0,
-        },
-    }
-    return LearnedModel(model.terms, model.coefficients, meta, DOORS_FEATURES)
+    cases = simulate_cases(scenario, n_cases, np.random.default_rng(seed))
+    return fit_learned(
+        cases,
+        DOORS_FEATURES,
+        scenario=scenario.name,
+        seed=seed,
+        command=f"pacs learn --scenario {scenario.name} --cases {n_cases} --seed {seed}",
+        held_out=held_out,
+        meta={"domain": "doors"},
+    )
 
 
 def model_json(model: LearnedModel) -> str:

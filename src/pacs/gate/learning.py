@@ -8,17 +8,15 @@ from planning runs on randomly drawn situations; :func:`learn_model` fits the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.estimators import (
+    Cases,
     Exhaustive,
     LearnedModel,
     ModelError,
-    design_matrix,
-    poly_terms,
+    fit_learned,
 )
 from pacs.gate.features import FEATURES
 from pacs.gate.planner import Planner
@@ -28,15 +26,6 @@ from pacs.sensing import Belief, Status, classify, posterior
 
 #: Planning situations in a row without a single case after which learning gives up.
 MAX_BARREN_SITUATIONS = 2000
-
-
-@dataclass(frozen=True, slots=True)
-class Cases:
-    """Planning cases: features ``x`` (n, 4), observed ratios ``rho`` and situation ids."""
-
-    x: NDArray[np.float64]
-    rho: NDArray[np.float64]
-    situation: NDArray[np.intp]
 
 
 def simulate_cases(
@@ -126,58 +115,19 @@ def simulate_cases(
     return Cases(x, np.concatenate(rhos)[:n_cases], np.concatenate(sits)[:n_cases])
 
 
-def fit_model(
-    cases: Cases, degree: int = 2
-) -> tuple[tuple[tuple[int, ...], ...], tuple[float, ...]]:
-    """Least-squares polynomial coefficients of ``ρ`` on the features."""
-    terms = poly_terms(cases.x.shape[1], degree)
-    design = design_matrix(cases.x, terms)
-    coef, *_ = np.linalg.lstsq(design, cases.rho, rcond=None)
-    return tuple(terms), tuple(float(c) for c in coef)
-
-
 def learn_model(
     scenario: Scenario, n_cases: int = 20000, seed: int = 0, held_out: float = 0.2
 ) -> LearnedModel:
     """Fit the learned estimator from simulated cases; report held-out error.
 
-    Situations are split (not cases), so held-out cases come from planning
-    problems the model never saw. Deterministic for a seed.
+    Deterministic for a seed (:func:`pacs.core.estimators.fit_learned`).
     """
-    rng = np.random.default_rng(seed)
-    cases = simulate_cases(scenario, n_cases, rng)
-    n_sit = int(cases.situation.max()) + 1
-    cut = round(n_sit * (1.0 - held_out))
-    train = cases.situation < cut
-    test = ~train
-    fit = Cases(cases.x[train], cases.rho[train], cases.situation[train])
-    terms, coef = fit_model(fit)
-    model = LearnedModel(terms, coef, {}, FEATURES)
-    pred = model.predict(cases.x[test])
-    y = cases.rho[test]
-    mean = float(np.mean(cases.rho[train]))
-
-    def errs(p: NDArray[np.float64]) -> dict[str, float]:
-        return {
-            "mae": round(float(np.mean(np.abs(p - y))), 6),
-            "rmse": round(float(np.sqrt(np.mean((p - y) ** 2))), 6),
-        }
-
-    meta = {
-        "training": {
-            "scenario": scenario.name,
-            "cases": len(cases.rho),
-            "train_cases": int(train.sum()),
-            "held_out_cases": int(test.sum()),
-            "situations": n_sit,
-            "seed": seed,
-            "command": f"pacs learn --scenario {scenario.name} --cases {n_cases} --seed {seed}",
-        },
-        "held_out": {
-            "model": errs(pred),
-            "constant_mean": errs(np.full(len(y), mean)),
-            "optimistic": errs(np.ones(len(y))),
-            "mean_rho": round(float(np.mean(y)), 6),
-        },
-    }
-    return LearnedModel(terms, coef, meta, FEATURES)
+    cases = simulate_cases(scenario, n_cases, np.random.default_rng(seed))
+    return fit_learned(
+        cases,
+        FEATURES,
+        scenario=scenario.name,
+        seed=seed,
+        command=f"pacs learn --scenario {scenario.name} --cases {n_cases} --seed {seed}",
+        held_out=held_out,
+    )
