@@ -1,55 +1,151 @@
-"""Where the planning time of a trial goes: initial FSS computations vs iterations.
+"""Where the planning time of a trial goes: initial FSS computations, iterations, PWA.
 
-Run:  .venv/bin/python benchmarks/planning_breakdown.py [--trials 100]
+Run:  .venv/bin/python benchmarks/planning_breakdown.py [--scenario miura-shirai]
+      [--trials 100] [--clock modelled|measured] [--node-time T] [--p0 0.1,...]
+      [--estimators learned,optimistic,exhaustive] [--seconds]
 
-For each estimator and p0, mean over trials of the sequential mode: nodes of
-initial FSS computations (always done standing still, in every mode), nodes of
-refinement iterations (what acting while planning can hide), and the AWP
-reduction of t_decide on the same seeds.
+Works for every registered domain. For each estimator and p0, over trials on
+common seeds:
+
+* the sequential mode's planning split into the *initial FSS computations*
+  (done standing still in every mode: acting while planning cannot hide them,
+  only planning while acting can, for a state it predicted and prepared) and
+  the *refinement iterations* (what acting while planning hides), as nodes —
+  and with ``--seconds`` as seconds of the chosen clock;
+* with ``--seconds``, the planning-while-acting options run during motion and
+  observation (mode ``pwa``) and the initial computations still done standing
+  still in that mode, whose difference from the sequential mode's is what PWA's
+  preparation saved;
+* the reductions of the time to decision by AWP, PWA and both over sequential.
+
+With the measured clock (``--clock measured``) the seconds are this machine's:
+run it on a quiet machine, one process.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
-from pacs import load_scenario, make_estimator
 from pacs.core.sim import TrialCache, run_trial
 from pacs.core.trace import reduction
-from pacs.gate.domain import GateDomain
+from pacs.domains import load_scenario, make_domain, override, vary
+
+ESTIMATORS = ("learned", "optimistic", "exhaustive")
+P0S = (0.1, 0.3, 0.5, 0.7, 0.9)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--trials", type=int, default=100)
-    ap.add_argument("--node-time", type=float, default=None)
-    args = ap.parse_args()
-    print(
-        "| estimator | p0 | initial nodes | iteration nodes | iteration share | AWP reduction (%) |"
+def _durations(events: Sequence[dict[str, Any]], cases: set[str] | None, negate: bool) -> float:
+    """Sum of plan durations (s) whose case is (``negate``: is not) in ``cases``."""
+    return sum(
+        e["duration"]
+        for e in events
+        if e["event"] == "plan" and (cases is None or ((e["case"] in cases) != negate))
     )
-    print("|---|---|---|---|---|---|")
-    for est in ("learned", "optimistic", "exhaustive"):
-        for p0 in (0.1, 0.3, 0.5, 0.7, 0.9):
-            s = load_scenario().with_p0(p0)
-            if args.node_time is not None:
-                s = s.replace(planner={"node_time": args.node_time})
-            d = GateDomain(s, make_estimator(est))
-            cs, ca = TrialCache(), TrialCache()
-            init, iters, red = [], [], []
-            for seed in range(1, args.trials + 1):
-                t = run_trial(d, "sequential", seed, cache=cs)
-                a = run_trial(d, "awp", seed, cache=ca)
-                plans = [e for e in t.events if e["event"] == "plan"]
-                init.append(sum(e["nodes"] for e in plans if e["case"] == "initial"))
-                iters.append(sum(e["nodes"] for e in plans if e["case"] != "initial"))
-                red.append(reduction(t.t_decide, a.t_decide))
-            i0, i1 = float(np.mean(init)), float(np.mean(iters))
-            print(
-                f"| {est} | {p0} | {i0:.0f} | {i1:.0f} | {100 * i1 / (i0 + i1):.1f} % "
-                f"| {np.mean(red):.2f} |"
+
+
+def _nodes(events: Sequence[dict[str, Any]], case: str, negate: bool) -> int:
+    return sum(
+        e["nodes"] for e in events if e["event"] == "plan" and ((e["case"] == case) != negate)
+    )
+
+
+def cell(
+    scenario: Any, estimator: str, p0: float, trials: int, clock: str, node_time: float | None
+) -> dict[str, float]:
+    """The breakdown of one (estimator, p0) cell: means over seeds ``1 … trials``."""
+    domain = make_domain(vary(override(scenario, improvement=estimator), p0))
+    caches = {m: TrialCache() for m in ("sequential", "awp", "pwa", "both")}
+    cols: dict[str, list[float]] = {}
+
+    def add(key: str, value: float) -> None:
+        cols.setdefault(key, []).append(value)
+
+    for seed in range(1, trials + 1):
+        runs = {
+            m: run_trial(
+                domain,
+                m,
+                seed,
+                clock=clock,
+                cache=caches[m] if clock == "modelled" else None,
+                node_time=node_time,
             )
+            for m in caches
+        }
+        seq, pwa = runs["sequential"].events, runs["pwa"].events
+        add("initial_nodes", _nodes(seq, "initial", False))
+        add("iteration_nodes", _nodes(seq, "initial", True))
+        add("initial_s", _durations(seq, {"initial"}, False))
+        add("iteration_s", _durations(seq, {"initial"}, True))
+        add("pwa_options_s", _durations(pwa, {"pwa"}, False))
+        add("pwa_initial_s", _durations(pwa, {"initial"}, False))
+        add("t_decide", runs["sequential"].t_decide)
+        add("share", runs["sequential"].planning_time / runs["sequential"].t_decide)
+        for m in ("awp", "pwa", "both"):
+            add(f"{m}_reduction", reduction(runs["sequential"].t_decide, runs[m].t_decide))
+    return {k: float(np.mean(v)) for k, v in cols.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenario", default="miura-shirai", help="built-in name or TOML path")
+    ap.add_argument("--trials", type=int, default=100, help="seeds 1 … N per cell")
+    ap.add_argument("--clock", choices=("modelled", "measured"), default="modelled")
+    ap.add_argument("--node-time", type=float, default=None, help="τ (s/node), modelled clock")
+    ap.add_argument("--p0", default=",".join(map(str, P0S)), help="comma-separated p0 values")
+    ap.add_argument("--estimators", default=",".join(ESTIMATORS), help="comma-separated")
+    ap.add_argument(
+        "--seconds", action="store_true", help="add the seconds columns and PWA's options"
+    )
+    args = ap.parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    p0s = [float(p) for p in args.p0.split(",")]
+    estimators = args.estimators.split(",")
+    head = ["estimator", "p0", "initial nodes", "iteration nodes", "iteration share"]
+    if args.seconds:
+        head += [
+            "sequential t_decide (s)",
+            "initial (s)",
+            "iterations (s)",
+            "planning share",
+            "PWA options (s)",
+            "initial with PWA (s)",
+            "AWP (%)",
+            "PWA (%)",
+            "both (%)",
+        ]
+    else:
+        head += ["AWP reduction (%)"]
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for est in estimators:
+        for p0 in p0s:
+            c = cell(scenario, est, p0, args.trials, args.clock, args.node_time)
+            i0, i1 = c["initial_nodes"], c["iteration_nodes"]
+            row = [est, f"{p0:g}", f"{i0:.0f}", f"{i1:.0f}", f"{100 * i1 / (i0 + i1):.1f} %"]
+            if args.seconds:
+                row += [
+                    f"{c['t_decide']:.2f}",
+                    f"{c['initial_s']:.3f}",
+                    f"{c['iteration_s']:.3f}",
+                    f"{100 * c['share']:.1f} %",
+                    f"{c['pwa_options_s']:.3f}",
+                    f"{c['pwa_initial_s']:.3f}",
+                    f"{c['awp_reduction']:.2f}",
+                    f"{c['pwa_reduction']:.2f}",
+                    f"{c['both_reduction']:.2f}",
+                ]
+            else:
+                row += [f"{c['awp_reduction']:.2f}"]
+            print("| " + " | ".join(row) + " |")
+            sys.stdout.flush()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

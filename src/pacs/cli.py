@@ -434,6 +434,8 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
     s = load_scenario(args.scenario)
     if args.improvement is not None:
         s = override(s, improvement=args.improvement)
+    if args.speed is not None:
+        s = override(s, speed=args.speed)
     p0s = parse_floats(args.p0, "--p0")
     config = make_config(kind, s, p0s, args.trials, args.seed, node_times, args.clock)
     jobs = _jobs(args.jobs)
@@ -710,6 +712,12 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
         p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
+        p.add_argument(
+            "--speed",
+            type=float,
+            help="override robot.max_speed (cm/s; default: the scenario's); a different "
+            "speed is a different experiment, so give it its own --out",
+        )
 
     p = sub.add_parser("table1", help="reproduce the paper's Table 1")
     experiment_opts(p, 100, "out/table1")

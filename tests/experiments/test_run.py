@@ -130,6 +130,39 @@ def test_dask_local_cluster(tmp_path: Path) -> None:
     assert got == serial
 
 
+def test_dask_sweep_of_the_doors_world_matches_serial(tmp_path: Path, capsys) -> None:
+    """``pacs sweep --scenario building-small --scheduler …`` gives the serial records."""
+    distributed = pytest.importorskip("distributed")
+    cfg = make_config("sweep", load_scenario("building-small"), [0.5], 3, 1, [1e-4, 1e-3])
+    serial = run_experiment(cfg, tmp_path / "serial", jobs=1, progress=False)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        code = main(
+            ["sweep", "--scenario", "building-small", "--trials", "3", "--p0", "0.5",
+             "--node-times", "1e-4,1e-3", "--out", str(tmp_path / "dask"),
+             "--scheduler", cluster.scheduler_address]
+        )  # fmt: skip
+    assert code == 0 and "| 0.001 | 0.5 | 3 |" in capsys.readouterr().out
+    assert load_trials(tmp_path / "dask" / "trials.jsonl", cfg).records == serial
+    assert {r["route"] for r in serial} <= {"fallback", "door 1", "door 2"}
+
+
+def test_speed_overrides_the_robot_and_is_part_of_the_experiment(tmp_path: Path) -> None:
+    argv = ["table1", "--scenario", "building-small", "--trials", "2", "--p0", "0.5"]
+    assert main([*argv, "--speed", "25", "--out", str(tmp_path / "a")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "b")]) == 0
+    def arrivals(d: str) -> dict[tuple[int, str], float]:
+        lines = (tmp_path / d / "trials.jsonl").read_text().splitlines()
+        return {(r["seed"], r["mode"]): r["t_arrive"] for r in map(json.loads, lines)}
+
+    slow, fast = arrivals("a"), arrivals("b")
+    assert len(slow) == 8 and slow.keys() == fast.keys()
+    assert all(slow[k] > fast[k] for k in slow), "half the speed arrives later"
+    # The same directory with another speed is another experiment: refused.
+    assert main([*argv, "--speed", "50", "--out", str(tmp_path / "a")]) == 2
+
+
 def test_unreachable_scheduler_is_a_clear_error(tmp_path: Path, capsys) -> None:
     code = main(
         ["table1", "--trials", "2", "--p0", "0.5", "--out", str(tmp_path),
