@@ -1,4 +1,13 @@
-"""MkDocs hooks (``hooks:`` in ``mkdocs.yml``): pages that include sections of README.md.
+"""MkDocs hooks (``hooks:`` in ``mkdocs.yml``): pages that include the repository's own text.
+
+Two include lines, each replaced when the site is built, so a page cannot drift
+from what it shows:
+
+* ``<!-- python: PATH NAME -->``: the source of the top-level function or
+  class ``NAME`` (or ``Class.method``) of the Python file ``PATH`` (from the
+  repository root), as a fenced code block; ``docs/writing-a-domain.md`` walks
+  through ``examples/door.py`` with it.
+* ``<!-- readme-section: TITLE -->``, described below.
 
 A line ``<!-- readme-section: TITLE -->`` in a page under ``docs/`` is replaced by
 the README's ``## TITLE`` section (up to the next ``## `` heading), its headings
@@ -11,6 +20,7 @@ is copied by hand. A missing section, or a README link to a file outside
 
 from __future__ import annotations
 
+import ast
 import posixpath
 import re
 from pathlib import Path
@@ -21,6 +31,51 @@ from mkdocs.exceptions import PluginError
 _INCLUDE = re.compile(r"^<!-- readme-section: (?P<title>[^>]+?) -->[ \t]*$", re.MULTILINE)
 _LINK = re.compile(r"(?P<head>!?\[[^\]]*\]\()(?P<target>[^)\s]+)(?P<tail>[^)]*\))")
 _EXTERNAL = ("http://", "https://", "mailto:", "#")
+_PYTHON = re.compile(r"^<!-- python: (?P<path>\S+) (?P<name>[\w.]+) -->[ \t]*$", re.MULTILINE)
+
+
+def _defines(node: ast.stmt) -> set[str]:
+    """The names a statement defines: a def's or class's, or an assignment's targets."""
+    if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+        return {node.name}
+    targets = node.targets if isinstance(node, ast.Assign) else []
+    if isinstance(node, ast.AnnAssign):
+        targets = [node.target]
+    names: set[str] = set()
+    for target in targets:
+        elts = target.elts if isinstance(target, ast.Tuple) else [target]
+        names.update(e.id for e in elts if isinstance(e, ast.Name))
+    return names
+
+
+def python_source(source: str, name: str) -> str:
+    """The source text of the definition ``name`` in the Python module ``source``.
+
+    Args:
+        source: a Python module's text.
+        name: a top-level function, class or assigned name (the whole assignment
+            statement, e.g. ``A, B = …``), or ``Class.member`` for a method
+            (decorators included).
+
+    Returns:
+        The definition's lines, dedented to the left margin.
+
+    Raises:
+        KeyError: when ``source`` defines no such name.
+    """
+    body: list[ast.stmt] = ast.parse(source).body
+    node: ast.stmt | None = None
+    for part in name.split("."):
+        node = next((n for n in body if part in _defines(n)), None)
+        if node is None:
+            raise KeyError(name)
+        body = node.body if isinstance(node, ast.ClassDef) else []
+    assert node is not None and node.end_lineno is not None
+    decorators = getattr(node, "decorator_list", [])
+    first = min([node.lineno] + [d.lineno for d in decorators])
+    lines = source.splitlines()[first - 1 : node.end_lineno]
+    indent = min(len(line) - len(line.lstrip()) for line in lines if line.strip())
+    return "\n".join(line[indent:] for line in lines) + "\n"
 
 
 def readme_section(readme: str, title: str) -> str:
@@ -87,12 +142,24 @@ def relink(markdown: str, page_path: str, docs_dir: str = "docs") -> str:
 
 
 def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
-    """MkDocs hook: replace each ``<!-- readme-section: TITLE -->`` line of a page."""
+    """MkDocs hook: replace a page's ``<!-- python: … -->`` and ``<!-- readme-section: … -->``."""
+    root = Path(config.config_file_path).parent
+    page_path = page.file.src_uri
+
+    def code(match: re.Match[str]) -> str:
+        path, name = match["path"], match["name"]
+        try:
+            source = (root / path).read_text(encoding="utf-8")
+            return f"```python\n{python_source(source, name)}```"
+        except OSError as exc:
+            raise PluginError(f"{page_path}: cannot read {path}: {exc.strerror}") from None
+        except KeyError:
+            raise PluginError(f"{page_path}: {path} defines no {name}") from None
+
+    markdown = _PYTHON.sub(code, markdown)
     if not _INCLUDE.search(markdown):
         return markdown
-    readme_path = Path(config.config_file_path).parent / "README.md"
-    readme = readme_path.read_text(encoding="utf-8")
-    page_path = page.file.src_uri
+    readme = (root / "README.md").read_text(encoding="utf-8")
 
     def include(match: re.Match[str]) -> str:
         title = match["title"]
