@@ -29,6 +29,10 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
+  # Lists as GitHub renders them: nested items and continued paragraphs indented by 2.
+  - mdx_truly_sane_lists:
+      nested_indent: 2
+      truly_sane: true
 
 plugins:
   - search
