@@ -226,3 +226,16 @@ def _script_or_skip(name: str) -> ModuleType:
     """The hooks module, which imports mkdocs (the ``docs`` extra, installed by CI)."""
     pytest.importorskip("mkdocs", reason="the docs extra is not installed")
     return _script(name)
+
+
+def test_sphinx_roles_become_inline_code() -> None:
+    pytest.importorskip("griffe", reason="the docs extra is not installed")
+    roles = _script("griffe_roles")
+    text = (
+        "See :func:`run_trial`, :class:`~pacs.core.scheduler.Domain`, "
+        ":py:meth:`Planner.iterate` and :data:`pacs.core.sim.MODES`; ``kept`` and :other:`x`."
+    )
+    assert roles.plain_roles(text) == (
+        "See `run_trial`, `Domain`, `Planner.iterate` and `pacs.core.sim.MODES`; "
+        "``kept`` and :other:`x`."
+    )
