@@ -102,8 +102,10 @@ def _options_table(parser: argparse.ArgumentParser) -> list[str]:
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             continue
-        names = ", ".join(f"`{o}`" for o in action.option_strings) or f"`{action.dest}`"
         arg = _argument(action)
+        names = ", ".join(f"`{o}`" for o in action.option_strings)
+        if not names:  # a positional argument: its name is its argument
+            names, arg = f"`{arg}`", ""
         rows.append(
             f"| {names} | {f'`{arg}`' if arg else ''} | {_default(action)} "
             f"| {_cell(action.help or '')} |"
