@@ -287,7 +287,7 @@ def _check_trial_args(args: argparse.Namespace) -> None:
             f"pacs {args.command}: --width must be a positive number of cm (at most {MAX_WIDTH:g})"
         )
     _check_seed(args.seed)
-    _check_outputs(args.trace, args.plot, args.timing)
+    _check_outputs(args.trace, args.plot, args.timing, args.animate)
 
 
 def _check_seed(seed: int) -> None:
@@ -315,7 +315,31 @@ def _plotting_module(args: argparse.Namespace) -> Any:
     return plotting
 
 
-def _write_outputs(args: argparse.Namespace, s: Scenario, trial: Trial, plotting: Any) -> None:
+#: Default and bounds of ``--fps`` (as :mod:`pacs.animation`'s, which needs matplotlib).
+DEFAULT_FPS, MAX_FPS = 10, 30
+
+
+def _animation_module(args: argparse.Namespace) -> Any:
+    """The animation module if ``--animate`` was given; path and ``--fps`` checked first."""
+    if not 1 <= args.fps <= MAX_FPS:
+        raise UsageError(f"pacs {args.command}: --fps must be an integer in [1, {MAX_FPS}]")
+    if not args.animate:
+        return None
+    try:
+        # Optional extra: imported only when an animation is asked for.
+        from pacs import animation
+    except ImportError:
+        raise UsageError("--animate needs matplotlib (pip install 'pacs[plotting]')") from None
+    try:
+        animation.check_animation_path(args.animate)
+    except ValueError as exc:
+        raise UsageError(f"pacs {args.command}: --animate {exc}") from None
+    return animation
+
+
+def _write_outputs(
+    args: argparse.Namespace, s: Scenario, trial: Trial, plotting: Any, animation: Any = None
+) -> None:
     clock = getattr(args, "clock", "measured")  # live runs plan on the measured clock
     if args.trace:
         trial.write_trace(args.trace)
@@ -324,6 +348,14 @@ def _write_outputs(args: argparse.Namespace, s: Scenario, trial: Trial, plotting
             plotting.plot_run(s, trial, args.plot, clock)
         if args.timing:
             plotting.plot_timing(trial, args.timing, scenario=s, clock=clock)
+    if animation is not None:
+        try:
+            animation.animate_run(
+                trial, args.animate, s, fps=args.fps, clock=clock,
+                time_scale=getattr(args, "time_scale", None),
+            )  # fmt: skip
+        except ValueError as exc:
+            raise UsageError(f"pacs {args.command}: --animate {exc}") from None
 
 
 def _p0(s: Any) -> float | list[float]:
@@ -362,6 +394,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``pacs run``: one simulated trial (or all four modes with ``--compare``)."""
     _check_trial_args(args)
     plotting = _plotting_module(args)
+    animation = _animation_module(args)
     s = _scenario(args)
     domain = make_domain(s, model=args.model)
     kernels.warm_up()
@@ -372,7 +405,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         return _report_run(args, s, trials)
     finally:
-        _write_outputs(args, s, main_trial, plotting)
+        _write_outputs(args, s, main_trial, plotting, animation)
 
 
 def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> int:
@@ -513,6 +546,7 @@ def cmd_live(args: argparse.Namespace) -> int:
         raise UsageError("pacs live: --time-scale must be positive")
     _check_trial_args(args)
     plotting = _plotting_module(args)
+    animation = _animation_module(args)
     cancel = threading.Event()
     with _stop_signals(cancel) as received:
         s = _scenario(args)
@@ -520,10 +554,11 @@ def cmd_live(args: argparse.Namespace) -> int:
         trial = run_live(make_domain(s), args.mode, args.seed, args.time_scale, args.width, cancel)
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:
-        plotting = None  # an unfinished run has no complete picture; the trace is kept
+        # An unfinished run has no complete picture; the trace is kept.
+        plotting = animation = None
         if received:
             stop["signal"] = signal.Signals(received[0]).name
-    _write_outputs(args, s, trial, plotting)
+    _write_outputs(args, s, trial, plotting, animation)
     if args.json:
         print(json.dumps(trial.summary()))
     elif stop is not None:
@@ -670,6 +705,17 @@ def build_parser() -> argparse.ArgumentParser:
             "--plot", help="draw the run (map, FSS, trajectory) to this image (.png, .pdf, .svg…)"
         )
         p.add_argument("--timing", help="draw the timing chart to this image (.png, .pdf, .svg…)")
+        p.add_argument(
+            "--animate",
+            metavar="FILE",
+            help="animate the run from its trace to this file (.gif; .mp4 if ffmpeg is installed)",
+        )
+        p.add_argument(
+            "--fps",
+            type=int,
+            default=DEFAULT_FPS,
+            help=f"frames per second of --animate (1–{MAX_FPS})",
+        )
 
     p = sub.add_parser("run", help="simulate one trial")
     trial_opts(p)
