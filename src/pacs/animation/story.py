@@ -46,15 +46,20 @@ class Move:
     kind: MoveKind
     case: str = ""  # the AWP case of a move made while planning
 
+    def done(self, t: float) -> float:
+        """The fraction of the move made by time ``t`` (s), in ``[0, 1]``."""
+        return (
+            1.0 if self.t1 <= self.t0 else min(1.0, max(0.0, (t - self.t0) / (self.t1 - self.t0)))
+        )
+
     def at(self, t: float) -> Point:
         """Position (cm) at time ``t`` (s), clipped to the move."""
-        f = 1.0 if self.t1 <= self.t0 else min(1.0, max(0.0, (t - self.t0) / (self.t1 - self.t0)))
-        return _along(self.path, f)
+        return _along(self.path, self.done(t))
 
     def upto(self, t: float) -> list[Point]:
         """The path driven by time ``t`` (s), as a polyline."""
         end = self.at(t)
-        f = 1.0 if self.t1 <= self.t0 else (t - self.t0) / (self.t1 - self.t0)
+        f = self.done(t)
         lengths = np.cumsum([0.0, *(math.dist(a, b) for a, b in itertools.pairwise(self.path))])
         reached = f * lengths[-1]
         return [p for p, s in zip(self.path, lengths, strict=True) if s < reached] + [end]
