@@ -171,6 +171,7 @@ def test_frame_lists_the_pwa_states_and_the_resumed_one() -> None:
     after = frame(60.0)
     text = after.text.get_text()
     assert "state 0: resumes its planner prepared to level 1" in text
+    assert "predicted states" not in text  # the action is over: no stale PWA panel
     assert "route decided: detour" in text and len(after.fss.get_offsets()) == 0
     assert "M = 3.0" in text  # the generic domain: no sensing model, no ± e
     assert after.obs.get_offsets().tolist() == [[0.0, 100.0]]

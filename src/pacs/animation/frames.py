@@ -413,10 +413,13 @@ class Frames:
         return [f"   state {key}: resumes its planner prepared to level {level}"]
 
     def _pwa(self, t: float, lines: list[str]) -> None:
-        """The states planning while acting prepares for the latest observation, by level."""
+        """The states planning while acting prepares during the current action, by level."""
         commit = self.story.commit_before(t)
         steps = [p for p in self.story.pwa_of(commit) if p["t"] <= t] if commit else []
-        if not steps:
+        seen = commit is not None and any(
+            commit["t"] <= o["t"] and o["t"] + o["duration"] <= t for o in self.story.observes
+        )
+        if not steps or seen:  # after its observation, the observation's lines say what came of it
             return
         states: dict[str, tuple[int, bool]] = {}
         for p in steps:
