@@ -106,6 +106,9 @@ def test_a_trace_value_that_is_not_finite_is_refused() -> None:
         Story.of(tr)
     with pytest.raises(ValueError, match="no events"):
         Story.of(Trial(mode="both", seed=0, truth={}))
+    still = Trial(mode="both", seed=0, truth={}, events=[ev(0.0, "arrive", (0, 0), route="r")])
+    with pytest.raises(ValueError, match="spans no time"):
+        Story.of(still)
 
 
 def test_time_warp_one_rate_while_planning_compressed_driving_and_slower_2a() -> None:

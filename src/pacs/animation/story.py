@@ -118,7 +118,8 @@ class Story:
         """Read ``trial``'s trace.
 
         Raises:
-            ValueError: the trace is empty or a time or position in it is not finite.
+            ValueError: the trace is empty, spans no time, or has a time or position
+                that is not finite.
         """
         events = trial.events
         if not events:
@@ -150,6 +151,8 @@ class Story:
             path = corridor(a, b) if schematic else (a, b)
             moves.append(Move(e["t"], e["t"] + e["duration"], path, e["speed"], kind, case))
         ends = [e["t"] + e.get("duration", 0.0) for e in events]
+        if max(ends) <= 0.0:
+            raise ValueError("the trace spans no time: nothing to animate")
         decided = next((e for e in events if e["event"] == "decide"), None)
         first = events[0]["position"]
         return cls(
