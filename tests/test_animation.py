@@ -97,6 +97,7 @@ def test_story_reads_moves_cases_and_a_schematic_route() -> None:
     assert s.position(1.5) == pytest.approx((0.0, 5.0))
     assert s.position(112.5) == pytest.approx((300.0, 300.0))
     assert s.end == 112.5
+    assert [len(ep) for ep in s.episodes()] == [4, 1] and s.prunes()
 
 
 def test_a_trace_value_that_is_not_finite_is_refused() -> None:
@@ -330,3 +331,19 @@ def test_live_animate_writes_a_gif(capsys, tmp_path: Path) -> None:
     code, out, _ = run(capsys, *argv, "--animate", str(gif), "--fps", "1")
     assert code == 0 and "route" in out
     assert 1 < gif_frames(gif) <= frame_count(1)
+
+
+def legend_labels(fr: Frames) -> list[str]:
+    return [t.get_text() for ax in fr.fig.axes if ax.get_legend() for t in ax.get_legend().texts]
+
+
+def test_the_legend_lists_only_what_is_drawn() -> None:
+    assert "pruned this episode" in legend_labels(frame(2.5))
+    tr = synthetic()
+    for e in tr.events:
+        if "fss" in e:
+            e["fss"] = [[0.0, 100.0]]  # nothing is ever pruned
+    story = Story.of(tr)
+    labels = legend_labels(Frames(story, TimeWarp.of(story), tr, None, "modelled", ""))
+    assert "pruned this episode" not in labels and "FSS (candidates left)" in labels
+    assert "Case 2a: refine while moving slower" in labels  # a lane drawn in the time bar

@@ -132,7 +132,16 @@ def _observation_lines(
 
 
 class Frames:
-    """The figure and its moving parts; :meth:`draw` shows the run at time ``t``."""
+    """The figure and its moving parts; :meth:`draw` shows the run at time ``t``.
+
+    Args:
+        story: the run's trace, sorted out.
+        warp: the time axis of the time bar.
+        trial: the run (its mode, seed and truth are named in the title).
+        scenario: the run's scenario, or ``None`` (a generic map, no sensing model).
+        clock: the planning clock, named in the title.
+        live: the title's note on a live run (``""`` for a simulated one).
+    """
 
     def __init__(
         self, story: Story, warp: TimeWarp, trial: Trial, scenario: Any, clock: str, live: str
@@ -204,9 +213,10 @@ class Frames:
         d["fss"] = Line2D(
             [], [], ls="none", marker="o", mfc="none", mec="#ff7f0e", label="FSS (candidates left)"
         )
-        d["pruned"] = Line2D(
-            [], [], ls="none", marker="x", color="#9a9a9a", label="pruned this episode"
-        )
+        if self.story.prunes():
+            d["pruned"] = Line2D(
+                [], [], ls="none", marker="x", color="#9a9a9a", label="pruned this episode"
+            )
         d["best"] = Line2D(
             [], [], ls="none", marker="*", color="#ff7f0e", mec="black", label="best subgoal y*"
         )

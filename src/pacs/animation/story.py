@@ -178,6 +178,22 @@ class Story:
         """
         return step["t"] + step["duration"] if step.get("case") == "initial" else step["t"]
 
+    def episodes(self) -> list[list[dict[str, Any]]]:
+        """The planning steps and commits carrying an FSS, by episode (split at observations)."""
+        ends = [o["t"] + o["duration"] for o in self.observes]
+        out: dict[int, list[dict[str, Any]]] = {}
+        for e in sorted((*self.plans, *self.commits), key=self.shown_at):
+            out.setdefault(bisect.bisect_right(ends, self.shown_at(e)), []).append(e)
+        return list(out.values())
+
+    def prunes(self) -> bool:
+        """Whether any episode's FSS loses a candidate it began with."""
+        return any(
+            {tuple(q) for q in ep[0]["fss"]} - {tuple(q) for q in e["fss"]}
+            for ep in self.episodes()
+            for e in ep
+        )
+
     def commit_before(self, t: float) -> dict[str, Any] | None:
         """The latest ``commit`` event at or before ``t`` (s)."""
         return next((c for c in reversed(self.commits) if c["t"] <= t), None)
