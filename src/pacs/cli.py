@@ -714,7 +714,7 @@ def build_parser() -> argparse.ArgumentParser:
             "--fps",
             type=int,
             default=DEFAULT_FPS,
-            help=f"frames per second of --animate (1–{MAX_FPS})",
+            help=f"frames per second of --animate (1–{MAX_FPS}; the run plays in about 12 s)",
         )
 
     p = sub.add_parser("run", help="simulate one trial")
