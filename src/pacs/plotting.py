@@ -126,7 +126,7 @@ def plot_run(
     plt.close(fig)
 
 
-def _draw_gate_world(ax: Any, s: Scenario, drawn: dict[str, Any]) -> None:
+def draw_gate_world(ax: Any, s: Scenario, drawn: dict[str, Any]) -> None:
     """The gate world: triangle lattice, gate route, detour corridor, named points."""
     tri = Polygon([s.start, s.gate, s.detour_entrance], closed=True, fc="#f4f1e8", ec="#b5a77a")
     ax.add_patch(tri)
@@ -157,7 +157,7 @@ def _draw_gate_world(ax: Any, s: Scenario, drawn: dict[str, Any]) -> None:
         ax.annotate(name, p, textcoords="offset points", xytext=(6, -12), fontsize=8)
 
 
-def _draw_doors_world(ax: Any, s: DoorsScenario, trial: Trial, drawn: dict[str, Any]) -> None:
+def draw_doors_world(ax: Any, s: DoorsScenario, trial: Trial, drawn: dict[str, Any]) -> None:
     """The doors world: lattice, each door by its true width's status, routes, named points."""
     pts = make_points(s).xy
     ax.plot(pts[:, 0], pts[:, 1], ".", color="#c9bf9f", ms=4, zorder=1)
@@ -229,10 +229,10 @@ def run_figure(scenario: Scenario | DoorsScenario, trial: Trial, clock: str = "m
     fig, ax = plt.subplots(figsize=(7.5, 9.5))
     drawn: dict[str, Any] = {}  # legend entries of what is drawn, in order
     if isinstance(scenario, DoorsScenario):
-        _draw_doors_world(ax, scenario, trial, drawn)
+        draw_doors_world(ax, scenario, trial, drawn)
         corridor = "fallback"
     else:
-        _draw_gate_world(ax, scenario, drawn)
+        draw_gate_world(ax, scenario, drawn)
         corridor = "detour"
     s = scenario
     # FSS at each decision and the consistent segments.

@@ -30,7 +30,7 @@ from pacs.domains import spec_of
 from pacs.doors.scenario import DOMAIN as DOORS
 from pacs.doors.scenario import DoorsScenario
 from pacs.gate.scenario import Scenario
-from pacs.plotting import CASE_COLOURS, CASE_LABELS, _draw_doors_world, _draw_gate_world, describe
+from pacs.plotting import CASE_COLOURS, CASE_LABELS, describe, draw_doors_world, draw_gate_world
 
 #: Figure size (in) and resolution (dots per inch) of the frames: 800 × 512 pixels.
 FIGSIZE = (10.0, 6.4)
@@ -65,7 +65,7 @@ Sensors = Callable[[Any], list[tuple[str, Callable[[Point], float]]]]
 
 
 def _gate_map(ax: Any, s: Scenario, trial: Trial, drawn: dict[str, Any]) -> None:
-    _draw_gate_world(ax, s, drawn)
+    draw_gate_world(ax, s, drawn)
 
 
 def _doors_sensors(s: DoorsScenario) -> list[tuple[str, Callable[[Point], float]]]:
@@ -73,7 +73,7 @@ def _doors_sensors(s: DoorsScenario) -> list[tuple[str, Callable[[Point], float]
 
 
 #: Map drawing by registered domain name (a domain without one gets :func:`generic_map`).
-MAP_DRAWERS: dict[str, MapDrawer] = {"gate": _gate_map, DOORS: _draw_doors_world}
+MAP_DRAWERS: dict[str, MapDrawer] = {"gate": _gate_map, DOORS: draw_doors_world}
 #: Sensing error by registered domain name (without: measurements are shown without ``± e``).
 SENSORS: dict[str, Sensors] = {"gate": lambda s: [("gate", s.error)], DOORS: _doors_sensors}
 
