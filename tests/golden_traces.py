@@ -1,6 +1,6 @@
 """Golden traces: what the simulator produced when they were recorded, byte for byte.
 
-Three settings, each stored as one gzipped JSON-lines file in ``tests/golden/``
+Four settings, each stored as one gzipped JSON-lines file in ``tests/golden/``
 (one record per run: ``{"key": ..., "text": ...}``, ``text`` being the run's
 ``pacs run --json`` summary line followed by its trace lines, or the
 ``pacs plan --json`` document without its wall-clock ``seconds``):
@@ -15,7 +15,12 @@ Three settings, each stored as one gzipped JSON-lines file in ``tests/golden/``
   subset in every seed and Cases 2a, 2b and stop occur (``tests/test_golden.py``
   asserts that it still does);
 - ``fakeclock``: the measured clock's code path driven by a deterministic fake
-  wall clock (:class:`FakeTimer`) in the time-pressure setting.
+  wall clock (:class:`FakeTimer`) in the time-pressure setting;
+- ``doors``: the doors world (modelled clock): ``building-small`` for
+  :data:`DOORS_SEEDS` × the four modes × :data:`DOORS_P0` × the estimators of
+  :data:`DOORS_ESTIMATORS` (and with ``share_searches``), and ``building`` (a
+  frozen copy, :data:`DOORS_BUILDING_TOML`, so that resizing the shipped file
+  does not move the guard) for the runs of :data:`DOORS_BUILDING_RUNS`.
 
 Regenerate (only when a change of behaviour is intended, never in CI)::
 
@@ -33,7 +38,7 @@ import io
 import json
 import sys
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import pacs.core.scheduler as scheduler
@@ -43,6 +48,10 @@ from pacs.cli import main as cli_main
 from pacs.core.clocks import MeasuredClock
 from pacs.core.sim import MODES, run_trial
 from pacs.core.trace import Trial
+from pacs.doors.domain import DoorsDomain
+from pacs.doors.learning import make_estimator
+from pacs.doors.scenario import DoorsScenario, parse_scenario
+from pacs.doors.scenario import load_scenario as load_doors
 from pacs.gate.domain import GateDomain
 
 GOLDEN_DIR = Path(__file__).with_name("golden")
@@ -54,6 +63,68 @@ PRESSURE_SEEDS = (1, 2, 3, 4, 5, 6)
 PRESSURE_VARIANTS = (("optimistic", 2e-3), ("learned", 2e-3), ("exhaustive", 1e-3))
 FAKECLOCK_SEEDS = (1, 2)
 PLAN_ITERATIONS = 3
+DOORS_SEEDS = (1, 2, 3)
+DOORS_P0 = (0.3, 0.5, 0.7)
+DOORS_ESTIMATORS = ("learned", "optimistic")
+#: (estimator, p0, seed, modes) of the ``building`` runs (each takes seconds).
+DOORS_BUILDING_RUNS = (
+    ("learned", 0.7, 1, MODES),
+    ("optimistic", 0.7, 2, ("sequential", "awp")),
+)
+#: ``building`` as it was when the doors set was recorded (K = 4).
+DOORS_BUILDING_TOML = """\
+domain = "doors"
+# Candidate showcase (doors spec §9), K = 4: an indoor robot at 50 cm/s, 1 s per
+# observation, a stereo width error of ±10 cm at 10 m (c = 10 / 1000² = 1e-5 1/cm).
+# Its final sizing comes with the scheduler integration. Units: cm, s.
+name = "building"
+start = [0.0, 0.0]
+destination = [0.0, 2000.0]
+
+[fallback]
+entrance = [1000.0, 200.0]
+length = 4000.0
+
+[[doors]]
+position = [-600.0, 1200.0]
+route_length = 1050.0
+p0 = 0.5
+prior_range = 40.0
+
+[[doors]]
+position = [-200.0, 1200.0]
+route_length = 860.0
+p0 = 0.5
+prior_range = 40.0
+
+[[doors]]
+position = [200.0, 1200.0]
+route_length = 880.0
+p0 = 0.5
+prior_range = 40.0
+
+[[doors]]
+position = [600.0, 1200.0]
+route_length = 1080.0
+p0 = 0.5
+prior_range = 40.0
+
+[robot]
+width = 60.0
+max_speed = 50.0
+min_turning_radius = 50.0
+
+[sensor]
+observation_time = 1.0
+error_coefficient = 1e-5
+
+[planner]
+grid_spacing = 100.0
+granularity = 5.0
+reobserve_ratio = 0.5
+improvement = "learned"
+share_searches = false
+"""
 
 
 def pressure_scenario(improvement: str, node_time: float = 2e-3) -> Scenario:
@@ -198,10 +269,43 @@ def fakeclock_runs() -> Iterator[tuple[str, str]]:
             yield f"run optimistic {mode} seed={seed} clock=fake", trial_text(trial)
 
 
+def doors_building() -> DoorsScenario:
+    """The frozen ``building`` scenario of the doors set."""
+    return parse_scenario(DOORS_BUILDING_TOML, "building")
+
+
+def doors_runs() -> Iterator[tuple[str, str]]:
+    small = load_doors("building-small")
+    for est in DOORS_ESTIMATORS:
+        for p0 in DOORS_P0:
+            d = DoorsDomain(small.with_p0(p0), estimator=make_estimator(est))
+            for seed in DOORS_SEEDS:
+                for mode in MODES:
+                    yield (
+                        f"doors building-small {est} p0={p0} {mode} seed={seed}",
+                        trial_text(run_trial(d, mode, seed)),
+                    )
+    shared = DoorsDomain(replace(small, share_searches=True), estimator=make_estimator("learned"))
+    for mode in MODES:
+        yield (
+            f"doors building-small shared learned {mode} seed=1",
+            trial_text(run_trial(shared, mode, 1)),
+        )
+    big = doors_building()
+    for est, p0, seed, modes in DOORS_BUILDING_RUNS:
+        d = DoorsDomain(big.with_p0(p0), estimator=make_estimator(est))
+        for mode in modes:
+            yield (
+                f"doors building {est} p0={p0} {mode} seed={seed}",
+                trial_text(run_trial(d, mode, seed)),
+            )
+
+
 SETTINGS: dict[str, Callable[[], Iterator[tuple[str, str]]]] = {
     "default": default_runs,
     "pressure": pressure_runs,
     "fakeclock": fakeclock_runs,
+    "doors": doors_runs,
 }
 
 
