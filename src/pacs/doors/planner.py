@@ -251,7 +251,7 @@ class DoorsPlanner:
                 if r.choice < 2:
                     c.fixed += node.probability * r.cost
                     continue
-                opt = r.observe[r.choice - 2]
+                opt = r.option(r.choice - 2)
                 c.fixed += self._expand_fixed(opt, z, node.probability)
                 new.extend(
                     self._open_nodes(

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 from dataclasses import dataclass
 from typing import Literal
 
@@ -133,7 +134,8 @@ class SearchResult:
     Attributes:
         safe: ``S(z, B)`` (s) and its route (−1 fallback, else a door index).
         tour: ``T_tour(z, B)`` (s) and the best tour (door indices).
-        observe: the *observe at* options, successors in lexicographic order.
+        batch: the *observe at* options as arrays, successors in lexicographic order.
+        belief: ``B``.
         choice: option index: 0 safe, 1 tour, ``2 + i`` observe option ``i``.
         cost: the chosen option's cost (s).
         nodes: nodes searched, ``2 + Σ_z' (1 + merged outcomes)``.
@@ -141,18 +143,38 @@ class SearchResult:
 
     safe: tuple[float, int]
     tour: tuple[float, tuple[int, ...]]
-    observe: tuple[ObserveOption, ...]
+    batch: kernels.Batch
+    belief: JointBelief
     choice: int
     cost: float
     nodes: int
 
+    def option(self, i: int) -> ObserveOption:
+        """The *observe at* option ``i`` (built on each call)."""
+        bt = self.batch
+        return ObserveOption(int(bt.points[i]), float(bt.cost[i]), bt.merged(i), self.belief)
+
+    @property
+    def observe(self) -> tuple[ObserveOption, ...]:
+        """Every *observe at* option (built on each call)."""
+        return tuple(self.option(i) for i in range(len(self.batch.points)))
+
     def costs(self) -> NDArray[np.float64]:
         """Every option's cost (s), in option order."""
-        return np.array([self.safe[0], self.tour[0], *(o.cost for o in self.observe)])
+        return np.concatenate([[self.safe[0], self.tour[0]], self.batch.cost])
+
+
+#: Rows of the outcome store, and tables, allocated at first (both grow by doubling).
+_ROWS0, _TABLES0 = 4096, 16
 
 
 class Searcher:
     """One-step searches for one scenario (tables shared by every planner of it).
+
+    The per-door outcome tables of every (door, belief) are kept per point in one
+    store of arrays, filled on first use; a search prepares its successors'
+    tables under a lock and runs the kernel outside it, so threads may search
+    concurrently (the compiled kernel releases the GIL).
 
     Args:
         scenario: the doors scenario.
@@ -170,19 +192,45 @@ class Searcher:
         #: ``e_k(z)`` (cm) and ``door_k(z)`` (s) per point and door: the floats of the model.
         self.errors = np.zeros((n, k_doors))
         self.door_times = np.zeros((n, k_doors))
+        gs = [d.position for d in scenario.doors]
+        dzg = np.zeros((n, k_doors))
         for i in range(n):
             p = self.points.point(i)
             for k in range(k_doors):
                 self.errors[i, k] = 0.0 if self.points.door[i] == k else scenario.error(k, p)
                 self.door_times[i, k] = scenario.door_time(k, p)
+                dzg[i, k] = dist(p, gs[k])
         self.fallback_times = np.array(
             [scenario.fallback_time(self.points.point(i)) for i in range(len(xy))]
         )
-        self._layouts: dict[tuple[Point, int], NDArray[np.intp]] = {}
-        self._door_out: dict[tuple[int, int, float, float], tuple[NDArray, NDArray, NDArray]] = {}
-        self._geo: dict[int, kernels.Geometry] = {}
+        s = scenario
+        self._dzg = dzg
+        self._dgg = np.array([[dist(g, h) for h in gs] for g in gs]).reshape(k_doors, k_doors)
+        self._dt_g = np.array([[s.door_time(k, g) for k in range(s.k)] for g in gs]).reshape(
+            k_doors, k_doors
+        )
+        self._fb_g = np.array([s.fallback_time(g) for g in gs])
+        self._length = np.array([d.route_length for d in s.doors])
+        self._layouts: dict[tuple[Point, int], tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
         self._tours: dict[int, NDArray[np.int64]] = {}
-        self._lb: dict[tuple[int, int], NDArray[np.int64]] = {}
+        # the outcome store: table ids per (door, a, b); per table and point, first row and rows
+        self._table_ids: dict[tuple[int, float, float], int] = {}
+        self._off = np.full((_TABLES0, n), -1, dtype=np.int64)
+        self._cnt = np.zeros((_TABLES0, n), dtype=np.int64)
+        self._codes = np.zeros(_ROWS0, dtype=np.int64)
+        self._probs = np.zeros(_ROWS0)
+        self._ab = np.zeros((_ROWS0, 2))
+        self._rows = 0
+        self._lock = threading.Lock()
+
+    def __getstate__(self) -> dict[str, object]:
+        state = dict(self.__dict__)
+        del state["_lock"]
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
 
     # -- geometry -------------------------------------------------------------------
     def error_sum(self, x: Point, mask: int) -> float:
@@ -195,7 +243,10 @@ class Searcher:
 
     def successors(self, x: Point, b: JointBelief) -> NDArray[np.intp]:
         """Successor indices of ``x`` under ``B`` (spec §4), cached per (x, U-mask)."""
-        mask = sum(1 << k for k in undecided(b))
+        return self._layout(x, sum(1 << k for k in undecided(b)))[0]
+
+    def _layout(self, x: Point, mask: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """Successors of ``x`` for the U-mask and their distances ``|x z'|`` (cm), cached."""
         key = (x, mask)
         got = self._layouts.get(key)
         if got is None:
@@ -209,61 +260,91 @@ class Searcher:
             ok = np.where(door >= 0, in_u, sums <= limit)
             xy = self.points.xy
             ok &= ~((xy[:, 0] == x[0]) & (xy[:, 1] == x[1]))
-            got = np.flatnonzero(ok).astype(np.intp)
+            succ = np.flatnonzero(ok).astype(np.int64)
+            dx = np.array([dist(x, self.points.point(z)) for z in succ.tolist()], dtype=np.float64)
+            got = (succ, dx)
             self._layouts[key] = got
         return got
 
+    def geometry(self, z: int) -> kernels.Geometry:
+        """Route data of successor ``z`` for the kernels."""
+        return self.tables().geometry(z)
+
+    def tables(self) -> kernels.Tables:
+        """The arrays the kernels read (the outcome store as it is now)."""
+        s = self.s
+        return kernels.Tables(
+            self._codes,
+            self._probs,
+            self._ab,
+            self.door_times,
+            self.fallback_times,
+            self._dzg,
+            self._dgg,
+            self._dt_g,
+            self._fb_g,
+            self._length,
+            s.max_speed,
+            s.observation_time,
+            s.robot_width,
+        )
+
     # -- per-door outcomes ------------------------------------------------------------
+    def _table_id(self, k: int, x: Belief) -> int:
+        key = (k, x.a, x.b)
+        tid = self._table_ids.get(key)
+        if tid is None:
+            tid = self._table_ids[key] = len(self._table_ids)
+            if tid == len(self._off):
+                grow = np.full_like(self._off, -1)
+                self._off = np.concatenate([self._off, grow])
+                self._cnt = np.concatenate([self._cnt, np.zeros_like(self._cnt)])
+        return tid
+
+    def _fill(self, tid: int, k: int, x: Belief, points: list[int]) -> None:
+        """Compute door ``k``'s outcome table under ``x`` at each of ``points`` into the store."""
+        for z in points:
+            outs = door_outcomes(self.s, x, float(self.errors[z, k]))
+            n, r = len(outs), self._rows
+            if r + n > len(self._codes):
+                cap = 2 * len(self._codes)
+                while r + n > cap:
+                    cap *= 2
+                self._codes = np.concatenate(
+                    [self._codes, np.zeros(cap - len(self._codes), np.int64)]
+                )
+                self._probs = np.concatenate([self._probs, np.zeros(cap - len(self._probs))])
+                self._ab = np.concatenate([self._ab, np.zeros((cap - len(self._ab), 2))])
+            for j, o in enumerate(outs):
+                self._codes[r + j] = o.code
+                self._probs[r + j] = o.probability
+                e = o.entry
+                self._ab[r + j] = (e.a, e.b) if isinstance(e, Belief) else (math.nan, math.nan)
+            self._off[tid, z] = r
+            self._cnt[tid, z] = n
+            self._rows = r + n
+
     def door_table(self, z: int, k: int, x: Belief) -> tuple[NDArray, NDArray, NDArray]:
         """Codes, probabilities and ``(a, b)`` (NaN for decided) of door ``k`` seen from ``z``."""
-        key = (z, k, x.a, x.b)
-        got = self._door_out.get(key)
-        if got is None:
-            outs = door_outcomes(self.s, x, float(self.errors[z, k]))
-            codes = np.array([o.code for o in outs], dtype=np.int64)
-            probs = np.array([o.probability for o in outs], dtype=np.float64)
-            ab = np.array(
-                [
-                    (o.entry.a, o.entry.b) if isinstance(o.entry, Belief) else (math.nan, math.nan)
-                    for o in outs
-                ],
-                dtype=np.float64,
-            ).reshape(-1, 2)
-            got = (codes, probs, ab)
-            self._door_out[key] = got
-        return got
+        with self._lock:
+            tid = self._table_id(k, x)
+            if self._off[tid, z] < 0:
+                self._fill(tid, k, x, [z])
+            o, n = int(self._off[tid, z]), int(self._cnt[tid, z])
+            return (
+                self._codes[o : o + n].copy(),
+                self._probs[o : o + n].copy(),
+                self._ab[o : o + n].copy(),
+            )
 
     # -- observe at z' ---------------------------------------------------------------------
-    def geometry(self, z: int) -> kernels.Geometry:
-        """Route data of successor ``z`` for the kernels (cached)."""
-        got = self._geo.get(z)
-        if got is None:
-            s = self.s
-            zp = self.points.point(z)
-            gs = [d.position for d in s.doors]
-            got = kernels.Geometry(
-                dt_z=self.door_times[z].copy(),
-                fb_z=float(self.fallback_times[z]),
-                dz=np.array([dist(zp, g) for g in gs]),
-                dgg=np.array([[dist(g, h) for h in gs] for g in gs]),
-                dt_g=np.array([[s.door_time(k, g) for k in range(s.k)] for g in gs]),
-                fb_g=np.array([s.fallback_time(g) for g in gs]),
-                length=np.array([d.route_length for d in s.doors]),
-                v=s.max_speed,
-                t_obs=s.observation_time,
-                w_r=s.robot_width,
-            )
-            self._geo[z] = got
-        return got
+    def _prepare(
+        self, x: Point, b: JointBelief, succ: NDArray[np.int64] | None = None
+    ) -> tuple[tuple[NDArray[np.int64], ...], NDArray[np.float64], kernels.Tables]:
+        """The kernel's arguments for the successors of ``(x, B)`` (or ``succ``), tables filled.
 
-    def observe(self, x: Point, b: JointBelief, z: int) -> ObserveOption:
-        """The option *observe at z* from ``(x, B)``: merged outcomes and cost (spec §4)."""
-        return self._observe(x, b, z, self._context(b))
-
-    def _context(
-        self, b: JointBelief
-    ) -> tuple[list[int], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], int]:
-        """What every successor of a node shares: ``U``, its array, status, tours, mask."""
+        Call with the lock held.
+        """
         u = undecided(b)
         mask = sum(1 << k for k in u)
         status = np.array(
@@ -272,56 +353,69 @@ class Searcher:
         tours = self._tours.get(mask)
         if tours is None:
             tours = self._tours[mask] = kernels.tour_table(u)
-        return u, np.array(u, dtype=np.int64), status, tours, mask
-
-    def _observe(
-        self,
-        x: Point,
-        b: JointBelief,
-        z: int,
-        ctx: tuple[list[int], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], int],
-    ) -> ObserveOption:
-        s = self.s
-        u, u_arr, status, tours, mask = ctx
-        geo = self.geometry(z)
-        lb_order = self._lb.get((z, mask))
-        if lb_order is None:
-            lb_order = np.array(sorted(u, key=lambda k: (geo.dt_z[k], k)), dtype=np.int64)
-            self._lb[(z, mask)] = lb_order
-        tables = [self.door_table(z, k, b[k]) for k in u]  # type: ignore[arg-type]
-        if len(tables) == 1:
-            codes, probs, ab = tables[0]
+        all_succ, all_dx = self._layout(x, mask)
+        if succ is None:
+            succ, dx = all_succ, all_dx
         else:
-            codes = np.concatenate([t[0] for t in tables])
-            probs = np.concatenate([t[1] for t in tables])
-            ab = np.concatenate([t[2] for t in tables])
-        counts = np.array([len(t[0]) for t in tables], dtype=np.int64)
-        search = kernels.search_numba if self.backend == "numba" else kernels.search_numpy
-        m = search(u_arr, codes, probs, ab, counts, status, geo, tours, lb_order)
-        # the key is the first member's code tuple: its rows in the tables
-        base = np.cumsum(counts) - counts
-        m = kernels.Merged(
-            codes[m.combo + base[None, :]], m.prob, m.state, m.a, m.b, m.decided, m.cost, m.lower
+            dx = np.array([dist(x, self.points.point(z)) for z in succ.tolist()], dtype=np.float64)
+        ids = [self._table_id(k, b[k]) for k in u]  # type: ignore[arg-type]
+        off = self._off[ids][:, succ]
+        if (off < 0).any():
+            for i, k in enumerate(u):
+                missing = succ[off[i] < 0].tolist()
+                if missing:
+                    self._fill(ids[i], k, b[k], missing)  # type: ignore[arg-type]
+            off = self._off[ids][:, succ]
+        cnt = self._cnt[ids][:, succ]
+        arrays = (
+            succ,
+            np.array(u, dtype=np.int64),
+            status,
+            tours,
+            np.ascontiguousarray(off.T),
+            np.ascontiguousarray(cnt.T),
         )
-        expected = 0.0
-        for p, c in zip(m.prob.tolist(), m.cost.tolist(), strict=True):
-            expected += p * c
-        cost = dist(x, self.points.point(z)) / s.max_speed + s.observation_time + expected
-        return ObserveOption(z, cost, m, b)
+        return arrays, dx, self.tables()
+
+    def _run(
+        self,
+        arrays: tuple[NDArray[np.int64], ...],
+        dx: NDArray[np.float64],
+        tab: kernels.Tables,
+    ) -> kernels.Batch:
+        succ, u, status, tours, off, cnt = arrays
+        run = kernels.search_batch_numba if self.backend == "numba" else kernels.search_batch_numpy
+        return run(succ, dx, u, status, tours, off, cnt, tab)
+
+    def observe(self, x: Point, b: JointBelief, z: int) -> ObserveOption:
+        """The option *observe at z* from ``(x, B)``: merged outcomes and cost (spec §4)."""
+        with self._lock:
+            arrays, dx, tab = self._prepare(x, b, np.array([z], dtype=np.int64))
+        bt = self._run(arrays, dx, tab)
+        return ObserveOption(z, float(bt.cost[0]), bt.merged(0), b)
 
     # -- the one-step search -------------------------------------------------------------
     def search(self, x: Point, b: JointBelief) -> SearchResult:
         """All options of the OR node ``(x, B)`` and the committed choice."""
         safe = safe_route(self.s, x, b)
         tour = best_tour(self.s, x, b)
-        ctx = self._context(b)
-        obs = tuple(self._observe(x, b, int(z), ctx) for z in self.successors(x, b).tolist())
-        choice: int = 0
-        cost: float = safe[0]
-        if tour[0] < cost - TIME_TOL:
-            choice, cost = 1, tour[0]
-        for i, o in enumerate(obs):
-            if o.cost < cost - TIME_TOL:
-                choice, cost = 2 + i, o.cost
-        nodes = 2 + sum(1 + o.count for o in obs)
-        return SearchResult(safe, tour, obs, choice, cost, nodes)
+        with self._lock:
+            arrays, dx, tab = self._prepare(x, b)
+        bt = self._run(arrays, dx, tab)
+        return _result(safe, tour, bt, b)
+
+
+def _result(
+    safe: tuple[float, int], tour: tuple[float, tuple[int, ...]], bt: kernels.Batch, b: JointBelief
+) -> SearchResult:
+    """The committed choice among the options: option order, switching only when cheaper
+    by more than :data:`TIME_TOL`."""
+    choice: int = 0
+    cost: float = safe[0]
+    if tour[0] < cost - TIME_TOL:
+        choice, cost = 1, tour[0]
+    for i, c in enumerate(bt.cost.tolist()):
+        if c < cost - TIME_TOL:
+            choice, cost = 2 + i, c
+    nodes = 2 + len(bt.points) + int(bt.start[-1])
+    return SearchResult(safe, tour, bt, b, choice, cost, nodes)
