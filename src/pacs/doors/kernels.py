@@ -45,6 +45,7 @@ __all__ = [
     "Geometry",
     "Merged",
     "Tables",
+    "best_tour_numba",
     "search_batch_numba",
     "search_batch_numpy",
     "search_numba",
@@ -749,3 +750,69 @@ def search_batch_numpy(
         cat("cost", (0,), np.float64),
         cat("lower", (0,), np.float64),
     )
+
+
+@njit(cache=True, nogil=True)
+def _best_tour(  # the Numba kernel of best_tour_numba
+    dxg: Any,
+    pi: Any,
+    status: Any,
+    tours: Any,
+    dgg: Any,
+    dt_g: Any,
+    fb_g: Any,
+    length: Any,
+    v: Any,
+    t_obs: Any,
+) -> Any:
+    nk = status.shape[0]
+    best = np.inf
+    which = -1
+    for t in range(tours.shape[0]):
+        cc = 0.0
+        r = 1.0
+        prev = -1
+        for j in range(tours.shape[1]):
+            k = tours[t, j]
+            if k < 0:
+                break
+            dd = dxg[k] if prev < 0 else dgg[prev, k]
+            cc = cc + r * (dd / v + t_obs + pi[k] * length[k] / v)
+            r = r * (1.0 - pi[k])
+            prev = k
+        if prev < 0:
+            continue
+        s_end = fb_g[prev]
+        for k in range(nk):
+            if status[k] == 1 and dt_g[prev, k] < s_end:
+                s_end = dt_g[prev, k]
+        cc = cc + r * s_end
+        if cc < best - 1e-9:
+            best = cc
+            which = t
+    return best, which
+
+
+def best_tour_numba(
+    dxg: NDArray[np.float64],
+    pi: NDArray[np.float64],
+    status: NDArray[np.int64],
+    tours: NDArray[np.int64],
+    tab: Tables,
+) -> tuple[float, tuple[int, ...]]:
+    """``T_tour(x, B)`` (s) and the best tour, as :func:`pacs.doors.model.best_tour` (compiled).
+
+    Args:
+        dxg: ``|x G_k|`` (cm) per door.
+        pi: ``π_k`` per door (read for the doors of ``U`` only).
+        status: per door, 0 undecided, 1 passable, 2 ruled out.
+        tours: :func:`tour_table` of ``U`` (its order is the tie rule).
+        tab: the tables (door-point geometry).
+    """
+    best, which = _best_tour(
+        dxg, pi, status, tours, tab.dgg, tab.dt_g, tab.fb_g, tab.length, tab.v, tab.t_obs
+    )
+    if which < 0:
+        return float(best), ()
+    row = tours[which]
+    return float(best), tuple(int(k) for k in row[row >= 0])

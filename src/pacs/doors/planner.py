@@ -35,7 +35,7 @@ from pacs.doors.model import (
     undecided,
 )
 from pacs.doors.scenario import DoorsScenario
-from pacs.doors.search import ObserveOption, Outcome, Searcher, SearchResult
+from pacs.doors.search import MAX_WORKERS, ObserveOption, Outcome, Searcher, SearchResult
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
@@ -129,9 +129,12 @@ class DoorsPlanner:
         belief: root belief (normalised here; must stay undecided).
         estimator: improvement estimator (:mod:`pacs.core.estimators`).
         searcher: shared search tables of the scenario (made if ``None``).
+        workers: threads that share the one-step searches of a planning step
+            (1…:data:`~pacs.doors.search.MAX_WORKERS`); changes nothing but speed.
 
     Raises:
-        ValueError: the normalised root belief is decided.
+        ValueError: the normalised root belief is decided, or ``workers`` is out
+            of range.
     """
 
     def __init__(
@@ -141,7 +144,11 @@ class DoorsPlanner:
         belief: JointBelief,
         estimator: Estimator,
         searcher: Searcher | None = None,
+        workers: int = 1,
     ) -> None:
+        if not 1 <= workers <= MAX_WORKERS:
+            raise ValueError(f"workers must be 1 to {MAX_WORKERS}, got {workers}")
+        self.workers = workers
         self.s = scenario
         self.x0 = (float(x0[0]), float(x0[1]))
         self.belief = normalise(scenario, self.x0, belief)
@@ -214,23 +221,43 @@ class DoorsPlanner:
         return n
 
     def _plan_next(self) -> int:
-        """Search (once) every open node of the active candidates; nodes the iteration counts."""
+        """Search (once) every open node of the active candidates; nodes the iteration counts.
+
+        The searches not yet done run first, split over :attr:`workers` threads
+        (a node searched twice in the step is searched once); the count follows
+        in candidate order, as if searched one by one.
+        """
+        share = self.s.share_searches
+        todo: dict[tuple[int, JointBelief], list[int]] = {}
+        nodes: dict[int, OpenNode] = {}
+        for ci in self.active:
+            for node in self.candidates[ci].open:
+                nid = id(node)
+                if nid in self._pending:
+                    continue
+                key = (node.point, node.belief)
+                got = self._shared.get(key) if share else None
+                if got is None:
+                    todo.setdefault(key, []).append(nid)
+                    nodes[nid] = node
+                else:
+                    self._pending[nid] = got
+        if todo:
+            keys = list(todo)
+            jobs = [(pts_point(self, z), b) for z, b in keys]
+            for key, got in zip(keys, self.searcher.search_many(jobs, self.workers), strict=True):
+                for nid in todo[key]:
+                    self._pending[nid] = got
         total = 0
         seen: set[tuple[int, JointBelief]] = set()
         for ci in self.active:
             for node in self.candidates[ci].open:
                 key = (node.point, node.belief)
-                nid = id(node)
-                if nid not in self._pending:
-                    got = self._shared.get(key) if self.s.share_searches else None
-                    if got is None:
-                        got = self.searcher.search(pts_point(self, node.point), node.belief)
-                    self._pending[nid] = got
-                if self.s.share_searches:
+                if share:
                     if key in self._shared or key in seen:
                         continue
                     seen.add(key)
-                total += self._pending[nid].nodes
+                total += self._pending[id(node)].nodes
         return total
 
     def next_nodes(self) -> int:

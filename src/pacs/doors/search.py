@@ -19,6 +19,8 @@ from __future__ import annotations
 import logging
 import math
 import threading
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Literal
 
@@ -36,6 +38,7 @@ from pacs.doors.model import (
     best_tour,
     door_outcomes,
     make_points,
+    p_pass,
     safe_route,
     undecided,
 )
@@ -45,6 +48,8 @@ from pacs.sensing import Belief
 log = logging.getLogger(__name__)
 
 Backend = Literal["numba", "numpy"]
+#: Most search threads of one searcher (one planning step's searches are split among them).
+MAX_WORKERS = 64
 #: Option kinds, in option order.
 SAFE, TOUR, OBSERVE = 0, 1, 2
 
@@ -223,14 +228,18 @@ class Searcher:
         self._rows = 0
         self._lock = threading.Lock()
 
+        self._pool: ThreadPoolExecutor | None = None
+        self._pool_size = 0
+
     def __getstate__(self) -> dict[str, object]:
         state = dict(self.__dict__)
-        del state["_lock"]
+        del state["_lock"], state["_pool"]
         return state
 
     def __setstate__(self, state: dict[str, object]) -> None:
         self.__dict__.update(state)
         self._lock = threading.Lock()
+        self._pool, self._pool_size = None, 0
 
     # -- geometry -------------------------------------------------------------------
     def error_sum(self, x: Point, mask: int) -> float:
@@ -397,12 +406,57 @@ class Searcher:
     # -- the one-step search -------------------------------------------------------------
     def search(self, x: Point, b: JointBelief) -> SearchResult:
         """All options of the OR node ``(x, B)`` and the committed choice."""
-        safe = safe_route(self.s, x, b)
-        tour = best_tour(self.s, x, b)
+        s = self.s
+        safe = safe_route(s, x, b)
         with self._lock:
             arrays, dx, tab = self._prepare(x, b)
+        if self.backend == "numba":
+            pi = np.zeros(s.k)
+            for k, e in enumerate(b):
+                if isinstance(e, Belief):
+                    pi[k] = p_pass(s, e)
+            dxg = np.array([dist(x, d.position) for d in s.doors], dtype=np.float64)
+            tour = kernels.best_tour_numba(dxg, pi, arrays[2], arrays[3], tab)
+        else:
+            tour = best_tour(s, x, b)
         bt = self._run(arrays, dx, tab)
         return _result(safe, tour, bt, b)
+
+    def search_many(
+        self, jobs: Sequence[tuple[Point, JointBelief]], workers: int = 1
+    ) -> list[SearchResult]:
+        """:meth:`search` of every ``(x, B)`` of ``jobs``, in order, on ``workers`` threads.
+
+        The jobs are split in ``workers`` contiguous chunks; each search's result
+        depends on its node only, so the results are the same for any ``workers``.
+
+        Raises:
+            ValueError: ``workers`` is not in ``1…MAX_WORKERS``.
+        """
+        if not 1 <= workers <= MAX_WORKERS:
+            raise ValueError(f"workers must be 1 to {MAX_WORKERS}, got {workers}")
+        n = min(workers, len(jobs))
+        if n <= 1:
+            return [self.search(x, b) for x, b in jobs]
+        if self._pool is None or self._pool_size < n:
+            self.close()
+            self._pool = ThreadPoolExecutor(n, thread_name_prefix="pacs-doors-search")
+            self._pool_size = n
+        size = -(-len(jobs) // n)
+        chunks = [jobs[i : i + size] for i in range(0, len(jobs), size)]
+        out: list[SearchResult] = []
+        for part in self._pool.map(self._search_chunk, chunks):
+            out.extend(part)
+        return out
+
+    def _search_chunk(self, jobs: Sequence[tuple[Point, JointBelief]]) -> list[SearchResult]:
+        return [self.search(x, b) for x, b in jobs]
+
+    def close(self) -> None:
+        """Stop the search threads, if any (they are started again when needed)."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool, self._pool_size = None, 0
 
 
 def _result(
