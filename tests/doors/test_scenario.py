@@ -71,6 +71,10 @@ CASES = [
     (("planner", "reobserve_ratio"), 1.0, "reobserve_ratio"),
     (("planner", "improvement"), "magic", "planner.improvement"),
     (("planner", "share_searches"), 1, "share_searches"),
+    (("planner", "workers"), 0, "planner.workers must be an integer 1 to 64"),
+    (("planner", "workers"), 65, "planner.workers"),
+    (("planner", "workers"), 2.0, "planner.workers"),
+    (("planner", "workers"), True, "planner.workers"),
     (("doors", 1, "position"), [-200.0, 600.5], "doors coincide"),
     (("doors", 0, "position"), [0.0, 0.5], "doors coincide"),
     (("doors", 0, "position"), [600.0, 100.0], "doors coincide"),
@@ -138,3 +142,12 @@ def test_malformed_and_missing_files(tmp_path):
     p.write_bytes(b"\xff\xfe")
     with pytest.raises(ScenarioError, match="not UTF-8"):
         load_scenario(str(p))
+
+
+def test_workers_key_round_trips_and_defaults_to_one():
+    assert scenario_from_dict(base()).workers == 1
+    d = edit(("planner", "workers"), 2)
+    s = scenario_from_dict(d)
+    assert s.workers == 2
+    assert scenario_from_dict(scenario_to_dict(s)).workers == 2
+    assert "workers" not in scenario_to_dict(scenario_from_dict(base()))["planner"]

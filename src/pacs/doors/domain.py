@@ -132,7 +132,9 @@ class DoorsDomain:
         return {"widths": list(truth)}
 
     def planner(self, position: Point, state: JointBelief) -> DoorsPlanner:
-        return DoorsPlanner(self.scenario, position, state, self.estimator, self.searcher)
+        return DoorsPlanner(
+            self.scenario, position, state, self.estimator, self.searcher, self.scenario.workers
+        )
 
     def action(self, planner: DoorsPlanner, x: Point) -> Action:
         a = planner.best_action(x)

@@ -34,8 +34,8 @@ from pacs.doors.model import (
     tour_cost,
     undecided,
 )
-from pacs.doors.scenario import DoorsScenario
-from pacs.doors.search import MAX_WORKERS, ObserveOption, Outcome, Searcher, SearchResult
+from pacs.doors.scenario import MAX_WORKERS, DoorsScenario
+from pacs.doors.search import ObserveOption, Outcome, Searcher, SearchResult
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
@@ -130,7 +130,7 @@ class DoorsPlanner:
         estimator: improvement estimator (:mod:`pacs.core.estimators`).
         searcher: shared search tables of the scenario (made if ``None``).
         workers: threads that share the one-step searches of a planning step
-            (1…:data:`~pacs.doors.search.MAX_WORKERS`); changes nothing but speed.
+            (1…:data:`~pacs.doors.scenario.MAX_WORKERS`); changes nothing but speed.
 
     Raises:
         ValueError: the normalised root belief is decided, or ``workers`` is out

@@ -55,6 +55,8 @@ ROUTE_SLACK = 1e-9
 MAX_LATTICE_CELLS = 2_000_000
 #: Most observation points accepted.
 MAX_POINTS = 20_000
+#: Most planner threads (``[planner] workers``): they share one process's tables.
+MAX_WORKERS = 64
 #: Bytes per lattice cell examined, per layout element (point × mask × successor × door)
 #: and per joint outcome (the kernels' signature, index and probability arrays for up
 #: to 6 doors, with the temporaries of the NumPy path: about 10 arrays of ``8·|U|`` B).
@@ -115,6 +117,7 @@ class DoorsScenario:
             ``e_k(y) = c·|y G_k|²``.
         grid_spacing: ``h``; granularity: ``δ`` (cm); reobserve_ratio: ``γ``.
         improvement: estimator name; share_searches: reuse one-step searches.
+        workers: threads sharing a planning step's one-step searches (speed only).
     """
 
     name: str
@@ -133,6 +136,7 @@ class DoorsScenario:
     reobserve_ratio: float
     improvement: str = "learned"
     share_searches: bool = False
+    workers: int = 1
 
     @property
     def k(self) -> int:
@@ -175,7 +179,14 @@ _SECTIONS: dict[str, tuple[str, ...]] = {
     "fallback": ("entrance", "length"),
     "robot": ("width", "max_speed", "min_turning_radius"),
     "sensor": ("observation_time", "error_coefficient"),
-    "planner": ("grid_spacing", "granularity", "reobserve_ratio", "improvement", "share_searches"),
+    "planner": (
+        "grid_spacing",
+        "granularity",
+        "reobserve_ratio",
+        "improvement",
+        "share_searches",
+        "workers",
+    ),
 }
 _DOOR_KEYS = ("position", "route_length", "p0", "prior_range")
 _OPTIONAL = {"planner.improvement": "learned", "planner.share_searches": False}
@@ -269,6 +280,11 @@ def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> DoorsScena
     share = planner.get("share_searches", False)
     if not isinstance(share, bool):
         raise ScenarioError(f"planner.share_searches must be true or false, got {share!r:.40}")
+    workers = planner.get("workers", 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
+        raise ScenarioError(
+            f"planner.workers must be an integer 1 to {MAX_WORKERS}, got {workers!r:.40}"
+        )
     s = DoorsScenario(
         name=name,
         start=_point("start", _required("", data, "start"), "start"),
@@ -290,6 +306,7 @@ def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> DoorsScena
         reobserve_ratio=num("planner", "reobserve_ratio"),
         improvement=str(improvement),
         share_searches=share,
+        workers=workers,
     )
     _check_geometry(s)
     return s
@@ -327,6 +344,7 @@ def scenario_to_dict(s: DoorsScenario) -> dict[str, Any]:
             "reobserve_ratio": s.reobserve_ratio,
             "improvement": s.improvement,
             "share_searches": s.share_searches,
+            **({"workers": s.workers} if s.workers != 1 else {}),
         },
     }
 

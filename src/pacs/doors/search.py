@@ -42,14 +42,12 @@ from pacs.doors.model import (
     safe_route,
     undecided,
 )
-from pacs.doors.scenario import DoorsScenario
+from pacs.doors.scenario import MAX_WORKERS, DoorsScenario
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
 
 Backend = Literal["numba", "numpy"]
-#: Most search threads of one searcher (one planning step's searches are split among them).
-MAX_WORKERS = 64
 #: Option kinds, in option order.
 SAFE, TOUR, OBSERVE = 0, 1, 2
 
