@@ -4,16 +4,20 @@ Run:  .venv/bin/python benchmarks/bench_doors_planner.py [--scenario building] [
       [--json FILE]
 
 1. Single core: the initial FSS computation from the start and one iteration
-   (``learned``, pruned after generation) of the ``building`` candidate
-   scenario (K = 4), best of N runs, for the compiled (Numba) and the NumPy
-   kernels. Each run builds a fresh :class:`~pacs.doors.search.Searcher`, so
-   its tables are included.
-2. Two cores: the one-step searches of that iteration's open nodes, split in
-   two halves, run (a) in one thread, (b) in two threads (the Numba kernel
-   releases the GIL; the Python around it does not) and (c) in two worker
-   processes with their own tables, which send back what an expansion keeps
-   (choice, cost, nodes, chosen option). All three run on warm tables (one
-   full pass first, in each process); the speed-up is measured in one run.
+   (``learned``, pruned after generation) of the scenario, best of N runs, for
+   the compiled (Numba) and the NumPy kernels. Each run builds a fresh
+   :class:`~pacs.doors.search.Searcher`, so its tables are included.
+2. Two cores, on warm tables (one full pass first, as a long-lived planner has
+   them), all in one run:
+
+   * ``search_many``: the one-step searches of that iteration's open nodes with
+     1 and 2 threads (``workers``; the compiled kernels release the GIL);
+   * ``planner``: the same iteration through ``DoorsPlanner(workers=1|2)``
+     (searches, then building the new open nodes, which stays serial);
+   * ``processes``: the searches split over two worker processes with their own
+     tables, sending back what an expansion keeps (for comparison only);
+   * ``machine``: a pure compiled spin loop on 1 and 2 threads: the parallelism
+     the machine offered during the run (on a shared machine, less than 2).
 """
 
 from __future__ import annotations
@@ -22,14 +26,18 @@ import argparse
 import json
 import math
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from typing import Any
 
+from pacs.core.jit import njit
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import JointBelief, prior_belief
 from pacs.doors.planner import DoorsPlanner
 from pacs.doors.scenario import DoorsScenario, load_scenario
-from pacs.doors.search import Backend, ObserveOption, Searcher, SearchResult
+from pacs.doors.search import Backend, ObserveOption, Searcher
 
+Job = tuple[tuple[float, float], JointBelief]
 _worker: Searcher | None = None
 
 
@@ -53,57 +61,89 @@ def _init(name: str) -> None:
     _worker.search(_worker.s.start, prior_belief(_worker.s))  # compile and warm
 
 
-def _search(job: list[tuple[tuple[float, float], JointBelief]]) -> list[SearchResult]:
-    assert _worker is not None
-    return [_worker.search(z, b) for z, b in job]
-
-
 Compact = tuple[int, float, int, ObserveOption | None]
 
 
-def _search_compact(job: list[tuple[tuple[float, float], JointBelief]]) -> list[Compact]:
+def _search_compact(job: list[Job]) -> list[Compact]:
     """What an expansion keeps: choice, cost, nodes and the chosen option (small to send)."""
+    assert _worker is not None
     out: list[Compact] = []
-    for r in _search(job):
-        out.append((r.choice, r.cost, r.nodes, r.observe[r.choice - 2] if r.choice >= 2 else None))
+    for r in _worker.search_many(job):
+        out.append((r.choice, r.cost, r.nodes, r.option(r.choice - 2) if r.choice >= 2 else None))
     return out
 
 
-def scaling(name: str) -> dict[str, float]:
-    s = load_scenario(name)
-    searcher = Searcher(s, "numba")
-    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("learned"), searcher)
+@njit(nogil=True)
+def _spin(n: int) -> float:
+    acc = 0.0
+    for i in range(n):
+        acc += (i % 7) * 1e-9
+    return acc
+
+
+def timed(f: Callable[[], Any], repeat: int = 3) -> float:
+    """Best wall time (s) of ``repeat`` calls."""
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        f()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _planner(s: DoorsScenario, searcher: Searcher, workers: int) -> DoorsPlanner:
+    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("learned"), searcher, workers)
     p.generate()
     p.prune(s.start)
+    return p
+
+
+def scaling(name: str, repeat: int) -> dict[str, Any]:
+    global _worker
+    s = load_scenario(name)
+    searcher = Searcher(s, "numba")
+    p = _planner(s, searcher, 1)
     jobs = [
         (searcher.points.point(n.point), n.belief) for i in p.active for n in p.candidates[i].open
     ]
-    halves = [jobs[0::2], jobs[1::2]]
-    global _worker
-    _worker = searcher
-    _search(jobs)  # warm tables (per-door outcomes, layouts), as a long-lived planner has them
+    searcher.search_many(jobs)  # warm tables
+    one = searcher.search_many(jobs, 1)
+    assert searcher.search_many(jobs, 2) == one, "threads must not change a search"
+    nodes = sum(r.nodes for r in one)
+    t1 = timed(lambda: searcher.search_many(jobs, 1), repeat)
+    t2 = timed(lambda: searcher.search_many(jobs, 2), repeat)
 
-    def timed(f):  # type: ignore[no-untyped-def]
+    def iteration(workers: int) -> float:
+        q = _planner(s, searcher, workers)
         t0 = time.perf_counter()
-        out = f()
-        return time.perf_counter() - t0, out
+        q.iterate()
+        return time.perf_counter() - t0
 
-    t1, serial = timed(lambda: _search_compact(halves[0]) + _search_compact(halves[1]))
-    nodes = sum(r[2] for r in serial)
-    with ThreadPoolExecutor(2) as ex:
-        t2, _ = timed(lambda: list(ex.map(_search_compact, halves)))
+    p1 = min(iteration(1) for _ in range(repeat))
+    p2 = min(iteration(2) for _ in range(repeat))
+    searcher.close()
+
+    halves = [jobs[0::2], jobs[1::2]]
+    _worker = searcher
+    serial = timed(lambda: _search_compact(halves[0]) + _search_compact(halves[1]), repeat)
     with ProcessPoolExecutor(2, initializer=_init, initargs=(name,)) as ex:
-        list(ex.map(_search, [jobs, jobs]))  # warm each worker's tables the same way
-        t3, got = timed(lambda: list(ex.map(_search_compact, halves)))
-    assert sum(r[2] for part in got for r in part) == nodes
+        list(ex.map(_search_compact, [jobs, jobs]))  # warm each worker's tables the same way
+        got: list[list[Compact]] = []
+        procs = timed(lambda: got.append(list(ex.map(_search_compact, halves))), repeat)
+    assert sum(r[2] for part in got[0] for r in part) == nodes
+
+    spin_n = 200_000_000
+    _spin(10)
+    m1 = timed(lambda: (_spin(spin_n), _spin(spin_n)), 2)
+    with ThreadPoolExecutor(2) as ex:
+        m2 = timed(lambda: list(ex.map(_spin, [spin_n, spin_n])), 2)
     return {
         "open_nodes": len(jobs),
         "nodes": nodes,
-        "serial_s": t1,
-        "threads_s": t2,
-        "processes_s": t3,
-        "speedup_threads": t1 / t2,
-        "speedup_processes": t1 / t3,
+        "search_many": {"1_s": t1, "2_s": t2, "speedup": t1 / t2},
+        "planner": {"1_s": p1, "2_s": p2, "speedup": p1 / p2},
+        "processes": {"serial_s": serial, "2_s": procs, "speedup": serial / procs},
+        "machine": {"1_s": m1, "2_s": m2, "speedup": m1 / m2},
     }
 
 
@@ -118,7 +158,7 @@ def main() -> None:
         "scenario": args.scenario,
         "numba": single(s, "numba", args.repeat),
         "numpy": single(s, "numpy", 1),
-        "two_cores": scaling(args.scenario),
+        "two_cores": scaling(args.scenario, args.repeat),
     }
     text = json.dumps(out, indent=2)
     if args.json:
