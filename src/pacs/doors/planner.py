@@ -280,11 +280,7 @@ class DoorsPlanner:
                     continue
                 opt = r.option(r.choice - 2)
                 c.fixed += self._expand_fixed(opt, z, node.probability)
-                new.extend(
-                    self._open_nodes(
-                        opt.point, [o for o in opt.outcomes if not o.decided], node.probability
-                    )
-                )
+                new.extend(self._open_nodes(opt.point, list(opt.open_outcomes()), node.probability))
             c.open = new
         self._pending.clear()
         self.nodes_searched += total

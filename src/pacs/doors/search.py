@@ -97,37 +97,36 @@ class ObserveOption:
     @property
     def outcomes(self) -> tuple[Outcome, ...]:
         """The merged outcomes with keys and beliefs (built on each call)."""
+        return self._build(False)
+
+    def open_outcomes(self) -> tuple[Outcome, ...]:
+        """The undecided merged outcomes only, in order (built on each call)."""
+        return self._build(True)
+
+    def _build(self, only_open: bool) -> tuple[Outcome, ...]:
         m, b = self.merged, self.belief
         u = undecided(b)
-        return tuple(
-            Outcome(
-                _key(self, g),
-                float(m.prob[g]),
-                _belief(b, u, m, g),
-                bool(m.decided[g]),
-                float(m.cost[g]),
-                float(m.lower[g]),
-            )
-            for g in range(len(m.prob))
-        )
-
-
-def _belief(b: JointBelief, u: list[int], m: kernels.Merged, g: int) -> JointBelief:
-    new = list(b)
-    for i, k in enumerate(u):
-        state = int(m.state[g, i])
-        new[k] = (
-            RULED_OUT
-            if state == kernels.S_OUT
-            else PASSABLE
-            if state == kernels.S_PASS
-            else Belief(float(m.a[g, i]), float(m.b[g, i]))
-        )
-    return tuple(new)
-
-
-def _key(opt: ObserveOption, g: int) -> tuple[int, ...]:
-    return tuple(int(c) for c in opt.merged.combo[g])
+        decided = m.decided.tolist()
+        rows = [g for g, d in enumerate(decided) if not (only_open and d)]
+        if not rows:
+            return ()
+        keys, state, aa, bb = m.combo.tolist(), m.state.tolist(), m.a.tolist(), m.b.tolist()
+        prob, cost, lower = m.prob.tolist(), m.cost.tolist(), m.lower.tolist()
+        out = []
+        for g in rows:
+            new = list(b)
+            sg, ag, bg = state[g], aa[g], bb[g]
+            for i, k in enumerate(u):
+                s = sg[i]
+                new[k] = (
+                    RULED_OUT
+                    if s == kernels.S_OUT
+                    else PASSABLE
+                    if s == kernels.S_PASS
+                    else Belief(ag[i], bg[i])
+                )
+            out.append(Outcome(tuple(keys[g]), prob[g], tuple(new), decided[g], cost[g], lower[g]))
+        return tuple(out)
 
 
 @dataclass(frozen=True, slots=True)
