@@ -29,6 +29,13 @@ from numpy.typing import NDArray
 
 from pacs.core.geometry import Point, dist
 from pacs.doors import kernels
+from pacs.doors.batch import (
+    Batch,
+    Tables,
+    best_tour_numba,
+    search_batch_numba,
+    search_batch_numpy,
+)
 from pacs.doors.model import (
     PASSABLE,
     RULED_OUT,
@@ -145,7 +152,7 @@ class SearchResult:
 
     safe: tuple[float, int]
     tour: tuple[float, tuple[int, ...]]
-    batch: kernels.Batch
+    batch: Batch
     belief: JointBelief
     choice: int
     cost: float
@@ -276,10 +283,10 @@ class Searcher:
         """Route data of successor ``z`` for the kernels."""
         return self.tables().geometry(z)
 
-    def tables(self) -> kernels.Tables:
+    def tables(self) -> Tables:
         """The arrays the kernels read (the outcome store as it is now)."""
         s = self.s
-        return kernels.Tables(
+        return Tables(
             self._codes,
             self._probs,
             self._ab,
@@ -346,7 +353,7 @@ class Searcher:
     # -- observe at z' ---------------------------------------------------------------------
     def _prepare(
         self, x: Point, b: JointBelief, succ: NDArray[np.int64] | None = None
-    ) -> tuple[tuple[NDArray[np.int64], ...], NDArray[np.float64], kernels.Tables]:
+    ) -> tuple[tuple[NDArray[np.int64], ...], NDArray[np.float64], Tables]:
         """The kernel's arguments for the successors of ``(x, B)`` (or ``succ``), tables filled.
 
         Call with the lock held.
@@ -387,10 +394,10 @@ class Searcher:
         self,
         arrays: tuple[NDArray[np.int64], ...],
         dx: NDArray[np.float64],
-        tab: kernels.Tables,
-    ) -> kernels.Batch:
+        tab: Tables,
+    ) -> Batch:
         succ, u, status, tours, off, cnt = arrays
-        run = kernels.search_batch_numba if self.backend == "numba" else kernels.search_batch_numpy
+        run = search_batch_numba if self.backend == "numba" else search_batch_numpy
         return run(succ, dx, u, status, tours, off, cnt, tab)
 
     def observe(self, x: Point, b: JointBelief, z: int) -> ObserveOption:
@@ -413,7 +420,7 @@ class Searcher:
                 if isinstance(e, Belief):
                     pi[k] = p_pass(s, e)
             dxg = np.array([dist(x, d.position) for d in s.doors], dtype=np.float64)
-            tour = kernels.best_tour_numba(dxg, pi, arrays[2], arrays[3], tab)
+            tour = best_tour_numba(dxg, pi, arrays[2], arrays[3], tab)
         else:
             tour = best_tour(s, x, b)
         bt = self._run(arrays, dx, tab)
@@ -457,7 +464,7 @@ class Searcher:
 
 
 def _result(
-    safe: tuple[float, int], tour: tuple[float, tuple[int, ...]], bt: kernels.Batch, b: JointBelief
+    safe: tuple[float, int], tour: tuple[float, tuple[int, ...]], bt: Batch, b: JointBelief
 ) -> SearchResult:
     """The committed choice among the options: option order, switching only when cheaper
     by more than :data:`TIME_TOL`."""
