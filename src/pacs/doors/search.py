@@ -173,6 +173,19 @@ class SearchResult:
         return np.concatenate([[self.safe[0], self.tour[0]], self.batch.cost])
 
 
+@dataclass(frozen=True, slots=True)
+class _Job:
+    """One search prepared for the kernels (see :meth:`Searcher.search_many`)."""
+
+    x: Point
+    b: JointBelief
+    safe: tuple[float, int]
+    arrays: tuple[NDArray[np.int64], ...]
+    dx: NDArray[np.float64]
+    tab: Tables
+    tour_args: tuple[NDArray[np.float64], NDArray[np.float64]] | None
+
+
 #: Rows of the outcome store, and tables, allocated at first (both grow by doubling).
 _ROWS0, _TABLES0 = 4096, 16
 
@@ -410,29 +423,48 @@ class Searcher:
     # -- the one-step search -------------------------------------------------------------
     def search(self, x: Point, b: JointBelief) -> SearchResult:
         """All options of the OR node ``(x, B)`` and the committed choice."""
+        return self._finish(self._compute(self._job(x, b)))
+
+    def _job(self, x: Point, b: JointBelief) -> _Job:
+        """The Python part before the kernels: safe route, tables, kernel arguments."""
         s = self.s
         safe = safe_route(s, x, b)
         with self._lock:
             arrays, dx, tab = self._prepare(x, b)
+        tour_args = None
         if self.backend == "numba":
             pi = np.zeros(s.k)
             for k, e in enumerate(b):
                 if isinstance(e, Belief):
                     pi[k] = p_pass(s, e)
             dxg = np.array([dist(x, d.position) for d in s.doors], dtype=np.float64)
-            tour = best_tour_numba(dxg, pi, arrays[2], arrays[3], tab)
+            tour_args = (dxg, pi)
+        return _Job(x, b, safe, arrays, dx, tab, tour_args)
+
+    def _compute(self, job: _Job) -> tuple[_Job, tuple[float, tuple[int, ...]], Batch]:
+        """The kernels of a job (the compiled ones release the GIL)."""
+        if job.tour_args is None:
+            tour = best_tour(self.s, job.x, job.b)
         else:
-            tour = best_tour(s, x, b)
-        bt = self._run(arrays, dx, tab)
-        return _result(safe, tour, bt, b)
+            dxg, pi = job.tour_args
+            tour = best_tour_numba(dxg, pi, job.arrays[2], job.arrays[3], job.tab)
+        return job, tour, self._run(job.arrays, job.dx, job.tab)
+
+    @staticmethod
+    def _finish(done: tuple[_Job, tuple[float, tuple[int, ...]], Batch]) -> SearchResult:
+        job, tour, bt = done
+        return _result(job.safe, tour, bt, job.b)
 
     def search_many(
         self, jobs: Sequence[tuple[Point, JointBelief]], workers: int = 1
     ) -> list[SearchResult]:
         """:meth:`search` of every ``(x, B)`` of ``jobs``, in order, on ``workers`` threads.
 
-        The jobs are split in ``workers`` contiguous chunks; each search's result
-        depends on its node only, so the results are the same for any ``workers``.
+        With several workers the Python part of every search runs first, in this
+        thread; the kernels then run on the threads in contiguous chunks (without
+        the GIL, so the threads do not wait for each other), and the results are
+        assembled here in job order. Each search depends on its node only, so the
+        results are the same for any ``workers``.
 
         Raises:
             ValueError: ``workers`` is not in ``1…MAX_WORKERS``.
@@ -446,15 +478,18 @@ class Searcher:
             self.close()
             self._pool = ThreadPoolExecutor(n, thread_name_prefix="pacs-doors-search")
             self._pool_size = n
-        size = -(-len(jobs) // n)
-        chunks = [jobs[i : i + size] for i in range(0, len(jobs), size)]
+        prepared = [self._job(x, b) for x, b in jobs]
+        size = -(-len(prepared) // n)
+        chunks = [prepared[i : i + size] for i in range(0, len(prepared), size)]
         out: list[SearchResult] = []
-        for part in self._pool.map(self._search_chunk, chunks):
-            out.extend(part)
+        for part in self._pool.map(self._compute_chunk, chunks):
+            out.extend(self._finish(d) for d in part)
         return out
 
-    def _search_chunk(self, jobs: Sequence[tuple[Point, JointBelief]]) -> list[SearchResult]:
-        return [self.search(x, b) for x, b in jobs]
+    def _compute_chunk(
+        self, jobs: list[_Job]
+    ) -> list[tuple[_Job, tuple[float, tuple[int, ...]], Batch]]:
+        return [self._compute(j) for j in jobs]
 
     def close(self) -> None:
         """Stop the search threads, if any (they are started again when needed)."""
