@@ -106,3 +106,15 @@ def test_a_trial_with_workers_has_the_same_trace():
     two = DoorsDomain(dataclasses.replace(s, workers=2), estimator=make_estimator("optimistic"))
     for mode in MODES:
         assert trial_text(run_trial(two, mode, 2)) == trial_text(run_trial(one, mode, 2))
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_one_large_search_split_over_threads_is_the_same(backend):
+    s = load_scenario("building-small").with_p0(0.5)
+    a = Searcher(s, backend)
+    b = normalise(s, s.start, prior_belief(s))
+    want = Searcher(s, backend).search(s.start, b)
+    assert len(want.observe) > 4
+    for workers in (2, 3, len(want.observe) + 5):
+        assert a.search(s.start, b, workers) == want
+    a.close()

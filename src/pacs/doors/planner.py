@@ -192,7 +192,7 @@ class DoorsPlanner:
     def initial_nodes(self) -> int:
         """Nodes the initial FSS computation will search (it is computed here and kept)."""
         if self._root is None:
-            self._root = self.searcher.search(self.x0, self.belief)
+            self._root = self.searcher.search(self.x0, self.belief, self.workers)
         return self._root.nodes
 
     def generate(self) -> int:

@@ -22,7 +22,7 @@ import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -421,9 +421,36 @@ class Searcher:
         return ObserveOption(z, float(bt.cost[0]), bt.merged(0), b)
 
     # -- the one-step search -------------------------------------------------------------
-    def search(self, x: Point, b: JointBelief) -> SearchResult:
-        """All options of the OR node ``(x, B)`` and the committed choice."""
-        return self._finish(self._compute(self._job(x, b)))
+    def search(self, x: Point, b: JointBelief, workers: int = 1) -> SearchResult:
+        """All options of the OR node ``(x, B)`` and the committed choice.
+
+        With ``workers > 1`` the successors are split in contiguous chunks whose
+        kernels run on that many threads (for a large node, such as the root of
+        the initial FSS computation); the result is the same.
+        """
+        job = self._job(x, b)
+        n = min(workers, len(job.arrays[0]))
+        if n <= 1:
+            return self._finish(self._compute(job))
+        succ, u, status, tours, off, cnt = job.arrays
+        size = -(-len(succ) // n)
+        parts = [
+            ((succ[i : i + size], u, status, tours, off[i : i + size], cnt[i : i + size]),
+             job.dx[i : i + size])
+            for i in range(0, len(succ), size)
+        ]  # fmt: skip
+        pool = self._threads(n)
+        tour_run = pool.submit(self._tour, job)
+        batches = list(pool.map(lambda a: self._run(a[0], a[1], job.tab), parts))
+        return self._finish((job, tour_run.result(), _concat(batches)))
+
+    def _threads(self, n: int) -> ThreadPoolExecutor:
+        """The search threads, at least ``n`` of them."""
+        if self._pool is None or self._pool_size < n:
+            self.close()
+            self._pool = ThreadPoolExecutor(n, thread_name_prefix="pacs-doors-search")
+            self._pool_size = n
+        return self._pool
 
     def _job(self, x: Point, b: JointBelief) -> _Job:
         """The Python part before the kernels: safe route, tables, kernel arguments."""
@@ -443,12 +470,13 @@ class Searcher:
 
     def _compute(self, job: _Job) -> tuple[_Job, tuple[float, tuple[int, ...]], Batch]:
         """The kernels of a job (the compiled ones release the GIL)."""
+        return job, self._tour(job), self._run(job.arrays, job.dx, job.tab)
+
+    def _tour(self, job: _Job) -> tuple[float, tuple[int, ...]]:
         if job.tour_args is None:
-            tour = best_tour(self.s, job.x, job.b)
-        else:
-            dxg, pi = job.tour_args
-            tour = best_tour_numba(dxg, pi, job.arrays[2], job.arrays[3], job.tab)
-        return job, tour, self._run(job.arrays, job.dx, job.tab)
+            return best_tour(self.s, job.x, job.b)
+        dxg, pi = job.tour_args
+        return best_tour_numba(dxg, pi, job.arrays[2], job.arrays[3], job.tab)
 
     @staticmethod
     def _finish(done: tuple[_Job, tuple[float, tuple[int, ...]], Batch]) -> SearchResult:
@@ -474,15 +502,12 @@ class Searcher:
         n = min(workers, len(jobs))
         if n <= 1:
             return [self.search(x, b) for x, b in jobs]
-        if self._pool is None or self._pool_size < n:
-            self.close()
-            self._pool = ThreadPoolExecutor(n, thread_name_prefix="pacs-doors-search")
-            self._pool_size = n
+        pool = self._threads(n)
         prepared = [self._job(x, b) for x, b in jobs]
         size = -(-len(prepared) // n)
         chunks = [prepared[i : i + size] for i in range(0, len(prepared), size)]
         out: list[SearchResult] = []
-        for part in self._pool.map(self._compute_chunk, chunks):
+        for part in pool.map(self._compute_chunk, chunks):
             out.extend(self._finish(d) for d in part)
         return out
 
@@ -496,6 +521,34 @@ class Searcher:
         if self._pool is not None:
             self._pool.shutdown()
             self._pool, self._pool_size = None, 0
+
+
+def _concat(parts: list[Batch]) -> Batch:
+    """The batches of consecutive chunks of successors as one batch."""
+    if len(parts) == 1:
+        return parts[0]
+    start = [np.zeros(1, dtype=np.int64)]
+    base = 0
+    for p in parts:
+        start.append(p.start[1:] + base)
+        base += int(p.start[-1])
+
+    def cat(field: str) -> NDArray[Any]:
+        return np.concatenate([getattr(p, field) for p in parts])
+
+    return Batch(
+        cat("points"),
+        cat("cost"),
+        np.concatenate(start),
+        cat("key"),
+        cat("prob"),
+        cat("state"),
+        cat("a"),
+        cat("b"),
+        cat("decided"),
+        cat("mcost"),
+        cat("lower"),
+    )
 
 
 def _result(
