@@ -178,7 +178,7 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     """The scenario of ``--scenario`` with the option overrides, validated (memory included)."""
     if getattr(args, "memory_limit", None) is not None:
         set_memory_limit(args.memory_limit)
-    return override(
+    s = override(
         load_scenario(args.scenario),
         p0=getattr(args, "p0", None),
         improvement=getattr(args, "improvement", None),
@@ -186,6 +186,12 @@ def _scenario(args: argparse.Namespace) -> Scenario:
         share_searches=getattr(args, "share_searches", False),
         speed=getattr(args, "speed", None),
     )
+    workers = getattr(args, "planner_workers", None)
+    if workers is not None:
+        if not isinstance(s, DoorsScenario):
+            raise UsageError("pacs: --planner-workers is for doors scenarios")
+        s = s.with_workers(workers)
+    return s
 
 
 def _fmt_point(p: tuple[float, float] | None) -> str:
@@ -619,6 +625,13 @@ def build_parser() -> argparse.ArgumentParser:
             "--p0",
             type=float,
             help="override gate_width.p0 (doors: every door's p0; default: the scenario's)",
+        )
+        p.add_argument(
+            "--planner-workers",
+            type=int,
+            metavar="N",
+            help="doors: threads sharing each planning step's searches; changes nothing but "
+            "speed (default: the scenario's planner.workers, 1)",
         )
         memory_opt(p)
 

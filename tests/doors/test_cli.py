@@ -228,3 +228,38 @@ def test_run_plot_draws_the_doors_map(capsys, tmp_path) -> None:
     )
     assert code == 0, err
     assert png.stat().st_size > 10_000 and timing.stat().st_size > 5_000
+
+
+def test_planner_workers_changes_nothing_but_speed(capsys) -> None:
+    args = ("run", "--scenario", "building-small", "--compare", "--json", "--seed", "3")
+    code, one, err = run(capsys, *args)
+    assert code == 0, err
+    code, two, err = run(capsys, *args, "--planner-workers", "2")
+    assert code == 0, err
+    assert two == one
+    code, plan, err = run(capsys, "plan", "--scenario", "building-small", "--json")
+    assert code == 0, err
+    code, plan2, err = run(
+        capsys, "plan", "--scenario", "building-small", "--json", "--planner-workers", "3"
+    )
+    assert code == 0, err
+    a, b = json.loads(plan), json.loads(plan2)
+    for doc in (a, b):
+        for step in doc["steps"]:
+            del step["seconds"]
+    assert a == b
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (("--scenario", "building-small", "--planner-workers", "0"), "planner.workers"),
+        (("--scenario", "building-small", "--planner-workers", "65"), "planner.workers"),
+        (("--scenario", "building-small", "--planner-workers", "two"), "invalid int"),
+        (("--planner-workers", "2"), "for doors scenarios"),
+    ],
+)
+def test_bad_planner_workers_give_one_line(capsys, argv, message) -> None:
+    code, out, err = run(capsys, "run", *argv)
+    assert code == 2 and out == ""
+    assert message in err and err.count("\n") == 1

@@ -171,6 +171,12 @@ class DoorsScenario:
         validate(s)
         return s
 
+    def with_workers(self, workers: int) -> DoorsScenario:
+        """This scenario with ``planner.workers`` set (validated; only the speed changes)."""
+        s = replace(self, workers=workers)
+        validate(s)
+        return s
+
 
 # -- parsing --------------------------------------------------------------------
 
