@@ -229,7 +229,6 @@ class DoorsPlanner:
         """
         share = self.s.share_searches
         todo: dict[tuple[int, JointBelief], list[int]] = {}
-        nodes: dict[int, OpenNode] = {}
         for ci in self.active:
             for node in self.candidates[ci].open:
                 nid = id(node)
@@ -239,7 +238,6 @@ class DoorsPlanner:
                 got = self._shared.get(key) if share else None
                 if got is None:
                     todo.setdefault(key, []).append(nid)
-                    nodes[nid] = node
                 else:
                     self._pending[nid] = got
         if todo:

@@ -7,11 +7,14 @@ than 1e-9 s) and counts the nodes searched: 2 plus, per successor, 1 + its
 merged outcomes.
 
 The joint outcomes of a successor are the product of per-door outcomes, merged
-by normalised belief. Both the per-door outcomes (per point, door and interval)
-and the successor layouts (per point and undecided-door mask) are computed once
-and kept. The merging and costing of the joint outcomes runs in a compiled
-kernel (:mod:`pacs.doors.kernels`) or, with ``backend="numpy"``, in NumPy; both
-give identical results (tested).
+by normalised belief. Both the per-door outcomes (per point, door and interval,
+in one store of arrays) and the successor layouts (per point and undecided-door
+mask, with the distances to the successors) are computed once and kept. Every
+successor of a node is merged and costed in one compiled call
+(:mod:`pacs.doors.batch`), or, with ``backend="numpy"``, one NumPy pass per
+successor (the reference); both give identical results (tested). Python
+objects (:class:`ObserveOption`, :class:`Outcome`) are built only on demand,
+for the options a caller keeps.
 """
 
 from __future__ import annotations
