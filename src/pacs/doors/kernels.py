@@ -19,7 +19,9 @@ merged outcome: ``S(z, B')`` (s) when decided, else the tentative
 
 :func:`search_numba` (Numba, ``nogil=True`` so that threads can search in
 parallel) and :func:`search_numpy` (array passes) do the same floating-point
-operations in the same order and give identical results (tested). Without
+operations in the same order and give identical results (tested);
+:mod:`pacs.doors.batch` runs :func:`search_loop` for every successor of a node
+in one compiled call. Without
 Numba, :data:`AVAILABLE` is false and the "compiled" function runs as Python.
 """
 
@@ -39,7 +41,15 @@ TIME_TOL = 1e-9
 #: Signature states: ruled out, passable, undecided interval.
 S_OUT, S_PASS, S_BIN = 0, 1, 2
 
-__all__ = ["AVAILABLE", "Geometry", "Merged", "search_numba", "search_numpy", "tour_table"]
+__all__ = [
+    "AVAILABLE",
+    "Geometry",
+    "Merged",
+    "search_loop",
+    "search_numba",
+    "search_numpy",
+    "tour_table",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,11 +119,12 @@ def tour_table(u: list[int]) -> NDArray[np.int64]:
 
 
 @njit(cache=True, nogil=True)
-def _search_loop(  # the Numba kernel: arrays as described in search_numba
+def search_loop(  # the Numba kernel: arrays as described in search_numba
     u: Any,
     codes: Any,
     probs: Any,
     ab: Any,
+    base: Any,
     counts: Any,
     status: Any,
     dt_z: Any,
@@ -131,11 +142,8 @@ def _search_loop(  # the Numba kernel: arrays as described in search_numba
 ) -> Any:
     nu = u.shape[0]
     nk = status.shape[0]
-    base = np.zeros(nu, dtype=np.int64)
     total = 1
     for i in range(nu):
-        if i > 0:
-            base[i] = base[i - 1] + counts[i - 1]
         total *= counts[i]
     safe0 = fb_z
     for k in range(nk):
@@ -295,12 +303,14 @@ def search_numba(
         tours: :func:`tour_table` of ``u``.
         lb_order: ``u`` sorted by ``door_k(z)``, ties by index.
     """
+    base = (np.cumsum(counts) - counts).astype(np.int64)
     return Merged(
-        *_search_loop(
+        *search_loop(
             u,
             codes,
             probs,
             ab,
+            base,
             counts,
             status,
             geo.dt_z,
