@@ -10,8 +10,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pacs import load_scenario
+from pacs.core.clocks import MeasuredClock
 from pacs.core.consistency import is_consistent
-from pacs.core.sim import MODES, TrialCache, run_trial
+from pacs.core.sim import MODES, TrialCache, _QueriesOnTheClock, run_trial
 from pacs.gate.domain import GateDomain
 
 _DOMAINS: dict[tuple[float, float, float], GateDomain] = {}
@@ -171,3 +172,48 @@ def test_replaying_episodes_changes_nothing(mode: str) -> None:
 def test_cache_refuses_measured_clock() -> None:
     with pytest.raises(ValueError, match="modelled"):
         run_trial(domain(0.4), "both", 1, clock="measured", cache=TrialCache())
+
+
+class _Ticks:
+    """A fake wall clock read by hand: ``advance`` moves it."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class _Querying:
+    """A planner whose size queries take (fake) time and whose steps take a known time."""
+
+    def __init__(self, timer: _Ticks) -> None:
+        self.timer = timer
+
+    def initial_nodes(self) -> int:
+        self.timer.now += 2.0  # the root search, kept for generate
+        return 10
+
+    def next_nodes(self) -> int:
+        self.timer.now += 3.0  # the iteration's searches, kept for iterate
+        return 20
+
+    def generate(self) -> int:
+        self.timer.now += 0.5  # assembling what initial_nodes searched
+        return 10
+
+    def iterate(self) -> int:
+        self.timer.now += 0.25
+        return 20
+
+
+def test_measured_clock_charges_a_query_s_work_to_the_step_that_uses_it() -> None:
+    ticks = _Ticks()
+    clock = MeasuredClock(1e-3, timer=ticks)
+    planner = _QueriesOnTheClock(_Querying(ticks), clock)  # type: ignore[arg-type]
+    assert planner.initial_nodes() == 10
+    assert clock.run(planner.generate) == (10, 2.5), "the root search is the step's"
+    assert planner.next_nodes() == 20 and planner.next_nodes() == 20
+    assert clock.run(planner.iterate) == (20, 6.25), "both queries' work is charged"
+    assert clock.run(planner.iterate) == (20, 0.25), "nothing is charged twice"
+    assert clock.tau == pytest.approx(9.0 / 50)

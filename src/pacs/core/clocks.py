@@ -48,6 +48,7 @@ class MeasuredClock:
         self.timer = timer
         self.seconds = 0.0
         self.nodes = 0
+        self.carried = 0.0
 
     @property
     def tau(self) -> float:
@@ -57,10 +58,19 @@ class MeasuredClock:
     def predict(self, nodes: int) -> float:
         return self.tau * nodes
 
+    def carry(self, seconds: float) -> None:
+        """Add ``seconds`` (wall) of work done earlier to the next :meth:`run`'s duration.
+
+        The simulation carries the work a planner did to answer a size query
+        into the step that uses it (:mod:`pacs.core.sim`).
+        """
+        self.carried += seconds
+
     def run(self, work: Callable[[], int]) -> tuple[int, float]:
         t0 = self.timer()
         nodes = work()
-        dt = (self.timer() - t0) * self.scale
+        dt = (self.timer() - t0 + self.carried) * self.scale
+        self.carried = 0.0
         self.seconds += dt
         self.nodes += nodes
         return nodes, dt

@@ -14,11 +14,11 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
-from pacs.core.clocks import CLOCKS
+from pacs.core.clocks import CLOCKS, MeasuredClock
 from pacs.core.consistency import along
 from pacs.core.episode import plan_episode, run_episodes
 from pacs.core.geometry import Point
@@ -121,6 +121,54 @@ class TrialCache:
         self.misses = 0
 
 
+class _QueriesOnTheClock:
+    """A planner on the measured clock: work done for a size query is charged where used.
+
+    The scheduler asks for :meth:`~AnytimePlanner.next_nodes` (the AWP decision's
+    ``C_all^exp``) and :meth:`~AnytimePlanner.initial_nodes` (PWA's knapsack)
+    exactly, as the model defines them. A planner may answer by searching and
+    keep the searches for the step that follows, which then runs in less time
+    than its work. Here the wall time of the queries since the last step is
+    carried into the next step's measured duration (:meth:`MeasuredClock.carry`),
+    so that a step's duration is all of its computation; the work of a query
+    whose step never runs is the oracle's, as under the modelled clock, and is
+    not charged.
+    """
+
+    __slots__ = ("clock", "inner", "queried")
+
+    def __init__(self, inner: AnytimePlanner, clock: MeasuredClock) -> None:
+        self.inner = inner
+        self.clock = clock
+        self.queried = 0.0  # wall seconds of queries since the last step
+
+    def _query(self, query: Callable[[], int]) -> int:
+        t0 = self.clock.timer()
+        n = query()
+        self.queried += self.clock.timer() - t0
+        return n
+
+    def initial_nodes(self) -> int:
+        return self._query(self.inner.initial_nodes)
+
+    def next_nodes(self) -> int:
+        return self._query(self.inner.next_nodes)
+
+    def _step(self, step: Callable[[], int]) -> int:
+        self.clock.carry(self.queried)
+        self.queried = 0.0
+        return step()
+
+    def generate(self) -> int:
+        return self._step(self.inner.generate)
+
+    def iterate(self) -> int:
+        return self._step(self.inner.iterate)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+
 class _VirtualTimeline:
     """The simulation's timeline: modelled time, analytic motion, replayable episodes.
 
@@ -173,7 +221,13 @@ class _VirtualTimeline:
         pass
 
     def new_planner(self, x: Point, state: Any) -> AnytimePlanner:
-        return self.domain.planner(x, state)
+        return self._on_the_clock(self.domain.planner(x, state))
+
+    def _on_the_clock(self, planner: AnytimePlanner) -> AnytimePlanner:
+        """Under the measured clock, a query's work is charged to the step using it."""
+        if not isinstance(self.clock, MeasuredClock):
+            return planner
+        return cast(AnytimePlanner, _QueriesOnTheClock(planner, self.clock))
 
     def emit(self, event: str, **fields: Any) -> None:
         self.rec.emit(event, **fields)
@@ -214,7 +268,9 @@ class _VirtualTimeline:
     ) -> PwaResult:
         """Planning while acting, run now in modelled time (it overlaps the action)."""
         ep = self.rec
-        res = plan_while_acting(predictions, make, y, budget, self.clock)
+        res = plan_while_acting(
+            predictions, lambda state: self._on_the_clock(make(state)), y, budget, self.clock
+        )
         ep.events.extend(pwa_plan_events(res, ep.t, ep.x))
         tl = ep.tally
         tl.nodes += res.nodes
