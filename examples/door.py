@@ -62,6 +62,9 @@ class DoorPlanner:
     def has_open(self) -> bool:
         return self.done < len(self.points)
 
+    def min_next_nodes(self) -> int:
+        return self.next_nodes()
+
     def next_nodes(self) -> int:
         return 1 if self.has_open() else 0
 

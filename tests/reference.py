@@ -249,6 +249,9 @@ class RefPlanner:
             if c["active"] and c is not best and self.cost(c, x) - self.delta(c) > cb:
                 c["active"] = False
 
+    def min_next_nodes(self) -> int:
+        return 0  # no bound: the scheduler always asks for the exact count
+
     def next_nodes(self):
         total = 0
         for c in self.cands:

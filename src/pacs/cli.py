@@ -406,7 +406,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     kernels.warm_up()
     modes = list(MODES) if args.compare else [args.mode]
     tau = getattr(args, "node_time", None)
-    trials = [run_trial(domain, m, args.seed, args.width, args.clock, node_time=tau) for m in modes]
+    trials: list[Trial] = []
+    for m in modes:
+        if args.clock != "modelled" and trials:  # measured runs each start cold (tables)
+            domain = make_domain(s, model=args.model)
+        trials.append(run_trial(domain, m, args.seed, args.width, args.clock, node_time=tau))
     main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
     try:
         return _report_run(args, s, trials)

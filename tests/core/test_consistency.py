@@ -110,6 +110,9 @@ class _FakePlanner:
     def has_open(self):
         return True
 
+    def min_next_nodes(self) -> int:
+        return 0  # no bound: the scheduler always asks for the exact count
+
     def next_nodes(self):
         return 1
 

@@ -28,6 +28,7 @@ from pacs.core.scheduler import (
     knapsack,
     plan_while_acting,
 )
+from pacs.domains import load_scenario, make_domain
 
 
 @dataclass
@@ -60,6 +61,9 @@ class FakePlanner:
 
     def has_open(self) -> bool:
         return self.iterations < len(self.open_levels)
+
+    def min_next_nodes(self) -> int:
+        return 0  # no bound: the scheduler always asks for the exact count
 
     def next_nodes(self) -> int:
         return self.open_levels[self.iterations] if self.has_open() else 0
@@ -99,6 +103,35 @@ def test_case_2b_when_loss_exceeds_gain() -> None:
     p = fake(fss_points=[(0.0, 300.0), (100.0, 200.0)], new_cost=99.9)
     d = decide(p, (0.0, 0.0), awp=True, speed=5.0, r_min=100.0, clock=FixedClock(25.0))
     assert d.case == "2b"  # loss (125 − 100)/5 = 5 s > 0.1 s gain
+
+
+@dataclass
+class BoundedPlanner(FakePlanner):
+    """A fake whose lower bound of the next iteration is known; exact counts are logged."""
+
+    bound: int = 0
+    asked: list[str] = field(default_factory=list)
+
+    def min_next_nodes(self) -> int:
+        return self.bound
+
+    def next_nodes(self) -> int:
+        self.asked.append("exact")
+        return super().next_nodes()
+
+
+def test_a_lower_bound_that_settles_executing_skips_the_exact_count() -> None:
+    clock = ModelledClock(0.1)  # 100 open nodes at least: loss ≥ 10 s > the 1 s gain
+    p = BoundedPlanner(**fake().__dict__ | {"bound": 100, "open_levels": [400]})
+    d = decide(p, (0.0, 0.0), awp=False, speed=5.0, r_min=100.0, clock=clock)
+    assert d.case == "2b" and p.asked == []
+    # A bound too small to settle it: the exact count decides (and may differ).
+    q = BoundedPlanner(**fake().__dict__ | {"bound": 1, "open_levels": [400]})
+    e = decide(q, (0.0, 0.0), awp=False, speed=5.0, r_min=100.0, clock=clock)
+    assert e.case == "2b" and q.asked == ["exact"] and e.t_exp == pytest.approx(40.0)
+    r = BoundedPlanner(**fake().__dict__ | {"bound": 1, "open_levels": [5]})
+    f = decide(r, (0.0, 0.0), awp=False, speed=5.0, r_min=100.0, clock=clock)
+    assert f.case == "stop" and r.asked == ["exact"]
 
 
 def test_stop_case_and_sequential_rule() -> None:
@@ -411,3 +444,18 @@ def test_pwa_accounts_for_every_second_of_an_overrun() -> None:
     assert res.time_used > 2.0
     # Both 1 s options fit the 1.4 s left only one at a time: one ran, then nothing more.
     assert [(s.key, s.level) for s in res.steps] == [(0, 0), (1, 0), (0, 1)]
+
+
+@pytest.mark.parametrize("name", ["miura-shirai", "building-small"])
+def test_min_next_nodes_is_a_lower_bound_of_next_nodes(name: str) -> None:
+    """The scheduler skips the exact count when the bound settles a decision."""
+    for p0 in (0.3, 0.7):
+        d = make_domain(load_scenario(name).with_p0(p0))
+        planner = d.planner(d.start(), d.initial_state())
+        planner.generate()
+        steps = 0
+        while planner.has_open() and steps < 4:
+            assert 0 < planner.min_next_nodes() <= planner.next_nodes()
+            planner.iterate()
+            steps += 1
+        assert steps > 0

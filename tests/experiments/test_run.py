@@ -152,6 +152,7 @@ def test_speed_overrides_the_robot_and_is_part_of_the_experiment(tmp_path: Path)
     argv = ["table1", "--scenario", "building-small", "--trials", "2", "--p0", "0.5"]
     assert main([*argv, "--speed", "25", "--out", str(tmp_path / "a")]) == 0
     assert main([*argv, "--out", str(tmp_path / "b")]) == 0
+
     def arrivals(d: str) -> dict[tuple[int, str], float]:
         lines = (tmp_path / d / "trials.jsonl").read_text().splitlines()
         return {(r["seed"], r["mode"]): r["t_arrive"] for r in map(json.loads, lines)}

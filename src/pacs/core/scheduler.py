@@ -89,6 +89,14 @@ class AnytimePlanner(Protocol):
         """Whether refinement can still change any active candidate."""
         ...
 
+    def min_next_nodes(self) -> int:
+        """A lower bound of :meth:`next_nodes` that needs no search (e.g. open nodes).
+
+        :meth:`next_nodes` may have to search to be exact; the scheduler asks
+        for it only when this bound does not already settle its decision.
+        """
+        ...
+
     def next_nodes(self) -> int:
         """Nodes the next iteration will search (exact)."""
         ...
@@ -175,8 +183,16 @@ def decide(
         speed: maximum speed ``v`` (cm/s).
         r_min: minimum turning radius of the consistency criterion (cm).
     """
-    t_exp = clock.predict(planner.next_nodes()) if planner.has_open() else 0.0
-    dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=t_exp)
+    if planner.has_open():
+        # Executing now is settled by a lower bound of C_all^exp (every case's
+        # test is monotone in it), and then the exact count is not needed.
+        bound = clock.predict(planner.min_next_nodes())
+        dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=bound)
+        if dec.case is not Case.EXECUTE:
+            t_exp = clock.predict(planner.next_nodes())
+            dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=t_exp)
+    else:
+        dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=0.0)
     log.debug(
         "AWP decision at (%g, %g): case %s, target (%g, %g), D_a* %.6g cm, D_all %.6g cm, "
         "C_all^exp %.6g s, speed %.6g cm/s, C_fp* %.6g s, C_p*^new %.6g s, %d subgoals in FSS",
@@ -508,6 +524,8 @@ def plan_while_acting(
         for key, planner in res.planners.items():
             if not planner.has_open():
                 continue
+            if clock.predict(planner.min_next_nodes()) > remaining + FIT_TOL:
+                continue  # even its lower bound does not fit: no exact count needed
             n = planner.next_nodes()
             t = clock.predict(n)
             if t <= remaining + FIT_TOL:

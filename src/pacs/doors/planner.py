@@ -323,6 +323,10 @@ class DoorsPlanner:
         """Number of open nodes of the active candidates."""
         return sum(len(self.candidates[i].open) for i in self.active)
 
+    def min_next_nodes(self) -> int:
+        """Open nodes (each search counts at least two); 0 when searches are shared."""
+        return 0 if self.s.share_searches else self.open_nodes()
+
     def has_open(self) -> bool:
         """Whether any active candidate has open nodes."""
         return any(self.candidates[i].open for i in self.active)

@@ -124,6 +124,12 @@ def run_trials(
         lines = []
         for mode in MODES:
             cache = caches[mode] if clock == "modelled" else None
+            if clock != "modelled":
+                # A domain keeps the tables its planners fill on first use (the doors
+                # world's per-point outcome tables, the gate world's layouts): on the
+                # measured clock the run that fills them would pay for the runs after
+                # it, so every measured run starts cold, with a domain of its own.
+                domain = make_domain(vary(parse_scenario(scenario), p0))
             t = run_trial(domain, mode, seed, clock=clock, cache=cache, node_time=tau)
             rec = {"node_time": tau, "p0": p0, **t.summary()}
             lines.append(json.dumps(rec, sort_keys=True))

@@ -164,6 +164,10 @@ class Planner:
         """Number of open nodes of the active candidates."""
         return len(self._open())
 
+    def min_next_nodes(self) -> int:
+        """Open nodes (each search counts at least one); 0 when searches are shared."""
+        return 0 if self.share else self.open_nodes()
+
     def has_open(self) -> bool:
         """Whether any active candidate still has open nodes."""
         return self.open_nodes() > 0
