@@ -21,6 +21,7 @@ import io
 import json
 import math
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -37,6 +38,9 @@ from pacs.gate.domain import GateDomain
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
+#: Committed results of runs on the measured clock (or too long to rerun here); each
+#: folder is an experiment directory or a file with the command that wrote it.
+RESULTS = ROOT / "results"
 MARKER = re.compile(r"^<!-- (/?)table:([a-z0-9-]+) -->$")
 
 
@@ -434,6 +438,73 @@ def estimators_summary(ctx: Context) -> str:
     )
 
 
+# -- the doors world's showcase (committed results: see results/README.md) -----------
+
+
+def _stored(name: str, command: str, *argv: str) -> str:
+    """``pacs COMMAND ARGV`` on a copy of the committed experiment ``results/NAME``.
+
+    Every trial is there, so the command runs none: it summarises the records
+    and prints its table, which is returned (the last line, the run's wall
+    time, is left out).
+    """
+    with tempfile.TemporaryDirectory(prefix="pacs-results-") as tmp:
+        copy = Path(tmp) / name
+        shutil.copytree(RESULTS / name, copy)
+        text = pacs(command, *argv, "--out", str(copy))
+    return "".join(line + "\n" for line in text.splitlines() if line.startswith("|"))
+
+
+def doors_measured(ctx: Context) -> str:
+    """``pacs table1 --scenario building --clock measured --trials 30`` (results/)."""
+    return _stored(
+        "building-table1-measured", "table1", "--scenario", "building", "--clock", "measured",
+        "--trials", "30", "--p0", DOORS_P0,
+    )  # fmt: skip
+
+
+def doors_modelled(ctx: Context) -> str:
+    """``pacs table1 --scenario building --trials 30`` (modelled clock; results/)."""
+    return _stored(
+        "building-table1-modelled", "table1", "--scenario", "building", "--trials", "30",
+        "--p0", DOORS_P0,
+    )  # fmt: skip
+
+
+def _stored_text(name: str) -> str:
+    """A committed benchmark output: its table lines (the command is in results/README.md)."""
+    text = (RESULTS / name).read_text("utf-8")
+    return "".join(line + "\n" for line in text.splitlines() if line.startswith("|"))
+
+
+def doors_breakdown(ctx: Context) -> str:
+    """``planning_breakdown.py --scenario building --seconds`` (modelled clock; results/)."""
+    return _stored_text("building-breakdown.md")
+
+
+def doors_sweep(ctx: Context) -> str:
+    """``pacs sweep --scenario building`` at three robot speeds (results/, one per speed)."""
+    rows: list[str] = []
+    head = ""
+    for speed in DOORS_SPEEDS:
+        table = _stored(
+            f"building-sweep-v{speed}", "sweep", "--scenario", "building", "--p0", "0.5",
+            "--trials", str(DOORS_SWEEP_TRIALS), "--node-times", DOORS_NODE_TIMES,
+            "--speed", str(speed),
+        ).splitlines()  # fmt: skip
+        head = "| v (cm/s) " + table[0] + "\n|---" + table[1] + "\n"
+        rows += [f"| {speed} {line}" for line in table[2:]]
+    return head + "".join(line + "\n" for line in rows)
+
+
+#: p0 of the doors world's Table 1 runs.
+DOORS_P0 = "0.3,0.5,0.7"
+#: The doors sweep: robot speeds (cm/s), trials per cell, planning times per node (s).
+DOORS_SPEEDS = (25, 50, 100)
+DOORS_SWEEP_TRIALS = 10
+DOORS_NODE_TIMES = "1e-5,2e-5,1e-4,5e-4,2e-3"
+
+
 GENERATORS: dict[str, Callable[[Context], str]] = {
     "table1-learned": table1_learned,
     "table1-optimistic": table1_optimistic,
@@ -449,6 +520,10 @@ GENERATORS: dict[str, Callable[[Context], str]] = {
     "case2a": case2a,
     "estimators": estimators,
     "estimators-summary": estimators_summary,
+    "doors-measured": doors_measured,
+    "doors-modelled": doors_modelled,
+    "doors-breakdown": doors_breakdown,
+    "doors-sweep": doors_sweep,
 }
 
 

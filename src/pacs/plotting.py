@@ -172,8 +172,9 @@ def draw_doors_world(ax: Any, s: DoorsScenario, trial: Trial, drawn: dict[str, A
         ax.plot(*d.position, "s", color=col, ms=10, mec="black", zorder=5)
         status = "passable" if ok else "too narrow" if math.isfinite(w) else "unknown"
         ax.annotate(
-            f"door {k + 1}: W = {w:.1f} cm ({status}), route {d.route_length:g} cm",
-            d.position, textcoords="offset points", xytext=(8, 6), fontsize=7,
+            f"door {k + 1}\nW = {w:.1f} cm\n{status}\nroute {d.route_length:g} cm",
+            d.position, textcoords="offset points", xytext=(0, 9), fontsize=7,
+            ha="center", va="bottom",
         )  # fmt: skip
         key = "door ok" if ok else "door bad"
         drawn.setdefault(

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from doors.reference import OUT, PASS_, Ref, RefPlanner, learned_rho
+from golden_traces import doors_building
 from pacs.doors import kernels
 from pacs.doors.learning import load_default, make_estimator
 from pacs.doors.model import PASSABLE, RULED_OUT, normalise, prior_belief
@@ -137,7 +138,7 @@ def test_best_action_and_predicted_outcomes():
 
 
 def test_numba_and_numpy_agree_with_four_doors():
-    s = load_scenario("building")
+    s = doors_building()  # the four-door building the golden traces keep
     b = normalise(s, s.start, prior_belief(s))
     ra = Searcher(s, "numba").search(s.start, b)
     rn = Searcher(s, "numpy").search(s.start, b)
