@@ -80,3 +80,4 @@ nav:
       - Gate world: api/gate.md
       - Doors world: api/doors.md
       - Experiments: api/experiments.md
+      - Figures and animations: api/presentation.md
