@@ -144,7 +144,12 @@ def test_dask_sweep_of_the_doors_world_matches_serial(tmp_path: Path, capsys) ->
              "--scheduler", cluster.scheduler_address]
         )  # fmt: skip
     assert code == 0 and "| 0.001 | 0.5 | 3 |" in capsys.readouterr().out
-    assert load_trials(tmp_path / "dask" / "trials.jsonl", cfg).records == serial
+
+    def order(records: list[dict]) -> list[dict]:  # Dask returns tasks as they finish
+        return sorted(records, key=lambda r: (r["node_time"], r["p0"], r["seed"], r["mode"]))
+
+    got = load_trials(tmp_path / "dask" / "trials.jsonl", cfg).records
+    assert order(got) == order(serial) and len(got) == 2 * 3 * 4
     assert {r["route"] for r in serial} <= {"fallback", "door 1", "door 2"}
 
 
