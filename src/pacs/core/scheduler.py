@@ -183,16 +183,7 @@ def decide(
         speed: maximum speed ``v`` (cm/s).
         r_min: minimum turning radius of the consistency criterion (cm).
     """
-    if planner.has_open():
-        # Executing now is settled by a lower bound of C_all^exp (every case's
-        # test is monotone in it), and then the exact count is not needed.
-        bound = clock.predict(planner.min_next_nodes())
-        dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=bound)
-        if dec.case is not Case.EXECUTE:
-            t_exp = clock.predict(planner.next_nodes())
-            dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=t_exp)
-    else:
-        dec = _decide(planner, x, awp=awp, speed=speed, r_min=r_min, t_exp=0.0)
+    dec = _decide(planner, x, clock, awp=awp, speed=speed, r_min=r_min)
     log.debug(
         "AWP decision at (%g, %g): case %s, target (%g, %g), D_a* %.6g cm, D_all %.6g cm, "
         "C_all^exp %.6g s, speed %.6g cm/s, C_fp* %.6g s, C_p*^new %.6g s, %d subgoals in FSS",
@@ -207,7 +198,13 @@ def _finite(*values: float) -> bool:
 
 
 def _decide(
-    planner: AnytimePlanner, x: Point, *, awp: bool, speed: float, r_min: float, t_exp: float
+    planner: AnytimePlanner,
+    x: Point,
+    clock: PlanningClock,
+    *,
+    awp: bool,
+    speed: float,
+    r_min: float,
 ) -> Decision:
     fss = planner.fss()
     target = planner.best_target(x)
@@ -219,6 +216,25 @@ def _decide(
     if not _finite(d_a, *x, *target):
         log.warning("non-finite consistency input or result: the robot does not move")
         d_a = 0.0  # safety: a value that is not finite never moves the robot
+    # Executing now is settled by a lower bound of C_all^exp (every case's test is
+    # monotone in it), and then the exact count, which may take searching, is not needed.
+    bound = clock.predict(planner.min_next_nodes())
+    dec = _case(target, d_a, speed, bound, c_fp, c_new, fss)
+    if dec.case is Case.EXECUTE:
+        return dec
+    return _case(target, d_a, speed, clock.predict(planner.next_nodes()), c_fp, c_new, fss)
+
+
+def _case(
+    target: Point,
+    d_a: float,
+    speed: float,
+    t_exp: float,
+    c_fp: float,
+    c_new: float,
+    fss: NDArray[np.float64],
+) -> Decision:
+    """Case 1 / 2a / 2b / stop for an open planner, given ``C_all^exp = t_exp`` (s)."""
     d_all = speed * t_exp
     if d_all <= d_a:
         if not _finite(speed, t_exp):
