@@ -58,7 +58,8 @@ def cell(
     scenario: Any, estimator: str, p0: float, trials: int, clock: str, node_time: float | None
 ) -> dict[str, float]:
     """The breakdown of one (estimator, p0) cell: means over seeds ``1 … trials``."""
-    domain = make_domain(vary(override(scenario, improvement=estimator), p0))
+    cell_scenario = vary(override(scenario, improvement=estimator), p0)
+    domain = make_domain(cell_scenario)
     caches = {m: TrialCache() for m in ("sequential", "awp", "pwa", "both")}
     cols: dict[str, list[float]] = {}
 
@@ -68,7 +69,9 @@ def cell(
     for seed in range(1, trials + 1):
         runs = {
             m: run_trial(
-                domain,
+                # A measured run starts cold, with planner tables of its own, as in
+                # pacs table1 (a shared domain would let the first mode pay for all).
+                domain if clock == "modelled" else make_domain(cell_scenario),
                 m,
                 seed,
                 clock=clock,
