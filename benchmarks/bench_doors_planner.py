@@ -46,7 +46,11 @@ def single(s: DoorsScenario, backend: Backend, repeat: int) -> dict[str, float]:
     for _ in range(repeat):
         t0 = time.perf_counter()
         p = DoorsPlanner(
-            s, s.start, prior_belief(s), make_estimator("learned"), Searcher(s, backend)
+            s,
+            s.start,
+            prior_belief(s),
+            make_estimator("learned", scenario=s.name),
+            Searcher(s, backend),
         )
         nodes = p.generate()
         p.prune(s.start)
@@ -92,7 +96,8 @@ def timed(f: Callable[[], Any], repeat: int = 3) -> float:
 
 
 def _planner(s: DoorsScenario, searcher: Searcher, workers: int) -> DoorsPlanner:
-    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("learned"), searcher, workers)
+    est = make_estimator("learned", scenario=s.name)
+    p = DoorsPlanner(s, s.start, prior_belief(s), est, searcher, workers)
     p.generate()
     p.prune(s.start)
     return p

@@ -120,6 +120,12 @@ def test_learned_model_refits_exactly():
     assert model_json(learn_model(SMALL, 300, 1)) != shipped.read_text("utf-8")
 
 
+@pytest.mark.slow
+def test_building_model_refits_exactly():
+    shipped = resources.files("pacs.doors.data").joinpath("learned-building.json")
+    assert shipped_model("building") == shipped.read_text("utf-8")
+
+
 beliefs = st.tuples(st.floats(40.0, 59.9), st.floats(60.1, 80.0)).map(lambda t: Belief(*t))
 entries = st.one_of(beliefs, st.just(PASSABLE), st.just(RULED_OUT))
 

@@ -143,3 +143,33 @@ def test_numba_and_numpy_agree_with_four_doors():
     ra = Searcher(s, "numba").search(s.start, b)
     rn = Searcher(s, "numpy").search(s.start, b)
     assert ra == rn and ra.nodes == rn.nodes > 1000
+
+
+@pytest.mark.parametrize("share", [False, True])
+@pytest.mark.parametrize("p0", [0.3, 0.7])
+def test_min_next_nodes_bounds_the_next_iteration_without_searching(share, p0):
+    """``2 + 2·|succ|`` per unsearched open node: above the open-node count, below the exact."""
+    s = dataclasses.replace(load_scenario("building-small").with_p0(p0), share_searches=share)
+    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("optimistic"))
+    p.generate()
+    steps = 0
+    while p.has_open() and steps < 3:
+        before = p.searcher._rows, dict(p._pending)
+        bound = p.min_next_nodes()
+        assert (p.searcher._rows, p._pending) == before  # nothing searched
+        exact = p.next_nodes()
+        assert bound <= exact
+        assert p.min_next_nodes() == exact  # searches done and kept count exactly
+        if not share:
+            assert bound > 2 * p.open_nodes()
+        p.iterate()
+        steps += 1
+    assert steps > 0
+
+
+def test_building_uses_its_own_shipped_model():
+    small = load_default("building-small")
+    big = load_default("building")
+    assert big.meta["training"]["scenario"] == "building"
+    assert small.meta["training"]["scenario"] == "building-small"
+    assert load_default("some-other-name").coefficients == small.coefficients

@@ -31,7 +31,7 @@ def test_builtins_load_with_the_spec_values():
     assert (s.grid_spacing, s.granularity, s.reobserve_ratio) == (100.0, 10.0, 0.5)
     assert s.improvement == "learned" and s.share_searches is False
     b = load_scenario("building")
-    assert b.k == 5 and (b.grid_spacing, b.granularity) == (50.0, 10.0)
+    assert b.k == 5 and (b.grid_spacing, b.granularity) == (50.0, 7.0)
     assert scenario_from_dict(scenario_to_dict(s), s.name) == s
 
 

@@ -63,7 +63,8 @@ class DoorsDomain:
     Args:
         scenario: the world.
         estimator: improvement estimator (default: the scenario's ``improvement``).
-        model: a learned model for ``learned`` (default: the shipped one); a
+        model: a learned model for ``learned`` (default: the one shipped for the
+            scenario's name, else ``building-small``'s); a
             :class:`~pacs.doors.learning.LearnedModel` or the path of its JSON file.
         node_time: modelled seconds per node ``τ`` (default :data:`DEFAULT_NODE_TIME`).
     """
@@ -78,7 +79,7 @@ class DoorsDomain:
         self.scenario = scenario
         self.searcher = Searcher(scenario)
         if estimator is None:
-            estimator = make_estimator(scenario.improvement, _model(model))
+            estimator = make_estimator(scenario.improvement, _model(model), scenario.name)
         self.estimator = estimator
         self._node_time = node_time
 

@@ -42,8 +42,16 @@ log = logging.getLogger(__name__)
 
 #: Situations in a row without a case after which learning gives up.
 MAX_BARREN_SITUATIONS = 2000
+#: The shipped models: built-in scenario → (file in ``pacs.doors.data``, cases, seed).
+#: A scenario of another name uses ``building-small``'s (doors spec §12).
+SHIPPED_MODELS: dict[str, tuple[str, int, int]] = {
+    "building-small": ("learned-building-small.json", 3000, 0),
+    "building": ("learned-building.json", 10000, 0),
+}
+#: The scenario whose model serves scenarios without one of their own.
+DEFAULT_SCENARIO = "building-small"
 #: Shipped model of ``building-small``.
-DEFAULT_MODEL = "learned-building-small.json"
+DEFAULT_MODEL = SHIPPED_MODELS[DEFAULT_SCENARIO][0]
 
 
 def _narrowed(
@@ -147,29 +155,35 @@ def model_json(model: LearnedModel) -> str:
     return model.to_json()
 
 
-def load_default() -> LearnedModel:
-    """The model shipped for ``building-small``."""
-    text = resources.files("pacs.doors.data").joinpath(DEFAULT_MODEL).read_text("utf-8")
-    return LearnedModel.from_json(text, DOORS_FEATURES, DEFAULT_MODEL)
+def shipped_for(scenario: str) -> str:
+    """The built-in scenario whose shipped model serves ``scenario`` (by name)."""
+    return scenario if scenario in SHIPPED_MODELS else DEFAULT_SCENARIO
 
 
-#: Cases and seed of the shipped model (small enough that a test refits it exactly).
-SHIPPED_CASES, SHIPPED_SEED = 3000, 0
+def load_default(scenario: str = DEFAULT_SCENARIO) -> LearnedModel:
+    """The model shipped for ``scenario`` (``building-small``'s if it has none)."""
+    name = SHIPPED_MODELS[shipped_for(scenario)][0]
+    text = resources.files("pacs.doors.data").joinpath(name).read_text("utf-8")
+    return LearnedModel.from_json(text, DOORS_FEATURES, name)
 
 
-def shipped_model() -> str:
-    """Refit the shipped model's file text: ``building-small``, :data:`SHIPPED_CASES`, seed."""
-    return model_json(learn_model(load_scenario("building-small"), SHIPPED_CASES, SHIPPED_SEED))
+def shipped_model(scenario: str = DEFAULT_SCENARIO) -> str:
+    """Refit the file text of ``scenario``'s shipped model with its cases and seed."""
+    _, cases, seed = SHIPPED_MODELS[scenario]
+    return model_json(learn_model(load_scenario(scenario), cases, seed))
 
 
-if __name__ == "__main__":  # python -m pacs.doors.learning rewrites the shipped model
-    out = resources.files("pacs.doors.data").joinpath(DEFAULT_MODEL)
-    with resources.as_file(out) as path:
-        path.write_text(shipped_model(), encoding="utf-8")
+if __name__ == "__main__":  # python -m pacs.doors.learning rewrites the shipped models
+    for _name, (_file, _, _) in SHIPPED_MODELS.items():
+        out = resources.files("pacs.doors.data").joinpath(_file)
+        with resources.as_file(out) as path:
+            path.write_text(shipped_model(_name), encoding="utf-8")
 
 
-def make_estimator(name: str, model: LearnedModel | None = None) -> Estimator:
-    """An estimator by name; ``learned`` uses ``model`` or the shipped ``building-small`` one."""
+def make_estimator(
+    name: str, model: LearnedModel | None = None, scenario: str = DEFAULT_SCENARIO
+) -> Estimator:
+    """An estimator by name; ``learned`` uses ``model`` or the one shipped for ``scenario``."""
     if name == "learned" and model is None:
-        model = load_default()
+        model = load_default(scenario)
     return generic_estimator(name, model if name == "learned" else None)

@@ -15,6 +15,7 @@ A candidate's cost with the robot at ``x`` is ``C_p = |x y_p|/v + rest_p`` (s),
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -246,7 +247,15 @@ class DoorsPlanner:
             for key, got in zip(keys, self.searcher.search_many(jobs, self.workers), strict=True):
                 for nid in todo[key]:
                     self._pending[nid] = got
-        total = 0
+        return sum(self._pending[id(node)].nodes for node in self._counted())
+
+    def _counted(self) -> Iterator[OpenNode]:
+        """The open nodes the next iteration counts, in candidate order.
+
+        With ``share_searches`` a key counts once, and not at all if it was
+        searched before.
+        """
+        share = self.s.share_searches
         seen: set[tuple[int, JointBelief]] = set()
         for ci in self.active:
             for node in self.candidates[ci].open:
@@ -255,8 +264,7 @@ class DoorsPlanner:
                     if key in self._shared or key in seen:
                         continue
                     seen.add(key)
-                total += self._pending[id(node)].nodes
-        return total
+                yield node
 
     def next_nodes(self) -> int:
         """Nodes the next iteration will search (exact; the searches are done and kept)."""
@@ -324,8 +332,24 @@ class DoorsPlanner:
         return sum(len(self.candidates[i].open) for i in self.active)
 
     def min_next_nodes(self) -> int:
-        """Open nodes (each search counts at least two); 0 when searches are shared."""
-        return 0 if self.s.share_searches else self.open_nodes()
+        """A lower bound of :meth:`next_nodes` that computes no outcome (spec §5).
+
+        A one-step search of ``(z, B)`` counts ``2 + Σ_succ (1 + m)`` with at
+        least one merged outcome ``m ≥ 1`` per successor, so an open node whose
+        search is not done yet counts at least ``2 + 2·|succ(z, B)|``; a search
+        already done (and kept) counts exactly. Nodes are taken as
+        :meth:`next_nodes` takes them: with ``share_searches`` a key counts once,
+        and not at all if it was searched before.
+        """
+        total = 0
+        for node in self._counted():
+            got = self._pending.get(id(node))
+            if got is not None:
+                total += got.nodes
+            else:
+                z = pts_point(self, node.point)
+                total += 2 + 2 * self.searcher.successor_count(z, node.belief)
+        return total
 
     def has_open(self) -> bool:
         """Whether any active candidate has open nodes."""

@@ -295,6 +295,12 @@ class Searcher:
             self._layouts[key] = got
         return got
 
+    def successor_count(self, x: Point, b: JointBelief) -> int:
+        """Number of successors of the OR node ``(x, B)`` (no outcome is computed)."""
+        mask = sum(1 << k for k in undecided(b))
+        with self._lock:
+            return len(self._layout(x, mask)[0])
+
     def geometry(self, z: int) -> kernels.Geometry:
         """Route data of successor ``z`` for the kernels."""
         return self.tables().geometry(z)
