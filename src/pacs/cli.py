@@ -40,6 +40,7 @@ from pacs.domains import (
     make_domain,
     n_points,
     override,
+    warm_up,
 )
 from pacs.doors.scenario import DoorsScenario
 from pacs.experiments.run import (
@@ -59,7 +60,6 @@ from pacs.experiments.run import (
 )
 from pacs.experiments.store import atomic_path
 from pacs.experiments.workers import Stopped, stop_on_signals
-from pacs.gate import kernels
 from pacs.gate.scenario import Scenario
 
 log = logging.getLogger("pacs")
@@ -207,7 +207,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     s = _scenario(args)
     domain: Any = make_domain(s, model=args.model)
     est = domain.estimator
-    kernels.warm_up()  # load the compiled kernel before timing the planner
+    warm_up(s)  # load the compiled kernels before timing the planner
     x = domain.start()
     planner: Any = domain.planner(x, domain.initial_state())
     steps: list[dict[str, Any]] = []
@@ -403,7 +403,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     animation = _animation_module(args)
     s = _scenario(args)
     domain = make_domain(s, model=args.model)
-    kernels.warm_up()
+    warm_up(s)
     modes = list(MODES) if args.compare else [args.mode]
     tau = getattr(args, "node_time", None)
     trials: list[Trial] = []
@@ -484,7 +484,7 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
     jobs = _jobs(args.jobs)
     if args.scheduler:
         check_scheduler_address(args.scheduler)
-    kernels.warm_up()
+    warm_up(s)
     with stop_on_signals():
         try:
             return _run_and_report(args, config, s, out, jobs, timeout)
@@ -562,7 +562,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     cancel = threading.Event()
     with _stop_signals(cancel) as received:
         s = _scenario(args)
-        kernels.warm_up()
+        warm_up(s)
         trial = run_live(make_domain(s), args.mode, args.seed, args.time_scale, args.width, cancel)
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:

@@ -25,9 +25,11 @@ from pacs.core.registry import (
 )
 from pacs.core.resources import MAX_FILE_BYTES, ScenarioError, read_bounded
 from pacs.core.scheduler import Domain
+from pacs.doors import domain as doors_domain
 from pacs.doors import learning as doors_learning
 from pacs.doors import scenario as doors_scenario
 from pacs.doors.domain import DEFAULT_NODE_TIME, DoorsDomain
+from pacs.gate import kernels as gate_kernels
 from pacs.gate import learning as gate_learning
 from pacs.gate import scenario as gate_scenario
 from pacs.gate.domain import GateDomain
@@ -79,6 +81,7 @@ register(
         },
         learn=lambda s, n, seed: gate_learning.learn_model(s, n_cases=n, seed=seed),
         n_points=lambda d: d.space.n_points,
+        warm_up=gate_kernels.warm_up,
     )
 )
 
@@ -134,6 +137,7 @@ register(
         truth_keys=("widths",),
         learn=lambda s, n, seed: doors_learning.learn_model(s, n, seed),
         n_points=lambda d: len(d.searcher.points.xy),
+        warm_up=doors_domain.warm_up,
     )
 )
 
@@ -183,6 +187,18 @@ def n_points(domain: Any, scenario: Any) -> int:
     return 0 if count is None else count(domain)
 
 
+@functools.cache
+def _warm(name: str) -> None:
+    fn = spec(name).warm_up
+    if fn is not None:
+        fn()
+
+
+def warm_up(scenario: Any) -> None:
+    """Load the compiled kernels of the scenario's domain (once per process)."""
+    _warm(spec_of(scenario).name)
+
+
 def make_domain(scenario: Any, **options: Any) -> Domain[Any, Any, Any]:
     """The :class:`~pacs.core.scheduler.Domain` of a scenario (e.g. ``model=`` for gate)."""
     return spec_of(scenario).make(scenario, **options)
@@ -222,4 +238,5 @@ __all__ = [
     "spec",
     "spec_of",
     "vary",
+    "warm_up",
 ]

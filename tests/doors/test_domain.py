@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -93,3 +95,23 @@ def test_interpret_refuses_bad_measurements(domain: DoorsDomain) -> None:
         domain.interpret(s.doors[0].position, state, (60.0,))
     obs = domain.interpret(s.doors[0].position, state, (s.robot_width + 5.0, s.robot_width + 5.0))
     assert obs.key is not None or obs.route is not None
+
+
+WARM_CHECK = """
+from pacs.core.jit import AVAILABLE
+from pacs.doors import batch
+from pacs.domains import load_scenario, warm_up
+kernels = [batch._batch_loop, batch._best_tour]
+assert AVAILABLE and not any(k.signatures for k in kernels)
+warm_up(load_scenario("building"))
+print(all(k.signatures for k in kernels))
+"""
+
+
+def test_warm_up_loads_the_doors_kernels_in_a_fresh_process() -> None:
+    """A measured run's first search must not pay for compiling or loading them."""
+    pytest.importorskip("numba")
+    out = subprocess.run(
+        [sys.executable, "-c", WARM_CHECK], capture_output=True, text=True, check=True
+    )
+    assert out.stdout.strip() == "True"

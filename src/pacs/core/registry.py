@@ -44,6 +44,8 @@ class DomainSpec:
         learn: ``learn(scenario, n_cases, seed)`` → the fitted learned model of
             ``pacs learn`` (its ``meta`` has ``training`` and ``held_out``).
         n_points: ``n_points(domain)`` → the number of observation points (``pacs plan``).
+        warm_up: compiles (or loads from the cache) the domain's compiled kernels,
+            so that the first run timed on the measured clock does not pay for it.
     """
 
     name: str
@@ -58,6 +60,7 @@ class DomainSpec:
     truth_keys: tuple[str, ...] = ("width",)
     learn: Callable[[Any, int, int], LearnedModel] | None = None
     n_points: Callable[[Any], int] | None = None
+    warm_up: Callable[[], None] | None = None
 
 
 _REGISTRY: dict[str, DomainSpec] = {}

@@ -23,7 +23,7 @@ from pacs.doors.features import DOORS_FEATURES
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import FALLBACK, JointBelief, normalise, prior_belief, safe_route
 from pacs.doors.planner import DoorsPlanner, interpret_observation
-from pacs.doors.scenario import DoorsScenario
+from pacs.doors.scenario import DoorsScenario, load_scenario
 from pacs.doors.search import Searcher
 
 #: Default modelled planning time per node ``τ`` (s), the gate world's default: a
@@ -206,3 +206,13 @@ def _model(model: LearnedModel | str | Path | None) -> LearnedModel | None:
     if model is None or isinstance(model, LearnedModel):
         return model
     return LearnedModel.load(model, DOORS_FEATURES)
+
+
+def warm_up() -> None:
+    """Compile (or load from Numba's cache) the doors kernels on ``building-small``.
+
+    A process's first search otherwise pays for it, and under the measured clock
+    that is the first run's planning time.
+    """
+    s = load_scenario("building-small")
+    Searcher(s).search(s.start, prior_belief(s))

@@ -14,10 +14,12 @@ A candidate's cost with the robot at ``x`` is ``C_p = |x y_p|/v + rest_p`` (s),
 
 from __future__ import annotations
 
+import functools
+import gc
 import logging
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +42,33 @@ from pacs.doors.search import ObserveOption, Outcome, Searcher, SearchResult
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
+
+_R = TypeVar("_R")
+
+
+def _gc_paused(step: Callable[..., _R]) -> Callable[..., _R]:
+    """Run a planning step with Python's cyclic garbage collector paused.
+
+    A step builds some 10⁵ container objects (open nodes, outcomes, tuples), none
+    of them in a reference cycle, so reference counting frees them all. The
+    collector's full passes over them were 40 % of a step's time on
+    ``building``, and how many it made depended on what the process had built
+    before (a measured run after a large one collected less), so a step pauses
+    it and restores it after (a paused collector is left paused).
+    """
+
+    @functools.wraps(step)
+    def run(*args: object, **kwargs: object) -> _R:
+        if not gc.isenabled():
+            return step(*args, **kwargs)
+        gc.disable()
+        try:
+            return step(*args, **kwargs)
+        finally:
+            gc.enable()
+
+    return run
+
 
 Kind = Literal["safe", "tour", "observe"]
 
@@ -190,12 +219,14 @@ class DoorsPlanner:
         return probability * fixed
 
     # -- the protocol -------------------------------------------------------------------
+    @_gc_paused
     def initial_nodes(self) -> int:
         """Nodes the initial FSS computation will search (it is computed here and kept)."""
         if self._root is None:
             self._root = self.searcher.search(self.x0, self.belief, self.workers)
         return self._root.nodes
 
+    @_gc_paused
     def generate(self) -> int:
         """Initial FSS computation: one candidate per root option; returns nodes searched."""
         n = self.initial_nodes()
@@ -221,6 +252,7 @@ class DoorsPlanner:
         self.nodes_searched += n
         return n
 
+    @_gc_paused
     def _plan_next(self) -> int:
         """Search (once) every open node of the active candidates; nodes the iteration counts.
 
@@ -270,6 +302,7 @@ class DoorsPlanner:
         """Nodes the next iteration will search (exact; the searches are done and kept)."""
         return self._plan_next() if self.has_open() else 0
 
+    @_gc_paused
     def iterate(self) -> int:
         """Expand every open node of the active candidates; returns nodes searched."""
         total = self._plan_next()
