@@ -173,3 +173,47 @@ def test_building_uses_its_own_shipped_model():
     assert big.meta["training"]["scenario"] == "building"
     assert small.meta["training"]["scenario"] == "building-small"
     assert load_default("some-other-name").coefficients == small.coefficients
+
+
+def test_planning_steps_pause_the_garbage_collector_and_restore_it():
+    import gc
+
+    from pacs.doors.planner import _gc_paused
+
+    seen = []
+
+    @_gc_paused
+    def step(fail=False):
+        seen.append(gc.isenabled())
+        if fail:
+            raise RuntimeError("boom")
+        return 7
+
+    assert gc.isenabled()
+    assert step() == 7 and seen == [False] and gc.isenabled()
+    with pytest.raises(RuntimeError):
+        step(fail=True)
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        step()
+        assert not gc.isenabled()  # a paused collector is left paused
+    finally:
+        gc.enable()
+    # the planner's own steps run with it paused: the estimator sees it so
+    inner = make_estimator("learned")
+
+    class Spy:
+        prunes = inner.prunes
+        name = inner.name
+
+        def ratio(self, x):
+            seen.append(gc.isenabled())
+            return inner.ratio(x)
+
+    seen.clear()
+    s = load_scenario("building-small")
+    p = DoorsPlanner(s, s.start, prior_belief(s), Spy())
+    p.generate()
+    p.iterate()
+    assert seen and not any(seen) and gc.isenabled()
