@@ -207,7 +207,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
     s = _scenario(args)
     domain: Any = make_domain(s, model=args.model)
     est = domain.estimator
-    warm_up(s)  # load the compiled kernels before timing the planner
     x = domain.start()
     planner: Any = domain.planner(x, domain.initial_state())
     steps: list[dict[str, Any]] = []
@@ -403,7 +402,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     animation = _animation_module(args)
     s = _scenario(args)
     domain = make_domain(s, model=args.model)
-    warm_up(s)
     modes = list(MODES) if args.compare else [args.mode]
     tau = getattr(args, "node_time", None)
     trials: list[Trial] = []
@@ -484,7 +482,7 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
     jobs = _jobs(args.jobs)
     if args.scheduler:
         check_scheduler_address(args.scheduler)
-    warm_up(s)
+    warm_up(s)  # before any trial: the in-process work measured to choose a pool excludes it
     with stop_on_signals():
         try:
             return _run_and_report(args, config, s, out, jobs, timeout)
@@ -562,7 +560,6 @@ def cmd_live(args: argparse.Namespace) -> int:
     cancel = threading.Event()
     with _stop_signals(cancel) as received:
         s = _scenario(args)
-        warm_up(s)
         trial = run_live(make_domain(s), args.mode, args.seed, args.time_scale, args.width, cancel)
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:

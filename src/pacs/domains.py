@@ -188,7 +188,7 @@ def n_points(domain: Any, scenario: Any) -> int:
 
 
 @functools.cache
-def _warm(name: str) -> None:
+def _warm_up(name: str) -> None:
     fn = spec(name).warm_up
     if fn is not None:
         fn()
@@ -196,11 +196,16 @@ def _warm(name: str) -> None:
 
 def warm_up(scenario: Any) -> None:
     """Load the compiled kernels of the scenario's domain (once per process)."""
-    _warm(spec_of(scenario).name)
+    _warm_up(spec_of(scenario).name)
 
 
 def make_domain(scenario: Any, **options: Any) -> Domain[Any, Any, Any]:
-    """The :class:`~pacs.core.scheduler.Domain` of a scenario (e.g. ``model=`` for gate)."""
+    """The :class:`~pacs.core.scheduler.Domain` of a scenario (e.g. ``model=`` for gate).
+
+    The domain's compiled kernels are loaded first, once per process, so that no
+    run timed on the measured clock pays for loading them.
+    """
+    warm_up(scenario)
     return spec_of(scenario).make(scenario, **options)
 
 

@@ -100,15 +100,15 @@ def test_interpret_refuses_bad_measurements(domain: DoorsDomain) -> None:
 WARM_CHECK = """
 from pacs.core.jit import AVAILABLE
 from pacs.doors import batch
-from pacs.domains import load_scenario, warm_up
+from pacs.domains import load_scenario, make_domain
 kernels = [batch._batch_loop, batch._best_tour]
 assert AVAILABLE and not any(k.signatures for k in kernels)
-warm_up(load_scenario("building"))
+make_domain(load_scenario("building"))
 print(all(k.signatures for k in kernels))
 """
 
 
-def test_warm_up_loads_the_doors_kernels_in_a_fresh_process() -> None:
+def test_make_domain_loads_the_doors_kernels_in_a_fresh_process() -> None:
     """A measured run's first search must not pay for compiling or loading them."""
     pytest.importorskip("numba")
     out = subprocess.run(

@@ -40,7 +40,7 @@ import numpy as np
 from pacs.core.scheduler import Domain
 from pacs.core.sim import MODES, TrialCache, run_trial
 from pacs.core.trace import reduction
-from pacs.domains import make_domain, parse_scenario, vary, warm_up
+from pacs.domains import make_domain, parse_scenario, vary
 from pacs.experiments.store import (
     CONFIG_FILE,
     TRIALS_FILE,
@@ -119,22 +119,20 @@ def run_trials(
     scenario: str, tau: float, p0: float, seeds: Sequence[int], clock: str
 ) -> Iterator[tuple[TrialKey, bytes]]:
     """Run the trials of one task, yielding per seed its four JSON lines as one block."""
+    measured = None if clock == "modelled" else vary(parse_scenario(scenario), p0)
     for seed in seeds:
         lines = []
         for mode in MODES:
-            if clock == "modelled":
+            if measured is None:
                 domain, caches = _cell(scenario, tau, p0)
                 cache: TrialCache | None = caches[mode]
             else:
                 # A domain keeps the tables its planners fill on first use (the doors
                 # world's per-point outcome tables, the gate world's layouts): on the
                 # measured clock the run that fills them would pay for the runs after
-                # it, so every measured run starts cold, with a domain of its own. The
-                # compiled kernels are loaded before, once per process: the first
-                # run would pay for that too.
-                s = vary(parse_scenario(scenario), p0)
-                warm_up(s)
-                domain, cache = make_domain(s), None
+                # it, so every measured run starts cold, with a domain of its own
+                # (make_domain loads the compiled kernels before, once per process).
+                domain, cache = make_domain(measured), None
             t = run_trial(domain, mode, seed, clock=clock, cache=cache, node_time=tau)
             rec = {"node_time": tau, "p0": p0, **t.summary()}
             lines.append(json.dumps(rec, sort_keys=True))
