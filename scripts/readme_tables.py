@@ -239,6 +239,11 @@ def breakdown(ctx: Context) -> str:
     return proc.stdout
 
 
+def table_lines(text: str) -> str:
+    """The Markdown table rows of a command's output (lines starting with ``|``)."""
+    return "".join(line + "\n" for line in text.splitlines() if line.startswith("|"))
+
+
 def optimum(ctx: Context) -> str:
     """``python benchmarks/optimum.py`` (100 seeds): the sequential planner against the optimum."""
     with tempfile.TemporaryDirectory(prefix="pacs-optimum-") as tmp:
@@ -253,7 +258,7 @@ def optimum(ctx: Context) -> str:
             text=True,
             check=True,
         )
-    return "".join(line + "\n" for line in proc.stdout.splitlines() if line.startswith("|"))
+    return table_lines(proc.stdout)
 
 
 def peer(ctx: Context) -> str:
@@ -452,7 +457,7 @@ def _stored(name: str, command: str, *argv: str) -> str:
         copy = Path(tmp) / name
         shutil.copytree(RESULTS / name, copy)
         text = pacs(command, *argv, "--out", str(copy))
-    return "".join(line + "\n" for line in text.splitlines() if line.startswith("|"))
+    return table_lines(text)
 
 
 def doors_measured(ctx: Context) -> str:
@@ -474,7 +479,7 @@ def doors_modelled(ctx: Context) -> str:
 def _stored_text(name: str) -> str:
     """A committed benchmark output: its table lines (the command is in results/README.md)."""
     text = (RESULTS / name).read_text("utf-8")
-    return "".join(line + "\n" for line in text.splitlines() if line.startswith("|"))
+    return table_lines(text)
 
 
 def doors_breakdown(ctx: Context) -> str:
