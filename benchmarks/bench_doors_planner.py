@@ -1,19 +1,22 @@
 """Doors planner benchmark: nodes per second on one core, and the scaling on two.
 
 Run:  .venv/bin/python benchmarks/bench_doors_planner.py [--scenario building] [--repeat 3]
-      [--json FILE]
+      [--open-nodes 2000] [--json FILE]
 
-1. Single core: the initial FSS computation from the start and one iteration
-   (``learned``, pruned after generation) of the scenario, best of N runs, for
-   the compiled (Numba) and the NumPy kernels. Each run builds a fresh
-   :class:`~pacs.doors.search.Searcher`, so its tables are included.
+1. Single core: the initial FSS computation from the start (``learned``; the
+   whole of a sequential run's planning on ``building``, doors spec §9), best
+   of N runs, for the compiled (Numba) and the NumPy kernels. Each run builds
+   a fresh :class:`~pacs.doors.search.Searcher`, so its tables are included.
 2. Two cores, on warm tables (one full pass first, as a long-lived planner has
-   them), all in one run:
+   them), all in one run, on the first ``--open-nodes`` open nodes of the
+   pruned initial plan in candidate order (a whole iteration of ``building``
+   from the start is hundreds of times the initial computation):
 
-   * ``search_many``: the one-step searches of that iteration's open nodes with
-     1 and 2 threads (``workers``; the compiled kernels release the GIL);
-   * ``planner``: the same iteration through ``DoorsPlanner(workers=1|2)``
-     (searches, then building the new open nodes, which stays serial);
+   * ``search_many``: the one-step searches of those open nodes with 1 and 2
+     threads (``workers``; the compiled kernels release the GIL);
+   * ``planner``: an iteration over the same open nodes (the others dropped)
+     through ``DoorsPlanner(workers=1|2)`` (searches, then building the new
+     open nodes, which stays serial);
    * ``processes``: the searches split over two worker processes with their own
      tables, sending back what an expansion keeps (for comparison only);
    * ``machine``: a pure compiled spin loop on 1 and 2 threads: the parallelism
@@ -53,8 +56,6 @@ def single(s: DoorsScenario, backend: Backend, repeat: int) -> dict[str, float]:
             Searcher(s, backend),
         )
         nodes = p.generate()
-        p.prune(s.start)
-        nodes += p.iterate()
         best = min(best, time.perf_counter() - t0)
     return {"nodes": nodes, "seconds": best, "knodes_per_s": nodes / best / 1e3}
 
@@ -95,19 +96,25 @@ def timed(f: Callable[[], Any], repeat: int = 3) -> float:
     return best
 
 
-def _planner(s: DoorsScenario, searcher: Searcher, workers: int) -> DoorsPlanner:
+def _planner(s: DoorsScenario, searcher: Searcher, workers: int, cap: int) -> DoorsPlanner:
+    """The pruned initial plan, keeping only its first ``cap`` open nodes."""
     est = make_estimator("learned", scenario=s.name)
     p = DoorsPlanner(s, s.start, prior_belief(s), est, searcher, workers)
     p.generate()
     p.prune(s.start)
+    left = cap
+    for i in p.active:
+        c = p.candidates[i]
+        c.open = c.open[:left]
+        left -= len(c.open)
     return p
 
 
-def scaling(name: str, repeat: int) -> dict[str, Any]:
+def scaling(name: str, repeat: int, cap: int) -> dict[str, Any]:
     global _worker
     s = load_scenario(name)
     searcher = Searcher(s, "numba")
-    p = _planner(s, searcher, 1)
+    p = _planner(s, searcher, 1, cap)
     jobs = [
         (searcher.points.point(n.point), n.belief) for i in p.active for n in p.candidates[i].open
     ]
@@ -119,7 +126,7 @@ def scaling(name: str, repeat: int) -> dict[str, Any]:
     t2 = timed(lambda: searcher.search_many(jobs, 2), repeat)
 
     def iteration(workers: int) -> float:
-        q = _planner(s, searcher, workers)
+        q = _planner(s, searcher, workers, cap)
         t0 = time.perf_counter()
         q.iterate()
         return time.perf_counter() - t0
@@ -156,6 +163,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="building")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--open-nodes", type=int, default=2000)
     ap.add_argument("--json")
     args = ap.parse_args()
     s = load_scenario(args.scenario)
@@ -163,7 +171,7 @@ def main() -> None:
         "scenario": args.scenario,
         "numba": single(s, "numba", args.repeat),
         "numpy": single(s, "numpy", 1),
-        "two_cores": scaling(args.scenario, args.repeat),
+        "two_cores": scaling(args.scenario, args.repeat, args.open_nodes),
     }
     text = json.dumps(out, indent=2)
     if args.json:

@@ -12,7 +12,7 @@ from golden_traces import doors_building
 from pacs.doors import kernels
 from pacs.doors.learning import load_default, make_estimator
 from pacs.doors.model import PASSABLE, RULED_OUT, normalise, prior_belief
-from pacs.doors.planner import DoorsPlanner
+from pacs.doors.planner import DoorsPlanner, pts_point
 from pacs.doors.scenario import load_scenario
 from pacs.doors.search import Searcher
 from pacs.sensing import Belief
@@ -147,24 +147,47 @@ def test_numba_and_numpy_agree_with_four_doors():
 
 @pytest.mark.parametrize("share", [False, True])
 @pytest.mark.parametrize("p0", [0.3, 0.7])
-def test_min_next_nodes_bounds_the_next_iteration_without_searching(share, p0):
-    """``2 + 2·|succ|`` per unsearched open node: above the open-node count, below the exact."""
+def test_next_nodes_counts_without_searching_and_the_bound_needs_no_table(share, p0):
+    """The bound fills no table; the exact count searches nothing and is what iterate searches."""
     s = dataclasses.replace(load_scenario("building-small").with_p0(p0), share_searches=share)
     p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("optimistic"))
     p.generate()
     steps = 0
     while p.has_open() and steps < 3:
-        before = p.searcher._rows, dict(p._pending)
+        rows = p.searcher._rows
         bound = p.min_next_nodes()
-        assert (p.searcher._rows, p._pending) == before  # nothing searched
+        assert p.searcher._rows == rows  # no outcome table computed
         exact = p.next_nodes()
+        assert not p._pending  # counted, not searched
         assert bound <= exact
-        assert p.min_next_nodes() == exact  # searches done and kept count exactly
+        assert p.min_next_nodes() == exact  # nodes already counted count exactly
         if not share:
-            assert bound > 2 * p.open_nodes()
-        p.iterate()
+            # at least 1 + 2^|U| nodes per successor: above the cruder 2 + 2·|succ|
+            crude = sum(
+                2 + 2 * p.searcher.successor_count(pts_point(p, n.point), n.belief)
+                for ci in p.active
+                for n in p.candidates[ci].open
+            )
+            assert bound > crude
+        assert p.iterate() == exact
         steps += 1
     assert steps > 0
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+@pytest.mark.parametrize("p0", [0.2, 0.5, 0.9])
+def test_count_equals_the_search_count_at_every_open_node(backend, p0):
+    """``Searcher.count`` (no outcome costed) equals the one-step search's node count."""
+    s = doors_building().with_p0(p0)
+    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("exhaustive"))
+    p.generate()
+    nodes = [n for ci in p.active for n in p.candidates[ci].open]
+    assert len(nodes) > 50
+    fresh = Searcher(s, backend)  # counts first, from empty tables
+    for n in nodes[:: max(1, len(nodes) // 60)]:
+        z = pts_point(p, n.point)
+        counted = fresh.count(z, n.belief)
+        assert counted == fresh.search(z, n.belief).nodes
 
 
 def test_building_uses_its_own_shipped_model():

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import copy
+import resource
+import subprocess
+import sys
 import tomllib
 from importlib import resources
 
@@ -31,7 +34,7 @@ def test_builtins_load_with_the_spec_values():
     assert (s.grid_spacing, s.granularity, s.reobserve_ratio) == (100.0, 10.0, 0.5)
     assert s.improvement == "learned" and s.share_searches is False
     b = load_scenario("building")
-    assert b.k == 5 and (b.grid_spacing, b.granularity) == (50.0, 7.0)
+    assert b.k == 5 and (b.grid_spacing, b.granularity) == (50.0, 3.25)
     assert scenario_from_dict(scenario_to_dict(s), s.name) == s
 
 
@@ -152,3 +155,15 @@ def test_workers_key_round_trips_and_defaults_to_one():
     assert s.workers == 2
     assert scenario_from_dict(scenario_to_dict(s)).workers == 2
     assert "workers" not in scenario_to_dict(scenario_from_dict(base()))["planner"]
+
+
+@pytest.mark.slow
+def test_memory_estimate_bounds_the_peak_of_a_building_run():
+    """A measured run with both AWP and PWA (PWA's planners for predicted states are the
+    peak) stays within the estimate checked before anything is allocated."""
+    est = estimate_memory(load_scenario("building"))
+    cmd = [sys.executable, "-m", "pacs.cli", "run", "--scenario", "building"]
+    cmd += ["--clock", "measured", "--mode", "both", "--seed", "1"]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=600)
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # KiB on Linux
+    assert 0 < peak <= est.total

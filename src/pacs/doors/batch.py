@@ -11,6 +11,8 @@ builds Python objects only for the options it keeps.
 :func:`pacs.doors.kernels.search_numpy` call per successor, with the same
 floating-point operations in the same order (tested identical).
 :func:`best_tour_numba` is :func:`pacs.doors.model.best_tour` compiled.
+:func:`count_batch` counts the nodes such a search would count without costing
+any outcome (doors spec §5).
 """
 
 from __future__ import annotations
@@ -22,12 +24,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.jit import njit
-from pacs.doors.kernels import Geometry, Merged, search_loop, search_numpy
+from pacs.doors.kernels import Geometry, Merged, bin_classes, search_loop, search_numpy
 
 __all__ = [
     "Batch",
     "Tables",
     "best_tour_numba",
+    "count_batch",
     "search_batch_numba",
     "search_batch_numpy",
 ]
@@ -356,6 +359,76 @@ def search_batch_numpy(
         cat("cost", (0,), np.float64),
         cat("lower", (0,), np.float64),
     )
+
+
+@njit(cache=True, nogil=True)
+def _count_loop(  # the Numba kernel of count_batch
+    succ: Any,
+    u: Any,
+    status: Any,
+    off: Any,
+    cnt: Any,
+    codes: Any,
+    ab: Any,
+    dt: Any,
+    fb: Any,
+    t_obs: Any,
+) -> Any:
+    ns = succ.shape[0]
+    nu = u.shape[0]
+    nk = status.shape[0]
+    total = 2 + ns
+    distinct = np.zeros(nu, dtype=np.int64)
+    width = 0
+    for j in range(ns):
+        for i in range(nu):
+            if cnt[j, i] > width:
+                width = cnt[j, i]
+    scratch = np.zeros(width, dtype=np.int64)
+    for j in range(ns):
+        z = succ[j]
+        for i in range(nu):  # distinct bin intervals of door u[i]'s table at z
+            distinct[i] = bin_classes(codes, ab, off[j, i], cnt[j, i], scratch) - 2
+        safe0 = fb[z]
+        for k in range(nk):
+            if status[k] == 1 and dt[z, k] < safe0:
+                safe0 = dt[z, k]
+        for passed in range(1 << nu):  # the doors found passable: one class each
+            safe = safe0
+            for i in range(nu):
+                if passed >> i & 1 and dt[z, u[i]] < safe:
+                    safe = dt[z, u[i]]
+            prod = 1
+            for i in range(nu):
+                if not passed >> i & 1 and dt[z, u[i]] + t_obs < safe - 1e-9:
+                    prod *= 1 + distinct[i]
+            total += prod
+    return total
+
+
+def count_batch(
+    succ: NDArray[np.int64],
+    u: NDArray[np.int64],
+    status: NDArray[np.int64],
+    off: NDArray[np.int64],
+    cnt: NDArray[np.int64],
+    tab: Tables,
+) -> int:
+    """Nodes a one-step search of ``(x, B)`` counts, ``2 + Σ_z' (1 + m_z')``, costing nothing.
+
+    The merged outcomes of *observe at z'* are counted, not built (doors spec §5):
+    a door found passable is passable after normalisation, so the doors found
+    passable, ``P ⊆ U``, split the outcomes into ``2^|U|`` classes that never
+    merge. Within class ``P`` the safe route ``S_P`` is fixed, and each other door
+    ``k`` of ``U`` contributes, independently, *ruled out* plus — if it is worth
+    trying, ``door_k(z') + t_obs < S_P − 1e-9`` — its distinct bin intervals
+    ``d_k``:
+
+        m_z' = Σ_{P ⊆ U} Π_{k ∈ U∖P, worth trying} (1 + d_k)
+
+    Arguments as in :func:`search_batch_numba`; equal to its count (tested).
+    """
+    return int(_count_loop(succ, u, status, off, cnt, tab.codes, tab.ab, tab.dt, tab.fb, tab.t_obs))
 
 
 @njit(cache=True, nogil=True)

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.geometry import dist
+from pacs.doors.kernels import S_BIN
 from pacs.doors.model import JointBelief, undecided
 from pacs.doors.scenario import DoorsScenario
 from pacs.sensing import Belief
@@ -59,10 +60,52 @@ def feature_row(s: DoorsScenario, z: tuple[float, float], b: JointBelief) -> lis
     return [sum(widths) / len(u), 1.0 - miss, sum(errs) / len(u), min(dists) / base]
 
 
-def node_features(
-    s: DoorsScenario, searcher: object, z: int, beliefs: list[JointBelief]
+def outcome_features(
+    s: DoorsScenario,
+    z: tuple[float, float],
+    u: list[int],
+    state: NDArray[np.int64],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
 ) -> DoorsNodeFeatures:
-    """:class:`DoorsNodeFeatures` of open nodes at point index ``z``."""
-    pts = searcher.points  # type: ignore[attr-defined]
-    x = np.array([feature_row(s, pts.point(z), b) for b in beliefs], dtype=np.float64)
+    """:func:`feature_row` of many open nodes at ``z`` at once, from merged-outcome arrays.
+
+    Row ``g`` is the node whose belief has, for door ``u[i]``, the kernel's state
+    ``state[g, i]`` and interval ``[a[g, i], b[g, i]]`` (doors outside ``u`` are
+    decided). Every row has at least one undecided door. The floating-point
+    operations are :func:`feature_row`'s, in its order (sums and products
+    over the undecided doors in door order), so the features are equal to
+    the last bit (tested).
+
+    Args:
+        s: the scenario.
+        z: the nodes' position (cm).
+        u: the doors of the kernel's columns, ascending.
+        state, a, b: ``(n, |u|)`` arrays (states ``S_OUT``, ``S_PASS``, ``S_BIN``; cm).
+    """
+    n = state.shape[0]
+    w_r = s.robot_width
+    width_sum = np.zeros(n)
+    err_sum = np.zeros(n)
+    miss = np.ones(n)
+    near = np.full(n, np.inf)
+    count = np.zeros(n, dtype=np.int64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i, k in enumerate(u):
+            open_ = state[:, i] == S_BIN
+            ai, bi = a[:, i], b[:, i]
+            w = bi - ai
+            pi = np.where(
+                bi <= ai,
+                np.where(ai > w_r, 1.0, 0.0),
+                np.minimum(1.0, np.maximum(0.0, (bi - w_r) / w)),
+            )
+            d = dist(z, s.doors[k].position)
+            width_sum = np.where(open_, width_sum + w / s.doors[k].prior_range, width_sum)
+            miss = np.where(open_, miss * (1.0 - pi), miss)
+            err_sum = np.where(open_, err_sum + s.error(k, z) / w, err_sum)
+            near = np.where(open_ & (d < near), d, near)
+            count += open_
+    base = min(dist(s.start, door.position) for door in s.doors)
+    x = np.stack([width_sum / count, 1.0 - miss, err_sum / count, near / base], axis=1)
     return DoorsNodeFeatures(x.reshape(-1, len(DOORS_FEATURES)))

@@ -11,7 +11,9 @@ code). The kernels compute, for each one,
   S(z, B') − 1e-9``), *passable*, or the bin's interval ``[a, b]`` (cm);
 
 merge equal signatures (exact float comparison; the first member gives the key
-and the order, probabilities are added in enumeration order), and cost every
+and the order, probabilities are added in enumeration order; a door's entry is
+one of its table's classes, :func:`bin_classes`, so a combination finds its
+merged outcome by the mixed-radix slot of its classes, in constant time), and cost every
 merged outcome: ``S(z, B')`` (s) when decided, else the tentative
 ``T(z, B') = min(S(z, B'), T_tour(z, B'))`` and the lower bound ``LB(z, B')``
 (spec §4), with the tours taken from a table of every tour of ``U(B)``
@@ -45,6 +47,7 @@ __all__ = [
     "AVAILABLE",
     "Geometry",
     "Merged",
+    "bin_classes",
     "search_loop",
     "search_numba",
     "search_numpy",
@@ -119,6 +122,36 @@ def tour_table(u: list[int]) -> NDArray[np.int64]:
 
 
 @njit(cache=True, nogil=True)
+def bin_classes(codes: Any, ab: Any, first: Any, n: Any, out: Any) -> Any:
+    """Entry classes of one per-door table's rows ``first … first + n − 1``, into ``out``.
+
+    Class 0 is *impassable*, 1 *pass*, ``2 + c`` the ``c``-th distinct bin
+    interval ``(a, b)`` of the table (exact comparison), in row order. Returns
+    the number of classes, ``2 +`` the distinct intervals.
+    """
+    nc = 2
+    for ri in range(n):
+        row = first + ri
+        code = codes[row]
+        if code == -2:
+            out[ri] = 0
+        elif code == -1:
+            out[ri] = 1
+        else:
+            ci = -1
+            for qi in range(ri):
+                qrow = first + qi
+                if codes[qrow] >= 0 and ab[qrow, 0] == ab[row, 0] and ab[qrow, 1] == ab[row, 1]:
+                    ci = out[qi]
+                    break
+            if ci < 0:
+                ci = nc
+                nc += 1
+            out[ri] = ci
+    return nc
+
+
+@njit(cache=True, nogil=True)
 def search_loop(  # the Numba kernel: arrays as described in search_numba
     u: Any,
     codes: Any,
@@ -149,6 +182,22 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     for k in range(nk):
         if status[k] == 1 and dt_z[k] < safe0:
             safe0 = dt_z[k]
+    # A door's normalised entry has a class: 0 ruled out, 1 passable, 2 + c for
+    # the c-th distinct bin interval of its table. Equal signatures are equal
+    # class tuples, so a mixed-radix slot of the classes finds a combination's
+    # merged outcome in O(1) (the first member's slot opens it).
+    width = 0
+    for i in range(nu):
+        if counts[i] > width:
+            width = counts[i]
+    cls = np.zeros((nu, width), dtype=np.int64)
+    stride = np.ones(nu, dtype=np.int64)
+    radix = np.zeros(nu, dtype=np.int64)
+    for i in range(nu):
+        radix[i] = bin_classes(codes, ab, base[i], counts[i], cls[i])
+    for i in range(nu - 2, -1, -1):
+        stride[i] = stride[i + 1] * radix[i + 1]
+    slots = np.full(stride[0] * radix[0] if nu > 0 else 1, -1, dtype=np.int64)
     st = np.empty((total, nu), dtype=np.int64)
     sa = np.zeros((total, nu))
     sb = np.zeros((total, nu))
@@ -168,6 +217,7 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
         for i in range(nu):
             if codes[base[i] + combo[i]] == -1 and dt_z[u[i]] < safe:
                 safe = dt_z[u[i]]
+        slot = 0
         for i in range(nu):
             row = base[i] + combo[i]
             code = codes[row]
@@ -175,6 +225,7 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
                 st[ng, i] = 1
                 sa[ng, i] = 0.0
                 sb[ng, i] = 0.0
+                slot += stride[i]
             elif code == -2 or not dt_z[u[i]] + t_obs < safe - 1e-9:
                 st[ng, i] = 0
                 sa[ng, i] = 0.0
@@ -183,19 +234,12 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
                 st[ng, i] = 2
                 sa[ng, i] = ab[row, 0]
                 sb[ng, i] = ab[row, 1]
-        found = -1
-        for g in range(ng):
-            same = True
-            for i in range(nu):
-                if st[g, i] != st[ng, i] or sa[g, i] != sa[ng, i] or sb[g, i] != sb[ng, i]:
-                    same = False
-                    break
-            if same:
-                found = g
-                break
+                slot += stride[i] * cls[i, combo[i]]
+        found = slots[slot]
         if found >= 0:
             prob[found] = prob[found] + p
         else:
+            slots[slot] = ng
             prob[ng] = p
             for i in range(nu):
                 gcombo[ng, i] = combo[i]

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point, dist
-from pacs.doors.features import node_features
+from pacs.doors.features import outcome_features
 from pacs.doors.model import (
     FALLBACK,
     PASSABLE,
@@ -38,7 +38,7 @@ from pacs.doors.model import (
     undecided,
 )
 from pacs.doors.scenario import MAX_WORKERS, DoorsScenario
-from pacs.doors.search import ObserveOption, Outcome, Searcher, SearchResult
+from pacs.doors.search import ObserveOption, Searcher, SearchResult
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
@@ -104,7 +104,7 @@ class Candidate:
         fixed: the fixed part of ``rest_p`` (s).
         open: its open nodes.
         route: for ``safe``, the route (−1 fallback, else a door); tour: the doors.
-        outcomes: for ``observe``, the root's merged outcomes at ``y_p``.
+        option: for ``observe``, the root's option *observe at y_p* (its merged outcomes).
         nodes: nodes searched in this candidate's tree.
     """
 
@@ -114,7 +114,7 @@ class Candidate:
     open: list[OpenNode] = field(default_factory=list)
     route: int = FALLBACK
     tour: tuple[int, ...] = ()
-    outcomes: tuple[Outcome, ...] = ()
+    option: ObserveOption | None = None
     point: int = -1
 
     def rest(self) -> float:
@@ -189,24 +189,48 @@ class DoorsPlanner:
         self.candidates: list[Candidate] = []
         self.active: list[int] = []
         self._pending: dict[int, SearchResult] = {}
+        self._counts: dict[tuple[int, JointBelief], int] = {}
         self._shared: dict[tuple[int, JointBelief], SearchResult] = {}
         self._root: SearchResult | None = None
         self.nodes_searched = 0
 
     # -- nodes ------------------------------------------------------------------------
-    def _open_nodes(self, z: int, outs: list[Outcome], probability: float) -> list[OpenNode]:
-        """Open nodes for the undecided ``outs`` at ``z``, with ``ρ`` computed once, batched."""
-        if not outs:
+    def _open_nodes(self, opt: ObserveOption, probability: float) -> list[OpenNode]:
+        """Open nodes for ``opt``'s undecided outcomes, reached with ``probability``.
+
+        ``ρ`` is computed once for all of them, from the outcome arrays, and
+        ``P = probability·P_o``, ``gap = T − LB``, ``ΔC = P·ρ·gap`` and the
+        optimistic ``P·gap`` elementwise, as for one node at a time.
+        """
+        m = opt.merged
+        rows = opt.open_rows()
+        if not len(rows):
             return []
-        rho = self.estimator.ratio(
-            node_features(self.s, self.searcher, z, [o.belief for o in outs])
+        z = opt.point
+        features = outcome_features(
+            self.s,
+            self.searcher.points.point(z),
+            undecided(opt.belief),
+            m.state[rows],
+            m.a[rows],
+            m.b[rows],
         )
-        nodes = []
-        for o, r in zip(outs, rho.tolist(), strict=True):
-            p = probability * o.probability
-            gap = o.cost - o.lower
-            nodes.append(OpenNode(z, o.belief, p, o.cost, o.lower, p * r * gap, p * gap))
-        return nodes
+        rho = self.estimator.ratio(features)
+        p = probability * m.prob[rows]
+        cost, lower = m.cost[rows], m.lower[rows]
+        gap = cost - lower
+        return list(
+            map(
+                OpenNode,
+                [z] * len(rows),
+                opt.beliefs(rows),
+                p.tolist(),
+                cost.tolist(),
+                lower.tolist(),
+                (p * rho * gap).tolist(),
+                (p * gap).tolist(),
+            )
+        )
 
     def _expand_fixed(self, opt: ObserveOption, x: Point, probability: float) -> float:
         """Fixed part (s) of choosing ``opt`` at a node reached with ``probability``."""
@@ -243,10 +267,9 @@ class DoorsPlanner:
         rest = _tour_rest(s, self.belief, seq)
         self.candidates.append(Candidate("tour", g1, rest, tour=seq))
         for opt in r.observe:
-            outs = opt.outcomes
-            c = Candidate("observe", pts.point(opt.point), 0.0, outcomes=outs, point=opt.point)
+            c = Candidate("observe", pts.point(opt.point), 0.0, option=opt, point=opt.point)
             c.fixed = self._expand_fixed(opt, c.subgoal, 1.0)  # |x y_p| is added by costs()
-            c.open = self._open_nodes(opt.point, [o for o in outs if not o.decided], 1.0)
+            c.open = self._open_nodes(opt, 1.0)
             self.candidates.append(c)
         self.active = list(range(len(self.candidates)))
         self.nodes_searched += n
@@ -298,9 +321,27 @@ class DoorsPlanner:
                     seen.add(key)
                 yield node
 
+    @_gc_paused
     def next_nodes(self) -> int:
-        """Nodes the next iteration will search (exact; the searches are done and kept)."""
-        return self._plan_next() if self.has_open() else 0
+        """Nodes the next iteration will search (exact, spec §5), counted, not searched.
+
+        Each open node's one-step search is counted by
+        :meth:`~pacs.doors.search.Searcher.count`, which costs no outcome; the
+        counts are kept until the iteration runs. Nodes are taken as
+        :meth:`iterate` takes them (with ``share_searches`` a key counts once,
+        and not at all if it was searched before).
+        """
+        if not self.has_open():
+            return 0
+        total = 0
+        for node in self._counted():
+            key = (node.point, node.belief)
+            n = self._counts.get(key)
+            if n is None:
+                z = pts_point(self, node.point)
+                n = self._counts[key] = self.searcher.count(z, node.belief)
+            total += n
+        return total
 
     @_gc_paused
     def iterate(self) -> int:
@@ -319,9 +360,10 @@ class DoorsPlanner:
                     continue
                 opt = r.option(r.choice - 2)
                 c.fixed += self._expand_fixed(opt, z, node.probability)
-                new.extend(self._open_nodes(opt.point, list(opt.open_outcomes()), node.probability))
+                new.extend(self._open_nodes(opt, node.probability))
             c.open = new
         self._pending.clear()
+        self._counts.clear()
         self.nodes_searched += total
         return total
 
@@ -367,21 +409,20 @@ class DoorsPlanner:
     def min_next_nodes(self) -> int:
         """A lower bound of :meth:`next_nodes` that computes no outcome (spec §5).
 
-        A one-step search of ``(z, B)`` counts ``2 + Σ_succ (1 + m)`` with at
-        least one merged outcome ``m ≥ 1`` per successor, so an open node whose
-        search is not done yet counts at least ``2 + 2·|succ(z, B)|``; a search
-        already done (and kept) counts exactly. Nodes are taken as
-        :meth:`next_nodes` takes them: with ``share_searches`` a key counts once,
-        and not at all if it was searched before.
+        A one-step search of ``(z, B)`` counts ``2 + Σ_succ (1 + m)``, and a
+        successor has at least ``m ≥ 2^|U(B)|`` merged outcomes (one per set of
+        doors found passable, which never merge), so an open node not counted
+        yet counts at least ``2 + (1 + 2^|U(B)|)·|succ(z, B)|``; a node already
+        counted counts exactly. Nodes are taken as :meth:`next_nodes` takes them.
         """
         total = 0
         for node in self._counted():
-            got = self._pending.get(id(node))
-            if got is not None:
-                total += got.nodes
-            else:
+            n = self._counts.get((node.point, node.belief))
+            if n is None:
                 z = pts_point(self, node.point)
-                total += 2 + 2 * self.searcher.successor_count(z, node.belief)
+                per = 1 + (1 << len(undecided(node.belief)))
+                n = 2 + per * self.searcher.successor_count(z, node.belief)
+            total += n
         return total
 
     def has_open(self) -> bool:
@@ -421,7 +462,8 @@ class DoorsPlanner:
             z = self.searcher.points.index(c.subgoal)
             outs = self.searcher.observe(x, self.belief, z).outcomes
         else:
-            outs = c.outcomes
+            assert c.option is not None
+            outs = c.option.open_outcomes()
         return [Predicted(o.key, o.probability, o.belief) for o in outs if not o.decided]
 
     def interpret(

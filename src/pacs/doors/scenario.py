@@ -57,11 +57,14 @@ MAX_LATTICE_CELLS = 2_000_000
 MAX_POINTS = 20_000
 #: Most planner threads (``[planner] workers``): they share one process's tables.
 MAX_WORKERS = 64
-#: Bytes per lattice cell examined, per layout element (point × mask × successor × door)
-#: and per joint outcome (the kernels' signature, index and probability arrays for up
-#: to 6 doors, with the temporaries of the NumPy path: about 10 arrays of ``8·|U|`` B).
+#: Bytes per lattice cell examined; per layout element (point × mask × successor: the
+#: successor's index and distance, 8 B each); per layout (point × mask: its cache entry
+#: and two array headers); and per joint outcome (the kernels' signature, index and
+#: probability arrays for up to 6 doors, with the temporaries of the NumPy path: about
+#: 10 arrays of ``8·|U|`` B).
 LATTICE_CELL_BYTES = 128
-LAYOUT_BYTES = 64
+LAYOUT_BYTES = 16
+LAYOUT_HEADER_BYTES = 512
 OUTCOME_BYTES = 512
 
 #: ``(low, high, low exclusive, high exclusive, unit)`` of every number; points per coordinate.
@@ -428,8 +431,8 @@ class MemoryEstimate:
     Attributes:
         lattice_cells: cells of the lattice bounding box examined.
         points: observation points (lattice points in the hull plus door points).
-        layout_elements: ``points · 2^K · points · K``: per (point, undecided-door
-            mask) successor layouts with one error per door.
+        layout_elements: ``points · 2^K · points``: per (point, undecided-door
+            mask) successor layouts, one element per successor.
         outcomes: joint outcomes of observing once at every observation point
             with every door undecided, ``Σ_z Π_k (2 + n_k(z))``: the initial FSS
             computation from the start is bounded by it, and so is the largest
@@ -481,8 +484,14 @@ def estimate_memory(s: DoorsScenario) -> MemoryEstimate:
         log_outcomes += np.log(2.0 + bins)
     with np.errstate(over="ignore"):
         outcomes = float(np.sum(np.exp(log_outcomes)))
-    layout = float(n) * float(n) * float(2**s.k) * s.k
-    total = cells * LATTICE_CELL_BYTES + layout * LAYOUT_BYTES + outcomes * OUTCOME_BYTES
+    layouts = float(n) * float(2**s.k)
+    layout = layouts * float(n)
+    total = (
+        cells * LATTICE_CELL_BYTES
+        + layout * LAYOUT_BYTES
+        + layouts * LAYOUT_HEADER_BYTES
+        + outcomes * OUTCOME_BYTES
+    )
     return MemoryEstimate(cells, n, layout, outcomes, total)
 
 

@@ -36,6 +36,7 @@ from pacs.doors.batch import (
     Batch,
     Tables,
     best_tour_numba,
+    count_batch,
     search_batch_numba,
     search_batch_numpy,
 )
@@ -43,6 +44,7 @@ from pacs.doors.model import (
     PASSABLE,
     RULED_OUT,
     TIME_TOL,
+    Entry,
     JointBelief,
     Points,
     best_tour,
@@ -113,30 +115,49 @@ class ObserveOption:
         """The undecided merged outcomes only, in order (built on each call)."""
         return self._build(True)
 
-    def _build(self, only_open: bool) -> tuple[Outcome, ...]:
+    def open_rows(self) -> NDArray[np.intp]:
+        """Indices of the undecided merged outcomes, in order."""
+        return np.flatnonzero(~self.merged.decided)
+
+    def beliefs(self, rows: NDArray[np.intp]) -> list[JointBelief]:
+        """The normalised beliefs ``B'`` of the merged outcomes ``rows``, in order.
+
+        Built door by door: one entry object per distinct ``(state, a, b)`` of a
+        door, shared by the outcomes that have it; the tuples are zipped from
+        the columns.
+        """
         m, b = self.merged, self.belief
-        u = undecided(b)
-        decided = m.decided.tolist()
-        rows = [g for g, d in enumerate(decided) if not (only_open and d)]
-        if not rows:
+        n = len(rows)
+        cols: list[list[Entry]] = [[e] * n for e in b]
+        for i, k in enumerate(undecided(b)):
+            # A door's entry is fixed by its state and, for an interval, its bin code.
+            state = m.state[rows, i]
+            sig = np.where(state == kernels.S_BIN, m.combo[rows, i], state - 2)
+            uniq, first, inverse = np.unique(sig, return_index=True, return_inverse=True)
+            lo, hi = m.a[rows, i][first].tolist(), m.b[rows, i][first].tolist()
+            objs: list[Entry] = [
+                RULED_OUT if c == -2 else PASSABLE if c == -1 else Belief(lo[j], hi[j])
+                for j, c in enumerate(uniq.tolist())
+            ]
+            cols[k] = [objs[j] for j in inverse.tolist()]
+        return list(zip(*cols, strict=True))
+
+    def _build(self, only_open: bool) -> tuple[Outcome, ...]:
+        m = self.merged
+        rows = self.open_rows() if only_open else np.arange(len(m.prob))
+        if not len(rows):
             return ()
-        keys, state, aa, bb = m.combo.tolist(), m.state.tolist(), m.a.tolist(), m.b.tolist()
-        prob, cost, lower = m.prob.tolist(), m.cost.tolist(), m.lower.tolist()
-        out = []
-        for g in rows:
-            new = list(b)
-            sg, ag, bg = state[g], aa[g], bb[g]
-            for i, k in enumerate(u):
-                s = sg[i]
-                new[k] = (
-                    RULED_OUT
-                    if s == kernels.S_OUT
-                    else PASSABLE
-                    if s == kernels.S_PASS
-                    else Belief(ag[i], bg[i])
-                )
-            out.append(Outcome(tuple(keys[g]), prob[g], tuple(new), decided[g], cost[g], lower[g]))
-        return tuple(out)
+        return tuple(
+            map(
+                Outcome,
+                map(tuple, m.combo[rows].tolist()),
+                m.prob[rows].tolist(),
+                self.beliefs(rows),
+                m.decided[rows].tolist(),
+                m.cost[rows].tolist(),
+                m.lower[rows].tolist(),
+            )
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -294,6 +315,16 @@ class Searcher:
             got = (succ, dx)
             self._layouts[key] = got
         return got
+
+    def count(self, x: Point, b: JointBelief) -> int:
+        """Nodes :meth:`search` of ``(x, B)`` counts, computed without costing an outcome.
+
+        Fills the successors' per-door outcome tables (kept, as a search would)
+        and counts the merged outcomes (:func:`pacs.doors.batch.count_batch`).
+        """
+        with self._lock:
+            (succ, u, status, _, off, cnt), _, tab = self._prepare(x, b)
+        return count_batch(succ, u, status, off, cnt, tab)
 
     def successor_count(self, x: Point, b: JointBelief) -> int:
         """Number of successors of the OR node ``(x, B)`` (no outcome is computed)."""
