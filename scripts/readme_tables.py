@@ -461,7 +461,7 @@ def _stored(name: str, command: str, *argv: str) -> str:
 
 
 def doors_measured(ctx: Context) -> str:
-    """``pacs table1 --scenario building --clock measured --trials 30`` (results/)."""
+    """``pacs table1 --scenario building --clock measured --trials 30 --p0 0.3,0.5,0.7``."""
     return _stored(
         "building-table1-measured", "table1", "--scenario", "building", "--clock", "measured",
         "--trials", "30", "--p0", DOORS_P0,
@@ -469,7 +469,7 @@ def doors_measured(ctx: Context) -> str:
 
 
 def doors_modelled(ctx: Context) -> str:
-    """``pacs table1 --scenario building --trials 30`` (modelled clock; results/)."""
+    """``pacs table1 --scenario building --trials 30 --p0 0.3,0.5,0.7`` (modelled)."""
     return _stored(
         "building-table1-modelled", "table1", "--scenario", "building", "--trials", "30",
         "--p0", DOORS_P0,
@@ -507,7 +507,7 @@ DOORS_P0 = "0.3,0.5,0.7"
 #: The doors sweep: robot speeds (cm/s), trials per cell, planning times per node (s).
 DOORS_SPEEDS = (25, 50, 100)
 DOORS_SWEEP_TRIALS = 10
-DOORS_NODE_TIMES = "1e-5,2e-5,1e-4,5e-4,2e-3"
+DOORS_NODE_TIMES = "3e-6,1e-5,2e-5,1e-4,5e-4,2e-3"
 
 
 GENERATORS: dict[str, Callable[[Context], str]] = {

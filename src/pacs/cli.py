@@ -266,7 +266,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     secs = sum(st["seconds"] for st in steps)
     rate = total / secs / 1e6 if secs > 0 else float("inf")
     print(f"total {total} nodes in {secs:.3f} s ({rate:.2f} M nodes/s)")
-    print("(a step's seconds include counting the next iteration, which runs its searches ahead)")
+    print(
+        "(a step's seconds include its query for the next iteration's size: the gate world "
+        "searches that iteration ahead, the doors world counts it without searching)"
+    )
     return 0
 
 

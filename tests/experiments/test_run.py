@@ -4,16 +4,20 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from pacs import load_scenario
 from pacs.cli import main
+from pacs.domains import scenario_to_toml
+from pacs.experiments import run as run_module
 from pacs.experiments.run import (
     ExperimentError,
     load_trials,
@@ -130,19 +134,26 @@ def test_dask_local_cluster(tmp_path: Path) -> None:
     assert got == serial
 
 
+def _dask_doors_sweep(
+    distributed: Any, workers: int, out: Path, trials: str, node_times: str, *extra: str
+) -> int:
+    """``pacs sweep --scenario building-small`` at p0 0.5 on a local Dask cluster."""
+    with distributed.LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        return main(
+            ["sweep", "--scenario", "building-small", "--trials", trials, "--p0", "0.5",
+             "--node-times", node_times, "--out", str(out),
+             "--scheduler", cluster.scheduler_address, *extra]
+        )  # fmt: skip
+
+
 def test_dask_sweep_of_the_doors_world_matches_serial(tmp_path: Path, capsys) -> None:
     """``pacs sweep --scenario building-small --scheduler …`` gives the serial records."""
     distributed = pytest.importorskip("distributed")
     cfg = make_config("sweep", load_scenario("building-small"), [0.5], 3, 1, [1e-4, 1e-3])
     serial = run_experiment(cfg, tmp_path / "serial", jobs=1, progress=False)
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    ) as cluster:
-        code = main(
-            ["sweep", "--scenario", "building-small", "--trials", "3", "--p0", "0.5",
-             "--node-times", "1e-4,1e-3", "--out", str(tmp_path / "dask"),
-             "--scheduler", cluster.scheduler_address]
-        )  # fmt: skip
+    code = _dask_doors_sweep(distributed, 2, tmp_path / "dask", "3", "1e-4,1e-3")
     assert code == 0 and "| 0.001 | 0.5 | 3 |" in capsys.readouterr().out
 
     def order(records: list[dict]) -> list[dict]:  # Dask returns tasks as they finish
@@ -151,6 +162,15 @@ def test_dask_sweep_of_the_doors_world_matches_serial(tmp_path: Path, capsys) ->
     got = load_trials(tmp_path / "dask" / "trials.jsonl", cfg).records
     assert order(got) == order(serial) and len(got) == 2 * 3 * 4
     assert {r["route"] for r in serial} <= {"fallback", "door 1", "door 2"}
+
+
+def test_dask_workers_log_records_show_with_verbose(tmp_path: Path, capsys) -> None:
+    """``-v`` shows the Dask workers' ``pacs`` records, as a local pool's (not this pid's)."""
+    distributed = pytest.importorskip("distributed")
+    code = _dask_doors_sweep(distributed, 1, tmp_path / "dask", "1", "1e-3", "-v")
+    err = capsys.readouterr().err
+    pids = {int(m) for m in re.findall(r"pid (\d+): preparing cell", err)}
+    assert code == 0 and pids and os.getpid() not in pids
 
 
 def test_speed_overrides_the_robot_and_is_part_of_the_experiment(tmp_path: Path) -> None:
@@ -227,3 +247,14 @@ def test_full_table1_runs(tmp_path: Path) -> None:
     cfg = make_config("table1", SCEN, [0.1, 0.3, 0.5, 0.7, 0.9], 100, 1)
     recs = run_experiment(cfg, tmp_path, jobs=2, progress=False)
     assert len(recs) == 2000
+
+
+def test_a_process_keeps_its_two_most_recent_cells_only(monkeypatch) -> None:
+    """Cells' domains and caches are dropped least recently used first (memory stays bounded)."""
+    monkeypatch.setattr(run_module, "_WORKER", {})
+    text = scenario_to_toml(load_scenario("building-small"))
+    first = run_module._cell(text, 1e-3, 0.5)
+    run_module._cell(text, 1e-3, 0.7)
+    assert run_module._cell(text, 1e-3, 0.5) is first  # kept, now the most recent
+    run_module._cell(text, 1e-3, 0.3)
+    assert list(run_module._WORKER) == [(text, 1e-3, 0.5), (text, 1e-3, 0.3)]

@@ -128,7 +128,8 @@ class _QueriesOnTheClock:
     ``C_all^exp``) and :meth:`~AnytimePlanner.initial_nodes` (PWA's knapsack)
     exactly, as the model defines them. A planner may answer by searching and
     keep the searches for the step that follows, which then runs in less time
-    than its work. Here the wall time of the queries since the last step is
+    than its work, or by counting (work a real robot would do as well). Here
+    the wall time of the queries since the last step is
     carried into the next step's measured duration (:meth:`MeasuredClock.carry`),
     so that a step's duration is all of its computation; the work of a query
     whose step never runs is the oracle's, as under the modelled clock, and is

@@ -81,7 +81,9 @@ def outcome_features(
         s: the scenario.
         z: the nodes' position (cm).
         u: the doors of the kernel's columns, ascending.
-        state, a, b: ``(n, |u|)`` arrays (states ``S_OUT``, ``S_PASS``, ``S_BIN``; cm).
+        state: ``(n, |u|)`` kernel states (``S_OUT``, ``S_PASS``, ``S_BIN``).
+        a: ``(n, |u|)`` interval lower bounds (cm).
+        b: ``(n, |u|)`` interval upper bounds (cm).
     """
     n = state.shape[0]
     w_r = s.robot_width

@@ -101,6 +101,10 @@ def usable_cores() -> int:
 # -- work done in workers ------------------------------------------------------------
 
 _WORKER: dict[tuple[str, float, float], tuple[Domain[Any, Any, Any], dict[str, TrialCache]]] = {}
+#: Cells a process keeps (domain tables and episode caches), the most recently used.
+#: Tasks come cell by cell, so two lose no reuse in order; a cell's tables can be
+#: a gigabyte (``building``), and a sweep has many cells.
+KEPT_CELLS = 2
 
 
 def _cell(
@@ -108,11 +112,15 @@ def _cell(
 ) -> tuple[Domain[Any, Any, Any], dict[str, TrialCache]]:
     """The domain of a cell (its swept parameter set) and one episode cache per mode."""
     key = (scenario, tau, p0)
-    if key not in _WORKER:
+    got = _WORKER.pop(key, None)
+    if got is None:
         log.debug("pid %d: preparing cell node_time %g p0 %g", os.getpid(), tau, p0)
         s = vary(parse_scenario(scenario), p0)
-        _WORKER[key] = (make_domain(s), {m: TrialCache() for m in MODES})
-    return _WORKER[key]
+        got = (make_domain(s), {m: TrialCache() for m in MODES})
+    _WORKER[key] = got  # last = most recently used
+    while len(_WORKER) > KEPT_CELLS:
+        del _WORKER[next(iter(_WORKER))]
+    return got
 
 
 def run_trials(
@@ -311,6 +319,7 @@ def _dask_run(
             raise ExperimentError(
                 f"the Dask scheduler at {address} has no workers (waited {timeout:g} s)"
             ) from None
+        _forward_logs(client)
         pending = {client.submit(run_task, *task, pure=False) for task in tasks}
         while pending:
             try:
@@ -332,6 +341,23 @@ def _dask_run(
     finally:
         with contextlib.suppress(Exception):
             client.close(timeout=min(timeout, 0.5))
+
+
+def _set_log_level(name: str, level: int) -> None:
+    """Set logger ``name``'s level (run on each Dask worker)."""
+    logging.getLogger(name).setLevel(level)
+
+
+def _forward_logs(client: Any) -> None:
+    """Show the workers' ``pacs`` records here, at this process's level (``-v``: debug).
+
+    The level is set on the workers present now (one that joins later keeps its
+    own, warnings by default); their records are handled by this process's
+    ``pacs`` logger, as a local pool's are.
+    """
+    level = logging.getLogger("pacs").getEffectiveLevel()
+    client.run(_set_log_level, "pacs", level)
+    client.forward_logging("pacs", level)
 
 
 def _first_line(exc: BaseException) -> str:
