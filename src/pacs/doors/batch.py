@@ -24,7 +24,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.jit import njit
-from pacs.doors.kernels import Geometry, Merged, bin_classes, search_loop, search_numpy
+from pacs.doors.kernels import (
+    Geometry,
+    Merged,
+    bin_classes,
+    safe_time,
+    search_loop,
+    search_numpy,
+    worth_trying,
+)
 
 __all__ = [
     "Batch",
@@ -376,7 +384,6 @@ def _count_loop(  # the Numba kernel of count_batch
 ) -> Any:
     ns = succ.shape[0]
     nu = u.shape[0]
-    nk = status.shape[0]
     total = 2 + ns
     distinct = np.zeros(nu, dtype=np.int64)
     width = 0
@@ -389,10 +396,7 @@ def _count_loop(  # the Numba kernel of count_batch
         z = succ[j]
         for i in range(nu):  # distinct bin intervals of door u[i]'s table at z
             distinct[i] = bin_classes(codes, ab, off[j, i], cnt[j, i], scratch) - 2
-        safe0 = fb[z]
-        for k in range(nk):
-            if status[k] == 1 and dt[z, k] < safe0:
-                safe0 = dt[z, k]
+        safe0 = safe_time(fb[z], dt[z], status)
         for passed in range(1 << nu):  # the doors found passable: one class each
             safe = safe0
             for i in range(nu):
@@ -400,7 +404,7 @@ def _count_loop(  # the Numba kernel of count_batch
                     safe = dt[z, u[i]]
             prod = 1
             for i in range(nu):
-                if not passed >> i & 1 and dt[z, u[i]] + t_obs < safe - 1e-9:
+                if not passed >> i & 1 and worth_trying(dt[z, u[i]], t_obs, safe):
                     prod *= 1 + distinct[i]
             total += prod
     return total

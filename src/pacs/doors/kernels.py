@@ -48,10 +48,12 @@ __all__ = [
     "Geometry",
     "Merged",
     "bin_classes",
+    "safe_time",
     "search_loop",
     "search_numba",
     "search_numpy",
     "tour_table",
+    "worth_trying",
 ]
 
 
@@ -122,6 +124,26 @@ def tour_table(u: list[int]) -> NDArray[np.int64]:
 
 
 @njit(cache=True, nogil=True)
+def safe_time(fb_z: Any, dt_z: Any, status: Any) -> Any:
+    """``S(z, B)`` (s) from ``fallback(z)``, ``door_k(z)`` and the doors' states (1 passable).
+
+    The fallback first, then the passable doors by index, switching only to a
+    strictly smaller time (spec §3).
+    """
+    safe = fb_z
+    for k in range(status.shape[0]):
+        if status[k] == 1 and dt_z[k] < safe:
+            safe = dt_z[k]
+    return safe
+
+
+@njit(cache=True, nogil=True)
+def worth_trying(door_time: Any, t_obs: Any, safe: Any) -> Any:
+    """Whether an undecided door is worth trying: ``door_k(z) + t_obs < S − 1e-9`` (spec §3)."""
+    return door_time + t_obs < safe - TIME_TOL
+
+
+@njit(cache=True, nogil=True)
 def bin_classes(codes: Any, ab: Any, first: Any, n: Any, out: Any) -> Any:
     """Entry classes of one per-door table's rows ``first … first + n − 1``, into ``out``.
 
@@ -178,10 +200,7 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     total = 1
     for i in range(nu):
         total *= counts[i]
-    safe0 = fb_z
-    for k in range(nk):
-        if status[k] == 1 and dt_z[k] < safe0:
-            safe0 = dt_z[k]
+    safe0 = safe_time(fb_z, dt_z, status)
     # A door's normalised entry has a class: 0 ruled out, 1 passable, 2 + c for
     # the c-th distinct bin interval of its table. Equal signatures are equal
     # class tuples, so a mixed-radix slot of the classes finds a combination's
@@ -226,7 +245,7 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
                 sa[ng, i] = 0.0
                 sb[ng, i] = 0.0
                 slot += stride[i]
-            elif code == -2 or not dt_z[u[i]] + t_obs < safe - 1e-9:
+            elif code == -2 or not worth_trying(dt_z[u[i]], t_obs, safe):
                 st[ng, i] = 0
                 sa[ng, i] = 0.0
                 sb[ng, i] = 0.0

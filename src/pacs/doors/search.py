@@ -122,9 +122,9 @@ class ObserveOption:
     def beliefs(self, rows: NDArray[np.intp]) -> list[JointBelief]:
         """The normalised beliefs ``B'`` of the merged outcomes ``rows``, in order.
 
-        Built door by door: one entry object per distinct ``(state, a, b)`` of a
-        door, shared by the outcomes that have it; the tuples are zipped from
-        the columns.
+        Built door by door: one entry object per distinct entry of a door (its
+        state and, for an interval, its bin code, which fixes ``(a, b)``), shared
+        by the outcomes that have it; the tuples are zipped from the columns.
         """
         m, b = self.merged, self.belief
         n = len(rows)

@@ -127,12 +127,15 @@ def run_trials(
     scenario: str, tau: float, p0: float, seeds: Sequence[int], clock: str
 ) -> Iterator[tuple[TrialKey, bytes]]:
     """Run the trials of one task, yielding per seed its four JSON lines as one block."""
-    measured = None if clock == "modelled" else vary(parse_scenario(scenario), p0)
+    if clock == "modelled":
+        domain, caches = _cell(scenario, tau, p0)
+        measured = None
+    else:
+        measured = vary(parse_scenario(scenario), p0)
     for seed in seeds:
         lines = []
         for mode in MODES:
             if measured is None:
-                domain, caches = _cell(scenario, tau, p0)
                 cache: TrialCache | None = caches[mode]
             else:
                 # A domain keeps the tables its planners fill on first use (the doors
