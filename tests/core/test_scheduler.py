@@ -7,8 +7,11 @@ the scheduler needs nothing of the gate world.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
-from dataclasses import dataclass, field
+import math
+import signal
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from unittest import mock
 
 import numpy as np
@@ -28,7 +31,9 @@ from pacs.core.scheduler import (
     knapsack,
     plan_while_acting,
 )
+from pacs.core.sim import run_trial
 from pacs.domains import load_scenario, make_domain
+from pacs.doors.scenario import validate as validate_doors
 
 
 @dataclass
@@ -459,3 +464,83 @@ def test_min_next_nodes_is_a_lower_bound_of_next_nodes(name: str) -> None:
             planner.iterate()
             steps += 1
         assert steps > 0
+
+
+@dataclass
+class CountingPlanner(FakePlanner):
+    """A fake that fails (instead of hanging) when asked for its count too often."""
+
+    asked: int = 0
+    forever: bool = False  # open nodes for ever, each iteration searching none
+
+    def has_open(self) -> bool:
+        return self.forever or super().has_open()
+
+    def next_nodes(self) -> int:
+        self.asked += 1
+        assert self.asked < 1000, "planning while acting does not terminate"
+        return 0 if self.forever else super().next_nodes()
+
+    def iterate(self) -> int:
+        return 0 if self.forever else super().iterate()
+
+
+def test_pwa_stops_when_no_option_is_worth_running() -> None:
+    """Options worth ≤ VALUE_TOL that do not fit together: the knapsack chooses none."""
+    preds = [Prediction(0, 1e-14, "a"), Prediction(1, 1e-14, "b")]
+    made: list[CountingPlanner] = []
+
+    def make(state) -> CountingPlanner:
+        made.append(CountingPlanner(**{**_FAKE, "init_nodes": 0, "open_levels": [100]}))
+        return made[-1]
+
+    res = plan_while_acting(preds, make, (0.0, 0.0), budget=1.5, clock=OverrunClock(0.01))
+    assert res.options_run == 0 and res.time_used == 0.0
+    assert all(p.asked == 1 for p in made)
+
+
+def test_pwa_stops_when_a_round_searches_no_node() -> None:
+    """A planner that keeps open nodes but whose iterations search nothing: one round."""
+    preds = [Prediction(0, 0.5, "a")]
+
+    def make(state) -> CountingPlanner:
+        return CountingPlanner(**{**_FAKE, "init_nodes": 0}, forever=True)
+
+    res = plan_while_acting(preds, make, (0.0, 0.0), budget=1.0, clock=OverrunClock(0.01))
+    assert res.options_run == 1 and res.nodes == 0
+
+
+_FAKE = {"fss_points": [(0.0, 300.0)], "target": (0.0, 300.0), "cost": 100.0, "new_cost": 99.0}
+
+
+@contextmanager
+def _time_limit(seconds: int) -> Iterator[None]:
+    """Fail, instead of hanging, a block that runs longer than ``seconds`` (main thread)."""
+
+    def expire(signum: int, frame: object) -> None:
+        raise TimeoutError(f"did not finish within {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+_EXTREME = st.sampled_from([1e-9, 1e-6, 1e-3, 0.5, 1 - 1e-3, 1 - 1e-6, 1 - 1e-9])
+
+
+@settings(max_examples=12, deadline=None)
+@given(_EXTREME, _EXTREME, st.integers(1, 3), st.sampled_from(["pwa", "both"]))
+def test_planning_while_acting_terminates_at_extreme_priors(a, b, seed, mode) -> None:
+    """model §7.2: the refinement loop ends for every prior, also near 0 and 1."""
+    doors = load_scenario("building-small")
+    doors = replace(doors, doors=(replace(doors.doors[0], p0=a), replace(doors.doors[1], p0=b)))
+    validate_doors(doors)
+    gate = load_scenario("miura-shirai").with_p0(a)
+    for s in (gate, doors):
+        with _time_limit(60):
+            trial = run_trial(make_domain(s), mode, seed)
+        assert math.isfinite(trial.t_decide)

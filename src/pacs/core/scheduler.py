@@ -566,7 +566,13 @@ def plan_while_acting(
                 [(k, n, round(t, 9)) for k, n, t in opts],
                 [opts[i][0] for i in pick],
             )
+            if not chosen:
+                # Every option is worth ≤ VALUE_TOL: the empty set ties with the best and
+                # has fewer nodes. Nothing would change by looping: stop (model §7.2).
+                log.debug("PWA: no option is worth running; stop")
+                break
         chosen.sort(key=lambda o: (-round(prob[o[0]], 12), o[0]))
+        searched = 0
         for key, _, _ in chosen:
             planner = res.planners[key]
             nodes, dur = clock.run(planner.iterate)
@@ -576,7 +582,13 @@ def plan_while_acting(
             res.nodes += nodes
             res.options_run += 1
             remaining -= dur
+            searched += nodes
         if remaining < -FIT_TOL:  # a measured run overran its prediction
+            break
+        if searched == 0:
+            # A round that searched no node made no progress: stop (model §7.2). So every
+            # round that continues searches a node, and the loop ends.
+            log.debug("PWA: the options run searched no node; stop")
             break
     res.time_used = budget - remaining
     log.debug(
