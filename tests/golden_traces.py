@@ -239,7 +239,7 @@ def plan_text(improvement: str) -> str:
         raise RuntimeError(f"pacs {' '.join(argv)} exited {rc}")
     doc = json.loads(out.getvalue())
     for step in doc["steps"]:
-        del step["seconds"]
+        del step["seconds"], step["count_seconds"]
     return json.dumps(doc) + "\n"
 
 

@@ -8,11 +8,11 @@ import json
 import os
 import subprocess
 import sys
-import time
 from importlib.metadata import version
 
 import pytest
 
+from pacs import cli
 from pacs.cli import build_parser, main
 from pacs.gate.scenario import BUILTIN_SCENARIOS, parse_scenario
 
@@ -208,12 +208,15 @@ def test_experiment_out_must_be_a_directory(capsys, tmp_path) -> None:
         ["live", "--timing", "t.docx"],
     ],
 )
-def test_figure_formats_are_checked_before_computing(capsys, argv: list[str]) -> None:
-    t0 = time.perf_counter()
+def test_figure_formats_are_checked_before_computing(capsys, monkeypatch, argv: list[str]) -> None:
+    def never(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a trial ran before the output paths were checked")
+
+    monkeypatch.setattr(cli, "run_trial", never)
+    monkeypatch.setattr(cli, "run_live", never)
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1
     assert "suffix" in err or "unsupported image format" in err
-    assert time.perf_counter() - t0 < 2.0  # refused up front, not after the run
 
 
 def test_version(capsys) -> None:

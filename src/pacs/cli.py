@@ -25,6 +25,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, NoReturn
 
+from pacs.core.budget import DEFAULT_TIME_LIMIT, TIME_LIMIT_ENV, parse_seconds, set_time_limit
 from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS, ModelError
 from pacs.core.live import run_live
@@ -75,10 +76,19 @@ class _Parser(argparse.ArgumentParser):
 
 
 #: Bounds of the numeric options of ``plan``, ``run`` and ``learn``.
+#: ``pacs plan`` says on stderr what it is doing before a step predicted this long (s).
+PLAN_SPEAKS_AFTER = 1.0
 MAX_ITERATIONS = 100_000
 MAX_CASES = 1_000_000
 MAX_SEED = 2**63 - 1
 MAX_WIDTH = 1e6  # cm, as [robot] width
+
+
+def _time_limit_arg(text: str) -> float:
+    try:
+        return parse_seconds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _memory_limit_arg(text: str) -> int:
@@ -174,10 +184,17 @@ def _finish_parsers(parser: argparse.ArgumentParser) -> None:
                 _finish_parsers(sub)
 
 
-def _scenario(args: argparse.Namespace) -> Scenario:
-    """The scenario of ``--scenario`` with the option overrides, validated (memory included)."""
+def _set_limits(args: argparse.Namespace) -> None:
+    """``--memory-limit`` and ``--time-limit`` for this process and the workers it starts."""
     if getattr(args, "memory_limit", None) is not None:
         set_memory_limit(args.memory_limit)
+    if getattr(args, "time_limit", None) is not None:
+        set_time_limit(args.time_limit)
+
+
+def _scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario of ``--scenario`` with the option overrides, validated (memory included)."""
+    _set_limits(args)
     s = override(
         load_scenario(args.scenario),
         p0=getattr(args, "p0", None),
@@ -199,7 +216,13 @@ def _fmt_point(p: tuple[float, float] | None) -> str:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    """``pacs plan``: initial FSS computation and K iterations at the start."""
+    """``pacs plan``: initial FSS computation and K iterations at the start.
+
+    Rows are printed as their steps finish. Before a step that may take long the
+    command says on stderr how many nodes it will search and about how long
+    that takes at the rate measured so far; a step beyond the memory or time
+    limit is refused before it starts (:func:`pacs.core.budget.check_step`).
+    """
     if not 0 <= args.iterations <= MAX_ITERATIONS:
         raise UsageError(
             f"pacs plan: --iterations must be non-negative and at most {MAX_ITERATIONS}"
@@ -210,65 +233,85 @@ def cmd_plan(args: argparse.Namespace) -> int:
     x = domain.start()
     planner: Any = domain.planner(x, domain.initial_state())
     steps: list[dict[str, Any]] = []
-
-    def record(iteration: int, nodes: int, seconds: float) -> None:
-        t0 = time.perf_counter()
-        nxt = planner.next_nodes()
-        seconds += time.perf_counter() - t0
-        action = domain.action(planner, x)
-        steps.append(
-            {
-                "iteration": iteration,
-                "best_subgoal": (
-                    action.route if action.kind is ActionKind.COMMIT else list(action.target)
-                ),
-                "best_cost": planner.best_cost(x),
-                "candidates": len(planner.fss()),
-                "open_nodes": planner.open_nodes(),
-                "nodes": nodes,
-                "next_nodes": nxt,
-                "seconds": seconds,
-            }
+    if not args.json:
+        print(
+            f"scenario {s.name}  p0 {_fmt_p0(s)}  improvement {est.name}  "
+            f"{n_points(domain, s)} observation points"
         )
+        print(
+            f"{'iter':>4}  {'best subgoal':>16}  {'best cost s':>11}  {'cands':>5}  "
+            f"{'open':>6}  {'nodes':>9}  {'next':>9}  {'search s':>8}  {'count s':>8}",
+            flush=True,
+        )
+
+    def record(iteration: int, nodes: int, seconds: float) -> int:
+        t0 = time.perf_counter()
+        nxt: int = planner.next_nodes()
+        counting = time.perf_counter() - t0
+        action = domain.action(planner, x)
+        st = {
+            "iteration": iteration,
+            "best_subgoal": (
+                action.route if action.kind is ActionKind.COMMIT else list(action.target)
+            ),
+            "best_cost": planner.best_cost(x),
+            "candidates": len(planner.fss()),
+            "open_nodes": planner.open_nodes(),
+            "nodes": nodes,
+            "next_nodes": nxt,
+            "seconds": seconds,
+            "count_seconds": counting,
+        }
+        steps.append(st)
+        if not args.json:
+            sub = st["best_subgoal"]
+            print(
+                f"{iteration:>4}  {sub if isinstance(sub, str) else _fmt_point(tuple(sub)):>16}  "
+                f"{st['best_cost']:>11.4f}  {st['candidates']:>5}  {st['open_nodes']:>6}  "
+                f"{nodes:>9}  {nxt:>9}  {seconds:>8.4f}  {counting:>8.4f}",
+                flush=True,
+            )
+        return nxt
+
+    def rate() -> float:
+        done = sum(st["nodes"] for st in steps)
+        secs = sum(st["seconds"] for st in steps)
+        return done / secs if secs > 0 else math.inf
 
     t0 = time.perf_counter()
     nodes = planner.generate()
     planner.prune(x)
-    record(0, nodes, time.perf_counter() - t0)
+    nxt = record(0, nodes, time.perf_counter() - t0)
     for k in range(1, args.iterations + 1):
         if not planner.has_open():
             break
+        if nxt / rate() >= PLAN_SPEAKS_AFTER:
+            print(
+                f"pacs plan: iteration {k} searches {nxt:,} nodes, about "
+                f"{nxt / rate():.3g} s at {rate() / 1e6:.3g} M nodes/s",
+                file=sys.stderr,
+                flush=True,
+            )
         t0 = time.perf_counter()
         nodes = planner.iterate()
         planner.prune(x)
-        record(k, nodes, time.perf_counter() - t0)
+        nxt = record(k, nodes, time.perf_counter() - t0)
     if args.json:
         doc = {"scenario": s.name, "p0": _p0(s), "improvement": est.name, "steps": steps}
         print(_dumps(doc))
         return 0
-    print(
-        f"scenario {s.name}  p0 {_fmt_p0(s)}  improvement {est.name}  "
-        f"{n_points(domain, s)} observation points"
-    )
-    header = (
-        f"{'iter':>4}  {'best subgoal':>16}  {'best cost s':>11}  {'cands':>5}  "
-        f"{'open':>6}  {'nodes':>9}  {'next':>9}  {'seconds':>8}"
-    )
-    print(header)
-    for st in steps:
-        sub = st["best_subgoal"]
-        print(
-            f"{st['iteration']:>4}  {sub if isinstance(sub, str) else _fmt_point(tuple(sub)):>16}  "
-            f"{st['best_cost']:>11.4f}  {st['candidates']:>5}  {st['open_nodes']:>6}  "
-            f"{st['nodes']:>9}  {st['next_nodes']:>9}  {st['seconds']:>8.4f}"
-        )
     total = sum(st["nodes"] for st in steps)
     secs = sum(st["seconds"] for st in steps)
-    rate = total / secs / 1e6 if secs > 0 else float("inf")
-    print(f"total {total} nodes in {secs:.3f} s ({rate:.2f} M nodes/s)")
+    counting = sum(st["count_seconds"] for st in steps)
+    speed = total / secs / 1e6 if secs > 0 else float("inf")
     print(
-        "(a step's seconds include its query for the next iteration's size: the gate world "
-        "searches that iteration ahead, the doors world counts it without searching)"
+        f"total {total} nodes searched in {secs:.3f} s ({speed:.2f} M nodes/s); "
+        f"next-iteration sizes counted in {counting:.3f} s"
+    )
+    print(
+        "(count s: the query for the next iteration's size: the gate world searches that "
+        "iteration ahead, so its next iteration's search is mostly done there; the doors "
+        "world counts it without searching)"
     )
     return 0
 
@@ -475,6 +518,7 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
     timeout = args.scheduler_timeout
     if not (math.isfinite(timeout) and 0 < timeout <= 86400):
         raise UsageError("--scheduler-timeout must be a positive number of seconds (at most a day)")
+    _set_limits(args)
     s = load_scenario(args.scenario)
     if args.improvement is not None:
         s = override(s, improvement=args.improvement)
@@ -681,7 +725,15 @@ def build_parser() -> argparse.ArgumentParser:
             "--memory-limit",
             type=_memory_limit_arg,
             metavar="SIZE",
-            help="bound on the planner's tables, e.g. 8GiB (default 4GiB, or $PACS_MEMORY_LIMIT)",
+            help="bound on the planner's memory: its tables, and the process's memory plus "
+            "each planning step's estimate, e.g. 8GiB (default 4GiB, or $PACS_MEMORY_LIMIT)",
+        )
+        p.add_argument(
+            "--time-limit",
+            type=_time_limit_arg,
+            metavar="SECONDS",
+            help="bound on one planning step's predicted wall-clock time, at the search rate "
+            f"measured so far (default {DEFAULT_TIME_LIMIT:g} s, or ${TIME_LIMIT_ENV})",
         )
 
     p = sub.add_parser("plan", help="run the planner at the start and print each step")
@@ -781,6 +833,7 @@ def build_parser() -> argparse.ArgumentParser:
             help="override robot.max_speed (cm/s; default: the scenario's); a different "
             "speed is a different experiment, so give it its own --out",
         )
+        memory_opt(p)
 
     p = sub.add_parser("table1", help="reproduce the paper's Table 1")
     experiment_opts(p, 100, "out/table1")

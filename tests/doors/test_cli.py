@@ -246,7 +246,7 @@ def test_planner_workers_changes_nothing_but_speed(capsys) -> None:
     a, b = json.loads(plan), json.loads(plan2)
     for doc in (a, b):
         for step in doc["steps"]:
-            del step["seconds"]
+            del step["seconds"], step["count_seconds"]
     assert a == b
 
 

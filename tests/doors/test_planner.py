@@ -240,3 +240,36 @@ def test_planning_steps_pause_the_garbage_collector_and_restore_it():
     p.generate()
     p.iterate()
     assert seen and not any(seen) and gc.isenabled()
+
+
+def test_an_iteration_beyond_the_limits_is_refused_before_it_searches():
+    """Spec §12: the step is counted, checked, and refused with nothing searched."""
+    from pacs.core.budget import set_time_limit
+    from pacs.core.resources import ResourceLimitError
+
+    s = load_scenario("building-small")
+    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("learned"))
+    p.generate()
+    n = p.next_nodes()
+    before = p.nodes_searched
+    try:
+        set_time_limit(n / p.searcher.rate.rate() * 0.5)
+        with pytest.raises(ResourceLimitError, match=f"iteration 1 would search {n:,} nodes"):
+            p.iterate()
+        assert p.nodes_searched == before and not p._pending
+        set_time_limit(None)
+        assert p.iterate() == n  # nothing was lost: the refused step can still run
+    finally:
+        set_time_limit(None)
+
+
+def test_step_bytes_per_node_bounds_what_a_search_keeps():
+    """The estimate covers the arrays a one-step search returns, per node it counts."""
+    from pacs.doors.planner import step_bytes_per_node
+
+    s = load_scenario("building-small")
+    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("learned"))
+    p.generate()
+    r = p._root
+    kept = sum(a.nbytes for a in dataclasses.astuple(r.batch) if isinstance(a, np.ndarray))
+    assert kept <= r.nodes * step_bytes_per_node(s.k) / 2

@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import gc
 import logging
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Literal, TypeVar
@@ -24,6 +25,7 @@ from typing import Literal, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.budget import check_step
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point, dist
 from pacs.doors.features import outcome_features
@@ -44,6 +46,19 @@ from pacs.sensing import Belief
 log = logging.getLogger(__name__)
 
 _R = TypeVar("_R")
+
+
+def step_bytes_per_node(k: int) -> int:
+    """Upper estimate of a planning step's memory per node searched (B), ``K`` doors (spec §12).
+
+    A step keeps every one-step search's result until it ends: per merged
+    outcome (a node) its key, state and interval columns (``4·8`` B per door of
+    ``U``, ``|U| ≤ K``), probability, cost and lower bound (``3·8`` B) and its
+    flag (1 B); per successor 24 B. A search split over threads concatenates
+    its parts (twice that), and the open nodes the step creates add 64 B per
+    node searched (5 B measured on a four-door scenario): ``2·(32K + 25) + 64``.
+    """
+    return 2 * (32 * k + 25) + 64
 
 
 def _gc_paused(step: Callable[..., _R]) -> Callable[..., _R]:
@@ -193,6 +208,7 @@ class DoorsPlanner:
         self._shared: dict[tuple[int, JointBelief], SearchResult] = {}
         self._root: SearchResult | None = None
         self.nodes_searched = 0
+        self.iterations = 0
 
     # -- nodes ------------------------------------------------------------------------
     def _open_nodes(self, opt: ObserveOption, probability: float) -> list[OpenNode]:
@@ -243,11 +259,24 @@ class DoorsPlanner:
         return probability * fixed
 
     # -- the protocol -------------------------------------------------------------------
+    def _check_step(self, what: str, nodes: int) -> None:
+        """Refuse a step of ``nodes`` beyond the memory or time limit (spec §12), before it runs."""
+        per = step_bytes_per_node(self.s.k)
+        check_step(what, nodes, per, self.searcher.rate.rate())
+
     @_gc_paused
     def initial_nodes(self) -> int:
-        """Nodes the initial FSS computation will search (it is computed here and kept)."""
+        """Nodes the initial FSS computation will search (it is computed here and kept).
+
+        Raises:
+            ResourceLimitError: the computation would exceed the memory or time limit
+                (counted first, before anything is searched).
+        """
         if self._root is None:
+            self._check_step("initial FSS computation", self.searcher.count(self.x0, self.belief))
+            t0 = time.perf_counter()
             self._root = self.searcher.search(self.x0, self.belief, self.workers)
+            self.searcher.rate.add(self._root.nodes, time.perf_counter() - t0)
         return self._root.nodes
 
     @_gc_paused
@@ -297,11 +326,15 @@ class DoorsPlanner:
                 else:
                     self._pending[nid] = got
         if todo:
+            self._check_step(f"iteration {self.iterations + 1}", self.next_nodes())
             keys = list(todo)
             jobs = [(pts_point(self, z), b) for z, b in keys]
-            for key, got in zip(keys, self.searcher.search_many(jobs, self.workers), strict=True):
+            t0 = time.perf_counter()
+            found = self.searcher.search_many(jobs, self.workers)
+            for key, got in zip(keys, found, strict=True):
                 for nid in todo[key]:
                     self._pending[nid] = got
+            self.searcher.rate.add(sum(r.nodes for r in found), time.perf_counter() - t0)
         return sum(self._pending[id(node)].nodes for node in self._counted())
 
     def _counted(self) -> Iterator[OpenNode]:
@@ -365,6 +398,7 @@ class DoorsPlanner:
         self._pending.clear()
         self._counts.clear()
         self.nodes_searched += total
+        self.iterations += 1
         return total
 
     def costs(self, x: Point) -> NDArray[np.float64]:

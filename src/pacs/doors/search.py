@@ -30,6 +30,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.budget import SearchRate
 from pacs.core.geometry import Point, dist
 from pacs.doors import kernels
 from pacs.doors.batch import (
@@ -268,6 +269,8 @@ class Searcher:
         self._ab = np.zeros((_ROWS0, 2))
         self._rows = 0
         self._lock = threading.Lock()
+        #: The search rate measured by the planners that share these tables.
+        self.rate = SearchRate()
 
         self._pool: ThreadPoolExecutor | None = None
         self._pool_size = 0

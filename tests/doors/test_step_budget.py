@@ -1,0 +1,103 @@
+"""An oversized planning step is refused in one line before it allocates (doors spec §12)."""
+
+from __future__ import annotations
+
+import resource
+import subprocess
+import sys
+
+import pytest
+
+from pacs.domains import builtin_text
+
+#: A four-door building whose first iteration searches 37.7 M nodes: its results alone
+#: would hold about 5.5 GB (146 B per node measured), far beyond the cap below.
+FOUR_DOORS = """
+domain = "doors"
+name = "four-doors"
+start = [100.0, 0.0]
+destination = [0.0, 1800.0]
+[fallback]
+entrance = [1000.0, 200.0]
+length = 4000.0
+[[doors]]
+position = [-600.0, 1050.0]
+route_length = 1050.0
+p0 = 0.5
+prior_range = 40.0
+[[doors]]
+position = [-200.0, 1050.0]
+route_length = 860.0
+p0 = 0.5
+prior_range = 40.0
+[[doors]]
+position = [200.0, 1050.0]
+route_length = 880.0
+p0 = 0.5
+prior_range = 40.0
+[[doors]]
+position = [600.0, 1050.0]
+route_length = 1080.0
+p0 = 0.5
+prior_range = 40.0
+[robot]
+width = 60.0
+max_speed = 50.0
+min_turning_radius = 50.0
+[sensor]
+observation_time = 1.0
+error_coefficient = 1.2e-5
+[planner]
+grid_spacing = 60.0
+granularity = 3.0
+reobserve_ratio = 0.5
+improvement = "learned"
+share_searches = false
+"""
+#: Address space of the capped process (B): enough to import, compile and plan the
+#: initial computation, far too little for the iteration.
+CAP = 3 << 30
+
+
+def _capped() -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (CAP, CAP))
+
+
+def _pacs(*argv: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "pacs.cli", *argv],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        preexec_fn=_capped,
+        check=False,
+    )
+
+
+def test_plan_refuses_the_iteration_under_a_memory_cap(tmp_path) -> None:
+    path = tmp_path / "four.toml"
+    path.write_text(FOUR_DOORS)
+    proc = _pacs("plan", "--scenario", str(path), "--iterations", "1")
+    assert proc.returncode == 2, proc.stderr
+    errors = [ln for ln in proc.stderr.splitlines() if "error" in ln]
+    assert len(errors) == 1 and "Traceback" not in proc.stderr
+    assert "iteration 1 would search 37,749,748 nodes" in errors[0]
+    assert "memory limit 4 GiB" in errors[0]
+    # the initial computation's row was printed before the refusal
+    assert proc.stdout.splitlines()[2].split()[0] == "0"
+
+
+@pytest.mark.parametrize("command", ["plan", "run"])
+def test_the_time_limit_refuses_a_step_before_it_starts(command: str, tmp_path) -> None:
+    path = tmp_path / "small.toml"
+    path.write_text(builtin_text("building-small"))
+    argv = [command, "--scenario", str(path), "--time-limit", "1e-6"]
+    proc = _pacs(*argv)
+    assert proc.returncode == 2, proc.stderr
+    assert "time limit 1e-06 s" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("bad", ["0", "-5", "nan", "inf", "soon"])
+def test_a_bad_time_limit_is_one_line(bad: str) -> None:
+    proc = _pacs("plan", "--scenario", "building-small", "--time-limit", bad)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
