@@ -46,7 +46,7 @@ import pacs.core.sim as sim
 from pacs import ESTIMATORS, Scenario, load_scenario
 from pacs.cli import main as cli_main
 from pacs.core.clocks import MeasuredClock
-from pacs.core.sim import MODES, run_trial
+from pacs.core.sim import PAPER_MODES, run_trial
 from pacs.core.trace import Trial
 from pacs.doors.domain import DoorsDomain
 from pacs.doors.learning import make_estimator
@@ -68,7 +68,7 @@ DOORS_P0 = (0.3, 0.5, 0.7)
 DOORS_ESTIMATORS = ("learned", "optimistic")
 #: (estimator, p0, seed, modes) of the ``building`` runs (each takes seconds).
 DOORS_BUILDING_RUNS = (
-    ("learned", 0.7, 1, MODES),
+    ("learned", 0.7, 1, PAPER_MODES),
     ("optimistic", 0.7, 2, ("sequential", "awp")),
 )
 #: ``building`` as it was when the doors set was recorded (K = 4).
@@ -220,7 +220,7 @@ def default_runs() -> Iterator[tuple[str, str]]:
                 load_scenario().replace(gate_width={"p0": p0}, planner={"improvement": est})
             )
             for seed in DEFAULT_SEEDS:
-                for mode in MODES:
+                for mode in PAPER_MODES:
                     yield (
                         f"run {est} p0={p0} {mode} seed={seed}",
                         trial_text(run_trial(d, mode, seed)),
@@ -247,7 +247,7 @@ def pressure_runs(coverage: Coverage | None = None) -> Iterator[tuple[str, str]]
     for est, node_time in PRESSURE_VARIANTS:
         d = GateDomain(pressure_scenario(est, node_time))
         for seed in PRESSURE_SEEDS:
-            for mode in MODES:
+            for mode in PAPER_MODES:
                 spy = KnapsackSpy()
                 with patched(scheduler, "knapsack", spy):
                     trial = run_trial(d, mode, seed)
@@ -259,7 +259,7 @@ def pressure_runs(coverage: Coverage | None = None) -> Iterator[tuple[str, str]]
 def fakeclock_runs() -> Iterator[tuple[str, str]]:
     d = GateDomain(pressure_scenario("optimistic"))
     for seed in FAKECLOCK_SEEDS:
-        for mode in MODES:
+        for mode in PAPER_MODES:
 
             def fake_measured(node_time: float) -> MeasuredClock:
                 return MeasuredClock(node_time, timer=FakeTimer())
@@ -280,13 +280,13 @@ def doors_runs() -> Iterator[tuple[str, str]]:
         for p0 in DOORS_P0:
             d = DoorsDomain(small.with_p0(p0), estimator=make_estimator(est))
             for seed in DOORS_SEEDS:
-                for mode in MODES:
+                for mode in PAPER_MODES:
                     yield (
                         f"doors building-small {est} p0={p0} {mode} seed={seed}",
                         trial_text(run_trial(d, mode, seed)),
                     )
     shared = DoorsDomain(replace(small, share_searches=True), estimator=make_estimator("learned"))
-    for mode in MODES:
+    for mode in PAPER_MODES:
         yield (
             f"doors building-small shared learned {mode} seed=1",
             trial_text(run_trial(shared, mode, 1)),
@@ -301,11 +301,48 @@ def doors_runs() -> Iterator[tuple[str, str]]:
             )
 
 
+def overlap_runs() -> Iterator[tuple[str, str]]:
+    """Mode ``overlap`` (model §6.1): the gate world, under pressure, measured, and doors."""
+    for p0 in DEFAULT_P0:
+        d = GateDomain(load_scenario().replace(gate_width={"p0": p0}))
+        for seed in DEFAULT_SEEDS[:3]:
+            yield (
+                f"run learned p0={p0} overlap seed={seed}",
+                trial_text(run_trial(d, "overlap", seed)),
+            )
+    d = GateDomain(pressure_scenario("optimistic"))
+    for seed in PRESSURE_SEEDS[:3]:
+        yield (
+            f"run optimistic tau=0.002 overlap seed={seed}",
+            trial_text(run_trial(d, "overlap", seed)),
+        )
+
+    def fake_measured(node_time: float) -> MeasuredClock:
+        return MeasuredClock(node_time, timer=FakeTimer())
+
+    for seed in FAKECLOCK_SEEDS:
+        with patched(sim, "CLOCKS", {**sim.CLOCKS, "measured": fake_measured}):
+            trial = run_trial(d, "overlap", seed, clock="measured")
+        yield f"run optimistic overlap seed={seed} clock=fake", trial_text(trial)
+    small = load_doors("building-small")
+    for est in DOORS_ESTIMATORS:
+        for p0 in DOORS_P0:
+            dd = DoorsDomain(small.with_p0(p0), estimator=make_estimator(est))
+            for seed in DOORS_SEEDS:
+                yield (
+                    f"doors building-small {est} p0={p0} overlap seed={seed}",
+                    trial_text(run_trial(dd, "overlap", seed)),
+                )
+    big = DoorsDomain(doors_building().with_p0(0.7), estimator=make_estimator("learned"))
+    yield "doors building learned p0=0.7 overlap seed=1", trial_text(run_trial(big, "overlap", 1))
+
+
 SETTINGS: dict[str, Callable[[], Iterator[tuple[str, str]]]] = {
     "default": default_runs,
     "pressure": pressure_runs,
     "fakeclock": fakeclock_runs,
     "doors": doors_runs,
+    "overlap": overlap_runs,
 }
 
 

@@ -12,7 +12,7 @@ import json
 from collections import Counter
 
 from golden_traces import DOORS_BUILDING_RUNS, load
-from pacs.core.sim import MODES
+from pacs.core.sim import PAPER_MODES as MODES
 
 
 def test_the_doors_set_covers_awp_pwa_and_several_observations():

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any, Protocol
 
 from pacs.core.geometry import Point
+from pacs.core.overlap import OverlapMotion, overlap_motion
 from pacs.core.scheduler import (
     Action,
     ActionKind,
@@ -52,6 +53,11 @@ class Timeline(Protocol):
         """Whether the robot plans while it acts (planning while acting)."""
         ...
 
+    @property
+    def overlap(self) -> bool:
+        """Whether the robot moves during initial FSS computations (model §6.1)."""
+        ...
+
     def position(self) -> Point:
         """The robot's position now."""
         ...
@@ -64,8 +70,8 @@ class Timeline(Protocol):
         """A planner for the problem (x, state)."""
         ...
 
-    def generate(self, planner: AnytimePlanner) -> None:
-        """The initial FSS computation, robot standing (trace, metrics, time)."""
+    def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
+        """The initial FSS computation (trace, metrics, time): standing, or during ``motion``."""
         ...
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
@@ -123,8 +129,10 @@ def plan_episode(tl: Timeline, planner: AnytimePlanner | None, state: Any) -> tu
     """
     d = tl.domain
     if planner is None:
-        planner = tl.new_planner(tl.position(), state)
-        tl.generate(planner)
+        x = tl.position()
+        planner = tl.new_planner(x, state)
+        motion = overlap_motion(x, planner.pre_fss(), d.min_turning_radius) if tl.overlap else None
+        tl.generate(planner, motion)
     iteration = 0
     while True:  # acting while planning: Case 1 / 2a / stop refine, 2b / done execute
         tl.checkpoint()

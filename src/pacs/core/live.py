@@ -44,6 +44,7 @@ from pacs.core.clocks import MeasuredClock
 from pacs.core.consistency import along
 from pacs.core.episode import PlannerFailure, plan_episode, run_episodes
 from pacs.core.geometry import Point
+from pacs.core.overlap import OverlapMotion
 from pacs.core.scheduler import (
     Action,
     AnytimePlanner,
@@ -64,6 +65,7 @@ from pacs.core.trace import (
     initial_plan_fields,
     iteration_plan_fields,
     move_event,
+    overlap_plan_fields,
     point_list,
     pwa_plan_events,
     trace_event,
@@ -377,6 +379,10 @@ class LiveExecutor:
     def pwa(self) -> bool:
         return self.mode.pwa
 
+    @property
+    def overlap(self) -> bool:
+        return self.mode.overlap
+
     def position(self) -> Point:
         return self.robot.position()
 
@@ -413,25 +419,48 @@ class LiveExecutor:
         )  # fmt: skip
         return fut, x
 
-    def generate(self, planner: AnytimePlanner) -> None:
-        """Initial FSS computation with the robot standing."""
+    def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
+        """Initial FSS computation, standing or driving along ``motion`` (model §6.1).
+
+        The command ends at the pre-FSS segment's end, so the robot stops there
+        by itself if the computation outlasts it; it is stopped when the
+        computation ends, and the candidates are pruned where it stopped.
+        """
         x = self.robot.position()
         t0 = self.robot.clock()
+        v = self.d.speed
+        if motion is not None and motion.distance > 0.0:
+            self.robot.move_towards(along(x, motion.target, motion.distance), v)
         fut = self.worker.submit(self.clock.run, planner.generate)
+
+        def record(nodes: int, dur: float) -> None:
+            end = self.robot.position()
+            moving = math.dist(x, end) / v
+            planner.prune(end)
+            self._account(nodes, dur, moving)
+            fields = (
+                initial_plan_fields(planner, end, nodes, dur)
+                if motion is None
+                else overlap_plan_fields(planner, end, nodes, dur, motion)
+            )
+            self.emit("plan", t=t0, at=x, **fields)
+            if end != x:
+                self.trial.events.append(move_event(t0, x, end, v, moving, planning=True))
+
         try:
             nodes, dur = self._wait(fut)
         except Cancelled:
+            self.robot.stop()
             res = self._settle(fut)
             if res is None:
-                self._interrupted("initial", 0, t0, x, 0.0)
+                self._interrupted("initial", 0, t0, x, math.dist(x, self.robot.position()) / v)
+                self._stopped_move(x, t0, v, planning=True, cancelled=True)
             else:
-                planner.prune(x)
-                self._account(res[0], res[1], 0.0)
-                self.emit("plan", t=t0, at=x, **initial_plan_fields(planner, x, *res))
+                record(*res)
             raise
-        planner.prune(x)
-        self._account(nodes, dur, 0.0)
-        self.emit("plan", t=t0, at=x, **initial_plan_fields(planner, x, nodes, dur))
+        finally:
+            self.robot.stop()
+        record(nodes, dur)
 
     def _interrupted(self, case: str, iteration: int, t0: float, x: Point, moving: float) -> None:
         """A planning step still running after the grace period: what is known of it."""

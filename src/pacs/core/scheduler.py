@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from pacs.core.consistency import consistent_distance
 from pacs.core.geometry import Point
+from pacs.core.overlap import PreFss
 
 log = logging.getLogger(__name__)
 
@@ -103,6 +104,10 @@ class AnytimePlanner(Protocol):
 
     def fss(self) -> NDArray[np.float64]:
         """First subgoals of the active candidates, ``(n, 2)``."""
+        ...
+
+    def pre_fss(self) -> PreFss:
+        """Before :meth:`generate`: its candidates' first subgoals and bounds (model §6.1)."""
         ...
 
     def best_target(self, x: Point) -> Point:

@@ -22,6 +22,7 @@ from pacs.core.clocks import CLOCKS, MeasuredClock
 from pacs.core.consistency import along
 from pacs.core.episode import plan_episode, run_episodes
 from pacs.core.geometry import Point
+from pacs.core.overlap import OverlapMotion, PreFss
 from pacs.core.scheduler import (
     CASES,
     Action,
@@ -40,6 +41,7 @@ from pacs.core.trace import (
     initial_plan_fields,
     iteration_plan_fields,
     move_event,
+    overlap_plan_fields,
     point_list,
     pwa_plan_events,
     trace_event,
@@ -54,15 +56,19 @@ class Mode:
 
     awp: bool  # acting while planning
     pwa: bool  # planning while acting
+    overlap: bool = False  # acting during the initial FSS computations (model §6.1)
 
 
-#: Modes of model §8, feeding the CLI.
+#: Modes of model §8, feeding the CLI: the paper's four, then ours.
 MODES: dict[str, Mode] = {
     "sequential": Mode(awp=False, pwa=False),
     "awp": Mode(awp=True, pwa=False),
     "pwa": Mode(awp=False, pwa=True),
     "both": Mode(awp=True, pwa=True),
+    "overlap": Mode(awp=True, pwa=True, overlap=True),
 }
+#: The paper's modes (model §8): what Table 1 reports by default.
+PAPER_MODES: tuple[str, ...] = ("sequential", "awp", "pwa", "both")
 
 
 @dataclass
@@ -152,6 +158,12 @@ class _QueriesOnTheClock:
     def initial_nodes(self) -> int:
         return self._query(self.inner.initial_nodes)
 
+    def pre_fss(self) -> PreFss:
+        t0 = self.clock.timer()
+        pre = self.inner.pre_fss()
+        self.queried += self.clock.timer() - t0
+        return pre
+
     def next_nodes(self) -> int:
         return self._query(self.inner.next_nodes)
 
@@ -208,6 +220,10 @@ class _VirtualTimeline:
     def pwa(self) -> bool:
         return self.mode.pwa
 
+    @property
+    def overlap(self) -> bool:
+        return self.mode.overlap
+
     def _emit_trial(self, event: str, **fields: Any) -> None:
         self.trial.events.append(trace_event(self.t, event, self.x, **fields))
 
@@ -236,12 +252,28 @@ class _VirtualTimeline:
     def count(self, case: Case) -> None:
         self.rec.tally.cases[case] += 1
 
-    def generate(self, planner: AnytimePlanner) -> None:
+    def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
         ep = self.rec
+        start = ep.x
         nodes, dur = ep.plan_step(self.clock, planner.generate)
-        planner.prune(ep.x)
-        ep.emit("plan", **initial_plan_fields(planner, ep.x, nodes, dur))
-        ep.tally.stopped += dur
+        if motion is None:
+            planner.prune(ep.x)
+            ep.emit("plan", **initial_plan_fields(planner, ep.x, nodes, dur))
+            ep.tally.stopped += dur
+            ep.t += dur
+            return
+        # Driving towards the target at v, never beyond the pre-FSS's segment (model §6.1).
+        v = self.domain.speed
+        moved = min(v * dur, motion.distance)
+        moving = min(moved / v, dur) if moved > 0.0 else 0.0
+        end = along(start, motion.target, moved) if moved > 0.0 else start
+        planner.prune(end)
+        ep.emit("plan", **overlap_plan_fields(planner, end, nodes, dur, motion))
+        if moved > 0.0:
+            ep.events.append(move_event(ep.t, start, end, v, moving, planning=True))
+            ep.x = end
+        ep.tally.hidden += moving
+        ep.tally.stopped += dur - moving
         ep.t += dur
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from pacs.core.geometry import Point
+from pacs.core.overlap import OverlapMotion
 from pacs.core.scheduler import CASES, AnytimePlanner, Decision, PwaResult
 
 
@@ -97,6 +98,21 @@ def initial_plan_fields(
         "predicted": dur,
         "best_cost": planner.best_cost(x),
     }
+
+
+def overlap_plan_fields(
+    planner: AnytimePlanner, x: Point, nodes: int, dur: float, motion: OverlapMotion
+) -> dict[str, Any]:
+    """Trace fields of an initial FSS computation run while moving (model §6.1).
+
+    Those of :func:`initial_plan_fields` after pruning at ``x`` (where the robot
+    is when it ends), with ``d_a`` the distance the pre-FSS allowed and
+    ``moving_to`` the target.
+    """
+    fields = initial_plan_fields(planner, x, nodes, dur)
+    fields["d_a"] = motion.distance
+    fields["moving_to"] = point_list(motion.target)
+    return fields
 
 
 def iteration_plan_fields(dec: Decision, iteration: int, nodes: int, dur: float) -> dict[str, Any]:

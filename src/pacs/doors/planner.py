@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import gc
 import logging
+import math
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -28,14 +29,17 @@ from numpy.typing import NDArray
 from pacs.core.budget import check_step
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point, dist
+from pacs.core.overlap import PreFss, terminal_cap
 from pacs.doors.features import outcome_features
 from pacs.doors.model import (
     FALLBACK,
     PASSABLE,
     RULED_OUT,
     JointBelief,
+    best_tour,
     interpret,
     normalise,
+    safe_route,
     tour_cost,
     undecided,
 )
@@ -278,6 +282,50 @@ class DoorsPlanner:
             self._root = self.searcher.search(self.x0, self.belief, self.workers)
             self.searcher.rate.add(self._root.nodes, time.perf_counter() - t0)
         return self._root.nodes
+
+    def pre_fss(self) -> PreFss:
+        """Before :meth:`generate`: a superset of its candidates' first subgoals (spec §6.1).
+
+        In order: *safe route now* (its subgoal and exact cost ``S(x, B)``), every
+        undecided door point ``G_k`` (the tour's first subgoal is one of them),
+        bounded by ``|x G_k|/v + R(G_k)``, and *observe at z* for every successor
+        ``z`` of the root, bounded by ``|x z|/v + t_obs + R(z)``, where ``R(q)`` is
+        the least route time from ``q``: ``min(fallback(q), min door_k(q))`` over
+        the doors not ruled out. Under a pruning estimator the terminal candidate
+        whose exact cost exceeds the other's (*safe route now* against *tour now*,
+        ``T_tour(x, B)``) by more than :data:`~pacs.core.overlap.CAP_TOL` is left
+        out (the doors' entries for the tour), with the motion capped so that it
+        is surely pruned (:func:`~pacs.core.overlap.terminal_cap`).
+        """
+        s, x, b = self.s, self.x0, self.belief
+        v = s.max_speed
+        open_doors = [k for k, e in enumerate(b) if e is not RULED_OUT]
+
+        def route_time(q: NDArray[np.float64]) -> NDArray[np.float64]:
+            fb = (np.hypot(q[:, 0] - s.fallback_entrance[0], q[:, 1] - s.fallback_entrance[1])
+                  + s.fallback_length) / v  # fmt: skip
+            for k in open_doors:
+                g, length = s.doors[k].position, s.doors[k].route_length
+                fb = np.minimum(fb, (np.hypot(q[:, 0] - g[0], q[:, 1] - g[1]) + length) / v)
+            return fb
+
+        safe_cost, route = safe_route(s, x, b)
+        safe_at = s.fallback_entrance if route == FALLBACK else s.doors[route].position
+        gs = np.array([s.doors[k].position for k in undecided(b)], dtype=np.float64)
+        zs = self.searcher.points.xy[self.searcher.successors(x, b)]
+        door_lb = np.hypot(gs[:, 0] - x[0], gs[:, 1] - x[1]) / v + route_time(gs)
+        obs_lb = np.hypot(zs[:, 0] - x[0], zs[:, 1] - x[1]) / v + s.observation_time
+        obs_lb = obs_lb + route_time(zs)
+        parts = [(np.array([safe_at], dtype=np.float64), np.array([safe_cost])), (gs, door_lb)]
+        cap = math.inf
+        if self.estimator.prunes:
+            tour_cost_x = best_tour(s, x, b)[0]
+            if (c := terminal_cap(safe_cost, tour_cost_x, v)) > 0.0:
+                parts, cap = parts[1:], c
+            elif (c := terminal_cap(tour_cost_x, safe_cost, v)) > 0.0:
+                parts, cap = parts[:1], c
+        parts.append((zs, obs_lb))
+        return PreFss(np.vstack([p for p, _ in parts]), np.concatenate([c for _, c in parts]), cap)
 
     @_gc_paused
     def generate(self) -> int:

@@ -15,6 +15,7 @@ Costs are expected times to the destination (s); positions are in cm.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,6 +24,7 @@ from numpy.typing import NDArray
 
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point
+from pacs.core.overlap import PreFss
 from pacs.core.resources import ResourceLimitError, format_bytes, memory_limit
 from pacs.gate.features import NodeFeatures, make_estimator
 from pacs.gate.scenario import NODE_BYTES
@@ -344,6 +346,31 @@ class Planner:
         self.nodes_searched += count
         log.debug("generated %d candidates, %d nodes", k + 1, count)
         return count
+
+    def pre_fss(self) -> PreFss:
+        """Before :meth:`generate`: every candidate's first subgoal and a lower bound (model §6.1).
+
+        *Detour now* (``E``, its exact cost) and *observe at z* for every
+        successor ``z`` of the root, bounded by ``|x z|/v + t_obs + min(gate(z),
+        detour(z))``. There is one terminal candidate, so none is left out.
+        """
+        sp, s, x = self.space, self.space.scenario, self.root
+        lay = sp.layout(x)
+        e = sp.points[sp.entrance_index]
+        zs = sp.points[lay.pair_z]
+        v = sp.v
+        gate = (
+            np.hypot(zs[:, 0] - s.gate[0], zs[:, 1] - s.gate[1]) + math.dist(s.gate, s.destination)
+        ) / v
+        detour = (
+            np.hypot(zs[:, 0] - s.detour_entrance[0], zs[:, 1] - s.detour_entrance[1])
+            + s.detour_length
+        ) / v
+        observe = (
+            np.hypot(zs[:, 0] - x[0], zs[:, 1] - x[1]) / v + sp.t_obs + np.minimum(gate, detour)
+        )
+        detour_now = math.dist(x, (float(e[0]), float(e[1]))) / v + s.detour_length / v
+        return PreFss(np.vstack([e[None, :], zs]), np.concatenate([[detour_now], observe]))
 
     def _root_options(self) -> Options:
         if self._root is None:

@@ -1,0 +1,116 @@
+"""Acting during the initial FSS computation (model §6.1): the pre-FSS, the target, the motion."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pacs.core.consistency import along, consistent_distance, is_consistent
+from pacs.core.overlap import (
+    BOUND_TOL,
+    CAP_TOL,
+    OverlapMotion,
+    PreFss,
+    overlap_motion,
+    terminal_cap,
+)
+from pacs.core.sim import PAPER_MODES, run_trial
+from pacs.domains import load_scenario, make_domain
+
+
+def test_the_target_is_the_least_bound_and_ties_go_to_the_farthest() -> None:
+    pts = np.array([[0.0, 100.0], [0.0, 300.0], [50.0, 200.0]])
+    # entries 0 and 1 tie within BOUND_TOL: the farther (1) is the target
+    pre = PreFss(pts, np.array([10.0, 10.0 + BOUND_TOL / 2, 11.0]))
+    m = overlap_motion((0.0, 0.0), pre, 10.0)
+    assert m.target == (0.0, 300.0)
+    assert m.distance == pytest.approx(consistent_distance((0.0, 0.0), (0.0, 300.0), pts, 10.0))
+    # outside the tolerance the least bound wins, however near
+    pre = PreFss(pts, np.array([10.0, 10.0 + 2 * BOUND_TOL, 11.0]))
+    assert overlap_motion((0.0, 0.0), pre, 10.0).target == (0.0, 100.0)
+
+
+def test_equal_distances_tie_to_the_first_entry() -> None:
+    pts = np.array([[100.0, 100.0], [-100.0, 100.0]])
+    m = overlap_motion((0.0, 0.0), PreFss(pts, np.array([1.0, 1.0])), 10.0)
+    assert m.target == (100.0, 100.0)
+
+
+def test_the_cap_bounds_the_motion_and_non_finite_values_mean_no_motion() -> None:
+    pts = np.array([[0.0, 1000.0]])
+    assert overlap_motion((0.0, 0.0), PreFss(pts, np.array([1.0]), cap=40.0), 1.0).distance == 40.0
+    for bad in (np.array([math.nan]), np.array([math.inf])):
+        assert overlap_motion((0.0, 0.0), PreFss(pts, bad), 1.0) == OverlapMotion((0.0, 0.0), 0.0)
+    nan_pts = np.array([[math.nan, 1.0]])
+    assert overlap_motion((0.0, 0.0), PreFss(nan_pts, np.array([1.0])), 1.0).distance == 0.0
+    assert overlap_motion((0.0, 0.0), PreFss(np.zeros((0, 2)), np.zeros(0)), 1.0).distance == 0.0
+
+
+def test_terminal_cap_is_half_the_margin_at_speed() -> None:
+    assert terminal_cap(10.0, 4.0, 50.0) == pytest.approx(0.5 * 50.0 * (6.0 - CAP_TOL))
+    assert terminal_cap(4.0, 10.0, 50.0) == 0.0
+    assert terminal_cap(4.0 + CAP_TOL / 2, 4.0, 50.0) == 0.0
+    assert terminal_cap(math.nan, 4.0, 50.0) == 0.0
+
+
+def _roots(name: str, p0: float):
+    d = make_domain(load_scenario(name).with_p0(p0))
+    return d, d.planner(d.start(), d.initial_state())
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.sampled_from(["miura-shirai", "building-small"]),
+    st.sampled_from([0.05, 0.3, 0.5, 0.7, 0.95]),
+    st.floats(0.0, 1.0),
+)
+def test_the_fss_after_pruning_anywhere_on_the_segment_is_in_the_pre_fss(name, p0, f) -> None:
+    """The safety claim: wherever the computation ends on the segment, FSS ⊆ pre-FSS."""
+    d, planner = _roots(name, p0)
+    x = d.start()
+    pre = planner.pre_fss()
+    m = overlap_motion(x, pre, d.min_turning_radius)
+    end = along(x, m.target, f * m.distance)
+    planner.generate()
+    planner.prune(end)
+    pts = {tuple(q) for q in pre.points.tolist()}
+    assert {tuple(q) for q in planner.fss().tolist()} <= pts
+    # and the whole motion is consistent with that FSS
+    if m.distance > 0:
+        u = np.subtract(m.target, x) / math.dist(x, m.target)
+        for s in np.linspace(0.0, m.distance, 7):
+            assert is_consistent(
+                along(x, m.target, s), tuple(u), planner.fss(), d.min_turning_radius
+            )
+
+
+@pytest.mark.parametrize("name", ["miura-shirai", "building-small"])
+def test_the_pre_fss_holds_every_candidate_but_the_left_out_terminal_ones(name: str) -> None:
+    d, planner = _roots(name, 0.5)
+    pre = planner.pre_fss()
+    planner.generate()
+    pts = {tuple(q) for q in pre.points.tolist()}
+    missing = [q for q in planner.fss().tolist() if tuple(q) not in pts]
+    if math.isinf(pre.cap):
+        assert not missing
+    else:
+        assert len(missing) == 1  # safe route now or the tour, pruned wherever x' is
+
+
+@pytest.mark.parametrize("name", ["miura-shirai", "building-small"])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_overlap_hides_the_initial_computation_and_stays_in_the_segment(name, seed) -> None:
+    d = make_domain(load_scenario(name))
+    both, ov = run_trial(d, "both", seed), run_trial(d, "overlap", seed)
+    assert ov.hidden_planning_time >= both.hidden_planning_time - 1e-9
+    first = next(e for e in ov.events if e["event"] == "plan")
+    assert "moving_to" in first and first["d_a"] > 0
+    moves = [e for e in ov.events if e["event"] == "move" and e["t"] == first["t"]]
+    assert moves and math.dist(moves[0]["position"], moves[0]["to"]) <= first["d_a"] + 1e-9
+    for paper in PAPER_MODES:
+        t = run_trial(d, paper, seed)
+        assert all("moving_to" not in e for e in t.events)
