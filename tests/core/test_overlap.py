@@ -90,7 +90,7 @@ def test_the_fss_after_pruning_anywhere_on_the_segment_is_in_the_pre_fss(name, p
 
 @pytest.mark.parametrize("name", ["miura-shirai", "building-small"])
 def test_the_pre_fss_holds_every_candidate_but_the_left_out_terminal_ones(name: str) -> None:
-    d, planner = _roots(name, 0.5)
+    _, planner = _roots(name, 0.5)
     pre = planner.pre_fss()
     planner.generate()
     pts = {tuple(q) for q in pre.points.tolist()}
