@@ -10,12 +10,17 @@ from what the commands print. Without names, every block is regenerated (about
 a minute on two cores: three Table 1 campaigns and a sweep); ``--check`` writes
 nothing and exits 1 if a block differs. Experiments run in a fresh temporary
 directory unless ``--out`` keeps them (then reruns resume what is there).
+
+A block whose generator needs an optional extra that is not installed (the
+``peer`` block: ``pomdp_py``, the ``peers`` extra) is skipped, and said so;
+every other block is still regenerated or checked, and the script prints which.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
 import importlib.util
 import io
 import json
@@ -510,6 +515,22 @@ DOORS_SWEEP_TRIALS = 10
 DOORS_NODE_TIMES = "3e-6,1e-5,2e-5,1e-4,5e-4,2e-3"
 
 
+#: Blocks whose generator imports an optional extra: block → (module, extra).
+NEEDS: dict[str, tuple[str, str]] = {"peer": ("pomdp_py", "peers")}
+
+
+def missing_extra(name: str) -> str | None:
+    """Why block ``name`` cannot be generated here (an extra not installed), or ``None``."""
+    if name not in NEEDS:
+        return None
+    module, extra = NEEDS[name]
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        return f"needs the {extra} extra ({module} is not installed)"
+    return None
+
+
 GENERATORS: dict[str, Callable[[Context], str]] = {
     "table1-learned": table1_learned,
     "table1-optimistic": table1_optimistic,
@@ -562,16 +583,22 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         print(f"readme_tables: unknown or absent block(s): {', '.join(unknown)}", file=sys.stderr)
         return 2
+    skipped = {n: why for n in names if (why := missing_extra(n)) is not None}
+    names = [n for n in names if n not in skipped]
     with tempfile.TemporaryDirectory(prefix="pacs-readme-") as tmp:
         ctx = Context(args.out or Path(tmp))
         new = regenerate(text, names, ctx)
+    for n, why in skipped.items():
+        print(f"skipped block {n}: {why}")
     if args.check:
         changed = [n for n in names if block_text(new, n) != block_text(text, n)]
         for n in changed:
             print(f"block {n} differs from what the commands print", file=sys.stderr)
+        same = [n for n in names if n not in changed]
+        print(f"checked {len(names)} block(s), {len(same)} as printed: {', '.join(names) or '-'}")
         return 1 if changed else 0
     args.readme.write_text(new, "utf-8")
-    print(f"regenerated {len(names)} block(s) of {args.readme}")
+    print(f"regenerated {len(names)} block(s) of {args.readme}: {', '.join(names) or '-'}")
     return 0
 
 
