@@ -33,8 +33,11 @@ Bad input of any kind (an unknown option, a value out of range, a malformed
 scenario file, an unreachable Dask scheduler, an output path that cannot be
 written) ends with one line on stderr and exit status 2, before anything is
 computed. `pacs live` stopped by SIGINT, SIGTERM or SIGHUP exits 130, 143 or 129
-after stopping the robot and writing the trace; a closed standard output (e.g.
-`pacs table1 | head -1`) exits 141 with every output file written.
+after stopping the robot and writing the trace. A standard output closed before
+`pacs` writes to it exits 141 with every output file written:
+`pacs run --trace t.jsonl | true; echo ${PIPESTATUS[0]}` prints 141 (`| head -1`
+instead exits 0 when the whole output fits in the pipe's buffer, 64 KiB on
+Linux: it is written before `head` leaves). Errors start with `pacs COMMAND: `.
 """
 
 

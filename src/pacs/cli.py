@@ -1,9 +1,12 @@
 """The ``pacs`` command line (thin shell over the library).
 
 Every user error — bad option, malformed scenario, impossible geometry — ends
-with one line on standard error and exit status 2. A closed standard output
-(``pacs table1 | head -1``) ends quietly with exit status 141 (128 + SIGPIPE,
-as a Unix filter killed by SIGPIPE), every file already written. ``pacs live``
+with one line on standard error, ``pacs COMMAND: what is wrong``, and exit
+status 2. A standard output closed before ``pacs`` writes to it ends quietly
+with exit status 141 (128 + SIGPIPE, as a Unix filter killed by SIGPIPE), every
+file already written: ``pacs run --trace t.jsonl | true; echo ${PIPESTATUS[0]}``
+prints 141 (``| head -1`` instead exits 0 when the whole output fits in the
+pipe's buffer, 64 KiB on Linux: it is written before ``head`` leaves). ``pacs live``
 stopped by SIGINT, SIGTERM or SIGHUP stops the robot, writes the trace and
 exits 130, 143 or 129 (128 + the signal's number).
 """
@@ -15,6 +18,7 @@ import json
 import logging
 import math
 import os
+import re
 import signal
 import sys
 import threading
@@ -26,10 +30,10 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from pacs.core.clocks import CLOCKS
-from pacs.core.estimators import ESTIMATORS, ModelError
+from pacs.core.estimators import ESTIMATORS, MAX_MODEL_BYTES, ModelError
 from pacs.core.live import run_live
-from pacs.core.resources import ScenarioError, parse_bytes, set_memory_limit
-from pacs.core.scheduler import ActionKind
+from pacs.core.resources import ScenarioError, parse_bytes, read_bounded, set_memory_limit
+from pacs.core.scheduler import ActionKind, Domain
 from pacs.core.sim import MODES, run_trial
 from pacs.core.trace import Trial, reduction
 from pacs.domains import (
@@ -66,12 +70,20 @@ log = logging.getLogger("pacs")
 
 
 class UsageError(Exception):
-    """A command-line problem reported as one line with exit status 2."""
+    """A command-line problem reported as one line with exit status 2.
+
+    :func:`main` prefixes the message with ``pacs COMMAND: `` (``prog``, when given,
+    is the prefix: the parser that refused the arguments).
+    """
+
+    def __init__(self, message: str, prog: str | None = None) -> None:
+        super().__init__(message)
+        self.prog = prog
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
-        raise UsageError(f"{self.prog}: {message}")
+        raise UsageError(message, prog=self.prog)
 
 
 #: Bounds of the numeric options of ``plan``, ``run`` and ``learn``.
@@ -96,8 +108,27 @@ def _dumps(doc: Any) -> str:
         raise UsageError("the result has a value that is not finite: no valid JSON") from None
 
 
+#: Sphinx roles (``:class:`~pacs.x.Y```) and reStructuredText literals (````x````) in help.
+_ROLE = re.compile(r":(?:[a-z]+:)?[a-z]+:`(~?)([^`]+)`")
+_LITERAL = re.compile(r"``([^`]+)``")
+
+
+def plain_text(text: str) -> str:
+    """``text`` without reStructuredText markup, as a terminal shows help.
+
+    ````pacs```` becomes ``pacs``; ``:class:`~pacs.core.trace.Trial``` becomes
+    ``Trial`` (``~`` keeps the last component, as Sphinx does) and
+    ``:func:`pacs.core.sim.run_trial``` the full name.
+    """
+    text = _ROLE.sub(lambda m: m[2].rsplit(".", 1)[-1] if m[1] else m[2], text)
+    return _LITERAL.sub(r"\1", text)
+
+
 class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
-    """Keeps the examples' line breaks and shows every option's default."""
+    """Keeps the examples' line breaks, shows every option's default, plain text only."""
+
+    def format_help(self) -> str:
+        return plain_text(super().format_help())
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""
@@ -189,9 +220,22 @@ def _scenario(args: argparse.Namespace) -> Scenario:
     workers = getattr(args, "planner_workers", None)
     if workers is not None:
         if not isinstance(s, DoorsScenario):
-            raise UsageError("pacs: --planner-workers is for doors scenarios")
+            raise UsageError("--planner-workers is for doors scenarios")
         s = s.with_workers(workers)
     return s
+
+
+def _domain(s: Any, args: argparse.Namespace) -> Domain[Any, Any, Any]:
+    """The scenario's domain with ``--model`` (read and checked here, before any trial)."""
+    model = getattr(args, "model", None)
+    domain = make_domain(s, model=model)
+    used = getattr(getattr(domain, "estimator", None), "name", None)
+    if model is not None and used != "learned":
+        raise UsageError(
+            f"--model is for the learned estimator, and this run uses {used!r} "
+            "(use --improvement learned, or drop --model)"
+        )
+    return domain
 
 
 def _fmt_point(p: tuple[float, float] | None) -> str:
@@ -201,11 +245,9 @@ def _fmt_point(p: tuple[float, float] | None) -> str:
 def cmd_plan(args: argparse.Namespace) -> int:
     """``pacs plan``: initial FSS computation and K iterations at the start."""
     if not 0 <= args.iterations <= MAX_ITERATIONS:
-        raise UsageError(
-            f"pacs plan: --iterations must be non-negative and at most {MAX_ITERATIONS}"
-        )
+        raise UsageError(f"--iterations must be non-negative and at most {MAX_ITERATIONS}")
     s = _scenario(args)
-    domain: Any = make_domain(s, model=args.model)
+    domain: Any = _domain(s, args)
     est = domain.estimator
     x = domain.start()
     planner: Any = domain.planner(x, domain.initial_state())
@@ -291,9 +333,7 @@ def _check_outputs(*paths: str | None) -> None:
 def _check_trial_args(args: argparse.Namespace) -> None:
     """Seed, fixed width and output paths of ``run`` / ``live``, before computing."""
     if args.width is not None and not (math.isfinite(args.width) and 0 < args.width <= MAX_WIDTH):
-        raise UsageError(
-            f"pacs {args.command}: --width must be a positive number of cm (at most {MAX_WIDTH:g})"
-        )
+        raise UsageError(f"--width must be a positive number of cm (at most {MAX_WIDTH:g})")
     _check_seed(args.seed)
     _check_outputs(args.trace, args.plot, args.timing, args.animate)
 
@@ -313,13 +353,16 @@ def _plotting_module(args: argparse.Namespace) -> Any:
         # Optional extra: imported only when a figure is asked for.
         from pacs import plotting
     except ImportError:
-        raise UsageError("--plot/--timing need matplotlib (pip install 'pacs[plotting]')") from None
+        raise UsageError(
+            "--plot/--timing need matplotlib (pip install matplotlib, or install the "
+            "checkout with its plotting extra: pip install -e '.[plotting]')"
+        ) from None
     for option, path in (("--plot", args.plot), ("--timing", args.timing)):
         if path:
             try:
                 plotting.check_image_path(path)
             except ValueError as exc:
-                raise UsageError(f"pacs {args.command}: {option} {exc}") from None
+                raise UsageError(f"{option} {exc}") from None
     return plotting
 
 
@@ -330,18 +373,21 @@ DEFAULT_FPS, MAX_FPS = 10, 30
 def _animation_module(args: argparse.Namespace) -> Any:
     """The animation module if ``--animate`` was given; path and ``--fps`` checked first."""
     if not 1 <= args.fps <= MAX_FPS:
-        raise UsageError(f"pacs {args.command}: --fps must be an integer in [1, {MAX_FPS}]")
+        raise UsageError(f"--fps must be an integer in [1, {MAX_FPS}]")
     if not args.animate:
         return None
     try:
         # Optional extra: imported only when an animation is asked for.
         from pacs import animation
     except ImportError:
-        raise UsageError("--animate needs matplotlib (pip install 'pacs[plotting]')") from None
+        raise UsageError(
+            "--animate needs matplotlib (pip install matplotlib, or install the checkout "
+            "with its plotting extra: pip install -e '.[plotting]')"
+        ) from None
     try:
         animation.check_animation_path(args.animate)
     except ValueError as exc:
-        raise UsageError(f"pacs {args.command}: --animate {exc}") from None
+        raise UsageError(f"--animate {exc}") from None
     return animation
 
 
@@ -363,7 +409,7 @@ def _write_outputs(
                 time_scale=getattr(args, "time_scale", None),
             )  # fmt: skip
         except ValueError as exc:
-            raise UsageError(f"pacs {args.command}: --animate {exc}") from None
+            raise UsageError(f"--animate {exc}") from None
 
 
 def _p0(s: Any) -> float | list[float]:
@@ -387,15 +433,62 @@ def _fmt_truth(truth: dict[str, Any]) -> str:
     return "  ".join(parts)
 
 
-def _print_trial(t: Trial) -> None:
+def _header(s: Any, seed: int, truth: dict[str, Any], clock: str, extra: str = "") -> str:
+    """``scenario NAME  p0 P  seed N  width W cm  clock C``: what a trial ran."""
+    return (
+        f"scenario {s.name}  p0 {_fmt_p0(s)}  seed {seed}  {_fmt_truth(truth)}  "
+        f"clock {clock}{extra}"
+    )
+
+
+def _fmt_cases(cases: dict[str, int]) -> str:
+    """``1:4 2a:0 2b:0 stop:0``: the AWP case counts under the trace's names (model §6)."""
+    return " ".join(f"{key}:{n}" for key, n in cases.items())  # a Case's str is its value
+
+
+def _fmt_pwa(pwa: dict[str, int]) -> str:
+    """``states predicted 4, options run 11, resumed 1``: the PWA counters."""
+    return ", ".join(f"{key.replace('_', ' ')} {n}" for key, n in pwa.items())
+
+
+def _print_trial(t: Trial, header: str) -> None:
     print(
-        f"mode {t.mode}  seed {t.seed}  {_fmt_truth(t.truth)}  route {t.route}\n"
+        f"{header}\n"
+        f"mode {t.mode}  route {t.route}\n"
         f"  decided at {t.t_decide:.3f} s, arrived at {t.t_arrive:.3f} s\n"
         f"  planning {t.planning_time:.3f} s ({t.nodes} nodes): hidden "
         f"{t.hidden_planning_time:.3f} s, stopped {t.stopped_planning_time:.3f} s\n"
         f"  observations at {', '.join(_fmt_point((o[0], o[1])) for o in t.observations) or '-'}\n"
-        f"  AWP cases {t.cases}  PWA {t.pwa}"
+        f"  AWP cases {_fmt_cases(t.cases)}  PWA {_fmt_pwa(t.pwa)}"
     )
+
+
+def within_noise(seq: Trial, t: Trial) -> bool:
+    """Whether ``t``'s reduction over ``seq``, timed on the measured clock, is noise.
+
+    Only a mode that did the same work as sequential is judged: the same nodes
+    searched, the same observation points, the same route. Its planning time
+    then differs from sequential's by the clock's noise alone, ``J = P_seq − P``,
+    and what remains of the ``t_decide`` difference once ``J`` is taken out
+    (``Δ − J``, the time hidden behind motion and any change of motion: what the
+    modelled clock would show) is the gain of acting while planning. The
+    reduction is noise when that gain is no larger than ``|J|``, e.g. always
+    when nothing was hidden and the robot moved as in sequential.
+    """
+    if t is seq:
+        return False
+    if (t.nodes, t.route, t.observations) != (seq.nodes, seq.route, seq.observations):
+        return False
+    jitter = seq.planning_time - t.planning_time
+    gain = (seq.t_decide - t.t_decide) - jitter
+    return abs(gain) <= abs(jitter)
+
+
+#: The footnote of ``pacs run --compare --clock measured`` for a reduction marked ``*``.
+NOISE_NOTE = (
+    "* within the measured clock's noise: the same nodes and observation points as\n"
+    "  sequential, and no more time gained than their planning times differ by"
+)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -404,13 +497,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     plotting = _plotting_module(args)
     animation = _animation_module(args)
     s = _scenario(args)
-    domain = make_domain(s, model=args.model)
+    domain = _domain(s, args)
     modes = list(MODES) if args.compare else [args.mode]
     tau = getattr(args, "node_time", None)
     trials: list[Trial] = []
     for m in modes:
         if args.clock != "modelled" and trials:  # measured runs each start cold (tables)
-            domain = make_domain(s, model=args.model)
+            domain = _domain(s, args)
         trials.append(run_trial(domain, m, args.seed, args.width, args.clock, node_time=tau))
     main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
     try:
@@ -423,37 +516,40 @@ def _report_run(args: argparse.Namespace, s: Scenario, trials: list[Trial]) -> i
     main_trial = trials[-1]
     if args.compare:
         seq = trials[0]
+        measured = args.clock != "modelled"
         rows = []
         for t in trials:
             row = t.summary()
             row["reduction_decide"] = reduction(seq.t_decide, t.t_decide)
             row["reduction_arrive"] = reduction(seq.t_arrive, t.t_arrive)
+            if measured:
+                row["within_noise"] = within_noise(seq, t)
             rows.append(row)
         if args.json:
             print(_dumps({"scenario": s.name, "p0": _p0(s), "trials": rows}))
             return 0
+        print(_header(s, args.seed, seq.truth, args.clock))
         print(
-            f"scenario {s.name}  p0 {_fmt_p0(s)}  seed {args.seed}  "
-            f"{_fmt_truth(seq.truth)}  clock {args.clock}"
-        )
-        print(
-            f"{'mode':<11} {'route':<7} {'t_decide s':>10} {'reduction':>9} {'t_arrive s':>10} "
-            f"{'planning s':>10} {'hidden s':>8} {'stopped s':>9} {'nodes':>7} {'obs':>3}  cases"
+            f"{'mode':<11} {'route':<7} {'t_decide s':>10} {'reduction':>9}"
+            f"{' ' if measured else ''} {'t_arrive s':>10} {'planning s':>10} {'hidden s':>8} "
+            f"{'stopped s':>9} {'nodes':>7} {'obs':>3}  cases"
         )
         for r in rows:
-            c = r["cases"]
+            mark = ("*" if r["within_noise"] else " ") if measured else ""
             print(
                 f"{r['mode']:<11} {r['route']:<7} {r['t_decide']:>10.3f} "
-                f"{r['reduction_decide']:>8.2f}% {r['t_arrive']:>10.3f} "
+                f"{r['reduction_decide']:>8.2f}%{mark} {r['t_arrive']:>10.3f} "
                 f"{r['planning_time']:>10.3f} {r['hidden_planning_time']:>8.3f} "
                 f"{r['stopped_planning_time']:>9.3f} {r['nodes']:>7} {len(r['observations']):>3}  "
-                f"1:{c['1']} 2a:{c['2a']} 2b:{c['2b']} stop:{c['stop']}"
+                f"{_fmt_cases(r['cases'])}"
             )
+        if any(r.get("within_noise") for r in rows):
+            print(NOISE_NOTE)
         return 0
     if args.json:
         print(_dumps(main_trial.summary()))
     else:
-        _print_trial(main_trial)
+        _print_trial(main_trial, _header(s, args.seed, main_trial.truth, args.clock))
     return 0
 
 
@@ -481,7 +577,11 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
     if args.speed is not None:
         s = override(s, speed=args.speed)
     p0s = parse_floats(args.p0, "--p0")
-    config = make_config(kind, s, p0s, args.trials, args.seed, node_times, args.clock)
+    model = None
+    if args.model is not None:
+        _domain(s, args)  # the model is read and checked here, before any trial
+        model = read_bounded(Path(args.model), MAX_MODEL_BYTES, ModelError, "model ")
+    config = make_config(kind, s, p0s, args.trials, args.seed, node_times, args.clock, model=model)
     jobs = _jobs(args.jobs)
     if args.scheduler:
         check_scheduler_address(args.scheduler)
@@ -491,8 +591,8 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
             return _run_and_report(args, config, s, out, jobs, timeout)
         except Stopped as stop:
             print(
-                f"pacs: stopped by {stop.name}; every completed trial is kept in {out} "
-                "(the same command resumes)",
+                f"pacs {args.command}: stopped by {stop.name}; every completed trial is kept "
+                f"in {out} (the same command resumes)",
                 file=sys.stderr,
             )
             return stop.exit_status
@@ -507,9 +607,11 @@ def _run_and_report(
     timeout: float,
 ) -> int:
     t0 = time.perf_counter()
+    resumed: list[int] = []
     records = run_experiment(
-        config, out, jobs=jobs, scheduler=args.scheduler, scheduler_timeout=timeout
-    )
+        config, out, jobs=jobs, scheduler=args.scheduler, scheduler_timeout=timeout,
+        on_start=resumed.append,
+    )  # fmt: skip
     elapsed = time.perf_counter() - t0
     rows = summarise(records, paper=not isinstance(s, DoorsScenario))  # the paper's: the gate
     table = table1_markdown(rows) if config.kind == "table1" else sweep_markdown(rows)
@@ -518,8 +620,18 @@ def _run_and_report(
     else:
         _write_results(config, s, rows, out)
     sys.stdout.write(table)
-    print(f"{len(records) // 4} trials x 4 modes in {elapsed:.1f} s -> {out}")
+    print(_experiment_summary(len(records) // len(MODES), sum(resumed), elapsed, out))
     return 0
+
+
+def _experiment_summary(trials: int, resumed: int, elapsed: float, out: Path) -> str:
+    """The last line of ``table1``/``sweep``: how many trials ran and how many were resumed."""
+    if resumed == 0:
+        return f"{trials} trials x 4 modes in {elapsed:.1f} s -> {out}"
+    return (
+        f"{trials} trials x 4 modes: {resumed} resumed from {out}, "
+        f"{trials - resumed} computed in {elapsed:.1f} s"
+    )
 
 
 def _write_results(
@@ -556,14 +668,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_live(args: argparse.Namespace) -> int:
     """``pacs live``: the scheduler driving a simulated robot in real time."""
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):
-        raise UsageError("pacs live: --time-scale must be positive")
+        raise UsageError("--time-scale must be positive")
     _check_trial_args(args)
     plotting = _plotting_module(args)
     animation = _animation_module(args)
     cancel = threading.Event()
     with _stop_signals(cancel) as received:
         s = _scenario(args)
-        trial = run_live(make_domain(s), args.mode, args.seed, args.time_scale, args.width, cancel)
+        domain = _domain(s, args)
+        trial = run_live(domain, args.mode, args.seed, args.time_scale, args.width, cancel)
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:
         # An unfinished run has no complete picture; the trace is kept.
@@ -580,7 +693,9 @@ def cmd_live(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     else:
-        _print_trial(trial)
+        # Live runs plan on the measured clock, the robot moving time_scale× faster.
+        extra = f"  time scale {args.time_scale:g}"
+        _print_trial(trial, _header(s, args.seed, trial.truth, "measured", extra))
         if trial.fallback:
             print(f"  planner failed, fell back to the tentative plan: {trial.fallback}")
     if not trial.cancelled:
@@ -628,7 +743,7 @@ def cmd_scenario_list(args: argparse.Namespace) -> int:
 def cmd_learn(args: argparse.Namespace) -> int:
     """``pacs learn``: fit the learned improvement model from simulated cases."""
     if not 100 <= args.cases <= MAX_CASES:
-        raise UsageError(f"pacs learn: --cases must be in [100, {MAX_CASES}]")
+        raise UsageError(f"--cases must be in [100, {MAX_CASES}]")
     _check_seed(args.seed)
     _check_outputs(args.out)
     s = _scenario(args)
@@ -658,7 +773,8 @@ def build_parser() -> argparse.ArgumentParser:
         "-v", "--verbose", action="store_true", help="log the planner's and scheduler's decisions"
     )
     parser.add_argument("--version", action="version", version=f"pacs {_package_version()}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    # Not required: main() says what is missing (argparse would name the internal dest).
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
     def scenario_opts(p: argparse.ArgumentParser) -> None:
         p.add_argument("--scenario", default="miura-shirai", help="built-in name or TOML file path")
@@ -684,6 +800,15 @@ def build_parser() -> argparse.ArgumentParser:
             help="bound on the planner's tables, e.g. 8GiB (default 4GiB, or $PACS_MEMORY_LIMIT)",
         )
 
+    def model_opt(p: argparse.ArgumentParser, experiment: bool = False) -> None:
+        stored = "; kept with the results: another model needs another --out"
+        p.add_argument(
+            "--model",
+            metavar="FILE",
+            help="learned-model JSON written by 'pacs learn', for the learned estimator "
+            f"(default: the shipped model){stored if experiment else ''}",
+        )
+
     p = sub.add_parser("plan", help="run the planner at the start and print each step")
     scenario_opts(p)
     p.add_argument("--iterations", type=int, default=3, help="iterations after step 0")
@@ -692,7 +817,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=sorted(ESTIMATORS),
         help="improvement estimator (default: the scenario's)",
     )
-    p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
+    model_opt(p)
     p.add_argument(
         "--share-searches", action="store_true", help="reuse equal one-step searches (model §5)"
     )
@@ -716,18 +841,27 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--speed", type=float, help="override robot.max_speed (cm/s; default: the scenario's)"
         )
+        model_opt(p)
 
     def output_opts(p: argparse.ArgumentParser) -> None:
         p.add_argument("--json", action="store_true", help="print one JSON object")
-        p.add_argument("--trace", help="write the event trace as JSON lines")
         p.add_argument(
-            "--plot", help="draw the run (map, FSS, trajectory) to this image (.png, .pdf, .svg…)"
+            "--trace", help="write the event trace as JSON lines to this file (default: no trace)"
         )
-        p.add_argument("--timing", help="draw the timing chart to this image (.png, .pdf, .svg…)")
+        p.add_argument(
+            "--plot",
+            help="draw the run (map, FSS, trajectory) to this image (.png, .pdf, .svg…; "
+            "default: no figure)",
+        )
+        p.add_argument(
+            "--timing",
+            help="draw the timing chart to this image (.png, .pdf, .svg…; default: no chart)",
+        )
         p.add_argument(
             "--animate",
             metavar="FILE",
-            help="animate the run from its trace to this file (.gif; .mp4 if ffmpeg is installed)",
+            help="animate the run from its trace to this file (.gif; .mp4 if ffmpeg is "
+            "installed; default: no animation)",
         )
         p.add_argument(
             "--fps",
@@ -738,8 +872,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="simulate one trial")
     trial_opts(p)
-    p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
-    p.add_argument("--model", help="learned-model JSON (default: the shipped model)")
+    p.add_argument(
+        "--clock",
+        choices=list(CLOCKS),
+        default="modelled",
+        help="planning clock; with --compare on the measured clock, a reduction within the "
+        "clock's noise is marked * (the same nodes and observation points as sequential, "
+        "and no more time gained than their planning times differ by)",
+    )
     p.add_argument(
         "--node-time",
         type=float,
@@ -766,7 +906,10 @@ def build_parser() -> argparse.ArgumentParser:
             help="output directory (resumable; locked while a run writes it; a read-only "
             "finished one is summarised without writing)",
         )
-        p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+        p.add_argument(
+            "--scheduler",
+            help="Dask scheduler address, e.g. tcp://host:8786 (default: this machine)",
+        )
         p.add_argument(
             "--scheduler-timeout",
             type=float,
@@ -774,7 +917,12 @@ def build_parser() -> argparse.ArgumentParser:
             help="seconds (s) to wait to reach the Dask scheduler and for it to have a worker",
         )
         p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
-        p.add_argument("--improvement", choices=sorted(ESTIMATORS), help="improvement estimator")
+        p.add_argument(
+            "--improvement",
+            choices=sorted(ESTIMATORS),
+            help="improvement estimator (default: the scenario's)",
+        )
+        model_opt(p, experiment=True)
         p.add_argument(
             "--speed",
             type=float,
@@ -802,7 +950,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_live)
 
     p = sub.add_parser("scenario", help="built-in scenarios")
-    ssub = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
+    ssub = p.add_subparsers(dest="scenario_command", parser_class=_Parser)
     q = ssub.add_parser("show", help="print a built-in scenario as TOML")
     q.add_argument("name", metavar="NAME", help=f"one of: {', '.join(builtin_scenarios())}")
     q.set_defaults(func=cmd_scenario_show)
@@ -847,34 +995,72 @@ def _configure_logging(verbose: bool) -> None:
     logger.setLevel(logging.DEBUG if verbose else logging.NOTSET)
 
 
+def _command(args: argparse.Namespace) -> str:
+    """``pacs COMMAND`` (``pacs scenario show``) of parsed arguments: errors' prefix."""
+    words = [getattr(args, "command", None), getattr(args, "scenario_command", None)]
+    return " ".join(["pacs", *(w for w in words if w)])
+
+
+#: A message that already starts with a ``pacs …:`` prefix (raised by the library).
+_PREFIX = re.compile(r"^pacs(?: [a-z0-9]+)*: ")
+
+
+def error_line(exc: BaseException, where: str) -> str:
+    """The one line of ``exc`` on stderr: ``pacs COMMAND: message``.
+
+    ``where`` is the command being run (``pacs`` before one is known); a parser's
+    refusal names its own command, and a prefix the message already had is replaced.
+    """
+    if isinstance(exc, UsageError) and exc.prog:
+        where = exc.prog
+    if isinstance(exc, OSError):
+        msg = f"{exc.strerror or exc}: {exc.filename or ''}".rstrip(": ")
+    else:
+        msg = _PREFIX.sub("", str(exc))
+    return f"{where}: {msg}"
+
+
+def _missing_command(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """No command (usage and exit 2), or no subcommand of ``pacs scenario`` (one line)."""
+    if args.command is None:
+        sys.stderr.write(parser.format_usage())
+        print("pacs: a command is needed; 'pacs --help' describes them", file=sys.stderr)
+        return 2
+    raise UsageError("a subcommand is needed: show or list ('pacs scenario --help')")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``pacs``; returns the exit status."""
+    """Entry point of ``pacs``; returns the exit status.
+
+    Every one-line error starts with ``pacs COMMAND: `` (``pacs: `` before a
+    command is known), written here rather than where it is raised.
+    """
     parser = build_parser()
+    where = "pacs"
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        where = _command(args)
+        if extra:  # named after the command they were given to
+            raise UsageError(f"unrecognized arguments: {' '.join(extra)}")
         _configure_logging(args.verbose)
-        func: Callable[[argparse.Namespace], int] = args.func
+        func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
+        if func is None:
+            return _missing_command(parser, args)
         code = func(args)
         sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
         return code
     except BrokenPipeError:
-        # The reader went away (``pacs table1 | head -1``); files are already written.
+        # The reader went away (``pacs run --compare | true``); files are already written.
         # Python docs recipe: point stdout at devnull so the exit flush cannot fail again.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 128 + signal.SIGPIPE
-    except (UsageError, ScenarioError, ModelError, ExperimentError) as exc:
-        msg = str(exc)
-        print(msg if msg.startswith("pacs") else f"pacs: error: {msg}", file=sys.stderr)
-        return 2
-    except OSError as exc:  # e.g. a disk full while writing results
-        print(
-            f"pacs: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "),
-            file=sys.stderr,
-        )
+    except (UsageError, ScenarioError, ModelError, ExperimentError, OSError) as exc:
+        # OSError: e.g. a disk full while writing results
+        print(error_line(exc, where), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("pacs: interrupted", file=sys.stderr)
+        print(f"{where}: interrupted", file=sys.stderr)
         return 130
 
 

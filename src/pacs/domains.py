@@ -170,7 +170,11 @@ def load_scenario(name_or_path: str | Path = "miura-shirai") -> Any:
     if not path.exists():
         names = ", ".join(builtin_scenarios())
         raise ScenarioError(f"no built-in scenario or file named {key!r} (built-ins: {names})")
-    return parse(read_bounded(path, MAX_FILE_BYTES, ScenarioError), path.stem)
+    text = read_bounded(path, MAX_FILE_BYTES, ScenarioError)  # its errors name the file
+    try:
+        return parse(text, path.stem)
+    except ScenarioError as exc:  # malformed TOML, a missing or bad value: say which file
+        raise type(exc)(f"{path}: {exc}") from None
 
 
 def learn(scenario: Any, n_cases: int, seed: int) -> LearnedModel:

@@ -257,4 +257,4 @@ def test_a_process_keeps_its_two_most_recent_cells_only(monkeypatch) -> None:
     run_module._cell(text, 1e-3, 0.7)
     assert run_module._cell(text, 1e-3, 0.5) is first  # kept, now the most recent
     run_module._cell(text, 1e-3, 0.3)
-    assert list(run_module._WORKER) == [(text, 1e-3, 0.5), (text, 1e-3, 0.3)]
+    assert list(run_module._WORKER) == [(text, 1e-3, 0.5, None), (text, 1e-3, 0.3, None)]

@@ -29,6 +29,7 @@ import math
 import os
 import re
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Generator, Iterator, Sequence
 from dataclasses import dataclass
@@ -100,23 +101,49 @@ def usable_cores() -> int:
 
 # -- work done in workers ------------------------------------------------------------
 
-_WORKER: dict[tuple[str, float, float], tuple[Domain[Any, Any, Any], dict[str, TrialCache]]] = {}
+_WORKER: dict[
+    tuple[str, float, float, str | None], tuple[Domain[Any, Any, Any], dict[str, TrialCache]]
+] = {}
 #: Cells a process keeps (domain tables and episode caches), the most recently used.
 #: Tasks come cell by cell, so two lose no reuse in order; a cell's tables can be
 #: a gigabyte (``building``), and a sweep has many cells.
 KEPT_CELLS = 2
 
 
+#: Model text → the file this process wrote it to (a domain loads its model from a file).
+_MODEL_FILES: dict[str, str] = {}
+_MODEL_DIR: list[tempfile.TemporaryDirectory[str]] = []
+
+
+def _model_file(model: str | None) -> str | None:
+    """A file holding the learned model's JSON ``model`` (written once per process)."""
+    if model is None:
+        return None
+    path = _MODEL_FILES.get(model)
+    if path is None:
+        if not _MODEL_DIR:  # removed when the process exits
+            _MODEL_DIR.append(tempfile.TemporaryDirectory(prefix="pacs-model-"))
+        path = os.path.join(_MODEL_DIR[0].name, f"model-{len(_MODEL_FILES)}.json")
+        Path(path).write_text(model, "utf-8")
+        _MODEL_FILES[model] = path
+    return path
+
+
+def _domain(scenario: Any, model: str | None) -> Domain[Any, Any, Any]:
+    """The domain of a scenario, with the experiment's learned model if it has one."""
+    return make_domain(scenario, model=_model_file(model))
+
+
 def _cell(
-    scenario: str, tau: float, p0: float
+    scenario: str, tau: float, p0: float, model: str | None = None
 ) -> tuple[Domain[Any, Any, Any], dict[str, TrialCache]]:
     """The domain of a cell (its swept parameter set) and one episode cache per mode."""
-    key = (scenario, tau, p0)
+    key = (scenario, tau, p0, model)
     got = _WORKER.pop(key, None)
     if got is None:
         log.debug("pid %d: preparing cell node_time %g p0 %g", os.getpid(), tau, p0)
         s = vary(parse_scenario(scenario), p0)
-        got = (make_domain(s), {m: TrialCache() for m in MODES})
+        got = (_domain(s, model), {m: TrialCache() for m in MODES})
     _WORKER[key] = got  # last = most recently used
     while len(_WORKER) > KEPT_CELLS:
         del _WORKER[next(iter(_WORKER))]
@@ -124,11 +151,20 @@ def _cell(
 
 
 def run_trials(
-    scenario: str, tau: float, p0: float, seeds: Sequence[int], clock: str
+    scenario: str,
+    tau: float,
+    p0: float,
+    seeds: Sequence[int],
+    clock: str,
+    model: str | None = None,
 ) -> Iterator[tuple[TrialKey, bytes]]:
-    """Run the trials of one task, yielding per seed its four JSON lines as one block."""
+    """Run the trials of one task, yielding per seed its four JSON lines as one block.
+
+    ``model`` is the learned model's JSON text (``ExperimentConfig.model``), sent with
+    the task so that it reaches worker processes and Dask workers on other machines.
+    """
     if clock == "modelled":
-        domain, caches = _cell(scenario, tau, p0)
+        domain, caches = _cell(scenario, tau, p0, model)
         measured = None
     else:
         measured = vary(parse_scenario(scenario), p0)
@@ -143,7 +179,7 @@ def run_trials(
                 # measured clock the run that fills them would pay for the runs after
                 # it, so every measured run starts cold, with a domain of its own
                 # (make_domain loads the compiled kernels before, once per process).
-                domain, cache = make_domain(measured), None
+                domain, cache = _domain(measured, model), None
             t = run_trial(domain, mode, seed, clock=clock, cache=cache, node_time=tau)
             rec = {"node_time": tau, "p0": p0, **t.summary()}
             lines.append(json.dumps(rec, sort_keys=True))
@@ -151,15 +187,20 @@ def run_trials(
 
 
 def run_task(
-    scenario: str, tau: float, p0: float, seeds: Sequence[int], clock: str
+    scenario: str,
+    tau: float,
+    p0: float,
+    seeds: Sequence[int],
+    clock: str,
+    model: str | None = None,
 ) -> list[tuple[TrialKey, bytes]]:
     """Run the trials of one task; return, per seed, its four JSON lines as one block."""
-    return list(run_trials(scenario, tau, p0, seeds, clock))
+    return list(run_trials(scenario, tau, p0, seeds, clock, model))
 
 
 # -- where tasks run ---------------------------------------------------------------
 
-Task = tuple[str, float, float, list[int], str]
+Task = tuple[str, float, float, list[int], str, str | None]
 
 
 def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Task]:
@@ -167,7 +208,7 @@ def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Tas
     for tau, p0 in config.cells():
         todo = [s for s in config.seeds() if (tau, p0, s) not in done]
         for i in range(0, len(todo), size):
-            tasks.append((config.scenario, tau, p0, todo[i : i + size], config.clock))
+            tasks.append((config.scenario, tau, p0, todo[i : i + size], config.clock, config.model))
     return tasks
 
 
@@ -284,7 +325,8 @@ def _dask(tasks: list[Task], address: str, timeout: float) -> Generator[tuple[Tr
         from distributed import wait as dask_wait
     except ImportError:
         raise ExperimentError(
-            "--scheduler needs Dask distributed (pip install 'pacs[distributed]')"
+            "--scheduler needs Dask distributed (pip install distributed, or install the "
+            "checkout with its distributed extra: pip install -e '.[distributed]')"
         ) from None
     with _quiet_dask():
         yield from _dask_run(Client, dask_wait, tasks, address, timeout)
@@ -376,6 +418,7 @@ def run_experiment(
     progress: bool | None = None,
     on_trial: Callable[[int], None] | None = None,
     scheduler_timeout: float = DASK_TIMEOUT,
+    on_start: Callable[[int], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every missing trial of ``config`` into ``out``; return all records.
 
@@ -392,12 +435,16 @@ def run_experiment(
         progress: show a progress bar (default: when stderr is a terminal).
         on_trial: called with the number of trials written so far (for tests).
         scheduler_timeout: seconds to wait to reach the scheduler and for a worker.
+        on_start: called once the directory is open, with the number of trials it
+            already holds (resumed, not run again).
     """
     if jobs is not None and jobs < 1:
         raise ExperimentError("--jobs must be at least 1")
     if not (math.isfinite(scheduler_timeout) and scheduler_timeout > 0):
         raise ExperimentError("the scheduler timeout must be a positive number of seconds")
     with Store(Path(out), config) as store:
+        if on_start is not None:
+            on_start(len(store.records) // len(MODES))
         if not store.complete:
             _run(store, jobs, scheduler, progress, on_trial, scheduler_timeout)
         elif not store.read_only:

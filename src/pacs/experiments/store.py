@@ -94,6 +94,8 @@ class ExperimentConfig:
         trials: trials per cell.
         seed: base seed.
         clock: ``"modelled"`` or ``"measured"``.
+        model: the learned model's JSON text (``pacs learn``), or ``None`` for the
+            scenario's default; absent from ``config.json`` when ``None``.
     """
 
     kind: str
@@ -103,9 +105,12 @@ class ExperimentConfig:
     trials: int
     seed: int
     clock: str = "modelled"
+    model: str | None = None
 
     def to_json(self) -> str:
         doc = asdict(self)
+        if self.model is None:  # the file of an experiment without a model is unchanged
+            del doc["model"]
         doc["p0s"] = list(self.p0s)
         doc["node_times"] = list(self.node_times)
         return json.dumps(doc, indent=2, sort_keys=True) + "\n"
@@ -118,8 +123,9 @@ class ExperimentConfig:
             doc = json.loads(text)
         except (ValueError, RecursionError):
             raise bad from None
-        if not isinstance(doc, dict) or set(doc) != set(cls.__slots__):
+        if not isinstance(doc, dict) or set(doc) - {"model"} != set(cls.__slots__) - {"model"}:
             raise bad
+        model = doc.get("model")
         lists = doc["p0s"], doc["node_times"]
         if not (
             doc["kind"] in KINDS
@@ -127,18 +133,20 @@ class ExperimentConfig:
             and isinstance(doc["scenario"], str)
             and all(_is_int(doc[k]) for k in ("trials", "seed"))
             and all(isinstance(v, list) and all(_is_finite(x) for x in v) for v in lists)
+            and (model is None or isinstance(model, str))
         ):
             raise bad
         p0s, taus = (tuple(float(x) for x in v) for v in lists)
         return cls(
-            doc["kind"], doc["scenario"], p0s, taus, doc["trials"], doc["seed"], doc["clock"]
-        )
+            doc["kind"], doc["scenario"], p0s, taus, doc["trials"], doc["seed"], doc["clock"],
+            model,
+        )  # fmt: skip
 
     def normalised(self) -> ExperimentConfig:
         """The same experiment with its p0 and ``τ`` values in ascending order."""
         return ExperimentConfig(
             self.kind, self.scenario, tuple(sorted(self.p0s)), tuple(sorted(self.node_times)),
-            self.trials, self.seed, self.clock,
+            self.trials, self.seed, self.clock, self.model,
         )  # fmt: skip
 
     def cells(self) -> list[tuple[float, float]]:
@@ -165,8 +173,12 @@ def make_config(
     seed: int,
     node_times: Sequence[float] | None = None,
     clock: str = "modelled",
+    model: str | None = None,
 ) -> ExperimentConfig:
-    """Validate arguments into an :class:`ExperimentConfig` (values sorted, bounded)."""
+    """Validate arguments into an :class:`ExperimentConfig` (values sorted, bounded).
+
+    ``model`` is a learned model's JSON text, checked by the caller (the CLI loads it).
+    """
     if kind not in KINDS:
         raise ExperimentError(f"unknown experiment kind {kind!r}")
     if trials < 1:
@@ -198,7 +210,7 @@ def make_config(
         )
     return ExperimentConfig(
         kind, scenario_to_toml(scenario), tuple(sorted(float(p) for p in p0s)),
-        tuple(sorted(float(t) for t in taus)), trials, seed, clock,
+        tuple(sorted(float(t) for t in taus)), trials, seed, clock, model,
     )  # fmt: skip
 
 
