@@ -101,9 +101,11 @@ def _doors_override(
     """The CLI's options on a doors scenario (validated); ``p0`` sets every door's.
 
     A doors scenario carries no ``node_time`` (doors spec §12): the runner passes
-    the CLI's ``--node-time`` to the planning clock, so it is not set here.
+    the CLI's ``--node-time`` to the planning clock, so it is not set here, only
+    validated as the gate world's (finite, in ``[0, 1000]`` s/node).
     """
-    del node_time
+    if node_time is not None:
+        doors_scenario.check_node_time(node_time)
     if p0 is not None:
         s = s.with_p0(p0)
     changes: dict[str, Any] = {}

@@ -5,12 +5,14 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import math
 
 import pytest
 
 from pacs.cli import main
 from pacs.core import resources
-from pacs.domains import parse_scenario
+from pacs.domains import builtin_text, override, parse_scenario
+from pacs.domains import load_scenario as load_any
 from pacs.doors.domain import DoorsDomain
 from pacs.doors.scenario import DoorsScenario, load_scenario, scenario_to_toml
 from pacs.experiments.store import ExperimentConfig, check_record, load_trials
@@ -263,3 +265,85 @@ def test_bad_planner_workers_give_one_line(capsys, argv, message) -> None:
     code, out, err = run(capsys, "run", *argv)
     assert code == 2 and out == ""
     assert message in err and err.count("\n") == 1
+
+
+def _band_file(tmp_path, margin: float) -> str:
+    """``building-small`` with both doors ``margin`` (s) short of the fallback from ``S``."""
+    s = load_scenario("building-small")
+    v, t_obs = s.max_speed, s.observation_time
+    fb = s.fallback_time(s.start)
+    length = (fb - margin - t_obs) * v - math.dist(s.start, s.doors[1].position)
+    text = _patched(
+        {
+            "doors.0.position": "[-250.0, 600.0]",
+            "doors.0.route_length": repr(length),
+            "doors.1.route_length": repr(length),
+        }
+    )
+    path = tmp_path / f"band-{margin:g}.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_doors_in_the_worth_trying_band_are_refused_cleanly(capsys, tmp_path) -> None:
+    """Within 1e-9 s of the fallback a door passed validation and then ``plan`` and ``run``
+    failed (exit 1, "the root belief is decided"); validation now uses normalisation's test."""
+    inside = _band_file(tmp_path, 0.5e-9)
+    for command in ("plan", "run"):
+        code, out, err = run(capsys, command, "--scenario", inside)
+        assert code == 2 and out == "", (command, err)
+        assert err.count("\n") == 1 and "door no shorter than the fallback" in err
+        assert "Traceback" not in err
+    outside = _band_file(tmp_path, 1.5e-9)
+    code, out, err = run(capsys, "plan", "--scenario", outside, "--iterations", "1", "--json")
+    assert code == 0, err
+    assert json.loads(out)["steps"][0]["nodes"] > 0
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        ("-1", "node_time must be non-negative"),
+        ("-1e-300", "node_time must be non-negative"),
+        ("nan", "node_time must be finite"),
+        ("inf", "node_time must be finite"),
+        ("1001", "node_time must be in [0, 1000] s/node"),
+    ],
+)
+def test_bad_doors_node_time_one_line_exit_2(capsys, value, message) -> None:
+    """``--node-time -1`` ran (decided at −1242 s) and ``nan`` wrote a bare NaN into the
+    trace; the doors node time is validated as the gate world's ``[planner] node_time``."""
+    code, out, err = run(capsys, "run", "--scenario", "building-small", f"--node-time={value}")
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and message in err, err
+
+
+def test_doors_node_time_bounds_are_the_gate_worlds() -> None:
+    gate = load_any("miura-shirai")
+    doors = load_scenario("building-small")
+    for tau in (0.0, 5e-4, 1000.0):
+        assert override(doors, node_time=tau) == doors
+        assert override(gate, node_time=tau).planner.node_time == tau
+    for tau in (-1.0, math.nan, math.inf, 1000.5):
+        with pytest.raises(resources.ScenarioError, match="node_time"):
+            override(gate, node_time=tau)
+        with pytest.raises(resources.ScenarioError, match="node_time"):
+            override(doors, node_time=tau)
+
+
+def test_table1_takes_workers_and_a_non_ascii_name(capsys, tmp_path) -> None:
+    """``[planner] workers = 2`` came back ``2.0`` and an emoji name as a surrogate pair in
+    the text the experiments hand their workers, and both were refused there."""
+    text = builtin_text("building-small").replace("[planner]", "[planner]\nworkers = 2")
+    text = text.replace('name = "building-small"', 'name = "Gebäude \\"Ost\\" 😀"')
+    path = tmp_path / "custom.toml"
+    path.write_text(text, encoding="utf-8")
+    code, _, err = run(capsys, "run", "--scenario", str(path), "--mode", "sequential")
+    assert code == 0, err
+    out_dir = tmp_path / "t1"
+    argv = ["--scenario", str(path), "--trials", "1", "--p0", "0.5", "--out", str(out_dir)]
+    code, _out, err = run(capsys, "table1", *argv)
+    assert code == 0, err
+    config = ExperimentConfig.from_json((out_dir / "config.json").read_text())
+    s = parse_scenario(config.scenario)
+    assert s.name == 'Gebäude "Ost" 😀' and s.workers == 2

@@ -3,16 +3,23 @@
 from __future__ import annotations
 
 import copy
+import math
 import resource
 import subprocess
 import sys
 import tomllib
+from dataclasses import replace
 from importlib import resources
 
 import pytest
 
+from pacs.core.estimators import Optimistic
 from pacs.core.resources import ResourceLimitError, ScenarioError, set_memory_limit
+from pacs.doors import kernels, model
+from pacs.doors.model import normalise, prior_belief, undecided
+from pacs.doors.planner import DoorsPlanner
 from pacs.doors.scenario import (
+    TIME_TOL,
     estimate_memory,
     load_scenario,
     parse_scenario,
@@ -167,3 +174,42 @@ def test_memory_estimate_bounds_the_peak_of_a_building_run():
     subprocess.run(cmd, check=True, capture_output=True, timeout=600)
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024  # KiB on Linux
     assert 0 < peak <= est.total
+
+
+def band(margin: float) -> dict:
+    """``building-small`` with both doors (mirrored) taking ``fallback(S) − margin`` (s) with
+    one observation from the start: inside the 1e-9 s band of "worth trying" when
+    ``margin < 1e-9``."""
+    d = copy.deepcopy(base())
+    d["doors"][0]["position"] = [-250.0, 600.0]  # door 2 mirrored: the same door_k(S)
+    v, t_obs = d["robot"]["max_speed"], d["sensor"]["observation_time"]
+    fb = (math.dist(d["start"], d["fallback"]["entrance"]) + d["fallback"]["length"]) / v
+    length = (fb - margin - t_obs) * v - math.dist(d["start"], d["doors"][1]["position"])
+    for door in d["doors"]:
+        door["route_length"] = length
+    return d
+
+
+def test_validation_refuses_doors_the_root_normalisation_rules_out():
+    """Validation tests "worth trying from the start" as normalisation does (one TIME_TOL):
+    a door within 1e-9 s of the fallback passed validation, then the root belief was
+    decided and ``pacs plan``/``run`` failed with a ValueError."""
+    assert model.TIME_TOL is TIME_TOL and kernels.TIME_TOL is TIME_TOL and TIME_TOL == 1e-9
+    inside = band(0.5e-9)
+    with pytest.raises(ScenarioError, match="door no shorter than the fallback: doors\\[1\\]"):
+        scenario_from_dict(inside)
+    ok = scenario_from_dict(band(1.5e-9))
+    fb = ok.fallback_time(ok.start)
+    times = [ok.door_time(k, ok.start) + ok.observation_time for k in range(ok.k)]
+    assert all(fb - 2e-9 < x < fb - TIME_TOL for x in times)  # just outside the band
+    root = normalise(ok, ok.start, prior_belief(ok))
+    assert undecided(root) == [0, 1]
+    planner = DoorsPlanner(ok, ok.start, root, Optimistic())
+    assert planner.generate() > 0
+    # the refused one really is inside the band, where normalisation rules every door out
+    length = inside["doors"][0]["route_length"]
+    s_in = replace(ok, doors=tuple(replace(d, route_length=length) for d in ok.doors))
+    fb = s_in.fallback_time(s_in.start)
+    times = [s_in.door_time(k, s_in.start) + s_in.observation_time for k in range(s_in.k)]
+    assert all(fb - TIME_TOL <= x < fb for x in times)
+    assert undecided(normalise(s_in, s_in.start, prior_belief(s_in))) == []

@@ -33,6 +33,7 @@ from pacs.doors.kernels import (
     search_numpy,
     worth_trying,
 )
+from pacs.doors.scenario import TIME_TOL
 
 __all__ = [
     "Batch",
@@ -470,7 +471,7 @@ def _best_tour(  # the Numba kernel of best_tour_numba
             if status[k] == 1 and dt_g[prev, k] < s_end:
                 s_end = dt_g[prev, k]
         cc = cc + r * s_end
-        if cc < best - 1e-9:
+        if cc < best - TIME_TOL:
             best = cc
             which = t
     return best, which

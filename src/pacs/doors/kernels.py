@@ -37,9 +37,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.jit import AVAILABLE, njit
+from pacs.doors.scenario import TIME_TOL
 
-#: Slack (s) of "worth trying" and of the tour minimum's switching rule.
-TIME_TOL = 1e-9
 #: Signature states: ruled out, passable, undecided interval.
 S_OUT, S_PASS, S_BIN = 0, 1, 2
 
@@ -320,7 +319,7 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
                 if passable[k] and dt_g[prev, k] < s_end:
                     s_end = dt_g[prev, k]
             cc = cc + r * s_end
-            if cc < best - 1e-9:
+            if cc < best - TIME_TOL:
                 best = cc
         cost[g] = s_z if s_z <= best else best
         tot = 0.0

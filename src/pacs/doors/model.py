@@ -19,11 +19,9 @@ from numpy.typing import NDArray
 
 from pacs.core.geometry import Point, dist
 from pacs.doors.geometry import observation_points
-from pacs.doors.scenario import DoorsScenario
+from pacs.doors.scenario import TIME_TOL, DoorsScenario
 from pacs.sensing import Belief, Status, classify, measurement_bin, outcomes
 
-#: Slack (s) of "worth trying" and of the tour minimum's switching rule.
-TIME_TOL = 1e-9
 #: Slack (cm) of the successor rule on the error sums.
 ERROR_TOL = 1e-12
 #: Per-door outcome codes (spec §3): impassable, pass; a bin has its index ``j ≥ 0``.

@@ -20,7 +20,6 @@ tables are estimated from the scenario before anything is allocated
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -42,6 +41,7 @@ from pacs.core.resources import (
     parse_toml,
     read_bounded,
 )
+from pacs.core.tomlout import toml_value
 from pacs.doors.geometry import lattice_box, observation_points
 
 DOMAIN = "doors"
@@ -51,6 +51,10 @@ MIN_DOORS, MAX_DOORS = 2, 6
 MIN_SEPARATION = 1.0
 #: Slack (cm) on "a route is at least as long as the straight line".
 ROUTE_SLACK = 1e-9
+#: Slack (s) of "worth trying" (spec §3: validation from the start and every
+#: normalisation) and of the tour minimum's switching rule; the one definition,
+#: imported by :mod:`pacs.doors.model` and the kernels.
+TIME_TOL = 1e-9
 #: Largest lattice bounding box (cells) examined to find the observation points.
 MAX_LATTICE_CELLS = 2_000_000
 #: Most observation points accepted.
@@ -85,6 +89,9 @@ RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
     "planner.grid_spacing": (1e-6, 1e6, False, False, "cm"),
     "planner.granularity": (1e-6, 1e6, False, False, "cm"),
     "planner.reobserve_ratio": (0.0, 1.0, True, True, ""),
+    # not a scenario key: the planning clock's τ of ``--node-time`` (spec §9), bounded
+    # as the gate world's ``[planner] node_time``
+    "node_time": (0.0, 1e3, False, False, "s/node"),
 }
 
 
@@ -358,6 +365,20 @@ def scenario_to_dict(s: DoorsScenario) -> dict[str, Any]:
     }
 
 
+def check_node_time(node_time: Any) -> float:
+    """The planning clock's ``τ`` (s/node) given by ``--node-time`` (spec §9), validated.
+
+    As the gate world's ``[planner] node_time``: a finite number in ``[0, 1000]``.
+
+    Raises:
+        ScenarioError: one line.
+    """
+    x = finite_number("node_time", node_time)
+    if x < 0:
+        raise ScenarioError(f"node_time must be non-negative, got {x:g}")
+    return _number("node_time", x, "node_time")
+
+
 def validate(s: DoorsScenario) -> None:
     """The checks of loading, for a value built in code.
 
@@ -411,11 +432,13 @@ def _check_geometry(s: DoorsScenario) -> None:
         )
     fb = s.fallback_time(s.start)
     for i in range(s.k):
+        # the normalisation's test at the root (spec §3), so the root belief is undecided
         t = s.door_time(i, s.start) + s.observation_time
-        if not t < fb:
+        if not t < fb - TIME_TOL:
             raise ScenarioError(
-                f"door no shorter than the fallback: doors[{i + 1}] takes {t:.6g} s with one "
-                f"observation from start, the fallback {fb:.6g} s"
+                f"door no shorter than the fallback: doors[{i + 1}] takes {t:.12g} s with one "
+                f"observation from start, the fallback {fb:.12g} s (a door must be shorter by "
+                f"more than {TIME_TOL:g} s)"
             )
     check_memory(s)
 
@@ -532,19 +555,11 @@ BUILTIN_SCENARIOS: dict[str, str] = {
 }
 
 
-def _toml_value(v: Any) -> str:
-    """A TOML value of the scenario's plain data (numbers, strings, bools, lists)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return repr(float(v))
-    if isinstance(v, str):
-        return json.dumps(v)
-    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-
-
 def scenario_to_toml(s: DoorsScenario, with_domain: bool = False) -> str:
-    """The scenario as TOML that :func:`parse_scenario` reads back (``domain`` key optional).
+    """The scenario as TOML that :func:`parse_scenario` reads back equal (``domain`` optional).
+
+    Values as :func:`pacs.core.tomlout.toml_value` writes them (``workers`` an integer,
+    the name a TOML string escaped as TOML needs).
 
     The registry adds the ``domain`` key itself, so it asks for the text without it.
     """
@@ -552,14 +567,14 @@ def scenario_to_toml(s: DoorsScenario, with_domain: bool = False) -> str:
     data.pop("domain")
     lines = [f'domain = "{DOMAIN}"'] if with_domain else []
     for key in ("name", "start", "destination"):
-        lines.append(f"{key} = {_toml_value(data.pop(key))}")
+        lines.append(f"{key} = {toml_value(data.pop(key))}")
     doors = data.pop("doors")
     for section, keys in data.items():
         lines += ["", f"[{section}]"]
-        lines.extend(f"{key} = {_toml_value(value)}" for key, value in keys.items())
+        lines.extend(f"{key} = {toml_value(value)}" for key, value in keys.items())
     for d in doors:
         lines += ["", "[[doors]]"]
-        lines.extend(f"{key} = {_toml_value(value)}" for key, value in d.items())
+        lines.extend(f"{key} = {toml_value(value)}" for key, value in d.items())
     return "\n".join(lines) + "\n"
 
 
@@ -614,6 +629,7 @@ __all__ = [
     "ResourceLimitError",
     "ScenarioError",
     "check_memory",
+    "check_node_time",
     "estimate_memory",
     "load_scenario",
     "parse_scenario",

@@ -43,7 +43,6 @@ from pacs.doors.batch import (
 from pacs.doors.model import (
     PASSABLE,
     RULED_OUT,
-    TIME_TOL,
     Entry,
     JointBelief,
     Points,
@@ -54,7 +53,7 @@ from pacs.doors.model import (
     safe_route,
     undecided,
 )
-from pacs.doors.scenario import MAX_WORKERS, DoorsScenario
+from pacs.doors.scenario import MAX_WORKERS, TIME_TOL, DoorsScenario
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)

@@ -44,6 +44,7 @@ from pacs.core.resources import (
     parse_toml,
     read_bounded,
 )
+from pacs.core.tomlout import toml_value
 
 #: Largest observation-point lattice accepted (the planner's work grows with its square).
 MAX_POINTS = 20_000
@@ -563,26 +564,14 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     }
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, float) and v.is_integer() and abs(v) < 1e15:
-        return f"{v:.1f}"
-    return repr(v)
-
-
 def scenario_to_toml(s: Scenario) -> str:
     """The scenario as a TOML document that :func:`load_scenario` reads back."""
     data = scenario_to_dict(s)
-    lines = [f"name = {_toml_value(data.pop('name'))}"]
+    lines = [f"name = {toml_value(data.pop('name'))}"]
     for section, keys in data.items():
         lines.append("")
         lines.append(f"[{section}]")
-        lines.extend(f"{key} = {_toml_value(value)}" for key, value in keys.items())
+        lines.extend(f"{key} = {toml_value(value)}" for key, value in keys.items())
     return "\n".join(lines) + "\n"
 
 
