@@ -15,6 +15,7 @@ from pacs.domains import builtin_text, override, parse_scenario
 from pacs.domains import load_scenario as load_any
 from pacs.doors.domain import DoorsDomain
 from pacs.doors.scenario import DoorsScenario, load_scenario, scenario_to_toml
+from pacs.experiments import run as experiments_run
 from pacs.experiments.store import ExperimentConfig, check_record, load_trials
 
 
@@ -342,7 +343,12 @@ def test_table1_takes_workers_and_a_non_ascii_name(capsys, tmp_path) -> None:
     assert code == 0, err
     out_dir = tmp_path / "t1"
     argv = ["--scenario", str(path), "--trials", "1", "--p0", "0.5", "--out", str(out_dir)]
-    code, _out, err = run(capsys, "table1", *argv)
+    try:
+        code, _out, err = run(capsys, "table1", *argv)
+    finally:  # the cells this process kept hold searchers with 2 threads each: end them
+        for domain, _ in experiments_run._WORKER.values():
+            domain.searcher.close()  # type: ignore[attr-defined]
+        experiments_run._WORKER.clear()
     assert code == 0, err
     config = ExperimentConfig.from_json((out_dir / "config.json").read_text())
     s = parse_scenario(config.scenario)
