@@ -151,12 +151,12 @@ def test_table1_says_how_many_it_resumed(capsys, tmp_path: Path) -> None:
     code, out, _ = run(capsys, *argv)
     assert code == 0
     assert re.fullmatch(
-        rf"3 trials x 4 modes in \d+\.\d s -> {re.escape(str(out_dir))}", out.splitlines()[-1]
+        rf"3 trials x 5 modes in \d+\.\d s -> {re.escape(str(out_dir))}", out.splitlines()[-1]
     )
     code, out, _ = run(capsys, *argv)
     assert code == 0
     assert out.splitlines()[-1].startswith(
-        f"3 trials x 4 modes: 3 resumed from {out_dir}, 0 computed in "
+        f"3 trials x 5 modes: 3 resumed from {out_dir}, 0 computed in "
     )
     trials = out_dir / "trials.jsonl"
     lines = trials.read_text().splitlines(keepends=True)
@@ -164,7 +164,7 @@ def test_table1_says_how_many_it_resumed(capsys, tmp_path: Path) -> None:
     code, out, _ = run(capsys, *argv)
     assert code == 0
     assert out.splitlines()[-1].startswith(
-        f"3 trials x 4 modes: 2 resumed from {out_dir}, 1 computed in "
+        f"3 trials x 5 modes: 2 resumed from {out_dir}, 1 computed in "
     )
 
 

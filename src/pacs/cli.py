@@ -625,7 +625,10 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
     if args.model is not None:
         _domain(s, args)  # the model is read and checked here, before any trial
         model = read_bounded(Path(args.model), MAX_MODEL_BYTES, ModelError, "model ")
-    config = make_config(kind, s, p0s, args.trials, args.seed, node_times, args.clock, model=model)
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    config = make_config(
+        kind, s, p0s, args.trials, args.seed, node_times, args.clock, model=model, modes=modes
+    )
     jobs = _jobs(args.jobs)
     if args.scheduler:
         check_scheduler_address(args.scheduler)
@@ -664,16 +667,17 @@ def _run_and_report(
     else:
         _write_results(config, s, rows, out)
     sys.stdout.write(table)
-    print(_experiment_summary(len(records) // len(MODES), sum(resumed), elapsed, out))
+    n_modes = len(config.modes)
+    print(_experiment_summary(len(records) // n_modes, n_modes, sum(resumed), elapsed, out))
     return 0
 
 
-def _experiment_summary(trials: int, resumed: int, elapsed: float, out: Path) -> str:
+def _experiment_summary(trials: int, modes: int, resumed: int, elapsed: float, out: Path) -> str:
     """The last line of ``table1``/``sweep``: how many trials ran and how many were resumed."""
     if resumed == 0:
-        return f"{trials} trials x 4 modes in {elapsed:.1f} s -> {out}"
+        return f"{trials} trials x {modes} modes in {elapsed:.1f} s -> {out}"
     return (
-        f"{trials} trials x 4 modes: {resumed} resumed from {out}, "
+        f"{trials} trials x {modes} modes: {resumed} resumed from {out}, "
         f"{trials - resumed} computed in {elapsed:.1f} s"
     )
 
@@ -969,6 +973,12 @@ def build_parser() -> argparse.ArgumentParser:
             help="seconds (s) to wait to reach the Dask scheduler and for it to have a worker",
         )
         p.add_argument("--clock", choices=list(CLOCKS), default="modelled", help="planning clock")
+        p.add_argument(
+            "--modes",
+            default=",".join(MODES),
+            help="comma-separated modes to run, sequential among them; the paper's four are "
+            "sequential,awp,pwa,both (overlap: model §6.1)",
+        )
         p.add_argument(
             "--improvement",
             choices=sorted(ESTIMATORS),

@@ -284,6 +284,8 @@ class _VirtualTimeline:
         # Never beyond the consistent segment, even if planning overruns.
         moved = min(dec.speed * dur, dec.d_a) if dec.speed > 0.0 else 0.0
         moving = moved / dec.speed if moved > 0.0 else 0.0
+        if self.mode.overlap:  # never more hidden than the step (the paper's modes keep
+            moving = min(moving, dur)  # their recorded rounding, which can be 1e-17 over)
         if moved > 0.0:
             end = along(start, dec.target, moved)
             ep.events.append(move_event(ep.t, ep.x, end, dec.speed, moving, planning=True))

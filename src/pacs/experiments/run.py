@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from pacs.core.scheduler import Domain
-from pacs.core.sim import MODES, TrialCache, run_trial
+from pacs.core.sim import MODES, PAPER_MODES, TrialCache, run_trial
 from pacs.core.trace import reduction
 from pacs.domains import make_domain, parse_scenario, vary
 from pacs.experiments.store import (
@@ -157,11 +157,13 @@ def run_trials(
     seeds: Sequence[int],
     clock: str,
     model: str | None = None,
+    modes: Sequence[str] = PAPER_MODES,
 ) -> Iterator[tuple[TrialKey, bytes]]:
-    """Run the trials of one task, yielding per seed its four JSON lines as one block.
+    """Run the trials of one task, yielding per seed one JSON line per mode as one block.
 
     ``model`` is the learned model's JSON text (``ExperimentConfig.model``), sent with
-    the task so that it reaches worker processes and Dask workers on other machines.
+    the task so that it reaches worker processes and Dask workers on other machines;
+    ``modes`` are the experiment's (``ExperimentConfig.modes``), run in that order.
     """
     if clock == "modelled":
         domain, caches = _cell(scenario, tau, p0, model)
@@ -170,7 +172,7 @@ def run_trials(
         measured = vary(parse_scenario(scenario), p0)
     for seed in seeds:
         lines = []
-        for mode in MODES:
+        for mode in modes:
             if measured is None:
                 cache: TrialCache | None = caches[mode]
             else:
@@ -193,14 +195,15 @@ def run_task(
     seeds: Sequence[int],
     clock: str,
     model: str | None = None,
+    modes: Sequence[str] = PAPER_MODES,
 ) -> list[tuple[TrialKey, bytes]]:
-    """Run the trials of one task; return, per seed, its four JSON lines as one block."""
-    return list(run_trials(scenario, tau, p0, seeds, clock, model))
+    """Run the trials of one task; return, per seed, one JSON line per mode as one block."""
+    return list(run_trials(scenario, tau, p0, seeds, clock, model, modes))
 
 
 # -- where tasks run ---------------------------------------------------------------
 
-Task = tuple[str, float, float, list[int], str, str | None]
+Task = tuple[str, float, float, list[int], str, str | None, tuple[str, ...]]
 
 
 def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Task]:
@@ -208,7 +211,10 @@ def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Tas
     for tau, p0 in config.cells():
         todo = [s for s in config.seeds() if (tau, p0, s) not in done]
         for i in range(0, len(todo), size):
-            tasks.append((config.scenario, tau, p0, todo[i : i + size], config.clock, config.model))
+            chunk = todo[i : i + size]
+            tasks.append(
+                (config.scenario, tau, p0, chunk, config.clock, config.model, config.modes)
+            )
     return tasks
 
 
@@ -444,13 +450,14 @@ def run_experiment(
         raise ExperimentError("the scheduler timeout must be a positive number of seconds")
     with Store(Path(out), config) as store:
         if on_start is not None:
-            on_start(len(store.records) // len(MODES))
+            on_start(len(store.records) // len(config.modes))
         if not store.complete:
             _run(store, jobs, scheduler, progress, on_trial, scheduler_timeout)
         elif not store.read_only:
             store.start()  # nothing to run: repair the file, restore a missing config
         records = store.records
-    return sorted(records, key=lambda r: (*record_key(r), list(MODES).index(r["mode"])))
+    order = list(config.modes)
+    return sorted(records, key=lambda r: (*record_key(r), order.index(r["mode"])))
 
 
 def _run(
@@ -475,7 +482,7 @@ def _run(
         if progress if progress is not None else sys.stderr.isatty():
             from tqdm import tqdm
 
-            done = len(store.records) // len(MODES)
+            done = len(store.records) // len(config.modes)
             bar = tqdm(total=config.total, initial=done, unit="trial", desc=config.kind)
         try:
             if first is None:
@@ -485,7 +492,7 @@ def _run(
                 if bar is not None:
                     bar.update(1)
                 if on_trial is not None:
-                    on_trial(len(store.records) // len(MODES))
+                    on_trial(len(store.records) // len(config.modes))
         finally:
             if bar is not None:
                 bar.close()
@@ -540,7 +547,13 @@ def summarise(records: Sequence[dict[str, Any]], paper: bool = True) -> list[dic
         row: dict[str, Any] = {"node_time": tau, "p0": p0, "trials": len(seeds)}
         seq = [by_seed[s]["sequential"] for s in seeds]
         row["t_decide_sequential"] = stat([r["t_decide"] for r in seq]).mean
-        for mode in ("awp", "pwa", "both"):
+        present = set(by_seed[seeds[0]])
+        for mode in ("awp", "pwa", "both", "overlap"):
+            if mode not in present:
+                if mode != "overlap":  # the paper's columns stay, empty
+                    for k in ("mean", "ci95", "max", "hidden_share"):
+                        row[f"{mode}_{k}"] = math.nan
+                continue
             red = [
                 reduction(by_seed[s]["sequential"]["t_decide"], by_seed[s][mode]["t_decide"])
                 for s in seeds
@@ -553,6 +566,15 @@ def summarise(records: Sequence[dict[str, Any]], paper: bool = True) -> list[dic
             plan = sum(r["planning_time"] for r in runs)
             hidden = sum(r["hidden_planning_time"] for r in runs)
             row[f"{mode}_hidden_share"] = hidden / plan if plan > 0 else math.nan
+            if mode == "overlap":
+                row["overlap_stopped_planning"] = stat(
+                    [r["stopped_planning_time"] for r in runs]
+                ).mean
+                moved = [
+                    r["observations"][:1] != by_seed[s]["sequential"]["observations"][:1]
+                    for s, r in zip(seeds, runs, strict=True)
+                ]
+                row["overlap_first_point_changed"] = sum(moved) / len(moved)
         row["planning_time_sequential"] = stat([r["planning_time"] for r in seq]).mean
         row["planning_share_sequential"] = stat(
             [r["planning_time"] / r["t_decide"] for r in seq]
@@ -587,25 +609,45 @@ def _csv(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
     return buf.getvalue()
 
 
+#: Columns added when the experiment ran mode ``overlap`` (model §6.1).
+OVERLAP_COLUMNS = [
+    "overlap_mean", "overlap_ci95", "overlap_max", "overlap_hidden_share",
+    "overlap_stopped_planning", "overlap_first_point_changed",
+]  # fmt: skip
+
+
+def _with_overlap(rows: Sequence[dict[str, Any]], columns: list[str]) -> list[str]:
+    return columns + OVERLAP_COLUMNS if rows and "overlap_mean" in rows[0] else columns
+
+
 def write_table1(rows: Sequence[dict[str, Any]], out: Path) -> None:
     """``table.csv`` and ``table.md`` with the paper's columns, ours beside theirs."""
-    atomic_write(out / "table.csv", _csv(rows, TABLE1_COLUMNS).encode())
+    atomic_write(out / "table.csv", _csv(rows, _with_overlap(rows, TABLE1_COLUMNS)).encode())
     atomic_write(out / "table.md", table1_markdown(rows).encode())
 
 
 def table1_markdown(rows: Sequence[dict[str, Any]]) -> str:
-    """The Table 1 rows as a Markdown table."""
-    lines = [
+    """The Table 1 rows as a Markdown table (with ``overlap``'s columns if it ran)."""
+    ours = bool(rows) and "overlap_mean" in rows[0]
+    head = (
         "| p0 | trials | by AWP (%) | by PWA (%) | PWA max (%) | both (%) | both max (%) "
-        "| sequential t_decide (s) | sequential planning (s) | planning share "
-        "| paper AWP | paper PWA | paper PWA max |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
+        + ("| by overlap (%) | overlap max (%) | hidden by overlap " if ours else "")
+        + "| sequential t_decide (s) | sequential planning (s) | planning share "
+        "| paper AWP | paper PWA | paper PWA max |"
+    )
+    lines = [head, "|" + "---|" * (13 + 3 * ours)]
     for r in rows:
+        extra = (
+            f"| {_fmt(r['overlap_mean'])} ± {_fmt(r['overlap_ci95'])} | {_fmt(r['overlap_max'])} "
+            f"| {_fmt(100 * r['overlap_hidden_share'], 1)} % "
+            if ours
+            else ""
+        )
         lines.append(
             f"| {r['p0']:g} | {r['trials']} | {_fmt(r['awp_mean'])} ± {_fmt(r['awp_ci95'])} "
             f"| {_fmt(r['pwa_mean'])} ± {_fmt(r['pwa_ci95'])} | {_fmt(r['pwa_max'])} "
             f"| {_fmt(r['both_mean'])} ± {_fmt(r['both_ci95'])} | {_fmt(r['both_max'])} "
+            f"{extra}"
             f"| {_fmt(r['t_decide_sequential'])} | {r['planning_time_sequential']:.3g} "
             f"| {100 * r['planning_share_sequential']:.3g} % "
             f"| {_fmt(r['paper_awp'])} | {_fmt(r['paper_pwa'])} | {_fmt(r['paper_pwa_max'])} |"
@@ -622,25 +664,33 @@ SWEEP_COLUMNS = [
 
 def write_sweep(rows: Sequence[dict[str, Any]], out: Path) -> None:
     """``sweep.csv`` and ``sweep.md``: gains and hidden planning against ``τ`` and p0."""
-    atomic_write(out / "sweep.csv", _csv(rows, SWEEP_COLUMNS).encode())
+    atomic_write(out / "sweep.csv", _csv(rows, _with_overlap(rows, SWEEP_COLUMNS)).encode())
     atomic_write(out / "sweep.md", sweep_markdown(rows).encode())
 
 
 def sweep_markdown(rows: Sequence[dict[str, Any]]) -> str:
-    """The sweep rows as a Markdown table."""
+    """The sweep rows as a Markdown table (with ``overlap``'s columns if it ran)."""
+    ours = bool(rows) and "overlap_mean" in rows[0]
     lines = [
         "| τ (s/node) | p0 | trials | sequential planning (s) | planning share "
-        "| AWP (%) | PWA (%) | PWA max (%) | both (%) | hidden by both |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| AWP (%) | PWA (%) | PWA max (%) | both (%) | hidden by both |"
+        + (" overlap (%) | hidden by overlap |" if ours else ""),
+        "|" + "---|" * (10 + 2 * ours),
     ]
     for r in rows:
+        extra = (
+            f" {_fmt(r['overlap_mean'])} ± {_fmt(r['overlap_ci95'])} "
+            f"| {_fmt(100 * r['overlap_hidden_share'], 1)} % |"
+            if ours
+            else ""
+        )
         lines.append(
             f"| {r['node_time']:g} | {r['p0']:g} | {r['trials']} "
             f"| {_fmt(r['planning_time_sequential'], 3)} "
             f"| {_fmt(100 * r['planning_share_sequential'])} % "
             f"| {_fmt(r['awp_mean'])} ± {_fmt(r['awp_ci95'])} | {_fmt(r['pwa_mean'])} "
             f"| {_fmt(r['pwa_max'])} | {_fmt(r['both_mean'])} ± {_fmt(r['both_ci95'])} "
-            f"| {_fmt(100 * r['both_hidden_share'], 1)} % |"
+            f"| {_fmt(100 * r['both_hidden_share'], 1)} % |{extra}"
         )
     return "\n".join(lines) + "\n"
 

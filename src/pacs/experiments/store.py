@@ -44,7 +44,7 @@ from typing import Any
 from filelock import FileLock, Timeout
 
 from pacs.core.scheduler import CASES
-from pacs.core.sim import MODES
+from pacs.core.sim import MODES, PAPER_MODES
 from pacs.domains import parse_scenario, scenario_to_toml, spec_of, vary
 
 log = logging.getLogger(__name__)
@@ -96,6 +96,9 @@ class ExperimentConfig:
         clock: ``"modelled"`` or ``"measured"``.
         model: the learned model's JSON text (``pacs learn``), or ``None`` for the
             scenario's default; absent from ``config.json`` when ``None``.
+        modes: the modes every trial runs, in report order (keys of
+            :data:`~pacs.core.sim.MODES`, ``sequential`` first); absent from
+            ``config.json`` when they are the paper's four.
     """
 
     kind: str
@@ -106,11 +109,16 @@ class ExperimentConfig:
     seed: int
     clock: str = "modelled"
     model: str | None = None
+    modes: tuple[str, ...] = PAPER_MODES
 
     def to_json(self) -> str:
         doc = asdict(self)
         if self.model is None:  # the file of an experiment without a model is unchanged
             del doc["model"]
+        if self.modes == PAPER_MODES:  # nor is one of the paper's modes
+            del doc["modes"]
+        else:
+            doc["modes"] = list(self.modes)
         doc["p0s"] = list(self.p0s)
         doc["node_times"] = list(self.node_times)
         return json.dumps(doc, indent=2, sort_keys=True) + "\n"
@@ -123,9 +131,11 @@ class ExperimentConfig:
             doc = json.loads(text)
         except (ValueError, RecursionError):
             raise bad from None
-        if not isinstance(doc, dict) or set(doc) - {"model"} != set(cls.__slots__) - {"model"}:
+        optional = {"model", "modes"}
+        if not isinstance(doc, dict) or set(doc) - optional != set(cls.__slots__) - optional:
             raise bad
         model = doc.get("model")
+        modes = doc.get("modes", list(PAPER_MODES))
         lists = doc["p0s"], doc["node_times"]
         if not (
             doc["kind"] in KINDS
@@ -134,19 +144,21 @@ class ExperimentConfig:
             and all(_is_int(doc[k]) for k in ("trials", "seed"))
             and all(isinstance(v, list) and all(_is_finite(x) for x in v) for v in lists)
             and (model is None or isinstance(model, str))
+            and isinstance(modes, list)
+            and _valid_modes(modes)
         ):
             raise bad
         p0s, taus = (tuple(float(x) for x in v) for v in lists)
         return cls(
             doc["kind"], doc["scenario"], p0s, taus, doc["trials"], doc["seed"], doc["clock"],
-            model,
+            model, tuple(modes),
         )  # fmt: skip
 
     def normalised(self) -> ExperimentConfig:
         """The same experiment with its p0 and ``τ`` values in ascending order."""
         return ExperimentConfig(
             self.kind, self.scenario, tuple(sorted(self.p0s)), tuple(sorted(self.node_times)),
-            self.trials, self.seed, self.clock, self.model,
+            self.trials, self.seed, self.clock, self.model, self.modes,
         )  # fmt: skip
 
     def cells(self) -> list[tuple[float, float]]:
@@ -165,6 +177,15 @@ class ExperimentConfig:
         return len(self.p0s) * len(self.node_times) * self.trials
 
 
+def _valid_modes(modes: list[Any]) -> bool:
+    """Distinct known modes, sequential among them (every reduction is against it)."""
+    return (
+        all(isinstance(m, str) and m in MODES for m in modes)
+        and len(set(modes)) == len(modes)
+        and "sequential" in modes
+    )
+
+
 def make_config(
     kind: str,
     scenario: Any,
@@ -174,11 +195,17 @@ def make_config(
     node_times: Sequence[float] | None = None,
     clock: str = "modelled",
     model: str | None = None,
+    modes: Sequence[str] = PAPER_MODES,
 ) -> ExperimentConfig:
     """Validate arguments into an :class:`ExperimentConfig` (values sorted, bounded).
 
     ``model`` is a learned model's JSON text, checked by the caller (the CLI loads it).
+    ``modes`` are put in the order of :data:`~pacs.core.sim.MODES`.
     """
+    if not _valid_modes(list(modes)):
+        raise ExperimentError(
+            f"--modes must be distinct modes including sequential, of: {', '.join(MODES)}"
+        )
     if kind not in KINDS:
         raise ExperimentError(f"unknown experiment kind {kind!r}")
     if trials < 1:
@@ -211,6 +238,7 @@ def make_config(
     return ExperimentConfig(
         kind, scenario_to_toml(scenario), tuple(sorted(float(p) for p in p0s)),
         tuple(sorted(float(t) for t in taus)), trials, seed, clock, model,
+        tuple(m for m in MODES if m in modes),
     )  # fmt: skip
 
 
@@ -320,6 +348,7 @@ def load_trials(path: Path, config: ExperimentConfig) -> Loaded:
     """
     out = Loaded()
     cells, seeds, truth = set(config.cells()), config.seeds(), config.truth_keys()
+    modes = config.modes
     groups: dict[TrialKey, dict[str, tuple[dict[str, Any], bytes]]] = {}
     with _open_regular(path, os.O_RDONLY) as fd, open(fd, "rb", closefd=False) as f:
         while line := f.readline(MAX_LINE_BYTES + 1):
@@ -350,14 +379,14 @@ def load_trials(path: Path, config: ExperimentConfig) -> Loaded:
             g[rec["mode"]] = (rec, line)
     for g in groups.values():
         lines = [line for _, line in g.values()]
-        if set(g) != set(MODES):
+        if set(g) != set(modes):
             for line in lines:
                 out.drop("incomplete trial", line)
-        elif len({json.dumps([g[m][0][k] for k in truth]) for m in MODES}) != 1:
+        elif len({json.dumps([g[m][0][k] for k in truth]) for m in modes}) != 1:
             for line in lines:
                 out.drop("modes disagree on the width", line)
         else:
-            out.records.extend(g[m][0] for m in MODES)
+            out.records.extend(g[m][0] for m in modes)
     return out
 
 
@@ -491,7 +520,7 @@ class Store:
                 "%s: dropped %d lines (%s)%s; kept %d complete trials",
                 self.trials_path, sum(map(len, self._loaded.dropped.values())), counts,
                 "" if self.read_only else f", moved to {REJECTED_FILE}",
-                len(self.records) // len(MODES),
+                len(self.records) // len(self.config.modes),
             )  # fmt: skip
 
     def _check_config(self) -> None:
@@ -525,13 +554,14 @@ class Store:
 
     @property
     def complete(self) -> bool:
-        return len(self.records) == self.config.total * len(MODES)
+        return len(self.records) == self.config.total * len(self.config.modes)
 
     def start(self) -> None:
         """The run really starts: write the configuration, repair and open the trials file."""
         if self.read_only:
             raise ExperimentError(
-                f"{self.out} is not writable and holds {len(self.records) // len(MODES)} of "
+                f"{self.out} is not writable and holds "
+                f"{len(self.records) // len(self.config.modes)} of "
                 f"{self.config.total} trials; make it writable or use another --out"
             )
         if not self._config_ok:
@@ -569,7 +599,7 @@ class Store:
         cells, seeds = self._cells, self.config.seeds()
         truth = self._truth_keys
         bad = [why for r in recs if (why := check_record(r, cells, seeds, truth)) is not None]
-        if bad or sorted(r["mode"] for r in recs) != sorted(MODES):
+        if bad or sorted(r["mode"] for r in recs) != sorted(self.config.modes):
             raise ExperimentError(f"a worker returned an invalid trial ({', '.join(bad)})")
         assert self._fd is not None, "start() the store before appending"
         os.write(self._fd, block)
