@@ -302,3 +302,144 @@ def test_subprocess_under_memory_cap(tmp_path: Path, case: list[str]) -> None:
     )
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+
+
+# -- the TOML and JSON readers: hostile text is refused cheaply, before parsing ---------
+
+#: Wall-clock bound (s) of parsing any accepted-size hostile scenario text.
+PARSE_SECONDS = 10
+
+dotted_keys = st.integers(1, 60_000).map(lambda n: ".".join(["a"] * n) + " = 1")
+huge_integers = st.integers(1, 20_000).map(lambda n: "x = " + "9" * n)
+hostile_lines = st.one_of(
+    dotted_keys,
+    huge_integers,
+    st.integers(1, 20_000).map(lambda n: "[" + ".".join(["t"] * n) + "]"),
+    st.integers(1, 5_000).map(lambda n: "x = {" + ".".join(["a"] * n) + " = 1}"),
+    st.integers(1, 5_000).map(lambda n: "x = " + "[" * n + "]" * n),
+    st.integers(1, 5_000).map(lambda n: '"' + "\u2028" * n + '" = 1'),
+)
+
+
+@settings(max_examples=60, deadline=None, database=None, derandomize=True)
+@given(
+    lines=st.lists(hostile_lines, min_size=1, max_size=4),
+    bom=st.booleans(),
+    repeat=st.sampled_from([1, 20]),
+)
+def test_fuzz_toml_reader_is_bounded(lines: list[str], bom: bool, repeat: int) -> None:
+    """Long dotted keys, huge integers, deep nesting: parsed or one ScenarioError, quickly."""
+    text = ("\ufeff" if bom else "") + "\n".join(lines * repeat) + "\n"
+    text = text[: resources.MAX_FILE_BYTES]
+    t0 = time.perf_counter()
+    with _capped(256 << 20):
+        try:
+            resources.parse_toml(text)
+        except resources.ScenarioError as exc:
+            assert "\n" not in str(exc)
+    assert time.perf_counter() - t0 < PARSE_SECONDS
+
+
+def test_toml_reader_refuses_long_lines_before_parsing(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A line longer than MAX_LINE never reaches tomllib (whose cost is quadratic in it)."""
+    import tomllib
+
+    def boom(text: str) -> object:
+        raise AssertionError("parsed")
+
+    monkeypatch.setattr(tomllib, "loads", boom)
+    for line in (".".join(["a"] * 50_000) + " = 1", "x = " + "9" * 5000):
+        with pytest.raises(resources.ScenarioError, match="longer than 1000 characters"):
+            resources.parse_toml("a = 1\n" + line + "\n")
+
+
+def test_toml_reader_digit_limit_is_a_clean_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Under the line bound, but past a (lowered) int-str limit: tomllib's ValueError.
+    monkeypatch.setattr(resources, "MAX_LINE", 10**6)
+    with pytest.raises(resources.ScenarioError, match="malformed TOML: Exceeds the limit"):
+        resources.parse_toml("x = " + "9" * 5000 + "\n")
+
+
+def test_toml_reader_accepts_a_byte_order_mark(tmp_path: Path) -> None:
+    text = builtin_text("miura-shirai")
+    assert resources.parse_toml("\ufeff" + text) == resources.parse_toml(text)
+    p = tmp_path / "bom.toml"
+    p.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert world.scenario_to_dict(world.load_scenario(p)) == world.scenario_to_dict(
+        world.load_scenario("miura-shirai")
+    )
+
+
+def _model_text() -> str:
+    return (Path(resources.__file__).parents[1] / "data" / "learned-miura-shirai.json").read_text()
+
+
+@pytest.mark.parametrize(
+    "attack",
+    [
+        "bigint",
+        "bigint-coefficient",
+        "deep",
+        "bom",
+        "loop",
+        "dotted",
+        "scenario-bigint",
+        "scenario-loop",
+    ],
+)
+def test_cli_readers_refuse_hostile_files(tmp_path: Path, attack: str) -> None:
+    """Model and scenario files: exit 2 with one line (or accepted), never a traceback."""
+    model = json.loads(_model_text())
+    p = tmp_path / "f.json"
+    argv = ["plan", "--iterations", "0", "--json", "--improvement", "learned", "--model", str(p)]
+    if attack == "bigint":
+        p.write_text('{"format": 1, "x": ' + "9" * 5000 + "}")
+    elif attack == "bigint-coefficient":
+        model["coefficients"][0] = 1
+        big = json.dumps(model).replace('"coefficients": [1', '"coefficients": [' + "9" * 5000)
+        p.write_text(big)
+    elif attack == "deep":
+        p.write_text("[" * 100_000 + "]" * 100_000)
+    elif attack == "bom":
+        p.write_bytes(b"\xef\xbb\xbf" + json.dumps(model).encode())
+    elif attack == "loop":
+        (tmp_path / "a").symlink_to(tmp_path / "b")
+        (tmp_path / "b").symlink_to(tmp_path / "a")
+        argv[-1] = str(tmp_path / "a")
+    elif attack == "dotted":
+        p = tmp_path / "s.toml"
+        p.write_text(".".join(["a"] * 50_000) + " = 1\n")
+        argv = ["plan", "--scenario", str(p)]
+    elif attack == "scenario-bigint":
+        p = tmp_path / "s.toml"
+        p.write_text(builtin_text("miura-shirai") + "x = " + "9" * 5000 + "\n")
+        argv = ["plan", "--scenario", str(p)]
+    elif attack == "scenario-loop":
+        (tmp_path / "a.toml").symlink_to(tmp_path / "b.toml")
+        (tmp_path / "b.toml").symlink_to(tmp_path / "a.toml")
+        argv = ["plan", "--scenario", str(tmp_path / "a.toml")]
+    with _capped():
+        code, out, err, _ = _call(argv)
+    _check(code, out, err, argv)
+    if attack == "bom":
+        assert code == 0, err
+    else:
+        assert code == 2, err
+    if attack.endswith("loop"):
+        assert "symbolic links" in err, err
+
+
+@pytest.mark.parametrize("attack", ["dotted", "bigint"])
+def test_subprocess_hostile_toml_under_memory_cap(tmp_path: Path, attack: str) -> None:
+    """The user's reproduction: a 100 KB dotted key (3.6 GB in tomllib) and a 5000-digit int."""
+    p = tmp_path / "s.toml"
+    if attack == "dotted":
+        p.write_text(".".join(["a"] * 50_000) + " = 1\n")
+    else:
+        p.write_text('domain = "doors"\nx = ' + "9" * 5000 + "\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "pacs.cli", "plan", "--scenario", str(p)],
+        capture_output=True, text=True, timeout=120, preexec_fn=_limit_memory, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr

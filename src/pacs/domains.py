@@ -23,7 +23,7 @@ from pacs.core.registry import (
     spec,
     spec_of,
 )
-from pacs.core.resources import MAX_FILE_BYTES, ScenarioError, read_bounded
+from pacs.core.resources import MAX_FILE_BYTES, ScenarioError, names_a_file, read_bounded
 from pacs.core.scheduler import Domain
 from pacs.doors import domain as doors_domain
 from pacs.doors import learning as doors_learning
@@ -167,7 +167,7 @@ def load_scenario(name_or_path: str | Path = "miura-shirai") -> Any:
     if key in builtin_scenarios():
         return parse(builtin_text(key), key)
     path = Path(key)
-    if not path.exists():
+    if not names_a_file(path):  # a symlink loop is read: ELOOP, not missing
         names = ", ".join(builtin_scenarios())
         raise ScenarioError(f"no built-in scenario or file named {key!r} (built-ins: {names})")
     return parse(read_bounded(path, MAX_FILE_BYTES, ScenarioError), path.stem)

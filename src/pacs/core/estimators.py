@@ -29,7 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.core.resources import read_bounded
+from pacs.core.resources import BOM, read_bounded
 
 log = logging.getLogger(__name__)
 
@@ -176,11 +176,13 @@ class LearnedModel:
         if len(text) > MAX_MODEL_BYTES:
             raise ModelError(f"{source}: larger than {MAX_MODEL_BYTES} bytes")
         try:
-            doc = json.loads(text)
+            doc = json.loads(text.removeprefix(BOM))
         except json.JSONDecodeError as exc:
             raise ModelError(f"{source}: not JSON ({exc})") from None
         except RecursionError:
             raise ModelError(f"{source}: not JSON (nested too deeply)") from None
+        except ValueError as exc:  # e.g. an integer past Python's digit limit
+            raise ModelError(f"{source}: not a model ({str(exc).splitlines()[0][:200]})") from None
         if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
             raise ModelError(f"{source}: not a {MODEL_FORMAT} file")
         names = [f.get("name") for f in doc.get("features", []) if isinstance(f, dict)]

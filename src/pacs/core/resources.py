@@ -22,6 +22,13 @@ MEMORY_LIMIT_ENV = "PACS_MEMORY_LIMIT"
 MAX_NAME = 200
 #: Largest scenario file read (bytes); a scenario is a few hundred bytes.
 MAX_FILE_BYTES = 1 << 20
+#: Longest line of a scenario's TOML (characters; a scenario's are under 100). It bounds
+#: what tomllib can be made to spend on one line: a dotted key costs it time and memory
+#: quadratic in its parts (100 KB of ``a.a.a…`` took 3.6 GB), an integer literal a
+#: conversion quadratic in its digits (refused past 4300 digits by Python).
+MAX_LINE = 1000
+#: The byte-order mark some editors put at the start of UTF-8 files (read as nothing).
+BOM = "\ufeff"
 
 
 class ScenarioError(ValueError):
@@ -108,25 +115,66 @@ def read_bounded(path: Path, limit: int, error: type[Exception], what: str = "")
     if len(data) > limit:
         raise error(f"cannot read {what}{path}: larger than {format_bytes(limit)}")
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8").removeprefix(BOM)  # an editor's byte-order mark
     except UnicodeDecodeError:
         raise error(f"cannot read {what}{path}: not UTF-8 text") from None
 
 
+def names_a_file(path: Path) -> bool:
+    """Whether ``path`` names something to read: a symlink loop or a dangling link too.
+
+    (:meth:`Path.exists` is false for those; reading them reports the real reason,
+    e.g. "Too many levels of symbolic links", instead of "no such file".)
+    """
+    return path.exists() or path.is_symlink()
+
+
 def parse_toml(text: str) -> dict[str, Any]:
     """A scenario's TOML ``text`` as a table, at most :data:`MAX_FILE_BYTES` long.
+
+    A leading byte-order mark is ignored. What parsing may cost is bounded first:
+    no line may be longer than :data:`MAX_LINE` characters.
 
     Raises:
         ScenarioError: too long, malformed or nested too deeply (one line).
     """
     if len(text) > MAX_FILE_BYTES:
         raise ScenarioError(f"scenario text larger than {format_bytes(MAX_FILE_BYTES)}")
+    text = text.removeprefix(BOM)
+    long_line = _first_long_line(text)
+    if long_line is not None:
+        raise ScenarioError(
+            f"malformed TOML: line {long_line} is longer than {MAX_LINE} characters"
+        )
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"malformed TOML: {str(exc).splitlines()[0]}") from None
     except RecursionError:
         raise ScenarioError("malformed TOML: nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer past Python's digit limit
+        raise ScenarioError(f"malformed TOML: {_first_line(exc)}") from None
+    except MemoryError:
+        raise ScenarioError("malformed TOML: too large to parse") from None
+
+
+def _first_long_line(text: str) -> int | None:
+    """The number (from 1) of the first line longer than :data:`MAX_LINE`, if any.
+
+    Lines as TOML has them (ended by a newline); linear in the text's length.
+    """
+    if len(text) <= MAX_LINE:
+        return None
+    for number, line in enumerate(text.split("\n"), 1):
+        if len(line) > MAX_LINE:
+            return number
+    return None
+
+
+def _first_line(exc: BaseException, limit: int = 200) -> str:
+    """The first line of ``exc``'s message, at most ``limit`` characters."""
+    lines = str(exc).splitlines()
+    return (lines[0] if lines else type(exc).__name__)[:limit]
 
 
 def finite_number(where: str, value: Any) -> float:

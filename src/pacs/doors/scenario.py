@@ -39,6 +39,7 @@ from pacs.core.resources import (
     finite_number,
     format_bytes,
     memory_limit,
+    names_a_file,
     parse_toml,
     read_bounded,
 )
@@ -598,7 +599,7 @@ def load_scenario(name_or_path: str | Path = "building-small") -> DoorsScenario:
         )
         return parse_scenario(text, key)
     path = Path(key)
-    if not path.exists():
+    if not names_a_file(path):  # a symlink loop is read: ELOOP, not missing
         names = ", ".join(BUILTIN_SCENARIOS)
         raise ScenarioError(
             f"no built-in doors scenario or file named {key!r} (built-ins: {names})"

@@ -41,6 +41,7 @@ from pacs.core.resources import (
     finite_number,
     format_bytes,
     memory_limit,
+    names_a_file,
     parse_toml,
     read_bounded,
 )
@@ -613,7 +614,7 @@ def load_scenario(name_or_path: str | Path = "miura-shirai") -> Scenario:
     if key in BUILTIN_SCENARIOS:
         return parse_scenario(builtin_text(key), key)
     path = Path(key)
-    if not path.exists():
+    if not names_a_file(path):  # a symlink loop is read: ELOOP, not missing
         names = ", ".join(BUILTIN_SCENARIOS)
         raise ScenarioError(f"no built-in scenario or file named {key!r} (built-ins: {names})")
     return parse_scenario(read_bounded(path, MAX_FILE_BYTES, ScenarioError), path.stem)
