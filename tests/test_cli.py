@@ -280,3 +280,44 @@ def test_closed_stdout_exits_quietly_with_141(tmp_path) -> None:
     assert proc.returncode == 141, proc.stderr
     assert proc.stderr == b""
     assert trace.read_text().count("\n") > 5  # the files are still written
+
+
+def test_live_json_of_a_cancelled_run_is_strict_json(capsys, monkeypatch) -> None:
+    """A cancelled run decided nothing (NaN times): its --json has null, never NaN."""
+    import threading
+
+    import pacs.cli
+
+    real = pacs.cli.run_live
+
+    def cancelled_at_once(*args, **kwargs):
+        cancel = threading.Event()
+        cancel.set()
+        return real(*args[:5], cancel=cancel)
+
+    monkeypatch.setattr(pacs.cli, "run_live", cancelled_at_once)
+    code, out, _ = run(capsys, "live", "--time-scale", "400", "--json")
+    assert code == 130
+    assert "NaN" not in out
+    doc = json.loads(out)
+    assert doc["cancelled"] is True and doc["t_decide"] is None and doc["t_arrive"] is None
+
+
+def test_live_stopped_by_memory_outside_the_planner_is_one_line_exit_1(
+    capsys, monkeypatch, tmp_path
+) -> None:
+    import pacs.cli
+    from pacs.core.trace import Trial
+
+    def out_of_memory(domain, mode, seed, *args, **kwargs):
+        t = Trial(mode=mode, seed=seed, truth=domain.truth_fields(None), cancelled=True)
+        t.events.append({"t": 1.5, "event": "cancel", "position": [0.0, 0.0],
+                         "reason": "MemoryError: out of memory"})  # fmt: skip
+        return t
+
+    monkeypatch.setattr(pacs.cli, "run_live", out_of_memory)
+    trace = tmp_path / "t.jsonl"
+    code, _, err = run(capsys, "live", "--trace", str(trace))
+    assert code == 1
+    assert err == "pacs live: stopped (MemoryError: out of memory) at 1.500 s; robot stopped\n"
+    assert trace.exists()

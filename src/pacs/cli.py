@@ -571,12 +571,14 @@ def cmd_live(args: argparse.Namespace) -> int:
         if received:
             stop["signal"] = signal.Signals(received[0]).name
     _write_outputs(args, s, trial, plotting, animation)
+    reason = stop.get("reason") if stop is not None and not received else None
     if args.json:
-        print(json.dumps(trial.summary()))
+        print(_dumps(_unset_as_null(trial.summary())))  # a cancelled run decided nothing
     elif stop is not None:
         by = f" by {signal.Signals(received[0]).name}" if received else ""
         print(
-            f"pacs live: cancelled{by} at {stop['t']:.3f} s; robot stopped",
+            f"pacs live: {f'stopped ({reason})' if reason else f'cancelled{by}'} at "
+            f"{stop['t']:.3f} s; robot stopped",
             file=sys.stderr,
         )
     else:
@@ -585,7 +587,20 @@ def cmd_live(args: argparse.Namespace) -> int:
             print(f"  planner failed, fell back to the tentative plan: {trial.fallback}")
     if not trial.cancelled:
         return 0
+    if reason:  # stopped by the run itself (memory exhausted outside the planner)
+        return 1
     return 128 + (received[0] if received else signal.SIGINT)
+
+
+def _unset_as_null(doc: Any) -> Any:
+    """``doc`` with its non-finite numbers (times never reached: NaN) as ``None``."""
+    if isinstance(doc, float) and not math.isfinite(doc):
+        return None
+    if isinstance(doc, dict):
+        return {k: _unset_as_null(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [_unset_as_null(v) for v in doc]
+    return doc
 
 
 #: Signals that stop ``pacs live`` cleanly (Ctrl-C, ``docker stop``/``timeout``, a closed

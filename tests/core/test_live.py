@@ -241,3 +241,128 @@ def test_cancel_during_a_long_planning_step_records_it_as_interrupted(monkeypatc
     assert last_plan["interrupted"] is True and last_plan["nodes"] is None
     assert last_plan["duration"] > 0
     assert_trace_complete(trial)
+
+
+class _Tables:
+    """Stands for a planner's tables (weakly referable, to see when they are freed)."""
+
+
+def _memory_tight_domain(domain, tables):
+    """``domain`` whose fallback has no memory while ``tables`` (a weakref) are alive."""
+
+    class Tight(type(domain)):  # type: ignore[misc]
+        def fallback_target(self):
+            if tables() is not None:
+                raise MemoryError("the planner's tables still hold the memory")
+            return super().fallback_target()
+
+    tight = object.__new__(Tight)
+    tight.__dict__.update(domain.__dict__)
+    return tight
+
+
+@pytest.mark.parametrize("where", ["generate", "prune"])
+def test_memory_error_frees_the_planner_then_falls_back(where: str) -> None:
+    """A MemoryError in the worker (or in pruning, in this thread) falls back, memory freed."""
+    import weakref
+
+    base = GateDomain(SCEN)
+    refs: list[weakref.ref[_Tables]] = []
+
+    class Greedy(Wrapped):
+        def __init__(self, inner):
+            super().__init__(inner)
+            self.tables = _Tables()
+            refs.append(weakref.ref(self.tables))
+
+        def generate(self) -> int:
+            if where == "generate":
+                raise MemoryError
+            return self.inner.generate()
+
+        def prune(self, x) -> None:
+            if where == "prune":
+                raise MemoryError
+            self.inner.prune(x)
+
+    domain = _memory_tight_domain(base, lambda: refs[-1]() if refs else None)
+    robot = SimulatedRobot(domain, np.random.default_rng(1), SCALE, 70.0)
+    ex = LiveExecutor(domain, robot, "both", SCALE, None, lambda x, s: Greedy(base.planner(x, s)))
+    trial = ex.run()
+    assert trial.fallback == "MemoryError"
+    assert not trial.cancelled
+    assert trial.route == "gate" and robot.position() == pytest.approx(SCEN.destination)
+    assert trial.events[-1]["event"] == "arrive"
+
+
+def test_memory_error_outside_the_planner_stops_the_robot() -> None:
+    """Out of memory in the fallback itself: the robot stops, the run ends as cancelled."""
+    base = GateDomain(SCEN)
+    domain = _memory_tight_domain(base, lambda: True)  # never freed
+
+    def factory(x, state):
+        return Wrapped(base.planner(x, state), fail_on_iterate=1)
+
+    robot = SimulatedRobot(domain, np.random.default_rng(1), SCALE, 70.0)
+    trial = LiveExecutor(domain, robot, "both", SCALE, None, factory).run()
+    assert trial.cancelled and not robot.moving()
+    assert trial.events[-1]["event"] == "cancel"
+    assert trial.events[-1]["reason"].startswith("MemoryError")
+
+
+#: ``pacs live`` whose planner fills a hard address-space cap (``RLIMIT_AS``, set once
+#: the interpreter is loaded) and raises ``MemoryError``; the fallback then needs 64 MiB
+#: (as a domain building its fallback might): only there if the planner's are freed.
+_GREEDY_LIVE = """
+import resource, sys
+import numpy as np
+from pacs import cli
+from pacs.core import live
+from pacs.gate.domain import GateDomain
+
+new_planner, target = live.LiveExecutor.new_planner, GateDomain.fallback_target
+
+class Greedy:
+    def __init__(self, inner):
+        self.inner, self.tables = inner, []
+    def generate(self):
+        for chunk in (1 << 26, 1 << 20, 1 << 14):
+            try:
+                while True:
+                    self.tables.append(np.ones(chunk // 8))
+            except MemoryError:
+                pass
+        raise MemoryError
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+def fallback_target(self):
+    np.ones(1 << 23)[-1] = 0.0
+    return target(self)
+
+live.LiveExecutor.new_planner = lambda self, x, s: Greedy(new_planner(self, x, s))
+GateDomain.fallback_target = fallback_target
+with open("/proc/self/status") as f:
+    size = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmSize:"))
+resource.setrlimit(resource.RLIMIT_AS, (size + (512 << 20), size + (512 << 20)))
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def test_cli_live_falls_back_when_the_planner_exhausts_memory(tmp_path: Path) -> None:
+    """The real process under a memory cap: fallback taken, trace written, one warning line."""
+    trace = tmp_path / "t.jsonl"
+    proc = subprocess.run(
+        [
+            sys.executable, "-c", _GREEDY_LIVE, "live", "--time-scale", "400", "--width", "70",
+            "--trace", str(trace), "--json",
+        ],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+    assert "planner failed (MemoryError)" in proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary["fallback"] == "MemoryError" and summary["route"] == "gate"
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert events[-1]["event"] == "arrive"

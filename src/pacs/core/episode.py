@@ -156,12 +156,13 @@ def run_episodes(tl: Timeline) -> None:
     """The trial: episodes, observations and resumes until a route is decided and driven."""
     state = tl.domain.initial_state()
     planner: AnytimePlanner | None = None
+    prepared: dict[Key, AnytimePlanner] = {}
     while True:
         try:
             action, pwa = tl.episode(planner, state)
         except PlannerFailure as exc:
-            tl.fallback(str(exc), state)
-            return
+            reason = str(exc)
+            break
         if action.kind is ActionKind.COMMIT:
             assert action.route is not None
             tl.finish(action.route)
@@ -175,3 +176,7 @@ def run_episodes(tl: Timeline) -> None:
         if planner is not None and obs.key is not None:
             tl.resumed(obs.key)
         tl.observed(obs.key)
+    # The planner failed. Its tables, and those planning while acting prepared, may be
+    # what exhausted memory: no reference to them is kept while the fallback runs.
+    planner, prepared, pwa = None, {}, None
+    tl.fallback(reason, state)

@@ -12,7 +12,12 @@ Safety rules:
   and waits — it never leaves the segment;
 * if the planner raises, the robot falls back to the always-feasible tentative
   plan (drive to the gate point, observe, take the decided route) and the run
-  reports it;
+  reports it. A ``MemoryError`` is such a failure wherever the planner raises it
+  (in the worker or in the control loop's pruning and decisions); every reference
+  to the planners is dropped and collected before the fallback runs, so that it
+  has the memory they held. Should memory still run out outside the planner, the
+  robot stops and the run ends as cancelled, its ``cancel`` event giving the
+  ``reason``;
 * cancelling (Ctrl-C, SIGTERM or SIGHUP in ``pacs live``) stops the robot at
   once; the trace is kept complete: the move in flight up to where the robot
   stopped, and the planning done during it (the step in flight is given
@@ -30,10 +35,12 @@ loop stays on time with it (see the README).
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from typing import Any, Protocol
@@ -295,7 +302,7 @@ class LiveExecutor:
         try:
             return fut.result()
         except Exception as exc:  # the planner failed: never let it take the robot down
-            raise PlannerFailure(f"{type(exc).__name__}: {exc}") from exc
+            raise PlannerFailure(_reason(exc)) from None
 
     def _settle(self, fut: Future[Any]) -> Any:
         """After a cancel (robot stopped): the step in flight's result, or ``None``.
@@ -362,6 +369,12 @@ class LiveExecutor:
             tr.cancelled = True
             self.emit("cancel")
             log.info("live run cancelled")
+        except MemoryError:  # outside the planner (its failure falls back): stop here
+            self.robot.stop()
+            gc.collect()
+            tr.cancelled = True
+            self.emit("cancel", reason="MemoryError: out of memory")
+            log.error("live run stopped: out of memory")
         finally:
             self.robot.stop()
             self.worker.shutdown(wait=False, cancel_futures=True)
@@ -390,7 +403,10 @@ class LiveExecutor:
         self.trial.cases[case] += 1
 
     def episode(self, planner: AnytimePlanner | None, state: Any) -> tuple[Action, Any]:
-        return plan_episode(self, planner, state)
+        try:
+            return plan_episode(self, planner, state)
+        except MemoryError as exc:  # pruning or deciding, in this thread: the planner's too
+            raise PlannerFailure(_reason(exc)) from None
 
     def resumed(self, key: Key) -> None:
         self.trial.pwa["resumed"] += 1
@@ -530,11 +546,17 @@ class LiveExecutor:
             tr.events.append(move_event(t0, x, end, dec.speed, moving, planning=True))
 
     def fallback(self, reason: str, state: Any) -> None:
-        """The planner failed: go to the gate point, observe, take the route."""
+        """The planner failed: go to the gate point, observe, take the route.
+
+        The robot stops first; the planners' memory (no longer referenced,
+        see :func:`~pacs.core.episode.run_episodes`) is collected before anything
+        is built, as a failure may have been memory running out.
+        """
+        self.robot.stop()
+        gc.collect()
         tr = self.trial
         tr.fallback = reason
         log.warning("planner failed (%s): falling back to the tentative plan", reason)
-        self.robot.stop()
         g = self.d.fallback_target()
         self.emit(
             "commit", action="observe", subgoal=point_list(g), case=Case.FALLBACK, reason=reason
@@ -551,6 +573,23 @@ class LiveExecutor:
             self._drive(end, self.d.speed, length=length, route=route)
         tr.t_arrive = self.robot.clock()
         self.emit("arrive", route=route)
+
+
+def _reason(exc: BaseException) -> str:
+    """Why the planner failed, in one line: ``exc``'s type and message's first line.
+
+    The frames of ``exc``'s traceback are cleared first (the worker's, with what it
+    had allocated), and building the text allocates little: with memory exhausted
+    this must not fail too.
+    """
+    traceback.clear_frames(exc.__traceback__)
+    exc.__traceback__ = None
+    name = type(exc).__name__
+    try:
+        lines = str(exc).splitlines()
+        return f"{name}: {lines[0][:200]}" if lines else name
+    except MemoryError:
+        return name
 
 
 def run_live(
