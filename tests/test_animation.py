@@ -347,3 +347,19 @@ def test_the_legend_lists_only_what_is_drawn() -> None:
     labels = legend_labels(Frames(story, TimeWarp.of(story), tr, None, "modelled", ""))
     assert "pruned this episode" not in labels and "FSS (candidates left)" in labels
     assert "Case 2a: refine while moving slower" in labels  # a lane drawn in the time bar
+
+
+def test_a_failing_ffmpeg_is_one_line_exit_2_and_leaves_no_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """An ffmpeg that exits 1 (a broken install, an unknown codec): no traceback, no file."""
+    fake = tmp_path / "ffmpeg"
+    fake.write_text('#!/bin/sh\necho "first line" >&2\necho "cannot encode h264" >&2\nexit 1\n')
+    fake.chmod(0o755)
+    monkeypatch.setitem(matplotlib.rcParams, "animation.ffmpeg_path", str(fake))
+    out = tmp_path / "run.mp4"
+    code = cli.main(["run", "--animate", str(out), "--fps", "2"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err == "pacs run: --animate ffmpeg failed (exit status 1): cannot encode h264\n"
+    assert list(tmp_path.iterdir()) == [fake]  # neither run.mp4 nor a temporary file

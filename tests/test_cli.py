@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from importlib.metadata import version
+from pathlib import Path
 
 import pytest
 
@@ -321,3 +322,42 @@ def test_live_stopped_by_memory_outside_the_planner_is_one_line_exit_1(
     assert code == 1
     assert err == "pacs live: stopped (MemoryError: out of memory) at 1.500 s; robot stopped\n"
     assert trace.exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "path", "needle"),
+    [
+        ("--animate", "/dev/full.gif", "/dev is a device or system directory"),
+        ("--plot", "/dev/full.png", "/dev is a device or system directory"),
+        ("--trace", "/dev/full", "not a regular file"),
+        ("--timing", "/proc/timing.png", "/proc is a device or system directory"),
+    ],
+)
+def test_outputs_in_device_directories_are_refused_first(
+    capsys, monkeypatch, option: str, path: str, needle: str
+) -> None:
+    import pacs.cli
+
+    def never(*args, **kwargs):
+        raise AssertionError("computed before the outputs were checked")
+
+    monkeypatch.setattr(pacs.cli, "run_trial", never)
+    code, _, err = run(capsys, "run", option, path)
+    assert code == 2
+    assert err == f"pacs: error: cannot write {path}: {needle}\n"
+    assert not Path(path).exists() or Path(path).is_char_device()
+
+
+def test_a_failed_output_write_leaves_no_file(capsys, monkeypatch, tmp_path) -> None:
+    from pacs import plotting
+
+    def disk_full(scenario, trial, path, clock="modelled"):
+        Path(path).write_bytes(b"half a figure")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(plotting, "plot_run", disk_full)
+    trace, plot = tmp_path / "t.jsonl", tmp_path / "p.png"
+    code, _, err = run(capsys, "run", "--trace", str(trace), "--plot", str(plot))
+    assert code == 2 and err == "pacs: error: No space left on device\n"
+    assert trace.exists()  # written whole before the figure failed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.jsonl"]

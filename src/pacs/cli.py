@@ -273,8 +273,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Directories of devices and kernel files: no output is written there (as root, a
+#: ``--plot /dev/full.png`` would create a file in ``/dev``); ``/dev/shm`` is ordinary.
+_SYSTEM_DIRS = (Path("/dev"), Path("/proc"), Path("/sys"))
+
+
 def _check_outputs(*paths: str | None) -> None:
-    """Refuse unwritable output paths before computing anything."""
+    """Refuse unwritable output paths before computing anything.
+
+    An output is a regular file (written whole through a temporary file renamed
+    onto it): an existing path that is not one (``/dev/full``, a FIFO) is refused,
+    and so is a file in a device or kernel directory.
+    """
     for p in paths:
         if p is None:
             continue
@@ -282,6 +292,13 @@ def _check_outputs(*paths: str | None) -> None:
         parent = path.resolve().parent
         if path.is_dir():
             raise UsageError(f"cannot write {p}: it is a directory")
+        if path.exists() and not path.is_file():
+            raise UsageError(f"cannot write {p}: not a regular file")
+        shm = Path("/dev/shm")
+        if any(parent == d or d in parent.parents for d in _SYSTEM_DIRS) and not (
+            parent == shm or shm in parent.parents
+        ):
+            raise UsageError(f"cannot write {p}: {parent} is a device or system directory")
         if not parent.is_dir():
             raise UsageError(f"cannot write {p}: no directory {parent}")
         if not os.access(parent, os.W_OK):
@@ -349,13 +366,16 @@ def _write_outputs(
     args: argparse.Namespace, s: Scenario, trial: Trial, plotting: Any, animation: Any = None
 ) -> None:
     clock = getattr(args, "clock", "measured")  # live runs plan on the measured clock
-    if args.trace:
-        trial.write_trace(args.trace)
+    if args.trace:  # each output whole or not at all (a temporary file renamed onto it)
+        with atomic_path(Path(args.trace)) as tmp:
+            trial.write_trace(tmp)
     if plotting is not None:
         if args.plot:
-            plotting.plot_run(s, trial, args.plot, clock)
+            with atomic_path(Path(args.plot)) as tmp:
+                plotting.plot_run(s, trial, tmp, clock)
         if args.timing:
-            plotting.plot_timing(trial, args.timing, scenario=s, clock=clock)
+            with atomic_path(Path(args.timing)) as tmp:
+                plotting.plot_timing(trial, tmp, scenario=s, clock=clock)
     if animation is not None:
         try:
             animation.animate_run(
@@ -650,7 +670,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     model = learn(s, args.cases, args.seed)
     out = Path(args.out)
-    out.write_text(model.to_json(), "utf-8")
+    with atomic_path(out) as tmp:
+        tmp.write_text(model.to_json(), "utf-8")
     tr = model.meta["training"]
     ho = model.meta["held_out"]
     print(

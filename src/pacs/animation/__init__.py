@@ -30,6 +30,7 @@ uses the same scale, and says so.
 from __future__ import annotations
 
 import logging
+import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -171,12 +172,28 @@ def _write_gif(fr: Frames, times: list[float], path: Path, fps: int) -> None:
 
 
 def _write_mp4(fr: Frames, times: list[float], path: Path, fps: int) -> None:
-    """Every frame drawn whole and piped to ffmpeg (matplotlib's writer)."""
+    """Every frame drawn whole and piped to ffmpeg (matplotlib's writer).
+
+    Raises:
+        ValueError: ffmpeg failed (one line: its status and last line of output).
+    """
     writer = mpl_animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
-    with writer.saving(fr.fig, str(path), DPI):
-        for t in times:
-            fr.draw(t)
-            writer.grab_frame()
+    quiet = logging.getLogger("matplotlib.animation")  # it logs ffmpeg's whole stderr
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)
+    try:
+        with writer.saving(fr.fig, str(path), DPI):
+            for t in times:
+                fr.draw(t)
+                writer.grab_frame()
+    except subprocess.CalledProcessError as exc:
+        said = (exc.stderr or exc.output or "").strip().splitlines()
+        detail = f": {said[-1][:200]}" if said else ""
+        raise ValueError(f"ffmpeg failed (exit status {exc.returncode}){detail}") from None
+    except (BrokenPipeError, OSError) as exc:  # ffmpeg went away (or could not start)
+        raise ValueError(f"ffmpeg failed: {exc.strerror or exc}") from None
+    finally:
+        quiet.setLevel(level)
 
 
 def figure_at(trial: Trial, t: float, scenario: Any = None, clock: str = "modelled") -> Figure:
