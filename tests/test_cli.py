@@ -361,3 +361,39 @@ def test_a_failed_output_write_leaves_no_file(capsys, monkeypatch, tmp_path) -> 
     assert code == 2 and err == "pacs: error: No space left on device\n"
     assert trace.exists()  # written whole before the figure failed
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.jsonl"]
+
+
+#: The child: the console script's entry, with a Ctrl-C arriving while ``pacs.cli`` is
+#: being imported (before ``main`` and its handlers), as a user's early Ctrl-C does.
+_EARLY_CTRL_C = """
+import importlib.abc, os, signal, sys
+
+class CtrlC(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name == "pacs.core.scheduler":
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, CtrlC())
+import pacs_main
+sys.exit(pacs_main.main())
+"""
+
+
+def test_ctrl_c_during_start_up_exits_130_quietly() -> None:
+    src = Path(__file__).resolve().parents[1] / "src"
+    env = {**os.environ, "PYTHONPATH": f"{src}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    proc = subprocess.run(
+        [sys.executable, "-c", _EARLY_CTRL_C, "plan"],
+        capture_output=True, text=True, timeout=120, env=env, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr == "pacs: interrupted\n"
+
+
+def test_console_script_entry_runs_the_cli(capsys, monkeypatch) -> None:
+    import pacs_main
+
+    monkeypatch.setattr(sys, "argv", ["pacs", "scenario", "list"])
+    assert pacs_main.main() == 0
+    assert "miura-shirai" in capsys.readouterr().out
