@@ -397,3 +397,24 @@ def test_console_script_entry_runs_the_cli(capsys, monkeypatch) -> None:
     monkeypatch.setattr(sys, "argv", ["pacs", "scenario", "list"])
     assert pacs_main.main() == 0
     assert "miura-shirai" in capsys.readouterr().out
+
+
+def test_learn_without_held_out_cases_reports_no_errors(capsys, monkeypatch, tmp_path) -> None:
+    """Too few situations to hold any out: "n/a", not a mean absolute error of 0."""
+    import numpy as np
+
+    import pacs.cli
+    from pacs.core.estimators import Cases, fit_learned
+
+    def two_situations(s, n, seed):
+        rng = np.random.default_rng(seed)
+        cases = Cases(rng.random((40, 2)), rng.random(40), np.repeat(np.arange(2), 20))
+        return fit_learned(cases, {"a": "a", "b": "b"}, scenario="x", seed=seed, command="c")
+
+    monkeypatch.setattr(pacs.cli, "learn", two_situations)
+    out_file = tmp_path / "m.json"
+    code, out, _ = run(capsys, "learn", "--cases", "100", "--out", str(out_file))
+    assert code == 0
+    assert "held out 0" in out and "no held-out cases" in out and "MAE" not in out
+    held = json.loads(out_file.read_text())["held_out"]
+    assert held["model"] == {"mae": None, "rmse": None} and held["mean_rho"] is None

@@ -678,6 +678,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
         f"learned from {tr['train_cases']} cases ({tr['situations']} situations), "
         f"held out {tr['held_out_cases']} in {time.perf_counter() - t0:.1f} s -> {out}"
     )
+    if not tr["held_out_cases"]:
+        print("no held-out cases (too few situations to hold any out): errors n/a")
+        return 0
     print(f"held-out mean rho {ho['mean_rho']:.4f}")
     for name in (k for k in ho if k != "mean_rho"):
         print(f"  {name:<14} MAE {ho[name]['mae']:.4f}  RMSE {ho[name]['rmse']:.4f}")

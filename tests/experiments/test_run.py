@@ -258,3 +258,20 @@ def test_a_process_keeps_its_two_most_recent_cells_only(monkeypatch) -> None:
     assert run_module._cell(text, 1e-3, 0.5) is first  # kept, now the most recent
     run_module._cell(text, 1e-3, 0.3)
     assert list(run_module._WORKER) == [(text, 1e-3, 0.5), (text, 1e-3, 0.3)]
+
+
+def test_table_csv_leaves_undefined_cells_empty(tmp_path) -> None:
+    """The doors world has no paper figures: empty cells, never ``nan``."""
+    import csv as csv_module
+    import math as m
+
+    from pacs.experiments.run import TABLE1_COLUMNS, write_table1
+
+    row = {c: 1.5 for c in TABLE1_COLUMNS}
+    row.update(trials=3, paper_awp=m.nan, paper_pwa=m.nan, paper_pwa_max=m.nan)
+    write_table1([row], tmp_path)
+    text = (tmp_path / "table.csv").read_text()
+    assert "nan" not in text
+    (cells,) = list(csv_module.DictReader(text.splitlines()))
+    assert cells["paper_awp"] == cells["paper_pwa"] == cells["paper_pwa_max"] == ""
+    assert cells["awp_mean"] == "1.5" and cells["trials"] == "3"

@@ -275,9 +275,9 @@ def fit_learned(
     y = cases.rho[test]
     mean = float(np.mean(cases.rho[train]))
 
-    def errs(p: NDArray[np.float64]) -> dict[str, float]:
-        if len(y) == 0:
-            return {"mae": 0.0, "rmse": 0.0}
+    def errs(p: NDArray[np.float64]) -> dict[str, float | None]:
+        if len(y) == 0:  # nothing held out: no error measured (not an error of 0)
+            return {"mae": None, "rmse": None}
         return {
             "mae": round(float(np.mean(np.abs(p - y))), 6),
             "rmse": round(float(np.sqrt(np.mean((p - y) ** 2))), 6),
@@ -298,7 +298,7 @@ def fit_learned(
             "model": errs(model.predict(cases.x[test])),
             "constant_mean": errs(np.full(len(y), mean)),
             "optimistic": errs(np.ones(len(y))),
-            "mean_rho": round(float(np.mean(y)), 6) if len(y) else 0.0,
+            "mean_rho": round(float(np.mean(y)), 6) if len(y) else None,
         },
     }
     return LearnedModel(model.terms, model.coefficients, info, dict(features))

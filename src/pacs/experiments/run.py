@@ -530,14 +530,21 @@ TABLE1_COLUMNS = [
 
 
 def _csv(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
-    """Rows as CSV, floats at full precision (``repr``)."""
+    """Rows as CSV, floats at full precision (``repr``); an undefined one (NaN) empty."""
 
     buf = io.StringIO(newline="")
     w = csv.writer(buf)
     w.writerow(columns)
     for r in rows:
-        w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in columns])
+        w.writerow([_csv_cell(r[c]) for c in columns])
     return buf.getvalue()
+
+
+def _csv_cell(v: Any) -> Any:
+    """A CSV cell: a float at full precision, NaN (no value, e.g. no paper figure) empty."""
+    if isinstance(v, float):
+        return "" if v != v else repr(v)
+    return v
 
 
 def write_table1(rows: Sequence[dict[str, Any]], out: Path) -> None:
