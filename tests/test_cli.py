@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 from importlib.metadata import version
+from pathlib import Path
 
 import pytest
 
@@ -283,3 +284,140 @@ def test_closed_stdout_exits_quietly_with_141(tmp_path) -> None:
     assert proc.returncode == 141, proc.stderr
     assert proc.stderr == b""
     assert trace.read_text().count("\n") > 5  # the files are still written
+
+
+def test_live_json_of_a_cancelled_run_is_strict_json(capsys, monkeypatch) -> None:
+    """A cancelled run decided nothing (NaN times): its --json has null, never NaN."""
+    import threading
+
+    import pacs.cli
+
+    real = pacs.cli.run_live
+
+    def cancelled_at_once(*args, **kwargs):
+        cancel = threading.Event()
+        cancel.set()
+        return real(*args[:5], cancel=cancel)
+
+    monkeypatch.setattr(pacs.cli, "run_live", cancelled_at_once)
+    code, out, _ = run(capsys, "live", "--time-scale", "400", "--json")
+    assert code == 130
+    assert "NaN" not in out
+    doc = json.loads(out)
+    assert doc["cancelled"] is True and doc["t_decide"] is None and doc["t_arrive"] is None
+
+
+def test_live_stopped_by_memory_outside_the_planner_is_one_line_exit_1(
+    capsys, monkeypatch, tmp_path
+) -> None:
+    import pacs.cli
+    from pacs.core.trace import Trial
+
+    def out_of_memory(domain, mode, seed, *args, **kwargs):
+        t = Trial(mode=mode, seed=seed, truth=domain.truth_fields(None), cancelled=True)
+        t.events.append({"t": 1.5, "event": "cancel", "position": [0.0, 0.0],
+                         "reason": "MemoryError: out of memory"})  # fmt: skip
+        return t
+
+    monkeypatch.setattr(pacs.cli, "run_live", out_of_memory)
+    trace = tmp_path / "t.jsonl"
+    code, _, err = run(capsys, "live", "--trace", str(trace))
+    assert code == 1
+    assert err == "pacs live: stopped (MemoryError: out of memory) at 1.500 s; robot stopped\n"
+    assert trace.exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "path", "needle"),
+    [
+        ("--animate", "/dev/full.gif", "/dev is a device or system directory"),
+        ("--plot", "/dev/full.png", "/dev is a device or system directory"),
+        ("--trace", "/dev/full", "not a regular file"),
+        ("--timing", "/proc/timing.png", "/proc is a device or system directory"),
+    ],
+)
+def test_outputs_in_device_directories_are_refused_first(
+    capsys, monkeypatch, option: str, path: str, needle: str
+) -> None:
+    import pacs.cli
+
+    def never(*args, **kwargs):
+        raise AssertionError("computed before the outputs were checked")
+
+    monkeypatch.setattr(pacs.cli, "run_trial", never)
+    code, _, err = run(capsys, "run", option, path)
+    assert code == 2
+    assert err == f"pacs: error: cannot write {path}: {needle}\n"
+    assert not Path(path).exists() or Path(path).is_char_device()
+
+
+def test_a_failed_output_write_leaves_no_file(capsys, monkeypatch, tmp_path) -> None:
+    from pacs import plotting
+
+    def disk_full(scenario, trial, path, clock="modelled"):
+        Path(path).write_bytes(b"half a figure")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(plotting, "plot_run", disk_full)
+    trace, plot = tmp_path / "t.jsonl", tmp_path / "p.png"
+    code, _, err = run(capsys, "run", "--trace", str(trace), "--plot", str(plot))
+    assert code == 2 and err == "pacs: error: No space left on device\n"
+    assert trace.exists()  # written whole before the figure failed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.jsonl"]
+
+
+#: The child: the console script's entry, with a Ctrl-C arriving while ``pacs.cli`` is
+#: being imported (before ``main`` and its handlers), as a user's early Ctrl-C does.
+_EARLY_CTRL_C = """
+import importlib.abc, os, signal, sys
+
+class CtrlC(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name == "pacs.core.scheduler":
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, CtrlC())
+import pacs_main
+sys.exit(pacs_main.main())
+"""
+
+
+def test_ctrl_c_during_start_up_exits_130_quietly() -> None:
+    src = Path(__file__).resolve().parents[1] / "src"
+    env = {**os.environ, "PYTHONPATH": f"{src}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    proc = subprocess.run(
+        [sys.executable, "-c", _EARLY_CTRL_C, "plan"],
+        capture_output=True, text=True, timeout=120, env=env, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr == "pacs: interrupted\n"
+
+
+def test_console_script_entry_runs_the_cli(capsys, monkeypatch) -> None:
+    import pacs_main
+
+    monkeypatch.setattr(sys, "argv", ["pacs", "scenario", "list"])
+    assert pacs_main.main() == 0
+    assert "miura-shirai" in capsys.readouterr().out
+
+
+def test_learn_without_held_out_cases_reports_no_errors(capsys, monkeypatch, tmp_path) -> None:
+    """Too few situations to hold any out: "n/a", not a mean absolute error of 0."""
+    import numpy as np
+
+    import pacs.cli
+    from pacs.core.estimators import Cases, fit_learned
+
+    def two_situations(s, n, seed):
+        rng = np.random.default_rng(seed)
+        cases = Cases(rng.random((40, 2)), rng.random(40), np.repeat(np.arange(2), 20))
+        return fit_learned(cases, {"a": "a", "b": "b"}, scenario="x", seed=seed, command="c")
+
+    monkeypatch.setattr(pacs.cli, "learn", two_situations)
+    out_file = tmp_path / "m.json"
+    code, out, _ = run(capsys, "learn", "--cases", "100", "--out", str(out_file))
+    assert code == 0
+    assert "held out 0" in out and "no held-out cases" in out and "MAE" not in out
+    held = json.loads(out_file.read_text())["held_out"]
+    assert held["model"] == {"mae": None, "rmse": None} and held["mean_rho"] is None

@@ -358,8 +358,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Directories of devices and kernel files: no output is written there (as root, a
+#: ``--plot /dev/full.png`` would create a file in ``/dev``); ``/dev/shm`` is ordinary.
+_SYSTEM_DIRS = (Path("/dev"), Path("/proc"), Path("/sys"))
+
+
 def _check_outputs(*paths: str | None) -> None:
-    """Refuse unwritable output paths before computing anything."""
+    """Refuse unwritable output paths before computing anything.
+
+    An output is a regular file (written whole through a temporary file renamed
+    onto it): an existing path that is not one (``/dev/full``, a FIFO) is refused,
+    and so is a file in a device or kernel directory.
+    """
     for p in paths:
         if p is None:
             continue
@@ -367,6 +377,13 @@ def _check_outputs(*paths: str | None) -> None:
         parent = path.resolve().parent
         if path.is_dir():
             raise UsageError(f"cannot write {p}: it is a directory")
+        if path.exists() and not path.is_file():
+            raise UsageError(f"cannot write {p}: not a regular file")
+        shm = Path("/dev/shm")
+        if any(parent == d or d in parent.parents for d in _SYSTEM_DIRS) and not (
+            parent == shm or shm in parent.parents
+        ):
+            raise UsageError(f"cannot write {p}: {parent} is a device or system directory")
         if not parent.is_dir():
             raise UsageError(f"cannot write {p}: no directory {parent}")
         if not os.access(parent, os.W_OK):
@@ -438,13 +455,16 @@ def _write_outputs(
     args: argparse.Namespace, s: Scenario, trial: Trial, plotting: Any, animation: Any = None
 ) -> None:
     clock = getattr(args, "clock", "measured")  # live runs plan on the measured clock
-    if args.trace:
-        trial.write_trace(args.trace)
+    if args.trace:  # each output whole or not at all (a temporary file renamed onto it)
+        with atomic_path(Path(args.trace)) as tmp:
+            trial.write_trace(tmp)
     if plotting is not None:
         if args.plot:
-            plotting.plot_run(s, trial, args.plot, clock)
+            with atomic_path(Path(args.plot)) as tmp:
+                plotting.plot_run(s, trial, tmp, clock)
         if args.timing:
-            plotting.plot_timing(trial, args.timing, scenario=s, clock=clock)
+            with atomic_path(Path(args.timing)) as tmp:
+                plotting.plot_timing(trial, tmp, scenario=s, clock=clock)
     if animation is not None:
         try:
             animation.animate_run(
@@ -732,12 +752,14 @@ def cmd_live(args: argparse.Namespace) -> int:
         if received:
             stop["signal"] = signal.Signals(received[0]).name
     _write_outputs(args, s, trial, plotting, animation)
+    reason = stop.get("reason") if stop is not None and not received else None
     if args.json:
-        print(json.dumps(trial.summary()))
+        print(_dumps(_unset_as_null(trial.summary())))  # a cancelled run decided nothing
     elif stop is not None:
         by = f" by {signal.Signals(received[0]).name}" if received else ""
         print(
-            f"pacs live: cancelled{by} at {stop['t']:.3f} s; robot stopped",
+            f"pacs live: {f'stopped ({reason})' if reason else f'cancelled{by}'} at "
+            f"{stop['t']:.3f} s; robot stopped",
             file=sys.stderr,
         )
     else:
@@ -748,7 +770,20 @@ def cmd_live(args: argparse.Namespace) -> int:
             print(f"  planner failed, fell back to the tentative plan: {trial.fallback}")
     if not trial.cancelled:
         return 0
+    if reason:  # stopped by the run itself (memory exhausted outside the planner)
+        return 1
     return 128 + (received[0] if received else signal.SIGINT)
+
+
+def _unset_as_null(doc: Any) -> Any:
+    """``doc`` with its non-finite numbers (times never reached: NaN) as ``None``."""
+    if isinstance(doc, float) and not math.isfinite(doc):
+        return None
+    if isinstance(doc, dict):
+        return {k: _unset_as_null(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [_unset_as_null(v) for v in doc]
+    return doc
 
 
 #: Signals that stop ``pacs live`` cleanly (Ctrl-C, ``docker stop``/``timeout``, a closed
@@ -798,13 +833,17 @@ def cmd_learn(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     model = learn(s, args.cases, args.seed)
     out = Path(args.out)
-    out.write_text(model.to_json(), "utf-8")
+    with atomic_path(out) as tmp:
+        tmp.write_text(model.to_json(), "utf-8")
     tr = model.meta["training"]
     ho = model.meta["held_out"]
     print(
         f"learned from {tr['train_cases']} cases ({tr['situations']} situations), "
         f"held out {tr['held_out_cases']} in {time.perf_counter() - t0:.1f} s -> {out}"
     )
+    if not tr["held_out_cases"]:
+        print("no held-out cases (too few situations to hold any out): errors n/a")
+        return 0
     print(f"held-out mean rho {ho['mean_rho']:.4f}")
     for name in (k for k in ho if k != "mean_rho"):
         print(f"  {name:<14} MAE {ho[name]['mae']:.4f}  RMSE {ho[name]['rmse']:.4f}")

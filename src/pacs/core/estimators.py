@@ -29,7 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.core.resources import read_bounded
+from pacs.core.resources import BOM, read_bounded
 
 log = logging.getLogger(__name__)
 
@@ -176,11 +176,13 @@ class LearnedModel:
         if len(text) > MAX_MODEL_BYTES:
             raise ModelError(f"{source}: larger than {MAX_MODEL_BYTES} bytes")
         try:
-            doc = json.loads(text)
+            doc = json.loads(text.removeprefix(BOM))
         except json.JSONDecodeError as exc:
             raise ModelError(f"{source}: not JSON ({exc})") from None
         except RecursionError:
             raise ModelError(f"{source}: not JSON (nested too deeply)") from None
+        except ValueError as exc:  # e.g. an integer past Python's digit limit
+            raise ModelError(f"{source}: not a model ({str(exc).splitlines()[0][:200]})") from None
         if not isinstance(doc, dict) or doc.get("format") != MODEL_FORMAT:
             raise ModelError(f"{source}: not a {MODEL_FORMAT} file")
         names = [f.get("name") for f in doc.get("features", []) if isinstance(f, dict)]
@@ -273,9 +275,9 @@ def fit_learned(
     y = cases.rho[test]
     mean = float(np.mean(cases.rho[train]))
 
-    def errs(p: NDArray[np.float64]) -> dict[str, float]:
-        if len(y) == 0:
-            return {"mae": 0.0, "rmse": 0.0}
+    def errs(p: NDArray[np.float64]) -> dict[str, float | None]:
+        if len(y) == 0:  # nothing held out: no error measured (not an error of 0)
+            return {"mae": None, "rmse": None}
         return {
             "mae": round(float(np.mean(np.abs(p - y))), 6),
             "rmse": round(float(np.sqrt(np.mean((p - y) ** 2))), 6),
@@ -296,7 +298,7 @@ def fit_learned(
             "model": errs(model.predict(cases.x[test])),
             "constant_mean": errs(np.full(len(y), mean)),
             "optimistic": errs(np.ones(len(y))),
-            "mean_rho": round(float(np.mean(y)), 6) if len(y) else 0.0,
+            "mean_rho": round(float(np.mean(y)), 6) if len(y) else None,
         },
     }
     return LearnedModel(model.terms, model.coefficients, info, dict(features))
