@@ -4,14 +4,24 @@ From (0, 0) to (400, 0) through a door at (200, 0) if open (p = 0.5), else by a
 detour (entrance (0, 150), 700 cm). Seen from distance d, the door is unsure
 with probability min(1, d / 250), else seen as it is. The anytime planner ranks
 observation points on the way to the door, one more per iteration.
-Run: ``python examples/door.py`` (all four modes, then ``check_domain``).
+Run: ``python examples/door.py`` (every mode, then ``check_domain``).
 """
 
 import math
 
 import numpy as np
 
-from pacs import MODES, Action, ActionKind, Observation, Point, Prediction, check_domain, run_trial
+from pacs import (
+    MODES,
+    Action,
+    ActionKind,
+    Observation,
+    Point,
+    Prediction,
+    PreFss,
+    check_domain,
+    run_trial,
+)
 
 DOOR, GOAL, DETOUR = (200.0, 0.0), (400.0, 0.0), (0.0, 150.0)
 DETOUR_LEN, SPEED, T_OBS = 700.0, 20.0, 1.0  # cm, cm/s, s
@@ -70,6 +80,12 @@ class DoorPlanner:
 
     def fss(self) -> np.ndarray:
         return np.array([*self.points[: self.done], DETOUR], dtype=float)
+
+    def pre_fss(self) -> PreFss:  # before generate(): its candidates' subgoals and costs
+        x = self.points[0]
+        pts = [*self.points[:2], DETOUR]
+        costs = [self.cost(y, x) for y in self.points[:2]] + [self.detour_cost(x)]
+        return PreFss(np.array(pts, dtype=float), np.array(costs))
 
     def best_target(self, x: Point) -> Point:
         options = self.points[: self.done]

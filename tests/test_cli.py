@@ -15,6 +15,7 @@ import pytest
 
 from pacs import cli
 from pacs.cli import build_parser, main
+from pacs.core.sim import MODES
 from pacs.gate.scenario import BUILTIN_SCENARIOS, parse_scenario
 
 
@@ -145,11 +146,11 @@ def test_run_trace_is_deterministic_and_complete(capsys, tmp_path) -> None:
 def test_run_compare_and_width(capsys) -> None:
     code, out, _ = run(capsys, "run", "--compare", "--width", "75")
     assert code == 0
-    for mode in ("sequential", "awp", "pwa", "both"):
+    for mode in MODES:
         assert mode in out
     code, out, _ = run(capsys, "run", "--compare", "--json", "--width", "30")
     doc = json.loads(out)
-    assert [t["mode"] for t in doc["trials"]] == ["sequential", "awp", "pwa", "both"]
+    assert [t["mode"] for t in doc["trials"]] == list(MODES)
     assert all(t["route"] == "detour" and t["width"] == 30.0 for t in doc["trials"])
     assert doc["trials"][0]["reduction_decide"] == 0.0
 
@@ -347,7 +348,7 @@ def test_outputs_in_device_directories_are_refused_first(
     monkeypatch.setattr(pacs.cli, "run_trial", never)
     code, _, err = run(capsys, "run", option, path)
     assert code == 2
-    assert err == f"pacs: error: cannot write {path}: {needle}\n"
+    assert err == f"pacs run: cannot write {path}: {needle}\n"
     assert not Path(path).exists() or Path(path).is_char_device()
 
 
@@ -361,7 +362,7 @@ def test_a_failed_output_write_leaves_no_file(capsys, monkeypatch, tmp_path) -> 
     monkeypatch.setattr(plotting, "plot_run", disk_full)
     trace, plot = tmp_path / "t.jsonl", tmp_path / "p.png"
     code, _, err = run(capsys, "run", "--trace", str(trace), "--plot", str(plot))
-    assert code == 2 and err == "pacs: error: No space left on device\n"
+    assert code == 2 and err == "pacs run: No space left on device\n"
     assert trace.exists()  # written whole before the figure failed
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.jsonl"]
 

@@ -18,6 +18,7 @@ import pytest
 
 from pacs import cli
 from pacs.cli import NOISE_NOTE, build_parser, error_line, main, plain_text, within_noise
+from pacs.core.sim import MODES
 from pacs.core.trace import Trial
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -109,6 +110,7 @@ def _fake_trials(monkeypatch) -> None:
         "awp": _trial("awp", 99.0, 1.0, 0.0, 10),  # timing jitter only
         "pwa": _trial("pwa", 99.5, 1.5, 0.5, 20),  # other work
         "both": _trial("both", 94.0, 2.0, 6.0, 10),  # a real gain
+        "overlap": _trial("overlap", 93.0, 2.0, 7.0, 10),  # a larger one
     }
     monkeypatch.setattr(cli, "run_trial", lambda domain, mode, *a, **k: fakes[mode])
 
@@ -117,13 +119,13 @@ def test_compare_measured_marks_noise(capsys, monkeypatch) -> None:
     _fake_trials(monkeypatch)
     code, out, _ = run(capsys, "run", "--compare", "--clock", "measured")
     assert code == 0
-    rows = {line.split()[0]: line for line in out.splitlines()[2:6]}
+    rows = {line.split()[0]: line for line in out.splitlines()[2:7]}
     assert " 1.00%* " in rows["awp"]
-    assert "*" not in rows["sequential"] + rows["pwa"] + rows["both"]
+    assert "*" not in rows["sequential"] + rows["pwa"] + rows["both"] + rows["overlap"]
     assert out.endswith(NOISE_NOTE + "\n")
     code, out, _ = run(capsys, "run", "--compare", "--clock", "measured", "--json")
     flags = [t["within_noise"] for t in json.loads(out)["trials"]]
-    assert flags == [False, True, False, False]
+    assert flags == [False, True, False, False, False]
 
 
 def test_compare_modelled_marks_nothing(capsys, monkeypatch) -> None:
@@ -160,7 +162,7 @@ def test_table1_says_how_many_it_resumed(capsys, tmp_path: Path) -> None:
     )
     trials = out_dir / "trials.jsonl"
     lines = trials.read_text().splitlines(keepends=True)
-    trials.write_text("".join(lines[:8]))  # two whole trials of three
+    trials.write_text("".join(lines[: 2 * len(MODES)]))  # two whole trials of three
     code, out, _ = run(capsys, *argv)
     assert code == 0
     assert out.splitlines()[-1].startswith(

@@ -16,6 +16,7 @@ from pacs.core.estimators import ESTIMATORS, Estimator, LearnedModel
 from pacs.core.geometry import Point
 from pacs.core.live import Robot as LiveRobot
 from pacs.core.live import SimulatedRobot, run_live
+from pacs.core.overlap import OverlapMotion, PreFss
 from pacs.core.registry import DomainSpec
 from pacs.core.resources import ResourceLimitError, ScenarioError
 from pacs.core.scheduler import (
@@ -30,7 +31,7 @@ from pacs.core.scheduler import (
     PlanningClock,
     Prediction,
 )
-from pacs.core.sim import MODES, Mode, TrialCache, run_trial
+from pacs.core.sim import MODES, PAPER_MODES, Mode, TrialCache, run_trial
 from pacs.core.trace import Trial, reduction
 from pacs.domains import (
     builtin_scenarios,
@@ -64,6 +65,7 @@ __all__ = [
     "CLOCKS",
     "ESTIMATORS",
     "MODES",
+    "PAPER_MODES",
     "Action",
     "ActionKind",
     "AnytimePlanner",
@@ -83,10 +85,12 @@ __all__ = [
     "NodeFeatures",
     "Observation",
     "Outcomes",
+    "OverlapMotion",
     "Planner",
     "PlannerConfig",
     "PlanningClock",
     "Point",
+    "PreFss",
     "Prediction",
     "ResourceLimitError",
     "Robot",

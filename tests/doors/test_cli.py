@@ -11,6 +11,7 @@ import pytest
 
 from pacs.cli import main
 from pacs.core import resources
+from pacs.core.sim import MODES
 from pacs.domains import builtin_text, override, parse_scenario
 from pacs.domains import load_scenario as load_any
 from pacs.doors.domain import DoorsDomain
@@ -43,7 +44,7 @@ def test_run_compare_json_and_trace(capsys, tmp_path) -> None:
     doc = json.loads(out)
     assert doc["p0"] == [0.5, 0.5]
     trials = doc["trials"]
-    assert [t["mode"] for t in trials] == ["sequential", "awp", "pwa", "both"]
+    assert [t["mode"] for t in trials] == list(MODES)
     assert len({json.dumps(t["widths"]) for t in trials}) == 1  # same draws in every mode
     assert all(t["route"] in {"fallback", "door 1", "door 2"} for t in trials)
     lines = trace.read_text().splitlines()
@@ -82,7 +83,7 @@ def test_table1_records_valid_and_resumable(capsys, tmp_path) -> None:
     # The paper's columns stay (one reader serves both domains), empty: it measured the gate.
     assert all(r["paper_awp"] in {"", "nan"} for r in rows)
     recs = [json.loads(x) for x in (out_dir / "trials.jsonl").read_text().splitlines()]
-    assert len(recs) == 2 * 3 * 4 and all(len(r["widths"]) == 2 for r in recs)
+    assert len(recs) == 2 * 3 * len(MODES) and all(len(r["widths"]) == 2 for r in recs)
     # Every record is valid for the store (its truth fields are the domain's):
     # the loader keeps them all, and a resume rejects and appends nothing.
     config = ExperimentConfig.from_json((out_dir / "config.json").read_text())
@@ -347,7 +348,8 @@ def test_table1_takes_workers_and_a_non_ascii_name(capsys, tmp_path) -> None:
         code, _out, err = run(capsys, "table1", *argv)
     finally:  # the cells this process kept hold searchers with 2 threads each: end them
         for domain, _ in experiments_run._WORKER.values():
-            domain.searcher.close()  # type: ignore[attr-defined]
+            if hasattr(domain, "searcher"):  # a doors cell (the gate world's have none)
+                domain.searcher.close()
         experiments_run._WORKER.clear()
     assert code == 0, err
     config = ExperimentConfig.from_json((out_dir / "config.json").read_text())

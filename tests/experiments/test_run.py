@@ -16,6 +16,7 @@ import pytest
 
 from pacs import load_scenario
 from pacs.cli import main
+from pacs.core.sim import MODES
 from pacs.domains import scenario_to_toml
 from pacs.experiments import run as run_module
 from pacs.experiments.run import (
@@ -37,9 +38,9 @@ def small_config(trials: int = 6, p0s=(0.3, 0.7)):
 def test_run_summarise_and_resume_without_rework(tmp_path: Path) -> None:
     cfg = small_config()
     recs = run_experiment(cfg, tmp_path, jobs=1, progress=False)
-    assert len(recs) == 2 * 6 * 4
+    assert len(recs) == 2 * 6 * len(MODES)
     lines = (tmp_path / "trials.jsonl").read_text().splitlines()
-    assert len(lines) == 48
+    assert len(lines) == 2 * 6 * len(MODES)
     rows = summarise(recs)
     assert [r["p0"] for r in rows] == [0.3, 0.7] and all(r["trials"] == 6 for r in rows)
     for r in rows:
@@ -65,10 +66,11 @@ def test_torn_tail_and_incomplete_trial_are_repaired(tmp_path: Path) -> None:
     part.mkdir()
     (part / "config.json").write_text(cfg.to_json())
     lines = (tmp_path / "full" / "trials.jsonl").read_text().splitlines(keepends=True)
-    # Keep 2 whole trials, then 3 of the 4 lines of the next, then a torn line.
-    (part / "trials.jsonl").write_text("".join(lines[:11]) + lines[11][:17])
+    # Keep 2 whole trials, then all but one line of the next, then a torn line.
+    n = len(MODES)
+    (part / "trials.jsonl").write_text("".join(lines[: 3 * n - 1]) + lines[3 * n - 1][:17])
     loaded = load_trials(part / "trials.jsonl", cfg)
-    assert loaded.dirty and len(loaded.records) == 8
+    assert loaded.dirty and len(loaded.records) == 2 * len(MODES)
     resumed = run_experiment(cfg, part, jobs=1, progress=False)
     assert resumed == full
     got = load_trials(part / "trials.jsonl", cfg)
@@ -103,7 +105,7 @@ def test_killed_run_resumes_to_the_same_table(tmp_path: Path) -> None:
     )
     loaded = load_trials(trials, cfg)
     assert not loaded.dirty, "a killed run leaves no partial or duplicated line"
-    assert 0 < len(loaded.records) < 12 * 30 * 4
+    assert 0 < len(loaded.records) < 12 * 30 * len(MODES)
     assert not (killed / "sweep.csv").exists()
     subprocess.run([*args, "--out", str(killed)], check=True, stdout=subprocess.DEVNULL)
     clean = tmp_path / "clean"
@@ -160,7 +162,7 @@ def test_dask_sweep_of_the_doors_world_matches_serial(tmp_path: Path, capsys) ->
         return sorted(records, key=lambda r: (r["node_time"], r["p0"], r["seed"], r["mode"]))
 
     got = load_trials(tmp_path / "dask" / "trials.jsonl", cfg).records
-    assert order(got) == order(serial) and len(got) == 2 * 3 * 4
+    assert order(got) == order(serial) and len(got) == 2 * 3 * len(MODES)
     assert {r["route"] for r in serial} <= {"fallback", "door 1", "door 2"}
 
 
@@ -183,7 +185,7 @@ def test_speed_overrides_the_robot_and_is_part_of_the_experiment(tmp_path: Path)
         return {(r["seed"], r["mode"]): r["t_arrive"] for r in map(json.loads, lines)}
 
     slow, fast = arrivals("a"), arrivals("b")
-    assert len(slow) == 8 and slow.keys() == fast.keys()
+    assert len(slow) == 2 * len(MODES) and slow.keys() == fast.keys()
     assert all(slow[k] > fast[k] for k in slow), "half the speed arrives later"
     # The same directory with another speed is another experiment: refused.
     assert main([*argv, "--speed", "50", "--out", str(tmp_path / "a")]) == 2
@@ -246,7 +248,7 @@ def test_experiment_bad_input(tmp_path: Path, capsys, argv, needle) -> None:
 def test_full_table1_runs(tmp_path: Path) -> None:
     cfg = make_config("table1", SCEN, [0.1, 0.3, 0.5, 0.7, 0.9], 100, 1)
     recs = run_experiment(cfg, tmp_path, jobs=2, progress=False)
-    assert len(recs) == 2000
+    assert len(recs) == 500 * len(MODES)
 
 
 def test_a_process_keeps_its_two_most_recent_cells_only(monkeypatch) -> None:

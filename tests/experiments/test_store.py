@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 from pacs import load_scenario
 from pacs.cli import main
+from pacs.core.sim import MODES
 from pacs.experiments.run import check_scheduler_address, run_experiment
 from pacs.experiments.store import (
     LOCK_FILE,
@@ -62,7 +63,7 @@ def test_second_run_on_a_locked_directory_is_refused(tmp_path: Path) -> None:
     with Store(tmp_path, config), pytest.raises(ExperimentError, match="in use by another run"):
         run_experiment(config, tmp_path, jobs=1, progress=False)
     # Released on exit: the run now goes through.
-    assert len(run_experiment(config, tmp_path, jobs=1, progress=False)) == 24
+    assert len(run_experiment(config, tmp_path, jobs=1, progress=False)) == 6 * len(MODES)
 
 
 def test_lock_is_refused_by_another_process_in_one_line(tmp_path: Path) -> None:
@@ -205,7 +206,7 @@ def test_reordered_p0_is_the_same_experiment(tmp_path: Path, finished) -> None:
 
 def test_config_without_trials_is_replaceable(tmp_path: Path) -> None:
     (tmp_path / "config.json").write_text(cfg(5).to_json())  # left by an older failed start
-    assert len(run_experiment(cfg(2, (0.5,)), tmp_path, jobs=1, progress=False)) == 8
+    assert len(run_experiment(cfg(2, (0.5,)), tmp_path, jobs=1, progress=False)) == 2 * len(MODES)
     assert json.loads((tmp_path / "config.json").read_text())["trials"] == 2
     with pytest.raises(ExperimentError, match="trials differ"):
         run_experiment(cfg(5, (0.5,)), tmp_path, jobs=1, progress=False)

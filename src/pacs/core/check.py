@@ -89,6 +89,19 @@ def check_domain(
     return warnings
 
 
+def _check_pre_fss(pre: Any, fss: Any, problems: list[str]) -> None:
+    """The FSS of an initial computation, pruned at the root, lies in its pre-FSS (§6.1)."""
+    pts = np.asarray(getattr(pre, "points", None), dtype=float)
+    bounds = np.asarray(getattr(pre, "bounds", None), dtype=float)
+    if pts.ndim != 2 or pts.shape[1:] != (2,) or bounds.shape != (len(pts),):
+        problems.append("planner.pre_fss() must give (n, 2) points and n bounds")
+        return
+    known = {tuple(q) for q in pts.tolist()}
+    outside = [q for q in np.asarray(fss, dtype=float).tolist() if tuple(q) not in known]
+    if outside:
+        problems.append(f"the FSS after generate() has subgoals outside pre_fss(): {outside[:3]}")
+
+
 def _check_planner(
     domain: Domain[Any, Any, Any],
     x: Any,
@@ -98,6 +111,7 @@ def _check_planner(
     warnings: list[str],
 ) -> None:
     planner = domain.planner(x, state)
+    pre = planner.pre_fss()
     for step in ("generate", "iterate"):
         if step == "iterate" and not planner.has_open():
             break
@@ -105,6 +119,8 @@ def _check_planner(
         if not isinstance(n, int | np.integer) or n < 0:
             problems.append(f"planner.{step}() must return a node count >= 0, got {n!r}")
         planner.prune(x)
+        if step == "generate":
+            _check_pre_fss(pre, planner.fss(), problems)
     fss = np.asarray(planner.fss(), dtype=float)
     if fss.ndim != 2 or fss.shape[1] != 2 or not np.isfinite(fss).all():
         problems.append(f"planner.fss() must be a finite (n, 2) array, got shape {fss.shape}")

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from pacs.core.scheduler import Domain
-from pacs.core.sim import MODES, PAPER_MODES, TrialCache, run_trial
+from pacs.core.sim import MODES, TrialCache, run_trial
 from pacs.core.trace import reduction
 from pacs.domains import make_domain, parse_scenario, vary
 from pacs.experiments.store import (
@@ -157,7 +157,7 @@ def run_trials(
     seeds: Sequence[int],
     clock: str,
     model: str | None = None,
-    modes: Sequence[str] = PAPER_MODES,
+    modes: Sequence[str] = tuple(MODES),
 ) -> Iterator[tuple[TrialKey, bytes]]:
     """Run the trials of one task, yielding per seed one JSON line per mode as one block.
 
@@ -195,7 +195,7 @@ def run_task(
     seeds: Sequence[int],
     clock: str,
     model: str | None = None,
-    modes: Sequence[str] = PAPER_MODES,
+    modes: Sequence[str] = tuple(MODES),
 ) -> list[tuple[TrialKey, bytes]]:
     """Run the trials of one task; return, per seed, one JSON line per mode as one block."""
     return list(run_trials(scenario, tau, p0, seeds, clock, model, modes))

@@ -195,7 +195,7 @@ def make_config(
     node_times: Sequence[float] | None = None,
     clock: str = "modelled",
     model: str | None = None,
-    modes: Sequence[str] = PAPER_MODES,
+    modes: Sequence[str] = tuple(MODES),
 ) -> ExperimentConfig:
     """Validate arguments into an :class:`ExperimentConfig` (values sorted, bounded).
 
