@@ -33,7 +33,13 @@ from pacs.core.budget import DEFAULT_TIME_LIMIT, TIME_LIMIT_ENV, parse_seconds, 
 from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS, MAX_MODEL_BYTES, ModelError
 from pacs.core.live import run_live
-from pacs.core.resources import ScenarioError, parse_bytes, read_bounded, set_memory_limit
+from pacs.core.resources import (
+    ResourceLimitError,
+    ScenarioError,
+    parse_bytes,
+    read_bounded,
+    set_memory_limit,
+)
 from pacs.core.scheduler import ActionKind, Domain
 from pacs.core.sim import MODES, run_trial
 from pacs.core.trace import Trial, reduction
@@ -768,6 +774,12 @@ def cmd_live(args: argparse.Namespace) -> int:
         _print_trial(trial, _header(s, args.seed, trial.truth, "measured", extra))
         if trial.fallback:
             print(f"  planner failed, fell back to the tentative plan: {trial.fallback}")
+    if trial.fallback and trial.fallback.startswith(f"{ResourceLimitError.__name__}: "):
+        # A planning step refused by the limits: the robot took the always-feasible plan
+        # (it never waits on a planner that cannot plan), and the command says so.
+        refused = trial.fallback.split(": ", 1)[1]
+        print(f"pacs live: {refused}; the robot took the tentative plan", file=sys.stderr)
+        return 2
     if not trial.cancelled:
         return 0
     if reason:  # stopped by the run itself (memory exhausted outside the planner)

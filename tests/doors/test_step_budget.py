@@ -79,7 +79,7 @@ def test_plan_refuses_the_iteration_under_a_memory_cap(tmp_path) -> None:
     path.write_text(FOUR_DOORS)
     proc = _pacs("plan", "--scenario", str(path), "--iterations", "1")
     assert proc.returncode == 2, proc.stderr
-    errors = [ln for ln in proc.stderr.splitlines() if "error" in ln]
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("pacs plan: the planner")]
     assert len(errors) == 1 and "Traceback" not in proc.stderr
     assert "iteration 1 would search 37,749,748 nodes" in errors[0]
     assert "memory limit 4 GiB" in errors[0]
@@ -101,3 +101,15 @@ def test_the_time_limit_refuses_a_step_before_it_starts(command: str, tmp_path) 
 def test_a_bad_time_limit_is_one_line(bad: str) -> None:
     proc = _pacs("plan", "--scenario", "building-small", "--time-limit", bad)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_live_takes_the_tentative_plan_and_exits_2_when_a_step_is_refused(tmp_path) -> None:
+    trace = tmp_path / "t.jsonl"
+    proc = _pacs(
+        "live", "--scenario", "building-small", "--time-limit", "1e-6", "--time-scale", "1000",
+        "--trace", str(trace),
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "time limit 1e-06 s" in proc.stderr
+    assert "tentative plan" in proc.stderr
+    assert trace.exists() and '"event": "arrive"' in trace.read_text()
