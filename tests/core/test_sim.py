@@ -46,10 +46,13 @@ def check_invariants(d: GateDomain, t) -> None:
     if not MODES[t.mode].awp:
         assert not moves_while_planning, "without AWP the robot stands still while planning"
         assert t.cases["1"] + t.cases["2a"] == 0 or s.planner.node_time == 0
+    # overlap (model §6.1): an initial computation run while moving, towards moving_to
+    plans += [e for e in evs if e["event"] == "plan" and "moving_to" in e]
     for mv in moves_while_planning:
         plan = next(p for p in reversed(plans) if p["t"] == mv["t"])
         assert math.dist(mv["position"], mv["to"]) <= plan["d_a"] + 1e-9
-        u = np.subtract(plan["best_subgoal"], mv["position"])
+        heading = plan.get("moving_to", plan["best_subgoal"])
+        u = np.subtract(heading, mv["position"])
         u = tuple(u / np.linalg.norm(u))
         assert is_consistent(tuple(mv["to"]), u, plan["fss"], s.robot.min_turning_radius, 1e-4)
     for c in (e for e in evs if e["event"] == "commit"):

@@ -204,8 +204,9 @@ def test_integer_too_large_for_a_float() -> None:
     [
         (b"\0" * (world.MAX_FILE_BYTES + 10), "larger than"),
         (b"\xff\xfe[world]", "not UTF-8"),
-        (b"a = " + b"[" * 100_000, "nested too deeply"),
-        (b"a = " + b"{b = " * 50_000, "nested too deeply"),
+        (b"a = " + b"[" * 100_000, "longer than 1000 characters"),  # bounded before parsing
+        (b"a = " + b"{b = " * 50_000, "longer than 1000 characters"),
+        (b"a = " + b"[\n" * 100_000, "nested too deeply"),  # an array may span lines
     ],
 )
 def test_scenario_files_are_bounded(tmp_path, content: bytes, message: str) -> None:
