@@ -114,3 +114,27 @@ def test_overlap_hides_the_initial_computation_and_stays_in_the_segment(name, se
     for paper in PAPER_MODES:
         t = run_trial(d, paper, seed)
         assert all("moving_to" not in e for e in t.events)
+
+
+@pytest.mark.parametrize("name", ["miura-shirai", "building-small"])
+def test_live_overlap_drives_during_the_initial_computation_within_its_segment(name) -> None:
+    from pacs.core.live import LiveExecutor, SimulatedRobot
+
+    d = make_domain(load_scenario(name))
+    robot = SimulatedRobot(d, np.random.default_rng(1), 400.0, None)
+    trial = LiveExecutor(d, robot, "overlap", 400.0).run()
+    assert trial.route is not None and not trial.cancelled and not trial.fallback
+    first = next(e for e in trial.events if e["event"] == "plan")
+    assert first["case"] == "initial" and "moving_to" in first
+    x, target = first["position"], first["moving_to"]
+    moves = [e for e in trial.events if e["event"] == "move" and e["t"] == first["t"]]
+    assert moves and moves[0].get("planning"), "the robot drove while it planned"
+    for mv in moves:  # on the segment x → z(D°), never beyond it
+        end = mv["to"]
+        assert math.dist(x, end) <= first["d_a"] + 1e-6
+        ux, uy = np.subtract(target, x) / math.dist(x, target)
+        ex, ey = np.subtract(end, x)
+        assert abs(ux * ey - uy * ex) <= 1e-6  # on the line towards the target
+    assert trial.planning_time == pytest.approx(
+        trial.hidden_planning_time + trial.stopped_planning_time, abs=1e-9
+    )
