@@ -113,3 +113,18 @@ def test_live_takes_the_tentative_plan_and_exits_2_when_a_step_is_refused(tmp_pa
     assert proc.stderr.count("\n") == 1 and "time limit 1e-06 s" in proc.stderr
     assert "tentative plan" in proc.stderr
     assert trace.exists() and '"event": "arrive"' in trace.read_text()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["plan", "--scenario", "building", "--iterations", "1"],
+        ["learn", "--scenario", "building-small", "--cases", "100", "--time-limit", "1e-6"],
+    ],
+)
+def test_the_showcase_and_learning_are_refused_in_one_line(argv: list[str], tmp_path) -> None:
+    """The reported case: iteration 1 of ``building`` (3.2e9 nodes) grew past 9 GB."""
+    proc = _pacs(*argv, *(["--out", str(tmp_path / "m.json")] if argv[0] == "learn" else []))
+    assert proc.returncode == 2, proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"pacs {argv[0]}: the planner's ") and "Traceback" not in proc.stderr
