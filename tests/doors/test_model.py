@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from importlib import resources
 
@@ -11,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from helpers import model_differences
 from pacs.core.estimators import make_estimator
 from pacs.doors.features import feature_row
 from pacs.doors.learning import learn_model, load_default, model_json, shipped_model
@@ -111,19 +113,38 @@ def test_lower_bound_below_tentative_at_every_open_node():
         assert all(n.lower < n.tentative for n in nodes)
 
 
-def test_learned_model_refits_exactly():
-    shipped = resources.files("pacs.doors.data").joinpath("learned-building-small.json")
-    assert shipped_model() == shipped.read_text("utf-8")
+def _shipped(name: str) -> dict:
+    return json.loads(resources.files("pacs.doors.data").joinpath(name).read_text("utf-8"))
+
+
+def test_learned_model_refits_to_the_shipped_file():
+    # Not byte for byte: the 15 least-squares coefficients (and the held-out errors
+    # computed from them) differ in their last bits between machines (BLAS/LAPACK and
+    # SIMD width); every other field is compared exactly (helpers.FIT_RTOL says why 1e-8).
+    shipped = _shipped("learned-building-small.json")
+    assert model_differences(json.loads(shipped_model()), shipped) == []
     m = load_default()
     assert m.meta["domain"] == "doors" and len(m.terms) == 15
-    # a different seed gives a different fit: the test above can fail
-    assert model_json(learn_model(SMALL, 300, 1)) != shipped.read_text("utf-8")
+    # The comparison can fail: another seed's fit, with every field but the floats
+    # the shipped file's, is far outside the tolerance ...
+    other = json.loads(model_json(learn_model(SMALL, 300, 1)))
+    moved = {**shipped, "coefficients": other["coefficients"], "held_out": other["held_out"]}
+    assert any("coefficients" in d for d in model_differences(moved, shipped))
+    # ... and so is one coefficient moved by 1e-7 relative, while a last-bit change is not.
+    for rel, differs in ((1e-7, True), (4e-16, False)):
+        coef = list(shipped["coefficients"])
+        coef[7] *= 1 + rel
+        assert bool(model_differences({**shipped, "coefficients": coef}, shipped)) is differs
+    for seed in (1, 0.0):  # the other fields exactly, JSON type included
+        assert model_differences(
+            {**shipped, "training": {**shipped["training"], "seed": seed}}, shipped
+        )
 
 
 @pytest.mark.slow
-def test_building_model_refits_exactly():
-    shipped = resources.files("pacs.doors.data").joinpath("learned-building.json")
-    assert shipped_model("building") == shipped.read_text("utf-8")
+def test_building_model_refits_to_the_shipped_file():
+    shipped = _shipped("learned-building.json")
+    assert model_differences(json.loads(shipped_model("building")), shipped) == []
 
 
 beliefs = st.tuples(st.floats(40.0, 59.9), st.floats(60.1, 80.0)).map(lambda t: Belief(*t))
