@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from helpers import model_differences
 from pacs import LearnedModel, learn_model, load_scenario, make_estimator
 from pacs.core.estimators import ESTIMATORS, ModelError
 from pacs.gate.features import FEATURES, NodeFeatures, load_model
@@ -46,8 +47,10 @@ def test_shipped_model_is_reproduced_by_its_command() -> None:
     assert tr["command"].startswith("pacs learn")
     again = learn_model(load_scenario(tr["scenario"]), n_cases=tr["cases"], seed=tr["seed"])
     assert again.terms == shipped.terms
-    np.testing.assert_allclose(again.coefficients, shipped.coefficients, rtol=1e-8, atol=1e-10)
-    assert again.meta["held_out"] == shipped.meta["held_out"]
+    # Floats to helpers.FIT_RTOL (least squares differs in the last bits between
+    # machines), held-out errors (rounded to 6 decimals) to one unit of the rounding,
+    # every other field of the file exactly.
+    assert model_differences(json.loads(again.to_json()), json.loads(shipped.to_json())) == []
 
 
 def test_model_beats_constant_on_held_out_cases() -> None:
