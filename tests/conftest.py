@@ -54,6 +54,16 @@ from helpers import tiny  # noqa: E402
 from pacs import Scenario, load_scenario  # noqa: E402
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under xdist, the ``slow`` tests first (stable otherwise; every worker sorts alike).
+
+    The building model's refit alone takes about half the suite's CPU time: started
+    first, it runs on one worker while the others share the rest (``--dist worksteal``).
+    """
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 def pytest_unconfigure(config: pytest.Config) -> None:
     """Remove the session's Numba cache (workers leave the controller's alone)."""
     if _CREATED is not None:

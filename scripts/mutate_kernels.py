@@ -1,0 +1,200 @@
+"""Hand-made mutants of the doors kernels, each against ``tests/doors`` (docs/testing.md).
+
+Run:  .venv/bin/python scripts/mutate_kernels.py [--only NAME ...] [--timeout S] [--list]
+
+mutmut (``tests/mutation.sh``) does not reach the compiled kernels of
+``src/pacs/doors/kernels.py`` and ``src/pacs/doors/batch.py``: Numba compiles
+them from their source, and its on-disk cache would not even notice a mutant
+of ``kernels.py`` that ``batch.py``'s kernels call. So each mutant below (a
+file, an exact source fragment that occurs in it once, and its replacement)
+is applied to a fresh copy of ``src/`` in a temporary directory, never to the
+working tree, and ``tests/doors`` runs against that copy (``PYTHONPATH``) with
+a fresh ``NUMBA_CACHE_DIR``, serially, stopping at the first failure
+(``-x -q -p no:cacheprovider -n 0 -m "not slow"``: the one ``slow`` doors test
+refits the building model, several minutes, and what it checks ``building-small``'s
+refit checks too). A mutant is *killed* when the tests fail or time out, and
+*survived* when they pass. The unmutated copy runs first and must pass.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+KERNELS = "pacs/doors/kernels.py"
+BATCH = "pacs/doors/batch.py"
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    file: str  # relative to src/
+    fragment: str  # occurs exactly once in the file
+    replacement: str
+    what: str
+
+
+MUTANTS = [
+    Mutant("safe-undecided-passable", KERNELS, "if status[k] == 1 and dt_z[k] < safe:",
+           "if status[k] != 2 and dt_z[k] < safe:",
+           "safe_time: an undecided door counts as passable"),
+    Mutant("worth-trying-no-tobs", KERNELS, "return door_time + t_obs < safe - TIME_TOL",
+           "return door_time < safe - TIME_TOL",
+           "worth_trying: the observation time dropped from the rule"),
+    Mutant("worth-trying-slack-sign", KERNELS, "return door_time + t_obs < safe - TIME_TOL",
+           "return door_time + t_obs < safe + TIME_TOL",
+           "worth_trying: the 1e-9 slack on the wrong side"),
+    Mutant("no-interval-dedup", KERNELS,
+           "if codes[qrow] >= 0 and ab[qrow, 0] == ab[row, 0] and ab[qrow, 1] == ab[row, 1]:",
+           "if False:",
+           "bin_classes: equal bin intervals no longer share a class (no merging)"),
+    Mutant("dedup-loop-off-by-one", KERNELS, "for qi in range(ri):",
+           "for qi in range(ri - 1):",
+           "bin_classes: the row just before is never compared"),
+    Mutant("dedup-wrong-index", KERNELS, "and ab[qrow, 1] == ab[row, 1]:",
+           "and ab[qrow, 1] == ab[row, 0]:",
+           "bin_classes: b compared with a"),
+    Mutant("stride-wrong-index", KERNELS, "stride[i] = stride[i + 1] * radix[i + 1]",
+           "stride[i] = stride[i + 1] * radix[i]",
+           "search_loop: the mixed-radix strides use the wrong radix"),
+    Mutant("decode-off-by-one", KERNELS, "for i in range(nu - 1, -1, -1):\n            combo[i]",
+           "for i in range(nu - 1, 0, -1):\n            combo[i]",
+           "search_loop: the first door's row of a combination is never decoded"),
+    Mutant("prob-product-off-by-one", KERNELS,
+           "for i in range(1, nu):\n            p = p * probs",
+           "for i in range(2, nu):\n            p = p * probs",
+           "search_loop: the second door's probability left out of the product"),
+    Mutant("safe-wrong-index", KERNELS,
+           "if codes[base[i] + combo[i]] == -1 and dt_z[u[i]] < safe:",
+           "if codes[base[i] + combo[i]] == -1 and dt_z[i] < safe:",
+           "search_loop: door i of U taken for door u[i] in the safe route"),
+    Mutant("merge-overwrites", KERNELS, "prob[found] = prob[found] + p",
+           "prob[found] = p",
+           "search_loop: a merged outcome keeps its last member's probability"),
+    Mutant("pi-flipped", KERNELS, "pi[k] = (sb[g, i] - w_r) / (sb[g, i] - sa[g, i])",
+           "pi[k] = (w_r - sa[g, i]) / (sb[g, i] - sa[g, i])",
+           "search_loop: π_k is the probability of impassable"),
+    Mutant("tour-end-unweighted", KERNELS, "cc = cc + r * s_end\n            if cc < best",
+           "cc = cc + s_end\n            if cc < best",
+           "search_loop: the tour's final safe route not weighted by its probability"),
+    Mutant("tour-min-flipped", KERNELS, "cost[g] = s_z if s_z <= best else best",
+           "cost[g] = s_z if s_z >= best else best",
+           "search_loop: T = max(S, T_tour) instead of the minimum"),
+    Mutant("lower-unweighted", KERNELS, "tot += r * pi[k] * dt_z[k]", "tot += pi[k] * dt_z[k]",
+           "search_loop: the lower bound's terms not weighted by r"),
+    Mutant("lb-sort-off-by-one", BATCH, "while m >= 0 and dt[z, lb[m]] > t:",
+           "while m > 0 and dt[z, lb[m]] > t:",
+           "_batch_loop: the insertion sort never moves a door to the front"),
+    Mutant("expected-lower", BATCH, "expected += g_prob[g] * g_cost[g]",
+           "expected += g_prob[g] * g_low[g]",
+           "_batch_loop: the option's cost from the lower bounds"),
+    Mutant("option-no-tobs", BATCH, "ocost[j] = dx[j] / v + t_obs + expected",
+           "ocost[j] = dx[j] / v + expected",
+           "_batch_loop: the option's cost without the observation time"),
+    Mutant("key-no-offset", BATCH, "key[n + g, i] = codes[off[j, i] + g_combo[g, i]]",
+           "key[n + g, i] = codes[g_combo[g, i]]",
+           "_batch_loop: the outcome key read from the wrong table"),
+    Mutant("count-base", BATCH, "total = 2 + ns", "total = 1 + ns",
+           "_count_loop: one node too few per search"),
+    Mutant("count-classes-off-by-one", BATCH, "for passed in range(1 << nu):",
+           "for passed in range((1 << nu) - 1):",
+           "_count_loop: the class 'every door passable' not counted"),
+    Mutant("count-no-worth-trying", BATCH,
+           "if not passed >> i & 1 and worth_trying(dt[z, u[i]], t_obs, safe):",
+           "if not passed >> i & 1:",
+           "_count_loop: the worth-trying rule dropped from the count"),
+    Mutant("count-distinct-off-by-one", BATCH,
+           "scratch) - 2", "scratch) - 1",
+           "_count_loop: one distinct interval too many per door"),
+    Mutant("best-tour-transposed", BATCH,
+           "if status[k] == 1 and dt_g[prev, k] < s_end:",
+           "if status[k] == 1 and dt_g[k, prev] < s_end:",
+           "_best_tour: door_prev(G_k) read for door_k(G_prev)"),
+]  # fmt: skip
+
+
+def apply(src: Path, m: Mutant) -> None:
+    """Apply ``m`` to the copy of ``src/`` at ``src`` (the fragment must occur once)."""
+    path = src / m.file
+    text = path.read_text("utf-8")
+    if text.count(m.fragment) != 1:
+        raise SystemExit(f"{m.name}: fragment occurs {text.count(m.fragment)}× in {m.file}")
+    path.write_text(text.replace(m.fragment, m.replacement), "utf-8")
+
+
+def run_tests(mutant: Mutant | None, timeout: float, pytest_args: list[str]) -> tuple[str, float]:
+    """``tests/doors`` against a mutated copy of ``src/``: ("killed"|"survived"|…, seconds)."""
+    with tempfile.TemporaryDirectory(prefix="pacs-mutant-") as tmp:
+        src = Path(tmp) / "src"
+        shutil.copytree(ROOT / "src", src, ignore=shutil.ignore_patterns("__pycache__"))
+        if mutant is not None:
+            apply(src, mutant)
+        cache = Path(tmp) / "numba-cache"
+        cache.mkdir()
+        env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": str(cache)}
+        env.pop("PACS_TEST_NUMBA_CACHE_DIR", None)
+        where = subprocess.run(
+            [sys.executable, "-c", "import pacs.doors.kernels as k; print(k.__file__)"],
+            env=env, capture_output=True, text=True, check=True, cwd=ROOT,
+        ).stdout.strip()  # fmt: skip
+        if not Path(where).is_relative_to(src):
+            raise SystemExit(f"the copy is not what Python imports: {where}")
+        cmd = [sys.executable, "-m", "pytest", "tests/doors", "-x", "-q", "-p", "no:cacheprovider"]
+        cmd += ["-n", "0", "-m", "not slow", *pytest_args]
+        t0 = time.monotonic()
+        try:
+            proc = subprocess.run(
+                cmd, env=env, cwd=ROOT, capture_output=True, text=True, timeout=timeout
+            )
+        except subprocess.TimeoutExpired:
+            return "killed (timeout)", time.monotonic() - t0
+        took = time.monotonic() - t0
+        if proc.returncode == 0:
+            return "survived", took
+        if proc.returncode == 1:  # a test failed (or crashed: pytest reports it)
+            failed = [ln for ln in proc.stdout.splitlines() if ln.startswith(("FAILED", "ERROR"))]
+            return "killed" + (f" by {failed[0].split()[1]}" if failed else ""), took
+        if proc.returncode < 0:  # the interpreter itself died (a kernel's stray write)
+            return f"killed (signal {-proc.returncode})", took
+        return f"error (pytest exit {proc.returncode})\n{proc.stdout[-2000:]}", took
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
+    ap.add_argument("--only", nargs="+", metavar="NAME", help="run only these mutants")
+    ap.add_argument("--timeout", type=float, default=600.0, help="seconds per mutant")
+    ap.add_argument("--list", action="store_true", help="list the mutants and exit")
+    ap.add_argument("--skip-baseline", action="store_true", help="do not run the unmutated copy")
+    args, pytest_args = ap.parse_known_args(argv)
+    chosen = [m for m in MUTANTS if not args.only or m.name in args.only]
+    if args.list:
+        for m in MUTANTS:
+            print(f"{m.name:28} {m.file:22} {m.what}")
+        return 0
+    if not args.skip_baseline:
+        fate, took = run_tests(None, args.timeout, pytest_args)
+        print(f"{'(unmutated)':28} {fate} [{took:.0f} s]", flush=True)
+        if fate != "survived":
+            print("the unmutated copy fails its tests: no score", file=sys.stderr)
+            return 2
+    killed = 0
+    for m in chosen:
+        fate, took = run_tests(m, args.timeout, pytest_args)
+        killed += fate.startswith("killed")
+        print(f"{m.name:28} {fate} [{took:.0f} s]", flush=True)
+        if fate.startswith("error"):
+            return 2
+    print(f"score: {killed}/{len(chosen)} killed = {100 * killed / max(1, len(chosen)):.1f} %")
+    return 0 if killed == len(chosen) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
