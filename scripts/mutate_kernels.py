@@ -117,7 +117,7 @@ MUTANTS = [
     Mutant("best-tour-transposed", BATCH,
            "if status[k] == 1 and dt_g[prev, k] < s_end:",
            "if status[k] == 1 and dt_g[k, prev] < s_end:",
-           "_best_tour: door_prev(G_k) read for door_k(G_prev)"),
+           "_best_tour: the passable-door test reads door_prev(G_k) for door_k(G_prev)"),
 ]  # fmt: skip
 
 
@@ -162,7 +162,7 @@ def run_tests(mutant: Mutant | None, timeout: float, pytest_args: list[str]) -> 
         if proc.returncode == 1:  # a test failed (or crashed: pytest reports it)
             failed = [ln for ln in proc.stdout.splitlines() if ln.startswith(("FAILED", "ERROR"))]
             return "killed" + (f" by {failed[0].split()[1]}" if failed else ""), took
-        if proc.returncode < 0:  # the interpreter itself died (a kernel's stray write)
+        if proc.returncode < 0:  # the interpreter died (Numba checks no bounds)
             return f"killed (signal {-proc.returncode})", took
         return f"error (pytest exit {proc.returncode})\n{proc.stdout[-2000:]}", took
 
