@@ -140,6 +140,7 @@ def run_tests(mutant: Mutant | None, timeout: float, pytest_args: list[str]) -> 
         cache = Path(tmp) / "numba-cache"
         cache.mkdir()
         env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_CACHE_DIR": str(cache)}
+        env["TMPDIR"] = tmp  # the session's own cache (conftest) goes even if pytest crashes
         env.pop("PACS_TEST_NUMBA_CACHE_DIR", None)
         where = subprocess.run(
             [sys.executable, "-c", "import pacs.doors.kernels as k; print(k.__file__)"],
