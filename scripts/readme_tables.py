@@ -38,7 +38,7 @@ from typing import Any
 
 from pacs import load_scenario
 from pacs.cli import main as pacs_main
-from pacs.core.sim import run_trial
+from pacs.core.sim import PAPER_MODES, run_trial
 from pacs.gate.domain import GateDomain
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -155,6 +155,12 @@ def _md_rows(md: str) -> list[list[str]]:
     return [[c.strip() for c in r] for r in rows]
 
 
+def _md_named(md: str) -> list[dict[str, str]]:
+    """Body rows of a markdown table, by column header (columns may be added)."""
+    head = [c.strip() for c in md.splitlines()[0].strip().strip("|").split("|")]
+    return [dict(zip(head, r, strict=True)) for r in _md_rows(md)]
+
+
 def _num(cell: str) -> float:
     return float(cell.split("±")[0].strip().rstrip("%").replace(" ", ""))
 
@@ -199,11 +205,11 @@ def table1_exhaustive(ctx: Context) -> str:
 
 def learned_summary(ctx: Context) -> str:
     """How much planning the default (learned) Table 1 has to hide."""
-    rows = _md_rows(table1(ctx, None))
+    rows = _md_named(table1(ctx, None))
     tau = load_scenario().planner.node_time
-    planning = [_num(r[8]) for r in rows]
-    share = [_num(r[9]) for r in rows]
-    decide = [_num(r[7]) for r in rows]
+    planning = [_num(r["sequential planning (s)"]) for r in rows]
+    share = [_num(r["planning share"]) for r in rows]
+    decide = [_num(r["sequential t_decide (s)"]) for r in rows]
     return (
         f"Little refinement is left: a sequential trial plans {_span(planning, 1)} s in "
         f"all at τ = {_sci(tau)} s/node, {_span(share, 1)} % of a {_span(decide)} s decision.\n"
@@ -212,21 +218,21 @@ def learned_summary(ctx: Context) -> str:
 
 def table1_summary(ctx: Context) -> str:
     """The ranges the prose quotes from the optimistic and exhaustive Table 1."""
-    rows = {e: _md_rows(table1(ctx, e)) for e in ("optimistic", "exhaustive")}
+    rows = {e: _md_named(table1(ctx, e)) for e in ("optimistic", "exhaustive")}
     opt = rows["optimistic"]
-    awp = [_num(r[2]) for r in opt]
-    pwa = [_num(r[3]) for r in opt]
-    pwa_max = [_num(r[4]) for r in opt + rows["exhaustive"]]
-    paper_pwa = [_num(r[11]) for r in opt]
-    paper_max = [_num(r[12]) for r in opt]
-    share = [_num(r[9]) for r in opt]
-    planning = [_num(r[8]) for r in opt]
+    awp = [_num(r["by AWP (%)"]) for r in opt]
+    pwa = [_num(r["by PWA (%)"]) for r in opt]
+    pwa_max = [_num(r["PWA max (%)"]) for r in opt + rows["exhaustive"]]
+    paper_pwa = [_num(r["paper PWA"]) for r in opt]
+    paper_max = [_num(r["paper PWA max"]) for r in opt]
+    share = [_num(r["planning share"]) for r in opt]
+    planning = [_num(r["sequential planning (s)"]) for r in opt]
     peak = opt[awp.index(max(awp))]
     return (
         f"With the optimistic estimator the planner plans {_span(planning, 1)} s per "
         f"sequential trial ({_span(share)} % of the decision time, the order the paper's "
         f"planner must have had), and the gains have the paper's shape: AWP "
-        f"{_span(awp, 1)} %, peaking at p0 = {peak[0]} ({_num(peak[2]):.1f} %); PWA "
+        f"{_span(awp, 1)} %, peaking at p0 = {peak['p0']} ({_num(peak['by AWP (%)']):.1f} %); PWA "
         f"{_span(pwa, 2)} % on average, its best single trial at most {max(pwa_max):.2f} % "
         f"with either estimator (the paper: {_span(paper_pwa, 2)} %, maxima "
         f"{_span(paper_max, 2)} %).\n"
@@ -458,10 +464,12 @@ def _stored(name: str, command: str, *argv: str) -> str:
     and prints its table, which is returned (the last line, the run's wall
     time, is left out).
     """
+    modes = json.loads((RESULTS / name / "config.json").read_text()).get("modes", PAPER_MODES)
     with tempfile.TemporaryDirectory(prefix="pacs-results-") as tmp:
         copy = Path(tmp) / name
         shutil.copytree(RESULTS / name, copy)
-        text = pacs(command, *argv, "--out", str(copy))
+        # the modes it ran (the paper's four when config.json names none), as given then
+        text = pacs(command, *argv, "--modes", ",".join(modes), "--out", str(copy))
     return table_lines(text)
 
 
