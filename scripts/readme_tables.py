@@ -481,6 +481,14 @@ def doors_measured(ctx: Context) -> str:
     )  # fmt: skip
 
 
+def doors_overlap_measured(ctx: Context) -> str:
+    """``pacs table1 --scenario building --clock measured --trials 10`` with every mode."""
+    return _stored(
+        "building-table1-overlap-measured", "table1", "--scenario", "building", "--clock",
+        "measured", "--trials", "10", "--p0", DOORS_P0,
+    )  # fmt: skip
+
+
 def doors_modelled(ctx: Context) -> str:
     """``pacs table1 --scenario building --trials 30 --p0 0.3,0.5,0.7`` (modelled)."""
     return _stored(
@@ -555,6 +563,7 @@ GENERATORS: dict[str, Callable[[Context], str]] = {
     "estimators": estimators,
     "estimators-summary": estimators_summary,
     "doors-measured": doors_measured,
+    "doors-overlap-measured": doors_overlap_measured,
     "doors-modelled": doors_modelled,
     "doors-breakdown": doors_breakdown,
     "doors-sweep": doors_sweep,

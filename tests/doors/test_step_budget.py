@@ -8,52 +8,19 @@ import sys
 
 import pytest
 
+from golden_traces import DOORS_BUILDING_TOML
 from pacs.domains import builtin_text
 
 #: A four-door building whose first iteration searches 37.7 M nodes: its results alone
 #: would hold about 5.5 GB (146 B per node measured), far beyond the cap below.
-FOUR_DOORS = """
-domain = "doors"
-name = "four-doors"
-start = [100.0, 0.0]
-destination = [0.0, 1800.0]
-[fallback]
-entrance = [1000.0, 200.0]
-length = 4000.0
-[[doors]]
-position = [-600.0, 1050.0]
-route_length = 1050.0
-p0 = 0.5
-prior_range = 40.0
-[[doors]]
-position = [-200.0, 1050.0]
-route_length = 860.0
-p0 = 0.5
-prior_range = 40.0
-[[doors]]
-position = [200.0, 1050.0]
-route_length = 880.0
-p0 = 0.5
-prior_range = 40.0
-[[doors]]
-position = [600.0, 1050.0]
-route_length = 1080.0
-p0 = 0.5
-prior_range = 40.0
-[robot]
-width = 60.0
-max_speed = 50.0
-min_turning_radius = 50.0
-[sensor]
-observation_time = 1.0
-error_coefficient = 1.2e-5
-[planner]
-grid_spacing = 60.0
-granularity = 3.0
-reobserve_ratio = 0.5
-improvement = "learned"
-share_searches = false
-"""
+FOUR_DOORS = (
+    DOORS_BUILDING_TOML.replace("start = [0.0, 0.0]", "start = [100.0, 0.0]")
+    .replace("destination = [0.0, 2000.0]", "destination = [0.0, 1800.0]")
+    .replace(", 1200.0]", ", 1050.0]")
+    .replace("grid_spacing = 100.0", "grid_spacing = 60.0")
+    .replace("granularity = 5.0", "granularity = 3.0")
+    .replace("error_coefficient = 1e-5", "error_coefficient = 1.2e-5")
+)
 #: Address space of the capped process (B): enough to import, compile and plan the
 #: initial computation, far too little for the iteration.
 CAP = 3 << 30

@@ -24,7 +24,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from pacs.core.resources import ResourceLimitError, ScenarioError, format_bytes, memory_limit
+from pacs.core.resources import ResourceLimitError, format_bytes, limit_from, memory_limit
 
 #: Default bound on one planning step's predicted time (s); raise it with
 #: ``--time-limit`` or the environment variable ``PACS_TIME_LIMIT``.
@@ -57,15 +57,7 @@ def parse_seconds(text: str) -> float:
 
 def time_limit() -> float:
     """The bound (s) on one planning step's predicted time (set, environment, or default)."""
-    if _time_limit is not None:
-        return _time_limit
-    env = os.environ.get(TIME_LIMIT_ENV)
-    if env:
-        try:
-            return parse_seconds(env)
-        except ValueError as exc:
-            raise ScenarioError(f"{TIME_LIMIT_ENV}: {exc}") from None
-    return DEFAULT_TIME_LIMIT
+    return limit_from(_time_limit, TIME_LIMIT_ENV, parse_seconds, DEFAULT_TIME_LIMIT)
 
 
 def set_time_limit(limit: float | None) -> None:

@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 import os
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 #: Default bound on the planner's tables (bytes); raise it with ``--memory-limit``
 #: or the environment variable ``PACS_MEMORY_LIMIT`` (e.g. ``8GiB``).
@@ -63,18 +64,29 @@ def parse_bytes(text: str) -> int:
 
 _memory_limit: int | None = None
 
+_T = TypeVar("_T")
+
+
+def limit_from(set_value: _T | None, env: str, parse: Callable[[str], _T], default: _T) -> _T:
+    """A limit: the value set in this process, else ``$env`` parsed, else ``default``.
+
+    Raises:
+        ScenarioError: ``$env`` is set to something ``parse`` refuses (one line).
+    """
+    if set_value is not None:
+        return set_value
+    text = os.environ.get(env)
+    if text:
+        try:
+            return parse(text)
+        except ValueError as exc:
+            raise ScenarioError(f"{env}: {exc}") from None
+    return default
+
 
 def memory_limit() -> int:
-    """The bound (bytes) on the planner's tables: set, from the environment, or the default."""
-    if _memory_limit is not None:
-        return _memory_limit
-    env = os.environ.get(MEMORY_LIMIT_ENV)
-    if env:
-        try:
-            return parse_bytes(env)
-        except ValueError as exc:
-            raise ScenarioError(f"{MEMORY_LIMIT_ENV}: {exc}") from None
-    return DEFAULT_MEMORY_LIMIT
+    """The bound (bytes) on the planner's memory: set, from the environment, or the default."""
+    return limit_from(_memory_limit, MEMORY_LIMIT_ENV, parse_bytes, DEFAULT_MEMORY_LIMIT)
 
 
 def set_memory_limit(limit: int | None) -> None:
