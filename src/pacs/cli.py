@@ -992,7 +992,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help="override planner.node_time (s/node; default: the scenario's)",
     )
-    p.add_argument("--compare", action="store_true", help="run all four modes side by side")
+    p.add_argument("--compare", action="store_true", help="run every mode side by side, on the same draws")
     output_opts(p)
     p.set_defaults(func=cmd_run)
 
