@@ -7,6 +7,7 @@ scripts/readme_tables.py --check`` compares every block.
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -85,11 +86,16 @@ def test_check_reports_a_stale_block(tmp_path: Path, capsys) -> None:
 
 def test_the_first_two_commands_are_the_documented_ones() -> None:
     first_block = README.read_text("utf-8").split("```bash\n", 1)[1].split("```", 1)[0]
-    setup = "python3 -m venv .venv && .venv/bin/pip install -q -e '.[dev]' && "
+    setup = "python3 -m venv .venv && .venv/bin/pip install -q -e "
+    # The test command installs exactly what CI installs ("exactly as CI does").
+    ci = (ROOT / ".ci" / "run").read_text("utf-8")
+    extras = re.search(r"pip install -q -e '(\.\[[a-z,]+\])'", ci)
+    assert extras is not None
     assert first_block.splitlines() == [
-        setup + ".venv/bin/pacs table1",
-        setup + ".venv/bin/python -m pytest",
+        setup + "'.[dev]' && .venv/bin/pacs table1",
+        setup + f"'{extras.group(1)}' && .venv/bin/python -m pytest",
     ]
+    assert ".venv/bin/python -m pytest" in ci.splitlines()[-1]
 
 
 @pytest.mark.parametrize("section", ["## Use from Python", "## Write your own domain"])

@@ -13,8 +13,9 @@ from pacs.domains import builtin_text
 
 #: A four-door building whose first iteration searches 37.7 M nodes: its results alone
 #: would hold about 5.5 GB (146 B per node measured), far beyond the cap below.
-FOUR_DOORS = (
-    DOORS_BUILDING_TOML.replace("start = [0.0, 0.0]", "start = [100.0, 0.0]")
+FOUR_DOORS = (  # not named "building", whose own learned model would be chosen
+    DOORS_BUILDING_TOML.replace('name = "building"', 'name = "four-doors"')
+    .replace("start = [0.0, 0.0]", "start = [100.0, 0.0]")
     .replace("destination = [0.0, 2000.0]", "destination = [0.0, 1800.0]")
     .replace(", 1200.0]", ", 1050.0]")
     .replace("grid_spacing = 100.0", "grid_spacing = 60.0")
