@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import resource
 import subprocess
 import sys
@@ -50,6 +51,10 @@ def test_plan_refuses_the_iteration_under_a_memory_cap(tmp_path) -> None:
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("pacs plan: the planner")]
     assert len(errors) == 1 and "Traceback" not in proc.stderr
     assert "iteration 1 would search 37,749,748 nodes" in errors[0]
+    # said before the step, with its size and the time it would take at the measured rate
+    assert re.search(
+        r"^pacs plan: iteration 1 searches 37,749,748 nodes, about \S+ s at ", proc.stderr, re.M
+    )
     assert "memory limit 4 GiB" in errors[0]
     # the initial computation's row was printed before the refusal
     assert proc.stdout.splitlines()[2].split()[0] == "0"
