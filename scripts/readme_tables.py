@@ -489,6 +489,14 @@ def doors_overlap_measured(ctx: Context) -> str:
     )  # fmt: skip
 
 
+def doors_overlap_modelled(ctx: Context) -> str:
+    """``pacs table1 --scenario building --trials 30 --modes sequential,both,overlap``."""
+    return _stored(
+        "building-table1-overlap-modelled", "table1", "--scenario", "building", "--trials",
+        "30", "--p0", DOORS_P0,
+    )  # fmt: skip
+
+
 def doors_modelled(ctx: Context) -> str:
     """``pacs table1 --scenario building --trials 30 --p0 0.3,0.5,0.7`` (modelled)."""
     return _stored(
@@ -565,6 +573,7 @@ GENERATORS: dict[str, Callable[[Context], str]] = {
     "doors-measured": doors_measured,
     "doors-overlap-measured": doors_overlap_measured,
     "doors-modelled": doors_modelled,
+    "doors-overlap-modelled": doors_overlap_modelled,
     "doors-breakdown": doors_breakdown,
     "doors-sweep": doors_sweep,
 }
