@@ -29,7 +29,13 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, NoReturn
 
-from pacs.core.budget import DEFAULT_TIME_LIMIT, TIME_LIMIT_ENV, parse_seconds, set_time_limit
+from pacs.core.budget import (
+    DEFAULT_TIME_LIMIT,
+    TIME_LIMIT_ENV,
+    parse_seconds,
+    set_announcer,
+    set_time_limit,
+)
 from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS, MAX_MODEL_BYTES, ModelError
 from pacs.core.live import run_live
@@ -94,7 +100,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 #: Bounds of the numeric options of ``plan``, ``run`` and ``learn``.
-#: ``pacs plan`` says on stderr what it is doing before a step predicted this long (s).
+#: ``pacs plan``/``run`` say on stderr what they do before a step predicted this long (s).
 PLAN_SPEAKS_AFTER = 1.0
 MAX_ITERATIONS = 100_000
 MAX_CASES = 1_000_000
@@ -265,13 +271,29 @@ def _fmt_point(p: tuple[float, float] | None) -> str:
     return "detour" if p is None else f"({p[0]:g}, {p[1]:g})"
 
 
+def _announcer(where: str) -> Callable[[str, int, float, float], None]:
+    """Say on stderr, before a planning step predicted to last long, what it costs."""
+
+    def announce(step: str, nodes: int, seconds: float, rate: float) -> None:
+        if seconds >= PLAN_SPEAKS_AFTER:
+            print(
+                f"{where}: the planner's {step} searches {nodes:,} nodes, about "
+                f"{seconds:.3g} s at {rate / 1e6:.3g} M nodes/s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    return announce
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """``pacs plan``: initial FSS computation and K iterations at the start.
 
-    Rows are printed as their steps finish. Before a step that may take long the
-    command says on stderr how many nodes it will search and about how long
-    that takes at the rate measured so far; a step beyond the memory or time
-    limit is refused before it starts (:func:`pacs.core.budget.check_step`).
+    Rows are printed as their steps finish. Before a step predicted to take
+    :data:`PLAN_SPEAKS_AFTER` or more the command says on stderr how many nodes
+    it will search and about how long that takes at the rate measured so far; a
+    step beyond the memory or time limit is refused before it starts
+    (:func:`pacs.core.budget.check_step`).
     """
     if not 0 <= args.iterations <= MAX_ITERATIONS:
         raise UsageError(f"--iterations must be non-negative and at most {MAX_ITERATIONS}")
@@ -292,7 +314,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             flush=True,
         )
 
-    def record(iteration: int, nodes: int, seconds: float) -> int:
+    def record(iteration: int, nodes: int, seconds: float) -> None:
         t0 = time.perf_counter()
         nxt: int = planner.next_nodes()
         counting = time.perf_counter() - t0
@@ -319,31 +341,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
                 f"{nodes:>9}  {nxt:>9}  {seconds:>8.4f}  {counting:>8.4f}",
                 flush=True,
             )
-        return nxt
-
-    def rate() -> float:
-        done = sum(st["nodes"] for st in steps)
-        secs = sum(st["seconds"] for st in steps)
-        return done / secs if secs > 0 else math.inf
 
     t0 = time.perf_counter()
     nodes = planner.generate()
     planner.prune(x)
-    nxt = record(0, nodes, time.perf_counter() - t0)
+    record(0, nodes, time.perf_counter() - t0)
     for k in range(1, args.iterations + 1):
         if not planner.has_open():
             break
-        if nxt / rate() >= PLAN_SPEAKS_AFTER:
-            print(
-                f"pacs plan: iteration {k} searches {nxt:,} nodes, about "
-                f"{nxt / rate():.3g} s at {rate() / 1e6:.3g} M nodes/s",
-                file=sys.stderr,
-                flush=True,
-            )
         t0 = time.perf_counter()
         nodes = planner.iterate()
         planner.prune(x)
-        nxt = record(k, nodes, time.perf_counter() - t0)
+        record(k, nodes, time.perf_counter() - t0)
     if args.json:
         doc = {"scenario": s.name, "p0": _p0(s), "improvement": est.name, "steps": steps}
         print(_dumps(doc))
@@ -992,7 +1001,9 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help="override planner.node_time (s/node; default: the scenario's)",
     )
-    p.add_argument("--compare", action="store_true", help="run every mode side by side, on the same draws")
+    p.add_argument(
+        "--compare", action="store_true", help="run every mode side by side, on the same draws"
+    )
     output_opts(p)
     p.set_defaults(func=cmd_run)
 
@@ -1160,7 +1171,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
         if func is None:
             return _missing_command(parser, args)
-        code = func(args)
+        # Long work speaks: the one-process commands say what a long planning step costs.
+        set_announcer(_announcer(where) if args.command in ("plan", "run") else None)
+        try:
+            code = func(args)
+        finally:
+            set_announcer(None)
         sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
         return code
     except BrokenPipeError:

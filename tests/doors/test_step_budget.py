@@ -51,10 +51,7 @@ def test_plan_refuses_the_iteration_under_a_memory_cap(tmp_path) -> None:
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("pacs plan: the planner")]
     assert len(errors) == 1 and "Traceback" not in proc.stderr
     assert "iteration 1 would search 37,749,748 nodes" in errors[0]
-    # said before the step, with its size and the time it would take at the measured rate
-    assert re.search(
-        r"^pacs plan: iteration 1 searches 37,749,748 nodes, about \S+ s at ", proc.stderr, re.M
-    )
+    assert proc.stderr.count("\n") == 1  # a refused step is not announced
     assert "memory limit 4 GiB" in errors[0]
     # the initial computation's row was printed before the refusal
     assert proc.stdout.splitlines()[2].split()[0] == "0"
@@ -101,3 +98,14 @@ def test_the_showcase_and_learning_are_refused_in_one_line(argv: list[str], tmp_
     assert proc.returncode == 2, proc.stderr
     last = proc.stderr.strip().splitlines()[-1]
     assert last.startswith(f"pacs {argv[0]}: the planner's ") and "Traceback" not in proc.stderr
+
+
+def test_a_long_step_is_announced_before_it_runs() -> None:
+    """``pacs run`` says what the initial computation of ``building`` costs before it runs."""
+    proc = _pacs("run", "--scenario", "building", "--mode", "sequential")
+    assert proc.returncode == 0, proc.stderr
+    assert re.fullmatch(
+        r"pacs run: the planner's initial FSS computation searches 954,185 nodes, "
+        r"about \S+ s at \S+ M nodes/s\n",
+        proc.stderr,
+    )

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from pacs.core.resources import ResourceLimitError, format_bytes, limit_from, memory_limit
@@ -38,6 +39,10 @@ DEFAULT_RATE = 1e5
 MIN_RATE_NODES = 10_000
 
 _time_limit: float | None = None
+#: Called with (step, nodes, predicted seconds, rate) for every step that passes the
+#: check (:func:`set_announcer`): how the command line says what a long step costs.
+Announcer = Callable[[str, int, float, float], None]
+_announcer: Announcer | None = None
 
 
 def parse_seconds(text: str) -> float:
@@ -58,6 +63,12 @@ def parse_seconds(text: str) -> float:
 def time_limit() -> float:
     """The bound (s) on one planning step's predicted time (set, environment, or default)."""
     return limit_from(_time_limit, TIME_LIMIT_ENV, parse_seconds, DEFAULT_TIME_LIMIT)
+
+
+def set_announcer(announce: Announcer | None) -> None:
+    """Call ``announce(step, nodes, seconds, rate)`` before each step that will run."""
+    global _announcer
+    _announcer = announce
 
 
 def set_time_limit(limit: float | None) -> None:
@@ -130,6 +141,8 @@ def check_step(what: str, nodes: int, bytes_per_node: float, rate: float) -> Non
             f"{rate:.3g} nodes/s, more than the time limit {budget:g} s (raise it with "
             f"--time-limit or {TIME_LIMIT_ENV})"
         )
+    if _announcer is not None:
+        _announcer(what, nodes, seconds, rate)
 
 
 __all__ = [
@@ -140,6 +153,7 @@ __all__ = [
     "check_step",
     "parse_seconds",
     "resident_bytes",
+    "set_announcer",
     "set_time_limit",
     "time_limit",
 ]

@@ -237,7 +237,7 @@ def _table(where: str, value: Any, keys: tuple[str, ...]) -> dict[str, Any]:
 
 def _required(where: str, table: dict[str, Any], key: str) -> Any:
     if key not in table:
-        raise ScenarioError(f"missing value {where} {key}")
+        raise ScenarioError(" ".join(w for w in ("missing value", where, key) if w))
     return table[key]
 
 
