@@ -72,3 +72,16 @@ def test_search_rate_ignores_short_searches() -> None:
     r.add(2 * MIN_RATE_NODES, 0.5)
     r.add(2 * MIN_RATE_NODES, 1.5)
     assert r.rate() == pytest.approx(2 * MIN_RATE_NODES)
+
+
+def test_the_announcer_hears_only_steps_that_pass() -> None:
+    heard: list[tuple[str, int]] = []
+    budget.set_announcer(lambda step, nodes, seconds, rate: heard.append((step, nodes)))
+    try:
+        set_time_limit(1.0)
+        check_step("iteration 1", 500, 1.0, 1000.0)
+        with pytest.raises(ResourceLimitError):
+            check_step("iteration 2", 5000, 1.0, 1000.0)
+    finally:
+        budget.set_announcer(None)
+    assert heard == [("iteration 1", 500)]
