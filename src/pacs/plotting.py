@@ -110,7 +110,10 @@ def describe(scenario: Scenario | DoorsScenario, clock: str = "modelled") -> str
 MOVE_LABELS = {
     "1": "moving while refining at v (Case 1)",
     "2a": "moving slower while refining (Case 2a)",
+    "initial": "moving during the initial FSS computation (overlap)",
 }
+#: The colour of that motion (the initial computation's own colour means standing still).
+OVERLAP_COLOUR = "#17becf"
 
 
 def _plans(trial: Trial) -> list[dict[str, Any]]:
@@ -255,7 +258,7 @@ def run_figure(scenario: Scenario | DoorsScenario, trial: Trial, clock: str = "m
             )  # fmt: skip
         if ev.get("d_a", 0.0) > 0:
             x0, y0 = ev["position"]
-            bx, by = ev["best_subgoal"]
+            bx, by = ev.get("moving_to", ev["best_subgoal"])  # overlap: towards its target
             length = math.hypot(bx - x0, by - y0)
             f = ev["d_a"] / length if length else 0.0
             ax.plot(
@@ -283,7 +286,8 @@ def run_figure(scenario: Scenario | DoorsScenario, trial: Trial, clock: str = "m
             continue  # the corridor, drawn above
         if mv.get("planning"):
             plan = next(p for p in reversed(plans) if p["t"] == mv["t"])
-            col, lw, z = CASE_COLOURS[plan["case"]], 4.0, 7
+            col = OVERLAP_COLOUR if plan["case"] == "initial" else CASE_COLOURS[plan["case"]]
+            lw, z = 4.0, 7
             key = f"move {plan['case']}"
             label = MOVE_LABELS.get(plan["case"], CASE_LABELS[plan["case"]])
         elif mv.get("route"):
