@@ -638,15 +638,20 @@ def table1_markdown(rows: Sequence[dict[str, Any]]) -> str:
     ours = bool(rows) and "overlap_mean" in rows[0]
     head = (
         "| p0 | trials | by AWP (%) | by PWA (%) | PWA max (%) | both (%) | both max (%) "
-        + ("| by overlap (%) | overlap max (%) | hidden by overlap " if ours else "")
+        + (
+            "| by overlap (%) | overlap max (%) | hidden by overlap | overlap's first point moved "
+            if ours
+            else ""
+        )
         + "| sequential t_decide (s) | sequential planning (s) | planning share "
         "| paper AWP | paper PWA | paper PWA max |"
     )
-    lines = [head, "|" + "---|" * (13 + 3 * ours)]
+    lines = [head, "|" + "---|" * (13 + 4 * ours)]
     for r in rows:
         extra = (
             f"| {_fmt(r['overlap_mean'])} ± {_fmt(r['overlap_ci95'])} | {_fmt(r['overlap_max'])} "
             f"| {_fmt(100 * r['overlap_hidden_share'], 1)} % "
+            f"| {_fmt(100 * r['overlap_first_point_changed'], 0)} % "
             if ours
             else ""
         )
