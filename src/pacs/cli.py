@@ -40,10 +40,10 @@ from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS, MAX_MODEL_BYTES, ModelError
 from pacs.core.live import run_live
 from pacs.core.resources import (
-    ResourceLimitError,
     ScenarioError,
     parse_bytes,
     read_bounded,
+    refused_step,
     set_memory_limit,
 )
 from pacs.core.scheduler import ActionKind, Domain
@@ -783,10 +783,10 @@ def cmd_live(args: argparse.Namespace) -> int:
         _print_trial(trial, _header(s, args.seed, trial.truth, "measured", extra))
         if trial.fallback:
             print(f"  planner failed, fell back to the tentative plan: {trial.fallback}")
-    if trial.fallback and trial.fallback.startswith(f"{ResourceLimitError.__name__}: "):
+    refused = refused_step(trial.fallback) if trial.fallback else None
+    if refused is not None:
         # A planning step refused by the limits: the robot took the always-feasible plan
         # (it never waits on a planner that cannot plan), and the command says so.
-        refused = trial.fallback.split(": ", 1)[1]
         print(f"pacs live: {refused}; the robot took the tentative plan", file=sys.stderr)
         return 2
     if not trial.cancelled:

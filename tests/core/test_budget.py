@@ -85,3 +85,13 @@ def test_the_announcer_hears_only_steps_that_pass() -> None:
     finally:
         budget.set_announcer(None)
     assert heard == [("iteration 1", 500)]
+
+
+def test_a_refused_step_is_told_from_a_planner_crash_by_its_reason() -> None:
+    from pacs.core.resources import refused_step
+
+    assert refused_step("ResourceLimitError: the planner's iteration 1 would ...") == (
+        "the planner's iteration 1 would ..."
+    )
+    assert refused_step("RuntimeError: injected planner crash") is None
+    assert refused_step("MemoryError") is None

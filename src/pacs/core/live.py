@@ -52,7 +52,7 @@ from pacs.core.consistency import along
 from pacs.core.episode import PlannerFailure, plan_episode, run_episodes
 from pacs.core.geometry import Point
 from pacs.core.overlap import OverlapMotion
-from pacs.core.resources import ResourceLimitError
+from pacs.core.resources import refused_step
 from pacs.core.scheduler import (
     Action,
     AnytimePlanner,
@@ -587,9 +587,8 @@ class LiveExecutor:
         tr = self.trial
         tr.fallback = reason
         # A step refused by the limits is reported by the caller; a crash is a warning.
-        refused = reason.startswith(f"{ResourceLimitError.__name__}: ")
         log.log(
-            logging.INFO if refused else logging.WARNING,
+            logging.INFO if refused_step(reason) is not None else logging.WARNING,
             "planner failed (%s): falling back to the tentative plan", reason,
         )  # fmt: skip
         g = self.d.fallback_target()

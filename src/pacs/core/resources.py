@@ -40,6 +40,15 @@ class ResourceLimitError(ScenarioError):
     """Planning a scenario would need more memory than the limit (one-line message)."""
 
 
+def refused_step(reason: str) -> str | None:
+    """The message of a step the limits refused, from a failure's ``"Type: message"``.
+
+    ``None`` when the failure was something else (a planner crash).
+    """
+    kind, _, message = reason.partition(": ")
+    return message if kind == ResourceLimitError.__name__ else None
+
+
 def parse_bytes(text: str) -> int:
     """A byte count such as ``4GiB``, ``512MiB``, ``2e9`` or ``1000000`` (bytes).
 

@@ -254,41 +254,47 @@ class _VirtualTimeline:
 
     def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
         ep = self.rec
-        start = ep.x
+        v = self.domain.speed
         nodes, dur = ep.plan_step(self.clock, planner.generate)
         if motion is None:
-            planner.prune(ep.x)
-            ep.emit("plan", **initial_plan_fields(planner, ep.x, nodes, dur))
-            ep.tally.stopped += dur
-            ep.t += dur
-            return
-        # Driving towards the target at v, never beyond the pre-FSS's segment (model §6.1).
-        v = self.domain.speed
-        moved = min(v * dur, motion.distance)
-        moving = min(moved / v, dur) if moved > 0.0 else 0.0
-        end = along(start, motion.target, moved) if moved > 0.0 else start
+            end, moving = ep.x, 0.0
+        else:  # driving towards the target, within the pre-FSS's segment (model §6.1)
+            end, moving = self._motion(motion.target, v, dur, motion.distance)
         planner.prune(end)
-        ep.emit("plan", **overlap_plan_fields(planner, end, nodes, dur, motion))
-        if moved > 0.0:
-            ep.events.append(move_event(ep.t, start, end, v, moving, planning=True))
-            ep.x = end
-        ep.tally.hidden += moving
-        ep.tally.stopped += dur - moving
-        ep.t += dur
+        fields = (
+            initial_plan_fields(planner, end, nodes, dur)
+            if motion is None
+            else overlap_plan_fields(planner, end, nodes, dur, motion)
+        )
+        ep.emit("plan", **fields)
+        self._moved(end, v, moving, dur)
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
         ep = self.rec
-        start = ep.x
         nodes, dur = ep.plan_step(self.clock, planner.iterate)
         ep.emit("plan", **iteration_plan_fields(dec, iteration, nodes, dur))
-        # Never beyond the consistent segment, even if planning overruns.
-        moved = min(dec.speed * dur, dec.d_a) if dec.speed > 0.0 else 0.0
-        moving = moved / dec.speed if moved > 0.0 else 0.0
+        end, moving = self._motion(dec.target, dec.speed, dur, dec.d_a)
+        self._moved(end, dec.speed, moving, dur)
+
+    def _motion(self, target: Point, speed: float, dur: float, limit: float) -> tuple[Point, float]:
+        """Where a planning step of ``dur`` s towards ``target`` ends, and how long it moves.
+
+        At ``speed`` (cm/s), never beyond ``limit`` (cm) along the segment, even if
+        planning overruns.
+        """
+        moved = min(speed * dur, limit) if speed > 0.0 else 0.0
+        if not moved > 0.0:
+            return self.rec.x, 0.0
+        moving = moved / speed
         if self.mode.overlap:  # never more hidden than the step (the paper's modes keep
             moving = min(moving, dur)  # their recorded rounding, which can be 1e-17 over)
-        if moved > 0.0:
-            end = along(start, dec.target, moved)
-            ep.events.append(move_event(ep.t, ep.x, end, dec.speed, moving, planning=True))
+        return along(self.rec.x, target, moved), moving
+
+    def _moved(self, end: Point, speed: float, moving: float, dur: float) -> None:
+        """Record a planning step of ``dur`` s that moved ``moving`` s of it, to ``end``."""
+        ep = self.rec
+        if moving > 0.0:
+            ep.events.append(move_event(ep.t, ep.x, end, speed, moving, planning=True))
             ep.x = end
         ep.tally.hidden += moving
         ep.tally.stopped += dur - moving
