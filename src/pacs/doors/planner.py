@@ -297,25 +297,23 @@ class DoorsPlanner:
         out (the doors' entries for the tour), with the motion capped so that it
         is surely pruned (:func:`~pacs.core.overlap.terminal_cap`).
         """
-        s, x, b = self.s, self.x0, self.belief
+        s, x, b, sr = self.s, self.x0, self.belief, self.searcher
         v = s.max_speed
         open_doors = [k for k, e in enumerate(b) if e is not RULED_OUT]
-
-        def route_time(q: NDArray[np.float64]) -> NDArray[np.float64]:
-            fb = (np.hypot(q[:, 0] - s.fallback_entrance[0], q[:, 1] - s.fallback_entrance[1])
-                  + s.fallback_length) / v  # fmt: skip
-            for k in open_doors:
-                g, length = s.doors[k].position, s.doors[k].route_length
-                fb = np.minimum(fb, (np.hypot(q[:, 0] - g[0], q[:, 1] - g[1]) + length) / v)
-            return fb
+        # R at the observation points, from the searcher's route times (door points are
+        # observation points too).
+        least = np.minimum(
+            sr.fallback_times, sr.door_times[:, open_doors].min(axis=1, initial=np.inf)
+        )
 
         safe_cost, route = safe_route(s, x, b)
         safe_at = s.fallback_entrance if route == FALLBACK else s.doors[route].position
-        gs = np.array([s.doors[k].position for k in undecided(b)], dtype=np.float64)
-        zs = self.searcher.points.xy[self.searcher.successors(x, b)]
-        door_lb = np.hypot(gs[:, 0] - x[0], gs[:, 1] - x[1]) / v + route_time(gs)
+        g_idx = np.array([sr.points.index(s.doors[k].position) for k in undecided(b)], np.intp)
+        z_idx = sr.successors(x, b)
+        gs, zs = sr.points.xy[g_idx], sr.points.xy[z_idx]
+        door_lb = np.hypot(gs[:, 0] - x[0], gs[:, 1] - x[1]) / v + least[g_idx]
         obs_lb = np.hypot(zs[:, 0] - x[0], zs[:, 1] - x[1]) / v + s.observation_time
-        obs_lb = obs_lb + route_time(zs)
+        obs_lb = obs_lb + least[z_idx]
         parts = [(np.array([safe_at], dtype=np.float64), np.array([safe_cost])), (gs, door_lb)]
         cap = math.inf
         if self.estimator.prunes:
