@@ -73,7 +73,6 @@ from pacs.core.trace import (
     initial_plan_fields,
     iteration_plan_fields,
     move_event,
-    overlap_plan_fields,
     point_list,
     pwa_plan_events,
     trace_event,
@@ -455,12 +454,7 @@ class LiveExecutor:
             moving = math.dist(x, end) / v
             planner.prune(end)
             self._account(nodes, dur, moving)
-            fields = (
-                initial_plan_fields(planner, end, nodes, dur)
-                if motion is None
-                else overlap_plan_fields(planner, end, nodes, dur, motion)
-            )
-            self.emit("plan", t=t0, at=x, **fields)
+            self.emit("plan", t=t0, at=x, **initial_plan_fields(planner, end, nodes, dur, motion))
             if end != x:
                 self.trial.events.append(move_event(t0, x, end, v, moving, planning=True))
 

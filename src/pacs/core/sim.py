@@ -41,7 +41,6 @@ from pacs.core.trace import (
     initial_plan_fields,
     iteration_plan_fields,
     move_event,
-    overlap_plan_fields,
     point_list,
     pwa_plan_events,
     trace_event,
@@ -261,12 +260,7 @@ class _VirtualTimeline:
         else:  # driving towards the target, within the pre-FSS's segment (model §6.1)
             end, moving = self._motion(motion.target, v, dur, motion.distance)
         planner.prune(end)
-        fields = (
-            initial_plan_fields(planner, end, nodes, dur)
-            if motion is None
-            else overlap_plan_fields(planner, end, nodes, dur, motion)
-        )
-        ep.emit("plan", **fields)
+        ep.emit("plan", **initial_plan_fields(planner, end, nodes, dur, motion))
         self._moved(end, v, moving, dur)
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:

@@ -83,35 +83,27 @@ def trace_event(t: float, event: str, position: Point, **fields: Any) -> dict[st
 
 
 def initial_plan_fields(
-    planner: AnytimePlanner, x: Point, nodes: int, dur: float
+    planner: AnytimePlanner, x: Point, nodes: int, dur: float, motion: OverlapMotion | None = None
 ) -> dict[str, Any]:
-    """Trace fields of an initial FSS computation (after its pruning)."""
-    return {
+    """Trace fields of an initial FSS computation (after its pruning at ``x``).
+
+    Run while moving (``motion``, model §6.1), ``x`` is where the robot is when it
+    ends, ``d_a`` the distance the pre-FSS allowed and ``moving_to`` the target.
+    """
+    fields = {
         "iteration": 0,
         "nodes": nodes,
         "duration": dur,
         "case": "initial",
         "fss": [point_list(q) for q in planner.fss().tolist()],
         "best_subgoal": point_list(planner.best_target(x)),
-        "d_a": 0.0,
+        "d_a": 0.0 if motion is None else motion.distance,
         "d_all": 0.0,
         "predicted": dur,
         "best_cost": planner.best_cost(x),
     }
-
-
-def overlap_plan_fields(
-    planner: AnytimePlanner, x: Point, nodes: int, dur: float, motion: OverlapMotion
-) -> dict[str, Any]:
-    """Trace fields of an initial FSS computation run while moving (model §6.1).
-
-    Those of :func:`initial_plan_fields` after pruning at ``x`` (where the robot
-    is when it ends), with ``d_a`` the distance the pre-FSS allowed and
-    ``moving_to`` the target.
-    """
-    fields = initial_plan_fields(planner, x, nodes, dur)
-    fields["d_a"] = motion.distance
-    fields["moving_to"] = point_list(motion.target)
+    if motion is not None:
+        fields["moving_to"] = point_list(motion.target)
     return fields
 
 
