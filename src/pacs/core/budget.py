@@ -25,7 +25,14 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from pacs.core.resources import ResourceLimitError, format_bytes, limit_from, memory_limit
+from pacs.core.resources import (
+    MEMORY_LIMIT_ENV,
+    ResourceLimitError,
+    export_limit,
+    format_bytes,
+    limit_from,
+    memory_limit,
+)
 
 #: Default bound on one planning step's predicted time (s); raise it with
 #: ``--time-limit`` or the environment variable ``PACS_TIME_LIMIT``.
@@ -75,10 +82,7 @@ def set_time_limit(limit: float | None) -> None:
     """Set the bound (s) for this process and the processes it starts; ``None`` resets."""
     global _time_limit
     _time_limit = limit
-    if limit is None:
-        os.environ.pop(TIME_LIMIT_ENV, None)
-    else:
-        os.environ[TIME_LIMIT_ENV] = repr(limit)
+    export_limit(TIME_LIMIT_ENV, None if limit is None else repr(limit))
 
 
 def resident_bytes() -> int:
@@ -131,7 +135,7 @@ def check_step(what: str, nodes: int, bytes_per_node: float, rate: float) -> Non
         raise ResourceLimitError(
             f"the planner's {what} would search {nodes:,} nodes, about {format_bytes(need)} "
             f"on top of {format_bytes(resident)} in use, more than the memory limit "
-            f"{format_bytes(limit)} (raise it with --memory-limit or PACS_MEMORY_LIMIT)"
+            f"{format_bytes(limit)} (raise it with --memory-limit or {MEMORY_LIMIT_ENV})"
         )
     seconds = nodes / rate
     budget = time_limit()

@@ -106,10 +106,15 @@ def set_memory_limit(limit: int | None) -> None:
     """
     global _memory_limit
     _memory_limit = limit
-    if limit is None:
-        os.environ.pop(MEMORY_LIMIT_ENV, None)
+    export_limit(MEMORY_LIMIT_ENV, None if limit is None else str(limit))
+
+
+def export_limit(env: str, text: str | None) -> None:
+    """Export a limit set in this process to the processes it starts (``None``: unset)."""
+    if text is None:
+        os.environ.pop(env, None)
     else:
-        os.environ[MEMORY_LIMIT_ENV] = str(limit)
+        os.environ[env] = text
 
 
 def format_bytes(n: float) -> str:
