@@ -32,6 +32,7 @@ from typing import Any, NoReturn
 from pacs.core.budget import (
     DEFAULT_TIME_LIMIT,
     TIME_LIMIT_ENV,
+    Announcer,
     parse_seconds,
     set_announcer,
     set_time_limit,
@@ -271,7 +272,7 @@ def _fmt_point(p: tuple[float, float] | None) -> str:
     return "detour" if p is None else f"({p[0]:g}, {p[1]:g})"
 
 
-def _announcer(where: str) -> Callable[[str, int, float, float], None]:
+def _announcer(where: str) -> Announcer:
     """Say on stderr, before a planning step predicted to last long, what it costs."""
 
     def announce(step: str, nodes: int, seconds: float, rate: float) -> None:

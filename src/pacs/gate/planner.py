@@ -359,16 +359,8 @@ class Planner:
         e = sp.points[sp.entrance_index]
         zs = sp.points[lay.pair_z]
         v = sp.v
-        gate = (
-            np.hypot(zs[:, 0] - s.gate[0], zs[:, 1] - s.gate[1]) + math.dist(s.gate, s.destination)
-        ) / v
-        detour = (
-            np.hypot(zs[:, 0] - s.detour_entrance[0], zs[:, 1] - s.detour_entrance[1])
-            + s.detour_length
-        ) / v
-        observe = (
-            np.hypot(zs[:, 0] - x[0], zs[:, 1] - x[1]) / v + sp.t_obs + np.minimum(gate, detour)
-        )
+        # |x z|/v + t_obs is the layout's leg; gate(z) and detour(z) are the space's tables
+        observe = lay.pair_leg + np.minimum(sp.gate_cost[lay.pair_z], sp.detour_cost[lay.pair_z])
         detour_now = math.dist(x, (float(e[0]), float(e[1]))) / v + s.detour_length / v
         return PreFss(np.vstack([e[None, :], zs]), np.concatenate([[detour_now], observe]))
 
