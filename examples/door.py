@@ -15,6 +15,7 @@ from pacs import (
     MODES,
     Action,
     ActionKind,
+    Segment,
     Observation,
     Point,
     Prediction,
@@ -58,7 +59,7 @@ class DoorPlanner:
     def initial_nodes(self) -> int:
         return 2
 
-    def generate(self) -> int:
+    def generate(self, near: Segment | None = None) -> int:
         self.done = 2
         return 2
 

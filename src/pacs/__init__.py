@@ -13,7 +13,7 @@ their values, the domain registry (:func:`load_scenario`, :func:`make_domain`,
 from pacs.core.check import DomainCheckError, check_domain
 from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS, Estimator, LearnedModel
-from pacs.core.geometry import Point
+from pacs.core.geometry import Point, Segment
 from pacs.core.live import Robot as LiveRobot
 from pacs.core.live import SimulatedRobot, run_live
 from pacs.core.overlap import OverlapMotion, PreFss
@@ -97,6 +97,7 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "SearchSpace",
+    "Segment",
     "Sensor",
     "SimulatedRobot",
     "Status",

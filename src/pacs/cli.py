@@ -245,6 +245,7 @@ def _scenario(args: argparse.Namespace) -> Scenario:
         improvement=getattr(args, "improvement", None),
         node_time=getattr(args, "node_time", None),
         share_searches=getattr(args, "share_searches", False),
+        prune_by_bound=getattr(args, "prune_by_bound", False),
         speed=getattr(args, "speed", None),
     )
     workers = getattr(args, "planner_workers", None)
@@ -656,6 +657,8 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
         s = override(s, improvement=args.improvement)
     if args.speed is not None:
         s = override(s, speed=args.speed)
+    if args.prune_by_bound:
+        s = override(s, prune_by_bound=True)
     p0s = parse_floats(args.p0, "--p0")
     model = None
     if args.model is not None:
@@ -899,7 +902,17 @@ def build_parser() -> argparse.ArgumentParser:
             help="doors: threads sharing each planning step's searches; changes nothing but "
             "speed (default: the scenario's planner.workers, 1)",
         )
+        prune_opt(p)
         memory_opt(p)
+
+    def prune_opt(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--prune-by-bound",
+            action="store_true",
+            help="doors: skip the options an admissible bound proves useless; changes "
+            "nothing but the nodes searched (default: the scenario's planner.prune_by_bound, "
+            "off)",
+        )
 
     def memory_opt(p: argparse.ArgumentParser) -> None:
         p.add_argument(
@@ -1013,6 +1026,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--trials", type=int, default=trials, help="trials per cell")
         p.add_argument("--p0", default="0.1,0.3,0.5,0.7,0.9", help="comma-separated p0 values")
         p.add_argument("--seed", type=int, default=1, help="base seed")
+        prune_opt(p)
         p.add_argument(
             "--jobs",
             type=int,

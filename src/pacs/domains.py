@@ -46,6 +46,7 @@ def _gate_override(
     node_time: float | None = None,
     share_searches: bool = False,
     speed: float | None = None,
+    prune_by_bound: bool = False,
 ) -> gate_scenario.Scenario:
     """The CLI's options on a gate scenario (validated by ``replace``)."""
     overrides: dict[str, dict[str, Any]] = {}
@@ -58,6 +59,8 @@ def _gate_override(
         planner["node_time"] = node_time
     if share_searches:
         planner["share_searches"] = True
+    if prune_by_bound:
+        planner["prune_by_bound"] = True
     if planner:
         overrides["planner"] = planner
     if speed is not None:
@@ -97,6 +100,7 @@ def _doors_override(
     node_time: float | None = None,
     share_searches: bool = False,
     speed: float | None = None,
+    prune_by_bound: bool = False,
 ) -> doors_scenario.DoorsScenario:
     """The CLI's options on a doors scenario (validated); ``p0`` sets every door's.
 
@@ -113,6 +117,8 @@ def _doors_override(
         changes["improvement"] = improvement
     if share_searches:
         changes["share_searches"] = True
+    if prune_by_bound:
+        changes["prune_by_bound"] = True
     if speed is not None:
         changes["max_speed"] = speed
     if not changes:

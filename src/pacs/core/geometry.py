@@ -7,6 +7,7 @@ arrays whose last axis has length 2. Every function here is pure.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -15,6 +16,17 @@ Point = tuple[float, float]
 
 #: Tolerance on cross products for "inside or on a triangle" (cm², model §4).
 TRIANGLE_TOL = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class Segment:
+    """A straight stretch the robot may be anywhere on, from ``start`` to ``end`` (cm).
+
+    ``start == end`` is a point: the robot stands there.
+    """
+
+    start: Point
+    end: Point
 
 
 def point(p: ArrayLike) -> Point:

@@ -35,6 +35,7 @@ loop stays on time with it (see the README).
 
 from __future__ import annotations
 
+import functools
 import gc
 import logging
 import math
@@ -447,7 +448,8 @@ class LiveExecutor:
         v = self.d.speed
         if motion is not None and motion.distance > 0.0:
             self.robot.move_towards(along(x, motion.target, motion.distance), v)
-        fut = self.worker.submit(self.clock.run, planner.generate)
+        near = None if motion is None else motion.segment(x)
+        fut = self.worker.submit(self.clock.run, functools.partial(planner.generate, near))
 
         def record(nodes: int, dur: float) -> None:
             end = self.robot.position()

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.core.consistency import consistent_distance
-from pacs.core.geometry import Point
+from pacs.core.consistency import along, consistent_distance
+from pacs.core.geometry import Point, Segment
 
 #: Lower bounds closer than this (s) tie when choosing the target.
 BOUND_TOL = 1e-9
@@ -61,6 +61,10 @@ class OverlapMotion:
 
     target: Point
     distance: float
+
+    def segment(self, x: Point) -> Segment:
+        """Where the robot may be while the computation runs, starting at ``x``."""
+        return Segment(x, along(x, self.target, self.distance))
 
 
 def terminal_cap(cost: float, other: float, speed: float) -> float:

@@ -36,7 +36,7 @@ class DomainSpec:
             (modelled seconds per node ``τ``), used when the runner is given none.
         override: ``override(scenario, **options)`` → the scenario with the CLI's
             options set (``p0``, ``improvement``, ``node_time``, ``share_searches``,
-            ``speed``; ``None`` or ``False`` leaves a value as it is).
+            ``speed``, ``prune_by_bound``; ``None`` or ``False`` leaves a value as it is).
         builtins: built-in scenario name → its TOML text loader.
         truth_keys: the JSON fields of the hidden truth in a trial's summary
             (``Domain.truth_fields``; the gate world's ``width``), each a finite

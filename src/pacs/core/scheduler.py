@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.consistency import consistent_distance
-from pacs.core.geometry import Point
+from pacs.core.geometry import Point, Segment
 from pacs.core.overlap import PreFss
 
 log = logging.getLogger(__name__)
@@ -74,8 +74,13 @@ class AnytimePlanner(Protocol):
         """Nodes the initial FSS computation will search."""
         ...
 
-    def generate(self) -> int:
-        """Initial FSS computation; returns nodes searched."""
+    def generate(self, near: Segment | None = None) -> int:
+        """Initial FSS computation; returns nodes searched.
+
+        ``near``: where the robot may be when :meth:`prune` is next called (default:
+        the root). A planner may leave out candidates that pruning anywhere in it
+        would drop (bound pruning); the FSS after that pruning is the same.
+        """
         ...
 
     def iterate(self) -> int:

@@ -10,6 +10,7 @@ byte for byte.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from collections.abc import Callable
@@ -21,7 +22,7 @@ import numpy as np
 from pacs.core.clocks import CLOCKS, MeasuredClock
 from pacs.core.consistency import along
 from pacs.core.episode import plan_episode, run_episodes
-from pacs.core.geometry import Point
+from pacs.core.geometry import Point, Segment
 from pacs.core.overlap import OverlapMotion, PreFss
 from pacs.core.scheduler import (
     CASES,
@@ -171,8 +172,8 @@ class _QueriesOnTheClock:
         self.queried = 0.0
         return step()
 
-    def generate(self) -> int:
-        return self._step(self.inner.generate)
+    def generate(self, near: Segment | None = None) -> int:
+        return self._step(functools.partial(self.inner.generate, near))
 
     def iterate(self) -> int:
         return self._step(self.inner.iterate)
@@ -254,7 +255,8 @@ class _VirtualTimeline:
     def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
         ep = self.rec
         v = self.domain.speed
-        nodes, dur = ep.plan_step(self.clock, planner.generate)
+        near = None if motion is None else motion.segment(ep.x)
+        nodes, dur = ep.plan_step(self.clock, functools.partial(planner.generate, near))
         if motion is None:
             end, moving = ep.x, 0.0
         else:  # driving towards the target, within the pre-FSS's segment (model §6.1)

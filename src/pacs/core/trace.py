@@ -48,6 +48,8 @@ class Trial:
             extra["fallback"] = self.fallback
         if self.cancelled:
             extra["cancelled"] = True
+        if self.mode == "overlap":
+            extra["overlap"] = overlap_fields(self.events)
         return {
             "mode": self.mode,
             "seed": self.seed,
@@ -71,6 +73,33 @@ class Trial:
 
     def write_trace(self, path: str | Path) -> None:
         Path(path).write_text("".join(line + "\n" for line in self.trace_lines()), "utf-8")
+
+
+def overlap_fields(events: list[dict[str, Any]]) -> dict[str, Any]:
+    """What acting during the initial computations did (model §6.1), from the trace.
+
+    Returns:
+        ``initial``: initial FSS computations run while moving; ``hidden``: their
+        time hidden by motion, ``Σ min(t_gen, D°/v)`` (s); ``segment_limited``:
+        how many of them outlasted their segment (``v·t_gen > D°``); ``detour``:
+        the distance the motion added (cm), ``Σ |x x'| + |x' y| − |x y|`` with
+        ``x`` where a computation began, ``x'`` where the robot stopped and ``y``
+        the best plan's first subgoal there.
+    """
+    out: dict[str, Any] = {"initial": 0, "hidden": 0.0, "segment_limited": 0, "detour": 0.0}
+    for i, ev in enumerate(events):
+        if ev["event"] != "plan" or ev.get("case") != "initial" or "moving_to" not in ev:
+            continue
+        out["initial"] += 1
+        x, y = ev["position"], ev["best_subgoal"]
+        nxt = events[i + 1] if i + 1 < len(events) else {}
+        if nxt.get("event") == "move" and nxt.get("planning"):
+            end, moving = nxt["to"], nxt["duration"]
+            out["hidden"] += moving
+            if moving < ev["duration"] - 1e-9:
+                out["segment_limited"] += 1
+            out["detour"] += math.dist(x, end) + math.dist(end, y) - math.dist(x, y)
+    return out
 
 
 def point_list(p: Point) -> list[float]:

@@ -28,8 +28,9 @@ from numpy.typing import NDArray
 
 from pacs.core.budget import check_step
 from pacs.core.estimators import Estimator
-from pacs.core.geometry import Point, dist
+from pacs.core.geometry import Point, Segment, dist
 from pacs.core.overlap import PreFss, terminal_cap
+from pacs.doors.bounds import lower_bounds, probe, root_needed
 from pacs.doors.features import outcome_features
 from pacs.doors.model import (
     FALLBACK,
@@ -211,6 +212,7 @@ class DoorsPlanner:
         self._counts: dict[tuple[int, JointBelief], int] = {}
         self._shared: dict[tuple[int, JointBelief], SearchResult] = {}
         self._root: SearchResult | None = None
+        self._root_near: Segment | None = None
         self.nodes_searched = 0
         self.iterations = 0
 
@@ -270,18 +272,78 @@ class DoorsPlanner:
 
     @_gc_paused
     def initial_nodes(self) -> int:
-        """Nodes the initial FSS computation will search (it is computed here and kept).
+        """Nodes :meth:`generate` will search, pruned next at the root (computed and kept).
 
         Raises:
             ResourceLimitError: the computation would exceed the memory or time limit
                 (counted first, before anything is searched).
         """
-        if self._root is None:
-            self._check_step("initial FSS computation", self.searcher.count(self.x0, self.belief))
-            t0 = time.perf_counter()
-            self._root = self.searcher.search(self.x0, self.belief, self.workers)
-            self.searcher.rate.add(self._root.nodes, time.perf_counter() - t0)
+        want = self._near(None)
+        if self._root is None or self._root_near != want:
+            self._root, self._root_near = self._initial_search(want), want
         return self._root.nodes
+
+    def _near(self, near: Segment | None) -> Segment | None:
+        """Where the root search is pruned for (``None``: it costs every option)."""
+        if not (self.s.prune_by_bound and self.estimator.prunes):
+            return None
+        return near if near is not None else Segment(self.x0, self.x0)
+
+    def _initial_search(self, near: Segment | None) -> SearchResult:
+        """The root's search: every option, or those that may survive pruning in ``near``."""
+        self._check_step("initial FSS computation", self.searcher.count(self.x0, self.belief))
+        t0 = time.perf_counter()
+        if near is None:
+            r = self.searcher.search(self.x0, self.belief, self.workers, every=True)
+        else:
+            r = self._root_pruned(near)
+        self.searcher.rate.add(r.nodes, time.perf_counter() - t0)
+        return r
+
+    def _root_pruned(self, near: Segment) -> SearchResult:
+        """Cost only the root's options that may survive the first pruning (spec §12).
+
+        With the robot anywhere on ``near`` (from the root ``x0`` to ``e``) when
+        the candidates are pruned, a costed candidate ``q`` bounds every other:
+        ``C_q(x) ≤ (|x0 e| + |e y_q|)/v + rest_q``. *Safe route now* and *tour
+        now* first, then the option of least bound (the probe) if it may
+        survive, then every option :func:`~pacs.doors.bounds.root_needed` keeps
+        against the least of these bounds.
+        """
+        s, sr, v = self.s, self.searcher, self.s.max_speed
+        e = near.end
+        job = sr.prepare(self.x0, self.belief)
+        tour = sr.tour(job)
+        sub, length = self._safe_leg(job.safe[1])
+        ahead = dist(self.x0, e) / v
+        best = ahead + min(
+            dist(e, sub) / v + length / v,
+            dist(e, s.doors[tour[1][0]].position) / v + _tour_rest(s, self.belief, tour[1]),
+        )
+        lower = lower_bounds(job.dx / v, sr.betas(job))
+        at = probe(lower, root_needed(lower, best))
+        parts = []
+        if at >= 0:
+            one = np.array([at], dtype=np.intp)
+            got = sr.cost_options(job, one)
+            parts.append((one, got))
+            z = sr.points.point(int(job.arrays[0][at]))
+            rest = float(got.cost[0]) - float(job.dx[at]) / v
+            best = min(best, ahead + dist(e, z) / v + rest)
+        needed = root_needed(lower, best)
+        if at >= 0:
+            needed[at] = False
+        others = np.flatnonzero(needed)
+        if len(others) or not parts:
+            parts.append((others, sr.cost_options(job, others, self.workers)))
+        return sr.assemble(job, tour, parts)
+
+    def _safe_leg(self, route: int) -> tuple[Point, float]:
+        """The safe candidate's first subgoal and route length (cm)."""
+        s = self.s
+        if route == FALLBACK:
+            return s.fallback_entrance, s.fallback_length
+        return s.doors[route].position, s.doors[route].route_length
 
     def pre_fss(self) -> PreFss:
         """Before :meth:`generate`: a superset of its candidates' first subgoals (spec §6.1).
@@ -326,16 +388,24 @@ class DoorsPlanner:
         return PreFss(np.vstack([p for p, _ in parts]), np.concatenate([c for _, c in parts]), cap)
 
     @_gc_paused
-    def generate(self) -> int:
-        """Initial FSS computation: one candidate per root option; returns nodes searched."""
-        n = self.initial_nodes()
+    def generate(self, near: Segment | None = None) -> int:
+        """Initial FSS computation: one candidate per root option; returns nodes searched.
+
+        Args:
+            near: where the robot may be when the candidates are pruned next
+                (default: the root). With ``prune_by_bound`` and a pruning
+                estimator, the options that cannot survive that pruning anywhere
+                in it are not costed and make no candidate (spec §12).
+        """
+        want = self._near(near)
+        if self._root is None or self._root_near != want:
+            self._root, self._root_near = self._initial_search(want), want
         r = self._root
-        assert r is not None
+        n = r.nodes
         s, pts = self.s, self.searcher.points
         v = s.max_speed
+        sub, length = self._safe_leg(r.safe[1])
         route = r.safe[1]
-        sub = s.fallback_entrance if route == FALLBACK else s.doors[route].position
-        length = s.fallback_length if route == FALLBACK else s.doors[route].route_length
         self.candidates = [Candidate("safe", sub, length / v, route=route)]
         _, seq = r.tour
         g1 = s.doors[seq[0]].position

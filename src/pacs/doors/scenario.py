@@ -10,7 +10,8 @@ A :class:`DoorsScenario` is an immutable value read from a TOML file::
     [[doors]]    position, route_length, p0, prior_range     (2 to 6 of them)
     [robot]      width, max_speed, min_turning_radius
     [sensor]     observation_time, error_coefficient
-    [planner]    grid_spacing, granularity, reobserve_ratio, improvement, share_searches
+    [planner]    grid_spacing, granularity, reobserve_ratio, improvement, share_searches,
+                 prune_by_bound (optional, false), workers (optional, 1)
 
 Every problem raises :class:`pacs.core.resources.ScenarioError` with one line naming the
 key; every number is finite and bounded (:data:`RANGES`) and the planner's
@@ -128,6 +129,8 @@ class DoorsScenario:
             ``e_k(y) = c·|y G_k|²``.
         grid_spacing: ``h``; granularity: ``δ`` (cm); reobserve_ratio: ``γ``.
         improvement: estimator name; share_searches: reuse one-step searches.
+        prune_by_bound: skip options an admissible bound proves useless (spec §12;
+            changes nothing but the nodes searched).
         workers: threads sharing a planning step's one-step searches (speed only).
     """
 
@@ -148,6 +151,7 @@ class DoorsScenario:
     improvement: str = "learned"
     share_searches: bool = False
     workers: int = 1
+    prune_by_bound: bool = False
 
     @property
     def k(self) -> int:
@@ -202,11 +206,16 @@ _SECTIONS: dict[str, tuple[str, ...]] = {
         "reobserve_ratio",
         "improvement",
         "share_searches",
+        "prune_by_bound",
         "workers",
     ),
 }
 _DOOR_KEYS = ("position", "route_length", "p0", "prior_range")
-_OPTIONAL = {"planner.improvement": "learned", "planner.share_searches": False}
+_OPTIONAL = {
+    "planner.improvement": "learned",
+    "planner.share_searches": False,
+    "planner.prune_by_bound": False,
+}
 
 
 def _number(where: str, value: Any, rng: str) -> float:
@@ -297,6 +306,9 @@ def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> DoorsScena
     share = planner.get("share_searches", False)
     if not isinstance(share, bool):
         raise ScenarioError(f"planner.share_searches must be true or false, got {share!r:.40}")
+    bound = planner.get("prune_by_bound", False)
+    if not isinstance(bound, bool):
+        raise ScenarioError(f"planner.prune_by_bound must be true or false, got {bound!r:.40}")
     workers = planner.get("workers", 1)
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
         raise ScenarioError(
@@ -324,6 +336,7 @@ def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> DoorsScena
         improvement=str(improvement),
         share_searches=share,
         workers=workers,
+        prune_by_bound=bound,
     )
     _check_geometry(s)
     return s
@@ -361,6 +374,7 @@ def scenario_to_dict(s: DoorsScenario) -> dict[str, Any]:
             "reobserve_ratio": s.reobserve_ratio,
             "improvement": s.improvement,
             "share_searches": s.share_searches,
+            **({"prune_by_bound": True} if s.prune_by_bound else {}),
             **({"workers": s.workers} if s.workers != 1 else {}),
         },
     }

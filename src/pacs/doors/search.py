@@ -41,6 +41,7 @@ from pacs.doors.batch import (
     search_batch_numba,
     search_batch_numpy,
 )
+from pacs.doors.bounds import commit_needed, lower_bounds, option_betas, probe
 from pacs.doors.model import (
     PASSABLE,
     RULED_OUT,
@@ -268,6 +269,8 @@ class Searcher:
         self._ab = np.zeros((_ROWS0, 2))
         self._rows = 0
         self._lock = threading.Lock()
+        #: Whether one-step searches cost only what can change their choice (spec §12).
+        self.prune = scenario.prune_by_bound
         #: The search rate measured by the planners that share these tables.
         self.rate = SearchRate()
 
@@ -463,28 +466,97 @@ class Searcher:
         return ObserveOption(z, float(bt.cost[0]), bt.merged(0), b)
 
     # -- the one-step search -------------------------------------------------------------
-    def search(self, x: Point, b: JointBelief, workers: int = 1) -> SearchResult:
+    def search(
+        self, x: Point, b: JointBelief, workers: int = 1, every: bool = False
+    ) -> SearchResult:
         """All options of the OR node ``(x, B)`` and the committed choice.
 
         With ``workers > 1`` the successors are split in contiguous chunks whose
         kernels run on that many threads (for a large node, such as the root of
-        the initial FSS computation); the result is the same.
+        the initial FSS computation); the result is the same. With the scenario's
+        ``prune_by_bound`` (and not ``every``) only the options that can change
+        the committed choice are costed (:meth:`search_committed`).
         """
         job = self._job(x, b)
-        n = min(workers, len(job.arrays[0]))
-        if n <= 1:
-            return self._finish(self._compute(job))
+        if self.prune and not every:
+            return self._finish(self._compute_committed(job, workers))
+        return self._finish((job, self._tour(job), self.cost_options(job, None, workers)))
+
+    def cost_options(self, job: _Job, idx: NDArray[np.intp] | None, workers: int = 1) -> Batch:
+        """The *observe at* options of ``job``'s successors ``idx`` (all if ``None``), costed.
+
+        ``idx`` are positions in the successor order, ascending; the batch keeps
+        that order.
+        """
         succ, u, status, tours, off, cnt = job.arrays
+        dx = job.dx
+        if idx is not None:
+            succ, off, cnt, dx = succ[idx], off[idx], cnt[idx], dx[idx]
+        n = min(workers, len(succ))
+        if n <= 1:
+            return self._run((succ, u, status, tours, off, cnt), dx, job.tab)
         size = -(-len(succ) // n)
         parts = [
             ((succ[i : i + size], u, status, tours, off[i : i + size], cnt[i : i + size]),
-             job.dx[i : i + size])
+             dx[i : i + size])
             for i in range(0, len(succ), size)
         ]  # fmt: skip
         pool = self._threads(n)
-        tour_run = pool.submit(self._tour, job)
-        batches = list(pool.map(lambda a: self._run(a[0], a[1], job.tab), parts))
-        return self._finish((job, tour_run.result(), _concat(batches)))
+        return _concat(list(pool.map(lambda a: self._run(a[0], a[1], job.tab), parts)))
+
+    def betas(self, job: _Job) -> NDArray[np.float64]:
+        """``β(z')`` (s) of ``job``'s successors (:func:`pacs.doors.bounds.option_betas`)."""
+        succ, u, status, _, off, cnt = job.arrays
+        return option_betas(succ, u, status, off, cnt, job.tab)
+
+    def prepare(self, x: Point, b: JointBelief) -> _Job:
+        """The search of ``(x, B)`` prepared: safe route, tables filled, kernel arguments."""
+        return self._job(x, b)
+
+    def tour(self, job: _Job) -> tuple[float, tuple[int, ...]]:
+        """``T_tour`` (s) and the best tour of ``job``'s node."""
+        return self._tour(job)
+
+    def assemble(
+        self,
+        job: _Job,
+        tour: tuple[float, tuple[int, ...]],
+        parts: Sequence[tuple[NDArray[np.intp], Batch]],
+    ) -> SearchResult:
+        """The result of a search that costed the successors of ``parts``, in successor order.
+
+        ``parts`` pairs positions in the successor order with their costed batch;
+        the positions of all parts are distinct.
+        """
+        return _result(job.safe, tour, _ordered(parts, len(job.arrays[0])), job.b)
+
+    def _compute_committed(
+        self, job: _Job, workers: int = 1
+    ) -> tuple[_Job, tuple[float, tuple[int, ...]], Batch]:
+        """Cost only the options that can change the committed choice (spec §12).
+
+        The safe route and the tour first; then the option of least bound (the
+        probe) if it may be cheaper; then every option
+        :func:`~pacs.doors.bounds.commit_needed` keeps. The others are proved
+        not to change the choice.
+        """
+        tour = self._tour(job)
+        first = job.safe[0]
+        if tour[0] < first - TIME_TOL:
+            first = tour[0]
+        lower = lower_bounds(job.dx / self.s.max_speed, self.betas(job))
+        at = probe(lower, lower < first - TIME_TOL)
+        parts: list[tuple[NDArray[np.intp], Batch]] = []
+        cost = math.inf
+        if at >= 0:
+            one = np.array([at], dtype=np.intp)
+            got = self.cost_options(job, one)
+            parts.append((one, got))
+            cost = float(got.cost[0])
+        rest = np.flatnonzero(commit_needed(first, lower, at, cost))
+        if len(rest) or not parts:
+            parts.append((rest, self.cost_options(job, rest, workers)))
+        return job, tour, _ordered(parts, len(job.arrays[0]))
 
     def _threads(self, n: int) -> ThreadPoolExecutor:
         """The search threads, at least ``n`` of them."""
@@ -512,6 +584,8 @@ class Searcher:
 
     def _compute(self, job: _Job) -> tuple[_Job, tuple[float, tuple[int, ...]], Batch]:
         """The kernels of a job (the compiled ones release the GIL)."""
+        if self.prune:
+            return self._compute_committed(job)
         return job, self._tour(job), self._run(job.arrays, job.dx, job.tab)
 
     def _tour(self, job: _Job) -> tuple[float, tuple[int, ...]]:
@@ -590,6 +664,40 @@ def _concat(parts: list[Batch]) -> Batch:
         cat("decided"),
         cat("mcost"),
         cat("lower"),
+    )
+
+
+def _ordered(parts: Sequence[tuple[NDArray[np.intp], Batch]], n: int) -> Batch:
+    """The batches of ``parts`` (positions among ``n`` successors, batch) as one, in order."""
+    if len(parts) == 1 and len(parts[0][0]) == n:
+        return parts[0][1]
+    whole = _concat([bt for _, bt in parts])
+    pos = np.concatenate([p for p, _ in parts])
+    perm = np.argsort(pos, kind="stable")
+    if (perm == np.arange(len(perm))).all():
+        return whole
+    lengths = np.diff(whole.start)
+    rows = np.concatenate(
+        [np.arange(whole.start[j], whole.start[j + 1]) for j in perm.tolist()]
+        or [np.zeros(0, dtype=np.int64)]
+    )
+    start = np.concatenate([[0], np.cumsum(lengths[perm])]).astype(np.int64)
+
+    def row(field: str) -> NDArray[Any]:
+        return getattr(whole, field)[rows]
+
+    return Batch(
+        whole.points[perm],
+        whole.cost[perm],
+        start,
+        row("key"),
+        row("prob"),
+        row("state"),
+        row("a"),
+        row("b"),
+        row("decided"),
+        row("mcost"),
+        row("lower"),
     )
 
 

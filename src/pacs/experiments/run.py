@@ -575,6 +575,7 @@ def summarise(records: Sequence[dict[str, Any]], paper: bool = True) -> list[dic
                     for s, r in zip(seeds, runs, strict=True)
                 ]
                 row["overlap_first_point_changed"] = sum(moved) / len(moved)
+                row.update(_overlap_limits(runs, seq))
         row["planning_time_sequential"] = stat([r["planning_time"] for r in seq]).mean
         row["planning_share_sequential"] = stat(
             [r["planning_time"] / r["t_decide"] for r in seq]
@@ -587,6 +588,32 @@ def summarise(records: Sequence[dict[str, Any]], paper: bool = True) -> list[dic
     return rows
 
 
+def _overlap_limits(
+    runs: Sequence[dict[str, Any]], seq: Sequence[dict[str, Any]]
+) -> dict[str, Any]:
+    """What limited acting during the initial computations (records' ``overlap`` fields).
+
+    ``overlap_bound``: the reduction the motion during the initial computations can
+    give at most, ``Σ min(t_gen, D°/v)`` over the sequential ``t_decide`` (%, mean
+    over trials); ``overlap_segment_limited``: the share of those computations that
+    outlasted their segment; ``overlap_detour``: the distance the motion added
+    (cm, mean). NaN for records written before these fields existed.
+    """
+    if not all("overlap" in r for r in runs):
+        return dict.fromkeys(
+            ("overlap_bound", "overlap_segment_limited", "overlap_detour"), math.nan
+        )
+    fields = [r["overlap"] for r in runs]
+    n = sum(f["initial"] for f in fields)
+    return {
+        "overlap_bound": stat(
+            [100 * f["hidden"] / s["t_decide"] for f, s in zip(fields, seq, strict=True)]
+        ).mean,
+        "overlap_segment_limited": sum(f["segment_limited"] for f in fields) / n if n else math.nan,
+        "overlap_detour": stat([f["detour"] for f in fields]).mean,
+    }
+
+
 def _fmt(x: float, digits: int = 2) -> str:
     return "–" if x != x else f"{x:.{digits}f}"
 
@@ -596,6 +623,11 @@ TABLE1_COLUMNS = [
     "both_ci95", "both_max", "t_decide_sequential", "planning_time_sequential",
     "planning_share_sequential", "awp_hidden_share", "paper_awp", "paper_pwa", "paper_pwa_max",
 ]  # fmt: skip
+
+
+def _pct(x: float) -> str:
+    """A share as a whole percentage, ``–`` when unknown."""
+    return "–" if x != x else f"{100 * x:.0f} %"
 
 
 def _csv(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
@@ -619,7 +651,8 @@ def _csv_cell(v: Any) -> Any:
 #: Columns added when the experiment ran mode ``overlap`` (model §6.1).
 OVERLAP_COLUMNS = [
     "overlap_mean", "overlap_ci95", "overlap_max", "overlap_hidden_share",
-    "overlap_stopped_planning", "overlap_first_point_changed",
+    "overlap_stopped_planning", "overlap_first_point_changed", "overlap_bound",
+    "overlap_segment_limited", "overlap_detour",
 ]  # fmt: skip
 
 
@@ -640,18 +673,21 @@ def table1_markdown(rows: Sequence[dict[str, Any]]) -> str:
         "| p0 | trials | by AWP (%) | by PWA (%) | PWA max (%) | both (%) | both max (%) "
         + (
             "| by overlap (%) | overlap max (%) | hidden by overlap | overlap's first point moved "
+            "| overlap bound (%) | segment-limited | detour (cm) "
             if ours
             else ""
         )
         + "| sequential t_decide (s) | sequential planning (s) | planning share "
         "| paper AWP | paper PWA | paper PWA max |"
     )
-    lines = [head, "|" + "---|" * (13 + 4 * ours)]
+    lines = [head, "|" + "---|" * (13 + 7 * ours)]
     for r in rows:
         extra = (
             f"| {_fmt(r['overlap_mean'])} ± {_fmt(r['overlap_ci95'])} | {_fmt(r['overlap_max'])} "
             f"| {_fmt(100 * r['overlap_hidden_share'], 1)} % "
             f"| {_fmt(100 * r['overlap_first_point_changed'], 0)} % "
+            f"| {_fmt(r['overlap_bound'])} | {_pct(r['overlap_segment_limited'])} "
+            f"| {_fmt(r['overlap_detour'], 1)} "
             if ours
             else ""
         )
@@ -686,13 +722,18 @@ def sweep_markdown(rows: Sequence[dict[str, Any]]) -> str:
     lines = [
         "| τ (s/node) | p0 | trials | sequential planning (s) | planning share "
         "| AWP (%) | PWA (%) | PWA max (%) | both (%) | hidden by both |"
-        + (" overlap (%) | hidden by overlap |" if ours else ""),
-        "|" + "---|" * (10 + 2 * ours),
+        + (
+            " overlap (%) | hidden by overlap | overlap bound (%) | segment-limited |"
+            if ours
+            else ""
+        ),
+        "|" + "---|" * (10 + 4 * ours),
     ]
     for r in rows:
         extra = (
             f" {_fmt(r['overlap_mean'])} ± {_fmt(r['overlap_ci95'])} "
-            f"| {_fmt(100 * r['overlap_hidden_share'], 1)} % |"
+            f"| {_fmt(100 * r['overlap_hidden_share'], 1)} % "
+            f"| {_fmt(r['overlap_bound'])} | {_pct(r['overlap_segment_limited'])} |"
             if ours
             else ""
         )

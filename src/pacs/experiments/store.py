@@ -284,7 +284,7 @@ def check_record(
     """
     if not isinstance(rec, dict):
         return "not an object"
-    if set(rec) != _RECORD_KEYS | set(truth_keys):
+    if set(rec) - {"overlap"} != _RECORD_KEYS | set(truth_keys):
         return "wrong fields"
     if not (_is_finite(rec["node_time"]) and _is_finite(rec["p0"])):
         return "cell not numeric"
@@ -314,7 +314,21 @@ def check_record(
         return "bad observations"
     if not (_counts(rec["cases"], CASES) and _counts(rec["pwa"], PWA_KEYS)):
         return "bad case or PWA counts"
+    if "overlap" in rec and not _overlap_ok(rec["overlap"]):
+        return "bad overlap fields"
     return None
+
+
+def _overlap_ok(f: Any) -> bool:
+    """A record's ``overlap`` fields (:func:`pacs.core.trace.overlap_fields`) are well formed."""
+    if not (isinstance(f, dict) and set(f) == {"initial", "hidden", "segment_limited", "detour"}):
+        return False
+    counts = f["initial"], f["segment_limited"]
+    return (
+        all(_is_int(n) and n >= 0 for n in counts)
+        and f["segment_limited"] <= f["initial"]
+        and all(_is_finite(f[k]) and f[k] >= -1e-9 for k in ("hidden", "detour"))
+    )
 
 
 def record_key(rec: dict[str, Any]) -> TrialKey:

@@ -52,6 +52,59 @@ def _posterior(
     return lo, hi, c1 + gel_v - pp * (gel_v - gd_v)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _option(
+    q: int, ai: float, bi: float,
+    g_t: Any, g_e: Any, g_mid: Any, g_c1: Any, g_pz: Any, g_leg: Any, g_nel: Any, g_isg: Any,
+    pair_el: Any, det_cost: Any, gate_cost: Any,
+    w_r: float, gel_v: float, gd_v: float, drop: float,
+) -> tuple[float, float, float, float, int]:  # fmt: skip
+    """Cost, fixed part, ``P_impassable``, ``P_pass`` and kept bins of option (pair) ``q``."""
+    z = g_pz[q]
+    nel = g_nel[q]
+    e0 = pair_el[q]
+    if g_isg[q]:
+        pp = (bi - w_r) / (bi - ai)
+        pp = min(1.0, max(0.0, pp))
+        pimp = 1.0 - pp
+        ppass = pp
+        child = 0.0
+        nk = 0
+    else:
+        e = g_e[e0]
+        f_prev = _edge_cdf(g_t[e0], ai, bi, e)
+        pimp = f_prev
+        child = 0.0
+        nk = 0
+        for k in range(e0 + 1, e0 + nel):
+            f = _edge_cdf(g_t[k], ai, bi, e)
+            p = f - f_prev
+            if p > drop:
+                _, _, tent = _posterior(g_mid[k - 1], e, ai, bi, g_c1[k - 1], w_r, gel_v, gd_v)
+                child += p * tent
+                nk += 1
+            f_prev = f
+        ppass = 1.0 - f_prev
+    fixed = g_leg[q] + pimp * det_cost[z] + ppass * gate_cost[z]
+    return fixed + child, fixed, pimp, ppass, nk
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _lower(
+    q: int, ai: float, bi: float, g_t: Any, g_e: Any, g_pz: Any, g_leg: Any, g_isg: Any,
+    pair_el: Any, det_cost: Any, floor: Any, w_r: float, keep: float,
+) -> float:  # fmt: skip
+    """Bound of option ``q`` (model §5): ``(leg + P_imp·detour(z) + (1 − P_imp)·floor(z))·keep``."""
+    z = g_pz[q]
+    if g_isg[q]:
+        pp = (bi - w_r) / (bi - ai)
+        pimp = 1.0 - min(1.0, max(0.0, pp))
+    else:
+        e0 = pair_el[q]
+        pimp = _edge_cdf(g_t[e0], ai, bi, g_e[e0])
+    return (g_leg[q] + pimp * det_cost[z] + (1.0 - pimp) * floor[z]) * keep
+
+
 @njit(cache=True, nogil=True)
 def search_nodes(
     lid: Any, a: Any, b: Any,
@@ -62,11 +115,17 @@ def search_nodes(
     w_r: float, gel_v: float, gd_v: float, drop: float, tie: float,
     out_count: Any, out_pair: Any, out_cost: Any, out_fixed: Any,
     out_pimp: Any, out_ppass: Any, out_nkid: Any,
+    floor: Any, keep: float,
 ) -> None:  # fmt: skip
     """Choose an option per node by the model §5 scan; write per-node results.
 
     ``out_pair`` receives the chosen pair index within the node's layout
-    (``-1`` for *detour now*).
+    (``-1`` for *detour now*). With ``keep > 0`` (bound pruning, model §5) each
+    option has the bound :func:`_lower`: the option of least bound
+    (the probe) is costed first if its bound is below *detour now* less
+    ``tie``, and an option is not costed (and counts no node) when its bound is
+    at least the running best less ``tie``, or, after the probe in the scan
+    order, at least the probe's cost.
     """
     m = lid.shape[0]
     for i in range(m):
@@ -81,36 +140,33 @@ def search_nodes(
         best_nkid = 0
         count = 1
         p0 = pr_off[u]
+        probe = -1
+        probe_cost = np.inf
+        if keep > 0.0:
+            least = best_cost - tie
+            for q in range(p0, p0 + n_pr[u]):
+                low = _lower(
+                    q, ai, bi, g_t, g_e, g_pz, g_leg, g_isg, pair_el, det_cost, floor, w_r, keep
+                )
+                if low < least:
+                    least = low
+                    probe = q
+            if probe >= 0:
+                probe_cost = _option(
+                    probe, ai, bi, g_t, g_e, g_mid, g_c1, g_pz, g_leg, g_nel, g_isg,
+                    pair_el, det_cost, gate_cost, w_r, gel_v, gd_v, drop,
+                )[0]  # fmt: skip
         for q in range(p0, p0 + n_pr[u]):
-            z = g_pz[q]
-            nel = g_nel[q]
-            e0 = pair_el[q]
-            if g_isg[q]:
-                pp = (bi - w_r) / (bi - ai)
-                pp = min(1.0, max(0.0, pp))
-                pimp = 1.0 - pp
-                ppass = pp
-                child = 0.0
-                nk = 0
-            else:
-                e = g_e[e0]
-                f_prev = _edge_cdf(g_t[e0], ai, bi, e)
-                pimp = f_prev
-                child = 0.0
-                nk = 0
-                for k in range(e0 + 1, e0 + nel):
-                    f = _edge_cdf(g_t[k], ai, bi, e)
-                    p = f - f_prev
-                    if p > drop:
-                        _, _, tent = _posterior(
-                            g_mid[k - 1], e, ai, bi, g_c1[k - 1], w_r, gel_v, gd_v
-                        )
-                        child += p * tent
-                        nk += 1
-                    f_prev = f
-                ppass = 1.0 - f_prev
-            fixed = g_leg[q] + pimp * det_cost[z] + ppass * gate_cost[z]
-            cost = fixed + child
+            if keep > 0.0 and q != probe:
+                low = _lower(
+                    q, ai, bi, g_t, g_e, g_pz, g_leg, g_isg, pair_el, det_cost, floor, w_r, keep
+                )
+                if low >= best_cost - tie or (probe >= 0 and q > probe and low >= probe_cost):
+                    continue
+            cost, fixed, pimp, ppass, nk = _option(
+                q, ai, bi, g_t, g_e, g_mid, g_c1, g_pz, g_leg, g_nel, g_isg,
+                pair_el, det_cost, gate_cost, w_r, gel_v, gd_v, drop,
+            )  # fmt: skip
             count += 3 + nk
             if cost < best_cost - tie:
                 best_cost = cost
@@ -174,5 +230,5 @@ def warm_up() -> None:
     search_nodes(
         i, f + 40.0, f + 80.0, i, i, i, f, f, f + 1.0, f, f, i, f, i + 1, bo | True,
         i, f, f, 60.0, 1.0, 1.0, 1e-12, 1e-9, i.copy(), i.copy(), f.copy(), f.copy(),
-        f.copy(), f.copy(), i.copy(),
+        f.copy(), f.copy(), i.copy(), f, 0.0,
     )  # fmt: skip

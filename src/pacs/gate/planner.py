@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.estimators import Estimator
-from pacs.core.geometry import Point
+from pacs.core.geometry import Point, Segment
 from pacs.core.overlap import PreFss
 from pacs.core.resources import ResourceLimitError, format_bytes, memory_limit
 from pacs.gate.features import NodeFeatures, make_estimator
@@ -301,7 +301,7 @@ class Planner:
         ]
 
     # -- planning steps --------------------------------------------------------
-    def generate(self) -> int:
+    def generate(self, near: Segment | None = None) -> int:
         """Initial FSS computation: one candidate per option at the root.
 
         Returns:

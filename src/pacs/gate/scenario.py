@@ -8,7 +8,7 @@ whose sections and keys are named as in model §2::
     [sensor]     observation_time, error_coefficient
     [gate_width] prior_range, p0
     [planner]    grid_spacing, granularity, reobserve_ratio, node_time,
-                 improvement, share_searches
+                 improvement, share_searches, prune_by_bound (optional, false)
 
 Every problem with a file raises :class:`ScenarioError` with one line that
 names the problem. Every number has a bounded range (:data:`RANGES`) so that
@@ -132,6 +132,8 @@ class PlannerConfig:
         node_time: ``τ`` (s) of modelled planning time per searched node.
         improvement: name of the plan-improvement estimator (model §5).
         share_searches: reuse one-step searches between candidates.
+        prune_by_bound: one-step searches skip the options an admissible bound
+            proves useless (model §5; changes nothing but the nodes searched).
     """
 
     grid_spacing: float = 25.0
@@ -140,6 +142,7 @@ class PlannerConfig:
     node_time: float = 5e-4
     improvement: str = "learned"
     share_searches: bool = False
+    prune_by_bound: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,6 +231,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, Any]]] = {
         "node_time": ("float", ...),
         "improvement": ("str", "learned"),
         "share_searches": ("bool", False),
+        "prune_by_bound": ("bool", False),
     },
 }
 
@@ -561,7 +565,11 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "robot": dataclasses.asdict(s.robot),
         "sensor": dataclasses.asdict(s.sensor),
         "gate_width": dataclasses.asdict(s.gate_width),
-        "planner": dataclasses.asdict(s.planner),
+        "planner": {
+            k: v
+            for k, v in dataclasses.asdict(s.planner).items()
+            if k != "prune_by_bound" or v  # written when set: older files read back equal
+        },
     }
 
 

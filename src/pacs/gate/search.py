@@ -36,6 +36,9 @@ from pacs.gate.scenario import (
 )
 from pacs.sensing import BIN_DROP, BIN_SLACK
 
+#: Relative margin taken off the bound of bound pruning (model §5), for rounding.
+BOUND_MARGIN = 1e-7
+
 log = logging.getLogger(__name__)
 
 #: An option must be cheaper than the current choice by more than this (s).
@@ -228,6 +231,11 @@ class SearchSpace:
         self._registry: list[Layout] = []
         self._glob: _Global | None = None
         self.use_kernel = kernels.AVAILABLE
+        #: Bound pruning of one-step searches (model §5): the least route time from
+        #: each point, ``min(gate(z), detour(z))`` (s), bounds every outcome's cost
+        #: but *impassable*'s.
+        self.prune = s.planner.prune_by_bound
+        self.route_floor = np.minimum(self.gate_cost, self.detour_cost)
         self._edge_table()
 
     # -- points ------------------------------------------------------------
@@ -530,6 +538,7 @@ class SearchSpace:
             gl.t, gl.e, gl.mid, gl.c1, gl.pz, gl.leg, gl.nel, gl.isg, gl.pair_el,
             self.detour_cost, self.gate_cost, *consts, BIN_DROP, TIE_TOL,
             count, pair, cost, fixed, pimp, ppass, nkid,
+            self.route_floor, 1.0 - BOUND_MARGIN if self.prune else 0.0,
         )  # fmt: skip
         child_ptr = np.zeros(m + 1, dtype=np.intp)
         np.cumsum(nkid, out=child_ptr[1:])
@@ -585,7 +594,10 @@ class SearchSpace:
                     cur_cost = o.pair_cost[j]
                     cur = j
             chosen[i] = cur
-        count = 1 + np.add.reduceat(o.pair_count, starts)
+        if self.prune:
+            count = 1 + self._pruned_counts(o, layouts)
+        else:
+            count = 1 + np.add.reduceat(o.pair_count, starts)
         obs = chosen >= 0
         q = np.where(obs, chosen, 0)
         choice = np.where(obs, o.pair_z[q], DETOUR)
@@ -611,6 +623,46 @@ class SearchSpace:
             child_t=o.kid_t[kids],
             child_bin=o.kid_bin[kids],
         )
+
+    def _pruned_counts(self, o: Options, layouts: list[Layout]) -> NDArray[np.int64]:
+        """Nodes per search under bound pruning: the options the scan had to cost.
+
+        With ``lower = (leg + P_imp·detour(z) + (1 − P_imp)·min(gate(z), detour(z)))·(1 − 1e-7)``
+        (``P_imp`` the option's probability of *impassable*): the probe (least
+        ``lower``, the first on ties, if below *detour now* less ``TIE_TOL``) is
+        costed, and any other option unless ``lower`` is at least the running best
+        less ``TIE_TOL`` when the scan reaches it, or, after the probe, at least
+        the probe's cost (the compiled path skips exactly those; model §5).
+        Options not costed would not have changed the running best, so the scan
+        over all costs gives the same running bests.
+        """
+        ptr = o.node_pair_ptr
+        z, pimp = o.pair_z, o.pair_pimp
+        leg = np.concatenate([lay.pair_leg for lay in layouts])
+        floor = self.route_floor[z]
+        lower = (leg + pimp * self.detour_cost[z] + (1.0 - pimp) * floor) * (1.0 - BOUND_MARGIN)
+        out = np.zeros(len(layouts), dtype=np.int64)
+        costs, counts = o.pair_cost.tolist(), o.pair_count.tolist()
+        low = lower.tolist()
+        for i in range(len(layouts)):
+            best = float(o.detour[i])
+            lo, hi = int(ptr[i]), int(ptr[i + 1])
+            probe, least = -1, best - TIE_TOL
+            for j in range(lo, hi):
+                if low[j] < least:
+                    probe, least = j, low[j]
+            probe_cost = costs[probe] if probe >= 0 else math.inf
+            n = 0
+            for j in range(lo, hi):
+                if j != probe and (
+                    low[j] >= best - TIE_TOL or (0 <= probe < j and low[j] >= probe_cost)
+                ):
+                    continue
+                n += counts[j]
+                if costs[j] < best - TIE_TOL:
+                    best = costs[j]
+            out[i] = n
+        return out
 
     def tentative(self, z: int, a: float, b: float) -> float:
         """Tentative cost ``T(z, [a, b])`` (s): go to G, observe, gate or detour."""
