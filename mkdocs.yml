@@ -73,6 +73,7 @@ nav:
   - Writing a domain: writing-a-domain.md
   - The doors world: domains/doors.md
   - Results: results.md
+  - Architecture: architecture.md
   - Testing: testing.md
   - API reference:
       - Overview: api/index.md

@@ -19,6 +19,7 @@ import math
 import time
 
 from pacs import Belief, Planner, SearchSpace, load_scenario, make_estimator
+from pacs.core.planning import plan_steps
 from pacs.gate import kernels
 
 
@@ -31,11 +32,7 @@ def throughput(repeat: int, use_kernel: bool) -> dict[str, float]:
         space = SearchSpace(s)
         space.use_kernel = use_kernel
         p = Planner(space, s.start, Belief(*s.prior()), make_estimator("exhaustive"))
-        nodes = p.generate()
-        p.prune(s.start)
-        for _ in range(2):
-            nodes += p.iterate()
-            p.prune(s.start)
+        nodes = sum(step.nodes for step in plan_steps(p, s.start, 2))
         best = min(best, time.perf_counter() - t0)
     return {"nodes": nodes, "seconds": best, "mnodes_per_s": nodes / best / 1e6}
 
@@ -44,13 +41,8 @@ def compare(scenario: str, p0: float, estimator: str) -> dict[str, object]:
     s = load_scenario(scenario).with_p0(p0)
     space = SearchSpace(s)
     p = Planner(space, s.start, Belief(*s.prior()), make_estimator(estimator))
-    p.generate()
-    p.prune(s.start)
-    for _ in range(3):
-        if not p.has_open():
-            break
-        p.iterate()
-        p.prune(s.start)
+    for _ in plan_steps(p, s.start, 3):
+        pass
     fss = p.fss()
     near = min(math.dist(s.start, tuple(q)) for q in fss)
     sub = p.best_subgoal(s.start)

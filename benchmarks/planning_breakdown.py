@@ -2,7 +2,7 @@
 
 Run:  .venv/bin/python benchmarks/planning_breakdown.py [--scenario miura-shirai]
       [--trials 100] [--clock modelled|measured] [--node-time T] [--p0 0.1,...]
-      [--estimators learned,optimistic,exhaustive] [--seconds]
+      [--estimators learned,optimistic,exhaustive] [--seconds] [--prune-by-bound]
 
 Works for every registered domain. For each estimator and p0, over trials on
 common seeds:
@@ -105,8 +105,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--seconds", action="store_true", help="add the seconds columns and PWA's options"
     )
+    ap.add_argument(
+        "--prune-by-bound", action="store_true", help="the planner's exact bound pruning on"
+    )
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
+    if args.prune_by_bound:
+        scenario = override(scenario, prune_by_bound=True)
     p0s = [float(p) for p in args.p0.split(",")]
     estimators = args.estimators.split(",")
     head = ["estimator", "p0", "initial nodes", "iteration nodes", "iteration share"]

@@ -15,11 +15,11 @@ from pacs import (
     MODES,
     Action,
     ActionKind,
-    Segment,
     Observation,
     Point,
     Prediction,
     PreFss,
+    Segment,
     check_domain,
     run_trial,
 )
@@ -104,20 +104,23 @@ class DoorPlanner:
 class DoorDomain:
     """A ``Domain[float, bool, DoorPlanner]``: state P(open), truth open."""
 
-    speed, min_turning_radius, observation_time, node_time = SPEED, 50.0, T_OBS, 0.05
+    speed, min_turning_radius, observation_time = SPEED, 50.0, T_OBS
+
+    def __init__(self, p_open: float = 0.5, node_time: float = 0.05) -> None:
+        self.p_open, self.node_time = p_open, node_time
 
     def start(self) -> Point:
         return (0.0, 0.0)
 
     def initial_state(self) -> float:
-        return 0.5
+        return self.p_open
 
     def draw_truth(self, rng: np.random.Generator, fixed: bool | None) -> bool:
-        is_open = bool(rng.uniform() < 0.5)
+        is_open = bool(rng.uniform() < self.p_open)
         return is_open if fixed is None else fixed
 
     def truth_fields(self, truth: bool | None) -> dict[str, object]:
-        return {"door_open": truth}
+        return {"door_open": math.nan if truth is None else float(truth)}
 
     def planner(self, position: Point, state: float) -> DoorPlanner:
         return DoorPlanner(position, state)

@@ -2,14 +2,15 @@
 
 Run:  .venv/bin/python scripts/readme_tables.py [NAME ...] [--check] [--list] [--out DIR]
 
-Every block of ``README.md`` between a line ``<!-- table:NAME -->`` and a line
-``<!-- /table:NAME -->`` is the output of the generator ``NAME`` below, which
-runs the same code as the command the README names (``pacs table1``, ``pacs
-sweep``, ``pacs run --compare``, the benchmarks), so the README cannot drift
-from what the commands print. Without names, every block is regenerated (about
-a minute on two cores: three Table 1 campaigns and a sweep); ``--check`` writes
-nothing and exits 1 if a block differs. Experiments run in a fresh temporary
-directory unless ``--out`` keeps them (then reruns resume what is there).
+Every block of ``README.md`` and ``docs/results.md`` between a line
+``<!-- table:NAME -->`` and a line ``<!-- /table:NAME -->`` is the output of the
+generator ``NAME`` below, which runs the same code as the command the page
+names (``pacs table1``, ``pacs sweep``, ``pacs run --compare``, the
+benchmarks), so neither page can drift from what the commands print. Without
+names, every block is regenerated (about a minute on two cores: three Table 1
+campaigns and a sweep); ``--check`` writes nothing and exits 1 if a block
+differs. Experiments run in a fresh temporary directory unless ``--out`` keeps
+them (then reruns resume what is there).
 
 A block whose generator needs an optional extra that is not installed (the
 ``peer`` block: ``pomdp_py``, the ``peers`` extra) is skipped, and said so;
@@ -43,6 +44,8 @@ from pacs.gate.domain import GateDomain
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
+#: The pages whose blocks are generated: the README's headline, and the results.
+PAGES = (README, ROOT / "docs" / "results.md")
 #: Committed results of runs on the measured clock (or too long to rerun here); each
 #: folder is an experiment directory or a file with the command that wrote it.
 RESULTS = ROOT / "results"
@@ -505,6 +508,66 @@ def doors_modelled(ctx: Context) -> str:
     )  # fmt: skip
 
 
+def doors_overlap_prune_measured(ctx: Context) -> str:
+    """``pacs table1 --scenario building --clock measured --trials 10 --prune-by-bound``."""
+    return _stored(
+        "building-table1-overlap-prune-measured", "table1", "--scenario", "building",
+        "--clock", "measured", "--trials", "10", "--p0", DOORS_P0, "--prune-by-bound",
+    )  # fmt: skip
+
+
+def doors_overlap_prune_modelled(ctx: Context) -> str:
+    """``pacs table1 --scenario building --trials 30 --prune-by-bound`` (modelled clock)."""
+    return _stored(
+        "building-table1-overlap-prune-modelled", "table1", "--scenario", "building",
+        "--trials", "30", "--p0", DOORS_P0, "--prune-by-bound",
+    )  # fmt: skip
+
+
+def doors_breakdown_prune(ctx: Context) -> str:
+    """``planning_breakdown.py --scenario building --seconds --prune-by-bound`` (results/)."""
+    return _stored_text("building-breakdown-prune.md")
+
+
+def doors_breakdown_noprune(ctx: Context) -> str:
+    """``planning_breakdown.py --scenario building --seconds --trials 10`` (results/)."""
+    return _stored_text("building-breakdown-noprune.md")
+
+
+def doors_sweep_overlap(ctx: Context) -> str:
+    """``pacs sweep --scenario building --prune-by-bound`` with ``overlap``, three speeds."""
+    return _speed_sweep("building-sweep-overlap", DOORS_OVERLAP_NODE_TIMES, "--prune-by-bound")
+
+
+def headline(ctx: Context) -> str:
+    """The README's headline: planning share, ``both`` and ``overlap``, in both worlds."""
+    rows = [
+        ("gate world (`miura-shirai`), the paper's computer", _md_named(table1(ctx, None))),
+        (
+            "`building`, this computer, `--prune-by-bound`",
+            _md_named(doors_overlap_prune_measured(ctx)),
+        ),
+        (
+            "`building`, the paper's computer, `--prune-by-bound`",
+            _md_named(doors_overlap_prune_modelled(ctx)),
+        ),
+    ]
+    out = [
+        "| world, planning speed | p0 | sequential: planning share | paper's method (`both`) "
+        "| ours (`overlap`) |",
+        "|---|---|---|---|---|",
+    ]
+    for label, table in rows:
+        for r in table:
+            if r["p0"] not in ("0.3", "0.5", "0.7"):
+                continue
+            out.append(
+                f"| {label} | {r['p0']} | {r['planning share']} | {r['both (%)']} % "
+                f"| {r['by overlap (%)']} % |"
+            )
+    return "\n".join(out) + "\n"
+
+
 def _stored_text(name: str) -> str:
     """A committed benchmark output: its table lines (the command is in results/README.md)."""
     text = (RESULTS / name).read_text("utf-8")
@@ -516,19 +579,24 @@ def doors_breakdown(ctx: Context) -> str:
     return _stored_text("building-breakdown.md")
 
 
-def doors_sweep(ctx: Context) -> str:
-    """``pacs sweep --scenario building`` at three robot speeds (results/, one per speed)."""
+def _speed_sweep(prefix: str, node_times: str, *extra: str) -> str:
+    """The committed sweeps ``results/PREFIX-vV`` at every robot speed, as one table."""
     rows: list[str] = []
     head = ""
     for speed in DOORS_SPEEDS:
         table = _stored(
-            f"building-sweep-v{speed}", "sweep", "--scenario", "building", "--p0", "0.5",
-            "--trials", str(DOORS_SWEEP_TRIALS), "--node-times", DOORS_NODE_TIMES,
-            "--speed", str(speed),
+            f"{prefix}-v{speed}", "sweep", "--scenario", "building", "--p0", "0.5",
+            "--trials", str(DOORS_SWEEP_TRIALS), "--node-times", node_times,
+            "--speed", str(speed), *extra,
         ).splitlines()  # fmt: skip
         head = "| v (cm/s) " + table[0] + "\n|---" + table[1] + "\n"
         rows += [f"| {speed} {line}" for line in table[2:]]
     return head + "".join(line + "\n" for line in rows)
+
+
+def doors_sweep(ctx: Context) -> str:
+    """``pacs sweep --scenario building`` at three robot speeds (results/, one per speed)."""
+    return _speed_sweep("building-sweep", DOORS_NODE_TIMES)
 
 
 #: p0 of the doors world's Table 1 runs.
@@ -537,6 +605,8 @@ DOORS_P0 = "0.3,0.5,0.7"
 DOORS_SPEEDS = (25, 50, 100)
 DOORS_SWEEP_TRIALS = 10
 DOORS_NODE_TIMES = "3e-6,1e-5,2e-5,1e-4,5e-4,2e-3"
+#: The doors sweep with ``overlap`` and bound pruning: planning times per node (s).
+DOORS_OVERLAP_NODE_TIMES = "3e-6,2e-5,1e-4,5e-4"
 
 
 #: Blocks whose generator imports an optional extra: block → (module, extra).
@@ -575,6 +645,12 @@ GENERATORS: dict[str, Callable[[Context], str]] = {
     "doors-modelled": doors_modelled,
     "doors-overlap-modelled": doors_overlap_modelled,
     "doors-breakdown": doors_breakdown,
+    "doors-overlap-prune-measured": doors_overlap_prune_measured,
+    "doors-overlap-prune-modelled": doors_overlap_prune_modelled,
+    "doors-breakdown-prune": doors_breakdown_prune,
+    "doors-breakdown-noprune": doors_breakdown_noprune,
+    "doors-sweep-overlap": doors_sweep_overlap,
+    "headline": headline,
     "doors-sweep": doors_sweep,
 }
 
@@ -589,42 +665,71 @@ def regenerate(text: str, names: list[str], ctx: Context) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*", help="blocks to regenerate (default: all)")
-    ap.add_argument("--readme", type=Path, default=README, help="the file to rewrite")
+    ap.add_argument(
+        "--readme",
+        type=Path,
+        action="append",
+        help="a file to rewrite (repeatable; default: README.md and docs/results.md)",
+    )
     ap.add_argument("--check", action="store_true", help="write nothing; exit 1 on a difference")
     ap.add_argument("--list", action="store_true", help="list the blocks and exit")
     ap.add_argument("--out", type=Path, help="keep the experiments here (default: a temp dir)")
     args = ap.parse_args(argv)
     if args.list:
         for name, gen in GENERATORS.items():
-            print(f"{name:<20} {(gen.__doc__ or '').splitlines()[0]}")
+            print(f"{name:<24} {(gen.__doc__ or '').splitlines()[0]}")
         return 0
-    text = args.readme.read_text("utf-8")
-    try:
-        present = blocks(text)
-    except MarkerError as exc:
-        print(f"readme_tables: {args.readme}: {exc}", file=sys.stderr)
-        return 2
-    names = args.names or list(GENERATORS)
-    unknown = [n for n in names if n not in GENERATORS or n not in present]
+    pages = args.readme or list(PAGES)
+    texts = {page: page.read_text("utf-8") for page in pages}
+    where: dict[str, Path] = {}
+    for page, text in texts.items():
+        try:
+            found = blocks(text)
+        except MarkerError as exc:
+            print(f"readme_tables: {page}: {exc}", file=sys.stderr)
+            return 2
+        for name in found:
+            if name in where:
+                print(
+                    f"readme_tables: table:{name} is in {where[name]} and {page}", file=sys.stderr
+                )
+                return 2
+            where[name] = page
+    names = args.names or [n for n in GENERATORS if n in where]
+    unknown = [n for n in names if n not in GENERATORS or n not in where]
     if unknown:
         print(f"readme_tables: unknown or absent block(s): {', '.join(unknown)}", file=sys.stderr)
         return 2
     skipped = {n: why for n in names if (why := missing_extra(n)) is not None}
     names = [n for n in names if n not in skipped]
+    new = dict(texts)
     with tempfile.TemporaryDirectory(prefix="pacs-readme-") as tmp:
         ctx = Context(args.out or Path(tmp))
-        new = regenerate(text, names, ctx)
+        for n in names:
+            new[where[n]] = replace_block(new[where[n]], n, GENERATORS[n](ctx))
     for n, why in skipped.items():
         print(f"skipped block {n}: {why}")
     if args.check:
-        changed = [n for n in names if block_text(new, n) != block_text(text, n)]
+        changed = [
+            n for n in names if block_text(new[where[n]], n) != block_text(texts[where[n]], n)
+        ]
         for n in changed:
             print(f"block {n} differs from what the commands print", file=sys.stderr)
         same = [n for n in names if n not in changed]
         print(f"checked {len(names)} block(s), {len(same)} as printed: {', '.join(names) or '-'}")
         return 1 if changed else 0
-    args.readme.write_text(new, "utf-8")
-    print(f"regenerated {len(names)} block(s) of {args.readme}: {', '.join(names) or '-'}")
+    for page in pages:
+        if new[page] != texts[page]:
+            page.write_text(new[page], "utf-8")
+    files = ", ".join(
+        sorted(
+            {
+                str(where[n].relative_to(ROOT)) if where[n].is_relative_to(ROOT) else str(where[n])
+                for n in names
+            }
+        )
+    )
+    print(f"regenerated {len(names)} block(s) of {files or '-'}: {', '.join(names) or '-'}")
     return 0
 
 

@@ -25,6 +25,7 @@ from pacs.animation import (
 )
 from pacs.animation.frames import Frames
 from pacs.animation.story import PLANNING_SHARE, MoveKind, Story, TimeWarp
+from pacs.cli import commands, reports
 from pacs.core.sim import run_trial
 from pacs.core.trace import Trial
 from pacs.domains import load_scenario, make_domain, registered, scenario_to_toml, spec
@@ -222,7 +223,7 @@ def test_frame_count_is_bounded() -> None:
         frame_count(MAX_FPS + 1)
     with pytest.raises(ValueError, match="frames"):
         animate_run(synthetic(), "x.gif", frames=MAX_FRAMES + 1)
-    assert (cli.DEFAULT_FPS, cli.MAX_FPS) == (10, MAX_FPS)
+    assert (reports.DEFAULT_FPS, reports.MAX_FPS) == (10, MAX_FPS)
 
 
 def test_mp4_without_ffmpeg_is_refused(monkeypatch) -> None:
@@ -294,8 +295,8 @@ def _no_trial(*args: Any, **kwargs: Any) -> Any:
 def test_bad_animation_options_are_one_line_exit_2(
     capsys, monkeypatch, argv: list[str], needle: str
 ) -> None:
-    monkeypatch.setattr(cli, "run_trial", _no_trial)
-    monkeypatch.setattr(cli, "run_live", _no_trial)
+    monkeypatch.setattr(commands, "run_trial", _no_trial)
+    monkeypatch.setattr(commands, "run_live", _no_trial)
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and needle in err and err.count("\n") == 1
 
@@ -303,8 +304,8 @@ def test_bad_animation_options_are_one_line_exit_2(
 @pytest.mark.parametrize("command", ["run", "live"])
 def test_mp4_without_ffmpeg_exits_2_before_computing(capsys, monkeypatch, command: str) -> None:
     monkeypatch.setattr(matplotlib.animation.writers, "is_available", lambda name: False)
-    monkeypatch.setattr(cli, "run_trial", _no_trial)
-    monkeypatch.setattr(cli, "run_live", _no_trial)
+    monkeypatch.setattr(commands, "run_trial", _no_trial)
+    monkeypatch.setattr(commands, "run_live", _no_trial)
     code, out, err = run(capsys, command, "--animate", "run.mp4")
     assert code == 2 and out == "" and err.count("\n") == 1 and "needs ffmpeg" in err
 

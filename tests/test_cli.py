@@ -13,8 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from pacs import cli
-from pacs.cli import build_parser, main
+from pacs.cli import build_parser, commands, main
 from pacs.core.sim import MODES
 from pacs.gate.scenario import BUILTIN_SCENARIOS, parse_scenario
 
@@ -214,8 +213,8 @@ def test_figure_formats_are_checked_before_computing(capsys, monkeypatch, argv: 
     def never(*args: object, **kwargs: object) -> None:
         raise AssertionError("a trial ran before the output paths were checked")
 
-    monkeypatch.setattr(cli, "run_trial", never)
-    monkeypatch.setattr(cli, "run_live", never)
+    monkeypatch.setattr(commands, "run_trial", never)
+    monkeypatch.setattr(commands, "run_live", never)
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1
     assert "suffix" in err or "unsupported image format" in err
@@ -291,16 +290,14 @@ def test_live_json_of_a_cancelled_run_is_strict_json(capsys, monkeypatch) -> Non
     """A cancelled run decided nothing (NaN times): its --json has null, never NaN."""
     import threading
 
-    import pacs.cli
-
-    real = pacs.cli.run_live
+    real = commands.run_live
 
     def cancelled_at_once(*args, **kwargs):
         cancel = threading.Event()
         cancel.set()
         return real(*args[:5], cancel=cancel)
 
-    monkeypatch.setattr(pacs.cli, "run_live", cancelled_at_once)
+    monkeypatch.setattr(commands, "run_live", cancelled_at_once)
     code, out, _ = run(capsys, "live", "--time-scale", "400", "--json")
     assert code == 130
     assert "NaN" not in out
@@ -311,7 +308,6 @@ def test_live_json_of_a_cancelled_run_is_strict_json(capsys, monkeypatch) -> Non
 def test_live_stopped_by_memory_outside_the_planner_is_one_line_exit_1(
     capsys, monkeypatch, tmp_path
 ) -> None:
-    import pacs.cli
     from pacs.core.trace import Trial
 
     def out_of_memory(domain, mode, seed, *args, **kwargs):
@@ -320,7 +316,7 @@ def test_live_stopped_by_memory_outside_the_planner_is_one_line_exit_1(
                          "reason": "MemoryError: out of memory"})  # fmt: skip
         return t
 
-    monkeypatch.setattr(pacs.cli, "run_live", out_of_memory)
+    monkeypatch.setattr(commands, "run_live", out_of_memory)
     trace = tmp_path / "t.jsonl"
     code, _, err = run(capsys, "live", "--trace", str(trace))
     assert code == 1
@@ -340,12 +336,11 @@ def test_live_stopped_by_memory_outside_the_planner_is_one_line_exit_1(
 def test_outputs_in_device_directories_are_refused_first(
     capsys, monkeypatch, option: str, path: str, needle: str
 ) -> None:
-    import pacs.cli
 
     def never(*args, **kwargs):
         raise AssertionError("computed before the outputs were checked")
 
-    monkeypatch.setattr(pacs.cli, "run_trial", never)
+    monkeypatch.setattr(commands, "run_trial", never)
     code, _, err = run(capsys, "run", option, path)
     assert code == 2
     assert err == f"pacs run: cannot write {path}: {needle}\n"
@@ -407,7 +402,6 @@ def test_learn_without_held_out_cases_reports_no_errors(capsys, monkeypatch, tmp
     """Too few situations to hold any out: "n/a", not a mean absolute error of 0."""
     import numpy as np
 
-    import pacs.cli
     from pacs.core.estimators import Cases, fit_learned
 
     def two_situations(s, n, seed):
@@ -415,7 +409,7 @@ def test_learn_without_held_out_cases_reports_no_errors(capsys, monkeypatch, tmp
         cases = Cases(rng.random((40, 2)), rng.random(40), np.repeat(np.arange(2), 20))
         return fit_learned(cases, {"a": "a", "b": "b"}, scenario="x", seed=seed, command="c")
 
-    monkeypatch.setattr(pacs.cli, "learn", two_situations)
+    monkeypatch.setattr(commands, "learn", two_situations)
     out_file = tmp_path / "m.json"
     code, out, _ = run(capsys, "learn", "--cases", "100", "--out", str(out_file))
     assert code == 0

@@ -17,7 +17,9 @@ from pathlib import Path
 import pytest
 
 from pacs import cli
-from pacs.cli import NOISE_NOTE, build_parser, error_line, main, plain_text, within_noise
+from pacs.cli import build_parser, commands, error_line, main
+from pacs.cli.common import plain_text
+from pacs.cli.reports import NOISE_NOTE, within_noise
 from pacs.core.sim import MODES
 from pacs.core.trace import Trial
 
@@ -112,7 +114,7 @@ def _fake_trials(monkeypatch) -> None:
         "both": _trial("both", 94.0, 2.0, 6.0, 10),  # a real gain
         "overlap": _trial("overlap", 93.0, 2.0, 7.0, 10),  # a larger one
     }
-    monkeypatch.setattr(cli, "run_trial", lambda domain, mode, *a, **k: fakes[mode])
+    monkeypatch.setattr(commands, "run_trial", lambda domain, mode, *a, **k: fakes[mode])
 
 
 def test_compare_measured_marks_noise(capsys, monkeypatch) -> None:
@@ -272,7 +274,7 @@ def test_docs_never_install_the_unrelated_pypi_pacs() -> None:
     for page in sorted(DOCS.rglob("*.md")):
         assert not bad.search(page.read_text("utf-8")), page
     for source in (
-        ROOT / "src" / "pacs" / "cli.py",
+        *sorted((ROOT / "src" / "pacs" / "cli").glob("*.py")),
         ROOT / "src" / "pacs" / "experiments" / "run.py",
     ):
         assert "'pacs[" not in source.read_text("utf-8"), source

@@ -4,7 +4,7 @@
 anchors between pages; these tests check what it cannot: README.md's links,
 that no link leaves the repository except to a public web page, that
 ``docs/cli.md`` is the output of ``scripts/cli_reference.py`` and lists every
-option, and the hooks that include README sections and source excerpts.
+option, and the hook that includes source excerpts.
 """
 
 from __future__ import annotations
@@ -154,46 +154,13 @@ def test_cli_page_documents_every_command_and_option() -> None:
             assert parser.description in by_command[prog]
 
 
-def test_readme_section_is_the_section_with_headings_raised() -> None:
-    hooks = _script_or_skip("docs_hooks")
-    readme = (
-        "# T\n\n## Results\n\n### Table\n\n| a |\n|---|\n\n```bash\n## not a heading\n```\n"
-        "#### Deeper\n\n## Next\n\nafter\n"
-    )
-    section = hooks.readme_section(readme, "Results")
-    assert section == (
-        "### Table\n\n| a |\n|---|\n\n```bash\n## not a heading\n```\n### Deeper\n"
-    ).replace("### Table", "## Table")
-    assert "after" not in section
-    with pytest.raises(KeyError):
-        hooks.readme_section(readme, "Missing")
-
-
-def test_results_page_includes_every_readme_table_of_its_sections() -> None:
-    hooks = _script_or_skip("docs_hooks")
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+def test_results_page_holds_the_result_tables() -> None:
+    """The results are written in docs/results.md itself (the README keeps one summary)."""
     page = (DOCS / "results.md").read_text(encoding="utf-8")
-    titles = re.findall(r"^<!-- readme-section: (.+?) -->$", page, flags=re.MULTILINE)
-    assert titles == ["Results", "Performance"]
-    included = "".join(hooks.readme_section(readme, t) for t in titles)
-    blocks = re.findall(r"<!-- table:([\w-]+) -->", included)
+    assert "<!-- readme-section:" not in page
+    blocks = re.findall(r"<!-- table:([\w-]+) -->", page)
     assert {"table1-learned", "table1-optimistic", "sweep", "optimum", "peer"} <= set(blocks)
-    for name in blocks:  # each block whole, exactly as in the README
-        block = re.search(
-            rf"<!-- table:{name} -->.*?<!-- /table:{name} -->", readme, flags=re.DOTALL
-        )
-        assert block is not None and block[0] in included
-
-
-def test_relink_makes_docs_links_relative_and_refuses_others() -> None:
-    hooks = _script_or_skip("docs_hooks")
-    text = "![f](docs/figures/a.png) [m](docs/model.md#2-world) [w](https://x.org) [a](#b)"
-    assert hooks.relink(text, "results.md") == (
-        "![f](figures/a.png) [m](model.md#2-world) [w](https://x.org) [a](#b)"
-    )
-    assert hooks.relink("[m](docs/model.md)", "api/core.md") == "[m](../model.md)"
-    with pytest.raises(ValueError, match="outside docs/"):
-        hooks.relink("[e](examples/door.py)", "results.md")
+    assert {"doors-measured", "doors-overlap-prune-measured"} <= set(blocks)
 
 
 def test_python_source_extracts_definitions_and_assignments() -> None:

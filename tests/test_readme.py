@@ -16,6 +16,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
+RESULTS = ROOT / "docs" / "results.md"
 
 
 def _load() -> ModuleType:
@@ -33,11 +34,22 @@ rt = _load()
 
 
 def test_every_block_is_well_formed_and_has_a_generator() -> None:
-    text = README.read_text("utf-8")
-    found = rt.blocks(text)
+    found: dict[str, str] = {}
+    for page in rt.PAGES:
+        text = page.read_text("utf-8")
+        for name in rt.blocks(text):
+            assert name not in found, f"{name} is in two pages"
+            found[name] = text
     assert set(found) == set(rt.GENERATORS)
-    for name in found:
+    for name, text in found.items():
         assert rt.block_text(text, name).strip(), f"block {name} is empty"
+
+
+def test_the_readme_is_a_front_door() -> None:
+    """At most 200 lines, with the headline table; the results live in docs/results.md."""
+    text = README.read_text("utf-8")
+    assert len(text.splitlines()) <= 200
+    assert set(rt.blocks(text)) == {"headline"}
 
 
 @pytest.mark.parametrize(
@@ -74,9 +86,9 @@ def test_small_blocks_regenerate_identically(name: str) -> None:
 
 
 def test_check_reports_a_stale_block(tmp_path: Path, capsys) -> None:
-    text = README.read_text("utf-8")
+    text = RESULTS.read_text("utf-8")
     stale = rt.replace_block(text, "runs", "| stale |\n")
-    path = tmp_path / "README.md"
+    path = tmp_path / "results.md"
     path.write_text(stale, "utf-8")
     assert rt.main(["--check", "--readme", str(path), "runs"]) == 1
     assert "runs differs" in capsys.readouterr().err
@@ -98,13 +110,20 @@ def test_the_first_two_commands_are_the_documented_ones() -> None:
     assert ".venv/bin/python -m pytest" in ci.splitlines()[-1]
 
 
-@pytest.mark.parametrize("section", ["## Use from Python", "## Write your own domain"])
-def test_python_examples_run(section: str, monkeypatch, capsys) -> None:
-    """The README's Python blocks under ``section`` run as written (from the repository root)."""
+def _python_blocks() -> list[str]:
     text = README.read_text("utf-8")
-    body = text[text.index(section) :].split("\n## ", 1)[0]
-    code = body.split("```python\n", 1)[1].split("```", 1)[0]
+    return [part.split("```", 1)[0] for part in text.split("```python\n")[1:]]
+
+
+def test_the_readme_has_its_two_python_examples() -> None:
+    assert len(_python_blocks()) == 2
+
+
+@pytest.mark.parametrize("index", [0, 1])
+def test_python_examples_run(index: int, monkeypatch, capsys) -> None:
+    """The README's Python blocks run as written (from the repository root)."""
+    code = _python_blocks()[index]
     monkeypatch.chdir(ROOT)
     monkeypatch.setattr(sys, "path", list(sys.path))
-    exec(compile(code, f"README {section}", "exec"), {})
+    exec(compile(code, f"README python block {index + 1}", "exec"), {})
     assert "both" in capsys.readouterr().out

@@ -1,22 +1,29 @@
 """The registered domains: the one place that names them (above the domains, below the CLI).
 
-The CLI, the experiments and the plotting find domains here only; adding a
-domain is one :func:`~pacs.core.registry.register` call below. A scenario
-file picks its domain with a top-level ``domain = "..."`` key (absent: the
-gate world, so every existing file loads unchanged).
+The CLI, the experiments, the figures and the animation find domains here
+only. The built-in ones are registered below; a third-party package registers
+its own through the entry-point group ``pacs.domains``
+(:func:`load_plugins`, run when this module is imported), without touching
+the library. A scenario file picks its domain with a top-level
+``domain = "..."`` key (absent: the gate world, so every existing file loads
+unchanged).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import logging
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
 from pacs.core.estimators import LearnedModel
 from pacs.core.registry import (
     DEFAULT_DOMAIN,
+    ENTRY_POINT_GROUP,
     DomainSpec,
+    Presentation,
     parse,
     register,
     registered,
@@ -26,13 +33,17 @@ from pacs.core.registry import (
 from pacs.core.resources import MAX_FILE_BYTES, ScenarioError, names_a_file, read_bounded
 from pacs.core.scheduler import Domain
 from pacs.doors import domain as doors_domain
+from pacs.doors import figure as doors_figure
 from pacs.doors import learning as doors_learning
 from pacs.doors import scenario as doors_scenario
 from pacs.doors.domain import DEFAULT_NODE_TIME, DoorsDomain
+from pacs.gate import figure as gate_figure
 from pacs.gate import kernels as gate_kernels
 from pacs.gate import learning as gate_learning
 from pacs.gate import scenario as gate_scenario
 from pacs.gate.domain import GateDomain
+
+log = logging.getLogger(__name__)
 
 
 def _gate_vary(s: gate_scenario.Scenario, p0: float) -> gate_scenario.Scenario:
@@ -85,6 +96,16 @@ register(
         learn=lambda s, n, seed: gate_learning.learn_model(s, n_cases=n, seed=seed),
         n_points=lambda d: d.space.n_points,
         warm_up=gate_kernels.warm_up,
+        truth_unit="cm",
+        improvement=lambda s: s.planner.improvement,
+        swept=lambda s: float(s.gate_width.p0),
+        paper=True,
+        presentation=Presentation(
+            draw_map=gate_figure.draw_gate_world,
+            run_title=gate_figure.run_title,
+            sensors=gate_figure.sensors,
+            corridor="detour",
+        ),
     )
 )
 
@@ -143,11 +164,54 @@ register(
             for name in doors_scenario.BUILTIN_SCENARIOS
         },
         truth_keys=("widths",),
+        truth_unit="cm",
         learn=lambda s, n, seed: doors_learning.learn_model(s, n, seed),
         n_points=lambda d: len(d.searcher.points.xy),
         warm_up=doors_domain.warm_up,
+        improvement=lambda s: s.improvement,
+        swept=lambda s: [d.p0 for d in s.doors],
+        with_workers=doors_scenario.DoorsScenario.with_workers,
+        presentation=Presentation(
+            draw_map=doors_figure.draw_doors_world,
+            run_title=doors_figure.run_title,
+            sensors=doors_figure.sensors,
+            corridor="fallback",
+        ),
     )
 )
+
+
+def load_plugins() -> list[str]:
+    """Register the domains of installed packages (entry-point group ``pacs.domains``).
+
+    Each entry point's object is a :class:`DomainSpec`, or a callable returning one.
+    A plug-in that fails to load is left out with one warning naming it, so that
+    a broken third-party package cannot stop the built-in domains from working.
+
+    Returns:
+        The names of the domains registered by plug-ins.
+    """
+    added = []
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            obj = ep.load()
+            found = obj if isinstance(obj, DomainSpec) else obj()
+            if not isinstance(found, DomainSpec):
+                raise TypeError(f"{ep.value} is not a DomainSpec")
+            register(found)
+        except Exception as exc:  # any failure of third-party code: warn and go on
+            log.warning("pacs: domain plug-in %r left out: %s", ep.name, _first_line(exc))
+            continue
+        added.append(found.name)
+    return added
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}"
+
+
+load_plugins()
 
 
 def builtin_scenarios() -> dict[str, str]:
@@ -240,10 +304,13 @@ def vary(scenario: Any, value: float) -> Any:
 
 __all__ = [
     "DEFAULT_DOMAIN",
+    "ENTRY_POINT_GROUP",
     "DomainSpec",
+    "Presentation",
     "builtin_scenarios",
     "builtin_text",
     "learn",
+    "load_plugins",
     "load_scenario",
     "make_domain",
     "n_points",

@@ -26,16 +26,12 @@ import matplotlib.pyplot as plt
 from matplotlib.backend_bases import FigureCanvasBase
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, Polygon
+from matplotlib.patches import Patch
 from PIL import Image
 
-from pacs.core.geometry import lattice_in_triangle
 from pacs.core.trace import Trial
 from pacs.domains import spec_of
-from pacs.doors.model import make_points
-from pacs.doors.scenario import DoorsScenario
 from pacs.experiments.run import PAPER_TABLE1
-from pacs.gate.scenario import Scenario
 
 CASE_COLOURS = {
     "initial": "#7f7f7f",
@@ -88,14 +84,7 @@ def check_image_path(path: str | Path) -> None:
         )
 
 
-def _improvement(scenario: Scenario | DoorsScenario) -> str:
-    """The scenario's improvement estimator name (either domain)."""
-    if isinstance(scenario, DoorsScenario):
-        return scenario.improvement
-    return scenario.planner.improvement
-
-
-def describe(scenario: Scenario | DoorsScenario, clock: str = "modelled") -> str:
+def describe(scenario: Any, clock: str = "modelled") -> str:
     """``name, estimator E, τ = … s/node`` for a figure title."""
     node_time = spec_of(scenario).node_time(scenario)
     tau = (
@@ -103,7 +92,7 @@ def describe(scenario: Scenario | DoorsScenario, clock: str = "modelled") -> str
         if clock == "modelled"
         else f"τ measured (prior {node_time:g} s/node)"
     )
-    return f"{scenario.name}, estimator {_improvement(scenario)}, {tau}"
+    return f"{scenario.name}, estimator {spec_of(scenario).improvement(scenario)}, {tau}"
 
 
 #: Run-map labels of the trajectory drawn while refining, by AWP case.
@@ -120,91 +109,11 @@ def _plans(trial: Trial) -> list[dict[str, Any]]:
     return [e for e in trial.events if e["event"] == "plan" and e["case"] != "pwa"]
 
 
-def plot_run(
-    scenario: Scenario | DoorsScenario, trial: Trial, path: str | Path, clock: str = "modelled"
-) -> None:
+def plot_run(scenario: Any, trial: Trial, path: str | Path, clock: str = "modelled") -> None:
     """Draw the run on the map and save it to ``path`` (format from the suffix)."""
     fig = run_figure(scenario, trial, clock)
     fig.savefig(path, dpi=130)
     plt.close(fig)
-
-
-def draw_gate_world(ax: Any, s: Scenario, drawn: dict[str, Any]) -> None:
-    """The gate world: triangle lattice, gate route, detour corridor, named points."""
-    tri = Polygon([s.start, s.gate, s.detour_entrance], closed=True, fc="#f4f1e8", ec="#b5a77a")
-    ax.add_patch(tri)
-    grid = lattice_in_triangle(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
-    ax.plot(grid[:, 0], grid[:, 1], ".", color="#c9bf9f", ms=3, zorder=1)
-    # Routes: the gate route and the detour corridor (drawn schematically).
-    ax.plot(*zip(s.gate, s.destination, strict=True), "-", color="#444", lw=1)
-    drawn["gate route"] = Line2D([], [], color="#444", lw=1, label="gate route")
-    ex, ey = s.detour_entrance
-    dx, dy = s.destination
-    ax.plot([ex, ex + 60, ex + 60, dx + 60, dx], [ey, ey, dy + 40, dy + 40, dy], ":", color="#444")
-    drawn["detour"] = Line2D([], [], color="#444", ls=":", label="detour corridor (schematic)")
-    ax.annotate(
-        f"detour corridor ({s.detour_length:g} cm)",
-        (ex + 60, (ey + dy) / 2),
-        fontsize=8,
-        rotation=90,
-        ha="left",
-        va="center",
-    )
-    for name, p, mk in (
-        ("start", s.start, "o"),
-        ("gate", s.gate, "s"),
-        ("destination", s.destination, "*"),
-        ("detour entrance", s.detour_entrance, "D"),
-    ):
-        ax.plot(*p, mk, color="black", ms=8, zorder=5)
-        ax.annotate(name, p, textcoords="offset points", xytext=(6, -12), fontsize=8)
-
-
-def draw_doors_world(ax: Any, s: DoorsScenario, trial: Trial, drawn: dict[str, Any]) -> None:
-    """The doors world: lattice, each door by its true width's status, routes, named points."""
-    pts = make_points(s).xy
-    ax.plot(pts[:, 0], pts[:, 1], ".", color="#c9bf9f", ms=4, zorder=1)
-    drawn["lattice"] = Line2D(
-        [], [], ls="none", marker=".", color="#c9bf9f", label="observation points (lattice)"
-    )
-    widths = trial.truth.get("widths") or [math.nan] * s.k
-    for k, (d, w) in enumerate(zip(s.doors, widths, strict=True)):
-        ok = w > s.robot_width
-        col = "#2ca02c" if ok else "#d62728" if math.isfinite(w) else "#7f7f7f"
-        ax.plot(*zip(d.position, s.destination, strict=True), "--", color="#888", lw=0.8)
-        ax.plot(*d.position, "s", color=col, ms=10, mec="black", zorder=5)
-        status = "passable" if ok else "too narrow" if math.isfinite(w) else "unknown"
-        ax.annotate(
-            f"door {k + 1}\nW = {w:.1f} cm\n{status}\nroute {d.route_length:g} cm",
-            d.position, textcoords="offset points", xytext=(0, 9), fontsize=7,
-            ha="center", va="bottom",
-        )  # fmt: skip
-        key = "door ok" if ok else "door bad"
-        drawn.setdefault(
-            key,
-            Line2D(
-                [], [], ls="none", marker="s", color=col, mec="black",
-                label=f"door, true width {'>' if ok else '≤'} robot width {s.robot_width:g} cm",
-            ),
-        )  # fmt: skip
-    drawn["door route"] = Line2D(
-        [], [], color="#888", ls="--", lw=0.8, label="door → D (schematic)"
-    )
-    ex, ey = s.fallback_entrance
-    dx, dy = s.destination
-    ax.plot([ex, ex + 60, ex + 60, dx + 60, dx], [ey, ey, dy + 40, dy + 40, dy], ":", color="#444")
-    drawn["fallback"] = Line2D([], [], color="#444", ls=":", label="fallback route (schematic)")
-    ax.annotate(
-        f"fallback ({s.fallback_length:g} cm)", (ex + 60, (ey + dy) / 2), fontsize=8,
-        rotation=90, ha="left", va="center",
-    )  # fmt: skip
-    for name, p, mk in (
-        ("start", s.start, "o"),
-        ("destination", s.destination, "*"),
-        ("fallback entrance", s.fallback_entrance, "D"),
-    ):
-        ax.plot(*p, mk, color="black", ms=8, zorder=5)
-        ax.annotate(name, p, textcoords="offset points", xytext=(6, -12), fontsize=8)
 
 
 def _fmt_measurement(m: Any) -> str:
@@ -213,17 +122,13 @@ def _fmt_measurement(m: Any) -> str:
     return "M=" + ", ".join(f"{v:.1f}" for v in vals)
 
 
-def _run_title(s: Scenario | DoorsScenario, trial: Trial) -> str:
-    """The run's parameters and truth for its title."""
-    if isinstance(s, DoorsScenario):
-        p0 = ", ".join(f"{d.p0:g}" for d in s.doors)
-        truth = "W = " + ", ".join(f"{w:.1f}" for w in trial.truth["widths"]) + " cm"
-    else:
-        p0, truth = f"{s.gate_width.p0:g}", f"W = {trial.truth['width']:.1f} cm"
-    return f"p0 = {p0}, mode {trial.mode}, seed {trial.seed}: {truth}"
+def _run_title(s: Any, trial: Trial) -> str:
+    """The run's parameters and truth for its title (the domain's, else mode and seed)."""
+    title = spec_of(s).presentation.run_title
+    return title(s, trial) if title is not None else f"mode {trial.mode}, seed {trial.seed}"
 
 
-def run_figure(scenario: Scenario | DoorsScenario, trial: Trial, clock: str = "modelled") -> Figure:
+def run_figure(scenario: Any, trial: Trial, clock: str = "modelled") -> Figure:
     """The map of the run (see :func:`plot_run`); ``clock`` names the planning clock.
 
     The world is drawn by its domain (the gate world, or the doors world with each
@@ -232,12 +137,10 @@ def run_figure(scenario: Scenario | DoorsScenario, trial: Trial, clock: str = "m
     """
     fig, ax = plt.subplots(figsize=(7.5, 9.5))
     drawn: dict[str, Any] = {}  # legend entries of what is drawn, in order
-    if isinstance(scenario, DoorsScenario):
-        draw_doors_world(ax, scenario, trial, drawn)
-        corridor = "fallback"
-    else:
-        draw_gate_world(ax, scenario, drawn)
-        corridor = "detour"
+    look = spec_of(scenario).presentation
+    if look.draw_map is not None:
+        look.draw_map(ax, scenario, trial, drawn)
+    corridor = look.corridor
     s = scenario
     # FSS at each decision and the consistent segments.
     plans = _plans(trial)
@@ -338,7 +241,7 @@ def plot_timing(
     trial: Trial,
     path: str | Path,
     until: float | None = None,
-    scenario: Scenario | None = None,
+    scenario: Any | None = None,
     clock: str = "modelled",
 ) -> None:
     """Timing chart: planning lane and acting lane over time (Fig. 6), to ``path``.
@@ -358,7 +261,7 @@ def plot_timing(
 def timing_figure(
     trial: Trial,
     until: float | None = None,
-    scenario: Scenario | None = None,
+    scenario: Any | None = None,
     clock: str = "modelled",
 ) -> Figure:
     """The timing chart of :func:`plot_timing`."""
@@ -415,7 +318,7 @@ def plot_table1(
     rows: list[dict[str, Any]],
     path: str | Path,
     title: str = "",
-    scenario: Scenario | DoorsScenario | None = None,
+    scenario: Any | None = None,
 ) -> None:
     """Reduction of ``t_decide`` against p0, ours (95 % CI) beside the paper's Table 1.
 
@@ -439,7 +342,7 @@ def plot_table1(
             capsize=3,
             label=f"{mode} (ours, mean ± 95 % CI)",
         )
-    if not isinstance(scenario, DoorsScenario):  # the paper measured the gate world
+    if scenario is None or spec_of(scenario).paper:  # the paper measured the gate world
         _paper_lines(ax)
     ax.plot(p0, [r["pwa_max"] for r in rows], ":x", color="#1f77b4", label="pwa maximum (ours)")
     ax.set_xlabel("initial probability p0 that the gate (every door) is passable")
@@ -478,9 +381,7 @@ def _paper_lines(ax: Any) -> None:
     )  # fmt: skip
 
 
-def plot_sweep(
-    rows: list[dict[str, Any]], path: str | Path, scenario: Scenario | DoorsScenario | None = None
-) -> None:
+def plot_sweep(rows: list[dict[str, Any]], path: str | Path, scenario: Any | None = None) -> None:
     """Gain and hidden share of planning against ``τ`` (log axis), one line per p0.
 
     Args:
@@ -511,7 +412,7 @@ def plot_sweep(
         ax.grid(alpha=0.3)
     ax1.legend(fontsize=7)
     head = (
-        f"{scenario.name}, estimator {_improvement(scenario)}, τ swept: "
+        f"{scenario.name}, estimator {spec_of(scenario).improvement(scenario)}, τ swept: "
         if scenario is not None
         else ""
     )

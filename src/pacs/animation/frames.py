@@ -1,12 +1,12 @@
 """The frames of an animated run: map, planner state, robot, observations, PWA, time bar.
 
-:class:`Frames` builds the figure once (the domain's map from :data:`MAP_DRAWERS`,
-the lanes of the time bar) and :meth:`Frames.draw` moves its parts to a time.
+:class:`Frames` builds the figure once (the domain's map, from its registered
+:class:`~pacs.core.registry.Presentation`, and the lanes of the time bar) and
+:meth:`Frames.draw` moves its parts to a time.
 """
 
 from __future__ import annotations
 
-import functools
 import itertools
 import math
 from collections.abc import Callable
@@ -24,13 +24,11 @@ from matplotlib.ticker import FixedLocator, NullLocator
 
 from pacs.animation.story import Move, MoveKind, Story, TimeWarp, state_key
 from pacs.core.geometry import Point
+from pacs.core.registry import Presentation
 from pacs.core.resources import ScenarioError
 from pacs.core.trace import Trial
 from pacs.domains import spec_of
-from pacs.doors.scenario import DOMAIN as DOORS
-from pacs.doors.scenario import DoorsScenario
-from pacs.gate.scenario import Scenario
-from pacs.plotting import CASE_COLOURS, CASE_LABELS, describe, draw_doors_world, draw_gate_world
+from pacs.plotting import CASE_COLOURS, CASE_LABELS, describe
 
 #: Figure size (in) and resolution (dots per inch) of the frames: 800 × 512 pixels.
 FIGSIZE = (10.0, 6.4)
@@ -58,31 +56,13 @@ def move_style(mv: Move) -> tuple[str, str]:
 
 # -- the domain's map -------------------------------------------------------------------
 
-#: A domain's map drawing: ``draw(ax, scenario, trial, drawn)`` adds legend handles to ``drawn``.
-MapDrawer = Callable[[Any, Any, Trial, dict[str, Any]], None]
-#: A domain's sensors: ``sensors(scenario)`` → ``[(name, e(y) in cm of y in cm)]``.
-Sensors = Callable[[Any], list[tuple[str, Callable[[Point], float]]]]
 
-
-def _gate_map(ax: Any, s: Scenario, trial: Trial, drawn: dict[str, Any]) -> None:
-    draw_gate_world(ax, s, drawn)
-
-
-def _doors_sensors(s: DoorsScenario) -> list[tuple[str, Callable[[Point], float]]]:
-    return [(f"door {k + 1}", functools.partial(s.error, k)) for k in range(s.k)]
-
-
-#: Map drawing by registered domain name (a domain without one gets :func:`generic_map`).
-MAP_DRAWERS: dict[str, MapDrawer] = {"gate": _gate_map, DOORS: draw_doors_world}
-#: Sensing error by registered domain name (without: measurements are shown without ``± e``).
-SENSORS: dict[str, Sensors] = {"gate": lambda s: [("gate", s.error)], DOORS: _doors_sensors}
-
-
-def _domain_name(scenario: Any) -> str | None:
+def _presentation(scenario: Any) -> Presentation | None:
+    """The scenario's domain's figure hooks (``None``: no scenario, or an unknown one)."""
     if scenario is None:
         return None
     try:
-        return spec_of(scenario).name
+        return spec_of(scenario).presentation
     except ScenarioError:
         return None
 
@@ -147,8 +127,8 @@ class Frames:
         self, story: Story, warp: TimeWarp, trial: Trial, scenario: Any, clock: str, live: str
     ) -> None:
         self.story, self.warp, self.trial = story, warp, trial
-        name = _domain_name(scenario)
-        self.sensors = SENSORS[name](scenario) if name in SENSORS else []
+        look = _presentation(scenario)
+        self.sensors = look.sensors(scenario) if look and look.sensors else []
         fig = plt.figure(figsize=FIGSIZE, dpi=DPI)
         gs = fig.add_gridspec(
             3, 2, width_ratios=(1.1, 1.0), height_ratios=(2.9, 1.4, 1.0), hspace=0.35
@@ -159,15 +139,15 @@ class Frames:
         keys = fig.add_subplot(gs[1, 1])
         self.bar = fig.add_subplot(gs[2, :])
         drawn: dict[str, Any] = {}
-        if name in MAP_DRAWERS:
-            MAP_DRAWERS[name](ax, scenario, trial, drawn)
+        if look is not None and look.draw_map is not None:
+            look.draw_map(ax, scenario, trial, drawn)
         else:
             generic_map(ax, story, drawn)
         self.drawn = drawn
         self._dynamic(ax)
         self._time_bar()
         self._frame_limits()
-        head = f"{describe(scenario, clock)}\n" if name is not None else ""
+        head = f"{describe(scenario, clock)}\n" if look is not None else ""
         fig.suptitle(
             f"{head}mode {trial.mode}, seed {trial.seed}{live}", fontsize=9, parse_math=False
         )

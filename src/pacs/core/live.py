@@ -35,7 +35,6 @@ loop stays on time with it (see the README).
 
 from __future__ import annotations
 
-import functools
 import gc
 import logging
 import math
@@ -66,6 +65,7 @@ from pacs.core.scheduler import (
     PlanningClock,
     Prediction,
     PwaResult,
+    initial_step,
     plan_while_acting,
 )
 from pacs.core.sim import MODES
@@ -449,7 +449,7 @@ class LiveExecutor:
         if motion is not None and motion.distance > 0.0:
             self.robot.move_towards(along(x, motion.target, motion.distance), v)
         near = None if motion is None else motion.segment(x)
-        fut = self.worker.submit(self.clock.run, functools.partial(planner.generate, near))
+        fut = self.worker.submit(self.clock.run, initial_step(planner, near))
 
         def record(nodes: int, dur: float) -> None:
             end = self.robot.position()

@@ -1,12 +1,16 @@
 """The domain registry: a scenario file names its domain (like Gymnasium's ``make(id)``).
 
-A domain registers a :class:`DomainSpec` once (in :mod:`pacs.domains`, above
-the domains, so that the core imports none of them); a scenario file picks one
-with a top-level ``domain = "..."`` key, :data:`DEFAULT_DOMAIN` when absent.
+A domain registers a :class:`DomainSpec` once (the built-in ones in
+:mod:`pacs.domains`, above the domains, so that the core imports none of them;
+third-party ones through the entry-point group :data:`ENTRY_POINT_GROUP`); a
+scenario file picks one with a top-level ``domain = "..."`` key,
+:data:`DEFAULT_DOMAIN` when absent. The commands, the figures, the animations
+and the experiments reach a domain only through its spec.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,6 +21,34 @@ from pacs.core.scheduler import Domain
 
 #: The domain of a scenario file without a ``domain`` key.
 DEFAULT_DOMAIN = "gate"
+#: The entry-point group third-party domains register under: an entry point's object
+#: is a :class:`DomainSpec` (or a callable returning one), e.g. in ``pyproject.toml``
+#: ``[project.entry-points."pacs.domains"] door = "my_package:SPEC"``.
+ENTRY_POINT_GROUP = "pacs.domains"
+
+#: ``draw_map(ax, scenario, trial, drawn)``: draw the world on matplotlib axes,
+#: adding legend handles to ``drawn``.
+MapDrawer = Callable[[Any, Any, Any, dict[str, Any]], None]
+#: ``sensors(scenario)`` → ``[(name, e(y))]``: each sensed quantity's error (cm) at ``y``.
+Sensors = Callable[[Any], list[tuple[str, Callable[[tuple[float, float]], float]]]]
+
+
+@dataclass(frozen=True, slots=True)
+class Presentation:
+    """How the figures and the animation show a domain (every hook optional).
+
+    Attributes:
+        draw_map: draws the world (without: the candidates seen in the trace).
+        run_title: ``run_title(scenario, trial)`` → the run's parameters and hidden
+            truth for a figure's title (without: mode and seed).
+        sensors: the sensing errors the animation shows beside measurements.
+        corridor: what the long way round is called in legends.
+    """
+
+    draw_map: MapDrawer | None = None
+    run_title: Callable[[Any, Any], str] | None = None
+    sensors: Sensors | None = None
+    corridor: str = "fallback"
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,11 +73,19 @@ class DomainSpec:
         truth_keys: the JSON fields of the hidden truth in a trial's summary
             (``Domain.truth_fields``; the gate world's ``width``), each a finite
             number or a list of them; the experiments store checks records by them.
+        truth_unit: the unit the CLI prints after them (``cm`` for a width).
         learn: ``learn(scenario, n_cases, seed)`` → the fitted learned model of
             ``pacs learn`` (its ``meta`` has ``training`` and ``held_out``).
         n_points: ``n_points(domain)`` → the number of observation points (``pacs plan``).
         warm_up: compiles (or loads from the cache) the domain's compiled kernels,
             so that the first run timed on the measured clock does not pay for it.
+        improvement: ``improvement(scenario)`` → its improvement estimator's name.
+        swept: ``swept(scenario)`` → the value ``vary`` sets, as printed (the gate
+            world's ``p0``; the doors world's, one per door).
+        with_workers: ``with_workers(scenario, n)`` → the scenario with ``n`` planner
+            threads (``--planner-workers``), or ``None`` when its planner has none.
+        paper: whether the paper's Table 1 is the reference of its tables.
+        presentation: the figures' and the animation's hooks.
     """
 
     name: str
@@ -58,9 +98,15 @@ class DomainSpec:
     override: Callable[..., Any]
     builtins: Mapping[str, Callable[[], str]] = field(default_factory=dict)
     truth_keys: tuple[str, ...] = ("width",)
+    truth_unit: str = ""
     learn: Callable[[Any, int, int], LearnedModel] | None = None
     n_points: Callable[[Any], int] | None = None
     warm_up: Callable[[], None] | None = None
+    improvement: Callable[[Any], str] = lambda s: "?"
+    swept: Callable[[Any], float | list[float]] = lambda s: math.nan
+    with_workers: Callable[[Any, int], Any] | None = None
+    paper: bool = False
+    presentation: Presentation = field(default_factory=Presentation)
 
 
 _REGISTRY: dict[str, DomainSpec] = {}

@@ -16,6 +16,7 @@ below, so another domain can plug in without touching this module.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from collections.abc import Callable, Hashable, Sequence
@@ -171,6 +172,17 @@ class Decision:
     def refines(self) -> bool:
         """Whether the planner runs another iteration."""
         return self.case in (Case.PLAN, Case.SLOW, Case.STOP)
+
+
+def initial_step(planner: AnytimePlanner, near: Segment | None) -> Callable[[], int]:
+    """The planner's initial FSS computation as a step, told ``near`` only when there is one.
+
+    A planner written before ``near`` existed (``generate(self)``) still runs
+    wherever the robot stands still.
+    """
+    if near is None:
+        return planner.generate
+    return functools.partial(planner.generate, near)
 
 
 def decide(

@@ -10,7 +10,6 @@ byte for byte.
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 from collections.abc import Callable
@@ -35,6 +34,7 @@ from pacs.core.scheduler import (
     Observation,
     PlanningClock,
     PwaResult,
+    initial_step,
     plan_while_acting,
 )
 from pacs.core.trace import (
@@ -173,7 +173,7 @@ class _QueriesOnTheClock:
         return step()
 
     def generate(self, near: Segment | None = None) -> int:
-        return self._step(functools.partial(self.inner.generate, near))
+        return self._step(initial_step(self.inner, near))
 
     def iterate(self) -> int:
         return self._step(self.inner.iterate)
@@ -256,7 +256,7 @@ class _VirtualTimeline:
         ep = self.rec
         v = self.domain.speed
         near = None if motion is None else motion.segment(ep.x)
-        nodes, dur = ep.plan_step(self.clock, functools.partial(planner.generate, near))
+        nodes, dur = ep.plan_step(self.clock, initial_step(planner, near))
         if motion is None:
             end, moving = ep.x, 0.0
         else:  # driving towards the target, within the pre-FSS's segment (model §6.1)

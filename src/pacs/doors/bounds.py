@@ -33,11 +33,13 @@ is about a million times the rounding of a sum of a few thousand products).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.geometry import Point
 from pacs.core.jit import njit
 from pacs.doors.batch import Tables
 from pacs.doors.kernels import safe_time
@@ -49,9 +51,11 @@ BOUND_MARGIN = 1e-7
 __all__ = [
     "BOUND_MARGIN",
     "commit_needed",
+    "incumbent",
     "lower_bounds",
     "option_betas",
     "probe",
+    "root_bounds",
     "root_needed",
 ]
 
@@ -177,19 +181,42 @@ def commit_needed(
     return needed
 
 
+def root_bounds(
+    x0: Point, e: Point, xy: NDArray[np.float64], dx: NDArray[np.float64],
+    betas: NDArray[np.float64], v: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """The root's options' bounds with the robot at ``x0`` and at ``e`` (the probe's key), s.
+
+    ``xy`` are the successors, ``dx`` their distances from ``x0`` (cm); at ``e == x0``
+    both are ``lower``.
+    """
+    lower = lower_bounds(dx / v, betas)
+    if e == x0:
+        return lower, lower
+    return lower, lower_bounds(np.hypot(xy[:, 0] - e[0], xy[:, 1] - e[1]) / v, betas)
+
+
+def incumbent(x0: Point, e: Point, y: Point, rest: float, v: float) -> float:
+    """An upper bound of a costed candidate's ``C_q(x)`` anywhere on ``x0 → e`` (s).
+
+    ``(|x0 e| + |e y|)/v + rest``: at ``x``, ``|x y| ≤ |x e| + |e y|`` and
+    ``|x e| = |x0 e| − |x0 x|``.
+    """
+    return (math.dist(x0, e) + math.dist(e, y)) / v + rest
+
+
 def root_needed(lower: NDArray[np.float64], best: float) -> NDArray[np.bool_]:
     """The root's options that may survive the first pruning (spec §12).
 
     Args:
         lower: each option's bound with the robot at the root ``x0`` (s).
-        best: an upper bound, wherever the robot is when the candidates are
-            pruned, of the cost of a candidate costed so far (s).
+        best: the least :func:`incumbent` bound of the candidates costed so far (s).
 
-    With the robot on a segment from ``x0`` to ``e`` (a point when it stands
-    still), ``|x z'| ≥ |x0 z'| − |x0 x|`` and ``C_q(x) ≤ (|x0 e| − |x0 x| + |e y_q|)/v
-    + rest_q``, so an option with ``lower > best + 1e-9``, ``best = (|x0 e| + |e y_q|)/v +
-    rest_q``, has an optimistic cost ``C − ΔC`` above ``C_q`` there: the pruning
-    drops it (``C_p − ΔC_p > C_fp*``) and it is never the best plan.
+    With the robot on the segment from ``x0`` to ``e`` (a point when it stands
+    still), ``|x z'| ≥ |x0 z'| − |x0 x|`` and ``C_q(x) ≤ best − |x0 x|/v``, so an
+    option with ``lower > best + 1e-9`` has an optimistic cost ``C − ΔC`` above a
+    candidate's cost anywhere on the segment: the pruning drops it
+    (``C_p − ΔC_p > C_fp*``) and it is never the best plan.
     """
     needed: NDArray[np.bool_] = lower <= best + TIME_TOL
     return needed

@@ -30,7 +30,7 @@ from pacs.core.budget import check_step
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point, Segment, dist
 from pacs.core.overlap import PreFss, terminal_cap
-from pacs.doors.bounds import lower_bounds, probe, root_needed
+from pacs.doors.bounds import incumbent, probe, root_bounds, root_needed
 from pacs.doors.features import outcome_features
 from pacs.doors.model import (
     FALLBACK,
@@ -304,32 +304,32 @@ class DoorsPlanner:
         """Cost only the root's options that may survive the first pruning (spec §12).
 
         With the robot anywhere on ``near`` (from the root ``x0`` to ``e``) when
-        the candidates are pruned, a costed candidate ``q`` bounds every other:
-        ``C_q(x) ≤ (|x0 e| + |e y_q|)/v + rest_q``. *Safe route now* and *tour
-        now* first, then the option of least bound (the probe) if it may
-        survive, then every option :func:`~pacs.doors.bounds.root_needed` keeps
-        against the least of these bounds.
+        the candidates are pruned, each costed candidate bounds every other
+        (:func:`~pacs.doors.bounds.incumbent`). *Safe route now* and *tour now*
+        first, then the probe — of the options that may survive, the one of
+        least bound with the robot at ``e`` — then every option
+        :func:`~pacs.doors.bounds.root_needed` keeps against the least bounds.
         """
-        s, sr, v = self.s, self.searcher, self.s.max_speed
+        s, sr, v, x0 = self.s, self.searcher, self.s.max_speed, self.x0
         e = near.end
-        job = sr.prepare(self.x0, self.belief)
+        job = sr.prepare(x0, self.belief)
         tour = sr.tour(job)
         sub, length = self._safe_leg(job.safe[1])
-        ahead = dist(self.x0, e) / v
-        best = ahead + min(
-            dist(e, sub) / v + length / v,
-            dist(e, s.doors[tour[1][0]].position) / v + _tour_rest(s, self.belief, tour[1]),
+        g1 = s.doors[tour[1][0]].position
+        best = min(
+            incumbent(x0, e, sub, length / v, v),
+            incumbent(x0, e, g1, _tour_rest(s, self.belief, tour[1]), v),
         )
-        lower = lower_bounds(job.dx / v, sr.betas(job))
-        at = probe(lower, root_needed(lower, best))
+        succ = job.arrays[0]
+        lower, at_e = root_bounds(x0, e, sr.points.xy[succ], job.dx, sr.betas(job), v)
+        at = probe(at_e, root_needed(lower, best))
         parts = []
         if at >= 0:
             one = np.array([at], dtype=np.intp)
             got = sr.cost_options(job, one)
             parts.append((one, got))
-            z = sr.points.point(int(job.arrays[0][at]))
             rest = float(got.cost[0]) - float(job.dx[at]) / v
-            best = min(best, ahead + dist(e, z) / v + rest)
+            best = min(best, incumbent(x0, e, sr.points.point(int(succ[at])), rest, v))
         needed = root_needed(lower, best)
         if at >= 0:
             needed[at] = False

@@ -1,0 +1,311 @@
+"""The commands that run one trial or one planner: ``plan``, ``run``, ``live``,
+``scenario`` and ``learn``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from pacs.cli.common import (
+    MAX_CASES,
+    MAX_ITERATIONS,
+    UsageError,
+    _domain,
+    _dumps,
+    _fmt_point,
+    _scenario,
+)
+from pacs.cli.reports import (
+    NOISE_NOTE,
+    _animation_module,
+    _check_outputs,
+    _check_seed,
+    _check_trial_args,
+    _fmt_cases,
+    _fmt_p0,
+    _header,
+    _p0,
+    _plotting_module,
+    _print_trial,
+    _unset_as_null,
+    _write_outputs,
+    within_noise,
+)
+from pacs.core.live import run_live
+from pacs.core.planning import plan_steps
+from pacs.core.resources import (
+    refused_step,
+)
+from pacs.core.scheduler import ActionKind
+from pacs.core.sim import MODES, run_trial
+from pacs.core.trace import Trial, reduction
+from pacs.domains import (
+    builtin_scenarios,
+    builtin_text,
+    learn,
+    n_points,
+)
+from pacs.experiments.store import atomic_path
+
+log = logging.getLogger("pacs")
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``pacs plan``: initial FSS computation and K iterations at the start.
+
+    Rows are printed as their steps finish. Before a step predicted to take
+    :data:`PLAN_SPEAKS_AFTER` or more the command says on stderr how many nodes
+    it will search and about how long that takes at the rate measured so far; a
+    step beyond the memory or time limit is refused before it starts
+    (:func:`pacs.core.budget.check_step`).
+    """
+    if not 0 <= args.iterations <= MAX_ITERATIONS:
+        raise UsageError(f"--iterations must be non-negative and at most {MAX_ITERATIONS}")
+    s = _scenario(args)
+    domain: Any = _domain(s, args)
+    est = domain.estimator
+    x = domain.start()
+    planner: Any = domain.planner(x, domain.initial_state())
+    steps: list[dict[str, Any]] = []
+    if not args.json:
+        print(
+            f"scenario {s.name}  p0 {_fmt_p0(s)}  improvement {est.name}  "
+            f"{n_points(domain, s)} observation points"
+        )
+        print(
+            f"{'iter':>4}  {'best subgoal':>16}  {'best cost s':>11}  {'cands':>5}  "
+            f"{'open':>6}  {'nodes':>9}  {'next':>9}  {'search s':>8}  {'count s':>8}",
+            flush=True,
+        )
+
+    def record(iteration: int, nodes: int, seconds: float) -> None:
+        t0 = time.perf_counter()
+        nxt: int = planner.next_nodes()
+        counting = time.perf_counter() - t0
+        action = domain.action(planner, x)
+        st = {
+            "iteration": iteration,
+            "best_subgoal": (
+                action.route if action.kind is ActionKind.COMMIT else list(action.target)
+            ),
+            "best_cost": planner.best_cost(x),
+            "candidates": len(planner.fss()),
+            "open_nodes": planner.open_nodes(),
+            "nodes": nodes,
+            "next_nodes": nxt,
+            "seconds": seconds,
+            "count_seconds": counting,
+        }
+        steps.append(st)
+        if not args.json:
+            sub = st["best_subgoal"]
+            print(
+                f"{iteration:>4}  {sub if isinstance(sub, str) else _fmt_point(tuple(sub)):>16}  "
+                f"{st['best_cost']:>11.4f}  {st['candidates']:>5}  {st['open_nodes']:>6}  "
+                f"{nodes:>9}  {nxt:>9}  {seconds:>8.4f}  {counting:>8.4f}",
+                flush=True,
+            )
+
+    for step in plan_steps(planner, x, args.iterations):
+        record(step.iteration, step.nodes, step.seconds)
+    if args.json:
+        doc = {"scenario": s.name, "p0": _p0(s), "improvement": est.name, "steps": steps}
+        print(_dumps(doc))
+        return 0
+    total = sum(st["nodes"] for st in steps)
+    secs = sum(st["seconds"] for st in steps)
+    counting = sum(st["count_seconds"] for st in steps)
+    speed = total / secs / 1e6 if secs > 0 else float("inf")
+    print(
+        f"total {total} nodes searched in {secs:.3f} s ({speed:.2f} M nodes/s); "
+        f"next-iteration sizes counted in {counting:.3f} s"
+    )
+    print(
+        "(count s: the query for the next iteration's size: the gate world searches that "
+        "iteration ahead, so its next iteration's search is mostly done there; the doors "
+        "world counts it without searching)"
+    )
+    return 0
+
+
+#: Directories of devices and kernel files: no output is written there (as root, a
+#: ``--plot /dev/full.png`` would create a file in ``/dev``); ``/dev/shm`` is ordinary.
+def cmd_run(args: argparse.Namespace) -> int:
+    """``pacs run``: one simulated trial (or all four modes with ``--compare``)."""
+    _check_trial_args(args)
+    plotting = _plotting_module(args)
+    animation = _animation_module(args)
+    s = _scenario(args)
+    domain = _domain(s, args)
+    modes = list(MODES) if args.compare else [args.mode]
+    tau = getattr(args, "node_time", None)
+    trials: list[Trial] = []
+    for m in modes:
+        if args.clock != "modelled" and trials:  # measured runs each start cold (tables)
+            domain = _domain(s, args)
+        trials.append(run_trial(domain, m, args.seed, args.width, args.clock, node_time=tau))
+    main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
+    try:
+        return _report_run(args, s, trials)
+    finally:
+        _write_outputs(args, s, main_trial, plotting, animation)
+
+
+def _report_run(args: argparse.Namespace, s: Any, trials: list[Trial]) -> int:
+    main_trial = trials[-1]
+    if args.compare:
+        seq = trials[0]
+        measured = args.clock != "modelled"
+        rows = []
+        for t in trials:
+            row = t.summary()
+            row["reduction_decide"] = reduction(seq.t_decide, t.t_decide)
+            row["reduction_arrive"] = reduction(seq.t_arrive, t.t_arrive)
+            if measured:
+                row["within_noise"] = within_noise(seq, t)
+            rows.append(row)
+        if args.json:
+            print(_dumps({"scenario": s.name, "p0": _p0(s), "trials": rows}))
+            return 0
+        print(_header(s, args.seed, seq.truth, args.clock))
+        print(
+            f"{'mode':<11} {'route':<7} {'t_decide s':>10} {'reduction':>9}"
+            f"{' ' if measured else ''} {'t_arrive s':>10} {'planning s':>10} {'hidden s':>8} "
+            f"{'stopped s':>9} {'nodes':>7} {'obs':>3}  cases"
+        )
+        for r in rows:
+            mark = ("*" if r["within_noise"] else " ") if measured else ""
+            print(
+                f"{r['mode']:<11} {r['route']:<7} {r['t_decide']:>10.3f} "
+                f"{r['reduction_decide']:>8.2f}%{mark} {r['t_arrive']:>10.3f} "
+                f"{r['planning_time']:>10.3f} {r['hidden_planning_time']:>8.3f} "
+                f"{r['stopped_planning_time']:>9.3f} {r['nodes']:>7} {len(r['observations']):>3}  "
+                f"{_fmt_cases(r['cases'])}"
+            )
+        if any(r.get("within_noise") for r in rows):
+            print(NOISE_NOTE)
+        return 0
+    if args.json:
+        print(_dumps(main_trial.summary()))
+    else:
+        _print_trial(main_trial, _header(s, args.seed, main_trial.truth, args.clock))
+    return 0
+
+
+def cmd_live(args: argparse.Namespace) -> int:
+    """``pacs live``: the scheduler driving a simulated robot in real time."""
+    if not (math.isfinite(args.time_scale) and args.time_scale > 0):
+        raise UsageError("--time-scale must be positive")
+    _check_trial_args(args)
+    plotting = _plotting_module(args)
+    animation = _animation_module(args)
+    cancel = threading.Event()
+    with _stop_signals(cancel) as received:
+        s = _scenario(args)
+        domain = _domain(s, args)
+        trial = run_live(domain, args.mode, args.seed, args.time_scale, args.width, cancel)
+    stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
+    if stop is not None:
+        # An unfinished run has no complete picture; the trace is kept.
+        plotting = animation = None
+        if received:
+            stop["signal"] = signal.Signals(received[0]).name
+    _write_outputs(args, s, trial, plotting, animation)
+    reason = stop.get("reason") if stop is not None and not received else None
+    if args.json:
+        print(_dumps(_unset_as_null(trial.summary())))  # a cancelled run decided nothing
+    elif stop is not None:
+        by = f" by {signal.Signals(received[0]).name}" if received else ""
+        print(
+            f"pacs live: {f'stopped ({reason})' if reason else f'cancelled{by}'} at "
+            f"{stop['t']:.3f} s; robot stopped",
+            file=sys.stderr,
+        )
+    else:
+        # Live runs plan on the measured clock, the robot moving time_scale× faster.
+        extra = f"  time scale {args.time_scale:g}"
+        _print_trial(trial, _header(s, args.seed, trial.truth, "measured", extra))
+        if trial.fallback:
+            print(f"  planner failed, fell back to the tentative plan: {trial.fallback}")
+    refused = refused_step(trial.fallback) if trial.fallback else None
+    if refused is not None:
+        # A planning step refused by the limits: the robot took the always-feasible plan
+        # (it never waits on a planner that cannot plan), and the command says so.
+        print(f"pacs live: {refused}; the robot took the tentative plan", file=sys.stderr)
+        return 2
+    if not trial.cancelled:
+        return 0
+    if reason:  # stopped by the run itself (memory exhausted outside the planner)
+        return 1
+    return 128 + (received[0] if received else signal.SIGINT)
+
+
+STOP_SIGNALS = tuple(
+    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+
+
+@contextmanager
+def _stop_signals(cancel: threading.Event) -> Iterator[list[int]]:
+    """While inside, :data:`STOP_SIGNALS` set ``cancel``; yields the signals received."""
+    received: list[int] = []
+
+    def handler(signum: int, frame: object) -> None:
+        received.append(signum)
+        cancel.set()
+
+    previous = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+    try:
+        yield received
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def cmd_scenario_show(args: argparse.Namespace) -> int:
+    """``pacs scenario show NAME``: a built-in scenario as TOML."""
+    sys.stdout.write(builtin_text(args.name))
+    return 0
+
+
+def cmd_scenario_list(args: argparse.Namespace) -> int:
+    """``pacs scenario list``: the built-in scenario names."""
+    for name in builtin_scenarios():
+        print(name)
+    return 0
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    """``pacs learn``: fit the learned improvement model from simulated cases."""
+    if not 100 <= args.cases <= MAX_CASES:
+        raise UsageError(f"--cases must be in [100, {MAX_CASES}]")
+    _check_seed(args.seed)
+    _check_outputs(args.out)
+    s = _scenario(args)
+    t0 = time.perf_counter()
+    model = learn(s, args.cases, args.seed)
+    out = Path(args.out)
+    with atomic_path(out) as tmp:
+        tmp.write_text(model.to_json(), "utf-8")
+    tr = model.meta["training"]
+    ho = model.meta["held_out"]
+    print(
+        f"learned from {tr['train_cases']} cases ({tr['situations']} situations), "
+        f"held out {tr['held_out_cases']} in {time.perf_counter() - t0:.1f} s -> {out}"
+    )
+    if not tr["held_out_cases"]:
+        print("no held-out cases (too few situations to hold any out): errors n/a")
+        return 0
+    print(f"held-out mean rho {ho['mean_rho']:.4f}")
+    for name in (k for k in ho if k != "mean_rho"):
+        print(f"  {name:<14} MAE {ho[name]['mae']:.4f}  RMSE {ho[name]['rmse']:.4f}")
+    return 0

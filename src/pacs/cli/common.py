@@ -1,0 +1,155 @@
+"""What every command shares: the usage error, option types, and the scenario and
+domain the options select."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import re
+import sys
+from typing import Any, NoReturn
+
+from pacs.core.budget import (
+    Announcer,
+    parse_seconds,
+    set_time_limit,
+)
+from pacs.core.resources import (
+    parse_bytes,
+    set_memory_limit,
+)
+from pacs.core.scheduler import Domain
+from pacs.domains import (
+    load_scenario,
+    make_domain,
+    override,
+    spec_of,
+)
+
+log = logging.getLogger("pacs")
+
+
+class UsageError(Exception):
+    """A command-line problem reported as one line with exit status 2.
+
+    :func:`main` prefixes the message with ``pacs COMMAND: `` (``prog``, when given,
+    is the prefix: the parser that refused the arguments).
+    """
+
+    def __init__(self, message: str, prog: str | None = None) -> None:
+        super().__init__(message)
+        self.prog = prog
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message, prog=self.prog)
+
+
+#: Bounds of the numeric options of ``plan``, ``run`` and ``learn``.
+#: ``pacs plan``/``run`` say on stderr what they do before a step predicted this long (s).
+PLAN_SPEAKS_AFTER = 1.0
+MAX_ITERATIONS = 100_000
+MAX_CASES = 1_000_000
+MAX_SEED = 2**63 - 1
+MAX_WIDTH = 1e6  # cm, as [robot] width
+
+
+def _time_limit_arg(text: str) -> float:
+    try:
+        return parse_seconds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _memory_limit_arg(text: str) -> int:
+    try:
+        return parse_bytes(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _dumps(doc: Any) -> str:
+    """``doc`` as strict JSON (no NaN or Infinity, which JSON does not have)."""
+    try:
+        return json.dumps(doc, allow_nan=False)
+    except ValueError:
+        raise UsageError("the result has a value that is not finite: no valid JSON") from None
+
+
+#: Sphinx roles (``:class:`~pacs.x.Y```) and reStructuredText literals (````x````) in help.
+_ROLE = re.compile(r":(?:[a-z]+:)?[a-z]+:`(~?)([^`]+)`")
+_LITERAL = re.compile(r"``([^`]+)``")
+
+
+def plain_text(text: str) -> str:
+    """``text`` without reStructuredText markup, as a terminal shows help.
+
+    ````pacs```` becomes ``pacs``; ``:class:`~pacs.core.trace.Trial``` becomes
+    ``Trial`` (``~`` keeps the last component, as Sphinx does) and
+    ``:func:`pacs.core.sim.run_trial``` the full name.
+    """
+    text = _ROLE.sub(lambda m: m[2].rsplit(".", 1)[-1] if m[1] else m[2], text)
+    return _LITERAL.sub(r"\1", text)
+
+
+def _set_limits(args: argparse.Namespace) -> None:
+    """``--memory-limit`` and ``--time-limit`` for this process and the workers it starts."""
+    if getattr(args, "memory_limit", None) is not None:
+        set_memory_limit(args.memory_limit)
+    if getattr(args, "time_limit", None) is not None:
+        set_time_limit(args.time_limit)
+
+
+def _scenario(args: argparse.Namespace) -> Any:
+    """The scenario of ``--scenario`` with the option overrides, validated (memory included)."""
+    _set_limits(args)
+    s = override(
+        load_scenario(args.scenario),
+        p0=getattr(args, "p0", None),
+        improvement=getattr(args, "improvement", None),
+        node_time=getattr(args, "node_time", None),
+        share_searches=getattr(args, "share_searches", False),
+        prune_by_bound=getattr(args, "prune_by_bound", False),
+        speed=getattr(args, "speed", None),
+    )
+    workers = getattr(args, "planner_workers", None)
+    if workers is not None:
+        with_workers = spec_of(s).with_workers
+        if with_workers is None:
+            raise UsageError(f"--planner-workers: the {spec_of(s).name} world's planner has none")
+        s = with_workers(s, workers)
+    return s
+
+
+def _domain(s: Any, args: argparse.Namespace) -> Domain[Any, Any, Any]:
+    """The scenario's domain with ``--model`` (read and checked here, before any trial)."""
+    model = getattr(args, "model", None)
+    domain = make_domain(s, model=model)
+    used = getattr(getattr(domain, "estimator", None), "name", None)
+    if model is not None and used != "learned":
+        raise UsageError(
+            f"--model is for the learned estimator, and this run uses {used!r} "
+            "(use --improvement learned, or drop --model)"
+        )
+    return domain
+
+
+def _fmt_point(p: tuple[float, float] | None) -> str:
+    return "detour" if p is None else f"({p[0]:g}, {p[1]:g})"
+
+
+def _announcer(where: str) -> Announcer:
+    """Say on stderr, before a planning step predicted to last long, what it costs."""
+
+    def announce(step: str, nodes: int, seconds: float, rate: float) -> None:
+        if seconds >= PLAN_SPEAKS_AFTER:
+            print(
+                f"{where}: the planner's {step} searches {nodes:,} nodes, about "
+                f"{seconds:.3g} s at {rate / 1e6:.3g} M nodes/s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    return announce

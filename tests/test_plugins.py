@@ -1,0 +1,105 @@
+"""A third-party domain, installed as a distribution with an entry point, works in every command.
+
+The test builds a throw-away distribution in a temporary directory: the example
+domain (``examples/door.py``), its plug-in spec (``examples/door_plugin.py``)
+and a ``door_plugin-0.1.dist-info`` whose ``entry_points.txt`` registers
+``door = door_plugin:SPEC`` under ``pacs.domains``. With that directory on
+``PYTHONPATH``, ``importlib.metadata`` finds the distribution as it finds any
+installed one, and a fresh ``pacs`` process registers the domain.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    site = tmp_path_factory.mktemp("site")
+    for name in ("door.py", "door_plugin.py"):
+        shutil.copy(ROOT / "examples" / name, site / name)
+    info = site / "door_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: door-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[pacs.domains]\ndoor = door_plugin:SPEC\n")
+    (info / "top_level.txt").write_text("door\ndoor_plugin\n")
+    return site
+
+
+def pacs(site: Path, *argv: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), str(ROOT / "src")])}
+    return subprocess.run(
+        [sys.executable, "-c", "from pacs_main import main; raise SystemExit(main())", *argv],
+        capture_output=True, text=True, env=env, cwd=cwd, timeout=600,
+    )  # fmt: skip
+
+
+def test_the_entry_point_registers_the_domain(site: Path) -> None:
+    out = pacs(site, "scenario", "list")
+    assert out.returncode == 0, out.stderr
+    assert "door-demo" in out.stdout and "miura-shirai" in out.stdout
+    shown = pacs(site, "scenario", "show", "door-demo")
+    assert shown.returncode == 0 and 'domain = "door"' in shown.stdout
+
+
+def test_run_compare_and_json(site: Path) -> None:
+    out = pacs(site, "run", "--scenario", "door-demo", "--compare")
+    assert out.returncode == 0, out.stderr
+    for mode in ("sequential", "awp", "pwa", "both", "overlap"):
+        assert mode in out.stdout
+    doc = json.loads(pacs(site, "run", "--scenario", "door-demo", "--json").stdout)
+    assert doc["mode"] == "both" and doc["route"] in ("door", "detour")
+
+
+def test_table1_on_the_plug_in(site: Path, tmp_path: Path) -> None:
+    out = pacs(
+        site, "table1", "--scenario", "door-demo", "--trials", "3", "--p0", "0.3,0.7",
+        "--out", str(tmp_path / "t1"),
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "t1" / "table.md").read_text().count("\n| 0.") == 2
+    lines = (tmp_path / "t1" / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == 2 * 3 * 5
+    assert {json.loads(x)["door_open"] for x in lines} <= {0.0, 1.0}
+
+
+def test_live_on_the_plug_in(site: Path, tmp_path: Path) -> None:
+    trace = tmp_path / "live.jsonl"
+    out = pacs(
+        site, "live", "--scenario", "door-demo", "--time-scale", "200", "--trace", str(trace),
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    events = [json.loads(x)["event"] for x in trace.read_text().splitlines()]
+    assert events[0] == "plan" and "decide" in events
+
+
+def test_a_file_of_the_plug_in_domain_loads(site: Path, tmp_path: Path) -> None:
+    path = tmp_path / "mine.toml"
+    path.write_text('domain = "door"\nname = "mine"\np_open = 0.8\n')
+    out = pacs(site, "run", "--scenario", str(path), "--json")
+    assert out.returncode == 0, out.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text('domain = "door"\np_open = 2.0\n')
+    refused = pacs(site, "run", "--scenario", str(bad))
+    assert refused.returncode == 2
+    assert refused.stderr.count("\n") == 1 and "p_open" in refused.stderr
+
+
+def test_a_broken_plug_in_is_left_out_with_one_warning(tmp_path: Path) -> None:
+    info = tmp_path / "broken-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[pacs.domains]\nbroken = no_such_module:SPEC\n")
+    out = pacs(tmp_path, "scenario", "list")
+    assert out.returncode == 0
+    assert "miura-shirai" in out.stdout
+    assert "broken" in out.stderr and out.stderr.count("\n") == 1
