@@ -323,20 +323,17 @@ class DoorsPlanner:
         succ = job.arrays[0]
         lower, at_e = root_bounds(x0, e, sr.points.xy[succ], job.dx, sr.betas(job), v)
         at = probe(at_e, root_needed(lower, best))
-        parts = []
         if at >= 0:
-            one = np.array([at], dtype=np.intp)
-            got = sr.cost_options(job, one)
-            parts.append((one, got))
+            got = sr.cost_options(job, np.array([at], dtype=np.intp))
             rest = float(got.cost[0]) - float(job.dx[at]) / v
             best = min(best, incumbent(x0, e, sr.points.point(int(succ[at])), rest, v))
         needed = root_needed(lower, best)
         if at >= 0:
-            needed[at] = False
-        others = np.flatnonzero(needed)
-        if len(others) or not parts:
-            parts.append((others, sr.cost_options(job, others, self.workers)))
-        return sr.assemble(job, tour, parts)
+            needed[at] = True
+        # the probe is costed again with the others: one batch, in successor order,
+        # rather than a copy of a large batch to insert it (it counts once)
+        idx = np.flatnonzero(needed)
+        return sr.assemble(job, tour, [(idx, sr.cost_options(job, idx, self.workers))])
 
     def _safe_leg(self, route: int) -> tuple[Point, float]:
         """The safe candidate's first subgoal and route length (cm)."""

@@ -668,36 +668,45 @@ def _concat(parts: list[Batch]) -> Batch:
 
 
 def _ordered(parts: Sequence[tuple[NDArray[np.intp], Batch]], n: int) -> Batch:
-    """The batches of ``parts`` (positions among ``n`` successors, batch) as one, in order."""
-    if len(parts) == 1 and len(parts[0][0]) == n:
+    """The batches of ``parts`` (positions among ``n`` successors, batch) as one, in order.
+
+    Each part's positions ascend. Parts are interleaved by splitting them into
+    runs of consecutive successors (contiguous slices, copied once), not by
+    gathering row by row.
+    """
+    if len(parts) == 1:
         return parts[0][1]
-    whole = _concat([bt for _, bt in parts])
     pos = np.concatenate([p for p, _ in parts])
-    perm = np.argsort(pos, kind="stable")
-    if (perm == np.arange(len(perm))).all():
-        return whole
-    lengths = np.diff(whole.start)
-    rows = np.concatenate(
-        [np.arange(whole.start[j], whole.start[j + 1]) for j in perm.tolist()]
-        or [np.zeros(0, dtype=np.int64)]
-    )
-    start = np.concatenate([[0], np.cumsum(lengths[perm])]).astype(np.int64)
+    owner = np.concatenate([np.full(len(p), i) for i, (p, _) in enumerate(parts)])
+    first = np.concatenate([np.arange(len(p)) for p, _ in parts])
+    order = np.argsort(pos, kind="stable")
+    owner, first = owner[order], first[order]
+    # runs of consecutive positions taken from the same part
+    cut = np.flatnonzero((owner[1:] != owner[:-1]) | (first[1:] != first[:-1] + 1)) + 1
+    starts = np.concatenate([[0], cut])
+    ends = np.concatenate([cut, [len(order)]])
+    pieces = [
+        _slice(parts[int(owner[s])][1], int(first[s]), int(first[s]) + int(e - s))
+        for s, e in zip(starts.tolist(), ends.tolist(), strict=True)
+    ]
+    return _concat(pieces)
 
-    def row(field: str) -> NDArray[Any]:
-        return getattr(whole, field)[rows]
 
+def _slice(bt: Batch, a: int, b: int) -> Batch:
+    """Successors ``a … b − 1`` of ``bt`` (views, offsets from 0)."""
+    r0, r1 = int(bt.start[a]), int(bt.start[b])
     return Batch(
-        whole.points[perm],
-        whole.cost[perm],
-        start,
-        row("key"),
-        row("prob"),
-        row("state"),
-        row("a"),
-        row("b"),
-        row("decided"),
-        row("mcost"),
-        row("lower"),
+        bt.points[a:b],
+        bt.cost[a:b],
+        bt.start[a : b + 1] - r0,
+        bt.key[r0:r1],
+        bt.prob[r0:r1],
+        bt.state[r0:r1],
+        bt.a[r0:r1],
+        bt.b[r0:r1],
+        bt.decided[r0:r1],
+        bt.mcost[r0:r1],
+        bt.lower[r0:r1],
     )
 
 
