@@ -40,6 +40,7 @@ from typing import Any
 from pacs import load_scenario
 from pacs.cli import main as pacs_main
 from pacs.core.sim import PAPER_MODES, run_trial
+from pacs.experiments.run import stat
 from pacs.gate.domain import GateDomain
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -539,6 +540,42 @@ def doors_sweep_overlap(ctx: Context) -> str:
     return _speed_sweep("building-sweep-overlap", DOORS_OVERLAP_NODE_TIMES, "--prune-by-bound")
 
 
+def _records(name: str) -> dict[tuple[float, int], dict[str, dict[str, Any]]]:
+    """The committed records of ``results/NAME``: (p0, seed) → mode → record."""
+    by: dict[tuple[float, int], dict[str, dict[str, Any]]] = {}
+    for line in (RESULTS / name / "trials.jsonl").read_text("utf-8").splitlines():
+        rec = json.loads(line)
+        by.setdefault((rec["p0"], rec["seed"]), {})[rec["mode"]] = rec
+    return by
+
+
+def doors_overlap_vs_both(ctx: Context) -> str:
+    """``overlap`` with bound pruning against the paper's ``both`` as it was, trial by trial.
+
+    The same seeds (the same draws) in two committed measured runs: ``both``
+    without bound pruning (``building-table1-overlap-measured``) and ``overlap``
+    with it (``building-table1-overlap-prune-measured``).
+    """
+    old = _records("building-table1-overlap-measured")
+    new = _records("building-table1-overlap-prune-measured")
+    out = [
+        "| p0 | trials | `both` t_decide (s) | `overlap` + pruning t_decide (s) "
+        "| reduction (%) | least reduction (%) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for p0 in sorted({p for p, _ in new}):
+        seeds = sorted(s for p, s in new if p == p0 and (p, s) in old)
+        both = [old[(p0, s)]["both"]["t_decide"] for s in seeds]
+        ours = [new[(p0, s)]["overlap"]["t_decide"] for s in seeds]
+        red = stat([100 * (b - o) / b for b, o in zip(both, ours, strict=True)])
+        least = min(100 * (b - o) / b for b, o in zip(both, ours, strict=True))
+        out.append(
+            f"| {p0:g} | {len(seeds)} | {sum(both) / len(both):.2f} | {sum(ours) / len(ours):.2f} "
+            f"| {red.mean:.2f} ± {red.ci95:.2f} | {least:.2f} |"
+        )
+    return "\n".join(out) + "\n"
+
+
 def headline(ctx: Context) -> str:
     """The README's headline: planning share, ``both`` and ``overlap``, in both worlds."""
     rows = [
@@ -606,7 +643,7 @@ DOORS_SPEEDS = (25, 50, 100)
 DOORS_SWEEP_TRIALS = 10
 DOORS_NODE_TIMES = "3e-6,1e-5,2e-5,1e-4,5e-4,2e-3"
 #: The doors sweep with ``overlap`` and bound pruning: planning times per node (s).
-DOORS_OVERLAP_NODE_TIMES = "3e-6,2e-5,1e-4,5e-4"
+DOORS_OVERLAP_NODE_TIMES = "2e-5,1e-4,5e-4"
 
 
 #: Blocks whose generator imports an optional extra: block → (module, extra).
@@ -650,6 +687,7 @@ GENERATORS: dict[str, Callable[[Context], str]] = {
     "doors-breakdown-prune": doors_breakdown_prune,
     "doors-breakdown-noprune": doors_breakdown_noprune,
     "doors-sweep-overlap": doors_sweep_overlap,
+    "doors-overlap-vs-both": doors_overlap_vs_both,
     "headline": headline,
     "doors-sweep": doors_sweep,
 }

@@ -260,7 +260,7 @@ def test_planner_workers_changes_nothing_but_speed(capsys) -> None:
         (("--scenario", "building-small", "--planner-workers", "0"), "planner.workers"),
         (("--scenario", "building-small", "--planner-workers", "65"), "planner.workers"),
         (("--scenario", "building-small", "--planner-workers", "two"), "invalid int"),
-        (("--planner-workers", "2"), "for doors scenarios"),
+        (("--planner-workers", "2"), "planner has none"),
     ],
 )
 def test_bad_planner_workers_give_one_line(capsys, argv, message) -> None:
