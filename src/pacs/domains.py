@@ -3,7 +3,8 @@
 The CLI, the experiments, the figures and the animation find domains here
 only. The built-in ones are registered below; a third-party package registers
 its own through the entry-point group ``pacs.domains``
-(:func:`load_plugins`, run when this module is imported), without touching
+(:func:`load_plugins`, run the first time a name is not found among those
+registered, or to list them all), without touching
 the library. A scenario file picks its domain with a top-level
 ``domain = "..."`` key (absent: the gate world, so every existing file loads
 unchanged).
@@ -24,6 +25,7 @@ from pacs.core.registry import (
     ENTRY_POINT_GROUP,
     DomainSpec,
     Presentation,
+    on_unknown,
     parse,
     register,
     registered,
@@ -211,16 +213,36 @@ def _first_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0] if text else ''}"
 
 
-load_plugins()
+_plugins_loaded = False
 
 
-def builtin_scenarios() -> dict[str, str]:
-    """Built-in scenario name → its domain, over every registered domain."""
+def _load_plugins_once() -> None:
+    global _plugins_loaded
+    if not _plugins_loaded:
+        _plugins_loaded = True
+        load_plugins()
+
+
+# Scanning the installed distributions' entry points takes about 0.15 s, so it is
+# done only when a name is not among the domains registered so far (or to list them).
+on_unknown(_load_plugins_once)
+
+
+def builtin_scenarios(plugins: bool = True) -> dict[str, str]:
+    """Built-in scenario name → its domain, over every registered domain.
+
+    Args:
+        plugins: load the plug-in domains first (else: those registered so far).
+    """
+    if plugins:
+        _load_plugins_once()
     return {name: d for d in registered() for name in spec(d).builtins}
 
 
 def builtin_text(name: str) -> str:
     """The TOML text of a built-in scenario of any registered domain."""
+    if name not in builtin_scenarios(plugins=False):
+        _load_plugins_once()
     for d in registered():
         if name in spec(d).builtins:
             return spec(d).builtins[name]()
@@ -236,7 +258,9 @@ def parse_scenario(text: str, name: str = "custom") -> Any:
 def load_scenario(name_or_path: str | Path = "miura-shirai") -> Any:
     """Load a built-in scenario by name, or a TOML file of any registered domain by path."""
     key = str(name_or_path)
-    if key in builtin_scenarios():
+    if key in builtin_scenarios(plugins=False) or (
+        not names_a_file(Path(key)) and key in builtin_scenarios()
+    ):
         return parse(builtin_text(key), key)
     path = Path(key)
     if not names_a_file(path):  # a symlink loop is read: ELOOP, not missing

@@ -110,6 +110,21 @@ class DomainSpec:
 
 
 _REGISTRY: dict[str, DomainSpec] = {}
+#: Called once, the first time a name is not registered (the plug-ins' loader).
+_FALLBACK: list[Callable[[], object]] = []
+
+
+def on_unknown(loader: Callable[[], object]) -> None:
+    """Run ``loader`` once, the first time a domain name is not found (then look again)."""
+    _FALLBACK.append(loader)
+
+
+def _load_more() -> bool:
+    """Run the pending loaders; whether any ran."""
+    ran = bool(_FALLBACK)
+    while _FALLBACK:
+        _FALLBACK.pop(0)()
+    return ran
 
 
 def register(spec: DomainSpec) -> None:
@@ -126,6 +141,8 @@ def registered() -> tuple[str, ...]:
 
 def spec(name: str) -> DomainSpec:
     """The registered domain ``name`` (one-line :class:`ScenarioError` if unknown)."""
+    if name not in _REGISTRY and _load_more():
+        return spec(name)
     try:
         return _REGISTRY[name]
     except KeyError:
