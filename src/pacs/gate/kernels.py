@@ -20,7 +20,7 @@ import numpy as np
 
 from pacs.core.jit import AVAILABLE, njit
 
-__all__ = ["AVAILABLE", "chosen_children", "search_nodes", "warm_up"]
+__all__ = ["AVAILABLE", "chosen_children", "search_nodes", "search_nodes_pruned", "warm_up"]
 
 
 @njit(cache=True, nogil=True)
@@ -115,13 +115,87 @@ def search_nodes(
     w_r: float, gel_v: float, gd_v: float, drop: float, tie: float,
     out_count: Any, out_pair: Any, out_cost: Any, out_fixed: Any,
     out_pimp: Any, out_ppass: Any, out_nkid: Any,
-    floor: Any, keep: float,
 ) -> None:  # fmt: skip
     """Choose an option per node by the model §5 scan; write per-node results.
 
     ``out_pair`` receives the chosen pair index within the node's layout
-    (``-1`` for *detour now*). With ``keep > 0`` (bound pruning, model §5) each
-    option has the bound :func:`_lower`: the option of least bound
+    (``-1`` for *detour now*).
+    """
+    m = lid.shape[0]
+    for i in range(m):
+        u = lid[i]
+        ai = a[i]
+        bi = b[i]
+        best_cost = detour[u]
+        best_pair = -1
+        best_fixed = detour[u]
+        best_pimp = 0.0
+        best_ppass = 0.0
+        best_nkid = 0
+        count = 1
+        p0 = pr_off[u]
+        for q in range(p0, p0 + n_pr[u]):
+            z = g_pz[q]
+            nel = g_nel[q]
+            e0 = pair_el[q]
+            if g_isg[q]:
+                pp = (bi - w_r) / (bi - ai)
+                pp = min(1.0, max(0.0, pp))
+                pimp = 1.0 - pp
+                ppass = pp
+                child = 0.0
+                nk = 0
+            else:
+                e = g_e[e0]
+                f_prev = _edge_cdf(g_t[e0], ai, bi, e)
+                pimp = f_prev
+                child = 0.0
+                nk = 0
+                for k in range(e0 + 1, e0 + nel):
+                    f = _edge_cdf(g_t[k], ai, bi, e)
+                    p = f - f_prev
+                    if p > drop:
+                        _, _, tent = _posterior(
+                            g_mid[k - 1], e, ai, bi, g_c1[k - 1], w_r, gel_v, gd_v
+                        )
+                        child += p * tent
+                        nk += 1
+                    f_prev = f
+                ppass = 1.0 - f_prev
+            fixed = g_leg[q] + pimp * det_cost[z] + ppass * gate_cost[z]
+            cost = fixed + child
+            count += 3 + nk
+            if cost < best_cost - tie:
+                best_cost = cost
+                best_pair = q - p0
+                best_fixed = fixed
+                best_pimp = pimp
+                best_ppass = ppass
+                best_nkid = nk
+        out_count[i] = count
+        out_pair[i] = best_pair
+        out_cost[i] = best_cost
+        out_fixed[i] = best_fixed
+        out_pimp[i] = best_pimp
+        out_ppass[i] = best_ppass
+        out_nkid[i] = best_nkid
+
+
+@njit(cache=True, nogil=True)
+def search_nodes_pruned(
+    lid: Any, a: Any, b: Any,
+    el_off: Any, pr_off: Any, n_pr: Any, detour: Any,
+    g_t: Any, g_e: Any, g_mid: Any, g_c1: Any,
+    g_pz: Any, g_leg: Any, g_nel: Any, g_isg: Any,
+    pair_el: Any, det_cost: Any, gate_cost: Any,
+    w_r: float, gel_v: float, gd_v: float, drop: float, tie: float,
+    out_count: Any, out_pair: Any, out_cost: Any, out_fixed: Any,
+    out_pimp: Any, out_ppass: Any, out_nkid: Any,
+    floor: Any, keep: float,
+) -> None:  # fmt: skip
+    """:func:`search_nodes` with bound pruning (model §5), ``keep = 1 − 1e-7``.
+
+    Each option has the bound :func:`_lower`: the option of least bound
     (the probe) is costed first if its bound is below *detour now* less
     ``tie``, and an option is not costed (and counts no node) when its bound is
     at least the running best less ``tie``, or, after the probe in the scan
@@ -230,5 +304,5 @@ def warm_up() -> None:
     search_nodes(
         i, f + 40.0, f + 80.0, i, i, i, f, f, f + 1.0, f, f, i, f, i + 1, bo | True,
         i, f, f, 60.0, 1.0, 1.0, 1e-12, 1e-9, i.copy(), i.copy(), f.copy(), f.copy(),
-        f.copy(), f.copy(), i.copy(), f, 0.0,
+        f.copy(), f.copy(), i.copy(),
     )  # fmt: skip

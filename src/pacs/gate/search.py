@@ -533,13 +533,16 @@ class SearchSpace:
         cost, fixed, pimp, ppass = (np.empty(m) for _ in range(4))
         nkid = np.empty(m, dtype=np.intp)
         consts = (self.w_r, self.gel_v, self.gd_v)
-        kernels.search_nodes(
+        args = (
             lid, a, b, gl.el_off, gl.pr_off, gl.n_pr, gl.detour,
             gl.t, gl.e, gl.mid, gl.c1, gl.pz, gl.leg, gl.nel, gl.isg, gl.pair_el,
             self.detour_cost, self.gate_cost, *consts, BIN_DROP, TIE_TOL,
             count, pair, cost, fixed, pimp, ppass, nkid,
-            self.route_floor, 1.0 - BOUND_MARGIN if self.prune else 0.0,
         )  # fmt: skip
+        if self.prune:  # a kernel of its own: the unpruned one keeps its tight loop
+            kernels.search_nodes_pruned(*args, self.route_floor, 1.0 - BOUND_MARGIN)
+        else:
+            kernels.search_nodes(*args)
         child_ptr = np.zeros(m + 1, dtype=np.intp)
         np.cumsum(nkid, out=child_ptr[1:])
         k = int(child_ptr[-1])
