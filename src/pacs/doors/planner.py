@@ -278,10 +278,14 @@ class DoorsPlanner:
             ResourceLimitError: the computation would exceed the memory or time limit
                 (counted first, before anything is searched).
         """
-        want = self._near(None)
+        return self._root_search(None).nodes
+
+    def _root_search(self, near: Segment | None) -> SearchResult:
+        """The root's search for ``near`` (kept; searched again only for another segment)."""
+        want = self._near(near)
         if self._root is None or self._root_near != want:
             self._root, self._root_near = self._initial_search(want), want
-        return self._root.nodes
+        return self._root
 
     def _near(self, near: Segment | None) -> Segment | None:
         """Where the root search is pruned for (``None``: it costs every option)."""
@@ -394,10 +398,7 @@ class DoorsPlanner:
                 estimator, the options that cannot survive that pruning anywhere
                 in it are not costed and make no candidate (spec §12).
         """
-        want = self._near(near)
-        if self._root is None or self._root_near != want:
-            self._root, self._root_near = self._initial_search(want), want
-        r = self._root
+        r = self._root_search(near)
         n = r.nodes
         s, pts = self.s, self.searcher.points
         v = s.max_speed

@@ -119,7 +119,11 @@ def search_nodes(
     """Choose an option per node by the model §5 scan; write per-node results.
 
     ``out_pair`` receives the chosen pair index within the node's layout
-    (``-1`` for *detour now*).
+    (``-1`` for *detour now*). The option's cost is written out here rather than
+    called from :func:`_option` (which :func:`search_nodes_pruned` uses, as it
+    costs the probe twice): through the call this kernel ran at about 24 M
+    nodes/s on ``miura-shirai-fine`` against 36 M written out. The two must
+    compute the same floats; the tests compare their choices, costs and counts.
     """
     m = lid.shape[0]
     for i in range(m):
