@@ -107,6 +107,7 @@ register(
             run_title=gate_figure.run_title,
             sensors=gate_figure.sensors,
             corridor="detour",
+            scene=gate_figure.scene,
         ),
     )
 )
@@ -178,6 +179,7 @@ register(
             run_title=doors_figure.run_title,
             sensors=doors_figure.sensors,
             corridor="fallback",
+            scene=doors_figure.scene,
         ),
     )
 )

@@ -17,6 +17,7 @@ from typing import Any
 
 from pacs.core.estimators import LearnedModel
 from pacs.core.resources import ScenarioError, parse_toml
+from pacs.core.scene import Scene
 from pacs.core.scheduler import Domain
 
 #: The domain of a scenario file without a ``domain`` key.
@@ -43,12 +44,16 @@ class Presentation:
             truth for a figure's title (without: mode and seed).
         sensors: the sensing errors the animation shows beside measurements.
         corridor: what the long way round is called in legends.
+        scene: ``scene(scenario, truth)`` → the world as geometry
+            (:class:`~pacs.core.scene.Scene`) for simulators and recordings; ``truth``
+            is a trial's ``truth`` mapping, or ``None`` when not known.
     """
 
     draw_map: MapDrawer | None = None
     run_title: Callable[[Any, Any], str] | None = None
     sensors: Sensors | None = None
     corridor: str = "fallback"
+    scene: Callable[[Any, Mapping[str, Any] | None], Scene] | None = None
 
 
 @dataclass(frozen=True, slots=True)

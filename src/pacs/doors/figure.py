@@ -8,13 +8,16 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from pacs.core.drawing import draw_corridor, mark_points
+from pacs.core.scene import Route, Scene, corridor, truth_value, wall_scene
+from pacs.doors.geometry import convex_hull
 from pacs.doors.model import make_points
 from pacs.doors.scenario import DoorsScenario
 
-__all__ = ["draw_doors_world", "run_title", "sensors"]
+__all__ = ["draw_doors_world", "run_title", "scene", "sensors"]
 
 
 def draw_doors_world(ax: Any, s: DoorsScenario, trial: Any, drawn: dict[str, Any]) -> None:
@@ -71,3 +74,30 @@ def run_title(s: DoorsScenario, trial: Any) -> str:
 def sensors(s: DoorsScenario) -> list[tuple[str, Any]]:
     """One sensed width per door, each with its error ``e_k(y)`` (cm)."""
     return [(f"door {k + 1}", functools.partial(s.error, k)) for k in range(s.k)]
+
+
+def scene(s: DoorsScenario, truth: Mapping[str, Any] | None = None) -> Scene:
+    """The doors world as geometry: one wall through the doors, the fallback round its end.
+
+    ``truth`` is a trial's ``{"widths": [W_1, …]}`` (cm); without it the widths are unknown.
+    """
+    widths = truth_value(truth, "widths", [math.nan] * s.k)
+    openings = [
+        (f"door {k + 1}", d.position, float(w))
+        for k, (d, w) in enumerate(zip(s.doors, widths, strict=True))
+    ]
+    points = (
+        ("start", s.start),
+        ("destination", s.destination),
+        ("fallback entrance", s.fallback_entrance),
+    )
+    routes = [
+        Route(name, (d.position, s.destination), d.route_length)
+        for (name, _, _), d in zip(openings, s.doors, strict=True)
+    ]
+    fallback = Route("fallback", corridor(s.fallback_entrance, s.destination), s.fallback_length)
+    made = wall_scene(openings, s.robot_width, points, routes, fallback)
+    area = tuple(
+        (float(x), float(y)) for x, y in convex_hull([s.start, *(d.position for d in s.doors)])
+    )
+    return Scene(made.walls, made.openings, made.points, made.routes, made.robot_width, area)

@@ -6,13 +6,16 @@ figure is drawn, so that the domain itself does not need it.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from typing import Any
 
 from pacs.core.drawing import draw_corridor, mark_points
 from pacs.core.geometry import lattice_in_triangle
+from pacs.core.scene import Route, Scene, corridor, truth_value, wall_scene
 from pacs.gate.scenario import Scenario
 
-__all__ = ["draw_gate_world", "run_title", "sensors"]
+__all__ = ["draw_gate_world", "run_title", "scene", "sensors"]
 
 
 def draw_gate_world(ax: Any, s: Scenario, trial: Any, drawn: dict[str, Any]) -> None:
@@ -49,3 +52,22 @@ def run_title(s: Scenario, trial: Any) -> str:
 def sensors(s: Scenario) -> list[tuple[str, Any]]:
     """The one sensed quantity: the gate's width, with error ``e(y)`` (cm)."""
     return [("gate", s.error)]
+
+
+def scene(s: Scenario, truth: Mapping[str, Any] | None = None) -> Scene:
+    """The gate world as geometry: a wall through the gate, the detour round its end.
+
+    ``truth`` is a trial's ``{"width": W}`` (cm); without it the gate's width is unknown.
+    """
+    width = float(truth_value(truth, "width", math.nan))
+    points = (
+        ("start", s.start),
+        ("gate", s.gate),
+        ("destination", s.destination),
+        ("detour entrance", s.detour_entrance),
+    )
+    gate_route = Route("gate", (s.gate, s.destination), math.dist(s.gate, s.destination))
+    detour = Route("detour", corridor(s.detour_entrance, s.destination), s.detour_length)
+    made = wall_scene([("gate", s.gate, width)], s.robot.width, points, [gate_route], detour)
+    area = (s.start, s.gate, s.detour_entrance)
+    return Scene(made.walls, made.openings, made.points, made.routes, made.robot_width, area)

@@ -1,0 +1,66 @@
+"""The worlds as geometry (pacs.core.scene and each domain's ``scene`` hook)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from pacs.core.scene import Opening, wall_with_openings
+from pacs.domains import load_scenario, spec_of
+
+
+def _scene(name: str, truth: dict[str, object] | None):
+    s = load_scenario(name)
+    hook = spec_of(s).presentation.scene
+    assert hook is not None
+    return s, hook(s, truth)
+
+
+def test_gate_wall_leaves_exactly_the_true_width_at_the_gate() -> None:
+    s, sc = _scene("miura-shirai", {"width": 47.5})
+    (a, b), (c, d) = sc.walls
+    assert b[0] == pytest.approx(s.gate[0] - 47.5 / 2) and c[0] == pytest.approx(
+        s.gate[0] + 47.5 / 2
+    )
+    assert {a[1], b[1], c[1], d[1]} == {s.gate[1]}
+    (gate,) = sc.openings
+    assert gate.passable is False  # 47.5 cm < the robot's 60 cm
+
+
+def test_the_detour_passes_round_the_wall_end() -> None:
+    _, sc = _scene("miura-shirai", {"width": 70.0})
+    end = max(p[0] for w in sc.walls for p in w)
+    detour = next(r for r in sc.routes if r.name == "detour")
+    crossing = next(p for p in detour.points if p[1] > 450.0)
+    assert crossing[0] > end
+    assert detour.schematic and not next(r for r in sc.routes if r.name == "gate").schematic
+
+
+def test_doors_lie_in_one_wall_with_their_widths_cut_out() -> None:
+    s, sc = _scene("building-small", {"widths": [50.0, 80.0]})
+    assert [o.passable for o in sc.openings] == [False, True]
+    gaps = [(b[0], c[0]) for (_, b), (c, _) in zip(sc.walls, sc.walls[1:], strict=False)]
+    assert gaps == [pytest.approx((-225.0, -175.0)), pytest.approx((210.0, 290.0))]
+    assert all(p[1] == 600.0 for w in sc.walls for p in w)
+    assert sc.point("start") == s.start and len(sc.observation_area) >= 3
+
+
+def test_an_unknown_width_cuts_nothing() -> None:
+    _, sc = _scene("building", None)
+    assert all(o.passable is None and math.isnan(o.width) for o in sc.openings)
+    total = sum(math.dist(a, b) for a, b in sc.walls)
+    (lo, _), (hi, _) = sc.bounds()
+    assert total == pytest.approx(
+        max(p[0] for w in sc.walls for p in w) - min(p[0] for w in sc.walls for p in w)
+    )
+    assert lo <= -1000.0 < hi
+
+
+def test_overlapping_openings_merge_their_cuts() -> None:
+    a = Opening("a", (0.0, 0.0), (1.0, 0.0), 40.0, True)
+    b = Opening("b", (10.0, 0.0), (1.0, 0.0), 40.0, True)
+    assert wall_with_openings([a, b], (-100.0, 100.0)) == (
+        ((-100.0, 0.0), (-20.0, 0.0)),
+        ((30.0, 0.0), (100.0, 0.0)),
+    )
