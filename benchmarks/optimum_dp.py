@@ -228,7 +228,7 @@ class PacsSequentialPolicy:
 
     def __init__(self, domain: GateDomain) -> None:
         self.domain = domain
-        self.clock = ModelledClock(domain.node_time)
+        self.clock = ModelledClock(domain.planning.node_time)
         self.choices: dict[Key, PacsChoice] = {}
 
     def choice(self, x: Point, belief: Belief) -> PacsChoice:

@@ -31,9 +31,10 @@ from typing import Any
 
 import numpy as np
 
+from pacs.core.config import Clock, PlanningConfig
 from pacs.core.sim import TrialCache, run_trial
 from pacs.core.trace import reduction
-from pacs.domains import load_scenario, make_domain, override, vary
+from pacs.domains import load_scenario, make_domain, override, planning_defaults, vary
 
 ESTIMATORS = ("learned", "optimistic", "exhaustive")
 P0S = (0.1, 0.3, 0.5, 0.7, 0.9)
@@ -55,11 +56,12 @@ def _nodes(events: Sequence[dict[str, Any]], case: str, negate: bool) -> int:
 
 
 def cell(
-    scenario: Any, estimator: str, p0: float, trials: int, clock: str, node_time: float | None
+    scenario: Any, estimator: str, p0: float, trials: int, planning: PlanningConfig
 ) -> dict[str, float]:
     """The breakdown of one (estimator, p0) cell: means over seeds ``1 … trials``."""
     cell_scenario = vary(override(scenario, improvement=estimator), p0)
-    domain = make_domain(cell_scenario)
+    domain = make_domain(cell_scenario, planning)
+    modelled = planning.clock == Clock.MODELLED
     caches = {m: TrialCache() for m in ("sequential", "awp", "pwa", "both")}
     cols: dict[str, list[float]] = {}
 
@@ -71,12 +73,10 @@ def cell(
             m: run_trial(
                 # A measured run starts cold, with planner tables of its own, as in
                 # pacs table1 (a shared domain would let the first mode pay for all).
-                domain if clock == "modelled" else make_domain(cell_scenario),
+                domain if modelled else make_domain(cell_scenario, planning),
                 m,
                 seed,
-                clock=clock,
-                cache=caches[m] if clock == "modelled" else None,
-                node_time=node_time,
+                cache=caches[m] if modelled else None,
             )
             for m in caches
         }
@@ -110,8 +110,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     scenario = load_scenario(args.scenario)
-    if args.prune_by_bound:
-        scenario = override(scenario, prune_by_bound=True)
+    planning = planning_defaults(scenario).with_options(
+        clock=args.clock,
+        node_time=args.node_time,
+        prune_by_bound=True if args.prune_by_bound else None,
+    )
     p0s = [float(p) for p in args.p0.split(",")]
     estimators = args.estimators.split(",")
     head = ["estimator", "p0", "initial nodes", "iteration nodes", "iteration share"]
@@ -133,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     print("|" + "---|" * len(head))
     for est in estimators:
         for p0 in p0s:
-            c = cell(scenario, est, p0, args.trials, args.clock, args.node_time)
+            c = cell(scenario, est, p0, args.trials, planning)
             i0, i1 = c["initial_nodes"], c["iteration_nodes"]
             row = [est, f"{p0:g}", f"{i0:.0f}", f"{i1:.0f}", f"{100 * i1 / (i0 + i1):.1f} %"]
             if args.seconds:

@@ -16,6 +16,7 @@ from pacs import (
     Action,
     ActionKind,
     Observation,
+    PlanningConfig,
     Point,
     Prediction,
     PreFss,
@@ -106,8 +107,10 @@ class DoorDomain:
 
     speed, min_turning_radius, observation_time = SPEED, 50.0, T_OBS
 
-    def __init__(self, p_open: float = 0.5, node_time: float = 0.05) -> None:
-        self.p_open, self.node_time = p_open, node_time
+    def __init__(self, p_open: float = 0.5, planning: PlanningConfig | None = None) -> None:
+        self.p_open = p_open
+        # How it is planned: here only the clock and τ (s/node) matter.
+        self.planning = planning or PlanningConfig(node_time=0.05)
 
     def start(self) -> Point:
         return (0.0, 0.0)

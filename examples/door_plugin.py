@@ -23,7 +23,7 @@ from typing import Any
 
 from door import DoorDomain
 
-from pacs import DomainSpec, ScenarioError
+from pacs import DomainSpec, PlanningConfig, ScenarioError
 
 #: The built-in scenario, as a file of this domain would read.
 DEMO = 'domain = "door"\nname = "door-demo"\np_open = 0.5\nnode_time = 0.05\n'
@@ -66,19 +66,16 @@ def to_toml(s: DoorScenario) -> str:
     return f'name = "{s.name}"\np_open = {s.p_open!r}\nnode_time = {s.node_time!r}\n'
 
 
-def make(s: DoorScenario, estimator: Any = None, model: Any = None) -> DoorDomain:
-    """The domain of a scenario (this domain has no estimator or learned model)."""
-    return DoorDomain(p_open=s.p_open, node_time=s.node_time)
+def make(
+    s: DoorScenario, planning: PlanningConfig, estimator: Any = None, model: Any = None
+) -> DoorDomain:
+    """The domain of a scenario planned with ``planning`` (no estimator or learned model)."""
+    return DoorDomain(p_open=s.p_open, planning=planning)
 
 
-def override(s: DoorScenario, p0: float | None = None, node_time: float | None = None,
-             **ignored: Any) -> DoorScenario:  # fmt: skip
-    """The CLI's ``--p0`` and ``--node-time`` on a scenario; its other options do not apply."""
-    if p0 is not None:
-        s = dataclasses.replace(s, p_open=p0)
-    if node_time is not None:
-        s = dataclasses.replace(s, node_time=node_time)
-    return s
+def override(s: DoorScenario, p0: float | None = None, **ignored: Any) -> DoorScenario:
+    """The CLI's ``--p0`` on a scenario; its other options about the world do not apply."""
+    return s if p0 is None else dataclasses.replace(s, p_open=p0)
 
 
 SPEC = DomainSpec(
@@ -88,8 +85,8 @@ SPEC = DomainSpec(
     to_toml=to_toml,
     make=make,
     vary=lambda s, p0: dataclasses.replace(s, p_open=p0),
-    node_time=lambda s: s.node_time,
     override=override,
+    planning=lambda s: PlanningConfig(node_time=s.node_time),
     builtins={"door-demo": lambda: DEMO},
     truth_keys=("door_open",),
     improvement=lambda s: "none",

@@ -46,6 +46,7 @@ import pacs.core.sim as sim
 from pacs import ESTIMATORS, Scenario, load_scenario
 from pacs.cli import main as cli_main
 from pacs.core.clocks import MeasuredClock
+from pacs.core.config import Clock
 from pacs.core.sim import PAPER_MODES, run_trial
 from pacs.core.trace import Trial
 from pacs.doors.domain import DoorsDomain
@@ -256,8 +257,13 @@ def pressure_runs(coverage: Coverage | None = None) -> Iterator[tuple[str, str]]
                 yield f"run {est} tau={node_time:g} {mode} seed={seed}", trial_text(trial)
 
 
+def measured(s: Scenario) -> GateDomain:
+    """The gate domain of ``s`` planned on the measured clock (with its ``τ`` as prior)."""
+    return GateDomain(s, replace(s.planning_defaults(), clock=Clock.MEASURED))
+
+
 def fakeclock_runs() -> Iterator[tuple[str, str]]:
-    d = GateDomain(pressure_scenario("optimistic"))
+    d = measured(pressure_scenario("optimistic"))
     for seed in FAKECLOCK_SEEDS:
         for mode in PAPER_MODES:
 
@@ -265,7 +271,7 @@ def fakeclock_runs() -> Iterator[tuple[str, str]]:
                 return MeasuredClock(node_time, timer=FakeTimer())
 
             with patched(sim, "CLOCKS", {**sim.CLOCKS, "measured": fake_measured}):
-                trial = run_trial(d, mode, seed, clock="measured")
+                trial = run_trial(d, mode, seed)
             yield f"run optimistic {mode} seed={seed} clock=fake", trial_text(trial)
 
 
@@ -320,9 +326,10 @@ def overlap_runs() -> Iterator[tuple[str, str]]:
     def fake_measured(node_time: float) -> MeasuredClock:
         return MeasuredClock(node_time, timer=FakeTimer())
 
+    d = measured(pressure_scenario("optimistic"))
     for seed in FAKECLOCK_SEEDS:
         with patched(sim, "CLOCKS", {**sim.CLOCKS, "measured": fake_measured}):
-            trial = run_trial(d, "overlap", seed, clock="measured")
+            trial = run_trial(d, "overlap", seed)
         yield f"run optimistic overlap seed={seed} clock=fake", trial_text(trial)
     small = load_doors("building-small")
     for est in DOORS_ESTIMATORS:

@@ -12,6 +12,7 @@ their values, the domain registry (:func:`load_scenario`, :func:`make_domain`,
 
 from pacs.core.check import DomainCheckError, check_domain
 from pacs.core.clocks import CLOCKS
+from pacs.core.config import Clock, PlanningConfig
 from pacs.core.estimators import ESTIMATORS, Estimator, LearnedModel
 from pacs.core.geometry import Point, Segment
 from pacs.core.live import Robot as LiveRobot
@@ -72,6 +73,7 @@ __all__ = [
     "Belief",
     "Candidate",
     "Case",
+    "Clock",
     "Domain",
     "DomainCheckError",
     "DomainSpec",
@@ -89,6 +91,7 @@ __all__ = [
     "Planner",
     "PlannerConfig",
     "PlanningClock",
+    "PlanningConfig",
     "Point",
     "PreFss",
     "Prediction",

@@ -19,6 +19,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
+from pacs.core.config import PlanningConfig
 from pacs.core.estimators import LearnedModel
 from pacs.core.registry import (
     DEFAULT_DOMAIN,
@@ -38,7 +39,7 @@ from pacs.doors import domain as doors_domain
 from pacs.doors import figure as doors_figure
 from pacs.doors import learning as doors_learning
 from pacs.doors import scenario as doors_scenario
-from pacs.doors.domain import DEFAULT_NODE_TIME, DoorsDomain
+from pacs.doors.domain import DoorsDomain
 from pacs.gate import figure as gate_figure
 from pacs.gate import kernels as gate_kernels
 from pacs.gate import learning as gate_learning
@@ -56,24 +57,15 @@ def _gate_override(
     s: gate_scenario.Scenario,
     p0: float | None = None,
     improvement: str | None = None,
-    node_time: float | None = None,
-    share_searches: bool = False,
     speed: float | None = None,
-    prune_by_bound: bool = False,
 ) -> gate_scenario.Scenario:
-    """The CLI's options on a gate scenario (validated by ``replace``)."""
+    """The CLI's options about the world on a gate scenario (validated by ``replace``)."""
     overrides: dict[str, dict[str, Any]] = {}
     if p0 is not None:
         overrides["gate_width"] = {"p0": p0}
     planner: dict[str, Any] = {}
     if improvement is not None:
         planner["improvement"] = improvement
-    if node_time is not None:
-        planner["node_time"] = node_time
-    if share_searches:
-        planner["share_searches"] = True
-    if prune_by_bound:
-        planner["prune_by_bound"] = True
     if planner:
         overrides["planner"] = planner
     if speed is not None:
@@ -89,8 +81,8 @@ register(
         to_toml=gate_scenario.scenario_to_toml,
         make=GateDomain,
         vary=_gate_vary,
-        node_time=lambda s: s.planner.node_time,
         override=_gate_override,
+        planning=gate_scenario.Scenario.planning_defaults,
         builtins={
             name: functools.partial(gate_scenario.builtin_text, name)
             for name in gate_scenario.BUILTIN_SCENARIOS
@@ -121,28 +113,14 @@ def _doors_override(
     s: doors_scenario.DoorsScenario,
     p0: float | None = None,
     improvement: str | None = None,
-    node_time: float | None = None,
-    share_searches: bool = False,
     speed: float | None = None,
-    prune_by_bound: bool = False,
 ) -> doors_scenario.DoorsScenario:
-    """The CLI's options on a doors scenario (validated); ``p0`` sets every door's.
-
-    A doors scenario carries no ``node_time`` (doors spec §12): the runner passes
-    the CLI's ``--node-time`` to the planning clock, so it is not set here, only
-    validated as the gate world's (finite, in ``[0, 1000]`` s/node).
-    """
-    if node_time is not None:
-        doors_scenario.check_node_time(node_time)
+    """The CLI's options about the world on a doors scenario (validated; ``p0``: every door's)."""
     if p0 is not None:
         s = s.with_p0(p0)
     changes: dict[str, Any] = {}
     if improvement is not None:
         changes["improvement"] = improvement
-    if share_searches:
-        changes["share_searches"] = True
-    if prune_by_bound:
-        changes["prune_by_bound"] = True
     if speed is not None:
         changes["max_speed"] = speed
     if not changes:
@@ -160,8 +138,8 @@ register(
         to_toml=doors_scenario.scenario_to_toml,
         make=DoorsDomain,
         vary=doors_scenario.DoorsScenario.with_p0,
-        node_time=lambda s: DEFAULT_NODE_TIME,
         override=_doors_override,
+        planning=doors_scenario.DoorsScenario.planning_defaults,
         builtins={
             name: functools.partial(doors_scenario.builtin_text, name)
             for name in doors_scenario.BUILTIN_SCENARIOS
@@ -173,7 +151,7 @@ register(
         warm_up=doors_domain.warm_up,
         improvement=lambda s: s.improvement,
         swept=lambda s: [d.p0 for d in s.doors],
-        with_workers=doors_scenario.DoorsScenario.with_workers,
+        threads=True,
         presentation=Presentation(
             draw_map=doors_figure.draw_doors_world,
             run_title=doors_figure.run_title,
@@ -301,14 +279,27 @@ def warm_up(scenario: Any) -> None:
     _warm_up(spec_of(scenario).name)
 
 
-def make_domain(scenario: Any, **options: Any) -> Domain[Any, Any, Any]:
+def planning_defaults(scenario: Any) -> PlanningConfig:
+    """The planning configuration a scenario's file carries (see :class:`DomainSpec`)."""
+    return spec_of(scenario).planning(scenario)
+
+
+def make_domain(
+    scenario: Any, planning: PlanningConfig | None = None, **options: Any
+) -> Domain[Any, Any, Any]:
     """The :class:`~pacs.core.scheduler.Domain` of a scenario (e.g. ``model=`` for gate).
+
+    Args:
+        scenario: the world.
+        planning: how it is planned (default: :func:`planning_defaults`).
+        options: the domain's own (``estimator=``, ``model=``).
 
     The domain's compiled kernels are loaded first, once per process, so that no
     run timed on the measured clock pays for loading them.
     """
     warm_up(scenario)
-    return spec_of(scenario).make(scenario, **options)
+    s = spec_of(scenario)
+    return s.make(scenario, planning or s.planning(scenario), **options)
 
 
 def scenario_to_toml(scenario: Any) -> str:
@@ -342,6 +333,7 @@ __all__ = [
     "n_points",
     "override",
     "parse_scenario",
+    "planning_defaults",
     "register",
     "registered",
     "scenario_to_toml",

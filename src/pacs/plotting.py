@@ -29,8 +29,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from PIL import Image
 
+from pacs.core.config import Clock, PlanningConfig
 from pacs.core.trace import Trial
-from pacs.domains import spec_of
+from pacs.domains import planning_defaults, spec_of
 from pacs.experiments.run import PAPER_TABLE1
 
 CASE_COLOURS = {
@@ -84,12 +85,16 @@ def check_image_path(path: str | Path) -> None:
         )
 
 
-def describe(scenario: Any, clock: str = "modelled") -> str:
-    """``name, estimator E, τ = … s/node`` for a figure title."""
-    node_time = spec_of(scenario).node_time(scenario)
+def describe(scenario: Any, planning: PlanningConfig | None = None) -> str:
+    """``name, estimator E, τ = … s/node`` for a figure title.
+
+    ``planning`` is the run's configuration (default: the scenario file's).
+    """
+    planning = planning or planning_defaults(scenario)
+    node_time = planning.node_time
     tau = (
         f"τ = {node_time:g} s/node"
-        if clock == "modelled"
+        if planning.clock == Clock.MODELLED
         else f"τ measured (prior {node_time:g} s/node)"
     )
     return f"{scenario.name}, estimator {spec_of(scenario).improvement(scenario)}, {tau}"
@@ -109,9 +114,11 @@ def _plans(trial: Trial) -> list[dict[str, Any]]:
     return [e for e in trial.events if e["event"] == "plan" and e["case"] != "pwa"]
 
 
-def plot_run(scenario: Any, trial: Trial, path: str | Path, clock: str = "modelled") -> None:
+def plot_run(
+    scenario: Any, trial: Trial, path: str | Path, planning: PlanningConfig | None = None
+) -> None:
     """Draw the run on the map and save it to ``path`` (format from the suffix)."""
-    fig = run_figure(scenario, trial, clock)
+    fig = run_figure(scenario, trial, planning)
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
@@ -128,8 +135,8 @@ def _run_title(s: Any, trial: Trial) -> str:
     return title(s, trial) if title is not None else f"mode {trial.mode}, seed {trial.seed}"
 
 
-def run_figure(scenario: Any, trial: Trial, clock: str = "modelled") -> Figure:
-    """The map of the run (see :func:`plot_run`); ``clock`` names the planning clock.
+def run_figure(scenario: Any, trial: Trial, planning: PlanningConfig | None = None) -> Figure:
+    """The map of the run (see :func:`plot_run`); ``planning`` is named in the title.
 
     The world is drawn by its domain (the gate world, or the doors world with each
     door coloured by whether its true width lets the robot pass); the FSS, the
@@ -228,7 +235,7 @@ def run_figure(scenario: Any, trial: Trial, clock: str = "modelled") -> Figure:
     ax.set_xlabel("x (cm)")
     ax.set_ylabel("y (cm)")
     ax.set_title(
-        f"{describe(s, clock)}\n{_run_title(s, trial)}, route {trial.route}, "
+        f"{describe(s, planning)}\n{_run_title(s, trial)}, route {trial.route}, "
         f"decided at {trial.t_decide:.1f} s",
         fontsize=9,
         parse_math=False,
@@ -242,7 +249,7 @@ def plot_timing(
     path: str | Path,
     until: float | None = None,
     scenario: Any | None = None,
-    clock: str = "modelled",
+    planning: PlanningConfig | None = None,
 ) -> None:
     """Timing chart: planning lane and acting lane over time (Fig. 6), to ``path``.
 
@@ -251,9 +258,9 @@ def plot_timing(
         path: output image.
         until: end of the time axis (s; default: the decision time plus 5 %).
         scenario: the run's scenario, named in the title with its estimator and ``τ``.
-        clock: the planning clock (``modelled`` or ``measured``).
+        planning: the run's planning configuration (clock and ``τ``, for the title).
     """
-    fig = timing_figure(trial, until, scenario, clock)
+    fig = timing_figure(trial, until, scenario, planning)
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
@@ -262,7 +269,7 @@ def timing_figure(
     trial: Trial,
     until: float | None = None,
     scenario: Any | None = None,
-    clock: str = "modelled",
+    planning: PlanningConfig | None = None,
 ) -> Figure:
     """The timing chart of :func:`plot_timing`."""
     end = until if until is not None else trial.t_decide * 1.05
@@ -303,7 +310,7 @@ def timing_figure(
         handles=[h for _, h in handles], fontsize=7, ncol=3, loc="upper center",
         bbox_to_anchor=(0.5, -0.3),
     )  # fmt: skip
-    head = f"{describe(scenario, clock)}\n" if scenario is not None else ""
+    head = f"{describe(scenario, planning)}\n" if scenario is not None else ""
     ax.set_title(
         f"{head}mode {trial.mode}, seed {trial.seed}: planning {trial.planning_time:.2f} s, "
         f"hidden {trial.hidden_planning_time:.2f} s, stopped {trial.stopped_planning_time:.2f} s",

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from pacs import load_scenario
 from pacs.core.clocks import MeasuredClock
+from pacs.core.config import Clock, PlanningConfig
 from pacs.core.consistency import is_consistent
 from pacs.core.sim import MODES, TrialCache, _QueriesOnTheClock, run_trial
 from pacs.gate.domain import GateDomain
@@ -174,7 +175,8 @@ def test_replaying_episodes_changes_nothing(mode: str) -> None:
 
 def test_cache_refuses_measured_clock() -> None:
     with pytest.raises(ValueError, match="modelled"):
-        run_trial(domain(0.4), "both", 1, clock="measured", cache=TrialCache())
+        measured = GateDomain(domain(0.4).scenario, PlanningConfig(clock=Clock.MEASURED))
+        run_trial(measured, "both", 1, cache=TrialCache())
 
 
 class _Ticks:

@@ -47,7 +47,8 @@ def state(p, x):
 
 def steps(s, improvement, iterations, near=None, node_cap=200_000):
     """Generate (pruned at the end of ``near``) and iterate; the state and nodes of each step."""
-    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator(improvement))
+    searcher = Searcher(s, prune_by_bound=s.prune_by_bound)
+    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator(improvement), searcher)
     x = s.start if near is None else near.end
     out = [(p.generate(near), *_pruned_at(p, x))]
     for _ in range(iterations):
@@ -94,7 +95,9 @@ def test_the_root_pruned_for_a_segment_is_the_same_anywhere_on_it():
     target = base.candidates[2].subgoal
     end = (s.start[0] + 0.4 * (target[0] - s.start[0]), s.start[1] + 0.4 * (target[1] - s.start[1]))
     seg = Segment(s.start, end)
-    p = DoorsPlanner(pruned(s), s.start, prior_belief(s), make_estimator("learned"))
+    p = DoorsPlanner(
+        s, s.start, prior_belief(s), make_estimator("learned"), Searcher(s, prune_by_bound=True)
+    )
     n = p.generate(seg)
     assert n < base.nodes_searched
     kept = list(p.active)
@@ -112,7 +115,7 @@ def test_the_root_search_of_building_saves_at_least_forty_percent():
     """The showcase's initial computation at p0 = 0.5: same FSS, ≥ 40 % fewer nodes."""
     s = load_scenario("building")
     a = DoorsPlanner(s, s.start, prior_belief(s), DoorsDomain(s).estimator)
-    b = DoorsPlanner(pruned(s), s.start, prior_belief(s), a.estimator)
+    b = DoorsPlanner(s, s.start, prior_belief(s), a.estimator, Searcher(s, prune_by_bound=True))
     na, nb = a.generate(), b.generate()
     a.prune(s.start)
     b.prune(s.start)
@@ -202,7 +205,7 @@ def test_the_numpy_backend_prunes_as_the_compiled_one(p0):
     p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("exhaustive"))
     p.generate()
     nodes = [n for c in p.candidates for n in c.open][::40]
-    a, b = Searcher(s, "numba"), Searcher(s, "numpy")
+    a, b = Searcher(s, "numba", prune_by_bound=True), Searcher(s, "numpy", prune_by_bound=True)
     for n in nodes:
         z = pts_point(p, n.point)
         assert a.search(z, n.belief) == b.search(z, n.belief)

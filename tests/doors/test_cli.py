@@ -12,7 +12,7 @@ import pytest
 from pacs.cli import main
 from pacs.core import resources
 from pacs.core.sim import MODES
-from pacs.domains import builtin_text, override, parse_scenario
+from pacs.domains import builtin_text, parse_scenario, planning_defaults
 from pacs.domains import load_scenario as load_any
 from pacs.doors.domain import DoorsDomain
 from pacs.doors.scenario import DoorsScenario, load_scenario, scenario_to_toml
@@ -321,16 +321,16 @@ def test_bad_doors_node_time_one_line_exit_2(capsys, value, message) -> None:
 
 
 def test_doors_node_time_bounds_are_the_gate_worlds() -> None:
+    """τ is the planning configuration's in both worlds, never written into a scenario."""
     gate = load_any("miura-shirai")
     doors = load_scenario("building-small")
-    for tau in (0.0, 5e-4, 1000.0):
-        assert override(doors, node_time=tau) == doors
-        assert override(gate, node_time=tau).planner.node_time == tau
-    for tau in (-1.0, math.nan, math.inf, 1000.5):
-        with pytest.raises(resources.ScenarioError, match="node_time"):
-            override(gate, node_time=tau)
-        with pytest.raises(resources.ScenarioError, match="node_time"):
-            override(doors, node_time=tau)
+    for s in (gate, doors):
+        for tau in (0.0, 5e-4, 1000.0):
+            assert planning_defaults(s).with_options(node_time=tau).node_time == tau
+        for tau in (-1.0, math.nan, math.inf, 1000.5):
+            with pytest.raises(resources.ScenarioError, match="node_time"):
+                planning_defaults(s).with_options(node_time=tau)
+    assert planning_defaults(doors).node_time == planning_defaults(gate).node_time
 
 
 def test_table1_takes_workers_and_a_non_ascii_name(capsys, tmp_path) -> None:

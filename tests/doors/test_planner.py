@@ -97,9 +97,10 @@ def test_interpret_lands_in_an_outcome():
 
 def test_share_searches_counts_each_search_once_and_changes_no_cost():
     s = load_scenario("building-small").with_p0(0.5)
-    shared = dataclasses.replace(s, share_searches=True)
     plain = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("exhaustive"))
-    share = DoorsPlanner(shared, s.start, prior_belief(s), make_estimator("exhaustive"))
+    share = DoorsPlanner(
+        s, s.start, prior_belief(s), make_estimator("exhaustive"), share_searches=True
+    )
     assert plain.generate() == share.generate()
     saved = 0
     for _ in range(3):
@@ -149,8 +150,9 @@ def test_numba_and_numpy_agree_with_four_doors():
 @pytest.mark.parametrize("p0", [0.3, 0.7])
 def test_next_nodes_counts_without_searching_and_the_bound_needs_no_table(share, p0):
     """The bound fills no table; the exact count searches nothing and is what iterate searches."""
-    s = dataclasses.replace(load_scenario("building-small").with_p0(p0), share_searches=share)
-    p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("optimistic"))
+    s = load_scenario("building-small").with_p0(p0)
+    est = make_estimator("optimistic")
+    p = DoorsPlanner(s, s.start, prior_belief(s), est, share_searches=share)
     p.generate()
     steps = 0
     while p.has_open() and steps < 3:

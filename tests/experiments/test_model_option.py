@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from pacs.cli import main
+from pacs.core.config import PlanningConfig
 from pacs.domains import load_scenario, scenario_to_toml
 from pacs.experiments.run import make_config, run_task
 from pacs.experiments.store import ExperimentConfig
@@ -70,8 +71,9 @@ def test_sweep_with_a_learned_model(capsys, tmp_path: Path, model: Path) -> None
 def test_a_task_runs_with_the_model_text(model: Path) -> None:
     """What a Dask worker runs: the task carries the model's text, not a path."""
     text = scenario_to_toml(load_scenario("miura-shirai"))
-    mine = run_task(text, 5e-4, 0.3, [1], "modelled", model.read_text())
-    shipped = run_task(text, 5e-4, 0.3, [1], "modelled")
+    planning = PlanningConfig(node_time=5e-4)
+    mine = run_task(text, planning, 0.3, [1], model.read_text())
+    shipped = run_task(text, planning, 0.3, [1])
     assert mine[0][0] == shipped[0][0] == (5e-4, 0.3, 1)
     assert mine[0][1] != shipped[0][1]
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from pacs import load_scenario
+from pacs import PlanningConfig, load_scenario
 from pacs.cli import main
 from pacs.core.sim import MODES
 from pacs.domains import scenario_to_toml
@@ -255,11 +255,12 @@ def test_a_process_keeps_its_two_most_recent_cells_only(monkeypatch) -> None:
     """Cells' domains and caches are dropped least recently used first (memory stays bounded)."""
     monkeypatch.setattr(run_module, "_WORKER", {})
     text = scenario_to_toml(load_scenario("building-small"))
-    first = run_module._cell(text, 1e-3, 0.5)
-    run_module._cell(text, 1e-3, 0.7)
-    assert run_module._cell(text, 1e-3, 0.5) is first  # kept, now the most recent
-    run_module._cell(text, 1e-3, 0.3)
-    assert list(run_module._WORKER) == [(text, 1e-3, 0.5, None), (text, 1e-3, 0.3, None)]
+    planning = PlanningConfig(node_time=1e-3)
+    first = run_module._cell(text, planning, 0.5)
+    run_module._cell(text, planning, 0.7)
+    assert run_module._cell(text, planning, 0.5) is first  # kept, now the most recent
+    run_module._cell(text, planning, 0.3)
+    assert list(run_module._WORKER) == [(text, planning, 0.5, None), (text, planning, 0.3, None)]
 
 
 def test_table_csv_leaves_undefined_cells_empty(tmp_path) -> None:

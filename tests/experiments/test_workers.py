@@ -208,7 +208,7 @@ def test_dask_scheduler_dying_mid_run_is_one_error_store_consistent(tmp_path: Pa
 @pytest.mark.slow
 def test_killing_the_pool_returns_the_trials_sent_but_not_read() -> None:
     cfg = small_config(40, (0.5,))
-    task = (cfg.scenario, cfg.node_times[0], 0.5, list(cfg.seeds()), cfg.clock)
+    task = (cfg.scenario, cfg.planning_config(cfg.node_times[0]), 0.5, list(cfg.seeds()))
     with WorkerPool(1) as pool:
         items = pool.run(run_trials, [task])
         first = next(items)

@@ -36,7 +36,7 @@ def state(p, x):
 
 
 def steps(s, improvement, iterations, use_kernel=None):
-    space = SearchSpace(s)
+    space = SearchSpace(s, prune_by_bound=s.planner.prune_by_bound)
     if use_kernel is not None:
         space.use_kernel = use_kernel
     p = Planner(space, s.start, Belief(*s.prior()), make_estimator(improvement))

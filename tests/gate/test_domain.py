@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pacs import GateDomain, ScenarioError, load_scenario, parse_scenario, run_trial
+from pacs import GateDomain, PlanningConfig, ScenarioError, load_scenario, parse_scenario, run_trial
 from pacs.domains import builtin_text, make_domain, registered, scenario_to_toml
 from pacs.sensing import Belief
 
@@ -58,9 +58,10 @@ def test_registry_loads_gate_by_default_and_by_name() -> None:
 
 def test_node_time_is_the_runner_s_planning_configuration(domain) -> None:
     default = run_trial(domain, "both", 3)
-    same = run_trial(domain, "both", 3, node_time=domain.node_time)
-    tau = 10 * domain.node_time
-    slower = run_trial(domain, "both", 3, node_time=tau)
+    assert domain.planning == domain.scenario.planning_defaults()
+    same = run_trial(GateDomain(domain.scenario, domain.planning), "both", 3)
+    tau = 10 * domain.planning.node_time
+    slower = run_trial(GateDomain(domain.scenario, PlanningConfig(node_time=tau)), "both", 3)
     assert default.trace_lines() == same.trace_lines()
     assert slower.trace_lines() != default.trace_lines()
     first = next(e for e in slower.events if e["event"] == "plan")

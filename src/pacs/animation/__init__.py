@@ -46,6 +46,7 @@ from PIL import Image
 
 from pacs.animation.frames import DPI, Frames
 from pacs.animation.story import Story, TimeWarp
+from pacs.core.config import PlanningConfig
 from pacs.core.trace import Trial
 from pacs.experiments.store import atomic_path
 
@@ -94,7 +95,7 @@ def animate_run(
     scenario: Any = None,
     fps: int = DEFAULT_FPS,
     frames: int | None = None,
-    clock: str = "modelled",
+    planning: PlanningConfig | None = None,
     time_scale: float | None = None,
 ) -> int:
     """Animate ``trial`` from its trace to ``path`` (``.gif``, or ``.mp4`` with ffmpeg).
@@ -105,7 +106,7 @@ def animate_run(
         scenario: the run's scenario (its domain draws the map); ``None``: a generic map.
         fps: frames per second (1 to :data:`MAX_FPS`).
         frames: number of frames (default :func:`frame_count`; at most :data:`MAX_FRAMES`).
-        clock: the planning clock, named in the title.
+        planning: the run's planning configuration, named in the title.
         time_scale: a live run's robot seconds per wall second, named in the title.
 
     Returns:
@@ -123,7 +124,7 @@ def animate_run(
     hold = min(round(fps * HOLD_SECONDS), n // 4)
     times = [float(t) for t in warp.frame_times(n, hold)]
     live = f", live (×{time_scale:g} robot s per wall s)" if time_scale is not None else ""
-    fr = Frames(story, warp, trial, scenario, clock, live)
+    fr = Frames(story, warp, trial, scenario, planning, live)
     out = Path(path)
     try:
         with atomic_path(out) as tmp:
@@ -196,9 +197,11 @@ def _write_mp4(fr: Frames, times: list[float], path: Path, fps: int) -> None:
         quiet.setLevel(level)
 
 
-def figure_at(trial: Trial, t: float, scenario: Any = None, clock: str = "modelled") -> Figure:
+def figure_at(
+    trial: Trial, t: float, scenario: Any = None, planning: PlanningConfig | None = None
+) -> Figure:
     """One frame of :func:`animate_run`: the run at time ``t`` (s), as a figure."""
     story = Story.of(trial)
-    fr = Frames(story, TimeWarp.of(story), trial, scenario, clock, "")
+    fr = Frames(story, TimeWarp.of(story), trial, scenario, planning, "")
     fr.draw(t)
     return fr.fig

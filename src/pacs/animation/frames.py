@@ -23,6 +23,7 @@ from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import FixedLocator, NullLocator
 
 from pacs.animation.story import Move, MoveKind, Story, TimeWarp, state_key
+from pacs.core.config import PlanningConfig
 from pacs.core.geometry import Point
 from pacs.core.registry import Presentation
 from pacs.core.resources import ScenarioError
@@ -119,12 +120,18 @@ class Frames:
         warp: the time axis of the time bar.
         trial: the run (its mode, seed and truth are named in the title).
         scenario: the run's scenario, or ``None`` (a generic map, no sensing model).
-        clock: the planning clock, named in the title.
+        planning: the run's planning configuration, named in the title.
         live: the title's note on a live run (``""`` for a simulated one).
     """
 
     def __init__(
-        self, story: Story, warp: TimeWarp, trial: Trial, scenario: Any, clock: str, live: str
+        self,
+        story: Story,
+        warp: TimeWarp,
+        trial: Trial,
+        scenario: Any,
+        planning: PlanningConfig | None,
+        live: str,
     ) -> None:
         self.story, self.warp, self.trial = story, warp, trial
         look = _presentation(scenario)
@@ -147,7 +154,7 @@ class Frames:
         self._dynamic(ax)
         self._time_bar()
         self._frame_limits()
-        head = f"{describe(scenario, clock)}\n" if look is not None else ""
+        head = f"{describe(scenario, planning)}\n" if look is not None else ""
         fig.suptitle(
             f"{head}mode {trial.mode}, seed {trial.seed}{live}", fontsize=9, parse_math=False
         )

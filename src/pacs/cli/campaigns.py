@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pacs.cli.common import UsageError, _domain, _set_limits
+from pacs.cli.common import UsageError, _domain, _planning_options, _set_limits
 from pacs.cli.reports import _check_seed
 from pacs.core.estimators import MAX_MODEL_BYTES, ModelError
 from pacs.core.resources import (
@@ -66,8 +66,6 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
         s = override(s, improvement=args.improvement)
     if args.speed is not None:
         s = override(s, speed=args.speed)
-    if args.prune_by_bound:
-        s = override(s, prune_by_bound=True)
     p0s = parse_floats(args.p0, "--p0")
     model = None
     if args.model is not None:
@@ -75,8 +73,9 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
         model = read_bounded(Path(args.model), MAX_MODEL_BYTES, ModelError, "model ")
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     config = make_config(
-        kind, s, p0s, args.trials, args.seed, node_times, args.clock, model=model, modes=modes
-    )
+        kind, s, p0s, args.trials, args.seed, node_times, args.clock, model=model, modes=modes,
+        planning=_planning_options(s, args),
+    )  # fmt: skip
     jobs = _jobs(args.jobs)
     if args.scheduler:
         check_scheduler_address(args.scheduler)

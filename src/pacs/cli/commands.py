@@ -40,6 +40,7 @@ from pacs.cli.reports import (
     _write_outputs,
     within_noise,
 )
+from pacs.core.config import Clock
 from pacs.core.live import run_live
 from pacs.core.planning import plan_steps
 from pacs.core.resources import (
@@ -147,17 +148,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     s = _scenario(args)
     domain = _domain(s, args)
     modes = list(MODES) if args.compare else [args.mode]
-    tau = getattr(args, "node_time", None)
     trials: list[Trial] = []
     for m in modes:
         if args.clock != "modelled" and trials:  # measured runs each start cold (tables)
             domain = _domain(s, args)
-        trials.append(run_trial(domain, m, args.seed, args.width, args.clock, node_time=tau))
+        trials.append(run_trial(domain, m, args.seed, args.width))
     main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
     try:
         return _report_run(args, s, trials)
     finally:
-        _write_outputs(args, s, main_trial, plotting, animation)
+        _write_outputs(args, s, main_trial, plotting, animation, domain.planning)
 
 
 def _report_run(args: argparse.Namespace, s: Any, trials: list[Trial]) -> int:
@@ -211,7 +211,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     cancel = threading.Event()
     with _stop_signals(cancel) as received:
         s = _scenario(args)
-        domain = _domain(s, args)
+        domain = _domain(s, args, clock=Clock.MEASURED)  # live runs plan on the measured clock
         trial = run_live(domain, args.mode, args.seed, args.time_scale, args.width, cancel)
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:
@@ -219,7 +219,7 @@ def cmd_live(args: argparse.Namespace) -> int:
         plotting = animation = None
         if received:
             stop["signal"] = signal.Signals(received[0]).name
-    _write_outputs(args, s, trial, plotting, animation)
+    _write_outputs(args, s, trial, plotting, animation, domain.planning)
     reason = stop.get("reason") if stop is not None and not received else None
     if args.json:
         print(_dumps(_unset_as_null(trial.summary())))  # a cancelled run decided nothing

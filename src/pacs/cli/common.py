@@ -15,6 +15,7 @@ from pacs.core.budget import (
     parse_seconds,
     set_time_limit,
 )
+from pacs.core.config import PlanningConfig
 from pacs.core.resources import (
     parse_bytes,
     set_memory_limit,
@@ -24,6 +25,7 @@ from pacs.domains import (
     load_scenario,
     make_domain,
     override,
+    planning_defaults,
     spec_of,
 )
 
@@ -103,30 +105,51 @@ def _set_limits(args: argparse.Namespace) -> None:
 
 
 def _scenario(args: argparse.Namespace) -> Any:
-    """The scenario of ``--scenario`` with the option overrides, validated (memory included)."""
+    """The scenario of ``--scenario`` with the options about the world, validated."""
     _set_limits(args)
     s = override(
         load_scenario(args.scenario),
         p0=getattr(args, "p0", None),
         improvement=getattr(args, "improvement", None),
-        node_time=getattr(args, "node_time", None),
-        share_searches=getattr(args, "share_searches", False),
-        prune_by_bound=getattr(args, "prune_by_bound", False),
         speed=getattr(args, "speed", None),
     )
-    workers = getattr(args, "planner_workers", None)
-    if workers is not None:
-        with_workers = spec_of(s).with_workers
-        if with_workers is None:
-            raise UsageError(f"--planner-workers: the {spec_of(s).name} world's planner has none")
-        s = with_workers(s, workers)
+    _planning(s, args)  # the planning options are checked with the scenario, before any work
     return s
 
 
-def _domain(s: Any, args: argparse.Namespace) -> Domain[Any, Any, Any]:
-    """The scenario's domain with ``--model`` (read and checked here, before any trial)."""
+def _planning_options(s: Any, args: argparse.Namespace) -> dict[str, bool | int | None]:
+    """The command's planning options that set something (``None``: the scenario's default)."""
+    workers = getattr(args, "planner_workers", None)
+    if workers is not None and not spec_of(s).threads:
+        raise UsageError(f"--planner-workers: the {spec_of(s).name} world's planner has none")
+    return {
+        "workers": workers,
+        "share_searches": True if getattr(args, "share_searches", False) else None,
+        "prune_by_bound": True if getattr(args, "prune_by_bound", False) else None,
+    }
+
+
+def _planning(s: Any, args: argparse.Namespace, clock: str | None = None) -> PlanningConfig:
+    """The run's planning configuration: the scenario file's defaults with the options.
+
+    ``clock`` (default: ``--clock``, else the defaults') and ``--node-time`` set the
+    planning clock; ``--planner-workers``, ``--share-searches`` and
+    ``--prune-by-bound`` how the planner searches.
+    """
+    return planning_defaults(s).with_options(
+        clock=clock or getattr(args, "clock", None),
+        node_time=getattr(args, "node_time", None),
+        **_planning_options(s, args),
+    )
+
+
+def _domain(s: Any, args: argparse.Namespace, clock: str | None = None) -> Domain[Any, Any, Any]:
+    """The scenario's domain with the run's planning configuration and ``--model``.
+
+    The model is read and checked here, before any trial.
+    """
     model = getattr(args, "model", None)
-    domain = make_domain(s, model=model)
+    domain = make_domain(s, _planning(s, args, clock), model=model)
     used = getattr(getattr(domain, "estimator", None), "name", None)
     if model is not None and used != "learned":
         raise UsageError(

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from pacs.cli.common import MAX_SEED, MAX_WIDTH, UsageError, _fmt_point
+from pacs.core.config import PlanningConfig
 from pacs.core.trace import Trial
 from pacs.domains import (
     spec_of,
@@ -111,23 +112,28 @@ def _animation_module(args: argparse.Namespace) -> Any:
 
 
 def _write_outputs(
-    args: argparse.Namespace, s: Any, trial: Trial, plotting: Any, animation: Any = None
+    args: argparse.Namespace,
+    s: Any,
+    trial: Trial,
+    plotting: Any,
+    animation: Any = None,
+    planning: PlanningConfig | None = None,
 ) -> None:
-    clock = getattr(args, "clock", "measured")  # live runs plan on the measured clock
+    """The trace, figures and animation the options ask for; ``planning`` is the run's."""
     if args.trace:  # each output whole or not at all (a temporary file renamed onto it)
         with atomic_path(Path(args.trace)) as tmp:
             trial.write_trace(tmp)
     if plotting is not None:
         if args.plot:
             with atomic_path(Path(args.plot)) as tmp:
-                plotting.plot_run(s, trial, tmp, clock)
+                plotting.plot_run(s, trial, tmp, planning)
         if args.timing:
             with atomic_path(Path(args.timing)) as tmp:
-                plotting.plot_timing(trial, tmp, scenario=s, clock=clock)
+                plotting.plot_timing(trial, tmp, scenario=s, planning=planning)
     if animation is not None:
         try:
             animation.animate_run(
-                trial, args.animate, s, fps=args.fps, clock=clock,
+                trial, args.animate, s, fps=args.fps, planning=planning,
                 time_scale=getattr(args, "time_scale", None),
             )  # fmt: skip
         except ValueError as exc:

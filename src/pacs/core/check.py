@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from pacs.core.config import PlanningConfig
 from pacs.core.consistency import is_consistent
 from pacs.core.scheduler import Action, ActionKind, Domain
 from pacs.core.sim import MODES, run_trial
@@ -56,7 +57,9 @@ def check_domain(
     """
     problems: list[str] = []
     warnings: list[str] = []
-    for name in ("speed", "observation_time", "min_turning_radius", "node_time"):
+    if not isinstance(getattr(domain, "planning", None), PlanningConfig):
+        problems.append("planning must be a PlanningConfig (the domain's make takes planning=)")
+    for name in ("speed", "observation_time", "min_turning_radius"):
         v = getattr(domain, name)
         if not (_finite(v) and v >= 0) or (name == "speed" and v <= 0):
             problems.append(f"{name} must be a finite non-negative number (speed positive): {v!r}")

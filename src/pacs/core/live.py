@@ -251,8 +251,6 @@ class LiveExecutor:
         mode: a key of :data:`pacs.core.sim.MODES`.
         time_scale: robot seconds per wall second (for the planning clock).
         cancel: set it to stop the run (the robot stops, the trace is kept).
-        node_time: the planning configuration: the first estimate of ``τ`` (s/node)
-            before any node is measured; default the domain's.
         planner_factory: builds planners (default ``domain.planner``; tests
             inject slow or failing planners here).
     """
@@ -265,15 +263,14 @@ class LiveExecutor:
         time_scale: float = 10.0,
         cancel: threading.Event | None = None,
         planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
-        node_time: float | None = None,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}")
         self.domain = self.d = domain
         self.robot = robot
         self.mode = MODES[mode]
-        tau = domain.node_time if node_time is None else node_time
-        self.measured = MeasuredClock(tau, time_scale)
+        # The first estimate of τ before any node is measured: the configuration's.
+        self.measured = MeasuredClock(domain.planning.node_time, time_scale)
         self.clock: PlanningClock = self.measured
         self.cancel = cancel or threading.Event()
         self.make_planner = planner_factory or domain.planner
@@ -630,11 +627,10 @@ def run_live(
     truth: Any = None,
     cancel: threading.Event | None = None,
     planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
-    node_time: float | None = None,
 ) -> Trial:
     """A live trial of ``domain`` with a :class:`SimulatedRobot` (its draws)."""
     robot = SimulatedRobot(domain, np.random.default_rng(seed), time_scale, truth)
-    ex = LiveExecutor(domain, robot, mode, time_scale, cancel, planner_factory, node_time)
+    ex = LiveExecutor(domain, robot, mode, time_scale, cancel, planner_factory)
     trial = ex.run()
     trial.seed = seed
     return trial

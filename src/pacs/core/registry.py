@@ -15,6 +15,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from pacs.core.config import PlanningConfig
 from pacs.core.estimators import LearnedModel
 from pacs.core.resources import ScenarioError, parse_toml
 from pacs.core.scene import Scene
@@ -66,14 +67,15 @@ class DomainSpec:
         from_dict: parsed TOML (without the ``domain`` key) and a fallback name →
             a validated scenario (raises :class:`ScenarioError`).
         to_toml: scenario → TOML text that :func:`parse` reads back.
-        make: ``make(scenario, estimator=None, model=None)`` → a :class:`Domain`.
+        make: ``make(scenario, planning, estimator=None, model=None)`` → a
+            :class:`Domain` whose planners search with ``planning`` (a
+            :class:`~pacs.core.config.PlanningConfig`) and whose ``planning`` it is.
         vary: ``vary(scenario, value)`` → the scenario with the parameter that
             tables and sweeps vary (the gate world: the prior ``p0``) set.
-        node_time: the default planning configuration a scenario file carries
-            (modelled seconds per node ``τ``), used when the runner is given none.
         override: ``override(scenario, **options)`` → the scenario with the CLI's
-            options set (``p0``, ``improvement``, ``node_time``, ``share_searches``,
-            ``speed``, ``prune_by_bound``; ``None`` or ``False`` leaves a value as it is).
+            options about the world set (``p0``, ``improvement``, ``speed``; ``None``
+            leaves a value as it is). Options about planning are not the scenario's:
+            they go into the :class:`~pacs.core.config.PlanningConfig`.
         builtins: built-in scenario name → its TOML text loader.
         truth_keys: the JSON fields of the hidden truth in a trial's summary
             (``Domain.truth_fields``; the gate world's ``width``), each a finite
@@ -87,8 +89,10 @@ class DomainSpec:
         improvement: ``improvement(scenario)`` → its improvement estimator's name.
         swept: ``swept(scenario)`` → the value ``vary`` sets, as printed (the gate
             world's ``p0``; the doors world's, one per door).
-        with_workers: ``with_workers(scenario, n)`` → the scenario with ``n`` planner
-            threads (``--planner-workers``), or ``None`` when its planner has none.
+        planning: ``planning(scenario)`` → the planning defaults its file carries
+            (its ``[planner]`` table's ``node_time``, ``share_searches``, ...), from
+            which the runner builds the configuration with its own options.
+        threads: whether its planner searches with ``PlanningConfig.workers`` threads.
         paper: whether the paper's Table 1 is the reference of its tables.
         presentation: the figures' and the animation's hooks.
     """
@@ -99,7 +103,6 @@ class DomainSpec:
     to_toml: Callable[[Any], str]
     make: Callable[..., Domain[Any, Any, Any]]
     vary: Callable[[Any, float], Any]
-    node_time: Callable[[Any], float]
     override: Callable[..., Any]
     builtins: Mapping[str, Callable[[], str]] = field(default_factory=dict)
     truth_keys: tuple[str, ...] = ("width",)
@@ -109,7 +112,8 @@ class DomainSpec:
     warm_up: Callable[[], None] | None = None
     improvement: Callable[[Any], str] = lambda s: "?"
     swept: Callable[[Any], float | list[float]] = lambda s: math.nan
-    with_workers: Callable[[Any, int], Any] | None = None
+    planning: Callable[[Any], PlanningConfig] = lambda s: PlanningConfig()
+    threads: bool = False
     paper: bool = False
     presentation: Presentation = field(default_factory=Presentation)
 

@@ -27,6 +27,7 @@ from typing import Any, Protocol, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.config import PlanningConfig
 from pacs.core.consistency import consistent_distance
 from pacs.core.geometry import Point, Segment
 from pacs.core.overlap import PreFss
@@ -343,8 +344,9 @@ class Domain(Protocol[S, T, P]):
         ...
 
     @property
-    def node_time(self) -> float:
-        """Default modelled planning time per node ``τ`` (s), if the runner is given none."""
+    def planning(self) -> PlanningConfig:
+        """The planning configuration the domain was made with: its planners search
+        with it, and the runner builds the planning clock from it."""
         ...
 
     def start(self) -> Point:

@@ -19,6 +19,7 @@ from typing import Any, cast
 import numpy as np
 
 from pacs.core.clocks import CLOCKS, MeasuredClock
+from pacs.core.config import Clock
 from pacs.core.consistency import along
 from pacs.core.episode import plan_episode, run_episodes
 from pacs.core.geometry import Point, Segment
@@ -431,9 +432,7 @@ def run_trial(
     mode: str = "both",
     seed: int = 1,
     truth: Any = None,
-    clock: str = "modelled",
     cache: TrialCache | None = None,
-    node_time: float | None = None,
 ) -> Trial:
     """Simulate one trial of ``domain`` in ``mode`` with ``rng = default_rng(seed)``.
 
@@ -442,20 +441,16 @@ def run_trial(
         mode: a key of :data:`MODES`.
         seed: trial seed; the same seed gives the same draws in every mode.
         truth: fix the hidden truth, e.g. the gate width (the draw is made and replaced).
-        clock: a key of :data:`CLOCKS`.
-        cache: episodes to replay (modelled clock only); one per domain, mode and
-            planning configuration.
-        node_time: the planning configuration: modelled time per node ``τ`` (s) of the
-            computer that plans; default the domain's (a scenario's ``[planner] node_time``).
+        cache: episodes to replay (modelled clock only); one per domain and mode.
+
+    The planning clock is ``domain.planning``'s: its ``clock`` with ``τ = node_time``.
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
-    if clock not in CLOCKS:
-        raise ValueError(f"unknown clock {clock!r} (choose from {', '.join(CLOCKS)})")
     rng = np.random.default_rng(seed)
     trial = Trial(mode=mode, seed=seed, truth=domain.truth_fields(None))
-    tau = domain.node_time if node_time is None else node_time
-    if cache is not None and clock != "modelled":
+    clock, tau = domain.planning.clock, domain.planning.node_time
+    if cache is not None and clock != Clock.MODELLED:
         raise ValueError("episodes can be replayed only under the modelled clock")
     drawn = domain.draw_truth(rng, truth)
     trial.truth = domain.truth_fields(drawn)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from pacs.core.config import PlanningConfig
 from pacs.core.estimators import Estimator, LearnedModel
 from pacs.core.geometry import Point
 from pacs.core.scheduler import Action, ActionKind, Observation, Prediction
@@ -26,9 +27,6 @@ from pacs.doors.planner import DoorsPlanner, interpret_observation
 from pacs.doors.scenario import DoorsScenario, load_scenario
 from pacs.doors.search import Searcher
 
-#: Default modelled planning time per node ``τ`` (s), the gate world's default: a
-#: doors scenario carries no ``node_time`` (the planning speed belongs to the clock).
-DEFAULT_NODE_TIME = 5e-4
 #: The fallback route's name; door ``k`` (0-based) is ``f"door {k + 1}"``.
 FALLBACK_ROUTE = "fallback"
 
@@ -62,26 +60,29 @@ class DoorsDomain:
 
     Args:
         scenario: the world.
+        planning: how it is planned (default: the scenario's
+            :meth:`~pacs.doors.scenario.DoorsScenario.planning_defaults`): its
+            planners search with ``workers`` threads, ``share_searches`` and
+            ``prune_by_bound``.
         estimator: improvement estimator (default: the scenario's ``improvement``).
         model: a learned model for ``learned`` (default: the one shipped for the
             scenario's name, else ``building-small``'s); a
             :class:`~pacs.doors.learning.LearnedModel` or the path of its JSON file.
-        node_time: modelled seconds per node ``τ`` (default :data:`DEFAULT_NODE_TIME`).
     """
 
     def __init__(
         self,
         scenario: DoorsScenario,
+        planning: PlanningConfig | None = None,
         estimator: Estimator | None = None,
         model: LearnedModel | str | Path | None = None,
-        node_time: float = DEFAULT_NODE_TIME,
     ) -> None:
         self.scenario = scenario
-        self.searcher = Searcher(scenario)
+        self._planning = planning if planning is not None else scenario.planning_defaults()
+        self.searcher = Searcher(scenario, prune_by_bound=self._planning.prune_by_bound)
         if estimator is None:
             estimator = make_estimator(scenario.improvement, _model(model), scenario.name)
         self.estimator = estimator
-        self._node_time = node_time
 
     @property
     def speed(self) -> float:
@@ -96,8 +97,8 @@ class DoorsDomain:
         return self.scenario.observation_time
 
     @property
-    def node_time(self) -> float:
-        return self._node_time
+    def planning(self) -> PlanningConfig:
+        return self._planning
 
     def start(self) -> Point:
         return self.scenario.start
@@ -133,9 +134,11 @@ class DoorsDomain:
         return {"widths": list(truth)}
 
     def planner(self, position: Point, state: JointBelief) -> DoorsPlanner:
+        p = self._planning
         return DoorsPlanner(
-            self.scenario, position, state, self.estimator, self.searcher, self.scenario.workers
-        )
+            self.scenario, position, state, self.estimator, self.searcher, p.workers,
+            p.share_searches,
+        )  # fmt: skip
 
     def action(self, planner: DoorsPlanner, x: Point) -> Action:
         a = planner.best_action(x)

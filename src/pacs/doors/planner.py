@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.budget import check_step
+from pacs.core.config import MAX_WORKERS
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point, Segment, dist
 from pacs.core.overlap import PreFss, terminal_cap
@@ -44,7 +45,7 @@ from pacs.doors.model import (
     tour_cost,
     undecided,
 )
-from pacs.doors.scenario import MAX_WORKERS, DoorsScenario
+from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import ObserveOption, Searcher, SearchResult
 from pacs.sensing import Belief
 
@@ -181,6 +182,8 @@ class DoorsPlanner:
         searcher: shared search tables of the scenario (made if ``None``).
         workers: threads that share the one-step searches of a planning step
             (1…:data:`~pacs.doors.scenario.MAX_WORKERS`); changes nothing but speed.
+        share_searches: a one-step search of a (point, belief) key counts once per
+            planning step (spec §8); bound pruning is the searcher's (``Searcher.prune``).
 
     Raises:
         ValueError: the normalised root belief is decided, or ``workers`` is out
@@ -195,10 +198,12 @@ class DoorsPlanner:
         estimator: Estimator,
         searcher: Searcher | None = None,
         workers: int = 1,
+        share_searches: bool = False,
     ) -> None:
         if not 1 <= workers <= MAX_WORKERS:
             raise ValueError(f"workers must be 1 to {MAX_WORKERS}, got {workers}")
         self.workers = workers
+        self.share = share_searches
         self.s = scenario
         self.x0 = (float(x0[0]), float(x0[1]))
         self.belief = normalise(scenario, self.x0, belief)
@@ -289,7 +294,7 @@ class DoorsPlanner:
 
     def _near(self, near: Segment | None) -> Segment | None:
         """Where the root search is pruned for (``None``: it costs every option)."""
-        if not (self.s.prune_by_bound and self.estimator.prunes):
+        if not (self.searcher.prune and self.estimator.prunes):
             return None
         return near if near is not None else Segment(self.x0, self.x0)
 
@@ -426,7 +431,7 @@ class DoorsPlanner:
         (a node searched twice in the step is searched once); the count follows
         in candidate order, as if searched one by one.
         """
-        share = self.s.share_searches
+        share = self.share
         todo: dict[tuple[int, JointBelief], list[int]] = {}
         for ci in self.active:
             for node in self.candidates[ci].open:
@@ -457,7 +462,7 @@ class DoorsPlanner:
         With ``share_searches`` a key counts once, and not at all if it was
         searched before.
         """
-        share = self.s.share_searches
+        share = self.share
         seen: set[tuple[int, JointBelief]] = set()
         for ci in self.active:
             for node in self.candidates[ci].open:
@@ -499,7 +504,7 @@ class DoorsPlanner:
             new: list[OpenNode] = []
             for node in c.open:
                 r = self._pending.pop(id(node))
-                if self.s.share_searches:
+                if self.share:
                     self._shared.setdefault((node.point, node.belief), r)
                 z = pts_point(self, node.point)
                 if r.choice < 2:

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.config import MAX_WORKERS, PlanningConfig
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
 from pacs.core.geometry import Point, dist
 from pacs.core.resources import (
@@ -61,8 +62,6 @@ TIME_TOL = 1e-9
 MAX_LATTICE_CELLS = 2_000_000
 #: Most observation points accepted.
 MAX_POINTS = 20_000
-#: Most planner threads (``[planner] workers``): they share one process's tables.
-MAX_WORKERS = 64
 #: Bytes per lattice cell examined; per layout element (point × mask × successor: the
 #: successor's index and distance, 8 B each); per layout (point × mask: its cache entry
 #: and two array headers); and per joint outcome (the kernels' signature, index and
@@ -91,9 +90,6 @@ RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
     "planner.grid_spacing": (1e-6, 1e6, False, False, "cm"),
     "planner.granularity": (1e-6, 1e6, False, False, "cm"),
     "planner.reobserve_ratio": (0.0, 1.0, True, True, ""),
-    # not a scenario key: the planning clock's τ of ``--node-time`` (spec §9), bounded
-    # as the gate world's ``[planner] node_time``
-    "node_time": (0.0, 1e3, False, False, "s/node"),
 }
 
 
@@ -186,11 +182,13 @@ class DoorsScenario:
         validate(s)
         return s
 
-    def with_workers(self, workers: int) -> DoorsScenario:
-        """This scenario with ``planner.workers`` set (validated; only the speed changes)."""
-        s = replace(self, workers=workers)
-        validate(s)
-        return s
+    def planning_defaults(self) -> PlanningConfig:
+        """The planning defaults this file carries (``[planner]``; ``τ`` is the default one)."""
+        return PlanningConfig(
+            workers=self.workers,
+            share_searches=self.share_searches,
+            prune_by_bound=self.prune_by_bound,
+        )
 
 
 # -- parsing --------------------------------------------------------------------
@@ -378,20 +376,6 @@ def scenario_to_dict(s: DoorsScenario) -> dict[str, Any]:
             **({"workers": s.workers} if s.workers != 1 else {}),
         },
     }
-
-
-def check_node_time(node_time: Any) -> float:
-    """The planning clock's ``τ`` (s/node) given by ``--node-time`` (spec §9), validated.
-
-    As the gate world's ``[planner] node_time``: a finite number in ``[0, 1000]``.
-
-    Raises:
-        ScenarioError: one line.
-    """
-    x = finite_number("node_time", node_time)
-    if x < 0:
-        raise ScenarioError(f"node_time must be non-negative, got {x:g}")
-    return _number("node_time", x, "node_time")
 
 
 def validate(s: DoorsScenario) -> None:
@@ -644,7 +628,6 @@ __all__ = [
     "ResourceLimitError",
     "ScenarioError",
     "check_memory",
-    "check_node_time",
     "estimate_memory",
     "load_scenario",
     "parse_scenario",

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.budget import SearchRate
+from pacs.core.config import MAX_WORKERS
 from pacs.core.geometry import Point, dist
 from pacs.doors import kernels
 from pacs.doors.batch import (
@@ -55,7 +56,7 @@ from pacs.doors.model import (
     safe_route,
     undecided,
 )
-from pacs.doors.scenario import MAX_WORKERS, TIME_TOL, DoorsScenario
+from pacs.doors.scenario import TIME_TOL, DoorsScenario
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
@@ -228,7 +229,9 @@ class Searcher:
         backend: ``"numba"`` (default when available) or ``"numpy"``.
     """
 
-    def __init__(self, scenario: DoorsScenario, backend: Backend | None = None) -> None:
+    def __init__(
+        self, scenario: DoorsScenario, backend: Backend | None = None, prune_by_bound: bool = False
+    ) -> None:
         self.s = scenario
         self.points: Points = make_points(scenario)
         if backend is None:
@@ -270,7 +273,7 @@ class Searcher:
         self._rows = 0
         self._lock = threading.Lock()
         #: Whether one-step searches cost only what can change their choice (spec §12).
-        self.prune = scenario.prune_by_bound
+        self.prune = prune_by_bound
         #: The search rate measured by the planners that share these tables.
         self.rate = SearchRate()
 

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from pacs.core.config import Clock, PlanningConfig
 from pacs.core.scheduler import Domain
 from pacs.core.sim import MODES, TrialCache, run_trial
 from pacs.core.trace import reduction
@@ -102,7 +103,8 @@ def usable_cores() -> int:
 # -- work done in workers ------------------------------------------------------------
 
 _WORKER: dict[
-    tuple[str, float, float, str | None], tuple[Domain[Any, Any, Any], dict[str, TrialCache]]
+    tuple[str, PlanningConfig, float, str | None],
+    tuple[Domain[Any, Any, Any], dict[str, TrialCache]],
 ] = {}
 #: Cells a process keeps (domain tables and episode caches), the most recently used.
 #: Tasks come cell by cell, so two lose no reuse in order; a cell's tables can be
@@ -129,21 +131,21 @@ def _model_file(model: str | None) -> str | None:
     return path
 
 
-def _domain(scenario: Any, model: str | None) -> Domain[Any, Any, Any]:
+def _domain(scenario: Any, planning: PlanningConfig, model: str | None) -> Domain[Any, Any, Any]:
     """The domain of a scenario, with the experiment's learned model if it has one."""
-    return make_domain(scenario, model=_model_file(model))
+    return make_domain(scenario, planning, model=_model_file(model))
 
 
 def _cell(
-    scenario: str, tau: float, p0: float, model: str | None = None
+    scenario: str, planning: PlanningConfig, p0: float, model: str | None = None
 ) -> tuple[Domain[Any, Any, Any], dict[str, TrialCache]]:
     """The domain of a cell (its swept parameter set) and one episode cache per mode."""
-    key = (scenario, tau, p0, model)
+    key = (scenario, planning, p0, model)
     got = _WORKER.pop(key, None)
     if got is None:
-        log.debug("pid %d: preparing cell node_time %g p0 %g", os.getpid(), tau, p0)
+        log.debug("pid %d: preparing cell node_time %g p0 %g", os.getpid(), planning.node_time, p0)
         s = vary(parse_scenario(scenario), p0)
-        got = (_domain(s, model), {m: TrialCache() for m in MODES})
+        got = (_domain(s, planning, model), {m: TrialCache() for m in MODES})
     _WORKER[key] = got  # last = most recently used
     while len(_WORKER) > KEPT_CELLS:
         del _WORKER[next(iter(_WORKER))]
@@ -152,21 +154,22 @@ def _cell(
 
 def run_trials(
     scenario: str,
-    tau: float,
+    planning: PlanningConfig,
     p0: float,
     seeds: Sequence[int],
-    clock: str,
     model: str | None = None,
     modes: Sequence[str] = tuple(MODES),
 ) -> Iterator[tuple[TrialKey, bytes]]:
     """Run the trials of one task, yielding per seed one JSON line per mode as one block.
 
-    ``model`` is the learned model's JSON text (``ExperimentConfig.model``), sent with
+    ``planning`` is the cell's (``ExperimentConfig.planning_config``: its clock and
+    ``τ``); ``model`` is the learned model's JSON text (``ExperimentConfig.model``), sent with
     the task so that it reaches worker processes and Dask workers on other machines;
     ``modes`` are the experiment's (``ExperimentConfig.modes``), run in that order.
     """
-    if clock == "modelled":
-        domain, caches = _cell(scenario, tau, p0, model)
+    tau = planning.node_time
+    if planning.clock == Clock.MODELLED:
+        domain, caches = _cell(scenario, planning, p0, model)
         measured = None
     else:
         measured = vary(parse_scenario(scenario), p0)
@@ -181,8 +184,8 @@ def run_trials(
                 # measured clock the run that fills them would pay for the runs after
                 # it, so every measured run starts cold, with a domain of its own
                 # (make_domain loads the compiled kernels before, once per process).
-                domain, cache = _domain(measured, model), None
-            t = run_trial(domain, mode, seed, clock=clock, cache=cache, node_time=tau)
+                domain, cache = _domain(measured, planning, model), None
+            t = run_trial(domain, mode, seed, cache=cache)
             rec = {"node_time": tau, "p0": p0, **t.summary()}
             lines.append(json.dumps(rec, sort_keys=True))
         yield (tau, p0, seed), ("\n".join(lines) + "\n").encode()
@@ -190,20 +193,19 @@ def run_trials(
 
 def run_task(
     scenario: str,
-    tau: float,
+    planning: PlanningConfig,
     p0: float,
     seeds: Sequence[int],
-    clock: str,
     model: str | None = None,
     modes: Sequence[str] = tuple(MODES),
 ) -> list[tuple[TrialKey, bytes]]:
     """Run the trials of one task; return, per seed, one JSON line per mode as one block."""
-    return list(run_trials(scenario, tau, p0, seeds, clock, model, modes))
+    return list(run_trials(scenario, planning, p0, seeds, model, modes))
 
 
 # -- where tasks run ---------------------------------------------------------------
 
-Task = tuple[str, float, float, list[int], str, str | None, tuple[str, ...]]
+Task = tuple[str, PlanningConfig, float, list[int], str | None, tuple[str, ...]]
 
 
 def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Task]:
@@ -212,14 +214,13 @@ def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Tas
         todo = [s for s in config.seeds() if (tau, p0, s) not in done]
         for i in range(0, len(todo), size):
             chunk = todo[i : i + size]
-            tasks.append(
-                (config.scenario, tau, p0, chunk, config.clock, config.model, config.modes)
-            )
+            planning = config.planning_config(tau)
+            tasks.append((config.scenario, planning, p0, chunk, config.model, config.modes))
     return tasks
 
 
 def _cell_of(task: tuple[Any, ...]) -> tuple[float, float]:
-    return (task[1], task[2])
+    return (task[1].node_time, task[2])
 
 
 @dataclass(frozen=True, slots=True)

@@ -43,9 +43,11 @@ from typing import Any
 
 from filelock import FileLock, Timeout
 
+from pacs.core.config import PlanningConfig
+from pacs.core.resources import ScenarioError
 from pacs.core.scheduler import CASES
 from pacs.core.sim import MODES, PAPER_MODES
-from pacs.domains import parse_scenario, scenario_to_toml, spec_of, vary
+from pacs.domains import parse_scenario, planning_defaults, scenario_to_toml, spec_of, vary
 
 log = logging.getLogger(__name__)
 
@@ -99,6 +101,11 @@ class ExperimentConfig:
         modes: the modes every trial runs, in report order (keys of
             :data:`~pacs.core.sim.MODES`, ``sequential`` first); absent from
             ``config.json`` when they are the paper's four.
+        planning: the runner's planning options over the scenario file's defaults
+            (e.g. ``(("prune_by_bound", True),)``), sorted by name; absent from
+            ``config.json`` when there are none. With ``clock`` and each cell's
+            ``τ`` they make the cell's :class:`~pacs.core.config.PlanningConfig`
+            (:meth:`planning_config`).
     """
 
     kind: str
@@ -110,6 +117,12 @@ class ExperimentConfig:
     clock: str = "modelled"
     model: str | None = None
     modes: tuple[str, ...] = PAPER_MODES
+    planning: tuple[tuple[str, bool | int], ...] = ()
+
+    def planning_config(self, node_time: float) -> PlanningConfig:
+        """The planning configuration of its cells at ``τ = node_time`` (s/node)."""
+        defaults = planning_defaults(parse_scenario(self.scenario))
+        return defaults.with_options(clock=self.clock, node_time=node_time, **dict(self.planning))
 
     def to_json(self) -> str:
         doc = asdict(self)
@@ -119,6 +132,10 @@ class ExperimentConfig:
             del doc["modes"]
         else:
             doc["modes"] = list(self.modes)
+        if self.planning:
+            doc["planning"] = dict(self.planning)
+        else:
+            del doc["planning"]
         doc["p0s"] = list(self.p0s)
         doc["node_times"] = list(self.node_times)
         return json.dumps(doc, indent=2, sort_keys=True) + "\n"
@@ -131,11 +148,12 @@ class ExperimentConfig:
             doc = json.loads(text)
         except (ValueError, RecursionError):
             raise bad from None
-        optional = {"model", "modes"}
+        optional = {"model", "modes", "planning"}
         if not isinstance(doc, dict) or set(doc) - optional != set(cls.__slots__) - optional:
             raise bad
         model = doc.get("model")
         modes = doc.get("modes", list(PAPER_MODES))
+        planning = doc.get("planning", {})
         lists = doc["p0s"], doc["node_times"]
         if not (
             doc["kind"] in KINDS
@@ -146,19 +164,20 @@ class ExperimentConfig:
             and (model is None or isinstance(model, str))
             and isinstance(modes, list)
             and _valid_modes(modes)
+            and _valid_planning(planning)
         ):
             raise bad
         p0s, taus = (tuple(float(x) for x in v) for v in lists)
         return cls(
             doc["kind"], doc["scenario"], p0s, taus, doc["trials"], doc["seed"], doc["clock"],
-            model, tuple(modes),
+            model, tuple(modes), tuple(sorted(planning.items())),
         )  # fmt: skip
 
     def normalised(self) -> ExperimentConfig:
         """The same experiment with its p0 and ``τ`` values in ascending order."""
         return ExperimentConfig(
             self.kind, self.scenario, tuple(sorted(self.p0s)), tuple(sorted(self.node_times)),
-            self.trials, self.seed, self.clock, self.model, self.modes,
+            self.trials, self.seed, self.clock, self.model, self.modes, self.planning,
         )  # fmt: skip
 
     def cells(self) -> list[tuple[float, float]]:
@@ -175,6 +194,23 @@ class ExperimentConfig:
     def total(self) -> int:
         """Trials in the whole experiment (every cell)."""
         return len(self.p0s) * len(self.node_times) * self.trials
+
+
+#: The planning options an experiment may set over its scenario's defaults, and their types.
+PLANNING_OPTIONS: dict[str, type] = {"share_searches": bool, "prune_by_bound": bool, "workers": int}
+
+
+def _valid_planning(planning: Any) -> bool:
+    """A mapping of known planning options to values a configuration accepts."""
+    if not isinstance(planning, dict) or not set(planning) <= set(PLANNING_OPTIONS):
+        return False
+    if not all(type(v) is PLANNING_OPTIONS[k] for k, v in planning.items()):
+        return False
+    try:
+        PlanningConfig(**planning)
+    except ScenarioError:
+        return False
+    return True
 
 
 def _valid_modes(modes: list[Any]) -> bool:
@@ -196,8 +232,12 @@ def make_config(
     clock: str = "modelled",
     model: str | None = None,
     modes: Sequence[str] = tuple(MODES),
+    planning: dict[str, bool | int | None] | None = None,
 ) -> ExperimentConfig:
     """Validate arguments into an :class:`ExperimentConfig` (values sorted, bounded).
+
+    ``planning`` holds the runner's planning options over the scenario's defaults
+    (:data:`PLANNING_OPTIONS`; ``None`` values are left out).
 
     ``model`` is a learned model's JSON text, checked by the caller (the CLI loads it).
     ``modes`` are put in the order of :data:`~pacs.core.sim.MODES`.
@@ -217,7 +257,10 @@ def make_config(
     for p0 in p0s:
         if not 0.0 < p0 < 1.0:
             raise ExperimentError(f"p0 must be in (0, 1), got {p0:g}")
-    taus = tuple(node_times) if node_times else (spec_of(scenario).node_time(scenario),)
+    options = {k: v for k, v in (planning or {}).items() if v is not None}
+    if not _valid_planning(options):
+        raise ExperimentError(f"not planning options of an experiment: {options!r:.80}")
+    taus = tuple(node_times) if node_times else (planning_defaults(scenario).node_time,)
     for tau in taus:
         if not 0.0 <= tau <= MAX_NODE_TIME:
             raise ExperimentError(
@@ -238,7 +281,7 @@ def make_config(
     return ExperimentConfig(
         kind, scenario_to_toml(scenario), tuple(sorted(float(p) for p in p0s)),
         tuple(sorted(float(t) for t in taus)), trials, seed, clock, model,
-        tuple(m for m in MODES if m in modes),
+        tuple(m for m in MODES if m in modes), tuple(sorted(options.items())),
     )  # fmt: skip
 
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from pacs.core.config import PlanningConfig
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point
 from pacs.core.scheduler import Action, ActionKind, Observation, Prediction
@@ -30,15 +31,23 @@ class GateDomain:
 
     Args:
         scenario: the world.
+        planning: how it is planned (default: the scenario's
+            :meth:`~pacs.gate.scenario.Scenario.planning_defaults`): its planners
+            use ``share_searches`` and ``prune_by_bound``; ``workers`` does not apply.
         estimator: improvement estimator (default: the scenario's).
         model: learned-model file for ``learned`` (default: the shipped one).
     """
 
     def __init__(
-        self, scenario: Scenario, estimator: Estimator | None = None, model: str | None = None
+        self,
+        scenario: Scenario,
+        planning: PlanningConfig | None = None,
+        estimator: Estimator | None = None,
+        model: str | None = None,
     ) -> None:
         self.scenario = scenario
-        self.space = SearchSpace(scenario)
+        self._planning = planning if planning is not None else scenario.planning_defaults()
+        self.space = SearchSpace(scenario, prune_by_bound=self._planning.prune_by_bound)
         self.estimator = estimator or make_estimator(scenario.planner.improvement, model)
 
     @property
@@ -54,8 +63,8 @@ class GateDomain:
         return self.scenario.sensor.observation_time
 
     @property
-    def node_time(self) -> float:
-        return self.scenario.planner.node_time
+    def planning(self) -> PlanningConfig:
+        return self._planning
 
     def start(self) -> Point:
         return self.scenario.start
@@ -74,7 +83,7 @@ class GateDomain:
         return {"width": math.nan if truth is None else truth}
 
     def planner(self, position: Point, state: Belief) -> Planner:
-        return Planner(self.space, position, state, self.estimator)
+        return Planner(self.space, position, state, self.estimator, self._planning.share_searches)
 
     def action(self, planner: Planner, x: Point) -> Action:
         if planner.best_is_detour(x):

@@ -111,8 +111,7 @@ class Planner:
         root: root position ``x0`` (cm).
         belief: undecided belief at the root.
         estimator: plan-improvement estimator; default from the scenario.
-        share_searches: reuse one-step searches of equal (point, belief) nodes;
-            default from the scenario.
+        share_searches: reuse one-step searches of equal (point, belief) nodes.
     """
 
     def __init__(
@@ -121,14 +120,14 @@ class Planner:
         root: Point,
         belief: Belief,
         estimator: Estimator | None = None,
-        share_searches: bool | None = None,
+        share_searches: bool = False,
     ) -> None:
         s = space.scenario
         self.space = space
         self.root = (float(root[0]), float(root[1]))
         self.belief = belief
         self.estimator = estimator or make_estimator(s.planner.improvement)
-        self.share = s.planner.share_searches if share_searches is None else share_searches
+        self.share = share_searches
         self.nodes = _Nodes()
         self.iterations = 0
         self.nodes_searched = 0

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from pacs.core.config import DEFAULT_NODE_TIME, PlanningConfig
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
 from pacs.core.geometry import Point, cross, dist, lattice_in_triangle
 from pacs.core.resources import (
@@ -139,7 +140,7 @@ class PlannerConfig:
     grid_spacing: float = 25.0
     granularity: float = 5.0
     reobserve_ratio: float = 0.5
-    node_time: float = 5e-4
+    node_time: float = DEFAULT_NODE_TIME
     improvement: str = "learned"
     share_searches: bool = False
     prune_by_bound: bool = False
@@ -180,6 +181,13 @@ class Scenario:
         w = self.robot.width
         p0 = self.gate_width.p0
         return (w - (1.0 - p0) * r, w + p0 * r)
+
+    def planning_defaults(self) -> PlanningConfig:
+        """The planning defaults this file carries (``[planner]`` ``node_time``, ...)."""
+        p = self.planner
+        return PlanningConfig(
+            node_time=p.node_time, share_searches=p.share_searches, prune_by_bound=p.prune_by_bound
+        )
 
     # -- variants ----------------------------------------------------------
     def with_p0(self, p0: float) -> Scenario:

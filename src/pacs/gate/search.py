@@ -181,12 +181,13 @@ class SearchSpace:
 
     Args:
         scenario: the world and planner parameters.
+        prune_by_bound: one-step searches skip the options a bound proves useless.
 
     Raises:
         ScenarioError: an invalid scenario, or one whose tables would not fit.
     """
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, prune_by_bound: bool = False) -> None:
         validate(scenario)
         self.scenario = scenario
         s = scenario
@@ -234,7 +235,7 @@ class SearchSpace:
         #: Bound pruning of one-step searches (model §5): the least route time from
         #: each point, ``min(gate(z), detour(z))`` (s), bounds every outcome's cost
         #: but *impassable*'s.
-        self.prune = s.planner.prune_by_bound
+        self.prune = prune_by_bound
         self.route_floor = np.minimum(self.gate_cost, self.detour_cost)
         self._edge_table()
 
