@@ -242,7 +242,12 @@ class PacsSequentialPolicy:
             while True:
                 planner.prune(x)
                 dec = decide(
-                    planner, x, self.clock, awp=False, speed=d.speed, r_min=d.min_turning_radius
+                    planner,
+                    x,
+                    self.clock,
+                    awp=False,
+                    speed=d.body.speed,
+                    r_min=d.body.min_turning_radius,
                 )
                 if not dec.refines:
                     break
@@ -284,7 +289,7 @@ def execute(domain: GateDomain, policy: Policy, seed: int) -> Execution:
         z = act.target
         t += math.dist(x, z) / m.v + m.t_obs
         n_obs += 1
-        obs = domain.observe(z, belief, truth, rng)
+        obs = domain.interpret(z, belief, domain.measure(z, truth, rng))
         if obs.route == "gate":
             return Execution(t + m.gate(z), "gate", n_obs)
         if obs.route == "detour":

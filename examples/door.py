@@ -15,6 +15,7 @@ from pacs import (
     MODES,
     Action,
     ActionKind,
+    Body,
     Observation,
     PlanningConfig,
     Point,
@@ -105,7 +106,7 @@ class DoorPlanner:
 class DoorDomain:
     """A ``Domain[float, bool, DoorPlanner]``: state P(open), truth open."""
 
-    speed, min_turning_radius, observation_time = SPEED, 50.0, T_OBS
+    body = Body(speed=SPEED, min_turning_radius=50.0, observation_time=T_OBS)
 
     def __init__(self, p_open: float = 0.5, planning: PlanningConfig | None = None) -> None:
         self.p_open = p_open
@@ -139,11 +140,6 @@ class DoorDomain:
 
     def measure(self, at: Point, truth: bool, rng: np.random.Generator) -> float:
         return 0.5 if rng.uniform() < unsure(at) else float(truth)
-
-    def observe(
-        self, at: Point, state: float, truth: bool, rng: np.random.Generator
-    ) -> Observation:
-        return self.interpret(at, state, self.measure(at, truth, rng))
 
     def interpret(self, at: Point, state: float, measurement: float) -> Observation:
         if measurement == 0.5:

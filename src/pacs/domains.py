@@ -287,7 +287,7 @@ def planning_defaults(scenario: Any) -> PlanningConfig:
 def make_domain(
     scenario: Any, planning: PlanningConfig | None = None, **options: Any
 ) -> Domain[Any, Any, Any]:
-    """The :class:`~pacs.core.scheduler.Domain` of a scenario (e.g. ``model=`` for gate).
+    """The :class:`~pacs.core.protocols.Domain` of a scenario (e.g. ``model=`` for gate).
 
     Args:
         scenario: the world.

@@ -81,3 +81,46 @@ class _Misplaced(door.DoorDomain):  # type: ignore[misc]
 def test_broken_domains_are_reported(domain, message) -> None:
     with pytest.raises(DomainCheckError, match=message):
         check_domain(domain, seeds=tuple(range(1, 9)))
+
+
+class _NoBody(door.DoorDomain):
+    body = (20.0, 50.0, 1.0)  # the three numbers, not a Body
+
+
+class _BadBody(door.DoorDomain):
+    body = door.Body(speed=0.0, min_turning_radius=50.0, observation_time=1.0)
+
+
+class _NoPlanning(door.DoorDomain):
+    @property
+    def planning(self):  # a bare τ, not a PlanningConfig
+        return 0.05
+
+    @planning.setter
+    def planning(self, value) -> None:
+        pass
+
+
+@pytest.mark.parametrize(
+    ("cls", "message"),
+    [(_NoBody, "body must be a Body"), (_BadBody, "speed"), (_NoPlanning, "PlanningConfig")],
+)
+def test_the_body_and_the_planning_configuration_are_values_of_their_types(cls, message) -> None:
+    with pytest.raises(DomainCheckError, match=message):
+        check_domain(cls())
+
+
+def test_agent_and_environment_split_the_domain() -> None:
+    """The loop's agent side and the simulation's truth side: 11 + 3 members, no overlap."""
+    from pacs.core import protocols
+
+    def members(proto: type) -> set[str]:
+        return {n for n in vars(proto) if not n.startswith("_")}
+
+    agent, env = members(protocols.Agent), members(protocols.Environment)
+    assert agent == {
+        "body", "planning", "start", "initial_state", "planner", "action", "predictions",
+        "interpret", "fallback_target", "fallback_route", "route_legs",
+    }  # fmt: skip
+    assert env == {"draw_truth", "truth_fields", "measure"}
+    assert not members(protocols.Domain) - agent - env

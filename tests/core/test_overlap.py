@@ -73,7 +73,7 @@ def test_the_fss_after_pruning_anywhere_on_the_segment_is_in_the_pre_fss(name, p
     d, planner = _roots(name, p0)
     x = d.start()
     pre = planner.pre_fss()
-    m = overlap_motion(x, pre, d.min_turning_radius)
+    m = overlap_motion(x, pre, d.body.min_turning_radius)
     end = along(x, m.target, f * m.distance)
     planner.generate()
     planner.prune(end)
@@ -84,7 +84,7 @@ def test_the_fss_after_pruning_anywhere_on_the_segment_is_in_the_pre_fss(name, p
         u = np.subtract(m.target, x) / math.dist(x, m.target)
         for s in np.linspace(0.0, m.distance, 7):
             assert is_consistent(
-                along(x, m.target, s), tuple(u), planner.fss(), d.min_turning_radius
+                along(x, m.target, s), tuple(u), planner.fss(), d.body.min_turning_radius
             )
 
 

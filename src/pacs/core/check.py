@@ -1,4 +1,4 @@
-"""``check_domain``: a conformance suite for any :class:`~pacs.core.scheduler.Domain`.
+"""``check_domain``: a conformance suite for any :class:`~pacs.core.protocols.Domain`.
 
 Modelled on Gymnasium's environment checker: it runs the domain through the
 protocol and the simulation and reports every rule broken, in one
@@ -6,7 +6,7 @@ protocol and the simulation and reports every rule broken, in one
 
 * protocol types: finite speeds and times, a finite start point, a hashable
   state, planners that count nodes in non-negative integers, actions of an
-  :class:`~pacs.core.scheduler.ActionKind`, JSON truth fields;
+  :class:`~pacs.core.protocols.ActionKind`, JSON truth fields;
 * predicted outcome probabilities are finite, in ``[0, 1]``, sum to at most 1,
   with distinct hashable keys;
 * an observation's interpretation lands in a predicted state, or is reported
@@ -28,7 +28,7 @@ import numpy as np
 
 from pacs.core.config import PlanningConfig
 from pacs.core.consistency import is_consistent
-from pacs.core.scheduler import Action, ActionKind, Domain
+from pacs.core.scheduler import Action, ActionKind, Body, Domain
 from pacs.core.sim import MODES, run_trial
 
 log = logging.getLogger(__name__)
@@ -59,10 +59,18 @@ def check_domain(
     warnings: list[str] = []
     if not isinstance(getattr(domain, "planning", None), PlanningConfig):
         problems.append("planning must be a PlanningConfig (the domain's make takes planning=)")
-    for name in ("speed", "observation_time", "min_turning_radius"):
-        v = getattr(domain, name)
-        if not (_finite(v) and v >= 0) or (name == "speed" and v <= 0):
-            problems.append(f"{name} must be a finite non-negative number (speed positive): {v!r}")
+    body = getattr(domain, "body", None)
+    if not isinstance(body, Body):
+        problems.append(f"body must be a Body (speed, turning radius, observation time): {body!r}")
+    else:
+        for name in ("speed", "observation_time", "min_turning_radius"):
+            v = getattr(body, name)
+            if not (_finite(v) and v >= 0) or (name == "speed" and v <= 0):
+                problems.append(
+                    f"body.{name} must be a finite non-negative number (speed positive): {v!r}"
+                )
+    if problems:  # no trial can run without them
+        raise DomainCheckError("\n".join(problems))
     x = domain.start()
     if not (len(x) == 2 and all(_finite(c) for c in x)):
         problems.append(f"start() must be a finite point (x, y), got {x!r}")
@@ -150,7 +158,7 @@ def _check_planner(
     rng = np.random.default_rng(0)
     for _ in range(draws):
         truth = domain.draw_truth(rng, None)
-        obs = domain.observe(action.target, state, truth, rng)
+        obs = domain.interpret(action.target, state, domain.measure(action.target, truth, rng))
         if obs.route is not None:
             continue
         if obs.key is None or obs.state is None:
@@ -177,7 +185,7 @@ def _check_trace(
         u = np.subtract(plan["best_subgoal"], mv["position"])
         heading = tuple(u / np.linalg.norm(u))
         if not is_consistent(
-            tuple(mv["to"]), heading, plan["fss"], domain.min_turning_radius, 1e-4
+            tuple(mv["to"]), heading, plan["fss"], domain.body.min_turning_radius, 1e-4
         ):
             problems.append(f"{where}: a move while planning leaves the consistent segment")
     for c in (e for e in events if e["event"] == "commit"):

@@ -128,17 +128,22 @@ def plan_episode(tl: Timeline, planner: AnytimePlanner | None, state: Any) -> tu
         The action executed and the handle of planning while acting (or ``None``).
     """
     d = tl.domain
+    body = d.body
     if planner is None:
         x = tl.position()
         planner = tl.new_planner(x, state)
-        motion = overlap_motion(x, planner.pre_fss(), d.min_turning_radius) if tl.overlap else None
+        motion = (
+            overlap_motion(x, planner.pre_fss(), body.min_turning_radius) if tl.overlap else None
+        )
         tl.generate(planner, motion)
     iteration = 0
     while True:  # acting while planning: Case 1 / 2a / stop refine, 2b / done execute
         tl.checkpoint()
         x = tl.position()
         planner.prune(x)
-        dec = decide(planner, x, tl.clock, awp=tl.awp, speed=d.speed, r_min=d.min_turning_radius)
+        dec = decide(
+            planner, x, tl.clock, awp=tl.awp, speed=body.speed, r_min=body.min_turning_radius
+        )
         if not dec.refines:
             if dec.case is Case.EXECUTE:
                 tl.count(Case.EXECUTE)
@@ -155,7 +160,7 @@ def plan_episode(tl: Timeline, planner: AnytimePlanner | None, state: Any) -> tu
     pwa = None
     if action.kind is ActionKind.OBSERVE and tl.pwa:
         y = action.target
-        budget = math.dist(x, y) / d.speed + d.observation_time
+        budget = math.dist(x, y) / body.speed + body.observation_time
         pwa = tl.start_pwa(d.predictions(planner, x), functools.partial(d.planner, y), y, budget)
     return action, pwa
 

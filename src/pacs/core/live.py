@@ -203,7 +203,7 @@ class SimulatedRobot:
             return self._pos
 
     def move_towards(self, target: Point, speed: float) -> None:
-        if speed < 0 or speed > self.domain.speed * (1 + 1e-9):
+        if speed < 0 or speed > self.domain.body.speed * (1 + 1e-9):
             raise ValueError(f"speed {speed} outside [0, max_speed]")
         with self._lock:
             now = self.clock()
@@ -238,7 +238,7 @@ class SimulatedRobot:
 
     def observe(self) -> Measurement:
         pos = self.position()
-        self.sleep(self.domain.observation_time)
+        self.sleep(self.domain.body.observation_time)
         return self.domain.measure(pos, self.truth, self.rng)
 
 
@@ -442,7 +442,7 @@ class LiveExecutor:
         """
         x = self.robot.position()
         t0 = self.robot.clock()
-        v = self.d.speed
+        v = self.d.body.speed
         if motion is not None and motion.distance > 0.0:
             self.robot.move_towards(along(x, motion.target, motion.distance), v)
         near = None if motion is None else motion.segment(x)
@@ -516,7 +516,7 @@ class LiveExecutor:
 
     def _observe_at(self, y: Point, state: Any) -> Observation:
         """Drive to ``y``, observe there and record it; what the measurement means."""
-        self._drive(y, self.d.speed)
+        self._drive(y, self.d.body.speed)
         self.trial.observations.append(point_list(y))
         t_obs = self.robot.clock()
         m = self.robot.observe()
@@ -597,7 +597,7 @@ class LiveExecutor:
         tr.t_decide = self.robot.clock()
         self.emit("decide", route=route)
         for end, length in self.d.route_legs(self.robot.position(), route):
-            self._drive(end, self.d.speed, length=length, route=route)
+            self._drive(end, self.d.body.speed, length=length, route=route)
         tr.t_arrive = self.robot.clock()
         self.emit("arrive", route=route)
 

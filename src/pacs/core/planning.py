@@ -1,6 +1,6 @@
 """A planner run at a fixed position, step by step (what ``pacs plan`` and the benchmarks run).
 
-:func:`plan_steps` drives any :class:`~pacs.core.scheduler.AnytimePlanner`: the
+:func:`plan_steps` drives any :class:`~pacs.core.protocols.AnytimePlanner`: the
 initial FSS computation, then refinement iterations, each followed by pruning
 with the robot at ``x`` (model §5), as the scheduler would with a robot that
 stands still. It yields each step as it ends, so a caller can print a row, stop

@@ -10,8 +10,9 @@ loss) and Case 2b (stop refining and execute the best plan).
 chosen point, plan ahead for the predicted undecided outcomes, choosing which
 planning options to run by an exact 0-1 knapsack.
 
-The scheduler sees planners and domains only through the small protocols
-below, so another domain can plug in without touching this module.
+The scheduler sees planners and domains only through the protocols of
+:mod:`pacs.core.protocols` (re-exported here), so another domain can plug in
+without touching this module.
 """
 
 from __future__ import annotations
@@ -19,18 +20,29 @@ from __future__ import annotations
 import functools
 import logging
 import math
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any, Protocol, TypeVar
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.core.config import PlanningConfig
 from pacs.core.consistency import consistent_distance
 from pacs.core.geometry import Point, Segment
-from pacs.core.overlap import PreFss
+from pacs.core.protocols import (
+    Action,
+    ActionKind,
+    Agent,
+    AnytimePlanner,
+    Body,
+    Domain,
+    Environment,
+    Key,
+    Measurement,
+    Observation,
+    Prediction,
+)
 
 log = logging.getLogger(__name__)
 
@@ -55,79 +67,6 @@ class Case(StrEnum):
 
 #: The cases a trial counts (``Trial.cases``), in report order.
 CASES: tuple[Case, ...] = (Case.PLAN, Case.SLOW, Case.EXECUTE, Case.STOP)
-
-
-class ActionKind(StrEnum):
-    """What executing ``fp*`` means (:class:`Action`)."""
-
-    OBSERVE = "observe"  #: move to the target and observe
-    COMMIT = "commit"  #: the route is decided now (e.g. *detour now*)
-
-
-#: An outcome's identity (:attr:`Prediction.key`): hashable, and ordered among its
-#: domain's keys (ties are broken by key), e.g. a bin index or a tuple of them.
-Key = Hashable
-
-
-class AnytimePlanner(Protocol):
-    """What the scheduler needs from an anytime planner (one planning problem)."""
-
-    def initial_nodes(self) -> int:
-        """Nodes the initial FSS computation will search."""
-        ...
-
-    def generate(self, near: Segment | None = None) -> int:
-        """Initial FSS computation; returns nodes searched.
-
-        ``near``: where the robot may be when :meth:`prune` is next called (default:
-        the root). A planner may leave out candidates that pruning anywhere in it
-        would drop (bound pruning); the FSS after that pruning is the same.
-        """
-        ...
-
-    def iterate(self) -> int:
-        """One refinement iteration; returns nodes searched."""
-        ...
-
-    def prune(self, x: Point) -> int:
-        """Drop candidates that cannot beat the best one; robot at ``x``."""
-        ...
-
-    def has_open(self) -> bool:
-        """Whether refinement can still change any active candidate."""
-        ...
-
-    def min_next_nodes(self) -> int:
-        """A lower bound of :meth:`next_nodes` that needs no search (e.g. open nodes).
-
-        :meth:`next_nodes` may have to search to be exact; the scheduler asks
-        for it only when this bound does not already settle its decision.
-        """
-        ...
-
-    def next_nodes(self) -> int:
-        """Nodes the next iteration will search (exact)."""
-        ...
-
-    def fss(self) -> NDArray[np.float64]:
-        """First subgoals of the active candidates, ``(n, 2)``."""
-        ...
-
-    def pre_fss(self) -> PreFss:
-        """Before :meth:`generate`: its candidates' first subgoals and bounds (model §6.1)."""
-        ...
-
-    def best_target(self, x: Point) -> Point:
-        """First subgoal ``y*`` of the best plan ``fp*``."""
-        ...
-
-    def best_cost(self, x: Point) -> float:
-        """``C_fp*`` with the robot at ``x`` (s)."""
-        ...
-
-    def min_new_cost(self, x: Point) -> float:
-        """``min_p C_p^new`` with the robot at ``x`` (s)."""
-        ...
 
 
 class PlanningClock(Protocol):
@@ -273,135 +212,6 @@ def _case(
     return Decision(Case.EXECUTE, target, d_a, d_all, t_exp, 0.0, c_fp, c_new, fss)
 
 
-#: A measurement, as the domain defines it (the gate world: a width in cm; the
-#: doors world: one width per door, a tuple); JSON-serialisable for the trace.
-Measurement = Any
-
-
-@dataclass(frozen=True, slots=True)
-class Action:
-    """What executing ``fp*`` means in a domain.
-
-    Attributes:
-        kind: :attr:`ActionKind.OBSERVE` (move to ``target`` and observe) or
-            :attr:`ActionKind.COMMIT` (the route is decided now, e.g. *detour now*).
-        target: the first subgoal ``y*`` (cm).
-        route: the route committed to, for ``"commit"``.
-    """
-
-    kind: ActionKind
-    target: Point
-    route: str | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class Observation:
-    """The result of a real observation.
-
-    Attributes:
-        measurement: the value measured.
-        outcome: the domain's name of the outcome (e.g. ``"pass"``); an outcome
-            that leaves the route open has a ``key`` and a ``state``.
-        key: for undecided outcomes, the predicted outcome it falls in (or, if
-            it falls in none, the one the domain continues from).
-        state: the planning state after it (undecided only).
-        route: the route decided (decided outcomes only).
-    """
-
-    measurement: Measurement
-    outcome: str
-    key: Key | None = None
-    state: Hashable | None = None
-    route: str | None = None
-
-
-S = TypeVar("S", bound=Hashable)
-T = TypeVar("T")
-P = TypeVar("P", bound=AnytimePlanner)
-
-
-class Domain(Protocol[S, T, P]):
-    """What the event loop needs from a world (the gate world is one).
-
-    Generic in the planning state ``S`` (e.g. a belief), the hidden truth ``T``
-    (e.g. a gate width) and the domain's planner ``P``. The domain owns every
-    random draw: the truth first, then whatever each observation needs.
-    """
-
-    @property
-    def speed(self) -> float:
-        """Maximum speed ``v`` (cm/s)."""
-        ...
-
-    @property
-    def min_turning_radius(self) -> float:
-        """``r_min`` of the consistency criterion (cm)."""
-        ...
-
-    @property
-    def observation_time(self) -> float:
-        """Duration of one observation (s)."""
-        ...
-
-    @property
-    def planning(self) -> PlanningConfig:
-        """The planning configuration the domain was made with: its planners search
-        with it, and the runner builds the planning clock from it."""
-        ...
-
-    def start(self) -> Point:
-        """The robot's start position."""
-        ...
-
-    def initial_state(self) -> S:
-        """The planning state at the start (the prior belief)."""
-        ...
-
-    def draw_truth(self, rng: np.random.Generator, fixed: T | None) -> T:
-        """Draw the hidden truth (first use of ``rng``); ``fixed`` replaces the draw."""
-        ...
-
-    def truth_fields(self, truth: T | None) -> dict[str, Any]:
-        """The truth as JSON fields of a trial's summary (``None``: not drawn yet)."""
-        ...
-
-    def planner(self, position: Point, state: S) -> P:
-        """A fresh planner for the problem (position, state)."""
-        ...
-
-    def action(self, planner: P, x: Point) -> Action:
-        """What executing the planner's best plan means, robot at ``x``."""
-        ...
-
-    def predictions(self, planner: P, x: Point) -> list[Prediction]:
-        """Predicted undecided outcomes of the best plan's observation."""
-        ...
-
-    def measure(self, at: Point, truth: T, rng: np.random.Generator) -> Measurement:
-        """A simulated measurement at ``at`` (draws from ``rng`` as the domain defines)."""
-        ...
-
-    def observe(self, at: Point, state: S, truth: T, rng: np.random.Generator) -> Observation:
-        """A simulated observation: :meth:`measure`, then :meth:`interpret`."""
-        ...
-
-    def interpret(self, at: Point, state: S, measurement: Measurement) -> Observation:
-        """What a real measurement taken at ``at`` means for the planning state."""
-        ...
-
-    def fallback_target(self) -> Point:
-        """Where the always-feasible plan observes (used if the planner fails)."""
-        ...
-
-    def fallback_route(self) -> str:
-        """The route the always-feasible plan takes if its observation decides nothing."""
-        ...
-
-    def route_legs(self, at: Point, route: str) -> list[tuple[Point, float]]:
-        """The legs (end point, length in cm) of a decided route to the destination."""
-        ...
-
-
 # -- the 0-1 knapsack ------------------------------------------------------------
 
 
@@ -480,21 +290,6 @@ def _knapsack_dp(
 
 
 # -- planning while acting ---------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class Prediction:
-    """A predicted undecided outcome of the observation being executed.
-
-    Attributes:
-        key: the outcome's identity (e.g. the bin index ``j``).
-        probability: ``P_j``.
-        state: the planning state after it (e.g. the belief ``I_j``).
-    """
-
-    key: Key
-    probability: float
-    state: Hashable
 
 
 @dataclass(frozen=True, slots=True)
@@ -626,11 +421,15 @@ __all__ = [
     "CASES",
     "Action",
     "ActionKind",
+    "Agent",
     "AnytimePlanner",
+    "Body",
     "Case",
     "Decision",
     "Domain",
+    "Environment",
     "Key",
+    "Measurement",
     "Observation",
     "PlanningClock",
     "Prediction",

@@ -1,7 +1,7 @@
 """Discrete-event simulation of a trial: modes, episodes, replay cache, ``run_trial`` (§8–9).
 
 The event loop is domain-agnostic: it drives an
-:class:`~pacs.core.scheduler.AnytimePlanner` of a :class:`~pacs.core.scheduler.Domain`
+:class:`~pacs.core.protocols.AnytimePlanner` of a :class:`~pacs.core.protocols.Domain`
 with the AWP decision of :func:`~pacs.core.scheduler.decide` and the PWA schedule of
 :func:`~pacs.core.scheduler.plan_while_acting`. Time is modelled (``τ·nodes``) by
 default, so a seed fixes the whole trial: the same seed gives the same trace,
@@ -255,7 +255,7 @@ class _VirtualTimeline:
 
     def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
         ep = self.rec
-        v = self.domain.speed
+        v = self.domain.body.speed
         near = None if motion is None else motion.segment(ep.x)
         nodes, dur = ep.plan_step(self.clock, initial_step(planner, near))
         if motion is None:
@@ -331,7 +331,9 @@ class _VirtualTimeline:
             prepared: dict[Any, AnytimePlanner] = {}
             if res is not None:
                 y = action.target
-                budget = math.dist(rec.x, y) / self.domain.speed + self.domain.observation_time
+                budget = (
+                    math.dist(rec.x, y) / self.domain.body.speed + self.domain.body.observation_time
+                )
                 overrun = max(0.0, res.time_used - budget)
                 prepared = res.planners
             ep = Episode(rec.events, rec.t, rec.x, action, rec.tally, prepared, overrun)
@@ -367,21 +369,21 @@ class _VirtualTimeline:
     def act(self, y: Point, state: Any, pwa: Any) -> tuple[Observation, dict[Key, AnytimePlanner]]:
         d = self.domain
         ep: Episode = pwa
-        leg = math.dist(self.x, y) / d.speed
+        leg = math.dist(self.x, y) / d.body.speed
         if leg > 0.0:
-            self._move(y, d.speed, leg)
+            self._move(y, d.body.speed, leg)
             self.t += leg
             self.x = y
         self.trial.observations.append(point_list(y))
-        obs = d.observe(y, state, self.truth, self.rng)
+        obs = d.interpret(y, state, d.measure(y, self.truth, self.rng))
         self._emit_trial(
             "observe",
-            duration=d.observation_time,
+            duration=d.body.observation_time,
             measurement=obs.measurement,
             outcome=obs.outcome,
             bin=obs.key,
         )
-        self.t += d.observation_time + ep.overrun
+        self.t += d.body.observation_time + ep.overrun
         return obs, ep.prepared
 
     def resumed(self, key: Key) -> None:
@@ -400,8 +402,8 @@ class _VirtualTimeline:
         tr.t_decide = self.t
         self._emit_trial("decide", route=route)
         for end, length in self.domain.route_legs(self.x, route):
-            dur = length / self.domain.speed
-            self._move(end, self.domain.speed, dur, route=route)
+            dur = length / self.domain.body.speed
+            self._move(end, self.domain.body.speed, dur, route=route)
             self.t += dur
             self.x = end
         tr.t_arrive = self.t

@@ -1,4 +1,4 @@
-"""The doors world as a scheduling :class:`~pacs.core.scheduler.Domain` (doors spec §9).
+"""The doors world as a scheduling :class:`~pacs.core.protocols.Domain` (doors spec §9).
 
 Glue between the doors scenario, model and planner on one side and the
 domain-agnostic scheduler and event loop on the other. The planning state is a
@@ -19,7 +19,7 @@ import numpy as np
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import Estimator, LearnedModel
 from pacs.core.geometry import Point
-from pacs.core.scheduler import Action, ActionKind, Observation, Prediction
+from pacs.core.scheduler import Action, ActionKind, Body, Observation, Prediction
 from pacs.doors.features import DOORS_FEATURES
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import FALLBACK, JointBelief, normalise, prior_belief, safe_route
@@ -79,22 +79,16 @@ class DoorsDomain:
     ) -> None:
         self.scenario = scenario
         self._planning = planning if planning is not None else scenario.planning_defaults()
+        s = scenario
+        self._body = Body(s.max_speed, s.min_turning_radius, s.observation_time)
         self.searcher = Searcher(scenario, prune_by_bound=self._planning.prune_by_bound)
         if estimator is None:
             estimator = make_estimator(scenario.improvement, _model(model), scenario.name)
         self.estimator = estimator
 
     @property
-    def speed(self) -> float:
-        return self.scenario.max_speed
-
-    @property
-    def min_turning_radius(self) -> float:
-        return self.scenario.min_turning_radius
-
-    @property
-    def observation_time(self) -> float:
-        return self.scenario.observation_time
+    def body(self) -> Body:
+        return self._body
 
     @property
     def planning(self) -> PlanningConfig:
@@ -157,12 +151,6 @@ class DoorsDomain:
             u = float(rng.uniform())
             out.append(truth[k] + s.error(k, at) * (2.0 * u - 1.0))
         return tuple(out)
-
-    def observe(
-        self, at: Point, state: JointBelief, truth: Widths, rng: np.random.Generator
-    ) -> Observation:
-        """A simulated observation: :meth:`measure`, then :meth:`interpret`."""
-        return self.interpret(at, state, self.measure(at, truth, rng))
 
     def interpret(self, at: Point, state: JointBelief, measurement: Sequence[float]) -> Observation:
         """The merged outcome a real observation at ``at`` is in (spec §9).

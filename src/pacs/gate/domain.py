@@ -1,4 +1,4 @@
-"""The gate world as a scheduling :class:`~pacs.core.scheduler.Domain` (model §2–3, §9).
+"""The gate world as a scheduling :class:`~pacs.core.protocols.Domain` (model §2–3, §9).
 
 Glue between the scenario, the sensing model and the planner on one side and
 the domain-agnostic scheduler and event loop on the other.
@@ -15,7 +15,7 @@ import numpy as np
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point
-from pacs.core.scheduler import Action, ActionKind, Observation, Prediction
+from pacs.core.scheduler import Action, ActionKind, Body, Observation, Prediction
 from pacs.gate.features import make_estimator
 from pacs.gate.planner import Planner
 from pacs.gate.scenario import Scenario
@@ -47,20 +47,14 @@ class GateDomain:
     ) -> None:
         self.scenario = scenario
         self._planning = planning if planning is not None else scenario.planning_defaults()
+        r = scenario.robot
+        self._body = Body(r.max_speed, r.min_turning_radius, scenario.sensor.observation_time)
         self.space = SearchSpace(scenario, prune_by_bound=self._planning.prune_by_bound)
         self.estimator = estimator or make_estimator(scenario.planner.improvement, model)
 
     @property
-    def speed(self) -> float:
-        return self.scenario.robot.max_speed
-
-    @property
-    def min_turning_radius(self) -> float:
-        return self.scenario.robot.min_turning_radius
-
-    @property
-    def observation_time(self) -> float:
-        return self.scenario.sensor.observation_time
+    def body(self) -> Body:
+        return self._body
 
     @property
     def planning(self) -> PlanningConfig:
@@ -97,12 +91,6 @@ class GateDomain:
         """``M = W + e(y)(2u − 1)`` with one uniform ``u`` from ``rng`` (model §9)."""
         u = float(rng.uniform())
         return truth + self.space.error_at(at) * (2.0 * u - 1.0)
-
-    def observe(
-        self, at: Point, state: Belief, truth: float, rng: np.random.Generator
-    ) -> Observation:
-        """A simulated observation: :meth:`measure`, then :meth:`interpret`."""
-        return self.interpret(at, state, self.measure(at, truth, rng))
 
     def interpret(self, at: Point, state: Belief, m: float) -> Observation:
         """Classify a measurement; undecided continues from bin ``I_j`` (model §3)."""
