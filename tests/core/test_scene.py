@@ -64,3 +64,14 @@ def test_overlapping_openings_merge_their_cuts() -> None:
         ((-100.0, 0.0), (-20.0, 0.0)),
         ((30.0, 0.0), (100.0, 0.0)),
     )
+
+
+@pytest.mark.parametrize("name", ["miura-shirai", "building-small"])
+def test_every_opening_carries_its_prior_interval(name: str) -> None:
+    """The prior ``[w_r − (1 − p0)R, w_r + p0 R]`` (cm): a recording narrows it."""
+    s, sc = _scene(name, None)
+    priors = [o.prior for o in sc.openings]
+    assert all(p is not None and p[0] < sc.robot_width < p[1] for p in priors)
+    p0 = spec_of(s).swept(s)
+    for (lo, hi), p in zip(priors, p0 if isinstance(p0, list) else [p0], strict=True):
+        assert (sc.robot_width - lo) / (hi - lo) == pytest.approx(1.0 - p)

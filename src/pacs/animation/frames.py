@@ -22,7 +22,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import FixedLocator, NullLocator
 
-from pacs.animation.story import Move, MoveKind, Story, TimeWarp, state_key
+from pacs.animation.story import Move, MoveKind, Story, TimeWarp, consistent_segment, state_key
 from pacs.core.geometry import Point
 from pacs.core.registry import Presentation
 from pacs.core.resources import ScenarioError
@@ -325,13 +325,11 @@ class Frames:
 
     def _segment(self, step: dict[str, Any], t: float) -> tuple[list[float], list[float]]:
         """The consistent segment of the latest step while the robot acts while planning."""
-        d_a = step.get("d_a", 0.0)
-        if step["event"] != "plan" or d_a <= 0 or t > step["t"] + step["duration"]:
+        seg = consistent_segment(step)
+        if seg is None or t > step["t"] + step["duration"]:
             return [], []
-        (x0, y0), (bx, by) = step["position"], step["best_subgoal"]
-        length = math.hypot(bx - x0, by - y0)
-        f = min(d_a / length, 1.0) if length else 0.0
-        return [x0, x0 + f * (bx - x0)], [y0, y0 + f * (by - y0)]
+        (x0, y0), (x1, y1) = seg
+        return [x0, x1], [y0, y1]
 
     def _doing(self, t: float, x: Point) -> str:
         """What the robot and the planner are doing at ``t`` (s)."""

@@ -84,6 +84,21 @@ def corridor(start: Point, end: Point) -> tuple[Point, ...]:
     return (start, (x, sy), (x, y), (ex + CORRIDOR_DX, y), end)
 
 
+def consistent_segment(step: dict[str, Any]) -> tuple[Point, Point] | None:
+    """The consistent segment ``D_a*`` (cm) of a planning step, if it allowed motion.
+
+    From where the step began towards its best subgoal, ``d_a`` long (at most up
+    to the subgoal); ``None`` for a commit or a step that allowed none (``d_a = 0``).
+    """
+    d_a = step.get("d_a", 0.0)
+    if step["event"] != "plan" or d_a <= 0:
+        return None
+    (x0, y0), (bx, by) = step["position"], step["best_subgoal"]
+    length = math.hypot(bx - x0, by - y0)
+    f = min(d_a / length, 1.0) if length else 0.0
+    return (x0, y0), (x0 + f * (bx - x0), y0 + f * (by - y0))
+
+
 def state_key(value: Any) -> str:
     """A trace value (a PWA state, an observation's bin) as a comparable text."""
     return json.dumps(value)

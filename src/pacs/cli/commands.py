@@ -36,6 +36,7 @@ from pacs.cli.reports import (
     _p0,
     _plotting_module,
     _print_trial,
+    _recording_module,
     _unset_as_null,
     _write_outputs,
     within_noise,
@@ -144,6 +145,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_trial_args(args)
     plotting = _plotting_module(args)
     animation = _animation_module(args)
+    recording = _recording_module(args)
     s = _scenario(args)
     domain = _domain(s, args)
     modes = list(MODES) if args.compare else [args.mode]
@@ -157,7 +159,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         return _report_run(args, s, trials)
     finally:
-        _write_outputs(args, s, main_trial, plotting, animation)
+        _write_outputs(args, s, main_trial, plotting, animation, recording)
 
 
 def _report_run(args: argparse.Namespace, s: Any, trials: list[Trial]) -> int:
@@ -208,6 +210,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     _check_trial_args(args)
     plotting = _plotting_module(args)
     animation = _animation_module(args)
+    recording = _recording_module(args)
     cancel = threading.Event()
     with _stop_signals(cancel) as received:
         s = _scenario(args)
@@ -215,11 +218,11 @@ def cmd_live(args: argparse.Namespace) -> int:
         trial = run_live(domain, args.mode, args.seed, args.time_scale, args.width, cancel)
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:
-        # An unfinished run has no complete picture; the trace is kept.
+        # An unfinished run has no complete picture; the trace and the recording are kept.
         plotting = animation = None
         if received:
             stop["signal"] = signal.Signals(received[0]).name
-    _write_outputs(args, s, trial, plotting, animation)
+    _write_outputs(args, s, trial, plotting, animation, recording)
     reason = stop.get("reason") if stop is not None and not received else None
     if args.json:
         print(_dumps(_unset_as_null(trial.summary())))  # a cancelled run decided nothing

@@ -237,6 +237,13 @@ def build_parser() -> argparse.ArgumentParser:
             "installed; default: no animation)",
         )
         p.add_argument(
+            "--record",
+            metavar="FILE",
+            help="record the run for Foxglove to this MCAP file (.mcap: map, beliefs, poses, "
+            "FSS, PWA, log; needs the record extra; with --compare the both run; "
+            "default: no recording)",
+        )
+        p.add_argument(
             "--fps",
             type=int,
             default=DEFAULT_FPS,

@@ -54,7 +54,7 @@ def _check_trial_args(args: argparse.Namespace) -> None:
     if args.width is not None and not (math.isfinite(args.width) and 0 < args.width <= MAX_WIDTH):
         raise UsageError(f"--width must be a positive number of cm (at most {MAX_WIDTH:g})")
     _check_seed(args.seed)
-    _check_outputs(args.trace, args.plot, args.timing, args.animate)
+    _check_outputs(args.trace, args.plot, args.timing, args.animate, args.record)
 
 
 def _check_seed(seed: int) -> None:
@@ -110,13 +110,43 @@ def _animation_module(args: argparse.Namespace) -> Any:
     return animation
 
 
+def _recording_module(args: argparse.Namespace) -> Any:
+    """The recording package if ``--record`` was given; its path checked first."""
+    if not args.record:
+        return None
+    try:
+        # Optional extra: imported only when a recording is asked for.
+        from pacs import recording
+    except ImportError as exc:
+        missing = "foxglove-sdk" if (exc.name or "").startswith("foxglove") else exc.name
+        raise UsageError(
+            f"--record needs {missing or 'foxglove-sdk'} (install the checkout with its record "
+            "extra: pip install -e '.[record]')"
+        ) from None
+    try:
+        recording.check_record_path(args.record)
+    except ValueError as exc:
+        raise UsageError(f"--record {exc}") from None
+    return recording
+
+
 def _write_outputs(
-    args: argparse.Namespace, s: Any, trial: Trial, plotting: Any, animation: Any = None
+    args: argparse.Namespace,
+    s: Any,
+    trial: Trial,
+    plotting: Any,
+    animation: Any = None,
+    recording: Any = None,
 ) -> None:
     clock = getattr(args, "clock", "measured")  # live runs plan on the measured clock
     if args.trace:  # each output whole or not at all (a temporary file renamed onto it)
         with atomic_path(Path(args.trace)) as tmp:
             trial.write_trace(tmp)
+    if recording is not None:  # after the trace: a recording that fails leaves it written
+        try:
+            recording.record_run(trial, args.record, s, clock=clock)
+        except ValueError as exc:
+            raise UsageError(f"--record {exc}") from None
     if plotting is not None:
         if args.plot:
             with atomic_path(Path(args.plot)) as tmp:

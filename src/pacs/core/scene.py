@@ -35,6 +35,8 @@ class Opening:
         along: unit vector along the wall.
         width: its true width (cm) in this trial; ``nan`` when not known.
         passable: whether the robot fits through (``None`` when not known).
+        prior: the interval ``(lo, hi)`` (cm) of widths possible before any
+            observation (``None`` when the domain does not say).
     """
 
     name: str
@@ -42,6 +44,7 @@ class Opening:
     along: Point
     width: float
     passable: bool | None
+    prior: tuple[float, float] | None = None
 
     def edges(self) -> tuple[Point, Point]:
         """The opening's two edges (cm); its centre twice when the width is unknown."""

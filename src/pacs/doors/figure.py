@@ -6,6 +6,7 @@ figure is drawn, so that the domain itself does not need it.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Mapping
@@ -100,4 +101,7 @@ def scene(s: DoorsScenario, truth: Mapping[str, Any] | None = None) -> Scene:
     area = tuple(
         (float(x), float(y)) for x, y in convex_hull([s.start, *(d.position for d in s.doors)])
     )
-    return Scene(made.walls, made.openings, made.points, made.routes, made.robot_width, area)
+    openings_made = tuple(
+        dataclasses.replace(o, prior=s.prior(k)) for k, o in enumerate(made.openings)
+    )
+    return Scene(made.walls, openings_made, made.points, made.routes, made.robot_width, area)

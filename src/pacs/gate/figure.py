@@ -6,6 +6,7 @@ figure is drawn, so that the domain itself does not need it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -70,4 +71,5 @@ def scene(s: Scenario, truth: Mapping[str, Any] | None = None) -> Scene:
     detour = Route("detour", corridor(s.detour_entrance, s.destination), s.detour_length)
     made = wall_scene([("gate", s.gate, width)], s.robot.width, points, [gate_route], detour)
     area = (s.start, s.gate, s.detour_entrance)
-    return Scene(made.walls, made.openings, made.points, made.routes, made.robot_width, area)
+    openings = tuple(dataclasses.replace(o, prior=s.prior()) for o in made.openings)
+    return Scene(made.walls, openings, made.points, made.routes, made.robot_width, area)

@@ -1,0 +1,376 @@
+"""Runs recorded for Foxglove (``--record run.mcap``): read back with the ``mcap`` reader.
+
+Each recording is checked against the trace the same run wrote: its channels
+and schemas, how many messages each topic has, their timestamps (robot time in
+ns), and what they carry (positions in m, beliefs that contain the true width).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import subprocess
+import sys
+from collections import Counter, defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcap.reader import make_reader
+from mcap.records import Footer
+from mcap.stream_reader import StreamReader
+from mcap_protobuf.decoder import DecoderFactory
+
+from pacs import cli
+from pacs.cli import commands
+from pacs.core.trace import Trial
+from pacs.domains import load_scenario, spec_of
+
+SCENARIOS = {"miura-shirai": ["gate"], "building-small": ["door 1", "door 2"]}
+#: The topics every recording of a built-in world has (``/planner/pwa`` only with PWA).
+ALWAYS = {
+    "/map": "foxglove.SceneUpdate",
+    "/openings": "foxglove.SceneUpdate",
+    "/robot/pose": "foxglove.PoseInFrame",
+    "/robot/path": "foxglove.PosesInFrame",
+    "/planner/fss": "foxglove.SceneUpdate",
+    "/planner/step": "pacs.PlanningStep",
+    "/log": "foxglove.Log",
+}
+
+
+@dataclass
+class Recording:
+    """A file read back: its channels, metadata and messages in file order."""
+
+    schemas: dict[str, tuple[str, str, str]]  # topic → (schema, schema encoding, encoding)
+    counts: dict[str, int]  # from the summary's statistics
+    start: int
+    end: int
+    metadata: dict[str, dict[str, str]]
+    messages: list[tuple[str, int, int, Any]]  # (topic, log time, publish time, decoded)
+
+    def of(self, topic: str) -> list[tuple[int, Any]]:
+        return [(t, m) for top, t, _, m in self.messages if top == topic]
+
+
+def read(path: Path) -> Recording:
+    """Read ``path`` with the mcap reader (CRCs checked) and decode every message."""
+    with path.open("rb") as f:
+        records = list(StreamReader(f, validate_crcs=True).records)
+    assert isinstance(records[-1], Footer)  # the file is finished, not cut short
+    decoders: dict[int, Any] = {}
+    with path.open("rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        stats = summary.statistics
+        schemas = {
+            c.topic: (summary.schemas[c.schema_id].name, summary.schemas[c.schema_id].encoding,
+                      c.message_encoding)
+            for c in summary.channels.values()
+        }  # fmt: skip
+        counts = {summary.channels[i].topic: n for i, n in stats.channel_message_counts.items()}
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        messages = []
+        for schema, channel, msg in reader.iter_messages(log_time_order=False):
+            if channel.message_encoding == "json":
+                body: Any = json.loads(msg.data)
+            else:
+                if channel.id not in decoders:
+                    decoders[channel.id] = DecoderFactory().decoder_for("protobuf", schema)
+                body = decoders[channel.id](msg.data)
+            messages.append((channel.topic, msg.log_time, msg.publish_time, body))
+    return Recording(
+        schemas, counts, stats.message_start_time, stats.message_end_time, metadata, messages
+    )
+
+
+def ns(t: float) -> int:
+    return round(t * 1e9)
+
+
+def logged_at(ev: dict[str, Any]) -> float:
+    """The documented rule: an observation, an initial computation, a PWA step when it ends."""
+    ends = ev["event"] == "observe" or (ev["event"] == "plan" and ev["case"] in ("initial", "pwa"))
+    return ev["t"] + (ev["duration"] if ends else 0.0)
+
+
+def stamp_ns(msg: Any) -> int:
+    return int(msg.timestamp.seconds) * 1_000_000_000 + int(msg.timestamp.nanos)
+
+
+def load_trace(path: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in path.read_text("utf-8").splitlines()]
+
+
+def check_against_trace(rec: Recording, events: list[dict[str, Any]], scenario: str) -> None:
+    """Channels, schemas, counts and timestamps of ``rec`` against the run's trace."""
+    kinds = Counter(e["event"] for e in events)
+    plans = [e for e in events if e["event"] == "plan" and e["case"] != "pwa"]
+    pwa = [e for e in events if e["event"] == "plan" and e["case"] == "pwa"]
+    observes = [e for e in events if e["event"] == "observe"]
+    moves = [e for e in events if e["event"] == "move"]
+    beliefs = {"/belief/" + n.replace(" ", "_"): "pacs.Belief" for n in SCENARIOS[scenario]}
+    expected = {**ALWAYS, **beliefs, **({"/planner/pwa": "pacs.PwaStep"} if pwa else {})}
+    # Channels and schemas: the well-known ones in protobuf, ours in JSON with a JSON Schema.
+    assert {t: s for t, (s, _, _) in rec.schemas.items()} == expected
+    for schema, schema_encoding, encoding in rec.schemas.values():
+        wanted = (
+            ("protobuf", "protobuf") if schema.startswith("foxglove.") else ("jsonschema", "json")
+        )
+        assert (schema_encoding, encoding) == wanted
+    # Message counts, from the trace.
+    want = {
+        "/map": 1,
+        "/openings": 1 + len(observes),
+        "/robot/path": 1 + len(moves),
+        "/planner/fss": len(plans) + kinds["commit"] + len(observes) + kinds["decide"],
+        "/planner/step": len(plans),
+        "/log": len(events),
+        **dict.fromkeys(beliefs, 1 + len(observes)),
+        **({"/planner/pwa": len(pwa)} if pwa else {}),
+    }
+    got = Counter(topic for topic, *_ in rec.messages)
+    assert {t: got[t] for t in want} == want
+    assert rec.counts == dict(got)
+    # Timestamps: robot time in ns, written in time order, header stamps equal to log times.
+    times = [t for _, t, _, _ in rec.messages]
+    assert times == sorted(times) and all(p == t for _, t, p, _ in rec.messages)
+    ends = [ns(logged_at(e)) for e in events] + [ns(m["t"] + m["duration"]) for m in moves]
+    assert rec.start == 0 and rec.end == max(ends)
+    for topic, t, _, msg in rec.messages:
+        if topic in ("/robot/pose", "/robot/path", "/log"):
+            assert stamp_ns(msg) == t
+    logs = rec.of("/log")
+    assert [t for t, _ in logs] == sorted(ns(logged_at(e)) for e in events)
+    assert Counter(m.name for _, m in logs) == Counter(f"pacs.{e['event']}" for e in events)
+    assert sum(m.level == 1 for _, m in logs) == len(moves) + len(pwa)  # Debug
+    # What they carry: planning steps, the FSS of each step, the robot's poses (m).
+    steps = [m for _, m in rec.of("/planner/step")]
+    assert [(s["iteration"], s["case"], s["nodes"]) for s in steps] == [
+        (e["iteration"], e["case"], e["nodes"]) for e in plans
+    ]
+    fss_at: dict[int, list[list[tuple[float, float]]]] = defaultdict(list)
+    for t, upd in rec.of("/planner/fss"):
+        for ent in upd.entities:
+            if ent.id == "fss":
+                fss_at[t].append(
+                    sorted(
+                        (round(s.pose.position.x * 100, 6), round(s.pose.position.y * 100, 6))
+                        for s in ent.spheres
+                    )
+                )
+    want_fss: dict[int, list[list[tuple[float, float]]]] = defaultdict(list)
+    for e in [*plans, *(e for e in events if e["event"] == "commit")]:
+        shown = e["t"] + e["duration"] if e.get("case") == "initial" else e["t"]
+        want_fss[ns(shown)].append(sorted((round(x, 6), round(y, 6)) for x, y in e["fss"]))
+    assert {k: sorted(v) for k, v in fss_at.items()} == {k: sorted(v) for k, v in want_fss.items()}
+    poses = rec.of("/robot/pose")
+    at = {t: (m.pose.position.x * 100, m.pose.position.y * 100) for t, m in poses}
+    assert poses[0][0] == 0 and at[0] == pytest.approx(tuple(events[0]["position"]))
+    for mv in moves:
+        assert at[ns(mv["t"] + mv["duration"])] == pytest.approx(tuple(mv["to"]), abs=1e-6)
+        assert ns(mv["t"]) in at
+    last = moves[-1]  # (a live run's arrive event comes a moment after its last move ends)
+    end = next(e for e in reversed(events) if e["event"] in ("arrive", "cancel"))
+    assert poses[-1][0] == ns(last["t"] + last["duration"])
+    assert at[poses[-1][0]] == pytest.approx(tuple(end["position"]), abs=1e-6)
+    last_path = rec.of("/robot/path")[-1][1].poses[-1].position
+    assert (last_path.x * 100, last_path.y * 100) == pytest.approx(tuple(end["position"]))
+
+
+def check_beliefs(rec: Recording, scenario: str, truth: dict[str, Any]) -> None:
+    """Each belief starts at the prior, only narrows, and always holds the true width."""
+    s = load_scenario(scenario)
+    hook = spec_of(s).presentation.scene
+    assert hook is not None
+    widths = truth.get("widths", [truth.get("width")])
+    for o, w in zip(hook(s, None).openings, widths, strict=True):
+        assert o.prior is not None
+        seq = [m for _, m in rec.of("/belief/" + o.name.replace(" ", "_"))]
+        assert (seq[0]["lo"], seq[0]["hi"]) == pytest.approx((o.prior[0] / 100, o.prior[1] / 100))
+        for a, b in itertools.pairwise(seq):
+            assert b["lo"] >= a["lo"] - 1e-12 and b["hi"] <= a["hi"] + 1e-12
+        for m in seq:
+            assert m["lo"] - 1e-9 <= w / 100 <= m["hi"] + 1e-9 and m["width"] == pytest.approx(
+                w / 100
+            )
+            r = m["robot_width"]
+            assert m["status"] == (
+                "pass" if m["lo"] >= r else "impassable" if m["hi"] <= r else "undecided"
+            )
+        assert [m["observations"] for m in seq] == sorted(m["observations"] for m in seq)
+    final = rec.of("/openings")[-1][1]
+    assert {e.id for e in final.entities} == {f"opening/{n}" for n in SCENARIOS[scenario]}
+
+
+@pytest.fixture(
+    scope="module", params=[(s, m) for s in SCENARIOS for m in ("sequential", "both")], ids=str
+)
+def recorded(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> tuple[str, str, Path, Path]:
+    scenario, mode = request.param
+    out = tmp_path_factory.mktemp("rec")
+    trace, record = out / "t.jsonl", out / "r.mcap"
+    argv = ["run", "--scenario", scenario, "--mode", mode, "--seed", "2", "--json"]
+    assert cli.main([*argv, "--trace", str(trace), "--record", str(record)]) == 0
+    return scenario, mode, trace, record
+
+
+def test_a_run_s_recording_matches_its_trace(recorded: tuple[str, str, Path, Path]) -> None:
+    scenario, mode, trace, record = recorded
+    events = load_trace(trace)
+    rec = read(record)
+    check_against_trace(rec, events, scenario)
+    meta = rec.metadata["pacs"]
+    assert (meta["mode"], meta["seed"], meta["scenario"]) == (mode, "2", scenario)
+    check_beliefs(rec, scenario, json.loads(meta["truth"]))
+    assert ("/planner/pwa" in rec.schemas) == (mode == "both")
+
+
+def test_the_trace_is_the_same_with_a_recording(
+    recorded: tuple[str, str, Path, Path], tmp_path: Path
+) -> None:
+    scenario, mode, trace, _ = recorded
+    plain = tmp_path / "plain.jsonl"
+    assert (
+        cli.main(
+            [
+                "run",
+                "--scenario",
+                scenario,
+                "--mode",
+                mode,
+                "--seed",
+                "2",
+                "--json",
+                "--trace",
+                str(plain),
+            ]
+        )
+        == 0
+    )
+    assert plain.read_bytes() == trace.read_bytes()
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def test_a_live_run_s_recording_matches_its_trace(scenario: str, tmp_path: Path) -> None:
+    trace, record = tmp_path / "t.jsonl", tmp_path / "r.mcap"
+    argv = ["live", "--scenario", scenario, "--time-scale", "500", "--json"]
+    assert cli.main([*argv, "--trace", str(trace), "--record", str(record)]) == 0
+    rec = read(record)
+    check_against_trace(rec, load_trace(trace), scenario)
+    check_beliefs(rec, scenario, json.loads(rec.metadata["pacs"]["truth"]))
+    assert rec.metadata["pacs"]["clock"] == "measured"
+
+
+def test_the_same_seed_gives_the_same_bytes_in_another_process(tmp_path: Path) -> None:
+    here, there, other = tmp_path / "a.mcap", tmp_path / "b.mcap", tmp_path / "c.mcap"
+    argv = ["run", "--scenario", "miura-shirai", "--seed", "3", "--json", "--record"]
+    assert cli.main([*argv, str(here)]) == 0
+    proc = subprocess.run(
+        [sys.executable, "-m", "pacs.cli", *argv, str(there)],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert here.read_bytes() == there.read_bytes()
+    assert cli.main([*argv[:4], "4", "--json", "--record", str(other)]) == 0
+    assert other.read_bytes() != here.read_bytes()  # another seed, another run
+
+
+def _no_trial(*args: Any, **kwargs: Any) -> Any:
+    raise AssertionError("the run was computed before the output was refused")
+
+
+@pytest.mark.parametrize("command", ["run", "live"])
+@pytest.mark.parametrize(
+    ("where", "needle"),
+    [
+        ("missing/r.mcap", "no directory"),
+        (".", "it is a directory"),
+        ("r.bag", "a recording is an MCAP file (.mcap), not .bag"),
+        ("r", "a recording is an MCAP file (.mcap), not no suffix"),
+    ],
+)
+def test_an_unwritable_record_path_is_one_line_exit_2_before_the_run(
+    command: str,
+    where: str,
+    needle: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(commands, "run_trial", _no_trial)
+    monkeypatch.setattr(commands, "run_live", _no_trial)
+    trace = tmp_path / "t.jsonl"
+    code = cli.main([command, "--trace", str(trace), "--record", str(tmp_path / where)])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err.count("\n") == 1 and needle in err, err
+    assert err.startswith(f"pacs {command}: ") and not trace.exists()
+
+
+@pytest.mark.parametrize("command", ["run", "live"])
+def test_without_the_record_extra_record_is_one_line_exit_2(command: str, tmp_path: Path) -> None:
+    trace, record = tmp_path / "t.jsonl", tmp_path / "r.mcap"
+    code = (
+        "import sys; sys.modules['foxglove'] = None\n"  # as if foxglove-sdk were not installed
+        "from pacs.cli import main\n"
+        f"argv = [{command!r}, '--trace', {str(trace)!r}, '--record', {str(record)!r}]\n"
+        "raise SystemExit(main(argv))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert proc.stderr.startswith(f"pacs {command}: --record needs foxglove-sdk"), proc.stderr
+    assert "pip install -e '.[record]'" in proc.stderr
+    assert not trace.exists() and not record.exists()
+
+
+def test_a_recording_that_fails_leaves_no_file_and_the_trace_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A disk filling up mid-file: one line, exit 2, no half-written recording."""
+    from pacs import recording
+
+    real = recording._channel
+
+    class Full:
+        def __init__(self, ch: Any) -> None:
+            self.ch, self.n = ch, 0
+
+        def log(self, *args: Any, **kwargs: Any) -> None:
+            self.n += 1
+            if self.n > 3:
+                raise OSError(28, "No space left on device", "r.mcap")
+            self.ch.log(*args, **kwargs)
+
+    monkeypatch.setattr(recording, "_channel", lambda ctx, m: Full(real(ctx, m)))
+    trace, record = tmp_path / "t.jsonl", tmp_path / "r.mcap"
+    code = cli.main(["run", "--trace", str(trace), "--record", str(record)])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and "No space left on device" in err
+    assert not record.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["t.jsonl"]
+    assert load_trace(trace)[-1]["event"] == "arrive"
+
+
+def test_a_trace_with_nothing_in_time_records_the_world_and_its_events(tmp_path: Path) -> None:
+    from pacs import recording
+
+    s = load_scenario("building-small")
+    trial = Trial("both", 1, {"widths": [60.0, 70.0]})
+    path = tmp_path / "empty.mcap"
+    counts = recording.record_run(trial, path, s)
+    assert counts == {"/map": 1, "/openings": 1, "/belief/door_1": 1, "/belief/door_2": 1}
+    assert read(path).counts == counts
+    no_world = recording.record_run(trial, tmp_path / "none.mcap", None)
+    assert no_world == {}
+    trial.events.append({"t": math.nan, "event": "arrive", "position": [0.0, 0.0]})
+    with pytest.raises(ValueError, match="not finite"):
+        recording.record_run(trial, tmp_path / "bad.mcap", s)
+    assert not (tmp_path / "bad.mcap").exists()
