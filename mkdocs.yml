@@ -70,6 +70,7 @@ nav:
   - Command line: cli.md
   - Experiments at scale: experiments.md
   - Live robots: robots.md
+  - Recording runs for Foxglove: recording.md
   - Writing a domain: writing-a-domain.md
   - The doors world: domains/doors.md
   - Results: results.md
@@ -81,4 +82,4 @@ nav:
       - Gate world: api/gate.md
       - Doors world: api/doors.md
       - Experiments: api/experiments.md
-      - Figures and animations: api/presentation.md
+      - Figures, animations and recordings: api/presentation.md

@@ -7,11 +7,13 @@ ns), and what they carry (positions in m, beliefs that contain the true width).
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
 import json
 import math
 import subprocess
 import sys
+import threading
 from collections import Counter, defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -374,3 +376,76 @@ def test_a_trace_with_nothing_in_time_records_the_world_and_its_events(tmp_path:
     with pytest.raises(ValueError, match="not finite"):
         recording.record_run(trial, tmp_path / "bad.mcap", s)
     assert not (tmp_path / "bad.mcap").exists()
+
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_docs_page_lists_every_topic_with_its_schema() -> None:
+    from pacs import recording
+
+    text = (ROOT / "docs" / "recording.md").read_text("utf-8")
+    for topic, (schema, _) in recording.TOPICS.items():
+        assert f"| `{topic}` | `{schema}` |" in text, topic
+
+
+def _picture_script() -> Any:
+    spec = importlib.util.spec_from_file_location(
+        "recording_picture", ROOT / "scripts" / "recording_picture.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_picture_is_drawn_from_the_file_alone(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    record, png = tmp_path / "r.mcap", tmp_path / "r.png"
+    assert (
+        cli.main(["run", "--mode", "both", "--seed", "1", "--json", "--record", str(record)]) == 0
+    )
+    script = _picture_script()
+    messages = script.read(record)
+    at = script.default_time(messages)
+    shown = script.scene_at(messages, at)
+    assert {e.id for e in shown["/planner/fss"].values()} >= {
+        "fss",
+        "best subgoal",
+        "consistent segment",
+    }
+    end = script.scene_at(messages, max(t for _, t, _ in messages))
+    assert "/planner/fss" not in end or not end["/planner/fss"]  # cleared at the decision
+    (gate,) = end["/openings"].values()
+    assert "impassable" in gate.texts[0].text  # seed 1: W = 56.5 cm < 60 cm, told by the belief
+    assert script.main([str(record), str(png)]) == 0 and png.stat().st_size > 10_000
+    assert f"at t = {at / 1e9:.3f} s" in capsys.readouterr().out
+
+
+def test_compare_records_the_both_run(tmp_path: Path) -> None:
+    record = tmp_path / "r.mcap"
+    assert cli.main(["run", "--compare", "--seed", "2", "--json", "--record", str(record)]) == 0
+    assert read(record).metadata["pacs"]["mode"] == "both"
+
+
+def test_a_cancelled_live_run_is_recorded_as_far_as_it_went(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    real = commands.run_live
+
+    def cancelled_at_once(*args: Any, **kwargs: Any) -> Any:
+        cancel = threading.Event()
+        cancel.set()
+        return real(*args[:5], cancel=cancel)
+
+    monkeypatch.setattr(commands, "run_live", cancelled_at_once)
+    trace, record = tmp_path / "t.jsonl", tmp_path / "r.mcap"
+    argv = ["live", "--time-scale", "400", "--json", "--trace", str(trace), "--record", str(record)]
+    assert cli.main(argv) == 130
+    events = load_trace(trace)
+    assert events[-1]["event"] == "cancel"
+    rec = read(record)
+    logs = rec.of("/log")
+    assert len(logs) == len(events) and logs[-1][1].level == 3  # the cancel, as a warning
+    assert rec.metadata["pacs"]["t_decide"] == "nan"

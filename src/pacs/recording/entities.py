@@ -115,6 +115,18 @@ def entity(ns: int, name: str, **primitives: object) -> SceneEntity:
     return SceneEntity(timestamp=stamp(ns), frame_id=FRAME, id=name, **primitives)  # type: ignore[arg-type]
 
 
+def _halfway(points: Sequence[Point]) -> Point:
+    """The point half way along the polyline ``points`` (cm)."""
+    legs = [math.dist(a, b) for a, b in itertools.pairwise(points)]
+    left = sum(legs) / 2.0
+    for (a, b), length in zip(itertools.pairwise(points), legs, strict=True):
+        if left <= length and length > 0.0:
+            f = left / length
+            return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+        left -= length
+    return points[-1]
+
+
 def map_update(ns: int, scene: Scene) -> SceneUpdate:
     """The static world: walls, routes (schematic ones lighter), observation area, points."""
     walls = [p for wall in scene.walls for p in wall]
@@ -124,7 +136,7 @@ def map_update(ns: int, scene: Scene) -> SceneUpdate:
     for route in scene.routes:
         rgba = SCHEMATIC if route.schematic else ROUTE
         note = f"{route.name} ({'schematic, ' if route.schematic else ''}{route.length:g} cm)"
-        mid = route.points[len(route.points) // 2]
+        mid = _halfway(route.points)
         drawn = {"lines": [_line(route.points, rgba, 0.02)], "texts": [_text(mid, note, 0.12)]}
         entities.append(entity(ns, f"route/{route.name}", **drawn))
     if scene.observation_area:
@@ -149,9 +161,11 @@ def opening_update(
     entities = []
     for o in openings:
         lo, hi, status = beliefs.get(o.name, (math.nan, math.nan, "undecided"))
-        label = o.name if math.isnan(lo) else f"{o.name}: W in [{lo:.1f}, {hi:.1f}] cm"
+        label = f"{o.name} ({status})"
+        if not math.isnan(lo):
+            label += f"\nW in [{lo:.1f}, {hi:.1f}] cm"
         (cx, cy), (ux, uy) = o.centre, o.along
-        above = (cx - 30.0 * uy, cy + 30.0 * ux)  # beside the wall, on its left
+        above = (cx - 40.0 * uy, cy + 40.0 * ux)  # beside the wall, on its left
         rgba = STATUS.get(status, STATUS["undecided"])
         if math.isnan(o.width):
             size = Vector3(x=0.1, y=0.1, z=0.1)
@@ -159,9 +173,9 @@ def opening_update(
                 "cubes": [CubePrimitive(pose=pose(o.centre), size=size, color=_colour(rgba))]
             }
         else:
-            shape = {"lines": [_line(o.edges(), rgba, 0.06)]}
+            shape = {"lines": [_line(o.edges(), rgba, 0.1)]}
         entities.append(
-            entity(ns, f"opening/{o.name}", texts=[_text(above, f"{label} ({status})")], **shape)
+            entity(ns, f"opening/{o.name}", texts=[_text(above, label)], **shape)
         )
     return SceneUpdate(entities=entities)
 
