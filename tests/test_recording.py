@@ -104,6 +104,12 @@ def stamp_ns(msg: Any) -> int:
     return int(msg.timestamp.seconds) * 1_000_000_000 + int(msg.timestamp.nanos)
 
 
+def yaw(msg: Any) -> float:
+    """The heading (rad) of a decoded ``PoseInFrame``."""
+    q = msg.pose.orientation
+    return 2.0 * math.atan2(q.z, q.w)
+
+
 def load_trace(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text("utf-8").splitlines()]
 
@@ -176,6 +182,12 @@ def check_against_trace(rec: Recording, events: list[dict[str, Any]], scenario: 
     for mv in moves:
         assert at[ns(mv["t"] + mv["duration"])] == pytest.approx(tuple(mv["to"]), abs=1e-6)
         assert ns(mv["t"]) in at
+    for mv in moves:  # a straight move: the robot heads along it all the way
+        (x0, y0), (x1, y1) = mv["position"], mv["to"]
+        straight = math.isclose(math.dist((x0, y0), (x1, y1)), mv["speed"] * mv["duration"])
+        if straight and mv["duration"] > 0.2:  # (two pose periods: poses inside it)
+            yaws = [yaw(m) for t, m in poses if ns(mv["t"]) < t < ns(mv["t"] + mv["duration"])]
+            assert yaws and yaws == pytest.approx([math.atan2(y1 - y0, x1 - x0)] * len(yaws))
     last = moves[-1]  # (a live run's arrive event comes a moment after its last move ends)
     end = next(e for e in reversed(events) if e["event"] in ("arrive", "cancel"))
     assert poses[-1][0] == ns(last["t"] + last["duration"])
@@ -449,3 +461,24 @@ def test_a_cancelled_live_run_is_recorded_as_far_as_it_went(
     logs = rec.of("/log")
     assert len(logs) == len(events) and logs[-1][1].level == 3  # the cancel, as a warning
     assert rec.metadata["pacs"]["t_decide"] == "nan"
+
+
+def test_the_robot_heads_where_it_moves_even_along_x(tmp_path: Path) -> None:
+    """Heading 0 (along +x) is a heading, not a missing one."""
+    from pacs import recording
+
+    trial = Trial("sequential", 1, {})
+    trial.events += [
+        {"t": 0.0, "event": "move", "position": [0.0, -100.0], "to": [0.0, 0.0], "speed": 50.0,
+         "duration": 2.0},
+        {"t": 2.0, "event": "move", "position": [0.0, 0.0], "to": [100.0, 0.0], "speed": 50.0,
+         "duration": 2.0},
+        {"t": 4.0, "event": "arrive", "position": [100.0, 0.0], "route": "x"},
+    ]  # fmt: skip
+    recording.record_run(trial, tmp_path / "r.mcap")
+    poses = read(tmp_path / "r.mcap").of("/robot/pose")
+    up = [m.pose.orientation for t, m in poses if t < 2_000_000_000]
+    along = [m.pose.orientation for t, m in poses if t >= 2_000_000_000]
+    assert len(poses) == 41 and up and along
+    assert all(q.z == pytest.approx(math.sin(math.pi / 4)) for q in up)
+    assert all(q.z == 0.0 and q.w == 1.0 for q in along)

@@ -112,8 +112,8 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "case": {"type": "string"},
             "nodes": {"type": "integer"},
             "duration": _NUMBER,
-            "predicted": _NUMBER,
-            "best_cost": _NUMBER,
+            "predicted": {"type": ["number", "null"]},
+            "best_cost": {"type": ["number", "null"], "description": "expected cost (s)"},
             "d_a": _NUMBER,
             "d_all": _NUMBER,
             "candidates": {"type": "integer"},
@@ -170,6 +170,7 @@ def _ns(t: float) -> int:
 
 
 def _presentation(scenario: Any) -> Presentation | None:
+    """The scenario's domain's hooks (``None``: no scenario, or one of no registered domain)."""
     if scenario is None:
         return None
     try:
@@ -179,7 +180,13 @@ def _presentation(scenario: Any) -> Presentation | None:
 
 
 def _m(v: float) -> float:
+    """A length in cm as metres."""
     return float(v) * fx.M_PER_CM
+
+
+def _num(v: Any) -> float | None:
+    """A number for a JSON message: ``None`` for a missing or non-finite one (JSON has no NaN)."""
+    return float(v) if v is not None and math.isfinite(v) else None
 
 
 def _belief_msgs(scene: Scene, sensors: Sensors, observes: Sequence[dict[str, Any]]) -> list[_Msg]:
@@ -239,7 +246,8 @@ def _pose_msgs(story: Story) -> list[_Msg]:
         n = max(1, math.ceil((mv.t1 - mv.t0) / dt - 1e-9))
         for k in range(n + 1):
             t = mv.t0 + (mv.t1 - mv.t0) * k / n
-            yaw = fx.heading(mv.path, mv.done(t) if k < n else 1.0) or yaw
+            h = fx.heading(mv.path, mv.done(t) if k < n else 1.0)
+            yaw = yaw if h is None else h
             sample = (_ns(t), mv.at(t), yaw)
             if samples[-1][0] == sample[0]:
                 samples[-1] = sample  # a move begun where the last ended: its heading
@@ -275,8 +283,8 @@ def _planner_msgs(story: Story) -> list[_Msg]:
         best = e["best_subgoal"]
         body = {
             "iteration": e["iteration"], "case": str(e["case"]), "nodes": e["nodes"],
-            "duration": e["duration"], "predicted": e.get("predicted", e["duration"]),
-            "best_cost": e.get("best_cost"), "d_a": _m(e.get("d_a", 0.0)),
+            "duration": e["duration"], "predicted": _num(e.get("predicted")),
+            "best_cost": _num(e.get("best_cost")), "d_a": _m(e.get("d_a", 0.0)),
             "d_all": _m(e.get("d_all", 0.0)), "candidates": len(e["fss"]),
             "best_subgoal": {"x": _m(best[0]), "y": _m(best[1])},
         }  # fmt: skip

@@ -174,9 +174,7 @@ def opening_update(
             }
         else:
             shape = {"lines": [_line(o.edges(), rgba, 0.1)]}
-        entities.append(
-            entity(ns, f"opening/{o.name}", texts=[_text(above, label)], **shape)
-        )
+        entities.append(entity(ns, f"opening/{o.name}", texts=[_text(above, label)], **shape))
     return SceneUpdate(entities=entities)
 
 
