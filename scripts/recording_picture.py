@@ -30,6 +30,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+from matplotlib.lines import Line2D
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -114,6 +115,15 @@ def draw_entity(ax: Any, e: Any, z: int) -> None:
         )  # fmt: skip
 
 
+def legend_key(e: Any) -> Line2D:
+    """A legend entry for entity ``e``: its id, in its first primitive's colour and shape."""
+    if e.lines:
+        return Line2D([], [], color=_rgba(e.lines[0].color), lw=5, label=e.id)
+    marker, prims = ("o", e.spheres) if e.spheres else ("s", e.cubes)
+    colour = _rgba(prims[0].color) if prims else (0, 0, 0, 1)
+    return Line2D([], [], ls="none", marker=marker, color=colour, label=e.id)
+
+
 def default_time(messages: list[tuple[str, int, Any]]) -> int:
     """The last planning step showing a consistent segment, else the first one (ns)."""
     steps = [(t, b) for topic, t, b in messages if topic == "/planner/fss" and b.entities]
@@ -142,9 +152,12 @@ def draw(messages: list[tuple[str, int, Any]], at: int, out: Path) -> None:
         fig.add_subplot(grid[1, 1]),
     )
     order = {"/map": 1, "/openings": 3, "/planner/fss": 5}
+    keys: list[Line2D] = []
     for topic, shown in sorted(scene_at(messages, at).items(), key=lambda kv: order.get(kv[0], 7)):
         for e in shown.values():
             draw_entity(ax, e, order.get(topic, 7))
+            if topic == "/planner/fss":  # a key in the colour the file gives the entity
+                keys.append(legend_key(e))
     whole = latest(messages, "/robot/path", math.inf)  # type: ignore[arg-type]
     so_far = latest(messages, "/robot/path", at)
     for path, style in (
@@ -166,6 +179,11 @@ def draw(messages: list[tuple[str, int, Any]], at: int, out: Path) -> None:
             "", (p.x + 0.35 * math.cos(yaw), p.y + 0.35 * math.sin(yaw)), (p.x, p.y),
             arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.5}, zorder=9,
         )  # fmt: skip
+    keys += [
+        Line2D([], [], color="#9467bd", lw=2, label="/robot/path (so far)"),
+        Line2D([], [], color="#9467bd", lw=1, ls=":", label="/robot/path (whole run)"),
+    ]
+    ax.legend(handles=keys, fontsize=6.5, loc="lower left")
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
