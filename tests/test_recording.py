@@ -7,10 +7,12 @@ ns), and what they carry (positions in m, beliefs that contain the true width).
 
 from __future__ import annotations
 
+import errno
 import importlib.util
 import itertools
 import json
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -25,6 +27,7 @@ from mcap.records import Footer
 from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 
+from helpers import example
 from pacs import cli
 from pacs.cli import commands
 from pacs.core.trace import Trial
@@ -349,28 +352,41 @@ def test_without_the_record_extra_record_is_one_line_exit_2(command: str, tmp_pa
 def test_a_recording_that_fails_leaves_no_file_and_the_trace_written(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A disk filling up mid-file: one line, exit 2, no half-written recording."""
+    """A disk filling up as the file is written: one line, exit 2, no half-written file."""
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "fsync", full)  # the recording's write, after the trace's
+    trace, record = tmp_path / "t.jsonl", tmp_path / "r.mcap"
+    code = cli.main(["run", "--trace", str(trace), "--record", str(record)])
+    _, err = capsys.readouterr()
+    assert code == 2 and err == f"pacs run: --record {record}: No space left on device\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.jsonl"]  # no temporary left
+    assert load_trace(trace)[-1]["event"] == "arrive"
+
+
+def test_a_writer_that_drops_messages_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The SDK reports a failed log on stderr only: the summary read back must count it."""
     from pacs import recording
 
     real = recording._channel
 
-    class Full:
+    class Dropping:
         def __init__(self, ch: Any) -> None:
-            self.ch, self.n = ch, 0
+            self.ch = ch
 
-        def log(self, *args: Any, **kwargs: Any) -> None:
-            self.n += 1
-            if self.n > 3:
-                raise OSError(28, "No space left on device", "r.mcap")
-            self.ch.log(*args, **kwargs)
+        def log(self, body: Any, log_time: int) -> None:
+            if not isinstance(body, dict):  # every JSON message is lost
+                self.ch.log(body, log_time=log_time)
 
-    monkeypatch.setattr(recording, "_channel", lambda ctx, m: Full(real(ctx, m)))
-    trace, record = tmp_path / "t.jsonl", tmp_path / "r.mcap"
-    code = cli.main(["run", "--trace", str(trace), "--record", str(record)])
-    _, err = capsys.readouterr()
-    assert code == 2 and err.count("\n") == 1 and "No space left on device" in err
-    assert not record.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["t.jsonl"]
-    assert load_trace(trace)[-1]["event"] == "arrive"
+    monkeypatch.setattr(recording, "_channel", lambda ctx, m: Dropping(real(ctx, m)))
+    trial = Trial("both", 1, {"width": 50.0})
+    with pytest.raises(ValueError, match="lost 1 of 3 messages"):
+        recording.record_run(trial, tmp_path / "r.mcap", load_scenario("miura-shirai"))
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_trace_with_nothing_in_time_records_the_world_and_its_events(tmp_path: Path) -> None:
@@ -482,3 +498,15 @@ def test_the_robot_heads_where_it_moves_even_along_x(tmp_path: Path) -> None:
     assert len(poses) == 41 and up and along
     assert all(q.z == pytest.approx(math.sin(math.pi / 4)) for q in up)
     assert all(q.z == 0.0 and q.w == 1.0 for q in along)
+
+
+def test_a_domain_without_a_scene_records_its_trace_alone(tmp_path: Path) -> None:
+    """The example domain (examples/door.py) gives no scene: no map, openings or beliefs."""
+    from pacs import recording
+    from pacs.core.sim import run_trial
+
+    trial = run_trial(example("door").DoorDomain(), "both", seed=1)
+    counts = recording.record_run(trial, tmp_path / "door.mcap")
+    assert set(counts) == set(ALWAYS) - {"/map", "/openings"} | {"/planner/pwa"}
+    assert counts["/log"] == len(trial.events)
+    assert read(tmp_path / "door.mcap").counts == counts

@@ -147,6 +147,8 @@ def _write_outputs(
             recording.record_run(trial, args.record, s, clock=clock)
         except ValueError as exc:
             raise UsageError(f"--record {exc}") from None
+        except OSError as exc:  # e.g. a full disk: nothing is left at the path
+            raise UsageError(f"--record {args.record}: {exc.strerror or exc}") from None
     if plotting is not None:
         if args.plot:
             with atomic_path(Path(args.plot)) as tmp:

@@ -21,6 +21,7 @@ recomputed by the planner.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from collections.abc import Sequence
@@ -37,6 +38,7 @@ from foxglove.channels import (
 )
 from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import Log, PoseInFrame, PosesInFrame, SceneUpdate
+from mcap.reader import make_reader
 
 from pacs.animation.story import Story, consistent_segment
 from pacs.core.geometry import Point
@@ -45,7 +47,7 @@ from pacs.core.resources import ScenarioError
 from pacs.core.scene import Scene
 from pacs.core.trace import Trial
 from pacs.domains import spec_of
-from pacs.experiments.store import atomic_path
+from pacs.experiments.store import atomic_write
 from pacs.recording import entities as fx
 from pacs.recording.logs import Sensors, known_at, log_level, log_text
 from pacs.sensing import Belief
@@ -369,28 +371,50 @@ def record_run(
         The number of messages of each topic.
 
     Raises:
-        ValueError: a bad suffix, or a trace with a time or position that is not finite.
+        ValueError: a bad suffix, a trace with a time or position that is not finite,
+            or a writer that dropped messages.
+        OSError: the file cannot be written (a full disk); nothing is left at ``path``.
     """
     check_record_path(path)
     msgs = messages(trial, scenario)
     meta = _metadata(trial, scenario, clock)
     counts: dict[str, int] = {}
-    with atomic_path(Path(path)) as tmp:
-        ctx = foxglove.Context()
-        channels: dict[str, Any] = {}
-        # One compression thread: the same messages give the same bytes.
-        options = MCAPWriteOptions(compression_threads=0)
-        with foxglove.open_mcap(
-            tmp, allow_overwrite=True, context=ctx, writer_options=options
-        ) as w:
-            w.write_metadata("pacs", meta)
-            for m in msgs:
-                ch = channels.get(m.topic)
-                if ch is None:
-                    ch = channels[m.topic] = _channel(ctx, m)
-                ch.log(m.body, log_time=m.ns)
-                counts[m.topic] = counts.get(m.topic, 0) + 1
+    # Written in memory first: the SDK reports a failing write once per message on
+    # stderr rather than raising, so the disk is written by atomic_write, whose
+    # OSError (a full disk) says what went wrong, and no half-written file stays.
+    buf = io.BytesIO()
+    ctx = foxglove.Context()
+    channels: dict[str, Any] = {}
+    # One compression thread: the same messages give the same bytes.
+    options = MCAPWriteOptions(compression_threads=0)
+    with foxglove.open_mcap(buf, context=ctx, writer_options=options) as w:
+        w.write_metadata("pacs", meta)
+        for m in msgs:
+            ch = channels.get(m.topic)
+            if ch is None:
+                ch = channels[m.topic] = _channel(ctx, m)
+            ch.log(m.body, log_time=m.ns)
+            counts[m.topic] = counts.get(m.topic, 0) + 1
+    data = buf.getvalue()
+    _check_written(data, counts)
+    atomic_write(Path(path), data)
     return counts
+
+
+def _check_written(data: bytes, counts: dict[str, int]) -> None:
+    """Read the file's summary back: every message logged must be in it.
+
+    Raises:
+        ValueError: the writer dropped messages (it says so only on stderr).
+    """
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    stats = summary.statistics if summary is not None else None
+    got: dict[str, int] = {}
+    if summary is not None and stats is not None:
+        got = {summary.channels[i].topic: n for i, n in stats.channel_message_counts.items()}
+    if got != {t: n for t, n in counts.items() if n}:
+        lost = sum(counts.values()) - sum(got.values())
+        raise ValueError(f"the MCAP writer lost {lost} of {sum(counts.values())} messages")
 
 
 def _channel(ctx: foxglove.Context, m: _Msg) -> Any:
