@@ -330,11 +330,20 @@ def test_an_unwritable_record_path_is_one_line_exit_2_before_the_run(
     assert err.startswith(f"pacs {command}: ") and not trace.exists()
 
 
-@pytest.mark.parametrize("command", ["run", "live"])
-def test_without_the_record_extra_record_is_one_line_exit_2(command: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("command", "module", "package"),
+    [
+        ("run", "foxglove", "foxglove-sdk"),
+        ("live", "foxglove", "foxglove-sdk"),
+        ("run", "mcap", "mcap"),
+    ],
+)
+def test_without_the_record_extra_record_is_one_line_exit_2(
+    command: str, module: str, package: str, tmp_path: Path
+) -> None:
     trace, record = tmp_path / "t.jsonl", tmp_path / "r.mcap"
     code = (
-        "import sys; sys.modules['foxglove'] = None\n"  # as if foxglove-sdk were not installed
+        f"import sys; sys.modules[{module!r}] = None\n"  # as if it were not installed
         "from pacs.cli import main\n"
         f"argv = [{command!r}, '--trace', {str(trace)!r}, '--record', {str(record)!r}]\n"
         "raise SystemExit(main(argv))"
@@ -344,7 +353,7 @@ def test_without_the_record_extra_record_is_one_line_exit_2(command: str, tmp_pa
     )
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
-    assert proc.stderr.startswith(f"pacs {command}: --record needs foxglove-sdk"), proc.stderr
+    assert proc.stderr.startswith(f"pacs {command}: --record needs {package} ("), proc.stderr
     assert "pip install -e '.[record]'" in proc.stderr
     assert not trace.exists() and not record.exists()
 

@@ -118,9 +118,10 @@ def _recording_module(args: argparse.Namespace) -> Any:
         # Optional extra: imported only when a recording is asked for.
         from pacs import recording
     except ImportError as exc:
-        missing = "foxglove-sdk" if (exc.name or "").startswith("foxglove") else exc.name
+        top = (exc.name or "foxglove").split(".")[0]  # the distribution of the module missing
+        missing = {"foxglove": "foxglove-sdk", "mcap_protobuf": "mcap-protobuf-support"}
         raise UsageError(
-            f"--record needs {missing or 'foxglove-sdk'} (install the checkout with its record "
+            f"--record needs {missing.get(top, top)} (install the checkout with its record "
             "extra: pip install -e '.[record]')"
         ) from None
     try:
