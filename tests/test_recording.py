@@ -245,6 +245,7 @@ def test_a_run_s_recording_matches_its_trace(recorded: tuple[str, str, Path, Pat
     check_against_trace(rec, events, scenario)
     meta = rec.metadata["pacs"]
     assert (meta["mode"], meta["seed"], meta["scenario"]) == (mode, "2", scenario)
+    assert meta["clock"] == "modelled" and float(meta["node_time"]) > 0
     check_beliefs(rec, scenario, json.loads(meta["truth"]))
     assert ("/planner/pwa" in rec.schemas) == (mode == "both")
 

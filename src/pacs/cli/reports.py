@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from pacs.cli.common import MAX_SEED, MAX_WIDTH, UsageError, _fmt_point
+from pacs.core.config import PlanningConfig
 from pacs.core.trace import Trial
 from pacs.domains import (
     spec_of,
@@ -137,15 +138,16 @@ def _write_outputs(
     trial: Trial,
     plotting: Any,
     animation: Any = None,
+    planning: PlanningConfig | None = None,
     recording: Any = None,
 ) -> None:
-    clock = getattr(args, "clock", "measured")  # live runs plan on the measured clock
+    """The trace, recording, figures and animation asked for; ``planning`` is the run's."""
     if args.trace:  # each output whole or not at all (a temporary file renamed onto it)
         with atomic_path(Path(args.trace)) as tmp:
             trial.write_trace(tmp)
     if recording is not None:  # after the trace: a recording that fails leaves it written
         try:
-            recording.record_run(trial, args.record, s, clock=clock)
+            recording.record_run(trial, args.record, s, planning)
         except ValueError as exc:
             raise UsageError(f"--record {exc}") from None
         except OSError as exc:  # e.g. a full disk: nothing is left at the path
@@ -153,14 +155,14 @@ def _write_outputs(
     if plotting is not None:
         if args.plot:
             with atomic_path(Path(args.plot)) as tmp:
-                plotting.plot_run(s, trial, tmp, clock)
+                plotting.plot_run(s, trial, tmp, planning)
         if args.timing:
             with atomic_path(Path(args.timing)) as tmp:
-                plotting.plot_timing(trial, tmp, scenario=s, clock=clock)
+                plotting.plot_timing(trial, tmp, scenario=s, planning=planning)
     if animation is not None:
         try:
             animation.animate_run(
-                trial, args.animate, s, fps=args.fps, clock=clock,
+                trial, args.animate, s, fps=args.fps, planning=planning,
                 time_scale=getattr(args, "time_scale", None),
             )  # fmt: skip
         except ValueError as exc:

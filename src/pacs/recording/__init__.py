@@ -21,6 +21,7 @@ recomputed by the planner.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -41,12 +42,13 @@ from foxglove.messages import Log, PoseInFrame, PosesInFrame, SceneUpdate
 from mcap.reader import make_reader
 
 from pacs.animation.story import Story, consistent_segment
+from pacs.core.config import PlanningConfig
 from pacs.core.geometry import Point
 from pacs.core.registry import Presentation
 from pacs.core.resources import ScenarioError
 from pacs.core.scene import Scene
 from pacs.core.trace import Trial
-from pacs.domains import spec_of
+from pacs.domains import planning_defaults, spec_of
 from pacs.experiments.store import atomic_write
 from pacs.recording import entities as fx
 from pacs.recording.logs import Sensors, known_at, log_level, log_text
@@ -339,14 +341,18 @@ def messages(trial: Trial, scenario: Any = None) -> list[_Msg]:
     return [out[i] for i in order]
 
 
-def _metadata(trial: Trial, scenario: Any, clock: str) -> dict[str, str]:
-    """The run's parameters as the MCAP file's ``pacs`` metadata record."""
-    meta = {"mode": trial.mode, "seed": str(trial.seed), "clock": clock}
-    if scenario is not None:
-        meta["scenario"] = str(getattr(scenario, "name", ""))
-        look = _presentation(scenario)
-        if look is not None:
-            meta["domain"] = spec_of(scenario).name
+def _metadata(trial: Trial, scenario: Any, planning: PlanningConfig | None) -> dict[str, str]:
+    """The run's parameters as the MCAP file's ``pacs`` metadata record.
+
+    ``planning`` (default: the scenario file's) gives ``clock``, ``node_time`` (s/node),
+    ``workers``, ``share_searches`` and ``prune_by_bound``.
+    """
+    meta = {"mode": trial.mode, "seed": str(trial.seed)}
+    if scenario is not None and _presentation(scenario) is not None:
+        meta |= {"scenario": str(scenario.name), "domain": spec_of(scenario).name}
+        planning = planning or planning_defaults(scenario)
+    if planning is not None:
+        meta |= {f.name: str(getattr(planning, f.name)) for f in dataclasses.fields(planning)}
     meta |= {
         "truth": json.dumps(trial.truth), "route": trial.route,
         "t_decide": repr(trial.t_decide), "t_arrive": repr(trial.t_arrive),
@@ -356,7 +362,7 @@ def _metadata(trial: Trial, scenario: Any, clock: str) -> dict[str, str]:
 
 
 def record_run(
-    trial: Trial, path: str | Path, scenario: Any = None, clock: str = "modelled"
+    trial: Trial, path: str | Path, scenario: Any = None, planning: PlanningConfig | None = None
 ) -> dict[str, int]:
     """Write ``trial``'s recording to ``path`` (``.mcap``), whole or not at all.
 
@@ -365,7 +371,8 @@ def record_run(
         path: the output file, written through a temporary file renamed onto it.
         scenario: the run's scenario (its domain gives the map and the sensing
             errors); ``None``: no map, openings or beliefs.
-        clock: the planning clock, kept in the file's metadata.
+        planning: the run's planning configuration (clock, ``τ``, …), kept in the
+            file's metadata (default: the scenario file's).
 
     Returns:
         The number of messages of each topic.
@@ -377,7 +384,7 @@ def record_run(
     """
     check_record_path(path)
     msgs = messages(trial, scenario)
-    meta = _metadata(trial, scenario, clock)
+    meta = _metadata(trial, scenario, planning)
     counts: dict[str, int] = {}
     # Written in memory first: the SDK reports a failing write once per message on
     # stderr rather than raising, so the disk is written by atomic_write, whose
