@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import signal
 import sys
 import threading
@@ -55,8 +56,13 @@ from pacs.domains import (
     n_points,
 )
 from pacs.experiments.store import atomic_path
+from pacs.robots.executor import NoScene, run_irsim
+from pacs.robots.irsim import IrSimConfig, IrSimUnavailable, load_irsim
 
 log = logging.getLogger("pacs")
+
+#: The robots of ``pacs live --robot``.
+ROBOTS = ("ideal", "irsim")
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -206,13 +212,22 @@ def cmd_live(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):
         raise UsageError("--time-scale must be positive")
     _check_trial_args(args)
+    config = _robot_config(args)
     plotting = _plotting_module(args)
     animation = _animation_module(args)
     cancel = threading.Event()
     with _stop_signals(cancel) as received:
         s = _scenario(args)
         domain = _domain(s, args)
-        trial = run_live(domain, args.mode, args.seed, args.time_scale, args.width, cancel)
+        if config is None:
+            trial = run_live(domain, args.mode, args.seed, args.time_scale, args.width, cancel)
+        else:
+            try:
+                trial = run_irsim(
+                    domain, s, args.mode, args.seed, args.time_scale, args.width, cancel, config
+                )
+            except NoScene as exc:
+                raise UsageError(f"--robot irsim: {exc}") from None
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:
         # An unfinished run has no complete picture; the trace is kept.
@@ -236,17 +251,52 @@ def cmd_live(args: argparse.Namespace) -> int:
         _print_trial(trial, _header(s, args.seed, trial.truth, "measured", extra))
         if trial.fallback:
             print(f"  planner failed, fell back to the tentative plan: {trial.fallback}")
+        if trial.robot:
+            print(_robot_line(trial.robot))
     refused = refused_step(trial.fallback) if trial.fallback else None
     if refused is not None:
         # A planning step refused by the limits: the robot took the always-feasible plan
         # (it never waits on a planner that cannot plan), and the command says so.
         print(f"pacs live: {refused}; the robot took the tentative plan", file=sys.stderr)
         return 2
+    if trial.robot and not trial.robot["within_tolerance"]:
+        print(
+            f"pacs live: the robot strayed {trial.robot['max_stray']:.3f} cm from a planning "
+            f"step's segment (tolerance {trial.robot['stray_tolerance']:g} cm)",
+            file=sys.stderr,
+        )
+        return 1
     if not trial.cancelled:
         return 0
-    if reason:  # stopped by the run itself (memory exhausted outside the planner)
+    if reason:  # stopped by the run itself (a collision; memory exhausted outside the planner)
         return 1
     return 128 + (received[0] if received else signal.SIGINT)
+
+
+def _robot_config(args: argparse.Namespace) -> IrSimConfig | None:
+    """The IR-SIM robot's configuration, or ``None`` for the ideal robot (checked first)."""
+    if args.robot != "irsim":
+        if args.render:
+            raise UsageError("--render is for --robot irsim")
+        return None
+    if not (math.isfinite(args.ramp) and args.ramp > 0):
+        raise UsageError("--ramp must be a positive number of seconds")
+    if args.render and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UsageError("--render needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set)")
+    try:
+        load_irsim(args.render)
+    except IrSimUnavailable as exc:
+        raise UsageError(str(exc)) from None
+    return IrSimConfig(ramp=args.ramp, render=args.render)
+
+
+def _robot_line(robot: dict[str, Any]) -> str:
+    """What the simulated robot did: its stray, the tolerance, the route's two lengths."""
+    return (
+        f"  robot {robot['name']}: max stray {robot['max_stray']:.3g} cm from the segments of "
+        f"{robot['steps_checked']} planning steps (tolerance {robot['stray_tolerance']:g} cm); "
+        f"route driven {robot['route_driven']:.0f} cm of {robot['route_charged']:.0f} charged"
+    )
 
 
 STOP_SIGNALS = tuple(

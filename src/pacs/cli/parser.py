@@ -11,6 +11,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from pacs.cli.campaigns import cmd_sweep, cmd_table1
 from pacs.cli.commands import (
+    ROBOTS,
     cmd_learn,
     cmd_live,
     cmd_plan,
@@ -33,6 +34,7 @@ from pacs.domains import (
 from pacs.experiments.run import (
     DASK_TIMEOUT,
 )
+from pacs.robots.irsim import IrSimConfig
 
 log = logging.getLogger("pacs")
 
@@ -329,6 +331,26 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("live", help="run the scheduler live with a simulated robot")
     trial_opts(p)
     p.add_argument("--time-scale", type=float, default=20.0, help="robot seconds per wall second")
+    p.add_argument(
+        "--robot",
+        choices=ROBOTS,
+        default="ideal",
+        help="the robot: ideal (a point that starts and stops at once) or irsim (IR-SIM's "
+        "differential-drive robot with acceleration limits, in a world with walls; needs the "
+        "sim extra; docs/robots.md)",
+    )
+    p.add_argument(
+        "--ramp",
+        type=float,
+        default=IrSimConfig().ramp,
+        help="--robot irsim: seconds (s) from rest to full speed, braking alike "
+        "(acceleration = speed / ramp)",
+    )
+    p.add_argument(
+        "--render",
+        action="store_true",
+        help="--robot irsim: show IR-SIM's window (needs a display)",
+    )
     output_opts(p)
     p.set_defaults(func=cmd_live)
 

@@ -170,8 +170,9 @@ def wall_scene(
     opening: perpendicular to the direction from it to the destination;
     ``points`` must name ``"destination"``). It
     reaches ``margin`` (cm) beyond every named point on one side, and on the
-    other ends 30 cm short of where ``long_way``'s drawn corridor crosses its
-    line, so that the corridor goes round it. Openings off that line (more
+    other ends ``max(30 cm, robot_width)`` short of where ``long_way``'s drawn
+    corridor crosses its line, so that a robot driving the corridor clears it.
+    Openings off that line (more
     than 1 cm) get a wall stub of their own, ``robot_width + margin`` either side.
 
     Args:
@@ -216,10 +217,12 @@ def wall_scene(
             s = fa / (fa - fb)
             cross = coord((a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])))
             break
+    # A robot driving the corridor clears the wall's end by half its width.
+    short = max(30.0, robot_width)
     if cross >= 0.0:
-        span = (min(ts) - margin, cross - 30.0)
+        span = (min(ts) - margin, cross - short)
     else:
-        span = (cross + 30.0, max(ts) + margin)
+        span = (cross + short, max(ts) + margin)
     walls = wall_with_openings(on_line, span)
     for o in off_line:
         r = robot_width + margin

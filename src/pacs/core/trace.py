@@ -40,6 +40,7 @@ class Trial:
     events: list[dict[str, Any]] = field(default_factory=list, repr=False)
     fallback: str = ""  # live runs: why the planner was abandoned, if it was
     cancelled: bool = False  # live runs: stopped by the user
+    robot: dict[str, Any] = field(default_factory=dict)  # live runs: what a simulated robot did
 
     def summary(self) -> dict[str, Any]:
         """Every metric (the ``pacs run --json`` object), without the trace."""
@@ -50,6 +51,8 @@ class Trial:
             extra["cancelled"] = True
         if self.mode == "overlap":
             extra["overlap"] = overlap_fields(self.events)
+        if self.robot:
+            extra["robot"] = self.robot
         return {
             "mode": self.mode,
             "seed": self.seed,
