@@ -8,7 +8,9 @@ file already written: ``pacs run --trace t.jsonl | true; echo ${PIPESTATUS[0]}``
 prints 141 (``| head -1`` instead exits 0 when the whole output fits in the
 pipe's buffer, 64 KiB on Linux: it is written before ``head`` leaves). ``pacs live``
 stopped by SIGINT, SIGTERM or SIGHUP stops the robot, writes the trace and
-exits 130, 143 or 129 (128 + the signal's number).
+exits 130, 143 or 129 (128 + the signal's number); a ``pacs live --robot irsim``
+run whose robot touches a wall, or strays from a planning step's segment beyond
+the tolerance, writes the trace and exits 1.
 """
 
 from __future__ import annotations

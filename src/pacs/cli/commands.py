@@ -276,8 +276,9 @@ def cmd_live(args: argparse.Namespace) -> int:
 def _robot_config(args: argparse.Namespace) -> IrSimConfig | None:
     """The IR-SIM robot's configuration, or ``None`` for the ideal robot (checked first)."""
     if args.robot != "irsim":
-        if args.render:
-            raise UsageError("--render is for --robot irsim")
+        for option, given in (("--render", args.render), ("--keep-moving", args.keep_moving)):
+            if given:
+                raise UsageError(f"{option} is for --robot irsim")
         return None
     if not (math.isfinite(args.ramp) and args.ramp > 0):
         raise UsageError("--ramp must be a positive number of seconds")
@@ -287,7 +288,7 @@ def _robot_config(args: argparse.Namespace) -> IrSimConfig | None:
         load_irsim(args.render)
     except IrSimUnavailable as exc:
         raise UsageError(str(exc)) from None
-    return IrSimConfig(ramp=args.ramp, render=args.render)
+    return IrSimConfig(ramp=args.ramp, render=args.render, keep_moving=args.keep_moving)
 
 
 def _robot_line(robot: dict[str, Any]) -> str:

@@ -77,8 +77,9 @@ _ABOUT: dict[str, tuple[str, str]] = {
     ),
     "live": (
         "Run the scheduler live: the planner in a worker thread, a simulated robot moving in "
-        "real time. Ctrl-C, SIGTERM or SIGHUP stop the robot, write the trace and exit "
-        "130, 143 or 129.",
+        "real time (the ideal one, or IR-SIM's with --robot irsim). Ctrl-C, SIGTERM or SIGHUP "
+        "stop the robot, write the trace and exit 130, 143 or 129; an IR-SIM robot that "
+        "touches a wall, or strays from a planning step's segment, fails the run: exit 1.",
         "pacs live --time-scale 20 --trace live.jsonl",
     ),
     "scenario": ("Print or list the built-in scenarios.", "pacs scenario list"),
@@ -345,6 +346,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=IrSimConfig().ramp,
         help="--robot irsim: seconds (s) from rest to full speed, braking alike "
         "(acceleration = speed / ramp)",
+    )
+    p.add_argument(
+        "--keep-moving",
+        action="store_true",
+        help="--robot irsim: do not brake between refinement iterations; decide each step from "
+        "where the robot would come to rest (braking accounted, docs/model.md §6.2)",
     )
     p.add_argument(
         "--render",

@@ -42,6 +42,7 @@ __all__ = [
     "braking_distance",
     "control",
     "next_speed",
+    "path_stray",
     "route_path",
     "segment_distance",
     "stray",
@@ -52,7 +53,7 @@ ALIGN_TOL = 1e-4
 #: Distance (cm) to the target under which the robot has arrived.
 POS_TOL = 1e-3
 #: Heading error (rad) over which a moving robot brakes before turning.
-DRIVE_TOL = 0.05
+DRIVE_TOL = 1e-3
 #: Within this distance (cm) of the target the heading is held, not corrected.
 HOLD_HEADING = 1.0
 
@@ -243,6 +244,21 @@ def stray(points: list[Point], seg: Segment) -> float:
     return worst
 
 
+def path_stray(points: list[Point], path: tuple[Point, ...]) -> float:
+    """How far (cm) the farthest of ``points`` lies from the polyline ``path``.
+
+    ``path`` of one point is that point; a point that is not finite strays
+    infinitely far; 0 without points.
+    """
+    segs = [Segment(a, b) for a, b in itertools.pairwise(path)] or [Segment(path[0], path[0])]
+    worst = 0.0
+    for p in points:
+        if not (math.isfinite(p[0]) and math.isfinite(p[1])):
+            return math.inf
+        worst = max(worst, min(segment_distance(p, s) for s in segs))
+    return worst
+
+
 def _polyline_length(points: tuple[Point, ...]) -> float:
     return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
 
@@ -256,7 +272,8 @@ def route_path(
     approach point first, on the perpendicular through the opening's centre,
     ``robot_width / 2 + clearance`` (cm) before the wall on ``at``'s side, so that
     the body enters the opening square to it (an opening barely wider than the
-    robot cannot be entered at a slant). A route the scene does not have is the
+    robot cannot be entered, or left, at a slant), and as far beyond it an exit
+    point unless the route goes on along the perpendicular. A route the scene does not have is the
     straight line to the destination.
 
     Returns:
@@ -282,6 +299,10 @@ def route_path(
         approach = (cx + sign * back * nx, cy + sign * back * ny)
         if math.dist(at, approach) > POS_TOL and abs(side) > back:
             head = (approach,)
+        exit_ = (cx - sign * back * nx, cy - sign * back * ny)
+        if len(pts) > 1 and segment_distance(exit_, Segment(pts[0], pts[1])) > POS_TOL:
+            head = (*head, pts[0], exit_)  # leaves square too, unless the route does
+            pts = pts[1:]
     waypoints = (*head, *pts)
     if math.dist(at, waypoints[0]) <= POS_TOL:
         waypoints = waypoints[1:]

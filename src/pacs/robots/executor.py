@@ -21,6 +21,7 @@ additions, none of which changes the ideal robot's runs:
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 from typing import Any
@@ -29,12 +30,12 @@ import numpy as np
 
 from pacs.core.consistency import along
 from pacs.core.geometry import Point, Segment
-from pacs.core.live import LiveExecutor
+from pacs.core.live import Cancelled, LiveExecutor
 from pacs.core.overlap import OverlapMotion
 from pacs.core.scheduler import AnytimePlanner, Decision, Domain
-from pacs.core.trace import Trial
+from pacs.core.trace import Trial, iteration_plan_fields, move_event
 from pacs.domains import spec_of
-from pacs.robots.control import route_path, stray
+from pacs.robots.control import path_stray, route_path
 from pacs.robots.irsim import IrSimConfig, IrSimRobot
 
 __all__ = ["STRAY_TOL", "IrSimExecutor", "NoScene", "run_irsim"]
@@ -75,6 +76,8 @@ class IrSimExecutor(LiveExecutor):
         self.steps: list[dict[str, Any]] = []
         self.charged = math.nan  # cm, the route from the decision
         self.driven = math.nan  # cm, what the robot drove of it
+        self.keep_moving = robot.config.keep_moving
+        self._decided_at: Point | None = None  # the last decision's point (keep_moving)
 
     def run(self) -> Trial:
         """The trial; a collision turns its ``cancel`` into a failure with the reason."""
@@ -109,10 +112,13 @@ class IrSimExecutor(LiveExecutor):
             "route_driven": self.driven,
         }
 
-    def _checked(self, step: str, seg: Segment, mark: int, t0: float, first_event: int) -> None:
-        """Record the stray from ``seg`` of the step that started at ``t0`` (track ``mark``)."""
-        s = stray(self.ir.points_since(mark), seg)
-        self.steps.append({"t": t0, "step": step, "stray": s, "length": seg_length(seg)})
+    def _checked(
+        self, step: str, path: tuple[Point, ...], mark: int, t0: float, first_event: int
+    ) -> None:
+        """Record the stray from ``path`` of the step that started at ``t0`` (track ``mark``)."""
+        s = path_stray(self.ir.points_since(mark), path)
+        length = sum(math.dist(a, b) for a, b in itertools.pairwise(path))
+        self.steps.append({"t": t0, "step": step, "stray": s, "length": length})
         plan = next((e for e in self.trial.events[first_event:] if e["event"] == "plan"), None)
         if plan is not None:
             plan["stray"] = s
@@ -123,16 +129,76 @@ class IrSimExecutor(LiveExecutor):
         try:
             super().generate(planner, motion)
         finally:
-            self._checked("initial", seg, mark, t0, n)
+            self._checked("initial", (seg.start, seg.end), mark, t0, n)
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
         x, t0, mark, n = self._before()
         moves = dec.speed > 0 and dec.d_a > 0
-        seg = Segment(x, along(x, dec.target, dec.d_a) if moves else x)
+        if not self.keep_moving:
+            path: tuple[Point, ...] = (x, along(x, dec.target, dec.d_a) if moves else x)
+            try:
+                super().iterate(planner, dec, iteration)
+            finally:
+                self._checked("iteration", path, mark, t0, n)
+            return
+        # Decided from the stopping point z0: the robot may be anywhere on its way
+        # there (braking along its old segment), then on the new segment from z0.
+        z0 = self._decided_at or x
+        path = (x, z0, along(z0, dec.target, dec.d_a) if moves else z0)
         try:
-            super().iterate(planner, dec, iteration)
+            self._iterate_moving(planner, dec, iteration, x, t0, z0)
         finally:
-            self._checked("iteration", seg, mark, t0, n)
+            self._checked("iteration", path, mark, t0, n)
+
+    def position(self) -> Point:
+        """Where the scheduler decides from: with ``keep_moving``, the stopping point.
+
+        The robot is committed to it (it brakes to rest there unless the decision's
+        command, issued a moment later, goes on in its direction).
+        """
+        if not self.keep_moving:
+            return self.robot.position()
+        self._decided_at = self.ir.stopping_point(commit=True)
+        return self._decided_at
+
+    def _iterate_moving(
+        self, planner: AnytimePlanner, dec: Decision, iteration: int, x: Point, t0: float, z0: Point
+    ) -> None:
+        """One refinement iteration without stopping at its end (``keep_moving``).
+
+        The command ends at ``z(D_a*)`` from ``z0``; a decision not to move brakes
+        the robot, which comes to rest at ``z0``. At the end the robot keeps its
+        command: the next decision, from its next stopping point, replaces it.
+        """
+        moves = dec.speed > 0 and dec.d_a > 0
+        if moves:
+            self.robot.move_towards(along(z0, dec.target, dec.d_a), dec.speed)
+        else:
+            self.ir.halt()
+        fut = self.worker.submit(self.clock.run, planner.iterate)
+        speed = dec.speed if moves else self.d.speed
+        try:
+            nodes, dur = self._wait(fut)
+        except Cancelled:
+            self.robot.stop()
+            moving = math.dist(x, self.robot.position()) / speed
+            settled = self._settle(fut)
+            if settled is None:
+                self._interrupted(dec.case, iteration, t0, x, moving)
+            else:
+                self._account(settled[0], settled[1], moving)
+                self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, *settled))
+            self._stopped_move(x, t0, speed, planning=True, cancelled=True)
+            raise
+        except BaseException:
+            self.robot.stop()
+            raise
+        end = self.robot.position()
+        moving = math.dist(x, end) / speed
+        self._account(nodes, dur, moving)
+        self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, nodes, dur))
+        if end != x:
+            self.trial.events.append(move_event(t0, x, end, speed, moving, planning=True))
 
     def _before(self) -> tuple[Point, float, int, int]:
         """Where and when a planning step starts, its track mark and first event's index."""
@@ -154,11 +220,6 @@ class IrSimExecutor(LiveExecutor):
             self.checkpoint()
         tr.t_arrive = self.robot.clock()
         self.emit("arrive", route=route)
-
-
-def seg_length(seg: Segment) -> float:
-    """A segment's length (cm)."""
-    return math.dist(seg.start, seg.end)
 
 
 def scene_builder(scenario: Any) -> Any:

@@ -46,6 +46,7 @@ from pacs.robots.control import (
     Limits,
     Pose,
     Velocity,
+    braking_distance,
     control,
     segment_distance,
 )
@@ -79,6 +80,11 @@ class IrSimConfig:
         turn_accel: maximum angular acceleration (rad/s²).
         dt: the simulator's and the controller's step (robot s).
         render: show IR-SIM's window (needs a display).
+        keep_moving: the scheduler's account of braking (docs/model.md §6.2): the
+            robot is not stopped between refinement iterations, and each AWP
+            decision is made from where it would come to rest
+            (:meth:`IrSimRobot.stopping_point`); without it, the robot brakes to
+            rest at the end of every planning step, as the ideal robot stops.
     """
 
     ramp: float = 0.5
@@ -86,6 +92,7 @@ class IrSimConfig:
     turn_accel: float = 2.0
     dt: float = 0.1
     render: bool = False
+    keep_moving: bool = False
 
     def limits(self, speed: float) -> Limits:
         """The controller's limits for a robot of maximum ``speed`` (cm/s)."""
@@ -291,8 +298,8 @@ class IrSimRobot:
             )
         if self.collision is None and bool(self._body.collision):
             names = tuple(sorted(str(o.name) for o in self._body.collision_obj))
+            # IR-SIM holds the robot where it touched; its command stays unfinished.
             self.collision = RobotCollision(self._t, self._pose.point, names)
-            self._cmd, self._queue = None, []
             if self.on_collision is not None:
                 self.on_collision(self.collision)
 
@@ -330,6 +337,31 @@ class IrSimRobot:
         with self._lock:
             self._catch_up()
             return self._pose.theta
+
+    def stopping_point(self, commit: bool = False) -> Point:
+        """Where the robot comes to rest if it brakes now (cm): ahead by its braking distance.
+
+        Exact for the controller's discrete braking along the current heading; the
+        position itself when at rest or turning in place. With ``commit`` the robot
+        is commanded to that point (it brakes to rest there unless a new command
+        comes first), so that it does not pass it while a decision is made from it.
+        """
+        with self._lock:
+            self._catch_up()
+            p, v = self._pose, self._vel.v
+            b = braking_distance(v, self.limits.accel, self.limits.dt)
+            z = (p.x + b * math.cos(p.theta), p.y + b * math.sin(p.theta))
+            if commit and self.collision is None:
+                speed = self._cmd.speed if self._cmd is not None else self.limits.speed
+                self._cmd, self._queue = Command(z, speed), []
+                self._cmd_start = p.point
+            return z
+
+    def halt(self) -> None:
+        """Start braking at the acceleration limit and return (the robot rests on its line)."""
+        with self._lock:
+            self._catch_up()
+            self._cmd, self._queue = None, []
 
     def _command(self, targets: list[Point], speed: float) -> None:
         cmds = [Command((float(p[0]), float(p[1])), speed) for p in targets]

@@ -1,0 +1,292 @@
+"""The IR-SIM robot (``pacs live --robot irsim``): the simulator, its checks, the command line.
+
+IR-SIM is in the ``dev`` extra, so CI runs these headless. Time scales are large
+(a run lasts about a second of wall time); the simulator steps 0.1 robot s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from pacs import load_scenario, make_domain
+from pacs.cli import main
+from pacs.core.geometry import Segment
+from pacs.core.scene import Route, Scene, corridor, wall_scene
+from pacs.core.sim import MODES
+from pacs.domains import spec_of
+from pacs.robots import executor, irsim
+from pacs.robots.control import POS_TOL, stray
+from pacs.robots.executor import STRAY_TOL, run_irsim, scene_builder
+from pacs.robots.irsim import IrSimConfig, IrSimRobot
+
+GATE = load_scenario("miura-shirai")
+SMALL = load_scenario("building-small")
+SCALE = 400.0
+
+
+def robot(scene: Scene | None = None, scenario=GATE, seed=1, config=None, **kw) -> IrSimRobot:
+    domain = make_domain(scenario)
+    builder = scene_builder(scenario) if scene is None else (lambda truth: scene)
+    return IrSimRobot(
+        domain, builder, np.random.default_rng(seed), kw.pop("scale", SCALE), kw.pop("truth", None),
+        config or IrSimConfig(), **kw,
+    )  # fmt: skip
+
+
+def wait(r: IrSimRobot, timeout: float = 20.0) -> None:
+    end = time.perf_counter() + timeout
+    while r.moving():
+        assert time.perf_counter() < end, "the robot never finished its command"
+        time.sleep(0.001)
+
+
+def test_the_simulated_robot_stops_at_its_target_within_the_limits() -> None:
+    r = robot(truth=80.0)
+    target = (-25.0, 225.0)
+    r.move_towards(target, 5.0)
+    wait(r)
+    assert math.dist(r.position(), target) <= POS_TOL
+    seg = Segment((0.0, 0.0), target)
+    pts = [(x, y) for _, x, y in r.track]
+    assert stray(pts, seg) <= 1e-6  # turned in place, then straight
+    length = math.dist((0.0, 0.0), target)
+    assert max(math.dist((0.0, 0.0), p) for p in pts) <= length + POS_TOL  # no overshoot
+    assert r.max_speed <= 5.0 + 1e-9 and r.max_accel <= r.limits.accel * (1 + 1e-6)
+    assert r.collision is None
+    # the ideal robot takes length / v; this one turns and ramps
+    arrived = r.track[-1][0]
+    assert length / 5.0 < arrived < length / 5.0 + 5.0
+
+
+def test_stop_returns_at_rest_on_the_segment_short_of_the_target() -> None:
+    r = robot(truth=80.0, scale=100.0)
+    target = (-45.0, 135.0)
+    r.move_towards(target, 5.0)
+    time.sleep(0.05)  # 5 robot s: turning, then driving
+    r.stop()
+    assert not r.moving()
+    here = r.position()
+    assert 0.0 < math.dist((0.0, 0.0), here) < math.dist((0.0, 0.0), target)
+    assert stray([(x, y) for _, x, y in r.track], Segment((0.0, 0.0), target)) <= 1e-6
+
+
+def test_the_same_commands_give_the_same_poses() -> None:
+    tracks = []
+    for _ in range(2):
+        r = robot(truth=80.0)
+        r.move_towards((40.0, 120.0), 5.0)
+        wait(r)
+        tracks.append([(x, y) for _, x, y in r.track])
+    assert tracks[0] == tracks[1]
+
+
+def test_a_non_finite_command_is_refused_and_the_robot_does_not_move() -> None:
+    r = robot(truth=80.0)
+    r.move_towards((math.nan, 10.0), 5.0)
+    r.sleep(2.0)
+    assert r.position() == (0.0, 0.0) and r.refused == 1 and not r.moving()
+
+
+def _blocked_scene(width: float) -> Scene:
+    """A wall at y = 100 cm with an opening of ``width`` at x = 0; start below, goal above."""
+    pts = [("start", (0.0, 0.0)), ("destination", (0.0, 250.0))]
+    return wall_scene([("gate", (0.0, 100.0), width)], 60.0, pts, [], _far_route(), margin=200.0)
+
+
+def _far_route() -> Route:
+    return Route("detour", corridor((900.0, 0.0), (0.0, 250.0)), 2000.0)
+
+
+def test_driving_into_a_wall_is_a_collision_reported_once() -> None:
+    seen: list[irsim.RobotCollision] = []
+    r = robot(_blocked_scene(20.0), on_collision=seen.append)
+    r.move_towards((-100.0, 200.0), 5.0)  # through the wall beside the opening
+    end = time.perf_counter() + 10.0
+    while r.collision is None and time.perf_counter() < end:
+        r.position()
+        time.sleep(0.001)
+    assert r.collision is not None and seen == [r.collision]
+    assert r.collision.obstacles and "wall" in r.collision.describe()
+    assert r.moving()  # the command never finished: the executor keeps waiting for a cancel
+    y = r.position()[1]
+    assert y < 100.0 - 30.0 + 1.0  # stopped where the body touched the wall
+    r.stop()
+    assert r.report()["collision"]["t"] == r.collision.t
+
+
+@pytest.mark.parametrize(("width", "passes"), [(50.0, False), (59.9, False), (62.0, True)])
+def test_an_opening_narrower_than_the_robot_cannot_be_passed(width, passes) -> None:
+    r = robot(_blocked_scene(width))
+    r.move_towards((0.0, 200.0), 5.0)  # square through the opening's centre
+    end = time.perf_counter() + 20.0
+    while r.moving() and r.collision is None and time.perf_counter() < end:
+        time.sleep(0.001)
+    ys = [y for _, _, y in r.track]
+    if passes:
+        assert r.collision is None and math.dist(r.position(), (0.0, 200.0)) <= POS_TOL
+    else:
+        assert r.collision is not None
+        assert max(ys) < 100.0  # its centre never reached the wall's line
+
+
+def test_every_planning_step_is_checked_against_its_segment() -> None:
+    for config in (IrSimConfig(), IrSimConfig(keep_moving=True)):
+        # at x100 the building's planning is short enough to refine while driving
+        trial = run_irsim(make_domain(SMALL), SMALL, "both", 1, 100.0, config=config)
+        rb = trial.summary()["robot"]
+        plans = [e for e in trial.events if e["event"] == "plan" and e["case"] != "pwa"]
+        assert rb["steps_checked"] == len(plans) > 1
+        assert all("stray" in e for e in plans)
+        assert rb["max_stray"] <= STRAY_TOL and rb["within_tolerance"]
+        assert rb["collision"] is None and trial.t_arrive > trial.t_decide > 0
+
+
+def test_a_robot_that_leaves_its_segment_is_caught(monkeypatch) -> None:
+    """A robot that slips sideways (0.05 cm a step while it drives, its first 5 s): caught."""
+    real = IrSimRobot._step
+
+    def slipping(self: IrSimRobot) -> None:
+        real(self)
+        if self._vel.v > 0 and self._t < 5.0:
+            self._body.state[0, 0] += 0.05 * irsim.M_PER_CM
+
+    monkeypatch.setattr(IrSimRobot, "_step", slipping)
+    trial = run_irsim(make_domain(SMALL), SMALL, "both", 1, 100.0)
+    rb = trial.robot
+    assert rb["steps_checked"] > 1
+    assert rb["max_stray"] > STRAY_TOL and not rb["within_tolerance"]
+
+
+def _collide_on_the_way(monkeypatch) -> None:
+    """The scenario's world with a wall across the start (x from -500 to 500 cm at y = 50)."""
+    real = executor.scene_builder
+
+    def blocked(scenario):
+        make = real(scenario)
+
+        def scene(truth):
+            sc = make(truth)
+            wall = ((-500.0, 50.0), (500.0, 50.0))
+            return Scene((*sc.walls, wall), sc.openings, sc.points, sc.routes, sc.robot_width)
+
+        return scene
+
+    monkeypatch.setattr(executor, "scene_builder", blocked)
+
+
+def test_a_collision_fails_the_run_and_keeps_the_trace(monkeypatch, capsys, tmp_path) -> None:
+    _collide_on_the_way(monkeypatch)
+    trace = tmp_path / "t.jsonl"
+    code = main(["live", "--robot", "irsim", "--scenario", "building-small", "--time-scale",
+                 "200", "--trace", str(trace)])  # fmt: skip
+    _, err = capsys.readouterr()
+    assert code == 1
+    assert err.startswith("pacs live: stopped (collision with wall ") and err.count("\n") == 1
+    assert "robot stopped" in err
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert events[-1]["event"] == "cancel" and events[-1]["reason"].startswith("collision")
+    code = main(["live", "--robot", "irsim", "--scenario", "building-small", "--time-scale",
+                 "200", "--json"])  # fmt: skip
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 1 and doc["cancelled"] and doc["robot"]["collision"]["obstacles"]
+
+
+@pytest.mark.parametrize("mode", list(MODES))
+@pytest.mark.parametrize(("scenario", "width"), [("miura-shirai", "80"), ("building-small", "75")])
+def test_pacs_live_on_the_irsim_robot_every_mode(capsys, scenario, width, mode) -> None:
+    code = main(["live", "--robot", "irsim", "--scenario", scenario, "--mode", mode,
+                 "--width", width, "--time-scale", str(SCALE), "--json"])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["mode"] == mode and doc["route"] != "" and doc["t_arrive"] > doc["t_decide"] > 0
+    rb = doc["robot"]
+    assert rb["name"] == "irsim" and rb["collision"] is None and rb["within_tolerance"]
+    assert rb["steps_checked"] >= 1
+    assert rb["max_speed"] <= make_domain(load_scenario(scenario)).speed + 1e-9
+    assert rb["route_driven"] > 0 and rb["route_charged"] > 0
+
+
+def test_pacs_live_irsim_prints_the_robot_line_and_animates(capsys, tmp_path) -> None:
+    gif = tmp_path / "run.gif"
+    code = main(["live", "--robot", "irsim", "--scenario", "building-small", "--keep-moving",
+                 "--time-scale", str(SCALE), "--animate", str(gif), "--fps", "2"])  # fmt: skip
+    out, _ = capsys.readouterr()
+    assert code == 0
+    assert "robot irsim: max stray" in out and "tolerance 0.1 cm" in out
+    assert gif.stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (["--robot", "roomba"], "argument --robot: invalid choice: 'roomba'"),
+        (["--render"], "--render is for --robot irsim"),
+        (["--keep-moving"], "--keep-moving is for --robot irsim"),
+        (["--robot", "irsim", "--ramp", "0"], "--ramp must be a positive number of seconds"),
+    ],
+)
+def test_bad_robot_options_are_one_line_and_exit_2(capsys, argv, says) -> None:
+    code = main(["live", *argv])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.startswith("pacs live: ") and says in err
+    assert err.count("\n") == 1
+
+
+def test_render_without_a_display_is_refused(capsys, monkeypatch) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    code = main(["live", "--robot", "irsim", "--render"])
+    assert code == 2 and "--render needs a display" in capsys.readouterr().err
+
+
+def test_without_the_sim_extra_one_line_and_exit_2(capsys, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "irsim", None)  # `import irsim` raises ImportError
+    code = main(["live", "--robot", "irsim"])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith("pacs live: --robot irsim needs IR-SIM (pip install ir-sim")
+
+
+def test_a_domain_without_a_scene_is_refused(capsys, monkeypatch) -> None:
+    monkeypatch.setattr(executor, "scene_builder", _no_scene)
+    code = main(["live", "--robot", "irsim", "--time-scale", str(SCALE)])
+    assert code == 2 and "gives no scene" in capsys.readouterr().err
+
+
+def _no_scene(scenario):
+    raise executor.NoScene(f"the {spec_of(scenario).name} world gives no scene for a simulator")
+
+
+def test_sigterm_stops_the_irsim_robot_and_writes_the_trace(tmp_path) -> None:
+    trace = tmp_path / "t.jsonl"
+    env = dict(os.environ)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pacs.cli", "live", "--robot", "irsim", "--time-scale", "5",
+         "--trace", str(trace)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    time.sleep(6.0)  # imports, then driving
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143, err
+    assert "cancelled by SIGTERM" in err
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert events[-1]["event"] == "cancel" and events[-1]["signal"] == "SIGTERM"
+
+
+def test_the_executor_reports_nothing_for_the_ideal_robot() -> None:
+    from pacs.core.live import run_live
+
+    trial = run_live(make_domain(GATE), "both", 1, SCALE)
+    assert "robot" not in trial.summary()
+    assert not any("stray" in e for e in trial.events)
