@@ -13,9 +13,9 @@ seed: the same truth and measurements): the ideal robot, the IR-SIM robot
 braking to rest after every planning step, and the IR-SIM robot with
 ``keep_moving`` (decisions from the stopping point). One JSON line per run;
 ``--table`` prints the markdown table of docs/robots.md from those lines:
-means of ``t_decide`` and ``t_arrive`` (robot s) and the paired gap to the
-ideal robot with its 95 % confidence interval, runs that collided, the
-largest stray.
+means of ``t_decide`` and ``t_arrive`` (robot s) over the seeds on which no
+robot's run failed, the paired gap to the ideal robot with its 95 %
+confidence interval, the runs that collided, the largest stray.
 """
 
 from __future__ import annotations
@@ -99,42 +99,41 @@ def _ci(xs: list[float]) -> float:
 
 
 def table(paths: list[str]) -> str:
+    """The markdown table: per world, mode and robot, over the seeds every robot finished."""
     rows = [json.loads(line) for p in paths for line in Path(p).read_text("utf-8").splitlines()]
     lines = [
-        "| world (time scale) | mode | robot | t_decide s | gap s | t_arrive s | gap s "
+        "| world (time scale) | mode | robot | t_decide s | gap s (%) | t_arrive s | gap s (%) "
         "| collided | max stray cm |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for name in dict.fromkeys(r["scenario"] for r in rows):
         for mode in MODES:
             cell = [r for r in rows if r["scenario"] == name and r["mode"] == mode]
-            ideal = {r["seed"]: r for r in cell if r["robot"] == "ideal"}
+            failed = {r["seed"] for r in cell if r["cancelled"]}
+            ok = [r for r in cell if r["seed"] not in failed]
+            ideal = {r["seed"]: r for r in ok if r["robot"] == "ideal"}
             for robot in ROBOTS:
                 mine = [r for r in cell if r["robot"] == robot]
-                done = [r for r in mine if not r["cancelled"]]
+                done = [r for r in ok if r["robot"] == robot]
                 if not mine:
                     continue
                 scale = mine[0]["time_scale"]
-                td = [r["t_decide"] for r in done]
-                ta = [r["t_arrive"] for r in done]
-                gd = [r["t_decide"] - ideal[r["seed"]]["t_decide"] for r in done]
-                ga = [r["t_arrive"] - ideal[r["seed"]]["t_arrive"] for r in done]
                 hit = sum(r["collision"] is not None for r in mine)
                 strays = [r["max_stray"] for r in mine if r["max_stray"] is not None]
-
-                def fmt(xs: list[float], ci: bool = False) -> str:
-                    if not xs:
-                        return "–"
-                    m = statistics.fmean(xs)
-                    return f"{m:+.2f} ± {_ci(xs):.2f}" if ci else f"{m:.2f}"
-
-                gap = robot != "ideal"
-                lines.append(
-                    f"| `{name}` (×{scale:g}) | {mode} | {robot} | {fmt(td)} | "
-                    f"{fmt(gd, True) if gap else ''} | {fmt(ta)} | {fmt(ga, True) if gap else ''} "
-                    f"| {f'{hit}/{len(mine)}' if gap else ''} "
-                    f"| {f'{max(strays):.1e}' if strays else ''} |"
-                )
+                out = [f"`{name}` (×{scale:g})", mode, robot]
+                for key in ("t_decide", "t_arrive"):
+                    xs = [r[key] for r in done]
+                    out.append(f"{statistics.fmean(xs):.2f}" if xs else "–")
+                    if robot == "ideal":
+                        out.append("")
+                        continue
+                    gap = [r[key] - ideal[r["seed"]][key] for r in done]
+                    base = statistics.fmean(ideal[r["seed"]][key] for r in done)
+                    m = statistics.fmean(gap)
+                    out.append(f"{m:+.2f} ± {_ci(gap):.2f} ({100 * m / base:+.0f} %)")
+                out.append(f"{hit}/{len(mine)}" if robot != "ideal" else "")
+                out.append(f"{max(strays):.1e}" if strays else "")
+                lines.append("| " + " | ".join(out) + " |")
     return "\n".join(lines)
 
 

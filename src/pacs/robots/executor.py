@@ -24,6 +24,7 @@ from __future__ import annotations
 import itertools
 import math
 import threading
+from concurrent.futures import Future
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,7 @@ from pacs.core.consistency import along
 from pacs.core.geometry import Point, Segment
 from pacs.core.live import Cancelled, LiveExecutor
 from pacs.core.overlap import OverlapMotion
-from pacs.core.scheduler import AnytimePlanner, Decision, Domain
+from pacs.core.scheduler import AnytimePlanner, Decision, Domain, Key, Observation
 from pacs.core.trace import Trial, iteration_plan_fields, move_event
 from pacs.domains import spec_of
 from pacs.robots.control import path_stray, route_path
@@ -78,6 +79,8 @@ class IrSimExecutor(LiveExecutor):
         self.driven = math.nan  # cm, what the robot drove of it
         self.keep_moving = robot.config.keep_moving
         self._decided_at: Point | None = None  # the last decision's point (keep_moving)
+        self._open: tuple[dict[str, Any], dict[str, Any] | None, tuple[Point, ...], int] | None
+        self._open = None  # the last step, while the robot goes on along its path
 
     def run(self) -> Trial:
         """The trial; a collision turns its ``cancel`` into a failure with the reason."""
@@ -115,13 +118,36 @@ class IrSimExecutor(LiveExecutor):
     def _checked(
         self, step: str, path: tuple[Point, ...], mark: int, t0: float, first_event: int
     ) -> None:
-        """Record the stray from ``path`` of the step that started at ``t0`` (track ``mark``)."""
+        """Record the stray from ``path`` of the step that started at ``t0`` (track ``mark``).
+
+        Under ``keep_moving`` the robot goes on along the step's path until the next
+        command: :meth:`_refresh` checks those positions too, when that command comes.
+        """
         s = path_stray(self.ir.points_since(mark), path)
         length = sum(math.dist(a, b) for a, b in itertools.pairwise(path))
-        self.steps.append({"t": t0, "step": step, "stray": s, "length": length})
+        entry = {"t": t0, "step": step, "stray": s, "length": length}
+        self.steps.append(entry)
         plan = next((e for e in self.trial.events[first_event:] if e["event"] == "plan"), None)
         if plan is not None:
             plan["stray"] = s
+        self._open = (entry, plan, path, mark) if self.keep_moving else None
+
+    def _refresh(self) -> None:
+        """Re-check the last step with the positions since it ended (``keep_moving``)."""
+        if self._open is None:
+            return
+        entry, plan, path, mark = self._open
+        self._open = None
+        s = max(entry["stray"], path_stray(self.ir.points_since(mark), path))
+        entry["stray"] = s
+        if plan is not None:
+            plan["stray"] = s
+
+    def act(
+        self, y: Point, state: Any, pwa: tuple[Future[Any], Point] | None
+    ) -> tuple[Observation, dict[Key, AnytimePlanner]]:
+        self._refresh()
+        return super().act(y, state, pwa)
 
     def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
         x, t0, mark, n = self._before()
@@ -202,10 +228,12 @@ class IrSimExecutor(LiveExecutor):
 
     def _before(self) -> tuple[Point, float, int, int]:
         """Where and when a planning step starts, its track mark and first event's index."""
+        self._refresh()
         return self.ir.position(), self.ir.clock(), self.ir.mark(), len(self.trial.events)
 
     def finish(self, route: str) -> None:
         """Drive the scene's drawing of ``route``; wait out what is schematic of it."""
+        self._refresh()
         tr = self.trial
         tr.route = route
         tr.t_decide = self.robot.clock()
