@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -68,10 +67,10 @@ def test_the_simulated_robot_stops_at_its_target_within_the_limits() -> None:
 
 
 def test_stop_returns_at_rest_on_the_segment_short_of_the_target() -> None:
-    r = robot(truth=80.0, scale=100.0)
-    target = (-45.0, 135.0)
+    r = robot(truth=80.0, scale=20.0)
+    target = (-45.0, 135.0)  # 28 robot s away: 1.4 wall s
     r.move_towards(target, 5.0)
-    time.sleep(0.05)  # 5 robot s: turning, then driving
+    time.sleep(0.1)  # 2 robot s: turning, then driving
     r.stop()
     assert not r.moving()
     here = r.position()
@@ -269,19 +268,23 @@ def _no_scene(scenario):
 
 def test_sigterm_stops_the_irsim_robot_and_writes_the_trace(tmp_path) -> None:
     trace = tmp_path / "t.jsonl"
-    env = dict(os.environ)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pacs.cli", "live", "--robot", "irsim", "--time-scale", "5",
-         "--trace", str(trace)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        [sys.executable, "-m", "pacs.cli", "-v", "live", "--robot", "irsim", "--time-scale",
+         "5", "--trace", str(trace)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    time.sleep(6.0)  # imports, then driving
+    assert proc.stderr is not None
+    for line in proc.stderr:  # wait until the run (not the imports) is under way
+        if "live run started" in line:
+            break
+    time.sleep(1.0)  # 5 robot s: turning and driving
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=30)
+    _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
-    assert "cancelled by SIGTERM" in err
+    assert "Traceback" not in err and "cancelled by SIGTERM" in err and "robot stopped" in err
     events = [json.loads(line) for line in trace.read_text().splitlines()]
     assert events[-1]["event"] == "cancel" and events[-1]["signal"] == "SIGTERM"
+    assert "reason" not in events[-1]  # a signal, not a failure
 
 
 def test_the_executor_reports_nothing_for_the_ideal_robot() -> None:
