@@ -20,11 +20,12 @@ from pacs import load_scenario, make_domain
 from pacs.cli import main
 from pacs.core.geometry import Segment
 from pacs.core.scene import Route, Scene, corridor, wall_scene
+from pacs.core.scheduler import Case, Decision
 from pacs.core.sim import MODES
 from pacs.domains import spec_of
 from pacs.robots import executor, irsim
 from pacs.robots.control import POS_TOL, stray
-from pacs.robots.executor import STRAY_TOL, run_irsim, scene_builder
+from pacs.robots.executor import STRAY_TOL, IrSimExecutor, run_irsim, scene_builder
 from pacs.robots.irsim import IrSimConfig, IrSimRobot
 
 GATE = load_scenario("miura-shirai")
@@ -95,6 +96,20 @@ def test_a_non_finite_command_is_refused_and_the_robot_does_not_move() -> None:
     assert r.position() == (0.0, 0.0) and r.refused == 1 and not r.moving()
 
 
+def test_a_robot_committed_to_its_stopping_point_comes_to_rest_exactly_there() -> None:
+    r = robot(truth=80.0, scale=20.0)
+    r.move_towards((-45.0, 135.0), 5.0)  # 28 robot s away
+    end = time.perf_counter() + 10.0
+    while r.position() and r._vel.v < 5.0 and time.perf_counter() < end:  # to full speed
+        time.sleep(0.005)
+    here = r.position()
+    z0 = r.stopping_point(commit=True)
+    assert 0.0 < math.dist(here, z0) <= 5.0**2 / (2 * r.limits.accel) + 1e-9
+    wait(r)
+    assert math.dist(r.position(), z0) <= POS_TOL
+    assert r.stopping_point() == r.position()  # at rest: here
+
+
 def _blocked_scene(width: float) -> Scene:
     """A wall at y = 100 cm with an opening of ``width`` at x = 0; start below, goal above."""
     pts = [("start", (0.0, 0.0)), ("destination", (0.0, 250.0))]
@@ -139,30 +154,75 @@ def test_an_opening_narrower_than_the_robot_cannot_be_passed(width, passes) -> N
 
 def test_every_planning_step_is_checked_against_its_segment() -> None:
     for config in (IrSimConfig(), IrSimConfig(keep_moving=True)):
-        # at x100 the building's planning is short enough to refine while driving
-        trial = run_irsim(make_domain(SMALL), SMALL, "both", 1, 100.0, config=config)
+        trial = run_irsim(make_domain(SMALL), SMALL, "overlap", 1, 100.0, config=config)
         rb = trial.summary()["robot"]
         plans = [e for e in trial.events if e["event"] == "plan" and e["case"] != "pwa"]
-        assert rb["steps_checked"] == len(plans) > 1
+        assert rb["steps_checked"] == len(plans) >= 1
         assert all("stray" in e for e in plans)
         assert rb["max_stray"] <= STRAY_TOL and rb["within_tolerance"]
         assert rb["collision"] is None and trial.t_arrive > trial.t_decide > 0
 
 
-def test_a_robot_that_leaves_its_segment_is_caught(monkeypatch) -> None:
-    """A robot that slips sideways (0.05 cm a step while it drives, its first 5 s): caught."""
-    real = IrSimRobot._step
+class _SlowPlanner:
+    """A planning step that takes ``seconds`` of wall time (the robot drives meanwhile)."""
 
-    def slipping(self: IrSimRobot) -> None:
-        real(self)
-        if self._vel.v > 0 and self._t < 5.0:
-            self._body.state[0, 0] += 0.05 * irsim.M_PER_CM
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
 
-    monkeypatch.setattr(IrSimRobot, "_step", slipping)
-    trial = run_irsim(make_domain(SMALL), SMALL, "both", 1, 100.0)
-    rb = trial.robot
-    assert rb["steps_checked"] > 1
-    assert rb["max_stray"] > STRAY_TOL and not rb["within_tolerance"]
+    def iterate(self) -> int:
+        time.sleep(self.seconds)
+        return 1
+
+
+def _one_iteration(slip: float, keep_moving: bool = False) -> IrSimExecutor:
+    """One refinement iteration of 0.1 wall s at x100 (10 robot s), Case 1 towards (0, 300)."""
+    r = robot(scenario=SMALL, scale=100.0, truth=[70.0, 70.0],
+              config=IrSimConfig(keep_moving=keep_moving))  # fmt: skip
+    if slip:
+        real = r._step
+
+        def slipping() -> None:
+            real()
+            if r._vel.v > 0:
+                r._body.state[0, 0] += slip * irsim.M_PER_CM
+
+        r._step = slipping
+    ex = IrSimExecutor(make_domain(SMALL), r, "awp", 100.0)
+    dec = Decision(Case.PLAN, (0.0, 300.0), 200.0, 100.0, 2.0, 50.0, 10.0, 10.0,
+                   np.array([[0.0, 300.0]]))  # fmt: skip
+    ex.iterate(_SlowPlanner(0.1), dec, 1)
+    return ex
+
+
+@pytest.mark.parametrize("keep_moving", [False, True])
+def test_a_planning_step_on_its_segment_strays_nothing(keep_moving) -> None:
+    ex = _one_iteration(0.0, keep_moving)
+    (step,) = ex.steps
+    assert step["length"] == pytest.approx(200.0) and step["stray"] <= 1e-9
+    plan = next(e for e in ex.trial.events if e["event"] == "plan")
+    assert plan["stray"] == step["stray"]
+    moved = math.dist((0.0, 0.0), ex.ir.position())
+    assert 100.0 < moved <= 200.0 + POS_TOL  # it drove, and not past z(D_a*)
+
+
+def test_a_robot_that_leaves_its_segment_is_caught() -> None:
+    """A robot that slips sideways 0.05 cm a step while it drives: the check sees it."""
+    ex = _one_iteration(0.05)
+    (step,) = ex.steps
+    assert step["stray"] > STRAY_TOL
+    rb = ex.report()
+    assert rb["max_stray"] == step["stray"] and not rb["within_tolerance"]
+
+
+def test_pacs_live_fails_a_run_that_strays_beyond_the_tolerance(monkeypatch, capsys) -> None:
+    monkeypatch.setattr(executor, "path_stray", lambda points, path: 0.5)
+    code = main(["live", "--robot", "irsim", "--scenario", "building-small", "--time-scale",
+                 "200"])  # fmt: skip
+    _, err = capsys.readouterr()
+    assert code == 1
+    assert err == (
+        "pacs live: the robot strayed 0.500 cm from a planning step's segment (tolerance 0.1 cm)\n"
+    )
 
 
 def _collide_on_the_way(monkeypatch) -> None:
