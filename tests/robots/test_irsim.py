@@ -19,6 +19,7 @@ import pytest
 from pacs import load_scenario, make_domain
 from pacs.cli import main
 from pacs.core.geometry import Segment
+from pacs.core.live import SimulatedRobot, run_live
 from pacs.core.scene import Route, Scene, corridor, wall_scene
 from pacs.core.scheduler import Case, Decision
 from pacs.core.sim import MODES
@@ -87,6 +88,21 @@ def test_the_same_commands_give_the_same_poses() -> None:
         wait(r)
         tracks.append([(x, y) for _, x, y in r.track])
     assert tracks[0] == tracks[1]
+
+
+def test_it_meets_the_ideal_robots_world_and_measures_at_its_own_pose(monkeypatch) -> None:
+    for seed in (1, 2, 3):
+        ideal = SimulatedRobot(make_domain(SMALL), np.random.default_rng(seed), SCALE)
+        r = robot(scenario=SMALL, seed=seed)
+        assert list(r.truth) == list(ideal.truth)  # the same draws: the same doors
+        assert [o.width for o in r.scene.openings] == list(ideal.truth)
+    seen = []
+    real = r.domain.measure
+    monkeypatch.setattr(r.domain, "measure", lambda at, t, g: seen.append(at) or real(at, t, g))
+    r.move_towards((37.0, 210.0), 50.0)
+    wait(r)
+    r.observe()
+    assert seen == [r.position()]
 
 
 def test_a_non_finite_command_is_refused_and_the_robot_does_not_move() -> None:
@@ -348,8 +364,6 @@ def test_sigterm_stops_the_irsim_robot_and_writes_the_trace(tmp_path) -> None:
 
 
 def test_the_executor_reports_nothing_for_the_ideal_robot() -> None:
-    from pacs.core.live import run_live
-
     trial = run_live(make_domain(GATE), "both", 1, SCALE)
     assert "robot" not in trial.summary()
     assert not any("stray" in e for e in trial.events)
