@@ -107,3 +107,24 @@ def test_an_experiment_without_options_writes_no_planning_key(tmp_path) -> None:
             "--jobs", "1", "--out", str(tmp_path)]  # fmt: skip
     assert main(argv) == 0
     assert "planning" not in json.loads((tmp_path / "config.json").read_text())
+
+
+def test_a_directory_from_before_the_planning_configuration_resumes(capsys, tmp_path) -> None:
+    """Its ``--prune-by-bound`` was written into the scenario's ``[planner]`` table."""
+    argv = ["table1", "--scenario", "miura-shirai", "--trials", "2", "--p0", "0.5",
+            "--prune-by-bound", "--jobs", "1", "--out", str(tmp_path)]  # fmt: skip
+    assert main([*argv[:4], "1", *argv[5:]]) == 0  # one trial, in today's format
+    doc = json.loads((tmp_path / "config.json").read_text())
+    doc["scenario"] = doc["scenario"].replace("[planner]\n", "[planner]\nprune_by_bound = true\n")
+    del doc["planning"]
+    doc["trials"] = 2
+    (tmp_path / "config.json").write_text(json.dumps(doc))
+    old = ExperimentConfig.from_json((tmp_path / "config.json").read_text())
+    assert old.planning == () and old.planning_config(5e-4).prune_by_bound
+    capsys.readouterr()
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "1 resumed from" in out and ", 1 computed" in out
+    # Unpruned it is another experiment, and says so.
+    assert main([a for a in argv if a != "--prune-by-bound"]) == 2
+    assert "differ" in capsys.readouterr().err

@@ -11,6 +11,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from pacs.cli.campaigns import cmd_sweep, cmd_table1
 from pacs.cli.commands import (
+    ROBOTS,
     cmd_learn,
     cmd_live,
     cmd_plan,
@@ -33,6 +34,7 @@ from pacs.domains import (
 from pacs.experiments.run import (
     DASK_TIMEOUT,
 )
+from pacs.robots.irsim import IrSimConfig
 
 log = logging.getLogger("pacs")
 
@@ -75,8 +77,9 @@ _ABOUT: dict[str, tuple[str, str]] = {
     ),
     "live": (
         "Run the scheduler live: the planner in a worker thread, a simulated robot moving in "
-        "real time. Ctrl-C, SIGTERM or SIGHUP stop the robot, write the trace and exit "
-        "130, 143 or 129.",
+        "real time (the ideal one, or IR-SIM's with --robot irsim). Ctrl-C, SIGTERM or SIGHUP "
+        "stop the robot, write the trace and exit 130, 143 or 129; an IR-SIM robot that "
+        "touches a wall, or strays from a planning step's segment, fails the run: exit 1.",
         "pacs live --time-scale 20 --trace live.jsonl",
     ),
     "scenario": ("Print or list the built-in scenarios.", "pacs scenario list"),
@@ -336,6 +339,32 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("live", help="run the scheduler live with a simulated robot")
     trial_opts(p)
     p.add_argument("--time-scale", type=float, default=20.0, help="robot seconds per wall second")
+    p.add_argument(
+        "--robot",
+        choices=ROBOTS,
+        default="ideal",
+        help="the robot: ideal (a point that starts and stops at once) or irsim (IR-SIM's "
+        "differential-drive robot with acceleration limits, in a world with walls; needs the "
+        "sim extra; docs/robots.md)",
+    )
+    p.add_argument(
+        "--ramp",
+        type=float,
+        default=IrSimConfig().ramp,
+        help="--robot irsim: seconds (s) from rest to full speed, braking alike "
+        "(acceleration = speed / ramp)",
+    )
+    p.add_argument(
+        "--keep-moving",
+        action="store_true",
+        help="--robot irsim: do not brake between refinement iterations; decide each step from "
+        "where the robot would come to rest (braking accounted, docs/model.md §6.2)",
+    )
+    p.add_argument(
+        "--render",
+        action="store_true",
+        help="--robot irsim: show IR-SIM's window (needs a display)",
+    )
     output_opts(p)
     p.set_defaults(func=cmd_live)
 

@@ -29,6 +29,7 @@ Guarantees:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import errno
 import json
 import logging
@@ -44,7 +45,7 @@ from typing import Any
 from filelock import FileLock, Timeout
 
 from pacs.core.config import PlanningConfig
-from pacs.core.resources import ScenarioError
+from pacs.core.resources import ScenarioError, parse_toml
 from pacs.core.scheduler import CASES
 from pacs.core.sim import MODES, PAPER_MODES
 from pacs.domains import parse_scenario, planning_defaults, scenario_to_toml, spec_of, vary
@@ -180,6 +181,26 @@ class ExperimentConfig:
             self.trials, self.seed, self.clock, self.model, self.modes, self.planning,
         )  # fmt: skip
 
+    def same_experiment(self, other: ExperimentConfig) -> bool:
+        """Whether ``other`` runs the same trials, planned the same way.
+
+        Equal but for where the planning options are written: in ``planning``, or
+        (directories written before there was a planning configuration) as the
+        scenario's own ``[planner]`` defaults. Each cell's
+        :meth:`planning_config` must be equal, and the scenarios equal once
+        those defaults are left out.
+        """
+        mine, theirs = (
+            dataclasses.replace(self, scenario="", planning=()),
+            dataclasses.replace(other, scenario="", planning=()),
+        )
+        if mine != theirs or _without_planning(self.scenario) != _without_planning(other.scenario):
+            return False
+        try:
+            return all(self.planning_config(t) == other.planning_config(t) for t in self.node_times)
+        except ScenarioError:
+            return False
+
     def cells(self) -> list[tuple[float, float]]:
         return [(tau, p0) for tau in self.node_times for p0 in self.p0s]
 
@@ -198,6 +219,19 @@ class ExperimentConfig:
 
 #: The planning options an experiment may set over its scenario's defaults, and their types.
 PLANNING_OPTIONS: dict[str, type] = {"share_searches": bool, "prune_by_bound": bool, "workers": int}
+
+
+def _without_planning(scenario: str) -> dict[str, Any] | None:
+    """A scenario's TOML without the planning defaults of its ``[planner]`` table."""
+    try:
+        data = parse_toml(scenario)
+    except ScenarioError:
+        return None
+    planner = data.get("planner")
+    if isinstance(planner, dict):
+        for key in PLANNING_OPTIONS:
+            planner.pop(key, None)
+    return data
 
 
 def _valid_planning(planning: Any) -> bool:
@@ -590,7 +624,10 @@ class Store:
             raise ExperimentError(
                 f"{self.config_path} is not an experiment configuration"
             ) from None
-        if old == self.config:
+        if old == self.config or old.same_experiment(self.config):
+            # (The same experiment may be written two ways: a directory from before
+            # the planning configuration kept its planning options in its scenario's
+            # ``[planner]`` table; its ``config.json`` is kept as it is.)
             self._config_ok = True
             return
         if not self.read_only and not self._has_trials(old):
