@@ -82,4 +82,5 @@ nav:
       - Gate world: api/gate.md
       - Doors world: api/doors.md
       - Experiments: api/experiments.md
+      - Simulated robots: api/robots.md
       - Figures, animations and recordings: api/presentation.md
