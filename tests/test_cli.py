@@ -175,6 +175,10 @@ def test_run_plots(capsys, tmp_path) -> None:
         (["run", "--trace", "/nonexistent/dir/t.jsonl"], "cannot write"),
         (["run", "--plot", "/"], "it is a directory"),
         (["learn", "--out", "/nonexistent/m.json"], "cannot write"),
+        (["live", "--time-scale", "1e-6"], "--time-scale must be in [0.01, 1e+06]"),
+        (["live", "--time-scale", "1e7"], "--time-scale must be in [0.01, 1e+06]"),
+        (["live", "--ramp", "1"], "--ramp is for --robot irsim"),
+        (["run", "--plot", "same.png", "--timing", "./same.png"], "name the same file"),
         (["live", "--time-scale", "0"], "--time-scale must be positive"),
     ],
 )

@@ -175,11 +175,10 @@ def test_table1_says_how_many_it_resumed(capsys, tmp_path: Path) -> None:
 # -- item: small things -------------------------------------------------------------------
 
 
-def test_no_arguments_prints_usage_and_exits_2(capsys) -> None:
+def test_no_arguments_is_one_line_and_exit_2(capsys) -> None:
     code, out, err = run(capsys)
     assert code == 2 and out == ""
-    assert err.startswith("usage: pacs ") and "{plan,run,table1" in err
-    assert err.splitlines()[-1] == "pacs: a command is needed; 'pacs --help' describes them"
+    assert err == "pacs: a command is needed; 'pacs --help' describes them\n"
 
 
 def test_scenario_without_subcommand_is_one_clean_line(capsys) -> None:

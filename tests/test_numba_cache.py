@@ -36,3 +36,45 @@ def test_compiled_kernels_are_cached_in_the_session_directory() -> None:
     assert Searcher(s).search(s.start, prior_belief(s)).nodes > 0
     cached = {p.name.split("-")[0] for p in Path(os.environ["NUMBA_CACHE_DIR"]).rglob("*.nbi")}
     assert {"batch._batch_loop", "kernels.bin_classes"} <= cached
+
+
+def _dispatchers() -> dict[str, int]:
+    """Every compiled kernel of both worlds and how many signatures it has compiled."""
+    import importlib
+
+    out = {}
+    for name in (
+        "pacs.gate.kernels",
+        "pacs.doors.kernels",
+        "pacs.doors.batch",
+        "pacs.doors.bounds",
+    ):
+        module = importlib.import_module(name)
+        for attr, fn in vars(module).items():
+            if hasattr(fn, "signatures") and hasattr(fn, "py_func"):
+                out[f"{name}.{attr}"] = len(fn.signatures)
+    return out
+
+
+def test_the_warm_up_compiles_every_kernel_a_run_uses() -> None:
+    """A first run on the measured clock paid seconds of compilation as planning time."""
+    import pytest
+
+    from pacs import PlanningConfig, load_scenario, make_domain, run_trial
+    from pacs.core.jit import AVAILABLE
+    from pacs.domains import warm_up
+
+    if not AVAILABLE:
+        pytest.skip("needs Numba")
+    for name in ("miura-shirai", "building-small"):
+        warm_up(load_scenario(name))
+    before = _dispatchers()
+    assert sum(before.values()) > 0
+    for name in ("miura-shirai", "building-small"):
+        s = load_scenario(name)
+        for prune in (False, True):
+            domain = make_domain(s, PlanningConfig(prune_by_bound=prune))
+            for mode in ("both", "overlap"):
+                run_trial(domain, mode, 3)
+    after = _dispatchers()
+    assert after == before, {k: (before.get(k), v) for k, v in after.items() if before.get(k) != v}

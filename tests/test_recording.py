@@ -311,7 +311,7 @@ def _no_trial(*args: Any, **kwargs: Any) -> Any:
         ("missing/r.mcap", "no directory"),
         (".", "it is a directory"),
         ("r.bag", "a recording is an MCAP file (.mcap), not .bag"),
-        ("r", "a recording is an MCAP file (.mcap), not no suffix"),
+        ("r", "a recording is an MCAP file (.mcap), and this path has no suffix"),
     ],
 )
 def test_an_unwritable_record_path_is_one_line_exit_2_before_the_run(

@@ -19,6 +19,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
+from pacs.core.budget import fixed_work
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import LearnedModel
 from pacs.core.registry import (
@@ -40,8 +41,8 @@ from pacs.doors import figure as doors_figure
 from pacs.doors import learning as doors_learning
 from pacs.doors import scenario as doors_scenario
 from pacs.doors.domain import DoorsDomain
+from pacs.gate import domain as gate_domain
 from pacs.gate import figure as gate_figure
-from pacs.gate import kernels as gate_kernels
 from pacs.gate import learning as gate_learning
 from pacs.gate import scenario as gate_scenario
 from pacs.gate.domain import GateDomain
@@ -89,7 +90,7 @@ register(
         },
         learn=lambda s, n, seed: gate_learning.learn_model(s, n_cases=n, seed=seed),
         n_points=lambda d: d.space.n_points,
-        warm_up=gate_kernels.warm_up,
+        warm_up=gate_domain.warm_up,
         truth_unit="cm",
         improvement=lambda s: s.planner.improvement,
         swept=lambda s: float(s.gate_width.p0),
@@ -271,7 +272,8 @@ def n_points(domain: Any, scenario: Any) -> int:
 def _warm_up(name: str) -> None:
     fn = spec(name).warm_up
     if fn is not None:
-        fn()
+        with fixed_work():  # its own small steps, not the run's: no time limit applies
+            fn()
 
 
 def warm_up(scenario: Any) -> None:

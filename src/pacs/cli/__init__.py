@@ -90,7 +90,6 @@ def error_line(exc: BaseException, where: str) -> str:
 def _missing_command(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     """No command (usage and exit 2), or no subcommand of ``pacs scenario`` (one line)."""
     if args.command is None:
-        sys.stderr.write(parser.format_usage())
         print("pacs: a command is needed; 'pacs --help' describes them", file=sys.stderr)
         return 2
     raise UsageError("a subcommand is needed: show or list ('pacs scenario --help')")

@@ -67,6 +67,12 @@ log = logging.getLogger("pacs")
 ROBOTS = ("ideal", "irsim")
 
 
+#: Robot seconds per wall second ``pacs live`` accepts: a run lasts its robot time
+#: divided by the scale (the gate world's ≈ 650 s is about 18 h at the lowest).
+MIN_TIME_SCALE = 0.01
+MAX_TIME_SCALE = 1e6
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """``pacs plan``: initial FSS computation and K iterations at the start.
 
@@ -213,6 +219,12 @@ def cmd_live(args: argparse.Namespace) -> int:
     """``pacs live``: the scheduler driving a simulated robot in real time."""
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):
         raise UsageError("--time-scale must be positive")
+    if not MIN_TIME_SCALE <= args.time_scale <= MAX_TIME_SCALE:
+        # A live run lasts its robot time / time scale of wall time: bounded before it starts.
+        raise UsageError(
+            f"--time-scale must be in [{MIN_TIME_SCALE:g}, {MAX_TIME_SCALE:g}] robot seconds "
+            f"per wall second, got {args.time_scale:g}"
+        )
     _check_trial_args(args)
     config = _robot_config(args)
     plotting = _plotting_module(args)
@@ -279,11 +291,16 @@ def cmd_live(args: argparse.Namespace) -> int:
 def _robot_config(args: argparse.Namespace) -> IrSimConfig | None:
     """The IR-SIM robot's configuration, or ``None`` for the ideal robot (checked first)."""
     if args.robot != "irsim":
-        for option, given in (("--render", args.render), ("--keep-moving", args.keep_moving)):
+        for option, given in (
+            ("--render", args.render),
+            ("--keep-moving", args.keep_moving),
+            ("--ramp", args.ramp is not None),
+        ):
             if given:
                 raise UsageError(f"{option} is for --robot irsim")
         return None
-    if not (math.isfinite(args.ramp) and args.ramp > 0):
+    ramp = IrSimConfig().ramp if args.ramp is None else args.ramp
+    if not (math.isfinite(ramp) and ramp > 0):
         raise UsageError("--ramp must be a positive number of seconds")
     if args.render and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UsageError("--render needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set)")
@@ -291,7 +308,7 @@ def _robot_config(args: argparse.Namespace) -> IrSimConfig | None:
         load_irsim(args.render)
     except IrSimUnavailable as exc:
         raise UsageError(str(exc)) from None
-    return IrSimConfig(ramp=args.ramp, render=args.render, keep_moving=args.keep_moving)
+    return IrSimConfig(ramp=ramp, render=args.render, keep_moving=args.keep_moving)
 
 
 def _robot_line(robot: dict[str, Any]) -> str:

@@ -243,7 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
             "--record",
             metavar="FILE",
             help="record the run for Foxglove to this MCAP file (.mcap: map, beliefs, poses, "
-            "FSS, PWA, log; needs the record extra; with --compare the both run; "
+            "FSS, PWA, log; needs the record extra; pacs run --compare records the both run; "
             "default: no recording)",
         )
         p.add_argument(
@@ -350,9 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--ramp",
         type=float,
-        default=IrSimConfig().ramp,
+        default=None,
         help="--robot irsim: seconds (s) from rest to full speed, braking alike "
-        "(acceleration = speed / ramp)",
+        f"(acceleration = speed / ramp; default {IrSimConfig().ramp:g})",
     )
     p.add_argument(
         "--keep-moving",

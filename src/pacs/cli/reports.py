@@ -30,9 +30,16 @@ def _check_outputs(*paths: str | None) -> None:
     onto it): an existing path that is not one (``/dev/full``, a FIFO) is refused,
     and so is a file in a device or kernel directory.
     """
-    for p in paths:
-        if p is None:
-            continue
+    given = [p for p in paths if p is not None]
+    seen: dict[Path, str] = {}
+    for p in given:
+        key = Path(p).resolve()
+        if key in seen:
+            raise UsageError(
+                f"{seen[key]} and {p} name the same file: one output would replace the other"
+            )
+        seen[key] = p
+    for p in given:
         path = Path(p)
         parent = path.resolve().parent
         if path.is_dir():

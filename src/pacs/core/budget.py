@@ -20,9 +20,10 @@ an unbounded planner.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 from pacs.core.resources import (
@@ -116,6 +117,25 @@ class SearchRate:
         return self.nodes / self.seconds if self.seconds > 0.0 else DEFAULT_RATE
 
 
+_fixed_work = 0
+
+
+@contextlib.contextmanager
+def fixed_work() -> Iterator[None]:
+    """Inside, planning steps are checked against the memory limit only.
+
+    For work of a fixed, small size whatever the input: the warm-up that loads the
+    compiled kernels runs planning steps on a built-in scenario, and must neither
+    be refused by a ``--time-limit`` meant for the run nor be announced as the run's.
+    """
+    global _fixed_work
+    _fixed_work += 1
+    try:
+        yield
+    finally:
+        _fixed_work -= 1
+
+
 def check_step(what: str, nodes: int, bytes_per_node: float, rate: float) -> None:
     """Refuse a planning step of ``nodes`` that would exceed the memory or the time limit.
 
@@ -137,6 +157,8 @@ def check_step(what: str, nodes: int, bytes_per_node: float, rate: float) -> Non
             f"on top of {format_bytes(resident)} in use, more than the memory limit "
             f"{format_bytes(limit)} (raise it with --memory-limit or {MEMORY_LIMIT_ENV})"
         )
+    if _fixed_work:  # the warm-up's fixed, tiny steps: memory-checked, never timed or announced
+        return
     seconds = nodes / rate
     budget = time_limit()
     if seconds > budget:
@@ -155,6 +177,7 @@ __all__ = [
     "TIME_LIMIT_ENV",
     "SearchRate",
     "check_step",
+    "fixed_work",
     "parse_seconds",
     "resident_bytes",
     "set_announcer",

@@ -18,7 +18,7 @@ import numpy as np
 
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import Estimator, LearnedModel
-from pacs.core.geometry import Point
+from pacs.core.geometry import Point, Segment
 from pacs.core.scheduler import Action, ActionKind, Body, Observation, Prediction
 from pacs.doors.features import DOORS_FEATURES
 from pacs.doors.learning import make_estimator
@@ -207,3 +207,19 @@ def warm_up() -> None:
     """
     s = load_scenario("building-small")
     Searcher(s).search(s.start, prior_belief(s))
+    # Every compiled path a planning step takes, not only the one-step search: an
+    # iteration's batched searches, the count of the next one, the learned estimator's
+    # features, and with bound pruning the bounds (of the root on a segment, as in
+    # mode overlap). Without them a first measured run paid seconds of compilation.
+    for prune in (False, True):
+        d = DoorsDomain(s, PlanningConfig(prune_by_bound=prune))
+        p = d.planner(s.start, d.initial_state())
+        p.generate(Segment(s.start, (s.start[0], s.start[1] + 100.0)) if prune else None)
+        p.prune(s.start)
+        for _ in range(2):
+            if not p.has_open():
+                break
+            p.min_next_nodes()
+            p.next_nodes()
+            p.iterate()
+            p.prune(s.start)

@@ -12,7 +12,7 @@ By default (``jobs=None``) a run starts in this process and moves what remains
 to a pool only when the measured work left would pay for starting the pool, so
 the default is never slower than one worker.
 
-Loss-free resumption: the four lines of a trial are appended with one
+Loss-free resumption: the lines of a trial (one per mode) are appended with one
 ``write`` call on a file opened with ``O_APPEND``, so a killed or interrupted
 run leaves whole trials only; on restart anything else is dropped (and
 reported) and only the missing trials run.

@@ -688,7 +688,7 @@ class Store:
             os.write(fd, b"".join(lines))
 
     def append(self, block: bytes) -> list[dict[str, Any]]:
-        """Append one trial (its four lines) with one ``write``; return its records."""
+        """Append one trial (one line per mode) with one ``write``; return its records."""
         recs = [json.loads(line) for line in block.decode().splitlines()]
         cells, seeds = self._cells, self.config.seeds()
         truth = self._truth_keys

@@ -16,9 +16,10 @@ from pacs.core.config import PlanningConfig
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point
 from pacs.core.scheduler import Action, ActionKind, Body, Observation, Prediction
+from pacs.gate import kernels
 from pacs.gate.features import make_estimator
 from pacs.gate.planner import Planner
-from pacs.gate.scenario import Scenario
+from pacs.gate.scenario import Scenario, load_scenario
 from pacs.gate.search import SearchSpace
 from pacs.sensing import Belief, Status, classify, measurement_bin, outcomes
 
@@ -139,3 +140,21 @@ def nearest_bin(key: int, keys: Sequence[int]) -> int | None:
     if not keys:
         return None
     return min(keys, key=lambda k: (abs(k - key), k))
+
+
+def warm_up() -> None:
+    """Compile (or load from Numba's cache) every kernel a gate-world planning step uses.
+
+    The one-step search on a tiny input, then a planner with bound pruning on the
+    built-in scenario (its kernel of its own): without them a first measured run
+    paid the compilation as planning time.
+    """
+    kernels.warm_up()
+    s = load_scenario("miura-shirai")
+    d = GateDomain(s, PlanningConfig(prune_by_bound=True))
+    p = d.planner(s.start, d.initial_state())
+    p.generate()
+    p.prune(s.start)
+    if p.has_open():
+        p.next_nodes()
+        p.iterate()

@@ -164,8 +164,8 @@ def check_record_path(path: str | Path) -> None:
     """
     suffix = Path(path).suffix.lower()
     if suffix != ".mcap":
-        shown = suffix or "no suffix"
-        raise ValueError(f"{path}: a recording is an MCAP file (.mcap), not {shown}")
+        shown = f"not {suffix}" if suffix else "and this path has no suffix"
+        raise ValueError(f"{path}: a recording is an MCAP file (.mcap), {shown}")
 
 
 def _ns(t: float) -> int:
