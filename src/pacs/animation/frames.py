@@ -25,10 +25,8 @@ from matplotlib.ticker import FixedLocator, NullLocator
 from pacs.animation.story import Move, MoveKind, Story, TimeWarp, consistent_segment, state_key
 from pacs.core.config import PlanningConfig
 from pacs.core.geometry import Point
-from pacs.core.registry import Presentation
-from pacs.core.resources import ScenarioError
+from pacs.core.registry import presentation_of
 from pacs.core.trace import Trial
-from pacs.domains import spec_of
 from pacs.plotting import CASE_COLOURS, CASE_LABELS, describe
 
 #: Figure size (in) and resolution (dots per inch) of the frames: 800 × 512 pixels.
@@ -56,16 +54,6 @@ def move_style(mv: Move) -> tuple[str, str]:
 
 
 # -- the domain's map -------------------------------------------------------------------
-
-
-def _presentation(scenario: Any) -> Presentation | None:
-    """The scenario's domain's figure hooks (``None``: no scenario, or an unknown one)."""
-    if scenario is None:
-        return None
-    try:
-        return spec_of(scenario).presentation
-    except ScenarioError:
-        return None
 
 
 def generic_map(ax: Any, story: Story, drawn: dict[str, Any]) -> None:
@@ -134,7 +122,7 @@ class Frames:
         live: str,
     ) -> None:
         self.story, self.warp, self.trial = story, warp, trial
-        look = _presentation(scenario)
+        look = presentation_of(scenario)
         self.sensors = look.sensors(scenario) if look and look.sensors else []
         fig = plt.figure(figsize=FIGSIZE, dpi=DPI)
         gs = fig.add_gridspec(

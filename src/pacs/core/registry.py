@@ -167,6 +167,19 @@ def spec_of(scenario: Any) -> DomainSpec:
     raise ScenarioError(f"no registered domain has scenarios of type {type(scenario).__name__}")
 
 
+def presentation_of(scenario: Any) -> Presentation | None:
+    """The figure and recording hooks of ``scenario``'s domain.
+
+    ``None`` when there is no scenario, or it is one of no registered domain.
+    """
+    if scenario is None:
+        return None
+    try:
+        return spec_of(scenario).presentation
+    except ScenarioError:
+        return None
+
+
 def parse(text: str, name: str = "custom") -> Any:
     """Parse a scenario TOML ``text`` of any registered domain."""
     data = parse_toml(text)

@@ -166,6 +166,8 @@ def wall_scene(
     routes: Sequence[Route],
     long_way: Route,
     margin: float = 300.0,
+    priors: Sequence[tuple[float, float]] | None = None,
+    observation_area: Sequence[Point] = (),
 ) -> Scene:
     """One straight wall through ``openings`` that the long way round passes at its end.
 
@@ -185,6 +187,8 @@ def wall_scene(
         routes: the routes after the openings.
         long_way: the route round the wall's end.
         margin: how far the wall reaches beyond the named points (cm).
+        priors: each opening's prior interval of widths (cm), in ``openings``' order.
+        observation_area: the polygon the planner's observation points lie in (cm).
     """
     named = dict(points)
     (gx, gy), (dx, dy) = openings[0][1], named["destination"]
@@ -197,9 +201,12 @@ def wall_scene(
         sign = 1.0 if fx * along[0] + fy * along[1] >= 0.0 else -1.0
         along = (sign * fx / n, sign * fy / n)
     made = tuple(
-        Opening(n, c, along, float(w), None if math.isnan(w) else bool(w > robot_width))
-        for n, c, w in openings
-    )
+        Opening(
+            n, c, along, float(w), None if math.isnan(w) else bool(w > robot_width),
+            None if priors is None else priors[k],
+        )
+        for k, (n, c, w) in enumerate(openings)
+    )  # fmt: skip
 
     def coord(p: Point) -> float:
         return (p[0] - gx) * along[0] + (p[1] - gy) * along[1]
@@ -230,4 +237,5 @@ def wall_scene(
     for o in off_line:
         r = robot_width + margin
         walls += wall_with_openings([o], (-r, r))
-    return Scene(walls, made, tuple(points), (*routes, long_way), robot_width)
+    area = tuple(observation_area)
+    return Scene(walls, made, tuple(points), (*routes, long_way), robot_width, area)

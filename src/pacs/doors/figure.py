@@ -6,7 +6,6 @@ figure is drawn, so that the domain itself does not need it.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from collections.abc import Mapping
@@ -97,11 +96,9 @@ def scene(s: DoorsScenario, truth: Mapping[str, Any] | None = None) -> Scene:
         for (name, _, _), d in zip(openings, s.doors, strict=True)
     ]
     fallback = Route("fallback", corridor(s.fallback_entrance, s.destination), s.fallback_length)
-    made = wall_scene(openings, s.robot_width, points, routes, fallback)
-    area = tuple(
-        (float(x), float(y)) for x, y in convex_hull([s.start, *(d.position for d in s.doors)])
-    )
-    openings_made = tuple(
-        dataclasses.replace(o, prior=s.prior(k)) for k, o in enumerate(made.openings)
-    )
-    return Scene(made.walls, openings_made, made.points, made.routes, made.robot_width, area)
+    hull = convex_hull([s.start, *(d.position for d in s.doors)])
+    return wall_scene(
+        openings, s.robot_width, points, routes, fallback,
+        priors=[s.prior(k) for k in range(s.k)],
+        observation_area=[(float(x), float(y)) for x, y in hull],
+    )  # fmt: skip

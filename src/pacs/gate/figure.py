@@ -6,7 +6,6 @@ figure is drawn, so that the domain itself does not need it.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -69,7 +68,7 @@ def scene(s: Scenario, truth: Mapping[str, Any] | None = None) -> Scene:
     )
     gate_route = Route("gate", (s.gate, s.destination), math.dist(s.gate, s.destination))
     detour = Route("detour", corridor(s.detour_entrance, s.destination), s.detour_length)
-    made = wall_scene([("gate", s.gate, width)], s.robot.width, points, [gate_route], detour)
-    area = (s.start, s.gate, s.detour_entrance)
-    openings = tuple(dataclasses.replace(o, prior=s.prior()) for o in made.openings)
-    return Scene(made.walls, openings, made.points, made.routes, made.robot_width, area)
+    return wall_scene(
+        [("gate", s.gate, width)], s.robot.width, points, [gate_route], detour,
+        priors=[s.prior()], observation_area=(s.start, s.gate, s.detour_entrance),
+    )  # fmt: skip

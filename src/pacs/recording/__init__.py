@@ -44,8 +44,7 @@ from mcap.reader import make_reader
 from pacs.animation.story import Story, consistent_segment
 from pacs.core.config import PlanningConfig
 from pacs.core.geometry import Point
-from pacs.core.registry import Presentation
-from pacs.core.resources import ScenarioError
+from pacs.core.registry import presentation_of
 from pacs.core.scene import Scene
 from pacs.core.trace import Trial
 from pacs.domains import planning_defaults, spec_of
@@ -171,16 +170,6 @@ def check_record_path(path: str | Path) -> None:
 def _ns(t: float) -> int:
     """Robot time ``t`` (s) as a log time (ns)."""
     return EPOCH_NS + round(t * 1e9)
-
-
-def _presentation(scenario: Any) -> Presentation | None:
-    """The scenario's domain's hooks (``None``: no scenario, or one of no registered domain)."""
-    if scenario is None:
-        return None
-    try:
-        return spec_of(scenario).presentation
-    except ScenarioError:
-        return None
 
 
 def _m(v: float) -> float:
@@ -320,7 +309,7 @@ def _story(trial: Trial) -> Story | None:
 
 def messages(trial: Trial, scenario: Any = None) -> list[_Msg]:
     """Every message of ``trial``'s recording, in the order written (by log time)."""
-    look = _presentation(scenario)
+    look = presentation_of(scenario)
     sensors: Sensors = look.sensors(scenario) if look and look.sensors else []
     story = _story(trial)
     out: list[_Msg] = []
@@ -348,7 +337,7 @@ def _metadata(trial: Trial, scenario: Any, planning: PlanningConfig | None) -> d
     ``workers``, ``share_searches`` and ``prune_by_bound``.
     """
     meta = {"mode": trial.mode, "seed": str(trial.seed)}
-    if scenario is not None and _presentation(scenario) is not None:
+    if scenario is not None and presentation_of(scenario) is not None:
         meta |= {"scenario": str(scenario.name), "domain": spec_of(scenario).name}
         planning = planning or planning_defaults(scenario)
     if planning is not None:
