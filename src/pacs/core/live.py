@@ -537,36 +537,63 @@ class LiveExecutor:
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
         """One refinement iteration, moving along ``z(D_a*)`` at most (robot stopped at the end)."""
-        tr = self.trial
         x = self.robot.position()
-        t0 = self.robot.clock()
-        segment_end = along(x, dec.target, dec.d_a)
-        if dec.speed > 0 and dec.d_a > 0:
-            # The command ends at the segment's end: an overrun stops the robot there.
-            self.robot.move_towards(segment_end, dec.speed)
+        self._iterate_from(planner, dec, iteration, x, self.robot.clock(), x, keep_moving=False)
+
+    def _iterate_from(
+        self,
+        planner: AnytimePlanner,
+        dec: Decision,
+        iteration: int,
+        x: Point,
+        t0: float,
+        origin: Point,
+        keep_moving: bool,
+    ) -> None:
+        """One refinement iteration with the robot at ``x`` at ``t0``, decided from ``origin``.
+
+        The command ends at ``z(D_a*)`` from ``origin``: an overrun stops the robot
+        there. Without ``keep_moving`` the robot is stopped at the end (``origin`` is
+        ``x``); with it (a robot that cannot stop at once deciding from its stopping
+        point ``origin``) a decision not to move brakes it (:meth:`_brake`), and it
+        keeps its command at the end, which the next decision replaces.
+        """
+        moves = dec.speed > 0 and dec.d_a > 0
+        if moves:
+            self.robot.move_towards(along(origin, dec.target, dec.d_a), dec.speed)
+        elif keep_moving:
+            self._brake()
+        # A braking robot covers ground at up to full speed.
+        speed = dec.speed if moves or not keep_moving else self.d.body.speed
         fut = self.worker.submit(self.clock.run, planner.iterate)
         try:
-            res = self._wait(fut)
+            nodes, dur = self._wait(fut)
         except Cancelled:
             self.robot.stop()
-            moving = math.dist(x, self.robot.position()) / dec.speed if dec.speed > 0 else 0.0
+            moving = math.dist(x, self.robot.position()) / speed if speed > 0 else 0.0
             settled = self._settle(fut)
             if settled is None:
                 self._interrupted(dec.case, iteration, t0, x, moving)
             else:
                 self._account(settled[0], settled[1], moving)
                 self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, *settled))
-            self._stopped_move(x, t0, dec.speed, planning=True, cancelled=True)
+            self._stopped_move(x, t0, speed, planning=True, cancelled=True)
             raise
-        finally:
+        except BaseException:
             self.robot.stop()
-        nodes, dur = res
+            raise
+        if not keep_moving:
+            self.robot.stop()
         end = self.robot.position()
-        moving = math.dist(x, end) / dec.speed if dec.speed > 0 else 0.0
+        moving = math.dist(x, end) / speed if speed > 0 else 0.0
         self._account(nodes, dur, moving)
         self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, nodes, dur))
         if end != x:
-            tr.events.append(move_event(t0, x, end, dec.speed, moving, planning=True))
+            self.trial.events.append(move_event(t0, x, end, speed, moving, planning=True))
+
+    def _brake(self) -> None:
+        """Start braking without waiting for rest (a robot that stops at once: stop)."""
+        self.robot.stop()
 
     def fallback(self, reason: str, state: Any) -> None:
         """The planner failed: go to the gate point, observe, take the route.

@@ -31,10 +31,10 @@ import numpy as np
 
 from pacs.core.consistency import along
 from pacs.core.geometry import Point, Segment
-from pacs.core.live import Cancelled, LiveExecutor
+from pacs.core.live import LiveExecutor
 from pacs.core.overlap import OverlapMotion
 from pacs.core.scheduler import AnytimePlanner, Decision, Domain, Key, Observation
-from pacs.core.trace import Trial, iteration_plan_fields, move_event
+from pacs.core.trace import Trial
 from pacs.domains import spec_of
 from pacs.robots.control import path_stray, route_path
 from pacs.robots.irsim import IrSimConfig, IrSimRobot
@@ -172,7 +172,7 @@ class IrSimExecutor(LiveExecutor):
         z0 = self._decided_at or x
         path = (x, z0, along(z0, dec.target, dec.d_a) if moves else z0)
         try:
-            self._iterate_moving(planner, dec, iteration, x, t0, z0)
+            self._iterate_from(planner, dec, iteration, x, t0, z0, keep_moving=True)
         finally:
             self._checked("iteration", path, mark, t0, n)
 
@@ -187,44 +187,9 @@ class IrSimExecutor(LiveExecutor):
         self._decided_at = self.ir.stopping_point(commit=True)
         return self._decided_at
 
-    def _iterate_moving(
-        self, planner: AnytimePlanner, dec: Decision, iteration: int, x: Point, t0: float, z0: Point
-    ) -> None:
-        """One refinement iteration without stopping at its end (``keep_moving``).
-
-        The command ends at ``z(D_a*)`` from ``z0``; a decision not to move brakes
-        the robot, which comes to rest at ``z0``. At the end the robot keeps its
-        command: the next decision, from its next stopping point, replaces it.
-        """
-        moves = dec.speed > 0 and dec.d_a > 0
-        if moves:
-            self.robot.move_towards(along(z0, dec.target, dec.d_a), dec.speed)
-        else:
-            self.ir.halt()
-        fut = self.worker.submit(self.clock.run, planner.iterate)
-        speed = dec.speed if moves else self.d.body.speed
-        try:
-            nodes, dur = self._wait(fut)
-        except Cancelled:
-            self.robot.stop()
-            moving = math.dist(x, self.robot.position()) / speed
-            settled = self._settle(fut)
-            if settled is None:
-                self._interrupted(dec.case, iteration, t0, x, moving)
-            else:
-                self._account(settled[0], settled[1], moving)
-                self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, *settled))
-            self._stopped_move(x, t0, speed, planning=True, cancelled=True)
-            raise
-        except BaseException:
-            self.robot.stop()
-            raise
-        end = self.robot.position()
-        moving = math.dist(x, end) / speed
-        self._account(nodes, dur, moving)
-        self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, nodes, dur))
-        if end != x:
-            self.trial.events.append(move_event(t0, x, end, speed, moving, planning=True))
+    def _brake(self) -> None:
+        """Brake towards the stopping point, not waiting for rest."""
+        self.ir.halt()
 
     def _before(self) -> tuple[Point, float, int, int]:
         """Where and when a planning step starts, its track mark and first event's index."""
