@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from helpers import example
 from pacs import run_live, run_trial
+from pacs.core.config import Clock, PlanningConfig
 
 door = example("door")
 
@@ -17,7 +18,8 @@ def _schema(events: list[dict]) -> dict[str, set[tuple[str, ...]]]:
 
 
 def test_simulated_and_real_time_timelines_share_the_event_schema() -> None:
-    d = door.DoorDomain()
+    # The measured clock, as live: both report the robot's waiting (model §9).
+    d = door.DoorDomain(planning=PlanningConfig(clock=Clock.MEASURED))
     for seed in (2, 4):
         sim = run_trial(d, "both", seed)
         live = run_live(d, "both", seed, time_scale=500.0)

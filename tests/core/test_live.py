@@ -366,3 +366,33 @@ def test_cli_live_falls_back_when_the_planner_exhausts_memory(tmp_path: Path) ->
     assert summary["fallback"] == "MemoryError" and summary["route"] == "gate"
     events = [json.loads(line) for line in trace.read_text().splitlines()]
     assert events[-1]["event"] == "arrive"
+
+
+class _SlowWhileActing(Wrapped):
+    """A planner for a predicted state whose steps run long (wall seconds)."""
+
+    def generate(self, *near) -> int:
+        time.sleep(self.delay)
+        return self.inner.generate(*near)
+
+
+@pytest.mark.parametrize(("width", "decided"), [(30.0, True), (57.0, False)])
+def test_planning_while_acting_ends_with_the_action(width: float, decided: bool) -> None:
+    """The robot goes on within 10 ms (wall) of the observation's end: it never waits
+    for a step of planning while acting still running, decided or not (model §9)."""
+    domain = GateDomain(SCEN)
+    real = domain.planner
+    domain.planner = lambda x, s: _SlowWhileActing(real(x, s), delay=1.5)  # type: ignore[method-assign]
+    robot = SimulatedRobot(domain, np.random.default_rng(1), SCALE, width)
+    factory = real  # the robot's own planners are fast; PWA's (domain.planner) are slow
+    t0 = time.perf_counter()
+    trial = LiveExecutor(domain, robot, "pwa", SCALE, None, factory).run()
+    assert not trial.cancelled and not trial.fallback
+    evs = trial.events
+    first = next(i for i, e in enumerate(evs) if e["event"] == "observe")
+    end = evs[first]["t"] + evs[first]["duration"]
+    after = next(e for e in evs[first + 1 :] if e["event"] != "plan" or e["case"] != "pwa")
+    assert (after["event"] == "decide") == decided
+    assert after["t"] - end <= 0.010 * SCALE, "the robot waited for planning while acting"
+    assert trial.pwa["resumed"] == 0, "the state in flight was not prepared"
+    assert time.perf_counter() - t0 < 30.0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from pacs import load_scenario
 from pacs.core.clocks import MeasuredClock
 from pacs.core.config import Clock, PlanningConfig
 from pacs.core.consistency import is_consistent
-from pacs.core.sim import MODES, TrialCache, _QueriesOnTheClock, run_trial
+from pacs.core.sim import MODES, TrialCache, run_trial
 from pacs.gate.domain import GateDomain
 
 _DOMAINS: dict[tuple[float, float, float], GateDomain] = {}
@@ -179,8 +180,11 @@ def test_cache_refuses_measured_clock() -> None:
         run_trial(measured, "both", 1, cache=TrialCache())
 
 
+# -- the measured clock: every computation the robot waits for is on it (model §9) ------
+
+
 class _Ticks:
-    """A fake wall clock read by hand: ``advance`` moves it."""
+    """A fake wall clock: only the fakes below move it (s)."""
 
     def __init__(self) -> None:
         self.now = 0.0
@@ -189,36 +193,97 @@ class _Ticks:
         return self.now
 
 
-class _Querying:
-    """A planner whose size queries take (fake) time and whose steps take a known time."""
+class _Costly:
+    """A real planner whose work takes fake time: ``step`` per step, ``fss`` per FSS read."""
 
-    def __init__(self, timer: _Ticks) -> None:
-        self.timer = timer
+    def __init__(self, inner, ticks: _Ticks, step: float, fss: float) -> None:
+        self.inner, self.ticks, self.step, self.fss_cost = inner, ticks, step, fss
+        self.fss_reads = 0
 
-    def initial_nodes(self) -> int:
-        self.timer.now += 2.0  # the root search, kept for generate
-        return 10
+    def generate(self, *near):
+        self.ticks.now += self.step
+        return self.inner.generate(*near)
 
-    def next_nodes(self) -> int:
-        self.timer.now += 3.0  # the iteration's searches, kept for iterate
-        return 20
+    def iterate(self):
+        self.ticks.now += self.step
+        return self.inner.iterate()
 
-    def generate(self) -> int:
-        self.timer.now += 0.5  # assembling what initial_nodes searched
-        return 10
+    def fss(self):
+        self.ticks.now += self.fss_cost
+        self.fss_reads += 1
+        return self.inner.fss()
 
-    def iterate(self) -> int:
-        self.timer.now += 0.25
-        return 20
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
 
 
-def test_measured_clock_charges_a_query_s_work_to_the_step_that_uses_it() -> None:
+def _measured_trial(monkeypatch, mode: str, *, fss: float = 0.0, predict: float = 0.0, seed=1):
+    """A gate-world trial on the measured clock read from a fake timer.
+
+    Planning steps take 0.01 s each; reading a planner's FSS (the AWP decision
+    does) takes ``fss`` s; the action's predictions take ``predict`` s.
+    """
+    import pacs.core.sim as sim
+
     ticks = _Ticks()
-    clock = MeasuredClock(1e-3, timer=ticks)
-    planner = _QueriesOnTheClock(_Querying(ticks), clock)  # type: ignore[arg-type]
-    assert planner.initial_nodes() == 10
-    assert clock.run(planner.generate) == (10, 2.5), "the root search is the step's"
-    assert planner.next_nodes() == 20 and planner.next_nodes() == 20
-    assert clock.run(planner.iterate) == (20, 6.25), "both queries' work is charged"
-    assert clock.run(planner.iterate) == (20, 0.25), "nothing is charged twice"
-    assert clock.tau == pytest.approx(9.0 / 50)
+    monkeypatch.setitem(sim.CLOCKS, Clock.MEASURED, lambda tau: MeasuredClock(tau, timer=ticks))
+    d = GateDomain(domain(0.4).scenario, PlanningConfig(clock=Clock.MEASURED))
+    made: list[_Costly] = []
+    real_planner, real_predictions = d.planner, d.predictions
+
+    def planner(x, state):
+        made.append(_Costly(real_planner(x, state), ticks, 0.01, fss))
+        return made[-1]
+
+    def predictions(p, x):
+        ticks.now += predict
+        return real_predictions(p.inner if isinstance(p, _Costly) else p, x)
+
+    monkeypatch.setattr(d, "planner", planner)
+    monkeypatch.setattr(d, "predictions", predictions)
+    return run_trial(d, mode, seed), made
+
+
+def test_measured_clock_charges_the_decisions_the_robot_waits_for(monkeypatch) -> None:
+    """A decision's work is robot time: t_decide grows by exactly what it took."""
+    free, _ = _measured_trial(monkeypatch, "awp")
+    costly, made = _measured_trial(monkeypatch, "awp", fss=1.0)
+    reads = sum(p.fss_reads for p in made)
+    assert reads > 0
+    assert free.scheduler_time == 0.0 and costly.scheduler_time == pytest.approx(reads * 1.0)
+    assert costly.t_decide - free.t_decide == pytest.approx(reads * 1.0)
+    assert costly.planning_time == pytest.approx(free.planning_time), "steps unchanged"
+
+
+def test_measured_clock_charges_an_action_s_predictions_before_it_starts(monkeypatch) -> None:
+    trial, _ = _measured_trial(monkeypatch, "pwa", predict=2.0)
+    evs = trial.events
+    commits = [i for i, e in enumerate(evs) if e["event"] == "commit" and e["action"] == "observe"]
+    assert commits
+    for i in commits:
+        move = next(e for e in evs[i:] if e["event"] == "move")
+        assert move["t"] - evs[i]["t"] == pytest.approx(2.0), "the robot waits for them"
+    assert trial.scheduler_time >= 2.0 * len(commits)
+
+
+def test_measured_clock_charges_real_work_that_sleeps() -> None:
+    """The same with a real clock: a decision that sleeps 50 ms delays the decision."""
+    d = GateDomain(domain(0.4).scenario, PlanningConfig(clock=Clock.MEASURED))
+    real = d.planner
+
+    class Sleepy:
+        def __init__(self, inner) -> None:
+            self.inner = inner
+
+        def best_cost(self, x):
+            time.sleep(0.05)
+            return self.inner.best_cost(x)
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+    d.planner = lambda x, s: Sleepy(real(x, s))  # type: ignore[method-assign]
+    trial = run_trial(d, "sequential", 1)
+    decisions = sum(trial.cases.values())
+    assert trial.scheduler_time >= 0.05 * decisions
+    assert trial.t_decide >= trial.planning_time + trial.scheduler_time

@@ -81,3 +81,34 @@ CLOCKS: dict[str, Callable[[float], PlanningClock]] = {
     "modelled": ModelledClock,
     "measured": MeasuredClock,
 }
+
+
+class AgentWait:
+    """The robot's time spent waiting for the agent between robot events (model §9).
+
+    A section of the agent's work starts when a robot event ends (a planning
+    step, an observation) and ends when the next begins; the robot stands
+    meanwhile. Both timelines mark the same points, so the simulation charges
+    what a live robot waits for.
+
+    Args:
+        now: the robot's clock (s).
+    """
+
+    __slots__ = ("mark", "now", "total")
+
+    def __init__(self, now: Callable[[], float]) -> None:
+        self.now = now
+        self.mark = now()
+        self.total = 0.0
+
+    def section_starts(self) -> None:
+        """A robot event ended: the agent's work from now on is waited for."""
+        self.mark = self.now()
+
+    def waited(self) -> float:
+        """A robot event begins: the seconds waited since the mark (added to ``total``)."""
+        now = self.now()
+        waited, self.mark = max(now - self.mark, 0.0), now
+        self.total += waited
+        return waited

@@ -35,6 +35,7 @@ loop stays on time with it (see the README).
 
 from __future__ import annotations
 
+import functools
 import gc
 import logging
 import math
@@ -43,11 +44,13 @@ import time
 import traceback
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
-from pacs.core.clocks import MeasuredClock
+from pacs.core.action_time import ActionDeadline
+from pacs.core.clocks import AgentWait, MeasuredClock
 from pacs.core.consistency import along
 from pacs.core.episode import PlannerFailure, plan_episode, run_episodes
 from pacs.core.geometry import Point
@@ -89,23 +92,6 @@ GRACE = 1.0
 
 class Cancelled(Exception):
     """The run was cancelled (its ``cancel`` event was set)."""
-
-
-class _CancellableClock:
-    """A planning clock that predicts no further work fits once ``cancel`` is set.
-
-    Planning while acting then starts no new step and returns what it did.
-    """
-
-    def __init__(self, clock: PlanningClock, cancel: threading.Event) -> None:
-        self.clock = clock
-        self.cancel = cancel
-
-    def predict(self, nodes: int) -> float:
-        return math.inf if self.cancel.is_set() else self.clock.predict(nodes)
-
-    def run(self, work: Callable[[], int]) -> tuple[int, float]:
-        return self.clock.run(work)
 
 
 class Robot(Protocol):
@@ -275,9 +261,10 @@ class LiveExecutor:
         self.cancel = cancel or threading.Event()
         self.make_planner = planner_factory or domain.planner
         self.trial = Trial(mode=mode, seed=-1, truth=domain.truth_fields(None))
-        self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pacs-planner")
+        self.worker = _new_worker()
         #: Robot time at which the cancel was noticed (and the robot stopped).
         self.t_cancel: float | None = None
+        self.agent = AgentWait(robot.clock)  # the robot waiting for the agent (model §9)
 
     # -- plumbing --------------------------------------------------------------------
     def emit(
@@ -362,6 +349,7 @@ class LiveExecutor:
         if isinstance(self.robot, SimulatedRobot):
             tr.truth = self.d.truth_fields(self.robot.truth)
         log.info("live run started (mode %s)", tr.mode)
+        self.agent.section_starts()
         try:
             run_episodes(self)
         except (Cancelled, KeyboardInterrupt):
@@ -378,6 +366,7 @@ class LiveExecutor:
         finally:
             self.robot.stop()
             self.worker.shutdown(wait=False, cancel_futures=True)
+        tr.scheduler_time = self.agent.total
         tr.events.sort(key=lambda ev: ev["t"])
         return tr
 
@@ -424,14 +413,15 @@ class LiveExecutor:
         make: Callable[[Any], AnytimePlanner],
         y: Point,
         budget: float,
-    ) -> tuple[Future[Any], Point]:
-        """Planning while acting in the worker thread, beside the action."""
+    ) -> PwaRun:
+        """Planning while acting in the worker thread, on the action's clock (model §9)."""
         x = self.robot.position()
+        deadline = ActionDeadline(budget, self.robot.clock)
+        res = PwaResult()
         fut = self.worker.submit(
-            plan_while_acting, predictions, make, y, budget,
-            _CancellableClock(self.clock, self.cancel),
-        )  # fmt: skip
-        return fut, x
+            plan_while_acting, predictions, make, y, budget, self.clock, deadline, res
+        )
+        return PwaRun(fut, x, deadline, res, budget)
 
     def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
         """Initial FSS computation, standing or driving along ``motion`` (model §6.1).
@@ -440,6 +430,7 @@ class LiveExecutor:
         by itself if the computation outlasts it; it is stopped when the
         computation ends, and the candidates are pruned where it stopped.
         """
+        self.agent.waited()
         x = self.robot.position()
         t0 = self.robot.clock()
         v = self.d.body.speed
@@ -470,6 +461,7 @@ class LiveExecutor:
             raise
         finally:
             self.robot.stop()
+            self.agent.section_starts()
         record(nodes, dur)
 
     def _interrupted(self, case: str, iteration: int, t0: float, x: Point, moving: float) -> None:
@@ -482,37 +474,49 @@ class LiveExecutor:
         )  # fmt: skip
 
     def act(
-        self, y: Point, state: Any, pwa: tuple[Future[Any], Point] | None
+        self, y: Point, state: Any, pwa: PwaRun | None
     ) -> tuple[Observation, dict[Key, AnytimePlanner]]:
-        """Drive to ``y`` and observe while planning while acting runs; on a cancel, settle."""
-        fut, x = pwa if pwa is not None else (None, self.robot.position())
+        """Drive to ``y`` and observe while planning while acting runs, then stop it.
+
+        Planning while acting ends with the action (model §9): when the
+        observation decides the route the robot leaves at once; otherwise what
+        finished is collected without waiting for a step still running, whose
+        planner is abandoned to a worker of its own. On a cancel, the same.
+        """
+        self.agent.waited()
         t_act = self.robot.clock()
         try:
-            return self._act(y, state, fut, t_act, x)
+            obs = self._observe_at(y, state)
         except Cancelled:
-            if fut is not None:
-                res = self._settle(fut)
-                if res is not None:
-                    t_stop = self.robot.clock() if self.t_cancel is None else self.t_cancel
-                    self._record_pwa(res, t_act, x, max(t_stop - t_act, 0.0))
+            if pwa is not None:
+                self._collect(pwa, t_act, wait=False)
             raise
-
-    def _act(
-        self, y: Point, state: Any, pwa: Future[Any] | None, t_act: float, x: Point
-    ) -> tuple[Any, dict[Key, AnytimePlanner]]:
-        """Drive to ``y`` and observe while planning while acting runs; collect it."""
-        obs = self._observe_at(y, state)
         if pwa is None:
             return obs, {}
-        t_wait = self.robot.clock()
-        try:
-            res = self._wait(pwa)
-        except PlannerFailure as exc:
-            log.warning("planning while acting failed: %s", exc)
-            return obs, {}
-        waited = self.robot.clock() - t_wait
-        self._record_pwa(res, t_act, x, max(res.time_used - waited, 0.0))
-        return obs, res.planners
+        return obs, self._collect(pwa, t_act, wait=obs.route is None)
+
+    def _collect(self, pwa: PwaRun, t_act: float, wait: bool) -> dict[Key, AnytimePlanner]:
+        """Stop planning while acting; record and return what it prepared.
+
+        With ``wait``, work between steps (a count, a planner being built) is
+        waited for, being short; a step in flight never is.
+        """
+        in_flight, snap = pwa.deadline.stop(functools.partial(_snapshot, pwa))
+        if in_flight is not None or not wait:
+            # The worker finishes (or abandons) on its own; the next steps get a new one.
+            self.worker.shutdown(wait=False)
+            self.worker = _new_worker()
+            res = snap
+        else:
+            try:
+                res = self._wait(pwa.future)
+            except PlannerFailure as exc:
+                log.warning("planning while acting failed: %s", exc)
+                res = snap
+                res.planners = {}
+        # Its steps ended within the action; the wait for the rest is the agent's (model §9).
+        self._record_pwa(res, t_act, pwa.x)
+        return res.planners
 
     def _observe_at(self, y: Point, state: Any) -> Observation:
         """Drive to ``y``, observe there and record it; what the measurement means."""
@@ -520,6 +524,7 @@ class LiveExecutor:
         self.trial.observations.append(point_list(y))
         t_obs = self.robot.clock()
         m = self.robot.observe()
+        self.agent.section_starts()  # interpreting it is waited for
         obs = self.d.interpret(y, state, m)
         self.emit(
             "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
@@ -527,16 +532,17 @@ class LiveExecutor:
         )  # fmt: skip
         return obs
 
-    def _record_pwa(self, res: PwaResult, t_act: float, x: Point, hidden: float) -> None:
-        """Trace and metrics of planning while acting, at most ``hidden`` s of it hidden."""
+    def _record_pwa(self, res: PwaResult, t_act: float, x: Point) -> None:
+        """Trace and metrics of planning while acting: its kept steps, all hidden."""
         tr = self.trial
         tr.events.extend(pwa_plan_events(res, t_act, x))
-        self._account(res.nodes, res.time_used, hidden)
+        self._account(res.nodes, res.step_time, res.step_time)
         tr.pwa["states_predicted"] += res.states_predicted
         tr.pwa["options_run"] += res.options_run
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
         """One refinement iteration, moving along ``z(D_a*)`` at most (robot stopped at the end)."""
+        self.agent.waited()
         x = self.robot.position()
         self._iterate_from(planner, dec, iteration, x, self.robot.clock(), x, keep_moving=False)
 
@@ -584,6 +590,7 @@ class LiveExecutor:
             raise
         if not keep_moving:
             self.robot.stop()
+        self.agent.section_starts()
         end = self.robot.position()
         moving = math.dist(x, end) / speed if speed > 0 else 0.0
         self._account(nodes, dur, moving)
@@ -619,6 +626,7 @@ class LiveExecutor:
         self.finish(obs.route or self.d.fallback_route())
 
     def finish(self, route: str) -> None:
+        self.agent.waited()
         tr = self.trial
         tr.route = route
         tr.t_decide = self.robot.clock()
@@ -627,6 +635,33 @@ class LiveExecutor:
             self._drive(end, self.d.body.speed, length=length, route=route)
         tr.t_arrive = self.robot.clock()
         self.emit("arrive", route=route)
+
+
+def _new_worker() -> ThreadPoolExecutor:
+    """The planner's worker thread."""
+    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="pacs-planner")
+
+
+@dataclass(frozen=True, slots=True)
+class PwaRun:
+    """Planning while acting under way in the worker: what the control thread holds."""
+
+    future: Future[PwaResult]
+    x: Point  # where the action began
+    deadline: ActionDeadline
+    result: PwaResult  # filled in place by the worker
+    budget: float  # T_pwa (s)
+
+
+def _snapshot(pwa: PwaRun) -> PwaResult:
+    """What planning while acting finished by now (taken under its deadline's lock)."""
+    r = pwa.result
+    planners = {k: p for k, p in r.planners.items() if k != pwa.deadline.abandoned}
+    time_used = min(pwa.deadline.elapsed(), pwa.budget)
+    return PwaResult(
+        planners, list(r.steps), r.nodes, time_used, r.options_run, r.states_predicted,
+        pwa.deadline.abandoned, r.step_time,
+    )  # fmt: skip
 
 
 def _reason(exc: BaseException) -> str:

@@ -28,6 +28,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.action_time import ActionDeadline, ActionTime, Countdown
 from pacs.core.consistency import consistent_distance
 from pacs.core.geometry import Point, Segment
 from pacs.core.protocols import (
@@ -313,6 +314,10 @@ class PwaResult:
     time_used: float = 0.0
     options_run: int = 0
     states_predicted: int = 0
+    #: The key whose step was running when the action ended (live and measured only).
+    abandoned: Key | None = None
+    #: The kept steps' durations, summed (s); ``time_used`` also counts the work between.
+    step_time: float = 0.0
 
 
 def plan_while_acting(
@@ -321,6 +326,8 @@ def plan_while_acting(
     position: Point,
     budget: float,
     clock: PlanningClock,
+    time: ActionTime | None = None,
+    result: PwaResult | None = None,
 ) -> PwaResult:
     """Plan ahead for predicted outcomes within ``budget`` seconds (model §7).
 
@@ -338,35 +345,32 @@ def plan_while_acting(
         position: where the robot will be when the outcome is known (``y*``).
         budget: ``T_pwa`` (s).
         clock: the planning clock.
+        time: how the budget is counted: by default a :class:`Countdown` of the
+            steps' durations (the modelled clock); an :class:`ActionDeadline`
+            puts everything on the action's clock and stops when it ends,
+            abandoning a step still running then (model §9).
+        result: filled in place and returned (live, the control thread reads what
+            finished once it has stopped ``time``).
     """
-    res = PwaResult(states_predicted=len(predictions))
-    remaining = budget
+    res = PwaResult() if result is None else result
+    res.states_predicted = len(predictions)
+    left = Countdown(budget) if time is None else time
     prob = {p.key: p.probability for p in predictions}
     order = sorted(predictions, key=lambda p: (-round(p.probability, 12), p.key))
     for pred in order:
+        if left.expired():
+            break
         planner = make_planner(pred.state)
-        if clock.predict(planner.initial_nodes()) > remaining + FIT_TOL:
+        if clock.predict(planner.initial_nodes()) > left.left() + FIT_TOL:
             break
-        nodes, dur = clock.run(planner.generate)
-        planner.prune(position)
-        res.steps.append(PwaStep(budget - remaining, pred.key, 0, nodes, dur))
-        res.planners[pred.key] = planner
-        res.nodes += nodes
-        remaining -= dur
+        if _run_step(res, left, clock, pred.key, planner, 0, position) is None:
+            break
     levels = dict.fromkeys(res.planners, 0)
-    while True:
-        opts = []
-        for key, planner in res.planners.items():
-            if not planner.has_open():
-                continue
-            if clock.predict(planner.min_next_nodes()) > remaining + FIT_TOL:
-                continue  # even its lower bound does not fit: no exact count needed
-            n = planner.next_nodes()
-            t = clock.predict(n)
-            if t <= remaining + FIT_TOL:
-                opts.append((key, n, t))
-        if not opts:
+    while not left.expired():
+        opts = _options(res.planners, clock, left)
+        if opts is None or not opts:
             break
+        remaining = left.left()
         if sum(o[2] for o in opts) <= remaining + FIT_TOL:
             chosen = opts
             log.debug("PWA: all %d planning options fit in %.6g s", len(opts), remaining)
@@ -393,23 +397,23 @@ def plan_while_acting(
         chosen.sort(key=lambda o: (-round(prob[o[0]], 12), o[0]))
         searched = 0
         for key, _, _ in chosen:
-            planner = res.planners[key]
-            nodes, dur = clock.run(planner.iterate)
-            planner.prune(position)
+            nodes = _run_step(res, left, clock, key, res.planners[key], levels[key] + 1, position)
+            if nodes is None:
+                break
             levels[key] += 1
-            res.steps.append(PwaStep(budget - remaining, key, levels[key], nodes, dur))
-            res.nodes += nodes
-            res.options_run += 1
-            remaining -= dur
             searched += nodes
-        if remaining < -FIT_TOL:  # a measured run overran its prediction
+        if left.left() < -FIT_TOL:  # a measured run overran its prediction
             break
         if searched == 0:
             # A round that searched no node made no progress: stop (model §7.2). So every
             # round that continues searches a node, and the loop ends.
             log.debug("PWA: the options run searched no node; stop")
             break
-    res.time_used = budget - remaining
+    abandoned = left.abandoned
+    if abandoned is not None:  # its planner is half-way through a step: not prepared
+        res.planners.pop(abandoned, None)
+        res.abandoned = abandoned
+    res.time_used = left.elapsed() if abandoned is None else min(left.elapsed(), budget)
     log.debug(
         "PWA: %d of %d predicted states planned, %d options run, %d nodes, %.6g of %.6g s used",
         len(res.planners), res.states_predicted, res.options_run, res.nodes, res.time_used, budget,
@@ -417,14 +421,68 @@ def plan_while_acting(
     return res
 
 
+def _run_step(
+    res: PwaResult,
+    left: ActionTime,
+    clock: PlanningClock,
+    key: Key,
+    planner: AnytimePlanner,
+    level: int,
+    position: Point,
+) -> int | None:
+    """Run ``key``'s step ``level`` (0: its initial FSS computation) and keep it in ``res``.
+
+    Returns:
+        The nodes searched, or ``None`` if the action ended before or during it.
+    """
+    offset = left.elapsed()
+    if not left.begin_step(key):
+        return None
+    nodes, dur = clock.run(planner.generate if level == 0 else planner.iterate)
+
+    def keep() -> None:
+        left.spend(dur)
+        planner.prune(position)
+        res.steps.append(PwaStep(offset, key, level, nodes, dur))
+        res.planners[key] = planner
+        res.nodes += nodes
+        res.options_run += level > 0
+        res.step_time += dur
+
+    return nodes if left.end_step(keep) else None
+
+
+def _options(
+    planners: dict[Key, AnytimePlanner], clock: PlanningClock, left: ActionTime
+) -> list[tuple[Key, int, float]] | None:
+    """The options that fit alone: (key, ``N_next``, ``C_all^exp``); ``None`` once expired."""
+    opts = []
+    for key, planner in planners.items():
+        if left.expired():
+            return None
+        if not planner.has_open():
+            continue
+        remaining = left.left()
+        if clock.predict(planner.min_next_nodes()) > remaining + FIT_TOL:
+            continue  # even its lower bound does not fit: no exact count needed
+        n = planner.next_nodes()
+        t = clock.predict(n)
+        if t <= left.left() + FIT_TOL:
+            opts.append((key, n, t))
+    return opts
+
+
 __all__ = [
     "CASES",
     "Action",
+    "ActionDeadline",
     "ActionKind",
+    "ActionTime",
     "Agent",
     "AnytimePlanner",
     "Body",
     "Case",
+    "Countdown",
     "Decision",
     "Domain",
     "Environment",

@@ -14,16 +14,17 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
-from pacs.core.clocks import CLOCKS, MeasuredClock
+from pacs.core.action_time import ActionDeadline
+from pacs.core.clocks import CLOCKS, AgentWait, MeasuredClock
 from pacs.core.config import Clock
 from pacs.core.consistency import along
 from pacs.core.episode import plan_episode, run_episodes
-from pacs.core.geometry import Point, Segment
-from pacs.core.overlap import OverlapMotion, PreFss
+from pacs.core.geometry import Point
+from pacs.core.overlap import OverlapMotion
 from pacs.core.scheduler import (
     CASES,
     Action,
@@ -83,6 +84,7 @@ class _Tally:
     cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CASES, 0))
     states_predicted: int = 0
     options_run: int = 0
+    waiting: float = 0.0  # the robot waiting for the agent's work outside planning steps
 
 
 @dataclass
@@ -128,66 +130,18 @@ class TrialCache:
         self.misses = 0
 
 
-class _QueriesOnTheClock:
-    """A planner on the measured clock: work done for a size query is charged where used.
-
-    The scheduler asks for :meth:`~AnytimePlanner.next_nodes` (the AWP decision's
-    ``C_all^exp``) and :meth:`~AnytimePlanner.initial_nodes` (PWA's knapsack)
-    exactly, as the model defines them. A planner may answer by searching and
-    keep the searches for the step that follows, which then runs in less time
-    than its work, or by counting (work a real robot would do as well). Here
-    the wall time of the queries since the last step is
-    carried into the next step's measured duration (:meth:`MeasuredClock.carry`),
-    so that a step's duration is all of its computation; the work of a query
-    whose step never runs is the oracle's, as under the modelled clock, and is
-    not charged.
-    """
-
-    __slots__ = ("clock", "inner", "queried")
-
-    def __init__(self, inner: AnytimePlanner, clock: MeasuredClock) -> None:
-        self.inner = inner
-        self.clock = clock
-        self.queried = 0.0  # wall seconds of queries since the last step
-
-    def _query(self, query: Callable[[], int]) -> int:
-        t0 = self.clock.timer()
-        n = query()
-        self.queried += self.clock.timer() - t0
-        return n
-
-    def initial_nodes(self) -> int:
-        return self._query(self.inner.initial_nodes)
-
-    def pre_fss(self) -> PreFss:
-        t0 = self.clock.timer()
-        pre = self.inner.pre_fss()
-        self.queried += self.clock.timer() - t0
-        return pre
-
-    def next_nodes(self) -> int:
-        return self._query(self.inner.next_nodes)
-
-    def _step(self, step: Callable[[], int]) -> int:
-        self.clock.carry(self.queried)
-        self.queried = 0.0
-        return step()
-
-    def generate(self, near: Segment | None = None) -> int:
-        return self._step(initial_step(self.inner, near))
-
-    def iterate(self) -> int:
-        return self._step(self.inner.iterate)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
-
-
 class _VirtualTimeline:
     """The simulation's timeline: modelled time, analytic motion, replayable episodes.
 
     The only stateful part of the simulation; the loop itself is
     :func:`pacs.core.episode.run_episodes`.
+
+    On the measured clock, everything the agent computes between two robot
+    events is on the robot's clock, as it is live (model §9): the wall time
+    since the last robot event ended (a planning step, the observation, planning
+    while acting) is charged, the robot standing, when the next one begins
+    (:meth:`_wait_for_agent`). The environment's work (drawing a measurement)
+    is not the robot's and is left out.
     """
 
     def __init__(
@@ -212,6 +166,32 @@ class _VirtualTimeline:
         self.path: tuple[Any, ...] = ()
         self.rec = _EpisodeRecorder(self.x)  # the episode being computed
         self.current: Episode | None = None  # the episode being executed
+        self.measured = clock if isinstance(clock, MeasuredClock) else None
+        self.in_episode = False
+        # On the measured clock, the robot waits for the agent's work between its events.
+        self.agent = None if self.measured is None else AgentWait(self._now)
+
+    def _now(self) -> float:
+        """The measured clock's wall time, in robot seconds."""
+        assert self.measured is not None
+        return self.measured.timer() * self.measured.scale
+
+    def _section_starts(self) -> None:
+        """A robot event ended: the agent's work from now on is waited for."""
+        if self.agent is not None:
+            self.agent.section_starts()
+
+    def _wait_for_agent(self) -> None:
+        """A robot event begins: the robot stood while the agent computed since the mark."""
+        if self.agent is None:
+            return
+        waited = self.agent.waited()
+        if self.in_episode:
+            self.rec.t += waited
+            self.rec.tally.waiting += waited
+        else:
+            self.t += waited
+            self.trial.scheduler_time += waited
 
     @property
     def awp(self) -> bool:
@@ -239,15 +219,10 @@ class _VirtualTimeline:
         pass
 
     def new_planner(self, x: Point, state: Any) -> AnytimePlanner:
-        return self._on_the_clock(self.domain.planner(x, state))
-
-    def _on_the_clock(self, planner: AnytimePlanner) -> AnytimePlanner:
-        """Under the measured clock, a query's work is charged to the step using it."""
-        if not isinstance(self.clock, MeasuredClock):
-            return planner
-        return cast(AnytimePlanner, _QueriesOnTheClock(planner, self.clock))
+        return self.domain.planner(x, state)
 
     def emit(self, event: str, **fields: Any) -> None:
+        self._wait_for_agent()
         self.rec.emit(event, **fields)
 
     def count(self, case: Case) -> None:
@@ -257,7 +232,9 @@ class _VirtualTimeline:
         ep = self.rec
         v = self.domain.body.speed
         near = None if motion is None else motion.segment(ep.x)
+        self._wait_for_agent()
         nodes, dur = ep.plan_step(self.clock, initial_step(planner, near))
+        self._section_starts()
         if motion is None:
             end, moving = ep.x, 0.0
         else:  # driving towards the target, within the pre-FSS's segment (model §6.1)
@@ -268,7 +245,9 @@ class _VirtualTimeline:
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
         ep = self.rec
+        self._wait_for_agent()
         nodes, dur = ep.plan_step(self.clock, planner.iterate)
+        self._section_starts()
         ep.emit("plan", **iteration_plan_fields(dec, iteration, nodes, dur))
         end, moving = self._motion(dec.target, dec.speed, dur, dec.d_a)
         self._moved(end, dec.speed, moving, dur)
@@ -304,17 +283,26 @@ class _VirtualTimeline:
         y: Point,
         budget: float,
     ) -> PwaResult:
-        """Planning while acting, run now in modelled time (it overlaps the action)."""
+        """Planning while acting, run now (it overlaps the action that follows).
+
+        On the measured clock its budget is the action's time, everything included
+        (:class:`~pacs.core.action_time.ActionDeadline`).
+        """
         ep = self.rec
-        res = plan_while_acting(
-            predictions, lambda state: self._on_the_clock(make(state)), y, budget, self.clock
-        )
+        self._wait_for_agent()  # the predictions: the robot waits for them to start
+        deadline = None if self.measured is None else ActionDeadline(budget, self._now)
+        res = plan_while_acting(predictions, make, y, budget, self.clock, deadline)
+        self._section_starts()  # its time is the action's
         ep.events.extend(pwa_plan_events(res, ep.t, ep.x))
         tl = ep.tally
         tl.nodes += res.nodes
-        tl.planning_time += res.time_used
-        tl.hidden += min(res.time_used, budget)
-        tl.stopped += max(0.0, res.time_used - budget)
+        if self.measured is None:  # the paper's countdown: its steps' time, all of it
+            tl.planning_time += res.time_used
+            tl.hidden += min(res.time_used, budget)
+            tl.stopped += max(0.0, res.time_used - budget)
+        else:  # its kept steps, ended within the action; waiting past it is the agent's
+            tl.planning_time += res.step_time
+            tl.hidden += res.step_time
         tl.states_predicted += res.states_predicted
         tl.options_run += res.options_run
         return res
@@ -325,7 +313,11 @@ class _VirtualTimeline:
         ep = cache.episodes.get(self.path) if cache is not None else None
         if ep is None:
             self.rec = _EpisodeRecorder(self.x)
-            action, res = plan_episode(self, planner, state)
+            self.in_episode = True
+            try:
+                action, res = plan_episode(self, planner, state)
+            finally:
+                self.in_episode = False
             rec = self.rec
             overrun = 0.0
             prepared: dict[Any, AnytimePlanner] = {}
@@ -358,6 +350,7 @@ class _VirtualTimeline:
         tr.planning_time += tl.planning_time
         tr.hidden_planning_time += tl.hidden
         tr.stopped_planning_time += tl.stopped
+        tr.scheduler_time += tl.waiting
         for k, n in tl.cases.items():
             tr.cases[k] += n
         tr.pwa["states_predicted"] += tl.states_predicted
@@ -369,13 +362,16 @@ class _VirtualTimeline:
     def act(self, y: Point, state: Any, pwa: Any) -> tuple[Observation, dict[Key, AnytimePlanner]]:
         d = self.domain
         ep: Episode = pwa
+        self._wait_for_agent()
         leg = math.dist(self.x, y) / d.body.speed
         if leg > 0.0:
             self._move(y, d.body.speed, leg)
             self.t += leg
             self.x = y
         self.trial.observations.append(point_list(y))
-        obs = d.interpret(y, state, d.measure(y, self.truth, self.rng))
+        m = d.measure(y, self.truth, self.rng)
+        self._section_starts()  # the observation ended: interpreting it is waited for
+        obs = d.interpret(y, state, m)
         self._emit_trial(
             "observe",
             duration=d.body.observation_time,
@@ -383,7 +379,12 @@ class _VirtualTimeline:
             outcome=obs.outcome,
             bin=obs.key,
         )
-        self.t += d.body.observation_time + ep.overrun
+        # Planning while acting that outlasted the action is waited for, unless the
+        # observation decided the route (measured clock: the robot leaves at once).
+        overrun = ep.overrun if self.measured is None or obs.route is None else 0.0
+        self.t += d.body.observation_time + overrun
+        if self.measured is not None:
+            self.trial.scheduler_time += overrun
         return obs, ep.prepared
 
     def resumed(self, key: Key) -> None:
@@ -398,10 +399,13 @@ class _VirtualTimeline:
     def finish(self, route: str) -> None:
         """The route is decided: record it and drive to the destination."""
         tr = self.trial
+        self._wait_for_agent()
         tr.route = route
         tr.t_decide = self.t
         self._emit_trial("decide", route=route)
-        for end, length in self.domain.route_legs(self.x, route):
+        legs = self.domain.route_legs(self.x, route)
+        self._wait_for_agent()
+        for end, length in legs:
             dur = length / self.domain.body.speed
             self._move(end, self.domain.body.speed, dur, route=route)
             self.t += dur

@@ -31,6 +31,9 @@ class Trial:
     planning_time: float = 0.0
     hidden_planning_time: float = 0.0
     stopped_planning_time: float = 0.0
+    #: Robot seconds spent waiting for the agent's work outside planning steps (its
+    #: decisions, predictions, interpretations, look-ups): 0 on the modelled clock.
+    scheduler_time: float = 0.0
     nodes: int = 0
     observations: list[list[float]] = field(default_factory=list)
     cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CASES, 0))
@@ -53,6 +56,8 @@ class Trial:
             extra["overlap"] = overlap_fields(self.events)
         if self.robot:
             extra["robot"] = self.robot
+        if self.scheduler_time:
+            extra["scheduler_time"] = self.scheduler_time
         return {
             "mode": self.mode,
             "seed": self.seed,

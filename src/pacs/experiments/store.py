@@ -75,6 +75,8 @@ _RECORD_KEYS = frozenset(
     | set(_FLOAT_FIELDS)
     | {"stopped_planning_time"}
 )
+#: Fields a record may lack: mode overlap's, and the measured clock's waiting (model §9).
+_OPTIONAL_KEYS = frozenset({"overlap", "scheduler_time"})
 #: The truth fields of the gate world (the default of :func:`check_record`).
 GATE_TRUTH = ("width",)
 
@@ -361,7 +363,7 @@ def check_record(
     """
     if not isinstance(rec, dict):
         return "not an object"
-    if set(rec) - {"overlap"} != _RECORD_KEYS | set(truth_keys):
+    if set(rec) - _OPTIONAL_KEYS != _RECORD_KEYS | set(truth_keys):
         return "wrong fields"
     if not (_is_finite(rec["node_time"]) and _is_finite(rec["p0"])):
         return "cell not numeric"
@@ -375,6 +377,7 @@ def check_record(
     if not isinstance(rec["route"], str):
         return "bad route"
     times = [rec[k] for k in (*_FLOAT_FIELDS, "stopped_planning_time")]
+    times += [rec["scheduler_time"]] if "scheduler_time" in rec else []
     if not all(_is_finite(t) and t >= 0 for t in times) or not all(
         _is_truth(rec[k]) for k in truth_keys
     ):

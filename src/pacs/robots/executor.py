@@ -24,14 +24,13 @@ from __future__ import annotations
 import itertools
 import math
 import threading
-from concurrent.futures import Future
 from typing import Any
 
 import numpy as np
 
 from pacs.core.consistency import along
 from pacs.core.geometry import Point, Segment
-from pacs.core.live import LiveExecutor
+from pacs.core.live import LiveExecutor, PwaRun
 from pacs.core.overlap import OverlapMotion
 from pacs.core.scheduler import AnytimePlanner, Decision, Domain, Key, Observation
 from pacs.core.trace import Trial
@@ -144,7 +143,7 @@ class IrSimExecutor(LiveExecutor):
             plan["stray"] = s
 
     def act(
-        self, y: Point, state: Any, pwa: tuple[Future[Any], Point] | None
+        self, y: Point, state: Any, pwa: PwaRun | None
     ) -> tuple[Observation, dict[Key, AnytimePlanner]]:
         self._refresh()
         return super().act(y, state, pwa)
@@ -198,6 +197,7 @@ class IrSimExecutor(LiveExecutor):
 
     def finish(self, route: str) -> None:
         """Drive the scene's drawing of ``route``; wait out what is schematic of it."""
+        self.agent.waited()
         self._refresh()
         tr = self.trial
         tr.route = route

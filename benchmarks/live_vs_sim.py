@@ -1,0 +1,145 @@
+"""Live equals simulation? ``pacs live --time-scale 1`` against ``pacs run --clock measured``.
+
+Run:  .venv/bin/python benchmarks/live_vs_sim.py [--scenario building] [--seeds 1-10]
+      [--modes sequential,awp,pwa,both,overlap] [--out results/live-vs-sim/building.jsonl]
+      [--table]
+
+For each seed and mode, the two commands run one after the other, each in a
+process of its own, on the same seed (the same truth and measurements): the
+measured-clock simulation (model §9: everything the robot waits for on the
+clock) and the ideal robot live in real time. Each run's ``--json`` summary is
+appended to ``--out`` as one line ``{"kind": "sim"|"live", ...}`` as soon as it
+ends, so an interrupted campaign resumes where it stopped (pairs already there
+are skipped). ``--table`` prints, per mode, the mean ``t_decide`` of both, the
+paired difference live − simulation with its 95 % confidence interval
+(Student's t), the same as a share of the simulation's mean, and each mode's
+reduction of ``t_decide`` against sequential, simulated and live.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from scipy import stats
+
+MODES = ("sequential", "awp", "pwa", "both", "overlap")
+PACS = [str(Path(sys.executable).with_name("pacs"))]
+
+
+def _seeds(text: str) -> list[int]:
+    lo, _, hi = text.partition("-")
+    return list(range(int(lo), int(hi or lo) + 1))
+
+
+def _run(kind: str, scenario: str, mode: str, seed: int, extra: list[str]) -> dict[str, Any]:
+    if kind == "sim":
+        cmd = [*PACS, "run", "--clock", "measured"]
+    else:
+        cmd = [*PACS, "live", "--time-scale", "1"]
+    cmd += ["--scenario", scenario, "--mode", mode, "--seed", str(seed), "--json", *extra]
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    rec: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    rec["kind"], rec["wall"], rec["scenario"] = kind, time.perf_counter() - t0, scenario
+    return rec
+
+
+def _read(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text("utf-8").splitlines() if line.strip()]
+
+
+def campaign(args: argparse.Namespace) -> None:
+    path = Path(args.out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    done = {(r["kind"], r["mode"], r["seed"]) for r in _read(path)}
+    todo = [(m, s) for s in _seeds(args.seeds) for m in args.modes.split(",")]
+    print(f"{len(todo)} pairs of runs on {args.scenario}, into {path}", flush=True)
+    for i, (mode, seed) in enumerate(todo, 1):
+        for kind in ("sim", "live"):
+            if (kind, mode, seed) in done:
+                continue
+            rec = _run(kind, args.scenario, mode, seed, args.extra)
+            with path.open("a", encoding="utf-8") as f:
+                f.write(json.dumps(rec) + "\n")
+            print(
+                f"[{i}/{len(todo)}] {kind:4} {mode:10} seed {seed}: t_decide "
+                f"{rec['t_decide']:.3f} s, waited {rec.get('scheduler_time', 0.0):.3f} s "
+                f"({rec['wall']:.0f} s wall)",
+                flush=True,
+            )
+
+
+def _ci(xs: list[float]) -> float:
+    """Half-width of the 95 % confidence interval of the mean (Student's t)."""
+    if len(xs) < 2:
+        return math.nan
+    return float(stats.t.ppf(0.975, len(xs) - 1)) * statistics.stdev(xs) / math.sqrt(len(xs))
+
+
+def table(path: Path) -> str:
+    """The Markdown table of a campaign's records."""
+    recs = _read(path)
+    by = {(r["kind"], r["mode"], r["seed"]): r["t_decide"] for r in recs}
+    modes = [m for m in MODES if any(k[1] == m for k in by)]
+    lines = [
+        "| mode | pairs | simulation t_decide (s) | live t_decide (s) | live − simulation (s) "
+        "| relative | reduction vs sequential: simulation / live |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    seq = {s: (by.get(("sim", "sequential", s)), by.get(("live", "sequential", s))) for *_, s in by}
+    for m in modes:
+        seeds = sorted(s for k, mm, s in by if k == "sim" and mm == m and ("live", m, s) in by)
+        if not seeds:
+            continue
+        sim = [by[("sim", m, s)] for s in seeds]
+        live = [by[("live", m, s)] for s in seeds]
+        diff = [b - a for a, b in zip(sim, live, strict=True)]
+        mean_sim = statistics.fmean(sim)
+        red = "–"
+        paired = [s for s in seeds if None not in seq.get(s, (None, None))]
+        if m != "sequential" and paired:
+            r_sim = statistics.fmean(
+                100 * (seq[s][0] - by[("sim", m, s)]) / seq[s][0] for s in paired
+            )
+            r_live = statistics.fmean(
+                100 * (seq[s][1] - by[("live", m, s)]) / seq[s][1] for s in paired
+            )
+            red = f"{r_sim:.1f} % / {r_live:.1f} %"
+        lines.append(
+            f"| {m} | {len(seeds)} | {mean_sim:.2f} | {statistics.fmean(live):.2f} | "
+            f"{statistics.fmean(diff):+.2f} ± {_ci(diff):.2f} | "
+            f"{100 * statistics.fmean(diff) / mean_sim:+.1f} % | {red} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--scenario", default="building")
+    ap.add_argument("--seeds", default="1-10", help="a seed or a range, e.g. 1-10")
+    ap.add_argument("--modes", default=",".join(MODES))
+    ap.add_argument("--out", default=None, help="JSON lines (default results/live-vs-sim/NAME)")
+    ap.add_argument("--table", action="store_true", help="print the table of --out and stop")
+    ap.add_argument("extra", nargs="*", help="options for both commands, after --")
+    args = ap.parse_args()
+    name = Path(args.scenario).stem
+    args.out = args.out or f"results/live-vs-sim/{name}.jsonl"
+    if args.table:
+        print(table(Path(args.out)))
+        return
+    campaign(args)
+    print(table(Path(args.out)))
+
+
+if __name__ == "__main__":
+    main()
