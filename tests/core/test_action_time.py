@@ -8,6 +8,7 @@ import time
 import pytest
 from tests.core.test_scheduler import FakePlanner, fake
 
+from pacs.core import cancel
 from pacs.core.action_time import ActionDeadline, Countdown
 from pacs.core.clocks import MeasuredClock, ModelledClock
 from pacs.core.scheduler import Prediction, plan_while_acting
@@ -118,3 +119,27 @@ def test_stop_abandons_the_step_in_flight_and_snapshots_what_finished() -> None:
     assert res.abandoned == 0 and sorted(res.planners) == [1], "the abandoned planner is dropped"
     assert [(s.key, s.level) for s in res.steps] == [(0, 0), (1, 0)]
     assert deadline.left() == float("-inf") and deadline.expired()
+
+
+def test_a_step_with_checkpoints_is_cancelled_when_the_action_ends() -> None:
+    """A planner that calls pacs.core.cancel.checkpoint() stops within a few ms of the end."""
+    ended: list[float] = []
+
+    class Checkpointing(FakePlanner):
+        def iterate(self) -> int:
+            try:
+                for _ in range(5000):  # 5 s of work, 1 ms a piece
+                    time.sleep(0.001)
+                    cancel.checkpoint()
+            finally:
+                ended.append(time.perf_counter())
+            return super().iterate()
+
+    def make(state) -> FakePlanner:
+        return Checkpointing(**{**vars(fake(init_nodes=10, open_levels=[10]))})
+
+    deadline = ActionDeadline(0.2, time.perf_counter)
+    res = plan_while_acting(_preds(1), make, (0.0, 0.0), 0.2, ModelledClock(1e-4), deadline)
+    assert res.abandoned == 0 and not res.planners
+    assert ended[0] - (deadline.t0 + 0.2) < 0.010, "stopped within 10 ms of the action's end"
+    cancel.checkpoint()  # outside a step's scope it never raises

@@ -13,6 +13,9 @@ Planning while acting runs while the robot drives to ``y*`` and observes there,
   running then is *abandoned* — the robot does not wait for it, and its
   planner (changed half-way, live) is not kept; what finished before is kept.
 
+A step that outlasts the action is asked to stop at its planner's next
+checkpoint (:mod:`pacs.core.cancel`), so that it does not go on using a core.
+
 Live, the executor's control thread calls :meth:`ActionDeadline.stop` when the
 observation ends, while the worker thread may be inside a step; a lock makes
 "is a step in flight?" and "stop" one atomic question, so a step either
@@ -55,12 +58,18 @@ class ActionTime(Protocol):
         """About to run a step of ``key``'s planner: ``False`` if the action has ended."""
         ...
 
-    def end_step(self, keep: Callable[[], None]) -> bool:
+    def end_step(self, keep: Callable[[], None] | None) -> bool:
         """The step begun last ended: run ``keep`` (its bookkeeping) unless it was abandoned.
+
+        ``keep`` is ``None`` for a step cancelled part-way (it is abandoned).
 
         Returns:
             Whether the step was kept.
         """
+        ...
+
+    def cancelled(self) -> bool:
+        """Whether the step running should stop at its next checkpoint (:mod:`pacs.core.cancel`)."""
         ...
 
 
@@ -93,9 +102,14 @@ class Countdown:
     def begin_step(self, key: Hashable) -> bool:
         return True
 
-    def end_step(self, keep: Callable[[], None]) -> bool:
+    def end_step(self, keep: Callable[[], None] | None) -> bool:
+        if keep is None:
+            return False
         keep()
         return True
+
+    def cancelled(self) -> bool:
+        return False
 
 
 class ActionDeadline:
@@ -139,16 +153,19 @@ class ActionDeadline:
             self._in_flight, self._flying = key, True
             return True
 
-    def end_step(self, keep: Callable[[], None]) -> bool:
+    def end_step(self, keep: Callable[[], None] | None) -> bool:
         with self._lock:
             key, self._flying = self._in_flight, False
             if self._stopped and self.abandoned is not None:
                 return False  # stop() found this step in flight: it is not kept
-            if self.left() < 0.0:  # it outlasted the action (simulation: nobody stops it)
+            if keep is None or self.left() < 0.0:  # cancelled, or it outlasted the action
                 self.abandoned = key
                 return False
             keep()
             return True
+
+    def cancelled(self) -> bool:
+        return self._stopped or self.left() < 0.0
 
     def stop(self, snapshot: Callable[[], _T]) -> tuple[Hashable | None, _T]:
         """The action ended: start nothing more, and take ``snapshot()`` of what finished.

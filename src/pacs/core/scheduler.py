@@ -28,6 +28,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core import cancel
 from pacs.core.action_time import ActionDeadline, ActionTime, Countdown
 from pacs.core.consistency import consistent_distance
 from pacs.core.geometry import Point, Segment
@@ -438,7 +439,12 @@ def _run_step(
     offset = left.elapsed()
     if not left.begin_step(key):
         return None
-    nodes, dur = clock.run(planner.generate if level == 0 else planner.iterate)
+    try:
+        with cancel.scope(left.cancelled):
+            nodes, dur = clock.run(planner.generate if level == 0 else planner.iterate)
+    except cancel.StepCancelled:
+        left.end_step(None)
+        return None
 
     def keep() -> None:
         left.spend(dur)
