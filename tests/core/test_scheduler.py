@@ -19,7 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import pacs.core.scheduler as scheduler
+import pacs.core.knapsack as knapsack_module
 from helpers import FixedClock
 from pacs.core.clocks import ModelledClock
 from pacs.core.scheduler import (
@@ -261,8 +261,8 @@ def _exact_optimum(values, times, nodes, cap) -> tuple[float, int]:
     return float(best_v), best_n
 
 
-def test_knapsack_dynamic_programme_is_optimal_beyond_brute_force() -> None:
-    n = BRUTE_FORCE_MAX + 1  # the dynamic programme's path
+def test_knapsack_branch_and_bound_is_optimal_beyond_brute_force() -> None:
+    n = BRUTE_FORCE_MAX + 1  # the branch and bound's path
     rng = np.random.default_rng(1)
     nodes = rng.integers(1, 40, n).tolist()
     tau = 2.0**-10
@@ -282,15 +282,15 @@ def test_knapsack_dynamic_programme_is_optimal_beyond_brute_force() -> None:
     st.integers(0, 300),
     st.sampled_from([2.0**-6, 0.01, 0.0]),
 )
-def test_knapsack_dynamic_programme_is_optimal_on_small_instances(items, cap_nodes, tau) -> None:
-    """The DP alone (brute force switched off) against brute force, τ = 0 included."""
+def test_knapsack_branch_and_bound_is_optimal_on_small_instances(items, cap_nodes, tau) -> None:
+    """Branch and bound alone (brute force switched off) against brute force, τ = 0 included."""
     probs = [p for p, _ in items]
     nodes = [n for _, n in items]
     times = [tau * n for n in nodes]
     values = [p * t for p, t in zip(probs, times, strict=True)] if tau else probs
     keys = list(range(len(items)))
     cap = (tau or 0.01) * cap_nodes
-    with mock.patch.object(scheduler, "BRUTE_FORCE_MAX", 0):
+    with mock.patch.object(knapsack_module, "BRUTE_FORCE_MAX", 0):
         got = knapsack(values, times, nodes, keys, cap)
     want = _brute(values, times, nodes, keys, cap)
     assert len(set(got)) == len(got) and all(0 <= i < len(items) for i in got)
@@ -544,3 +544,74 @@ def test_planning_while_acting_terminates_at_extreme_priors(a, b, seed, mode) ->
         with _time_limit(60):
             trial = run_trial(make_domain(s), mode, seed)
         assert math.isfinite(trial.t_decide)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from([0.0, 0.125, 0.25, 0.5, 1.0]), st.integers(0, 8), st.integers(1, 9)
+        ),
+        min_size=1,
+        max_size=10,
+    ),
+    st.integers(0, 30),
+    st.permutations(range(10)),
+)
+def test_knapsack_branch_and_bound_breaks_ties_as_brute_force_does(items, cap, perm) -> None:
+    """Many exact ties (dyadic values), times not proportional to nodes: the same indices."""
+    values = [p * t for p, t, _ in items]
+    times = [float(t) for _, t, _ in items]
+    nodes = [k for *_, k in items]
+    keys = [perm[i] for i in range(len(items))]
+    want = knapsack(values, times, nodes, keys, float(cap))
+    with mock.patch.object(knapsack_module, "BRUTE_FORCE_MAX", 0):
+        assert knapsack(values, times, nodes, keys, float(cap)) == want
+
+
+def test_knapsack_at_a_tiny_node_time_needs_no_table() -> None:
+    """500 options at τ = 1e-6 s/node (a table over node counts held 3.8 GiB): fast, exact."""
+    rng = np.random.default_rng(3)
+    n, tau = 500, 1e-6
+    nodes = rng.integers(10_000, 2_000_000, n).tolist()
+    times = [tau * k for k in nodes]
+    probs = rng.uniform(0, 1, n)
+    values = [float(p) * t for p, t in zip(probs, times, strict=True)]
+    cap = 0.3 * sum(times)
+    got = knapsack(values, times, nodes, list(range(n)), cap)
+    used = sum(times[i] for i in got)
+    assert used <= cap + FIT_TOL
+    # Optimal: no better value fits (the LP bound of the greedy order is within one item).
+    order = sorted(range(n), key=lambda i: -probs[i])
+    room, lp = cap, 0.0
+    for i in order:
+        take = min(1.0, room / times[i])
+        lp += take * values[i]
+        room -= take * times[i]
+        if room <= 0:
+            break
+    assert sum(values[i] for i in got) <= lp + 1e-9
+    assert sum(values[i] for i in got) >= lp - max(values)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.integers(1, 60), min_size=2, max_size=9), st.integers(0, 200))
+def test_knapsack_past_its_branch_limit_falls_back_exactly(nodes, cap_nodes) -> None:
+    """Equal probabilities (a subset sum): the dynamic programme, exact in value and nodes;
+    with no room for its table, the options by probability, feasible."""
+    tau = 2.0**-7
+    times = [tau * k for k in nodes]
+    values = [0.25 * t for t in times]
+    keys = list(range(len(nodes)))
+    cap = tau * cap_nodes
+    want = knapsack(values, times, nodes, keys, cap)
+    with (
+        mock.patch.object(knapsack_module, "BRUTE_FORCE_MAX", 0),
+        mock.patch.object(knapsack_module, "MAX_BRANCHES", 3),
+    ):
+        got = knapsack(values, times, nodes, keys, cap)
+        with mock.patch.object(knapsack_module, "MAX_TABLE_BYTES", 0):
+            greedy = knapsack(values, times, nodes, keys, cap)
+    assert sum(values[i] for i in got) == pytest.approx(sum(values[i] for i in want), abs=1e-12)
+    assert sum(nodes[i] for i in got) == sum(nodes[i] for i in want)
+    assert sum(times[i] for i in greedy) <= cap + FIT_TOL

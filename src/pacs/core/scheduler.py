@@ -32,6 +32,7 @@ from pacs.core import cancel
 from pacs.core.action_time import ActionDeadline, ActionTime, Countdown
 from pacs.core.consistency import consistent_distance
 from pacs.core.geometry import Point, Segment
+from pacs.core.knapsack import BRUTE_FORCE_MAX, FIT_TOL, VALUE_TOL, knapsack
 from pacs.core.protocols import (
     Action,
     ActionKind,
@@ -47,13 +48,6 @@ from pacs.core.protocols import (
 )
 
 log = logging.getLogger(__name__)
-
-#: Slack when comparing planning work with the time left (s, model §7).
-FIT_TOL = 1e-12
-#: Knapsack values closer than this are ties (model §7).
-VALUE_TOL = 1e-12
-#: Above this many options the knapsack is solved by dynamic programming.
-BRUTE_FORCE_MAX = 20
 
 
 class Case(StrEnum):
@@ -212,83 +206,6 @@ def _case(
             case, d_a, slow = Case.STOP, 0.0, 0.0
         return Decision(case, target, d_a, d_all, t_exp, slow, c_fp, c_new, fss)
     return Decision(Case.EXECUTE, target, d_a, d_all, t_exp, 0.0, c_fp, c_new, fss)
-
-
-# -- the 0-1 knapsack ------------------------------------------------------------
-
-
-def knapsack(
-    values: Sequence[float],
-    times: Sequence[float],
-    nodes: Sequence[int],
-    keys: Sequence[Key],
-    capacity: float,
-) -> list[int]:
-    """Exact 0-1 knapsack over planning options (model §7).
-
-    Maximise ``Σ values_i w_i`` subject to ``Σ times_i w_i ≤ capacity`` (with
-    slack ``FIT_TOL``). Values within ``VALUE_TOL`` tie; ties go to fewer total
-    nodes, then to the smaller sorted list of ``keys``. Up to
-    :data:`BRUTE_FORCE_MAX` options every subset is enumerated (vectorised);
-    beyond, a dynamic programme over integer node counts is used, exact in value
-    when times are proportional to nodes.
-
-    Returns:
-        Indices of the chosen options, ascending.
-    """
-    n = len(values)
-    if n == 0:
-        return []
-    v = np.asarray(values, dtype=float)
-    t = np.asarray(times, dtype=float)
-    w = np.asarray(nodes, dtype=np.int64)
-    if n > BRUTE_FORCE_MAX:
-        return _knapsack_dp(v, t, w, capacity)
-    masks = np.arange(1 << n, dtype=np.int64)
-    bits = ((masks[:, None] >> np.arange(n)) & 1).astype(bool)
-    tot_t = bits @ t
-    ok = tot_t <= capacity + FIT_TOL
-    val = np.where(ok, bits @ v, -np.inf)
-    best = float(val.max())
-    tied = np.flatnonzero(val >= best - VALUE_TOL)
-    tot_n = bits[tied] @ w
-    tied = tied[tot_n == tot_n.min()]
-
-    def sorted_keys(mask: int) -> list[Any]:
-        chosen: list[Any] = [keys[i] for i in range(n) if mask >> i & 1]
-        return sorted(chosen)
-
-    chosen = min(tied.tolist(), key=sorted_keys)
-    return [i for i in range(n) if chosen >> i & 1]
-
-
-def _knapsack_dp(
-    v: NDArray[np.float64], t: NDArray[np.float64], w: NDArray[np.int64], capacity: float
-) -> list[int]:
-    """Dynamic programme over node counts (large instances); ties by fewer nodes."""
-    per_node = t.sum() / max(int(w.sum()), 1)
-    cap = math.floor((capacity + FIT_TOL) / per_node) if per_node > 0 else int(w.sum())
-    cap = min(cap, int(w.sum()))
-    best = np.full(cap + 1, -np.inf)
-    best[0] = 0.0
-    # One bit per (option, capacity): the choices, packed 8 to a byte.
-    take = np.zeros((len(v), (cap + 8) // 8), dtype=np.uint8)
-    for i in range(len(v)):
-        wi = int(w[i])
-        cand = np.full(cap + 1, -np.inf)
-        if wi <= cap:
-            cand[wi:] = best[: cap + 1 - wi] + v[i]
-        better = cand > best + VALUE_TOL
-        take[i] = np.packbits(better, bitorder="little")
-        best = np.where(better, cand, best)
-    top = float(best.max())
-    c = int(np.flatnonzero(best >= top - VALUE_TOL)[0])
-    chosen = []
-    for i in range(len(v) - 1, -1, -1):
-        if take[i, c >> 3] >> (c & 7) & 1:
-            chosen.append(i)
-            c -= int(w[i])
-    return sorted(chosen)
 
 
 # -- planning while acting ---------------------------------------------------------
@@ -479,7 +396,10 @@ def _options(
 
 
 __all__ = [
+    "BRUTE_FORCE_MAX",
     "CASES",
+    "FIT_TOL",
+    "VALUE_TOL",
     "Action",
     "ActionDeadline",
     "ActionKind",
