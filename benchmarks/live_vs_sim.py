@@ -4,13 +4,15 @@ Run:  .venv/bin/python benchmarks/live_vs_sim.py [--scenario building] [--seeds 
       [--modes sequential,awp,pwa,both,overlap] [--out results/live-vs-sim/building.jsonl]
       [--table]
 
-For each seed and mode, the two commands run one after the other, each in a
-process of its own, on the same seed (the same truth and measurements): the
-measured-clock simulation (model §9: everything the robot waits for on the
-clock) and the ideal robot live in real time. Each run's ``--json`` summary is
-appended to ``--out`` as one line ``{"kind": "sim"|"live", ...}`` as soon as it
-ends, so an interrupted campaign resumes where it stopped (pairs already there
-are skipped). ``--table`` prints, per mode, the mean ``t_decide`` of both, the
+For each seed and mode, the two run one after the other, each in a process of
+its own, on the same seed (the same truth and measurements), as the two
+commands run them (the scenario's planning defaults on the measured clock):
+the measured-clock simulation (model §9: everything the robot waits for on the
+clock) and the ideal robot live in real time, stopped once it has decided
+(the drive to the destination plans nothing and would double the wall time).
+Each run's summary is appended to ``--out`` as one line (``"kind"`` is
+``"sim"`` or ``"live"``) as soon as it ends, so an interrupted campaign
+resumes where it stopped (runs already there are skipped). ``--table`` prints, per mode, the mean ``t_decide`` of both, the
 paired difference live − simulation with its 95 % confidence interval
 (Student's t), the same as a share of the simulation's mean, and each mode's
 reduction of ``t_decide`` against sequential, simulated and live.
@@ -24,14 +26,20 @@ import math
 import statistics
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from scipy import stats
 
+from pacs.core.config import Clock
+from pacs.core.live import LiveExecutor, SimulatedRobot
+from pacs.core.sim import run_trial
+from pacs.domains import load_scenario, make_domain, planning_defaults
+
 MODES = ("sequential", "awp", "pwa", "both", "overlap")
-PACS = [str(Path(sys.executable).with_name("pacs"))]
 
 
 def _seeds(text: str) -> list[int]:
@@ -39,16 +47,39 @@ def _seeds(text: str) -> list[int]:
     return list(range(int(lo), int(hi or lo) + 1))
 
 
-def _run(kind: str, scenario: str, mode: str, seed: int, extra: list[str]) -> dict[str, Any]:
-    if kind == "sim":
-        cmd = [*PACS, "run", "--clock", "measured"]
-    else:
-        cmd = [*PACS, "live", "--time-scale", "1"]
-    cmd += ["--scenario", scenario, "--mode", mode, "--seed", str(seed), "--json", *extra]
+def one(kind: str, scenario: str, mode: str, seed: int) -> dict[str, Any]:
+    """One run in this process: its summary, with ``kind`` and its wall time (s)."""
+    s = load_scenario(scenario)
+    domain = make_domain(s, planning_defaults(s).with_options(clock=Clock.MEASURED))
     t0 = time.perf_counter()
+    if kind == "sim":
+        trial = run_trial(domain, mode, seed)
+    else:
+        cancel = threading.Event()
+        robot = SimulatedRobot(domain, np.random.default_rng(seed), 1.0)
+        ex = LiveExecutor(domain, robot, mode, 1.0, cancel)
+
+        def stop_once_decided() -> None:
+            while not cancel.is_set():
+                if not math.isnan(ex.trial.t_decide):
+                    cancel.set()
+                time.sleep(0.01)
+
+        watcher = threading.Thread(target=stop_once_decided, daemon=True)
+        watcher.start()
+        trial = ex.run()
+        cancel.set()
+        trial.seed = seed
+    rec = trial.summary()
+    rec.update(kind=kind, wall=time.perf_counter() - t0, scenario=scenario)
+    return rec
+
+
+def _run(kind: str, scenario: str, mode: str, seed: int) -> dict[str, Any]:
+    """:func:`one` in a fresh process (its own kernels' loading, heap and collector)."""
+    cmd = [sys.executable, __file__, "--one", kind, mode, str(seed), "--scenario", scenario]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True)
     rec: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
-    rec["kind"], rec["wall"], rec["scenario"] = kind, time.perf_counter() - t0, scenario
     return rec
 
 
@@ -68,7 +99,7 @@ def campaign(args: argparse.Namespace) -> None:
         for kind in ("sim", "live"):
             if (kind, mode, seed) in done:
                 continue
-            rec = _run(kind, args.scenario, mode, seed, args.extra)
+            rec = _run(kind, args.scenario, mode, seed)
             with path.open("a", encoding="utf-8") as f:
                 f.write(json.dumps(rec) + "\n")
             print(
@@ -130,8 +161,12 @@ def main() -> None:
     ap.add_argument("--modes", default=",".join(MODES))
     ap.add_argument("--out", default=None, help="JSON lines (default results/live-vs-sim/NAME)")
     ap.add_argument("--table", action="store_true", help="print the table of --out and stop")
-    ap.add_argument("extra", nargs="*", help="options for both commands, after --")
+    ap.add_argument("--one", nargs=3, metavar=("KIND", "MODE", "SEED"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.one:
+        kind, mode, seed = args.one
+        print(json.dumps(one(kind, args.scenario, mode, int(seed))))
+        return
     name = Path(args.scenario).stem
     args.out = args.out or f"results/live-vs-sim/{name}.jsonl"
     if args.table:
