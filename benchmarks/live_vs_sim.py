@@ -12,10 +12,11 @@ clock) and the ideal robot live in real time, stopped once it has decided
 (the drive to the destination plans nothing and would double the wall time).
 Each run's summary is appended to ``--out`` as one line (``"kind"`` is
 ``"sim"`` or ``"live"``) as soon as it ends, so an interrupted campaign
-resumes where it stopped (runs already there are skipped). ``--table`` prints, per mode, the mean ``t_decide`` of both, the
-paired difference live − simulation with its 95 % confidence interval
-(Student's t), the same as a share of the simulation's mean, and each mode's
-reduction of ``t_decide`` against sequential, simulated and live.
+resumes where it stopped (runs already there are skipped). ``--table``
+prints, per mode, the mean ``t_decide`` of both, the paired difference
+live − simulation with its 95 % confidence interval (Student's t), the same
+as a share of the simulation's mean, and each mode's reduction of
+``t_decide`` against sequential, simulated and live.
 """
 
 from __future__ import annotations
