@@ -261,7 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="modelled",
         help="planning clock; with --compare on the measured clock, a reduction within the "
         "clock's noise is marked * (the same nodes and observation points as sequential, "
-        "and no more time gained than their planning times differ by)",
+        "and no more time gained than their planning and waits differ by)",
     )
     p.add_argument(
         "--node-time",

@@ -214,6 +214,13 @@ def _fmt_pwa(pwa: dict[str, int]) -> str:
     return ", ".join(f"{key.replace('_', ' ')} {n}" for key, n in pwa.items())
 
 
+def _fmt_waited(t: Trial) -> str:
+    """The robot's wait for the scheduler's own work (measured clock, live), or nothing."""
+    if not t.scheduler_time:
+        return ""
+    return f"  waited {t.scheduler_time:.3f} s for the scheduler (decisions, counts, ...)\n"
+
+
 def _print_trial(t: Trial, header: str) -> None:
     print(
         f"{header}\n"
@@ -221,6 +228,7 @@ def _print_trial(t: Trial, header: str) -> None:
         f"  decided at {t.t_decide:.3f} s, arrived at {t.t_arrive:.3f} s\n"
         f"  planning {t.planning_time:.3f} s ({t.nodes} nodes): hidden "
         f"{t.hidden_planning_time:.3f} s, stopped {t.stopped_planning_time:.3f} s\n"
+        f"{_fmt_waited(t)}"
         f"  observations at {', '.join(_fmt_point((o[0], o[1])) for o in t.observations) or '-'}\n"
         f"  AWP cases {_fmt_cases(t.cases)}  PWA {_fmt_pwa(t.pwa)}"
     )
@@ -231,7 +239,8 @@ def within_noise(seq: Trial, t: Trial) -> bool:
 
     Only a mode that did the same work as sequential is judged: the same nodes
     searched, the same observation points, the same route. Its planning time
-    then differs from sequential's by the clock's noise alone, ``J = P_seq − P``,
+    and its wait for the scheduler's work then differ from sequential's by the
+    clock's noise alone, ``J = (P_seq + W_seq) − (P + W)``,
     and what remains of the ``t_decide`` difference once ``J`` is taken out
     (``Δ − J``, the time hidden behind motion and any change of motion: what the
     modelled clock would show) is the gain of acting while planning. The
@@ -242,7 +251,7 @@ def within_noise(seq: Trial, t: Trial) -> bool:
         return False
     if (t.nodes, t.route, t.observations) != (seq.nodes, seq.route, seq.observations):
         return False
-    jitter = seq.planning_time - t.planning_time
+    jitter = (seq.planning_time + seq.scheduler_time) - (t.planning_time + t.scheduler_time)
     gain = (seq.t_decide - t.t_decide) - jitter
     return abs(gain) <= abs(jitter)
 
@@ -250,7 +259,7 @@ def within_noise(seq: Trial, t: Trial) -> bool:
 #: The footnote of ``pacs run --compare --clock measured`` for a reduction marked ``*``.
 NOISE_NOTE = (
     "* within the measured clock's noise: the same nodes and observation points as\n"
-    "  sequential, and no more time gained than their planning times differ by"
+    "  sequential, and no more time gained than their planning and waits differ by"
 )
 
 
