@@ -103,3 +103,28 @@ def test_a_broken_plug_in_is_left_out_with_one_warning(tmp_path: Path) -> None:
     assert out.returncode == 0
     assert "miura-shirai" in out.stdout
     assert "broken" in out.stderr and out.stderr.count("\n") == 1
+
+
+def test_a_strict_run_catches_a_plug_in_s_wrong_node_count(tmp_path: Path) -> None:
+    """The example domain whose iterate() returns next_nodes() + 5: exit 2 and one line
+    under --strict (without it, the wrong planning time is charged silently)."""
+    site = tmp_path / "site"
+    site.mkdir()
+    shutil.copy(ROOT / "examples" / "door_plugin.py", site / "door_plugin.py")
+    text = (ROOT / "examples" / "door.py").read_text("utf-8")
+    wrong = text.replace(
+        "        self.done += 1\n        return 1\n", "        self.done += 1\n        return 6\n"
+    )
+    assert wrong != text
+    (site / "door.py").write_text(wrong, "utf-8")
+    info = site / "door_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: door-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[pacs.domains]\ndoor = door_plugin:SPEC\n")
+    argv = ("run", "--scenario", "door-demo", "--mode", "awp", "--seed", "2")
+    assert pacs(site, *argv).returncode == 0
+    out = pacs(site, *argv, "--strict")
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.splitlines() == [
+        "pacs run: rule 'step-count' broken: iterate() searched 6 nodes, 1 were counted"
+    ]

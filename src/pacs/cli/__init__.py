@@ -28,6 +28,7 @@ from pacs.cli.parser import build_parser
 from pacs.core.budget import set_announcer
 from pacs.core.estimators import ModelError
 from pacs.core.resources import ScenarioError
+from pacs.core.strict import RuleBroken
 from pacs.experiments.run import ExperimentError
 
 __all__ = ["UsageError", "build_parser", "error_line", "main"]
@@ -126,7 +127,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 128 + signal.SIGPIPE
-    except (UsageError, ScenarioError, ModelError, ExperimentError, OSError) as exc:
+    except (UsageError, ScenarioError, ModelError, ExperimentError, RuleBroken, OSError) as exc:
         # OSError: e.g. a disk full while writing results
         print(error_line(exc, where), file=sys.stderr)
         return 2

@@ -50,6 +50,7 @@ from pacs.core.resources import (
 )
 from pacs.core.scheduler import ActionKind
 from pacs.core.sim import MODES, run_trial
+from pacs.core.strict import RuleBroken, strict
 from pacs.core.trace import Trial, reduction
 from pacs.domains import (
     builtin_scenarios,
@@ -166,7 +167,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     for m in modes:
         if args.clock != "modelled" and trials:  # measured runs each start cold (tables)
             domain = _domain(s, args)
-        trials.append(run_trial(domain, m, args.seed, args.width))
+        trials.append(run_trial(domain, m, args.seed, args.width, strict=args.strict))
     main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
     try:
         return _report_run(args, s, trials)
@@ -234,6 +235,8 @@ def cmd_live(args: argparse.Namespace) -> int:
     with _stop_signals(cancel) as received:
         s = _scenario(args)
         domain = _domain(s, args, clock=Clock.MEASURED)  # live runs plan on the measured clock
+        if args.strict:
+            domain = strict(domain)
         if config is None:
             trial = run_live(domain, args.mode, args.seed, args.time_scale, args.width, cancel)
         else:
@@ -250,6 +253,10 @@ def cmd_live(args: argparse.Namespace) -> int:
         if received:
             stop["signal"] = signal.Signals(received[0]).name
     _write_outputs(args, s, trial, plotting, animation, domain.planning, recording)
+    if args.strict and trial.fallback.startswith(RuleBroken.__name__):
+        # The planner broke a rule in the worker: the robot fell back; the run failed.
+        print(f"pacs live: {trial.fallback.partition(': ')[2]}", file=sys.stderr)
+        return 2
     reason = stop.get("reason") if stop is not None and not received else None
     if args.json:
         print(_dumps(_unset_as_null(trial.summary())))  # a cancelled run decided nothing

@@ -218,6 +218,12 @@ def build_parser() -> argparse.ArgumentParser:
             "--speed", type=float, help="override robot.max_speed (cm/s; default: the scenario's)"
         )
         model_opt(p)
+        p.add_argument(
+            "--strict",
+            action="store_true",
+            help="check the rules the docs require of the domain while it runs (counts, "
+            "costs, predictions, interpretations); the first broken ends the run: exit 2",
+        )
 
     def output_opts(p: argparse.ArgumentParser) -> None:
         p.add_argument("--json", action="store_true", help="print one JSON object")

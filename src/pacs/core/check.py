@@ -11,6 +11,12 @@ protocol and the simulation and reports every rule broken, in one
   with distinct hashable keys;
 * an observation's interpretation lands in a predicted state, or is reported
   (as a warning) as unpredicted; a decided one names a route;
+* every rule of the strict run (:mod:`pacs.core.strict`: each step's node count
+  against the count asked for before it, costs never NaN, predictions and
+  interpretations at every step), in trials of every mode;
+* the predicted probabilities of the first observation against the frequency
+  of undecided outcomes among ``draws`` simulated ones (a sum of 0.71 where
+  every outcome is undecided is caught);
 * determinism: the same seed gives the same trace, byte for byte, in every mode;
 * motion while planning never leaves the consistent segment ``z(D_a*)`` and
   every commit's subgoal is in its FSS.
@@ -30,6 +36,7 @@ from pacs.core.config import PlanningConfig
 from pacs.core.consistency import is_consistent
 from pacs.core.scheduler import Action, ActionKind, Body, Domain
 from pacs.core.sim import MODES, run_trial
+from pacs.core.strict import RuleBroken, StrictPlanner, check_observation
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +50,7 @@ def _finite(v: Any) -> bool:
 
 
 def check_domain(
-    domain: Domain[Any, Any, Any], seeds: Sequence[int] = (1, 2, 3), draws: int = 20
+    domain: Domain[Any, Any, Any], seeds: Sequence[int] = (1, 2, 3), draws: int = 400
 ) -> list[str]:
     """Check ``domain`` against the protocol; return the warnings (unpredicted outcomes).
 
@@ -82,10 +89,18 @@ def check_domain(
         json.dumps(domain.truth_fields(None), allow_nan=True)
     except (TypeError, ValueError) as exc:
         problems.append(f"truth_fields() must be JSON fields: {exc}")
-    _check_planner(domain, x, state, draws, problems, warnings)
+    try:
+        _check_planner(domain, x, state, draws, problems, warnings)
+    except RuleBroken as exc:
+        problems.append(f"the first planner: {exc}")
     for seed in seeds:
         for mode in MODES:
-            a, b = run_trial(domain, mode, seed), run_trial(domain, mode, seed)
+            try:
+                a = run_trial(domain, mode, seed, strict=True)
+            except RuleBroken as exc:
+                problems.append(f"seed {seed} mode {mode}: {exc}")
+                continue
+            b = run_trial(domain, mode, seed)
             if a.trace_lines() != b.trace_lines():
                 problems.append(f"seed {seed} mode {mode}: the same seed gives another trace")
             _check_trace(domain, a.events, f"seed {seed} mode {mode}", problems)
@@ -121,14 +136,15 @@ def _check_planner(
     problems: list[str],
     warnings: list[str],
 ) -> None:
-    planner = domain.planner(x, state)
+    planner = StrictPlanner(domain.planner(x, state))
     pre = planner.pre_fss()
-    for step in ("generate", "iterate"):
+    for step, count in (("generate", "initial_nodes"), ("iterate", "next_nodes")):
         if step == "iterate" and not planner.has_open():
             break
-        n = getattr(planner, step)()
-        if not isinstance(n, int | np.integer) or n < 0:
-            problems.append(f"planner.{step}() must return a node count >= 0, got {n!r}")
+        if step == "iterate":
+            planner.min_next_nodes()
+        getattr(planner, count)()
+        getattr(planner, step)()
         planner.prune(x)
         if step == "generate":
             _check_pre_fss(pre, planner.fss(), problems)
@@ -156,11 +172,14 @@ def _check_planner(
         problems.append(f"predicted keys must be distinct and hashable: {keys}")
     by_key = {p.key: p.state for p in preds}
     rng = np.random.default_rng(0)
+    undecided = 0
     for _ in range(draws):
         truth = domain.draw_truth(rng, None)
         obs = domain.interpret(action.target, state, domain.measure(action.target, truth, rng))
+        check_observation(obs)
         if obs.route is not None:
             continue
+        undecided += 1
         if obs.key is None or obs.state is None:
             problems.append(f"an undecided observation needs a key and a state: {obs!r}")
         elif obs.key not in by_key:
@@ -169,6 +188,26 @@ def _check_planner(
             problems.append(
                 f"outcome {obs.key!r} lands in {obs.state!r}, predicted {by_key[obs.key]!r}"
             )
+    _check_frequency(sum(probs), undecided, draws, problems)
+
+
+def _check_frequency(predicted: float, undecided: int, draws: int, problems: list[str]) -> None:
+    """The undecided outcomes' predicted probability against their frequency in ``draws``.
+
+    The first observation's truths are drawn from the prior, as its predictions
+    assume: the frequency misses the sum by more than 3 standard deviations
+    (binomial) plus 0.02 only when the predictions are wrong (the draws are
+    seeded: a domain passes or fails the same way every time).
+    """
+    if draws == 0:
+        return
+    freq = undecided / draws
+    sd = math.sqrt(max(predicted * (1.0 - predicted), 0.0) / draws)
+    if abs(freq - predicted) > 3.0 * sd + 0.02:
+        problems.append(
+            f"predicted probabilities of the first observation sum to {predicted:.3g}, but "
+            f"{undecided} of {draws} simulated observations were undecided ({freq:.3g})"
+        )
 
 
 def _check_trace(

@@ -72,6 +72,7 @@ from pacs.core.scheduler import (
     plan_while_acting,
 )
 from pacs.core.sim import MODES
+from pacs.core.strict import strict as strict_domain
 from pacs.core.trace import (
     Trial,
     initial_plan_fields,
@@ -689,10 +690,16 @@ def run_live(
     truth: Any = None,
     cancel: threading.Event | None = None,
     planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
+    strict: bool = False,
 ) -> Trial:
-    """A live trial of ``domain`` with a :class:`SimulatedRobot` (its draws)."""
+    """A live trial of ``domain`` with a :class:`SimulatedRobot` (its draws).
+
+    ``strict`` checks the rules the docs require of the domain as it runs
+    (:mod:`pacs.core.strict`); a broken one falls back, its rule the reason.
+    """
     robot = SimulatedRobot(domain, np.random.default_rng(seed), time_scale, truth)
-    ex = LiveExecutor(domain, robot, mode, time_scale, cancel, planner_factory)
+    agent = strict_domain(domain) if strict else domain
+    ex = LiveExecutor(agent, robot, mode, time_scale, cancel, planner_factory)
     trial = ex.run()
     trial.seed = seed
     return trial

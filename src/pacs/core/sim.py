@@ -39,6 +39,8 @@ from pacs.core.scheduler import (
     initial_step,
     plan_while_acting,
 )
+from pacs.core.strict import check_trial
+from pacs.core.strict import strict as strict_domain
 from pacs.core.trace import (
     Trial,
     initial_plan_fields,
@@ -439,6 +441,7 @@ def run_trial(
     seed: int = 1,
     truth: Any = None,
     cache: TrialCache | None = None,
+    strict: bool = False,
 ) -> Trial:
     """Simulate one trial of ``domain`` in ``mode`` with ``rng = default_rng(seed)``.
 
@@ -448,6 +451,9 @@ def run_trial(
         seed: trial seed; the same seed gives the same draws in every mode.
         truth: fix the hidden truth, e.g. the gate width (the draw is made and replaced).
         cache: episodes to replay (modelled clock only); one per domain and mode.
+        strict: check the rules the docs require of the domain as it runs
+            (:mod:`pacs.core.strict`): the first broken ends the trial with
+            :class:`~pacs.core.strict.RuleBroken`.
 
     The planning clock is ``domain.planning``'s: its ``clock`` with ``τ = node_time``.
     """
@@ -460,8 +466,11 @@ def run_trial(
         raise ValueError("episodes can be replayed only under the modelled clock")
     drawn = domain.draw_truth(rng, truth)
     trial.truth = domain.truth_fields(drawn)
-    timeline = _VirtualTimeline(domain, MODES[mode], CLOCKS[clock](tau), trial, rng, drawn, cache)
+    agent = strict_domain(domain) if strict else domain
+    timeline = _VirtualTimeline(agent, MODES[mode], CLOCKS[clock](tau), trial, rng, drawn, cache)
     run_episodes(timeline)
     # Planning-while-acting steps overlap the move they hide behind: order by time.
     trial.events.sort(key=lambda ev: ev["t"])
+    if strict:
+        check_trial(trial.t_decide, trial.t_arrive, trial.planning_time)
     return trial
