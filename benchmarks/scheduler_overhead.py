@@ -16,7 +16,10 @@ on the ideal robot in real time (``time_scale`` 1). From each trace:
   step in flight is never waited for), the look-up of a prepared planner, the
   next decision or planner;
 
-printed as median, min and max (ms) with their count, per mode and for all.
+printed as median, min and max (ms) with their count, per mode and for all;
+and planning while acting's work outside its planner steps (counts, the
+knapsack, building planners) as a share of its steps' time, over the calls
+that abandoned no step.
 """
 
 from __future__ import annotations
@@ -25,10 +28,27 @@ import argparse
 import statistics
 from typing import Any
 
+import pacs.core.live as live_module
+import pacs.core.sim as sim_module
 from pacs.core.config import Clock, PlanningConfig
 from pacs.core.live import run_live
+from pacs.core.scheduler import PwaResult
 from pacs.core.sim import run_trial
 from pacs.domains import load_scenario, make_domain
+
+#: (time used, its steps' time) of each call of planning while acting that kept every step.
+PWA_CALLS: list[tuple[float, float]] = []
+
+
+def _spy(plan_while_acting: Any) -> Any:
+    def spied(*args: Any, **kwargs: Any) -> PwaResult:
+        res: PwaResult = plan_while_acting(*args, **kwargs)
+        if res.abandoned is None:
+            PWA_CALLS.append((res.time_used, res.step_time))
+        return res
+
+    return spied
+
 
 COMMANDS = ("plan", "move", "decide")
 
@@ -76,6 +96,8 @@ def main() -> None:
     ap.add_argument("--modes", default="sequential,both,overlap")
     ap.add_argument("--live", action="store_true", help="the ideal robot in real time instead")
     args = ap.parse_args()
+    for module in (sim_module, live_module):
+        module.plan_while_acting = _spy(module.plan_while_acting)  # type: ignore[attr-defined]
     scenario = load_scenario(args.scenario)
     planning = PlanningConfig(clock=Clock.MEASURED)
     every: dict[str, list[float]] = {"after a step": [], "after an observation": []}
@@ -95,6 +117,13 @@ def main() -> None:
                 every[k] += xs
         print(f"| {mode} | {_row(per)} |")
     print(f"| all | {_row(every)} |")
+    used = sum(u for u, _ in PWA_CALLS)
+    steps = sum(t for _, t in PWA_CALLS)
+    if steps > 0:
+        print(
+            f"planning while acting: {used - steps:.3f} s outside its steps, "
+            f"{100 * (used - steps) / steps:.1f} % of their {steps:.3f} s ({len(PWA_CALLS)} calls)"
+        )
 
 
 if __name__ == "__main__":

@@ -605,6 +605,17 @@ def headline(ctx: Context) -> str:
     return "\n".join(out) + "\n"
 
 
+def live_vs_sim(ctx: Context) -> str:
+    """``benchmarks/live_vs_sim.py --table``: live against the measured simulation (results/)."""
+    bench = _benchmark("live_vs_sim")
+    parts = []
+    for name in ("building", "miura-shirai"):
+        path = RESULTS / "live-vs-sim" / f"{name}.jsonl"
+        if path.exists():
+            parts.append(f"`{name}`:\n\n{bench.table(path)}\n")
+    return "\n".join(parts)
+
+
 def _stored_text(name: str) -> str:
     """A committed benchmark output: its table lines (the command is in results/README.md)."""
     text = (RESULTS / name).read_text("utf-8")
@@ -689,6 +700,7 @@ GENERATORS: dict[str, Callable[[Context], str]] = {
     "doors-sweep-overlap": doors_sweep_overlap,
     "doors-overlap-vs-both": doors_overlap_vs_both,
     "headline": headline,
+    "live-vs-sim": live_vs_sim,
     "doors-sweep": doors_sweep,
 }
 
