@@ -173,6 +173,45 @@ def bin_classes(codes: Any, ab: Any, first: Any, n: Any, out: Any) -> Any:
 
 
 @njit(cache=True, nogil=True)
+def tour_links(tours: Any, pos: Any) -> Any:
+    """Per tour of a :func:`tour_table`: its prefix, its last door and its doors' columns.
+
+    Returns ``parent`` (the row of the tour without its last door, −1 for a
+    one-door tour), ``last`` (its last door) and ``need`` (bit ``pos[k]`` set
+    for each door ``k`` of it). The table lists the tours by length, then
+    lexicographically, so one level's prefixes are the rows of the level
+    before in order, and one forward scan per level finds them.
+    """
+    nt, width = tours.shape
+    parent = np.full(nt, -1, dtype=np.int64)
+    last = np.zeros(nt, dtype=np.int64)
+    need = np.zeros(nt, dtype=np.int64)
+    first = np.zeros(width + 1, dtype=np.int64)  # first row of each length
+    p = -1
+    for t in range(nt):
+        n = 0
+        while n < width and tours[t, n] >= 0:
+            need[t] |= 1 << pos[tours[t, n]]
+            n += 1
+        last[t] = tours[t, n - 1]
+        if t == 0 or tours[t - 1, n - 1] < 0 or (n < width and tours[t - 1, n] >= 0):
+            first[n] = t  # a new length begins
+            p = first[n - 1]
+        if n > 1:
+            while True:
+                same = True
+                for j in range(n - 1):
+                    if tours[p, j] != tours[t, j]:
+                        same = False
+                        break
+                if same:
+                    break
+                p += 1
+            parent[t] = p
+    return parent, last, need
+
+
+@njit(cache=True, nogil=True)
 def search_loop(  # the Numba kernel: arrays as described in search_numba
     u: Any,
     codes: Any,
@@ -266,6 +305,12 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     pos = np.full(nk, -1, dtype=np.int64)  # door -> column in U
     for i in range(nu):
         pos[u[i]] = i
+    parent, last, need = tour_links(tours, pos)
+    nt = tours.shape[0]
+    t_cc = np.empty(nt)  # per tour, its cost before the safe route at its end (s)
+    t_r = np.empty(nt)  # and the probability that every door of it fails
+    dead = np.zeros(nt, dtype=np.bool_)  # no tour it starts can lower the best
+    s_end = np.zeros(nk)
     decided = np.zeros(ng, dtype=np.bool_)
     cost = np.zeros(ng)
     lower = np.zeros(ng)
@@ -273,13 +318,18 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     pi = np.zeros(nk)
     for g in range(ng):
         n_open = 0
+        open_mask = 0
+        bounded = True  # every π in [0, 1]: tour costs grow along a tour
         for k in range(nk):
             i = pos[k]
             if i >= 0:
                 passable[k] = st[g, i] == 1
                 if st[g, i] == 2:
                     n_open += 1
+                    open_mask |= 1 << i
                     pi[k] = (sb[g, i] - w_r) / (sb[g, i] - sa[g, i])
+                    if not (pi[k] >= 0.0 and pi[k] <= 1.0):
+                        bounded = False
             else:
                 passable[k] = status[k] == 1
         s_z = fb_z
@@ -291,34 +341,41 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
             cost[g] = s_z
             lower[g] = s_z
             continue
+        for i in range(nu):  # the safe route from each open door's point
+            if open_mask >> i & 1:
+                prev = u[i]
+                s = fb_g[prev]
+                for k in range(nk):
+                    if passable[k] and dt_g[prev, k] < s:
+                        s = dt_g[prev, k]
+                s_end[prev] = s
+        # Every tour of open doors, in table order: a tour's cost extends its
+        # prefix's (the same operations as costing it from its first door), and
+        # a prefix whose cost already reaches ``best − 1e-9`` ends the tours it
+        # starts (costs only grow along a tour, and ``best`` only falls).
         best = np.inf
-        for t in range(tours.shape[0]):
-            ok = True
-            for j in range(tours.shape[1]):
-                k = tours[t, j]
-                if k < 0:
-                    break
-                if st[g, pos[k]] != 2:
-                    ok = False
-                    break
-            if not ok:
+        for t in range(nt):
+            if need[t] & ~open_mask:
                 continue
+            par = parent[t]
+            k = last[t]
             cc = 0.0
             r = 1.0
-            prev = -1
-            for j in range(tours.shape[1]):
-                k = tours[t, j]
-                if k < 0:
-                    break
-                dd = dz[k] if prev < 0 else dgg[prev, k]
-                cc = cc + r * (dd / v + t_obs + pi[k] * length[k] / v)
-                r = r * (1.0 - pi[k])
-                prev = k
-            s_end = fb_g[prev]
-            for k in range(nk):
-                if passable[k] and dt_g[prev, k] < s_end:
-                    s_end = dt_g[prev, k]
-            cc = cc + r * s_end
+            if par < 0:
+                dd = dz[k]
+            else:
+                if dead[par]:
+                    dead[t] = True
+                    continue
+                cc = t_cc[par]
+                r = t_r[par]
+                dd = dgg[last[par], k]
+            cc = cc + r * (dd / v + t_obs + pi[k] * length[k] / v)
+            r = r * (1.0 - pi[k])
+            t_cc[t] = cc
+            t_r[t] = r
+            dead[t] = bounded and cc >= best - TIME_TOL
+            cc = cc + r * s_end[k]
             if cc < best - TIME_TOL:
                 best = cc
         cost[g] = s_z if s_z <= best else best
