@@ -47,6 +47,7 @@ __all__ = [
     "Geometry",
     "Merged",
     "bin_classes",
+    "features_loop",
     "safe_time",
     "search_loop",
     "search_numba",
@@ -261,36 +262,34 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     prob = np.zeros(total)
     gcombo = np.empty((total, nu), dtype=np.int64)
     combo = np.zeros(nu, dtype=np.int64)
+    # The combinations in lexicographic order, as an odometer: the running
+    # product of the probabilities and the running safe time up to each door
+    # are kept, so a combination recomputes them from its first changed door
+    # only (the same operations, in door order).
+    run_p = np.zeros(nu)
+    run_safe = np.zeros(nu)
+    tried = np.empty(nu)  # door_k(z) + t_obs
+    for i in range(nu):
+        tried[i] = dt_z[u[i]] + t_obs
     ng = 0
-    for c in range(total):
-        rem = c
-        for i in range(nu - 1, -1, -1):
-            combo[i] = rem % counts[i]
-            rem //= counts[i]
-        p = probs[base[0] + combo[0]]
-        for i in range(1, nu):
-            p = p * probs[base[i] + combo[i]]
-        safe = safe0
-        for i in range(nu):
-            if codes[base[i] + combo[i]] == -1 and dt_z[u[i]] < safe:
-                safe = dt_z[u[i]]
+    changed = 0
+    for _ in range(total):
+        for i in range(changed, nu):
+            row = base[i] + combo[i]
+            run_p[i] = probs[row] if i == 0 else run_p[i - 1] * probs[row]
+            s = safe0 if i == 0 else run_safe[i - 1]
+            if codes[row] == -1 and dt_z[u[i]] < s:
+                s = dt_z[u[i]]
+            run_safe[i] = s
+        p = run_p[nu - 1] if nu > 0 else 1.0
+        # worth trying: door_k(z) + t_obs below it
+        limit = (run_safe[nu - 1] if nu > 0 else safe0) - TIME_TOL
         slot = 0
         for i in range(nu):
-            row = base[i] + combo[i]
-            code = codes[row]
+            code = codes[base[i] + combo[i]]
             if code == -1:
-                st[ng, i] = 1
-                sa[ng, i] = 0.0
-                sb[ng, i] = 0.0
                 slot += stride[i]
-            elif code == -2 or not worth_trying(dt_z[u[i]], t_obs, safe):
-                st[ng, i] = 0
-                sa[ng, i] = 0.0
-                sb[ng, i] = 0.0
-            else:
-                st[ng, i] = 2
-                sa[ng, i] = ab[row, 0]
-                sb[ng, i] = ab[row, 1]
+            elif code != -2 and tried[i] < limit:
                 slot += stride[i] * cls[i, combo[i]]
         found = slots[slot]
         if found >= 0:
@@ -299,8 +298,26 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
             slots[slot] = ng
             prob[ng] = p
             for i in range(nu):
+                row = base[i] + combo[i]
+                code = codes[row]
                 gcombo[ng, i] = combo[i]
+                st[ng, i] = 0
+                sa[ng, i] = 0.0
+                sb[ng, i] = 0.0
+                if code == -1:
+                    st[ng, i] = 1
+                elif code != -2 and tried[i] < limit:
+                    st[ng, i] = 2
+                    sa[ng, i] = ab[row, 0]
+                    sb[ng, i] = ab[row, 1]
             ng += 1
+        changed = nu - 1  # the next combination: carry from the last door
+        while changed >= 0:
+            combo[changed] += 1
+            if combo[changed] < counts[changed]:
+                break
+            combo[changed] = 0
+            changed -= 1
     # costs of the merged outcomes
     pos = np.full(nk, -1, dtype=np.int64)  # door -> column in U
     for i in range(nu):
@@ -397,6 +414,51 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
         cost,
         lower,
     )
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def features_loop(  # the compiled pass of pacs.doors.features.features_at
+    z: Any,
+    u: Any,
+    state: Any,
+    a: Any,
+    b: Any,
+    dzg: Any,
+    ez: Any,
+    prior_range: Any,
+    w_r: Any,
+    base: Any,
+) -> Any:
+    n, nu = state.shape
+    out = np.empty((n, 4))
+    for g in range(n):
+        width_sum = 0.0
+        err_sum = 0.0
+        miss = 1.0
+        near = np.inf
+        count = 0
+        for i in range(nu):
+            if state[g, i] != S_BIN:
+                continue
+            k = u[i]
+            ai, bi = a[g, i], b[g, i]
+            w = bi - ai
+            if bi <= ai:
+                pi = 1.0 if ai > w_r else 0.0
+            else:  # np.minimum(1, np.maximum(0, x)), NaN kept
+                x = (bi - w_r) / w
+                pi = x if x != x else (1.0 if not 1.0 > x else (x if x > 0.0 else 0.0))
+            width_sum = width_sum + w / prior_range[k]
+            miss = miss * (1.0 - pi)
+            err_sum = err_sum + ez[z[g], k] / w
+            if dzg[z[g], k] < near:
+                near = dzg[z[g], k]
+            count += 1
+        out[g, 0] = width_sum / count
+        out[g, 1] = 1.0 - miss
+        out[g, 2] = err_sum / count
+        out[g, 3] = near / base
+    return out
 
 
 def search_numba(
