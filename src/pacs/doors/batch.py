@@ -40,6 +40,7 @@ __all__ = [
     "Tables",
     "best_tour_numba",
     "count_batch",
+    "merged_count",
     "search_batch_numba",
     "search_batch_numpy",
 ]
@@ -371,6 +372,49 @@ def search_batch_numpy(
 
 
 @njit(cache=True, nogil=True)
+def merged_count(z: Any, u: Any, status: Any, distinct: Any, dt: Any, fb: Any, t_obs: Any) -> Any:
+    """Merged outcomes of *observe at z*, ``Σ_P Π (1 + d_k)`` (see :func:`count_batch`).
+
+    ``distinct[i]`` is ``d_k`` of door ``u[i]``: the distinct bin intervals of its
+    table at ``z``. The sets ``P`` of doors found passable are taken by their
+    door of least ``door_k(z)`` (``S_P`` is the lesser of it and ``S``): with
+    the doors in that order, ``P`` led by the ``m``-th holds none before it and
+    any of those after it, each of which adds a factor ``1`` (in ``P``) plus
+    ``1 + d_k`` or ``1`` (not in ``P``, worth trying or not). So the ``2^|U|``
+    sets are counted in ``|U|² `` steps, exactly.
+    """
+    nu = u.shape[0]
+    safe0 = safe_time(fb[z], dt[z], status)
+    order = np.empty(nu, dtype=np.int64)  # u by door_k(z) (a stable insertion sort)
+    for i in range(nu):
+        order[i] = i
+    for i in range(1, nu):
+        oi = order[i]
+        m = i - 1
+        while m >= 0 and dt[z, u[order[m]]] > dt[z, u[oi]]:
+            order[m + 1] = order[m]
+            m -= 1
+        order[m + 1] = oi
+    total = 1  # P empty
+    for i in range(nu):
+        if worth_trying(dt[z, u[i]], t_obs, safe0):
+            total *= 1 + distinct[i]
+    for m in range(nu):
+        lead = dt[z, u[order[m]]]
+        safe = lead if lead < safe0 else safe0
+        prod = 1
+        for j in range(nu):
+            i = order[j]
+            worth = worth_trying(dt[z, u[i]], t_obs, safe)
+            if j < m:
+                prod *= 1 + distinct[i] if worth else 1
+            elif j > m:
+                prod *= 2 + distinct[i] if worth else 2
+        total += prod
+    return total
+
+
+@njit(cache=True, nogil=True)
 def _count_loop(  # the Numba kernel of count_batch
     succ: Any,
     u: Any,
@@ -394,20 +438,9 @@ def _count_loop(  # the Numba kernel of count_batch
                 width = cnt[j, i]
     scratch = np.zeros(width, dtype=np.int64)
     for j in range(ns):
-        z = succ[j]
         for i in range(nu):  # distinct bin intervals of door u[i]'s table at z
             distinct[i] = bin_classes(codes, ab, off[j, i], cnt[j, i], scratch) - 2
-        safe0 = safe_time(fb[z], dt[z], status)
-        for passed in range(1 << nu):  # the doors found passable: one class each
-            safe = safe0
-            for i in range(nu):
-                if passed >> i & 1 and dt[z, u[i]] < safe:
-                    safe = dt[z, u[i]]
-            prod = 1
-            for i in range(nu):
-                if not passed >> i & 1 and worth_trying(dt[z, u[i]], t_obs, safe):
-                    prod *= 1 + distinct[i]
-            total += prod
+        total += merged_count(succ[j], u, status, distinct, dt, fb, t_obs)
     return total
 
 
@@ -500,3 +533,53 @@ def best_tour_numba(
         return float(best), ()
     row = tours[which]
     return float(best), tuple(int(k) for k in row[row >= 0])
+
+
+@njit(cache=True, nogil=True)
+def _running(start: Any, a: Any, b: Any, weighted: Any) -> Any:
+    total = start
+    for i in range(a.shape[0]):
+        total += a[i] * b[i] if weighted else a[i]
+    return total
+
+
+def running_sum(
+    start: float, a: NDArray[np.float64], b: NDArray[np.float64] | None = None
+) -> float:
+    """``start + Σ_i a_i`` (or ``+ Σ_i a_i·b_i``), added in order, one term at a time.
+
+    The sum a Python loop over the terms makes, to the last bit (NumPy's own
+    sums add in pairs).
+    """
+    if b is None:
+        return float(_running(float(start), a, a, False))
+    return float(_running(float(start), a, b, True))
+
+
+@njit(cache=True, nogil=True)
+def _fixed_parts(start: Any, prob: Any, cost: Any, decided: Any, first: Any) -> Any:
+    out = np.empty(start.shape[0] - 1)
+    for j in range(start.shape[0] - 1):
+        total = first[j]
+        for g in range(start[j], start[j + 1]):
+            if decided[g]:
+                total += prob[g] * cost[g]
+        out[j] = total
+    return out
+
+
+def fixed_parts(
+    start: NDArray[np.int64],
+    prob: NDArray[np.float64],
+    cost: NDArray[np.float64],
+    decided: NDArray[np.bool_],
+    first: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Per option ``j``, ``first_j + Σ P·cost`` over its decided outcomes, added in order.
+
+    Args:
+        start: row offsets of the options' merged outcomes, ``(m + 1,)``.
+        prob, cost, decided: per merged outcome (s for the cost).
+        first: per option, the sum's first term (s).
+    """
+    return np.asarray(_fixed_parts(start, prob, cost, decided, first))

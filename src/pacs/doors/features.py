@@ -10,13 +10,14 @@ With ``U = U(B)`` of an open node ``(z, B)``, in :data:`DOORS_FEATURES` order:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.geometry import dist
-from pacs.doors.kernels import S_BIN
+from pacs.doors.kernels import AVAILABLE, S_BIN, features_loop
 from pacs.doors.model import JointBelief, undecided
 from pacs.doors.scenario import DoorsScenario
 from pacs.sensing import Belief
@@ -85,6 +86,64 @@ def outcome_features(
         a: ``(n, |u|)`` interval lower bounds (cm).
         b: ``(n, |u|)`` interval upper bounds (cm).
     """
+    dz = np.array([[dist(z, s.doors[k].position) for k in range(s.k)]])
+    ez = np.array([[s.error(k, z) for k in range(s.k)]])
+    at = np.zeros(len(state), dtype=np.intp)
+    return features_at(s, at, u, state, a, b, dz, ez)
+
+
+def features_at(
+    s: DoorsScenario,
+    z: NDArray[np.intp],
+    u: Sequence[int],
+    state: NDArray[np.int64],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    dzg: NDArray[np.float64],
+    ez: NDArray[np.float64],
+) -> DoorsNodeFeatures:
+    """:func:`outcome_features` of open nodes at points ``z`` (one per row, indices).
+
+    Args:
+        s: the scenario.
+        z: per row, the node's point: a row of ``dzg`` and ``ez``.
+        u, state, a, b: as in :func:`outcome_features`.
+        dzg: ``|z G_k|`` (cm) per point and door, as :func:`~pacs.core.geometry.dist` gives it.
+        ez: ``e_k(z)`` (cm) per point and door, as :meth:`DoorsScenario.error` gives it.
+    """
+    w_r = s.robot_width
+    base = min(dist(s.start, door.position) for door in s.doors)
+    if AVAILABLE:
+        x = features_loop(
+            np.asarray(z, dtype=np.intp),
+            np.asarray(u, dtype=np.int64),
+            np.ascontiguousarray(state, dtype=np.int64),
+            np.ascontiguousarray(a, dtype=np.float64),
+            np.ascontiguousarray(b, dtype=np.float64),
+            dzg,
+            ez,
+            np.array([d.prior_range for d in s.doors], dtype=np.float64),
+            w_r,
+            base,
+        )
+        return DoorsNodeFeatures(x)
+    return _features_numpy(s, u, dzg[z][:, u].T, ez[z][:, u].T, state, a, b, base)
+
+
+def _features_numpy(
+    s: DoorsScenario,
+    u: Sequence[int],
+    dz: NDArray[np.float64],
+    ez: NDArray[np.float64],
+    state: NDArray[np.int64],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    base: float,
+) -> DoorsNodeFeatures:
+    """:func:`features_at` in NumPy array passes (without Numba; tested equal).
+
+    ``dz[i]``, ``ez[i]``: door ``u[i]``'s distance and error (cm) per row.
+    """
     n = state.shape[0]
     w_r = s.robot_width
     width_sum = np.zeros(n)
@@ -102,12 +161,11 @@ def outcome_features(
                 np.where(ai > w_r, 1.0, 0.0),
                 np.minimum(1.0, np.maximum(0.0, (bi - w_r) / w)),
             )
-            d = dist(z, s.doors[k].position)
+            d = dz[i]
             width_sum = np.where(open_, width_sum + w / s.doors[k].prior_range, width_sum)
             miss = np.where(open_, miss * (1.0 - pi), miss)
-            err_sum = np.where(open_, err_sum + s.error(k, z) / w, err_sum)
+            err_sum = np.where(open_, err_sum + ez[i] / w, err_sum)
             near = np.where(open_ & (d < near), d, near)
             count += open_
-    base = min(dist(s.start, door.position) for door in s.doors)
     x = np.stack([width_sum / count, 1.0 - miss, err_sum / count, near / base], axis=1)
     return DoorsNodeFeatures(x.reshape(-1, len(DOORS_FEATURES)))

@@ -19,7 +19,7 @@ import gc
 import logging
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal, TypeVar
 
@@ -31,8 +31,9 @@ from pacs.core.config import MAX_WORKERS
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point, Segment, dist
 from pacs.core.overlap import PreFss, terminal_cap
+from pacs.doors.batch import fixed_parts
 from pacs.doors.bounds import incumbent, probe, root_bounds, root_needed
-from pacs.doors.features import outcome_features
+from pacs.doors.features import DoorsNodeFeatures, features_at
 from pacs.doors.model import (
     FALLBACK,
     PASSABLE,
@@ -45,6 +46,7 @@ from pacs.doors.model import (
     tour_cost,
     undecided,
 )
+from pacs.doors.opens import OpenBlock, OpenNode, OpenNodes
 from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import ObserveOption, Searcher, SearchResult
 from pacs.sensing import Belief
@@ -92,27 +94,8 @@ def _gc_paused(step: Callable[..., _R]) -> Callable[..., _R]:
 
 
 Kind = Literal["safe", "tour", "observe"]
-
-
-@dataclass(slots=True)
-class OpenNode:
-    """An open OR node of a candidate's tree.
-
-    Attributes:
-        point: observation-point index ``z``.
-        belief: its normalised undecided belief.
-        probability: ``P(n)``, the probability of reaching it.
-        tentative: ``T(z, B)`` (s); lower: ``LB(z, B)`` (s).
-        gain: ``P(n)·ρ(n)·(T − LB)`` (s) and optimistic: ``P(n)·(T − LB)`` (s).
-    """
-
-    point: int
-    belief: JointBelief
-    probability: float
-    tentative: float
-    lower: float
-    gain: float
-    optimistic: float
+#: The float columns of :class:`~pacs.doors.kernels.Merged` an expansion reads.
+_MERGED = ("prob", "cost", "lower")
 
 
 @dataclass(slots=True)
@@ -132,7 +115,7 @@ class Candidate:
     kind: Kind
     subgoal: Point
     fixed: float
-    open: list[OpenNode] = field(default_factory=list)
+    open: OpenNodes = field(default_factory=OpenNodes)
     route: int = FALLBACK
     tour: tuple[int, ...] = ()
     option: ObserveOption | None = None
@@ -140,10 +123,7 @@ class Candidate:
 
     def rest(self) -> float:
         """``rest_p`` (s): fixed part plus ``Σ_open P·T``."""
-        total = self.fixed
-        for n in self.open:
-            total += n.probability * n.tentative
-        return total
+        return self.open.weighted_cost(self.fixed)
 
 
 @dataclass(frozen=True, slots=True)
@@ -222,52 +202,84 @@ class DoorsPlanner:
         self.iterations = 0
 
     # -- nodes ------------------------------------------------------------------------
-    def _open_nodes(self, opt: ObserveOption, probability: float) -> list[OpenNode]:
-        """Open nodes for ``opt``'s undecided outcomes, reached with ``probability``.
+    def _expand(
+        self, opts: Sequence[ObserveOption], at: Sequence[Point], probability: Sequence[float]
+    ) -> tuple[list[float], list[OpenBlock]]:
+        """Choosing ``opts[j]`` at a node at ``at[j]`` reached with ``probability[j]``.
 
-        ``ρ`` is computed once for all of them, from the outcome arrays, and
+        Returns, per option, the fixed part (s) — ``P·(|x z'|/v + t_obs + Σ P_o·S_o)``
+        over its decided outcomes, added in outcome order — and its open nodes:
         ``P = probability·P_o``, ``gap = T − LB``, ``ΔC = P·ρ·gap`` and the
-        optimistic ``P·gap`` elementwise, as for one node at a time.
+        optimistic ``P·gap`` per undecided outcome, elementwise. The features
+        of every option's undecided outcomes are computed at once; ``ρ`` one
+        option at a time, as for each option alone.
         """
-        m = opt.merged
-        rows = opt.open_rows()
-        if not len(rows):
-            return []
-        z = opt.point
-        features = outcome_features(
-            self.s,
-            self.searcher.points.point(z),
-            undecided(opt.belief),
-            m.state[rows],
-            m.a[rows],
-            m.b[rows],
-        )
-        rho = self.estimator.ratio(features)
-        p = probability * m.prob[rows]
-        cost, lower = m.cost[rows], m.lower[rows]
+        if not opts:
+            return [], []
+        s, sr = self.s, self.searcher
+        ms = [o.merged for o in opts]
+        sizes = np.array([len(m.prob) for m in ms], dtype=np.int64)
+        start = np.zeros(len(ms) + 1, dtype=np.int64)
+        np.cumsum(sizes, out=start[1:])
+        prob, cost, lower = (np.concatenate([getattr(m, f) for m in ms]) for f in _MERGED)
+        decided = np.concatenate([m.decided for m in ms])
+        v, t_obs = s.max_speed, s.observation_time
+        first = [
+            dist(x, sr.points.point(o.point)) / v + t_obs for o, x in zip(opts, at, strict=True)
+        ]
+        parts = fixed_parts(start, prob, cost, decided, np.array(first, dtype=np.float64))
+        fixed = [p * f for p, f in zip(probability, parts.tolist(), strict=True)]
+        rows = np.flatnonzero(~decided)
+        cut = np.searchsorted(rows, start).tolist()  # each option's open rows
+        x = self._features(opts, cut)
+        rho = np.ones(len(rows))
+        for j in range(len(opts)):
+            if cut[j + 1] > cut[j]:
+                rho[cut[j] : cut[j + 1]] = self.estimator.ratio(
+                    DoorsNodeFeatures(x[cut[j] : cut[j + 1]])
+                )
+        p = np.repeat(np.asarray(probability, dtype=np.float64), np.diff(cut)) * prob[rows]
+        cost, lower = cost[rows], lower[rows]
         gap = cost - lower
-        return list(
-            map(
-                OpenNode,
-                [z] * len(rows),
-                opt.beliefs(rows),
-                p.tolist(),
-                cost.tolist(),
-                lower.tolist(),
-                (p * rho * gap).tolist(),
-                (p * gap).tolist(),
+        gain, optimistic = p * rho * gap, p * gap
+        blocks = []
+        for j, o in enumerate(opts):
+            a, b = cut[j], cut[j + 1]
+            local = rows[a:b] - start[j]
+            blocks.append(
+                OpenBlock(o, local, p[a:b], cost[a:b], lower[a:b], gain[a:b], optimistic[a:b])
             )
-        )
+        return fixed, blocks
 
-    def _expand_fixed(self, opt: ObserveOption, x: Point, probability: float) -> float:
-        """Fixed part (s) of choosing ``opt`` at a node reached with ``probability``."""
-        fixed = dist(x, self.searcher.points.point(opt.point)) / self.s.max_speed
-        fixed += self.s.observation_time
-        m = opt.merged
-        for p, c, done in zip(m.prob.tolist(), m.cost.tolist(), m.decided.tolist(), strict=True):
-            if done:
-                fixed += p * c
-        return probability * fixed
+    def _features(self, opts: Sequence[ObserveOption], cut: list[int]) -> NDArray[np.float64]:
+        """The features of the options' undecided outcomes, ``(cut[-1], 4)``.
+
+        Option ``j``'s are the rows ``cut[j]:cut[j + 1]``; consecutive options
+        of one belief (every option of a root) are computed in one pass.
+        """
+        s = self.s
+        dz, ez = self.searcher.feature_tables()
+        x = np.empty((cut[-1], 4))
+        j = 0
+        while j < len(opts):
+            e = j + 1
+            while e < len(opts) and opts[e].belief is opts[j].belief:
+                e += 1
+            if cut[e] > cut[j]:
+                group = opts[j:e]
+                open_rows = [o.open_rows() for o in group]
+                points = np.array([o.point for o in group], dtype=np.intp)
+                z = np.repeat(points, np.diff(cut[j : e + 1]))
+                st, lo, hi = (
+                    np.concatenate(
+                        [getattr(o.merged, f)[r] for o, r in zip(group, open_rows, strict=True)]
+                    )
+                    for f in ("state", "a", "b")
+                )
+                u = undecided(opts[j].belief)
+                x[cut[j] : cut[e]] = features_at(s, z, u, st, lo, hi, dz, ez).matrix()
+            j = e
+        return x
 
     # -- the protocol -------------------------------------------------------------------
     def _check_step(self, what: str, nodes: int) -> None:
@@ -414,10 +426,13 @@ class DoorsPlanner:
         g1 = s.doors[seq[0]].position
         rest = _tour_rest(s, self.belief, seq)
         self.candidates.append(Candidate("tour", g1, rest, tour=seq))
-        for opt in r.observe:
-            c = Candidate("observe", pts.point(opt.point), 0.0, option=opt, point=opt.point)
-            c.fixed = self._expand_fixed(opt, c.subgoal, 1.0)  # |x y_p| is added by costs()
-            c.open = self._open_nodes(opt, 1.0)
+        opts = r.observe
+        subgoals = [pts.point(o.point) for o in opts]
+        # |x y_p| is added by costs()
+        fixed, blocks = self._expand(opts, subgoals, [1.0] * len(opts))
+        for opt, sub, f, block in zip(opts, subgoals, fixed, blocks, strict=True):
+            c = Candidate("observe", sub, f, option=opt, point=opt.point)
+            c.open = OpenNodes([block])
             self.candidates.append(c)
         self.active = list(range(len(self.candidates)))
         self.nodes_searched += n
@@ -485,6 +500,8 @@ class DoorsPlanner:
         """
         if not self.has_open():
             return 0
+        if not self.share:  # every node counts: its block's count, from the columns
+            return sum(self.candidates[ci].open.count(self.searcher) for ci in self.active)
         total = 0
         for node in self._counted():
             key = (node.point, node.belief)
@@ -499,21 +516,31 @@ class DoorsPlanner:
     def iterate(self) -> int:
         """Expand every open node of the active candidates; returns nodes searched."""
         total = self._plan_next()
+        done: list[tuple[int, OpenNode, SearchResult]] = []
+        opts: list[ObserveOption] = []
         for ci in self.active:
-            c = self.candidates[ci]
-            new: list[OpenNode] = []
-            for node in c.open:
+            for node in self.candidates[ci].open:
                 r = self._pending.pop(id(node))
                 if self.share:
                     self._shared.setdefault((node.point, node.belief), r)
-                z = pts_point(self, node.point)
-                if r.choice < 2:
-                    c.fixed += node.probability * r.cost
-                    continue
-                opt = r.option(r.choice - 2)
-                c.fixed += self._expand_fixed(opt, z, node.probability)
-                new.extend(self._open_nodes(opt, node.probability))
-            c.open = new
+                done.append((ci, node, r))
+                if r.choice >= 2:
+                    opts.append(r.option(r.choice - 2))
+        chosen = [node for _, node, r in done if r.choice >= 2]
+        at = [pts_point(self, node.point) for node in chosen]
+        fixed, blocks = self._expand(opts, at, [node.probability for node in chosen])
+        new: dict[int, list[OpenBlock]] = {ci: [] for ci in self.active}
+        j = 0
+        for ci, node, r in done:  # the fixed parts are added in node order
+            c = self.candidates[ci]
+            if r.choice < 2:
+                c.fixed += node.probability * r.cost
+            else:
+                c.fixed += fixed[j]
+                new[ci].append(blocks[j])
+                j += 1
+        for ci in self.active:
+            self.candidates[ci].open = OpenNodes(new[ci])
         self._pending.clear()
         self._counts.clear()
         self.nodes_searched += total
@@ -534,10 +561,7 @@ class DoorsPlanner:
         """``ΔC_p`` (s) of the active candidates (``ρ = 1`` with ``optimistic``)."""
         out = np.zeros(len(self.active))
         for j, i in enumerate(self.active):
-            total = 0.0
-            for n in self.candidates[i].open:
-                total += n.optimistic if optimistic else n.gain
-            out[j] = total
+            out[j] = self.candidates[i].open.improvement(optimistic)
         return out
 
     def _best(self, x: Point) -> int:
@@ -567,7 +591,11 @@ class DoorsPlanner:
         doors found passable, which never merge), so an open node not counted
         yet counts at least ``2 + (1 + 2^|U(B)|)·|succ(z, B)|``; a node already
         counted counts exactly. Nodes are taken as :meth:`next_nodes` takes them.
+        Before any count (and without ``share_searches``) the bound is taken
+        from the open nodes' columns, with no belief built.
         """
+        if not self.share:
+            return self._min_uncounted()
         total = 0
         for node in self._counted():
             n = self._counts.get((node.point, node.belief))
@@ -577,6 +605,26 @@ class DoorsPlanner:
                 n = 2 + per * self.searcher.successor_count(z, node.belief)
             total += n
         return total
+
+    def _min_uncounted(self) -> int:
+        """:meth:`min_next_nodes` without ``share_searches``, from the open nodes' columns."""
+        total, parts = 0, []
+        for ci in self.active:
+            c = self.candidates[ci].open
+            got = c.counted()
+            if got is None:
+                parts.append(c.points_and_masks())
+            else:
+                total += got
+        if not parts:
+            return total
+        z = np.concatenate([zz for zz, _ in parts])
+        mask = np.concatenate([m for _, m in parts])
+        pairs, inverse = np.unique(np.stack([z, mask], axis=1), axis=0, return_inverse=True)
+        succ = self.searcher.successor_counts(pairs[:, 0], pairs[:, 1])
+        per = np.array([1 + (1 << bin(m).count("1")) for m in pairs[:, 1].tolist()], np.int64)
+        n = 2 + per * succ
+        return total + int(n[np.asarray(inverse).reshape(-1)].sum())
 
     def has_open(self) -> bool:
         """Whether any active candidate has open nodes."""

@@ -50,13 +50,13 @@ from pacs.doors.model import (
     JointBelief,
     Points,
     best_tour,
-    door_outcomes,
     make_points,
     p_pass,
     safe_route,
     undecided,
 )
 from pacs.doors.scenario import TIME_TOL, DoorsScenario
+from pacs.doors.tables import count_nodes, door_rows
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
@@ -263,6 +263,7 @@ class Searcher:
         self._length = np.array([d.route_length for d in s.doors])
         self._layouts: dict[tuple[Point, int], tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
         self._tours: dict[int, NDArray[np.int64]] = {}
+        self._feature_errors: NDArray[np.float64] | None = None
         # the outcome store: table ids per (door, a, b); per table and point, first row and rows
         self._table_ids: dict[tuple[int, float, float], int] = {}
         self._off = np.full((_TABLES0, n), -1, dtype=np.int64)
@@ -314,12 +315,15 @@ class Searcher:
             for k in range(self.s.k):
                 if mask >> k & 1:
                     sums = sums + self.errors[:, k]
-            in_u = np.array([d >= 0 and bool(mask >> int(d) & 1) for d in door])
+            in_u = (door >= 0) & ((mask >> np.maximum(door, 0)) & 1 == 1)
             ok = np.where(door >= 0, in_u, sums <= limit)
             xy = self.points.xy
             ok &= ~((xy[:, 0] == x[0]) & (xy[:, 1] == x[1]))
             succ = np.flatnonzero(ok).astype(np.int64)
-            dx = np.array([dist(x, self.points.point(z)) for z in succ.tolist()], dtype=np.float64)
+            x0, y0 = x
+            # dist(x, z'), one at a time (math.hypot, as everywhere else)
+            far = [math.hypot(a - x0, b - y0) for a, b in xy[succ].tolist()]
+            dx = np.array(far, dtype=np.float64)
             got = (succ, dx)
             self._layouts[key] = got
         return got
@@ -339,6 +343,74 @@ class Searcher:
         mask = sum(1 << k for k in undecided(b))
         with self._lock:
             return len(self._layout(x, mask)[0])
+
+    def count_nodes(
+        self,
+        z: int,
+        status: NDArray[np.int64],
+        a: NDArray[np.float64],
+        b: NDArray[np.float64],
+    ) -> NDArray[np.int64]:
+        """:meth:`count` of many nodes at point ``z``, given by their beliefs' columns.
+
+        Node ``g``'s belief has, for door ``k``, ``status[g, k]`` (0 undecided,
+        1 passable, 2 ruled out) and, undecided, the interval ``[a[g, k], b[g, k]]``.
+        The tables are filled as the counts need them; equal intervals share a table.
+        """
+        n, nk = status.shape
+        open_ = status == 0
+        tid = np.full((n, nk), -1, dtype=np.int64)
+        masks = open_.astype(np.int64) @ (np.int64(1) << np.arange(nk, dtype=np.int64))
+        groups, group = np.unique(masks, return_inverse=True)
+        group = np.asarray(group, dtype=np.int64).reshape(-1)
+        x = self.points.point(z)
+        with self._lock:
+            entries: dict[int, tuple[int, Belief]] = {}
+            for k in range(nk):
+                rows = np.flatnonzero(open_[:, k])
+                if not len(rows):
+                    continue
+                ua, ia = np.unique(a[rows, k], return_inverse=True)
+                ub, ib = np.unique(b[rows, k], return_inverse=True)
+                pair = np.asarray(ia).reshape(-1) * len(ub) + np.asarray(ib).reshape(-1)
+                uniq, inv = np.unique(pair, return_inverse=True)
+                ids = []
+                for q in uniq.tolist():
+                    e = Belief(float(ua[q // len(ub)]), float(ub[q % len(ub)]))
+                    ids.append(self._table_id(k, e))
+                    entries[ids[-1]] = (k, e)
+                tid[rows, k] = np.asarray(ids, dtype=np.int64)[np.asarray(inv).reshape(-1)]
+            succs = [self._layout(x, m)[0] for m in groups.tolist()]
+            for j, succ in enumerate(succs):
+                for t in np.unique(tid[group == j]).tolist():
+                    missing = succ[self._off[t, succ] < 0] if t >= 0 else succ[:0]
+                    if len(missing):
+                        self._fill(t, *entries[t], missing.tolist())
+            store = (self._off, self._cnt, self._codes, self._ab)
+        start = np.zeros(len(succs) + 1, dtype=np.int64)
+        np.cumsum([len(s) for s in succs], out=start[1:])
+        flat = np.concatenate(succs) if succs else np.zeros(0, dtype=np.int64)
+        dt, fb, t_obs = self.door_times, self.fallback_times, self.s.observation_time
+        return count_nodes(group, flat, start, tid, status, store, dt, fb, t_obs)
+
+    def successor_counts(
+        self, points: NDArray[np.int64], masks: NDArray[np.int64]
+    ) -> NDArray[np.int64]:
+        """Number of successors of each point ``points[i]`` for the U-mask ``masks[i]``."""
+        out = np.zeros(len(points), dtype=np.int64)
+        with self._lock:
+            for i, (z, m) in enumerate(zip(points.tolist(), masks.tolist(), strict=True)):
+                out[i] = len(self._layout(self.points.point(z), m)[0])
+        return out
+
+    def feature_tables(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``|z G_k|`` and ``e_k(z)`` (cm) per point and door, as the features compute them."""
+        if self._feature_errors is None:
+            s, pts = self.s, self.points
+            self._feature_errors = np.array(
+                [[s.error(k, pts.point(i)) for k in range(s.k)] for i in range(len(pts.xy))]
+            ).reshape(len(pts.xy), s.k)
+        return self._dzg, self._feature_errors
 
     def geometry(self, z: int) -> kernels.Geometry:
         """Route data of successor ``z`` for the kernels."""
@@ -377,26 +449,21 @@ class Searcher:
 
     def _fill(self, tid: int, k: int, x: Belief, points: list[int]) -> None:
         """Compute door ``k``'s outcome table under ``x`` at each of ``points`` into the store."""
-        for z in points:
-            outs = door_outcomes(self.s, x, float(self.errors[z, k]))
-            n, r = len(outs), self._rows
-            if r + n > len(self._codes):
-                cap = 2 * len(self._codes)
-                while r + n > cap:
-                    cap *= 2
-                self._codes = np.concatenate(
-                    [self._codes, np.zeros(cap - len(self._codes), np.int64)]
-                )
-                self._probs = np.concatenate([self._probs, np.zeros(cap - len(self._probs))])
-                self._ab = np.concatenate([self._ab, np.zeros((cap - len(self._ab), 2))])
-            for j, o in enumerate(outs):
-                self._codes[r + j] = o.code
-                self._probs[r + j] = o.probability
-                e = o.entry
-                self._ab[r + j] = (e.a, e.b) if isinstance(e, Belief) else (math.nan, math.nan)
-            self._off[tid, z] = r
-            self._cnt[tid, z] = n
-            self._rows = r + n
+        cnt, codes, probs, ab = door_rows(
+            x.a, x.b, self.errors[points, k], self.s.robot_width, self.s.granularity
+        )
+        n, r = len(codes), self._rows
+        if r + n > len(self._codes):
+            cap = 2 * len(self._codes)
+            while r + n > cap:
+                cap *= 2
+            self._codes = np.concatenate([self._codes, np.zeros(cap - len(self._codes), np.int64)])
+            self._probs = np.concatenate([self._probs, np.zeros(cap - len(self._probs))])
+            self._ab = np.concatenate([self._ab, np.zeros((cap - len(self._ab), 2))])
+        self._codes[r : r + n], self._probs[r : r + n], self._ab[r : r + n] = codes, probs, ab
+        self._off[tid, points] = r + np.cumsum(cnt) - cnt
+        self._cnt[tid, points] = cnt
+        self._rows = r + n
 
     def door_table(self, z: int, k: int, x: Belief) -> tuple[NDArray, NDArray, NDArray]:
         """Codes, probabilities and ``(a, b)`` (NaN for decided) of door ``k`` seen from ``z``."""

@@ -1,0 +1,225 @@
+"""A candidate's open OR nodes, kept as arrays (doors spec §5).
+
+An expansion makes one open node per undecided merged outcome of the option it
+chooses: often thousands at once (the root of ``building`` makes some 9·10⁵).
+:class:`OpenNodes` keeps them as columns — point, probability ``P(n)``,
+tentative ``T``, lower bound ``LB``, gain and optimistic improvement, and the
+undecided-door mask of each node's belief — and builds the :class:`OpenNode`
+objects, with their beliefs, only when something iterates over the nodes (an
+iteration's searches, a count of them, a test). The planner's sums over the
+open nodes (``Σ P·T``, ``Σ ΔC``) add the columns one node after another, in
+node order, as a loop over the objects did (:func:`~pacs.doors.batch.running_sum`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import overload
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pacs.doors import kernels
+from pacs.doors.batch import running_sum
+from pacs.doors.model import PASSABLE, JointBelief, undecided
+from pacs.doors.search import ObserveOption, Searcher
+from pacs.sensing import Belief
+
+#: A decided belief's door status by (undecided, passable): 0 undecided, 1 passable, 2 ruled out.
+_STATUS = {(True, False): 0, (False, True): 1, (False, False): 2}
+
+
+@dataclass(slots=True)
+class OpenNode:
+    """An open OR node of a candidate's tree.
+
+    Attributes:
+        point: observation-point index ``z``.
+        belief: its normalised undecided belief.
+        probability: ``P(n)``, the probability of reaching it.
+        tentative: ``T(z, B)`` (s); lower: ``LB(z, B)`` (s).
+        gain: ``P(n)·ρ(n)·(T − LB)`` (s) and optimistic: ``P(n)·(T − LB)`` (s).
+    """
+
+    point: int
+    belief: JointBelief
+    probability: float
+    tentative: float
+    lower: float
+    gain: float
+    optimistic: float
+
+
+@dataclass(frozen=True, slots=True)
+class OpenBlock:
+    """The open nodes of one chosen option: its undecided merged outcomes ``rows``.
+
+    Attributes:
+        option: the option (its merged outcomes give the nodes' beliefs).
+        rows: the undecided outcomes' rows in ``option.merged``, in order.
+        probability, tentative, lower, gain, optimistic: per node, as in
+            :class:`OpenNode` (s, except the probability).
+    """
+
+    option: ObserveOption
+    rows: NDArray[np.intp]
+    probability: NDArray[np.float64]
+    tentative: NDArray[np.float64]
+    lower: NDArray[np.float64]
+    gain: NDArray[np.float64]
+    optimistic: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def masks(self) -> NDArray[np.int64]:
+        """Per node, the undecided doors of its belief as a bit mask (bit ``k``: door ``k``)."""
+        u = undecided(self.option.belief)
+        state = self.option.merged.state[self.rows]
+        bits = np.array([1 << k for k in u], dtype=np.int64)
+        return np.asarray((state == kernels.S_BIN) @ bits, dtype=np.int64)
+
+    def columns(self) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+        """The nodes' beliefs as columns, one per door: status and interval (cm).
+
+        Status 0 undecided (its interval ``[a, b]``), 1 passable, 2 ruled out.
+        """
+        b = self.option.belief
+        status = np.array([[_STATUS[type(e) is Belief, e is PASSABLE] for e in b]], np.int64)
+        status = np.repeat(status, len(self.rows), axis=0)
+        lo, hi = np.zeros(status.shape), np.zeros(status.shape)
+        u = undecided(b)
+        m = self.option.merged
+        st = m.state[self.rows]
+        status[:, u] = np.where(st == kernels.S_BIN, 0, np.where(st == kernels.S_PASS, 1, 2))
+        lo[:, u], hi[:, u] = m.a[self.rows], m.b[self.rows]
+        return status, lo, hi
+
+    def nodes(self) -> list[OpenNode]:
+        """The :class:`OpenNode` objects (their beliefs built here)."""
+        n = len(self.rows)
+        return list(
+            map(
+                OpenNode,
+                [self.option.point] * n,
+                self.option.beliefs(self.rows),
+                self.probability.tolist(),
+                self.tentative.tolist(),
+                self.lower.tolist(),
+                self.gain.tolist(),
+                self.optimistic.tolist(),
+            )
+        )
+
+
+def _cat(parts: Sequence[NDArray[np.float64]]) -> NDArray[np.float64]:
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+class OpenNodes:
+    """The open nodes of a candidate, in order: blocks of arrays, objects on demand.
+
+    Iterating yields :class:`OpenNode` objects, built once and kept (a node
+    is the same object on every pass). Slicing gives the open nodes of the
+    slice.
+
+    Args:
+        blocks: the nodes' blocks, in order.
+        nodes: or the nodes themselves (for a list of :class:`OpenNode`).
+    """
+
+    __slots__ = ("_blocks", "_counts", "_nodes", "gain", "optimistic", "probability", "tentative")
+
+    def __init__(
+        self, blocks: Sequence[OpenBlock] = (), nodes: Sequence[OpenNode] | None = None
+    ) -> None:
+        self._blocks: list[OpenBlock] | None = [b for b in blocks if len(b)]
+        self._nodes: list[OpenNode] | None = None
+        self._counts: int | None = None
+        if nodes is not None:
+            self._blocks, self._nodes = None, list(nodes)
+            cols = [np.array(c, dtype=np.float64).reshape(-1) for c in _columns(self._nodes)]
+            self.probability, self.tentative, self.gain, self.optimistic = cols
+            return
+        bl = self._blocks
+        #: Per node, ``P(n)``, ``T`` (s), gain (s) and optimistic improvement (s).
+        self.probability = _cat([b.probability for b in bl])
+        self.tentative = _cat([b.tentative for b in bl])
+        self.gain = _cat([b.gain for b in bl])
+        self.optimistic = _cat([b.optimistic for b in bl])
+
+    def __len__(self) -> int:
+        return len(self.probability)
+
+    def __bool__(self) -> bool:
+        return len(self.probability) > 0
+
+    def __iter__(self) -> Iterator[OpenNode]:
+        return iter(self.nodes())
+
+    @overload
+    def __getitem__(self, i: int) -> OpenNode: ...
+    @overload
+    def __getitem__(self, i: slice) -> OpenNodes: ...
+    def __getitem__(self, i: int | slice) -> OpenNode | OpenNodes:
+        if isinstance(i, slice):
+            return OpenNodes(nodes=self.nodes()[i])
+        return self.nodes()[i]
+
+    def nodes(self) -> list[OpenNode]:
+        """The :class:`OpenNode` objects, in order (built on the first call, then kept)."""
+        if self._nodes is None:
+            assert self._blocks is not None
+            self._nodes = [n for b in self._blocks for n in b.nodes()]
+        return self._nodes
+
+    def points_and_masks(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Per node, its point ``z`` and its belief's undecided doors as a bit mask."""
+        if self._blocks is None:
+            nodes = self.nodes()
+            z = np.array([n.point for n in nodes], dtype=np.int64)
+            m = [sum(1 << k for k in undecided(n.belief)) for n in nodes]
+            return z, np.array(m, dtype=np.int64)
+        bl = self._blocks
+        if not bl:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        z = np.concatenate([np.full(len(b), b.option.point, dtype=np.int64) for b in bl])
+        return z, np.concatenate([b.masks() for b in bl])
+
+    def counted(self) -> int | None:
+        """The nodes :meth:`count` counted, if it did (else ``None``)."""
+        return self._counts
+
+    def count(self, searcher: Searcher) -> int:
+        """Nodes the one-step searches of these nodes search (each counted; kept)."""
+        if self._counts is None:
+            if self._blocks is None:
+                pts = searcher.points
+                got = [searcher.count(pts.point(n.point), n.belief) for n in self.nodes()]
+                self._counts = sum(got)
+            else:
+                total = 0
+                for b in self._blocks:
+                    status, lo, hi = b.columns()
+                    total += int(searcher.count_nodes(b.option.point, status, lo, hi).sum())
+                self._counts = total
+        return self._counts
+
+    def weighted_cost(self, start: float) -> float:
+        """``start + Σ P(n)·T(n)`` (s), added node after node."""
+        return running_sum(start, self.probability, self.tentative)
+
+    def improvement(self, optimistic: bool = False) -> float:
+        """``Σ ΔC(n)`` (s), added node after node (``ρ = 1`` with ``optimistic``)."""
+        return running_sum(0.0, self.optimistic if optimistic else self.gain, None)
+
+
+def _columns(nodes: list[OpenNode]) -> tuple[list[float], ...]:
+    """The float columns of ``nodes``: probability, tentative, gain, optimistic."""
+    return (
+        [n.probability for n in nodes],
+        [n.tentative for n in nodes],
+        [n.gain for n in nodes],
+        [n.optimistic for n in nodes],
+    )
