@@ -7,7 +7,12 @@ Run:  .venv/bin/python benchmarks/bench_doors_planner.py [--scenario building] [
    whole of a sequential run's planning on ``building``, doors spec §9), best
    of N runs, for the compiled (Numba) and the NumPy kernels. Each run builds
    a fresh :class:`~pacs.doors.search.Searcher`, so its tables are included.
-2. Two cores, on warm tables (one full pass first, as a long-lived planner has
+2. Counting, on one core: after the pruned initial plan, :meth:`min_next_nodes`
+   and :meth:`next_nodes` (the next iteration's nodes, counted without a
+   search; the tables they fill included), and building a planner for each of
+   the best plan's predicted outcomes with its :meth:`initial_nodes` (what
+   planning while acting does first).
+3. Two cores, on warm tables (one full pass first, as a long-lived planner has
    them), all in one run, on the first ``--open-nodes`` open nodes of the
    pruned initial plan in candidate order (a whole iteration of ``building``
    from the start is hundreds of times the initial computation):
@@ -58,6 +63,37 @@ def single(s: DoorsScenario, backend: Backend, repeat: int) -> dict[str, float]:
         nodes = p.generate()
         best = min(best, time.perf_counter() - t0)
     return {"nodes": nodes, "seconds": best, "knodes_per_s": nodes / best / 1e3}
+
+
+def counting(s: DoorsScenario, predicted: int = 20) -> dict[str, float]:
+    """Seconds of the counts after the pruned initial plan, and of predicted-state planners."""
+    est = make_estimator("learned", scenario=s.name)
+    p = DoorsPlanner(s, s.start, prior_belief(s), est, Searcher(s))
+    p.generate()
+    p.prune(s.start)
+    t0 = time.perf_counter()
+    low = p.min_next_nodes()
+    t1 = time.perf_counter()
+    nodes = p.next_nodes()
+    t2 = time.perf_counter()
+    x = p.best_target(s.start)
+    states = [q.belief for q in p.best_outcomes(s.start)[:predicted]]
+    t3 = time.perf_counter()
+    planners = [DoorsPlanner(s, x, b, est, p.searcher) for b in states]
+    t4 = time.perf_counter()
+    initial = sum(q.initial_nodes() for q in planners)
+    t5 = time.perf_counter()
+    return {
+        "open_nodes": p.open_nodes(),
+        "min_next_nodes": low,
+        "min_next_nodes_s": t1 - t0,
+        "next_nodes": nodes,
+        "next_nodes_s": t2 - t1,
+        "planners": len(planners),
+        "construct_s": t4 - t3,
+        "initial_nodes": initial,
+        "initial_nodes_s": t5 - t4,
+    }
 
 
 def _init(name: str) -> None:
@@ -171,6 +207,7 @@ def main() -> None:
         "scenario": args.scenario,
         "numba": single(s, "numba", args.repeat),
         "numpy": single(s, "numpy", 1),
+        "counting": counting(s),
         "two_cores": scaling(args.scenario, args.repeat, args.open_nodes),
     }
     text = json.dumps(out, indent=2)

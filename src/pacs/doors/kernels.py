@@ -256,10 +256,10 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     for i in range(nu - 2, -1, -1):
         stride[i] = stride[i + 1] * radix[i + 1]
     slots = np.full(stride[0] * radix[0] if nu > 0 else 1, -1, dtype=np.int64)
-    st = np.empty((total, nu), dtype=np.int64)
-    sa = np.zeros((total, nu))
-    sb = np.zeros((total, nu))
-    prob = np.zeros(total)
+    st = np.empty((total, nu), dtype=np.int64)  # rows written as merged outcomes open
+    sa = np.empty((total, nu))
+    sb = np.empty((total, nu))
+    prob = np.empty(total)
     gcombo = np.empty((total, nu), dtype=np.int64)
     combo = np.zeros(nu, dtype=np.int64)
     # The combinations in lexicographic order, as an odometer: the running
@@ -324,10 +324,34 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
         pos[u[i]] = i
     parent, last, need = tour_links(tours, pos)
     nt = tours.shape[0]
+    # the tours of each set of open columns, in table order
+    n_masks = 1 << nu
+    valid_start = np.zeros(n_masks + 1, dtype=np.int64)
+    for m in range(n_masks):
+        c = 0
+        for t in range(nt):
+            if not need[t] & ~m:
+                c += 1
+        valid_start[m + 1] = valid_start[m] + c
+    valid = np.empty(valid_start[n_masks], dtype=np.int64)
+    for m in range(n_masks):
+        c = valid_start[m]
+        for t in range(nt):
+            if not need[t] & ~m:
+                valid[c] = t
+                c += 1
+    leg = np.empty((nk, nk))  # |G_j G_k|/v (s)
+    for j in range(nk):
+        for k in range(nk):
+            leg[j, k] = dgg[j, k] / v
     t_cc = np.empty(nt)  # per tour, its cost before the safe route at its end (s)
     t_r = np.empty(nt)  # and the probability that every door of it fails
-    dead = np.zeros(nt, dtype=np.bool_)  # no tour it starts can lower the best
+    dead = np.zeros(nt, dtype=np.bool_)  # no tour that extends it can lower the best
     s_end = np.zeros(nk)
+    first = np.zeros(nk)  # per open door: the first leg of a tour from it (s)
+    gain = np.zeros(nk)  # π_k ℓ_k / v (s)
+    fail = np.zeros(nk)  # 1 − π_k
+    onward = np.zeros(nk)  # per open door, the least next leg of a tour from it (s)
     decided = np.zeros(ng, dtype=np.bool_)
     cost = np.zeros(ng)
     lower = np.zeros(ng)
@@ -336,7 +360,7 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     for g in range(ng):
         n_open = 0
         open_mask = 0
-        bounded = True  # every π in [0, 1]: tour costs grow along a tour
+        bounded = t_obs >= 0.0  # and every π in [0, 1]: tour costs grow along a tour
         for k in range(nk):
             i = pos[k]
             if i >= 0:
@@ -358,40 +382,51 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
             cost[g] = s_z
             lower[g] = s_z
             continue
-        for i in range(nu):  # the safe route from each open door's point
+        for i in range(nu):  # per open door: its legs' parts, the safe route from it
             if open_mask >> i & 1:
                 prev = u[i]
+                gain[prev] = pi[prev] * length[prev] / v
+                fail[prev] = 1.0 - pi[prev]
+                first[prev] = dz[prev] / v + t_obs + gain[prev]
                 s = fb_g[prev]
                 for k in range(nk):
                     if passable[k] and dt_g[prev, k] < s:
                         s = dt_g[prev, k]
                 s_end[prev] = s
+        for i in range(nu):  # the least leg from each open door to another (s)
+            if open_mask >> i & 1:
+                prev = u[i]
+                least = np.inf
+                for j in range(nu):
+                    if j != i and open_mask >> j & 1:
+                        k = u[j]
+                        step = leg[prev, k] + t_obs + gain[k]
+                        if step < least:
+                            least = step
+                onward[prev] = least
         # Every tour of open doors, in table order: a tour's cost extends its
-        # prefix's (the same operations as costing it from its first door), and
-        # a prefix whose cost already reaches ``best − 1e-9`` ends the tours it
-        # starts (costs only grow along a tour, and ``best`` only falls).
+        # prefix's (the same operations as costing it from its first door:
+        # ``cc + r·(|G_j G_k|/v + t_obs + π_k ℓ_k/v)``), and a tour whose
+        # extensions all cost at least ``cc + r·(its least next leg) ≥ best − 1e-9``
+        # ends them (costs only grow along a tour, and ``best`` only falls).
         best = np.inf
-        for t in range(nt):
-            if need[t] & ~open_mask:
-                continue
+        for q in range(valid_start[open_mask], valid_start[open_mask + 1]):
+            t = valid[q]
             par = parent[t]
             k = last[t]
-            cc = 0.0
-            r = 1.0
             if par < 0:
-                dd = dz[k]
+                cc = 0.0 + 1.0 * first[k]
+                r = 1.0 * fail[k]
             else:
                 if dead[par]:
                     dead[t] = True
                     continue
-                cc = t_cc[par]
                 r = t_r[par]
-                dd = dgg[last[par], k]
-            cc = cc + r * (dd / v + t_obs + pi[k] * length[k] / v)
-            r = r * (1.0 - pi[k])
+                cc = t_cc[par] + r * (leg[last[par], k] + t_obs + gain[k])
+                r = r * fail[k]
             t_cc[t] = cc
             t_r[t] = r
-            dead[t] = bounded and cc >= best - TIME_TOL
+            dead[t] = bounded and cc + r * onward[k] >= best - TIME_TOL
             cc = cc + r * s_end[k]
             if cc < best - TIME_TOL:
                 best = cc
