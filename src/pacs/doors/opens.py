@@ -1,4 +1,4 @@
-"""A candidate's open OR nodes, kept as arrays (doors spec §5).
+"""A candidate's open OR nodes, kept as arrays, and the expansion that makes them (spec §5).
 
 An expansion makes one open node per undecided merged outcome of the option it
 chooses: often thousands at once (the root of ``building`` makes some 9·10⁵).
@@ -20,9 +20,13 @@ from typing import overload
 import numpy as np
 from numpy.typing import NDArray
 
+from pacs.core.estimators import Estimator
+from pacs.core.geometry import Point, dist
 from pacs.doors import kernels
-from pacs.doors.batch import running_sum
+from pacs.doors.batch import fixed_parts, running_sum
+from pacs.doors.features import DoorsNodeFeatures, features_at
 from pacs.doors.model import PASSABLE, JointBelief, undecided
+from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import ObserveOption, Searcher
 from pacs.sensing import Belief
 
@@ -223,3 +227,101 @@ def _columns(nodes: list[OpenNode]) -> tuple[list[float], ...]:
         [n.gain for n in nodes],
         [n.optimistic for n in nodes],
     )
+
+
+#: The float columns of :class:`~pacs.doors.kernels.Merged` an expansion reads.
+_MERGED = ("prob", "cost", "lower")
+
+
+def expand(
+    s: DoorsScenario,
+    sr: Searcher,
+    estimator: Estimator,
+    opts: Sequence[ObserveOption],
+    at: Sequence[Point],
+    probability: Sequence[float],
+) -> tuple[list[float], list[OpenBlock]]:
+    """Choosing ``opts[j]`` at a node at ``at[j]`` reached with ``probability[j]``.
+
+    Per option, its fixed part ``P·(|x z'|/v + t_obs + Σ P_o·S_o)`` (s), the
+    sum over its decided outcomes added in outcome order, and its open nodes:
+    ``P = probability·P_o``, ``gap = T − LB``, ``ΔC = P·ρ·gap`` and the
+    optimistic ``P·gap`` per undecided outcome, elementwise. The features of
+    every option's undecided outcomes are computed at once; ``ρ`` one option
+    at a time, as for each option alone (the estimator's floats depend on its
+    batch).
+
+    Args:
+        s: the scenario.
+        sr: its search tables.
+        estimator: the improvement estimator (``ρ``).
+        opts: the options chosen.
+        at: per option, where its node is (cm).
+        probability: per option, ``P`` of its node.
+
+    Returns:
+        The fixed parts (s) and the open nodes' blocks, one per option.
+    """
+    if not opts:
+        return [], []
+    ms = [o.merged for o in opts]
+    sizes = np.array([len(m.prob) for m in ms], dtype=np.int64)
+    start = np.zeros(len(ms) + 1, dtype=np.int64)
+    np.cumsum(sizes, out=start[1:])
+    prob, cost, lower = (np.concatenate([getattr(m, f) for m in ms]) for f in _MERGED)
+    decided = np.concatenate([m.decided for m in ms])
+    v, t_obs = s.max_speed, s.observation_time
+    first = [dist(x, sr.points.point(o.point)) / v + t_obs for o, x in zip(opts, at, strict=True)]
+    parts = fixed_parts(start, prob, cost, decided, np.array(first, dtype=np.float64))
+    fixed = [p * f for p, f in zip(probability, parts.tolist(), strict=True)]
+    rows = np.flatnonzero(~decided)
+    cut = np.searchsorted(rows, start).tolist()  # each option's open rows
+    x = _features(s, sr, opts, cut)
+    rho = np.ones(len(rows))
+    for j in range(len(opts)):
+        if cut[j + 1] > cut[j]:
+            rho[cut[j] : cut[j + 1]] = estimator.ratio(DoorsNodeFeatures(x[cut[j] : cut[j + 1]]))
+    p = np.repeat(np.asarray(probability, dtype=np.float64), np.diff(cut)) * prob[rows]
+    cost, lower = cost[rows], lower[rows]
+    gap = cost - lower
+    gain, optimistic = p * rho * gap, p * gap
+    blocks = []
+    for j, o in enumerate(opts):
+        a, b = cut[j], cut[j + 1]
+        local = rows[a:b] - start[j]
+        blocks.append(
+            OpenBlock(o, local, p[a:b], cost[a:b], lower[a:b], gain[a:b], optimistic[a:b])
+        )
+    return fixed, blocks
+
+
+def _features(
+    s: DoorsScenario, sr: Searcher, opts: Sequence[ObserveOption], cut: list[int]
+) -> NDArray[np.float64]:
+    """The features of the options' undecided outcomes, ``(cut[-1], 4)``.
+
+    Option ``j``'s are the rows ``cut[j]:cut[j + 1]``; consecutive options
+    of one belief (every option of a root) are computed in one pass.
+    """
+    dz, ez = sr.feature_tables()
+    x = np.empty((cut[-1], 4))
+    j = 0
+    while j < len(opts):
+        e = j + 1
+        while e < len(opts) and opts[e].belief is opts[j].belief:
+            e += 1
+        if cut[e] > cut[j]:
+            group = opts[j:e]
+            open_rows = [o.open_rows() for o in group]
+            points = np.array([o.point for o in group], dtype=np.intp)
+            z = np.repeat(points, np.diff(cut[j : e + 1]))
+            st, lo, hi = (
+                np.concatenate(
+                    [getattr(o.merged, f)[r] for o, r in zip(group, open_rows, strict=True)]
+                )
+                for f in ("state", "a", "b")
+            )
+            u = undecided(opts[j].belief)
+            x[cut[j] : cut[e]] = features_at(s, z, u, st, lo, hi, dz, ez).matrix()
+        j = e
+    return x

@@ -31,9 +31,7 @@ from pacs.core.config import MAX_WORKERS
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point, Segment, dist
 from pacs.core.overlap import PreFss, terminal_cap
-from pacs.doors.batch import fixed_parts
 from pacs.doors.bounds import incumbent, probe, root_bounds, root_needed
-from pacs.doors.features import DoorsNodeFeatures, features_at
 from pacs.doors.model import (
     FALLBACK,
     PASSABLE,
@@ -46,7 +44,7 @@ from pacs.doors.model import (
     tour_cost,
     undecided,
 )
-from pacs.doors.opens import OpenBlock, OpenNode, OpenNodes
+from pacs.doors.opens import OpenBlock, OpenNode, OpenNodes, expand
 from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import ObserveOption, Searcher, SearchResult
 from pacs.sensing import Belief
@@ -94,8 +92,6 @@ def _gc_paused(step: Callable[..., _R]) -> Callable[..., _R]:
 
 
 Kind = Literal["safe", "tour", "observe"]
-#: The float columns of :class:`~pacs.doors.kernels.Merged` an expansion reads.
-_MERGED = ("prob", "cost", "lower")
 
 
 @dataclass(slots=True)
@@ -205,81 +201,8 @@ class DoorsPlanner:
     def _expand(
         self, opts: Sequence[ObserveOption], at: Sequence[Point], probability: Sequence[float]
     ) -> tuple[list[float], list[OpenBlock]]:
-        """Choosing ``opts[j]`` at a node at ``at[j]`` reached with ``probability[j]``.
-
-        Returns, per option, the fixed part (s) — ``P·(|x z'|/v + t_obs + Σ P_o·S_o)``
-        over its decided outcomes, added in outcome order — and its open nodes:
-        ``P = probability·P_o``, ``gap = T − LB``, ``ΔC = P·ρ·gap`` and the
-        optimistic ``P·gap`` per undecided outcome, elementwise. The features
-        of every option's undecided outcomes are computed at once; ``ρ`` one
-        option at a time, as for each option alone.
-        """
-        if not opts:
-            return [], []
-        s, sr = self.s, self.searcher
-        ms = [o.merged for o in opts]
-        sizes = np.array([len(m.prob) for m in ms], dtype=np.int64)
-        start = np.zeros(len(ms) + 1, dtype=np.int64)
-        np.cumsum(sizes, out=start[1:])
-        prob, cost, lower = (np.concatenate([getattr(m, f) for m in ms]) for f in _MERGED)
-        decided = np.concatenate([m.decided for m in ms])
-        v, t_obs = s.max_speed, s.observation_time
-        first = [
-            dist(x, sr.points.point(o.point)) / v + t_obs for o, x in zip(opts, at, strict=True)
-        ]
-        parts = fixed_parts(start, prob, cost, decided, np.array(first, dtype=np.float64))
-        fixed = [p * f for p, f in zip(probability, parts.tolist(), strict=True)]
-        rows = np.flatnonzero(~decided)
-        cut = np.searchsorted(rows, start).tolist()  # each option's open rows
-        x = self._features(opts, cut)
-        rho = np.ones(len(rows))
-        for j in range(len(opts)):
-            if cut[j + 1] > cut[j]:
-                rho[cut[j] : cut[j + 1]] = self.estimator.ratio(
-                    DoorsNodeFeatures(x[cut[j] : cut[j + 1]])
-                )
-        p = np.repeat(np.asarray(probability, dtype=np.float64), np.diff(cut)) * prob[rows]
-        cost, lower = cost[rows], lower[rows]
-        gap = cost - lower
-        gain, optimistic = p * rho * gap, p * gap
-        blocks = []
-        for j, o in enumerate(opts):
-            a, b = cut[j], cut[j + 1]
-            local = rows[a:b] - start[j]
-            blocks.append(
-                OpenBlock(o, local, p[a:b], cost[a:b], lower[a:b], gain[a:b], optimistic[a:b])
-            )
-        return fixed, blocks
-
-    def _features(self, opts: Sequence[ObserveOption], cut: list[int]) -> NDArray[np.float64]:
-        """The features of the options' undecided outcomes, ``(cut[-1], 4)``.
-
-        Option ``j``'s are the rows ``cut[j]:cut[j + 1]``; consecutive options
-        of one belief (every option of a root) are computed in one pass.
-        """
-        s = self.s
-        dz, ez = self.searcher.feature_tables()
-        x = np.empty((cut[-1], 4))
-        j = 0
-        while j < len(opts):
-            e = j + 1
-            while e < len(opts) and opts[e].belief is opts[j].belief:
-                e += 1
-            if cut[e] > cut[j]:
-                group = opts[j:e]
-                open_rows = [o.open_rows() for o in group]
-                points = np.array([o.point for o in group], dtype=np.intp)
-                z = np.repeat(points, np.diff(cut[j : e + 1]))
-                st, lo, hi = (
-                    np.concatenate(
-                        [getattr(o.merged, f)[r] for o, r in zip(group, open_rows, strict=True)]
-                    )
-                    for f in ("state", "a", "b")
-                )
-                u = undecided(opts[j].belief)
-                x[cut[j] : cut[e]] = features_at(s, z, u, st, lo, hi, dz, ez).matrix()
-            j = e
-        return x
+        """:func:`~pacs.doors.opens.expand` with this planner's scenario, tables and estimator."""
+        return expand(self.s, self.searcher, self.estimator, opts, at, probability)
 
     # -- the protocol -------------------------------------------------------------------
     def _check_step(self, what: str, nodes: int) -> None:
