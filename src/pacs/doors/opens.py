@@ -118,6 +118,9 @@ class OpenBlock:
 
 
 def _cat(parts: Sequence[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """The parts one after another (a single part as it is: the blocks do not change)."""
+    if len(parts) == 1:
+        return parts[0]
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
@@ -276,7 +279,7 @@ def expand(
     fixed = [p * f for p, f in zip(probability, parts.tolist(), strict=True)]
     rows = np.flatnonzero(~decided)
     cut = np.searchsorted(rows, start).tolist()  # each option's open rows
-    x = _features(s, sr, opts, cut)
+    x = _features(s, sr, opts, start, rows, cut)
     rho = np.ones(len(rows))
     for j in range(len(opts)):
         if cut[j + 1] > cut[j]:
@@ -296,31 +299,33 @@ def expand(
 
 
 def _features(
-    s: DoorsScenario, sr: Searcher, opts: Sequence[ObserveOption], cut: list[int]
+    s: DoorsScenario,
+    sr: Searcher,
+    opts: Sequence[ObserveOption],
+    start: NDArray[np.int64],
+    rows: NDArray[np.intp],
+    cut: list[int],
 ) -> NDArray[np.float64]:
-    """The features of the options' undecided outcomes, ``(cut[-1], 4)``.
+    """The features of the options' undecided outcomes, ``(len(rows), 4)``.
 
-    Option ``j``'s are the rows ``cut[j]:cut[j + 1]``; consecutive options
-    of one belief (every option of a root) are computed in one pass.
+    Option ``j``'s merged outcomes are ``start[j]:start[j + 1]`` of all, its
+    undecided ones the rows ``cut[j]:cut[j + 1]`` of ``rows``; consecutive
+    options of one belief (every option of a root) are computed in one pass.
     """
     dz, ez = sr.feature_tables()
-    x = np.empty((cut[-1], 4))
+    x = np.empty((len(rows), 4))
     j = 0
     while j < len(opts):
         e = j + 1
         while e < len(opts) and opts[e].belief is opts[j].belief:
             e += 1
         if cut[e] > cut[j]:
-            group = opts[j:e]
-            open_rows = [o.open_rows() for o in group]
-            points = np.array([o.point for o in group], dtype=np.intp)
+            group = [o.merged for o in opts[j:e]]
+            mine = rows[cut[j] : cut[e]] - start[j]  # the group's undecided rows
+            points = np.array([o.point for o in opts[j:e]], dtype=np.intp)
             z = np.repeat(points, np.diff(cut[j : e + 1]))
-            st, lo, hi = (
-                np.concatenate(
-                    [getattr(o.merged, f)[r] for o, r in zip(group, open_rows, strict=True)]
-                )
-                for f in ("state", "a", "b")
-            )
+            cols = ("state", "a", "b")
+            st, lo, hi = (np.concatenate([getattr(m, f) for m in group])[mine] for f in cols)
             u = undecided(opts[j].belief)
             x[cut[j] : cut[e]] = features_at(s, z, u, st, lo, hi, dz, ez).matrix()
         j = e

@@ -543,9 +543,10 @@ class DoorsPlanner:
             return total
         z = np.concatenate([zz for zz, _ in parts])
         mask = np.concatenate([m for _, m in parts])
-        pairs, inverse = np.unique(np.stack([z, mask], axis=1), axis=0, return_inverse=True)
-        succ = self.searcher.successor_counts(pairs[:, 0], pairs[:, 1])
-        per = np.array([1 + (1 << bin(m).count("1")) for m in pairs[:, 1].tolist()], np.int64)
+        width = np.int64(1) << self.s.k  # a (point, mask) pair as one key
+        keys, inverse = np.unique(z * width + mask, return_inverse=True)
+        succ = self.searcher.successor_counts(keys // width, keys % width)
+        per = np.array([1 + (1 << bin(m).count("1")) for m in (keys % width).tolist()], np.int64)
         n = 2 + per * succ
         return total + int(n[np.asarray(inverse).reshape(-1)].sum())
 
