@@ -386,7 +386,14 @@ class Searcher:
                     missing = succ[self._off[t, succ] < 0] if t >= 0 else succ[:0]
                     if len(missing):
                         self._fill(t, *entries[t], missing.tolist())
-            store = (self._off, self._cnt, self._codes, self._ab)
+            # the tables these nodes use, renumbered 0, 1, … (the kernel keeps one
+            # count per table and point)
+            used, local = np.unique(tid, return_inverse=True)
+            local = np.asarray(local, dtype=np.int64).reshape(tid.shape)
+            local -= int(len(used) > 0 and used[0] < 0)
+            used = used[used >= 0]
+            store = (self._off[used], self._cnt[used], self._codes, self._ab)
+        tid = local
         start = np.zeros(len(succs) + 1, dtype=np.int64)
         np.cumsum([len(s) for s in succs], out=start[1:])
         flat = np.concatenate(succs) if succs else np.zeros(0, dtype=np.int64)

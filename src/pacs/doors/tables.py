@@ -122,7 +122,7 @@ def _count_nodes(  # the Numba kernel of count_nodes
     u = np.empty(nk, dtype=np.int64)
     ids = np.empty(nk, dtype=np.int64)
     distinct = np.empty(nk, dtype=np.int64)
-    scratch = np.zeros(max(1, cnt.max()), dtype=np.int64)
+    scratch = np.zeros(max(1, cnt.max()) if cnt.size else 1, dtype=np.int64)
     for g in range(n):
         nu = 0
         for k in range(nk):
