@@ -47,6 +47,7 @@ __all__ = [
     "Geometry",
     "Merged",
     "bin_classes",
+    "features_loop",
     "safe_time",
     "search_loop",
     "search_numba",
@@ -173,6 +174,45 @@ def bin_classes(codes: Any, ab: Any, first: Any, n: Any, out: Any) -> Any:
 
 
 @njit(cache=True, nogil=True)
+def tour_links(tours: Any, pos: Any) -> Any:
+    """Per tour of a :func:`tour_table`: its prefix, its last door and its doors' columns.
+
+    Returns ``parent`` (the row of the tour without its last door, −1 for a
+    one-door tour), ``last`` (its last door) and ``need`` (bit ``pos[k]`` set
+    for each door ``k`` of it). The table lists the tours by length, then
+    lexicographically, so one level's prefixes are the rows of the level
+    before in order, and one forward scan per level finds them.
+    """
+    nt, width = tours.shape
+    parent = np.full(nt, -1, dtype=np.int64)
+    last = np.zeros(nt, dtype=np.int64)
+    need = np.zeros(nt, dtype=np.int64)
+    first = np.zeros(width + 1, dtype=np.int64)  # first row of each length
+    p = -1
+    for t in range(nt):
+        n = 0
+        while n < width and tours[t, n] >= 0:
+            need[t] |= 1 << pos[tours[t, n]]
+            n += 1
+        last[t] = tours[t, n - 1]
+        if t == 0 or tours[t - 1, n - 1] < 0 or (n < width and tours[t - 1, n] >= 0):
+            first[n] = t  # a new length begins
+            p = first[n - 1]
+        if n > 1:
+            while True:
+                same = True
+                for j in range(n - 1):
+                    if tours[p, j] != tours[t, j]:
+                        same = False
+                        break
+                if same:
+                    break
+                p += 1
+            parent[t] = p
+    return parent, last, need
+
+
+@njit(cache=True, nogil=True)
 def search_loop(  # the Numba kernel: arrays as described in search_numba
     u: Any,
     codes: Any,
@@ -216,42 +256,40 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     for i in range(nu - 2, -1, -1):
         stride[i] = stride[i + 1] * radix[i + 1]
     slots = np.full(stride[0] * radix[0] if nu > 0 else 1, -1, dtype=np.int64)
-    st = np.empty((total, nu), dtype=np.int64)
-    sa = np.zeros((total, nu))
-    sb = np.zeros((total, nu))
-    prob = np.zeros(total)
+    st = np.empty((total, nu), dtype=np.int64)  # rows written as merged outcomes open
+    sa = np.empty((total, nu))
+    sb = np.empty((total, nu))
+    prob = np.empty(total)
     gcombo = np.empty((total, nu), dtype=np.int64)
     combo = np.zeros(nu, dtype=np.int64)
+    # The combinations in lexicographic order, as an odometer: the running
+    # product of the probabilities and the running safe time up to each door
+    # are kept, so a combination recomputes them from its first changed door
+    # only (the same operations, in door order).
+    run_p = np.zeros(nu)
+    run_safe = np.zeros(nu)
+    tried = np.empty(nu)  # door_k(z) + t_obs
+    for i in range(nu):
+        tried[i] = dt_z[u[i]] + t_obs
     ng = 0
-    for c in range(total):
-        rem = c
-        for i in range(nu - 1, -1, -1):
-            combo[i] = rem % counts[i]
-            rem //= counts[i]
-        p = probs[base[0] + combo[0]]
-        for i in range(1, nu):
-            p = p * probs[base[i] + combo[i]]
-        safe = safe0
-        for i in range(nu):
-            if codes[base[i] + combo[i]] == -1 and dt_z[u[i]] < safe:
-                safe = dt_z[u[i]]
+    changed = 0
+    for _ in range(total):
+        for i in range(changed, nu):
+            row = base[i] + combo[i]
+            run_p[i] = probs[row] if i == 0 else run_p[i - 1] * probs[row]
+            s = safe0 if i == 0 else run_safe[i - 1]
+            if codes[row] == -1 and dt_z[u[i]] < s:
+                s = dt_z[u[i]]
+            run_safe[i] = s
+        p = run_p[nu - 1] if nu > 0 else 1.0
+        # worth trying: door_k(z) + t_obs below it
+        limit = (run_safe[nu - 1] if nu > 0 else safe0) - TIME_TOL
         slot = 0
         for i in range(nu):
-            row = base[i] + combo[i]
-            code = codes[row]
+            code = codes[base[i] + combo[i]]
             if code == -1:
-                st[ng, i] = 1
-                sa[ng, i] = 0.0
-                sb[ng, i] = 0.0
                 slot += stride[i]
-            elif code == -2 or not worth_trying(dt_z[u[i]], t_obs, safe):
-                st[ng, i] = 0
-                sa[ng, i] = 0.0
-                sb[ng, i] = 0.0
-            else:
-                st[ng, i] = 2
-                sa[ng, i] = ab[row, 0]
-                sb[ng, i] = ab[row, 1]
+            elif code != -2 and tried[i] < limit:
                 slot += stride[i] * cls[i, combo[i]]
         found = slots[slot]
         if found >= 0:
@@ -260,12 +298,60 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
             slots[slot] = ng
             prob[ng] = p
             for i in range(nu):
+                row = base[i] + combo[i]
+                code = codes[row]
                 gcombo[ng, i] = combo[i]
+                st[ng, i] = 0
+                sa[ng, i] = 0.0
+                sb[ng, i] = 0.0
+                if code == -1:
+                    st[ng, i] = 1
+                elif code != -2 and tried[i] < limit:
+                    st[ng, i] = 2
+                    sa[ng, i] = ab[row, 0]
+                    sb[ng, i] = ab[row, 1]
             ng += 1
+        changed = nu - 1  # the next combination: carry from the last door
+        while changed >= 0:
+            combo[changed] += 1
+            if combo[changed] < counts[changed]:
+                break
+            combo[changed] = 0
+            changed -= 1
     # costs of the merged outcomes
     pos = np.full(nk, -1, dtype=np.int64)  # door -> column in U
     for i in range(nu):
         pos[u[i]] = i
+    parent, last, need = tour_links(tours, pos)
+    nt = tours.shape[0]
+    # the tours of each set of open columns, in table order
+    n_masks = 1 << nu
+    valid_start = np.zeros(n_masks + 1, dtype=np.int64)
+    for m in range(n_masks):
+        c = 0
+        for t in range(nt):
+            if not need[t] & ~m:
+                c += 1
+        valid_start[m + 1] = valid_start[m] + c
+    valid = np.empty(valid_start[n_masks], dtype=np.int64)
+    for m in range(n_masks):
+        c = valid_start[m]
+        for t in range(nt):
+            if not need[t] & ~m:
+                valid[c] = t
+                c += 1
+    leg = np.empty((nk, nk))  # |G_j G_k|/v (s)
+    for j in range(nk):
+        for k in range(nk):
+            leg[j, k] = dgg[j, k] / v
+    t_cc = np.empty(nt)  # per tour, its cost before the safe route at its end (s)
+    t_r = np.empty(nt)  # and the probability that every door of it fails
+    dead = np.zeros(nt, dtype=np.bool_)  # no tour that extends it can lower the best
+    s_end = np.zeros(nk)
+    first = np.zeros(nk)  # per open door: the first leg of a tour from it (s)
+    gain = np.zeros(nk)  # π_k ℓ_k / v (s)
+    fail = np.zeros(nk)  # 1 − π_k
+    onward = np.zeros(nk)  # per open door, the least next leg of a tour from it (s)
     decided = np.zeros(ng, dtype=np.bool_)
     cost = np.zeros(ng)
     lower = np.zeros(ng)
@@ -273,13 +359,18 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     pi = np.zeros(nk)
     for g in range(ng):
         n_open = 0
+        open_mask = 0
+        bounded = t_obs >= 0.0  # and every π in [0, 1]: tour costs grow along a tour
         for k in range(nk):
             i = pos[k]
             if i >= 0:
                 passable[k] = st[g, i] == 1
                 if st[g, i] == 2:
                     n_open += 1
+                    open_mask |= 1 << i
                     pi[k] = (sb[g, i] - w_r) / (sb[g, i] - sa[g, i])
+                    if not (pi[k] >= 0.0 and pi[k] <= 1.0):
+                        bounded = False
             else:
                 passable[k] = status[k] == 1
         s_z = fb_z
@@ -291,34 +382,52 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
             cost[g] = s_z
             lower[g] = s_z
             continue
+        for i in range(nu):  # per open door: its legs' parts, the safe route from it
+            if open_mask >> i & 1:
+                prev = u[i]
+                gain[prev] = pi[prev] * length[prev] / v
+                fail[prev] = 1.0 - pi[prev]
+                first[prev] = dz[prev] / v + t_obs + gain[prev]
+                s = fb_g[prev]
+                for k in range(nk):
+                    if passable[k] and dt_g[prev, k] < s:
+                        s = dt_g[prev, k]
+                s_end[prev] = s
+        for i in range(nu):  # the least leg from each open door to another (s)
+            if open_mask >> i & 1:
+                prev = u[i]
+                least = np.inf
+                for j in range(nu):
+                    if j != i and open_mask >> j & 1:
+                        k = u[j]
+                        step = leg[prev, k] + t_obs + gain[k]
+                        if step < least:
+                            least = step
+                onward[prev] = least
+        # Every tour of open doors, in table order: a tour's cost extends its
+        # prefix's (the same operations as costing it from its first door:
+        # ``cc + r·(|G_j G_k|/v + t_obs + π_k ℓ_k/v)``), and a tour whose
+        # extensions all cost at least ``cc + r·(its least next leg) ≥ best − 1e-9``
+        # ends them (costs only grow along a tour, and ``best`` only falls).
         best = np.inf
-        for t in range(tours.shape[0]):
-            ok = True
-            for j in range(tours.shape[1]):
-                k = tours[t, j]
-                if k < 0:
-                    break
-                if st[g, pos[k]] != 2:
-                    ok = False
-                    break
-            if not ok:
-                continue
-            cc = 0.0
-            r = 1.0
-            prev = -1
-            for j in range(tours.shape[1]):
-                k = tours[t, j]
-                if k < 0:
-                    break
-                dd = dz[k] if prev < 0 else dgg[prev, k]
-                cc = cc + r * (dd / v + t_obs + pi[k] * length[k] / v)
-                r = r * (1.0 - pi[k])
-                prev = k
-            s_end = fb_g[prev]
-            for k in range(nk):
-                if passable[k] and dt_g[prev, k] < s_end:
-                    s_end = dt_g[prev, k]
-            cc = cc + r * s_end
+        for q in range(valid_start[open_mask], valid_start[open_mask + 1]):
+            t = valid[q]
+            par = parent[t]
+            k = last[t]
+            if par < 0:
+                cc = 0.0 + 1.0 * first[k]
+                r = 1.0 * fail[k]
+            else:
+                if dead[par]:
+                    dead[t] = True
+                    continue
+                r = t_r[par]
+                cc = t_cc[par] + r * (leg[last[par], k] + t_obs + gain[k])
+                r = r * fail[k]
+            t_cc[t] = cc
+            t_r[t] = r
+            dead[t] = bounded and cc + r * onward[k] >= best - TIME_TOL
+            cc = cc + r * s_end[k]
             if cc < best - TIME_TOL:
                 best = cc
         cost[g] = s_z if s_z <= best else best
@@ -340,6 +449,51 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
         cost,
         lower,
     )
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def features_loop(  # the compiled pass of pacs.doors.features.features_at
+    z: Any,
+    u: Any,
+    state: Any,
+    a: Any,
+    b: Any,
+    dzg: Any,
+    ez: Any,
+    prior_range: Any,
+    w_r: Any,
+    base: Any,
+) -> Any:
+    n, nu = state.shape
+    out = np.empty((n, 4))
+    for g in range(n):
+        width_sum = 0.0
+        err_sum = 0.0
+        miss = 1.0
+        near = np.inf
+        count = 0
+        for i in range(nu):
+            if state[g, i] != S_BIN:
+                continue
+            k = u[i]
+            ai, bi = a[g, i], b[g, i]
+            w = bi - ai
+            if bi <= ai:
+                pi = 1.0 if ai > w_r else 0.0
+            else:  # np.minimum(1, np.maximum(0, x)), NaN kept
+                x = (bi - w_r) / w
+                pi = x if x != x else (1.0 if not 1.0 > x else (x if x > 0.0 else 0.0))
+            width_sum = width_sum + w / prior_range[k]
+            miss = miss * (1.0 - pi)
+            err_sum = err_sum + ez[z[g], k] / w
+            if dzg[z[g], k] < near:
+                near = dzg[z[g], k]
+            count += 1
+        out[g, 0] = width_sum / count
+        out[g, 1] = 1.0 - miss
+        out[g, 2] = err_sum / count
+        out[g, 3] = near / base
+    return out
 
 
 def search_numba(
