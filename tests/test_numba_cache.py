@@ -48,6 +48,7 @@ def _dispatchers() -> dict[str, int]:
         "pacs.doors.kernels",
         "pacs.doors.batch",
         "pacs.doors.bounds",
+        "pacs.doors.tables",
     ):
         module = importlib.import_module(name)
         for attr, fn in vars(module).items():

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.budget import SearchRate
+from pacs.core.cancel import checkpoint
 from pacs.core.config import MAX_WORKERS
 from pacs.core.geometry import Point, dist
 from pacs.doors import kernels
@@ -694,13 +695,18 @@ class Searcher:
             raise ValueError(f"workers must be 1 to {MAX_WORKERS}, got {workers}")
         n = min(workers, len(jobs))
         if n <= 1:
-            return [self.search(x, b) for x, b in jobs]
+            out1: list[SearchResult] = []
+            for x, b in jobs:
+                checkpoint()  # a step cancelled from outside stops here (pacs.core.cancel)
+                out1.append(self.search(x, b))
+            return out1
         pool = self._threads(n)
         prepared = [self._job(x, b) for x, b in jobs]
         size = -(-len(prepared) // n)
         chunks = [prepared[i : i + size] for i in range(0, len(prepared), size)]
         out: list[SearchResult] = []
         for part in pool.map(self._compute_chunk, chunks):
+            checkpoint()
             out.extend(self._finish(d) for d in part)
         return out
 
