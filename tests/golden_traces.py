@@ -176,8 +176,9 @@ class KnapsackSpy:
         nodes: Sequence[int],
         keys: Sequence[int],
         capacity: float,
+        stop: Callable[[], bool] | None = None,
     ) -> list[int]:
-        chosen = _KNAPSACK(values, times, nodes, keys, capacity)
+        chosen = _KNAPSACK(values, times, nodes, keys, capacity, stop)
         self.calls.append((len(values), len(chosen)))
         return chosen
 

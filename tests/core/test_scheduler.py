@@ -615,3 +615,19 @@ def test_knapsack_past_its_branch_limit_falls_back_exactly(nodes, cap_nodes) -> 
     assert sum(values[i] for i in got) == pytest.approx(sum(values[i] for i in want), abs=1e-12)
     assert sum(nodes[i] for i in got) == sum(nodes[i] for i in want)
     assert sum(times[i] for i in greedy) <= cap + FIT_TOL
+
+
+def test_a_large_knapsack_gives_up_when_the_action_ends() -> None:
+    """Equal probabilities (the slow, subset-sum case): stop() ends it with no choice."""
+    n = 300
+    nodes = np.random.default_rng(1).integers(100, 5000, n).tolist()
+    times = [1e-4 * k for k in nodes]
+    values = [0.01 * t for t in times]
+    asked: list[int] = []
+
+    def stop() -> bool:
+        asked.append(1)
+        return len(asked) > 3
+
+    assert knapsack(values, times, nodes, list(range(n)), 0.3 * sum(times), stop) == []
+    assert len(asked) == 4

@@ -25,7 +25,7 @@ import bisect
 import itertools
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -53,6 +53,7 @@ def knapsack(
     nodes: Sequence[int],
     keys: Sequence[Any],
     capacity: float,
+    stop: Callable[[], bool] | None = None,
 ) -> list[int]:
     """Exact 0-1 knapsack over planning options (model §7; see the module).
 
@@ -62,6 +63,9 @@ def knapsack(
         nodes: each option's node count.
         keys: each option's key (sortable), for the last tie-break.
         capacity: the time left (s).
+        stop: asked now and then by the large-instance solvers: once it is true
+            (the action planning while acting hides behind has ended) they give
+            up and choose nothing.
 
     Returns:
         Indices of the chosen options, ascending.
@@ -70,7 +74,7 @@ def knapsack(
     if n == 0:
         return []
     if n > BRUTE_FORCE_MAX:
-        return _branch_and_bound(values, times, nodes, keys, capacity)
+        return _branch_and_bound(values, times, nodes, keys, capacity, stop or _never)
     v = np.asarray(values, dtype=float)
     t = np.asarray(times, dtype=float)
     w = np.asarray(nodes, dtype=np.int64)
@@ -115,12 +119,21 @@ class _Relaxation:
         return extra
 
 
+def _never() -> bool:
+    return False
+
+
+#: Branches between two questions to ``stop``.
+_STOP_EVERY = 1024
+
+
 def _branch_and_bound(
     values: Sequence[float],
     times: Sequence[float],
     nodes: Sequence[int],
     keys: Sequence[Any],
     capacity: float,
+    stop: Callable[[], bool],
 ) -> list[int]:
     """The exact knapsack by branch and bound (see the module)."""
     lp = _Relaxation(values, times)
@@ -137,8 +150,10 @@ def _branch_and_bound(
         stack.append((i + 1, val, used))
         if used + lp.t[i] <= cap:
             stack.append((i + 1, val + lp.v[i], used + lp.t[i]))
+        if branches % _STOP_EVERY == 0 and stop():
+            return []
         if branches > MAX_BRANCHES:
-            return _dynamic_programme(values, times, nodes, capacity, lp, best)
+            return _dynamic_programme(values, times, nodes, capacity, lp, best, stop)
     if best <= VALUE_TOL:
         return []  # the empty set ties with the best and has the fewest nodes
     # Pass 2: among subsets worth at least best - VALUE_TOL, fewest nodes, smallest keys.
@@ -174,6 +189,8 @@ def _branch_and_bound(
         stack2.append((i + 1, val, used, cnt, chosen))
         if used + lp.t[i] <= cap:
             stack2.append((i + 1, val + lp.v[i], used + lp.t[i], cnt + w[i], (i, chosen)))
+        if branches % _STOP_EVERY == 0 and stop():
+            return []
         if branches > MAX_BRANCHES:
             log.warning("knapsack: %d options, over %d branches: best found", n, MAX_BRANCHES)
             break
@@ -198,6 +215,7 @@ def _dynamic_programme(
     capacity: float,
     lp: _Relaxation,
     found: float,
+    stop: Callable[[], bool],
 ) -> list[int]:
     """Over integer node counts, if its table is small enough (see the module)."""
     v = np.asarray(values, dtype=float)
@@ -218,6 +236,8 @@ def _dynamic_programme(
     # One bit per (option, capacity): the choices, packed 8 to a byte.
     take = np.zeros((len(v), (cap + 8) // 8), dtype=np.uint8)
     for i in range(len(v)):
+        if stop():
+            return []
         wi = int(w[i])
         cand = np.full(cap + 1, -np.inf)
         if wi <= cap:

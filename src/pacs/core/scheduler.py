@@ -299,6 +299,7 @@ def plan_while_acting(
                 [n for _, n, _ in opts],
                 [k for k, _, _ in opts],
                 remaining,
+                left.expired,
             )
             chosen = [opts[i] for i in pick]
             log.debug(
