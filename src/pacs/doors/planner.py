@@ -212,12 +212,21 @@ class DoorsPlanner:
 
     @_gc_paused
     def initial_nodes(self) -> int:
-        """Nodes :meth:`generate` will search, pruned next at the root (computed and kept).
+        """Nodes :meth:`generate` will search, pruned next at the root.
+
+        Without bound pruning the root's search costs every option, and its
+        nodes are counted without searching (:meth:`Searcher.count`, exact), so
+        that the search is the step's work, on the step's clock (model §9); with
+        it, what survives depends on the search, which is computed and kept.
 
         Raises:
             ResourceLimitError: the computation would exceed the memory or time limit
                 (counted first, before anything is searched).
         """
+        if self._near(None) is None and self._root is None:
+            n = self.searcher.count(self.x0, self.belief)
+            self._check_step("initial FSS computation", n)
+            return n
         return self._root_search(None).nodes
 
     def _root_search(self, near: Segment | None) -> SearchResult:
