@@ -39,7 +39,7 @@ VALUE_TOL = 1e-12
 #: Above this many options the knapsack is solved by branch and bound.
 BRUTE_FORCE_MAX = 20
 #: Branches the branch and bound may visit in each of its two passes.
-MAX_BRANCHES = 100_000
+MAX_BRANCHES = 20_000
 #: Largest table of the dynamic programme that replaces an unfinished branch and bound.
 MAX_TABLE_BYTES = 64 << 20
 
