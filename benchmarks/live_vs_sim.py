@@ -16,7 +16,8 @@ resumes where it stopped (runs already there are skipped). ``--table``
 prints, per mode, the mean ``t_decide`` of both, the paired difference
 live − simulation with its 95 % confidence interval (Student's t), the same
 as a share of the simulation's mean, and each mode's reduction of
-``t_decide`` against sequential, simulated and live.
+``t_decide`` against sequential, simulated and live (for sequential, the
+share of planning in its ``t_decide``: what parallel scheduling can hide).
 """
 
 from __future__ import annotations
@@ -111,6 +112,12 @@ def campaign(args: argparse.Namespace) -> None:
             )
 
 
+def _pct(x: float) -> str:
+    """``x`` (%) to one decimal, without a negative zero."""
+    text = f"{x:.1f}"
+    return "0.0" if text == "-0.0" else text
+
+
 def _ci(xs: list[float]) -> float:
     """Half-width of the 95 % confidence interval of the mean (Student's t)."""
     if len(xs) < 2:
@@ -122,6 +129,11 @@ def table(path: Path) -> str:
     """The Markdown table of a campaign's records."""
     recs = _read(path)
     by = {(r["kind"], r["mode"], r["seed"]): r["t_decide"] for r in recs}
+    share = {
+        (r["kind"], r["seed"]): r["planning_time"] / r["t_decide"]
+        for r in recs
+        if r["mode"] == "sequential"
+    }
     modes = [m for m in MODES if any(k[1] == m for k in by)]
     lines = [
         "| mode | pairs | simulation t_decide (s) | live t_decide (s) | live − simulation (s) "
@@ -138,6 +150,9 @@ def table(path: Path) -> str:
         diff = [b - a for a, b in zip(sim, live, strict=True)]
         mean_sim = statistics.fmean(sim)
         red = "–"
+        if m == "sequential":
+            sh = [statistics.fmean(share[(k, s)] for s in seeds) for k in ("sim", "live")]
+            red = f"planning share {_pct(100 * sh[0])} % / {_pct(100 * sh[1])} %"
         paired = [s for s in seeds if None not in seq.get(s, (None, None))]
         if m != "sequential" and paired:
             r_sim = statistics.fmean(
@@ -146,11 +161,12 @@ def table(path: Path) -> str:
             r_live = statistics.fmean(
                 100 * (seq[s][1] - by[("live", m, s)]) / seq[s][1] for s in paired
             )
-            red = f"{r_sim:.1f} % / {r_live:.1f} %"
+            red = f"{_pct(r_sim)} % / {_pct(r_live)} %"
         lines.append(
             f"| {m} | {len(seeds)} | {mean_sim:.2f} | {statistics.fmean(live):.2f} | "
             f"{statistics.fmean(diff):+.2f} ± {_ci(diff):.2f} | "
-            f"{100 * statistics.fmean(diff) / mean_sim:+.1f} % | {red} |"
+            f"{'+' if statistics.fmean(diff) >= 0 else ''}"
+            f"{_pct(100 * statistics.fmean(diff) / mean_sim)} % | {red} |"
         )
     return "\n".join(lines)
 

@@ -79,7 +79,7 @@ def test_replace_block_changes_only_that_block() -> None:
     assert new.startswith("a\n") and "\nb\n" in new and new.endswith("\n")
 
 
-@pytest.mark.parametrize("name", ["runs", "estimators", "estimators-summary"])
+@pytest.mark.parametrize("name", ["runs", "estimators", "estimators-summary", "live-vs-sim"])
 def test_small_blocks_regenerate_identically(name: str) -> None:
     """What ``pacs run --compare`` and the planner benchmark print now is in the README."""
     assert rt.main(["--check", name]) == 0

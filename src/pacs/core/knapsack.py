@@ -16,7 +16,8 @@ list of keys. Two exact solvers of that one definition:
   subset sum — a dynamic programme over integer node counts takes over if
   its table fits in :data:`MAX_TABLE_BYTES` (exact in value when times are
   proportional to nodes, as both clocks' predictions are; ties by fewer
-  nodes); otherwise the best subset found is kept, and a warning says so.
+  nodes); otherwise the options are taken by decreasing ``v/t`` while they
+  fit, and the log says so (``pacs -v``).
 """
 
 from __future__ import annotations
@@ -192,7 +193,7 @@ def _branch_and_bound(
         if branches % _STOP_EVERY == 0 and stop():
             return []
         if branches > MAX_BRANCHES:
-            log.warning("knapsack: %d options, over %d branches: best found", n, MAX_BRANCHES)
+            log.info("knapsack: %d options, over %d branches: best found", n, MAX_BRANCHES)
             break
     assert top is not None
     return sorted(lp.order[j] for j in members(top[2]))
@@ -225,7 +226,7 @@ def _dynamic_programme(
     cap = math.floor((capacity + FIT_TOL) / per_node) if per_node > 0 else int(w.sum())
     cap = min(cap, int(w.sum()))
     if len(v) * ((cap + 8) // 8) + 16 * (cap + 1) > MAX_TABLE_BYTES:
-        log.warning(
+        log.info(
             "knapsack: %d options, over %d branches and a table of %d node counts: "
             "options by probability while they fit (best found %.6g)",
             len(v), MAX_BRANCHES, cap, found,

@@ -107,7 +107,10 @@ def features_at(
     Args:
         s: the scenario.
         z: per row, the node's point: a row of ``dzg`` and ``ez``.
-        u, state, a, b: as in :func:`outcome_features`.
+        u: as in :func:`outcome_features`.
+        state: as in :func:`outcome_features`.
+        a: as in :func:`outcome_features`.
+        b: as in :func:`outcome_features`.
         dzg: ``|z G_k|`` (cm) per point and door, as :func:`~pacs.core.geometry.dist` gives it.
         ez: ``e_k(z)`` (cm) per point and door, as :meth:`DoorsScenario.error` gives it.
     """
