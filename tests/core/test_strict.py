@@ -41,6 +41,7 @@ door = example("door")
         (check_fss, (np.array([[0.0, math.inf]]),), "fss"),
         (check_action, (Action(ActionKind.COMMIT, (0.0, 0.0)),), "action"),
         (check_action, ("observe",), "action"),
+        (check_action, (Action(ActionKind.OBSERVE, (0.0, math.nan)),), "action"),
         (check_predictions, ([Prediction(0, 0.8, 1), Prediction(1, 0.61, 2)],), "prediction"),
         (check_predictions, ([Prediction(0, -0.1, 1)],), "prediction"),
         (check_predictions, ([Prediction(0, 0.5, 1), Prediction(0, 0.5, 2)],), "prediction"),

@@ -500,10 +500,11 @@ class LiveExecutor:
         """Stop planning while acting; record and return what it prepared.
 
         With ``wait``, work between steps (a count, a planner being built) is
-        waited for, being short; a step in flight never is.
+        waited for, being short; a step in flight never is. Only a worker still
+        busy is left behind for a new one.
         """
         in_flight, snap = pwa.deadline.stop(functools.partial(_snapshot, pwa))
-        if in_flight is not None or not wait:
+        if not pwa.future.done() and (in_flight is not None or not wait):
             # The worker finishes (or abandons) on its own; the next steps get a new one.
             self.worker.shutdown(wait=False)
             self.worker = _new_worker()

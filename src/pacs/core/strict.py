@@ -100,21 +100,21 @@ def check_fss(fss: Any) -> None:
         raise RuleBroken("fss", f"fss() gave an array of shape {arr.shape} (finite (n, 2))")
 
 
-def check_point(what: str, p: Any) -> None:
-    """Rule ``fss`` (or ``action``) for a point: two finite numbers."""
+def check_point(rule: str, what: str, p: Any) -> None:
+    """Rule ``rule`` (``fss`` or ``action``) for a point: two finite numbers."""
     try:
         ok = len(p) == 2 and all(_number(c) and math.isfinite(c) for c in p)
     except TypeError:
         ok = False
     if not ok:
-        raise RuleBroken("fss" if "target" in what else "action", f"{what} is {p!r}")
+        raise RuleBroken(rule, f"{what} is {p!r}")
 
 
 def check_action(a: Any) -> None:
     """Rule ``action``."""
     if not isinstance(a, Action) or not isinstance(a.kind, ActionKind):
         raise RuleBroken("action", f"action() returned {a!r}")
-    check_point("action().target", a.target)
+    check_point("action", "action().target", a.target)
     if a.kind is ActionKind.COMMIT and not a.route:
         raise RuleBroken("action", "a commit action names no route")
 
@@ -202,7 +202,7 @@ class StrictPlanner:
 
     def best_target(self, x: Point) -> Point:
         p = self.inner.best_target(x)
-        check_point("best_target(x)", p)
+        check_point("fss", "best_target(x)", p)
         return p
 
     def best_cost(self, x: Point) -> float:
