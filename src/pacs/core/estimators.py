@@ -17,11 +17,12 @@ e.g. :class:`pacs.gate.features.NodeFeatures`):
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import logging
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -71,7 +72,11 @@ class Estimator(Protocol):
         ...
 
     def ratio(self, features: FeatureBatch) -> NDArray[np.float64]:
-        """Fraction ``ρ ∈ [0, 1]`` of the gap ``T − LB`` one expansion gains."""
+        """Fraction ``ρ ∈ [0, 1]`` of the gap ``T − LB`` one expansion gains.
+
+        Row by row: a row's ``ρ`` depends on that row alone, not on the
+        batch it comes in (the planners batch rows as they please).
+        """
         ...
 
 
@@ -101,6 +106,10 @@ class Optimistic:
         return np.ones(len(features))
 
 
+#: Rows of a feature matrix whose design matrix is built at once (memory: rows × terms × 8 B).
+PREDICT_ROWS = 8192
+
+
 def poly_terms(n_features: int, degree: int) -> list[tuple[int, ...]]:
     """Monomials of degree at most ``degree`` as tuples of feature indices (``()`` first)."""
     terms: list[tuple[int, ...]] = []
@@ -109,13 +118,35 @@ def poly_terms(n_features: int, degree: int) -> list[tuple[int, ...]]:
     return terms
 
 
-def design_matrix(x: NDArray[np.float64], terms: list[tuple[int, ...]]) -> NDArray[np.float64]:
-    """The value of every monomial of ``terms`` at every row of ``x``."""
-    out = np.ones((len(x), len(terms)))
-    for k, term in enumerate(terms):
-        for i in term:
-            out[:, k] *= x[:, i]
+def design_matrix(x: NDArray[np.float64], terms: Sequence[tuple[int, ...]]) -> NDArray[np.float64]:
+    """The value of every monomial of ``terms`` at every row of ``x``.
+
+    A term's value is the product of its factors taken left to right
+    (``((x_i · x_j) · x_k)``, the constant term 1); a term shorter than the
+    longest is padded with factors 1.0, which change no bit. One gather and
+    one multiplication per degree, whatever the number of terms.
+    """
+    index = _term_index(tuple(terms), x.shape[1])
+    if index.shape[1] == 0:
+        return np.ones((len(x), len(terms)))
+    padded = np.empty((len(x), x.shape[1] + 1))
+    padded[:, :-1] = x
+    padded[:, -1] = 1.0
+    out = padded[:, index[:, 0]]
+    for d in range(1, index.shape[1]):
+        out *= padded[:, index[:, d]]
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _term_index(terms: tuple[tuple[int, ...], ...], n_features: int) -> NDArray[np.intp]:
+    """Per term, its feature indices padded with ``n_features`` (the column of ones)."""
+    width = max((len(t) for t in terms), default=0)
+    index = np.full((len(terms), width), n_features, dtype=np.intp)
+    for k, term in enumerate(terms):
+        index[k, : len(term)] = term
+    index.setflags(write=False)
+    return index
 
 
 def _index(i: Any) -> int:
@@ -150,12 +181,22 @@ class LearnedModel:
     features: Mapping[str, str]
 
     def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``ρ̂`` for an ``(n, k)`` feature matrix."""
-        with np.errstate(all="ignore"):
-            y = design_matrix(x, list(self.terms)) @ np.asarray(self.coefficients)
+        """``ρ̂`` for an ``(n, k)`` feature matrix, row by row.
+
+        The sum runs over the terms in order, ``((c_0 m_0 + c_1 m_1) + …)``,
+        elementwise (not a BLAS product, whose rounding depends on the
+        number of rows): a row's value does not depend on its batch.
+        """
+        y = np.zeros(len(x))
+        for lo in range(0, len(x), PREDICT_ROWS):  # bounded memory: rows are independent
+            m = design_matrix(x[lo : lo + PREDICT_ROWS], self.terms)
+            part = y[lo : lo + PREDICT_ROWS]
+            with np.errstate(all="ignore"):
+                for k, c in enumerate(self.coefficients):
+                    part += c * m[:, k]
         # A value that is not finite must not make costs NaN: ρ̂ = 1 never prunes wrongly.
-        y = np.where(np.isfinite(y), y, 1.0)
-        return np.asarray(np.clip(y, 0.0, 1.0))
+        y[~np.isfinite(y)] = 1.0
+        return np.clip(y, 0.0, 1.0, out=y)
 
     def to_json(self) -> str:
         doc = {

@@ -250,9 +250,8 @@ def expand(
     sum over its decided outcomes added in outcome order, and its open nodes:
     ``P = probability·P_o``, ``gap = T − LB``, ``ΔC = P·ρ·gap`` and the
     optimistic ``P·gap`` per undecided outcome, elementwise. The features of
-    every option's undecided outcomes are computed at once; ``ρ`` one option
-    at a time, as for each option alone (the estimator's floats depend on its
-    batch).
+    every option's undecided outcomes are computed at once, and so is ``ρ``
+    (row by row: :meth:`~pacs.core.estimators.Estimator.ratio`).
 
     Args:
         s: the scenario.
@@ -280,10 +279,7 @@ def expand(
     rows = np.flatnonzero(~decided)
     cut = np.searchsorted(rows, start).tolist()  # each option's open rows
     x = _features(s, sr, opts, start, rows, cut)
-    rho = np.ones(len(rows))
-    for j in range(len(opts)):
-        if cut[j + 1] > cut[j]:
-            rho[cut[j] : cut[j + 1]] = estimator.ratio(DoorsNodeFeatures(x[cut[j] : cut[j + 1]]))
+    rho = estimator.ratio(DoorsNodeFeatures(x)) if len(rows) else np.ones(0)
     p = np.repeat(np.asarray(probability, dtype=np.float64), np.diff(cut)) * prob[rows]
     cost, lower = cost[rows], lower[rows]
     gap = cost - lower
