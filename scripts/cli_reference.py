@@ -37,7 +37,13 @@ after stopping the robot and writing the trace. A standard output closed before
 `pacs` writes to it exits 141 with every output file written:
 `pacs run --trace t.jsonl | true; echo ${PIPESTATUS[0]}` prints 141 (`| head -1`
 instead exits 0 when the whole output fits in the pipe's buffer, 64 KiB on
-Linux: it is written before `head` leaves). Errors start with `pacs COMMAND: `.
+Linux: it is written before `head` leaves). A planning step that runs past
+`--time-limit` (wall clock, in every command and domain) ends the run in one
+line and exit 2 (`pacs live`: the robot stopped, takes the tentative plan, the
+trace written). An exception raised in a plug-in's code, or a value from a
+plug-in that pacs cannot use, ends the command in one line naming the plug-in
+and what failed, and exit status 3 (`-v` adds the traceback). Errors start
+with `pacs COMMAND: `.
 """
 
 

@@ -105,22 +105,32 @@ def test_a_broken_plug_in_is_left_out_with_one_warning(tmp_path: Path) -> None:
     assert "broken" in out.stderr and out.stderr.count("\n") == 1
 
 
-def test_a_strict_run_catches_a_plug_in_s_wrong_node_count(tmp_path: Path) -> None:
-    """The example domain whose iterate() returns next_nodes() + 5: exit 2 and one line
-    under --strict (without it, the wrong planning time is charged silently)."""
+def faulty(tmp_path: Path, old: str, new: str, module: str = "door.py") -> Path:
+    """A site with the example plug-in, ``old`` replaced by ``new`` in ``module``."""
     site = tmp_path / "site"
     site.mkdir()
-    shutil.copy(ROOT / "examples" / "door_plugin.py", site / "door_plugin.py")
-    text = (ROOT / "examples" / "door.py").read_text("utf-8")
-    wrong = text.replace(
-        "        self.done += 1\n        return 1\n", "        self.done += 1\n        return 6\n"
-    )
-    assert wrong != text
-    (site / "door.py").write_text(wrong, "utf-8")
+    for name in ("door.py", "door_plugin.py"):
+        text = (ROOT / "examples" / name).read_text("utf-8")
+        if name == module:
+            assert old in text, old
+            text = text.replace(old, new)
+        (site / name).write_text(text, "utf-8")
     info = site / "door_plugin-0.1.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: door-plugin\nVersion: 0.1\n")
     (info / "entry_points.txt").write_text("[pacs.domains]\ndoor = door_plugin:SPEC\n")
+    (info / "top_level.txt").write_text("door\ndoor_plugin\n")
+    return site
+
+
+def test_a_strict_run_catches_a_plug_in_s_wrong_node_count(tmp_path: Path) -> None:
+    """The example domain whose iterate() returns next_nodes() + 5: exit 2 and one line
+    under --strict (without it, the wrong planning time is charged silently)."""
+    site = faulty(
+        tmp_path,
+        "        self.done += 1\n        return 1\n",
+        "        self.done += 1\n        return 6\n",
+    )
     argv = ("run", "--scenario", "door-demo", "--mode", "awp", "--seed", "2")
     assert pacs(site, *argv).returncode == 0
     out = pacs(site, *argv, "--strict")
@@ -128,3 +138,108 @@ def test_a_strict_run_catches_a_plug_in_s_wrong_node_count(tmp_path: Path) -> No
     assert out.stderr.splitlines() == [
         "pacs run: rule 'step-count' broken: iterate() searched 6 nodes, 1 were counted"
     ]
+
+
+ITERATE = "        self.done += 1\n        return 1\n"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "module", "line"),
+    [
+        (
+            ITERATE,
+            '        raise RuntimeError("planner exploded in iterate")\n',
+            "door.py",
+            "pacs run: plug-in domain 'door' failed in DoorPlanner.iterate: "
+            "RuntimeError: planner exploded in iterate",
+        ),
+        (
+            "    def measure(self, at: Point, truth: bool, rng: np.random.Generator) -> float:\n",
+            "    def measure(self, at: Point, truth: bool, rng: np.random.Generator) -> float:\n"
+            '        raise MemoryError("no room")\n',
+            "door.py",
+            "pacs run: plug-in domain 'door' failed in DoorDomain.measure: MemoryError: no room",
+        ),
+    ],
+    ids=["iterate-raises", "measure-raises"],
+)
+def test_a_plug_in_s_exception_is_one_line_naming_it(
+    tmp_path: Path, old: str, new: str, module: str, line: str
+) -> None:
+    site = faulty(tmp_path, old, new, module)
+    out = pacs(site, "run", "--scenario", "door-demo", "--mode", "awp", "--seed", "2")
+    assert out.returncode == 3, out.stderr
+    assert out.stderr.splitlines() == [line]
+    verbose = pacs(site, "run", "--scenario", "door-demo", "--mode", "awp", "-v")
+    assert verbose.returncode == 3 and "Traceback" in verbose.stderr
+    assert verbose.stderr.splitlines()[-1] == line
+
+
+def test_a_plug_in_s_unusable_value_is_one_line(tmp_path: Path) -> None:
+    """best_cost returning None fails inside pacs: still one line, blaming the plug-in."""
+    old = "    def best_cost(self, x: Point) -> float:\n"
+    text = (ROOT / "examples" / "door.py").read_text("utf-8")
+    body = text[text.index(old) + len(old) :].split("\n")[0]
+    site = faulty(tmp_path, old + body + "\n", old + "        return None  # type: ignore\n")
+    out = pacs(site, "run", "--scenario", "door-demo", "--seed", "2")
+    assert out.returncode == 3, out.stderr
+    (only,) = out.stderr.splitlines()
+    assert only.startswith("pacs run: plug-in domain 'door' gave pacs something it cannot use (")
+
+
+def test_a_plug_in_s_reader_raising_is_one_line_naming_the_file(tmp_path: Path) -> None:
+    site = faulty(
+        tmp_path,
+        '    unknown = set(data) - {"name", "p_open", "node_time"}\n',
+        '    data["missing"]\n',
+        "door_plugin.py",
+    )
+    f = tmp_path / "d.toml"
+    f.write_text('domain = "door"\np_open = 0.4\n')
+    out = pacs(site, "run", "--scenario", str(f))
+    assert out.returncode == 2
+    assert out.stderr.splitlines() == [
+        f"pacs run: {f}: plug-in domain 'door' could not read it: KeyError: 'missing'"
+    ]
+
+
+@pytest.mark.parametrize(
+    ("code", "why"),
+    [
+        ("raise SystemExit(3)\n", "SystemExit: 3"),
+        ("print('hello from a plug-in')\n", "it writes to standard output when imported"),
+        ("import time\ntime.sleep(60)\n", "its import did not finish within 5 s"),
+    ],
+    ids=["exits", "prints", "hangs"],
+)
+def test_a_plug_in_that_misbehaves_at_import_is_left_out(
+    tmp_path: Path, code: str, why: str
+) -> None:
+    site = faulty(tmp_path, "from door import DoorDomain\n", code, "door_plugin.py")
+    assert pacs(site, "--version").returncode == 0  # no command that needs no plug-in loads one
+    out = pacs(site, "scenario", "list")
+    assert out.returncode == 0 and "miura-shirai" in out.stdout
+    assert "door-demo" not in out.stdout and "hello" not in out.stdout
+    assert out.stderr.splitlines() == [
+        f"WARNING pacs.core.plugins: pacs: domain plug-in 'door' left out: {why}"
+    ]
+
+
+HANG = "        while True:  # a planner that never returns\n            pass\n"
+
+
+@pytest.mark.parametrize("command", ["run", "live"])
+def test_a_step_that_never_returns_ends_the_run_at_the_time_limit(
+    tmp_path: Path, command: str
+) -> None:
+    site = faulty(tmp_path, ITERATE, HANG)
+    trace = tmp_path / "t.jsonl"
+    argv = [command, "--scenario", "door-demo", "--mode", "awp", "--seed", "2", "--time-limit", "1"]
+    if command == "live":
+        argv += ["--time-scale", "50", "--trace", str(trace)]
+    out = pacs(site, *argv)
+    assert out.returncode == 2, out.stderr
+    line = "a planning step ran for more than the time limit 1 s"
+    assert len(out.stderr.splitlines()) == 1 and line in out.stderr
+    if command == "live":  # the robot was stopped and took the tentative plan; trace written
+        assert "tentative plan" in out.stderr and trace.stat().st_size > 0

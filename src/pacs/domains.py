@@ -19,6 +19,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
+from pacs.core import plugins
 from pacs.core.budget import fixed_work
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import LearnedModel
@@ -34,7 +35,13 @@ from pacs.core.registry import (
     spec,
     spec_of,
 )
-from pacs.core.resources import MAX_FILE_BYTES, ScenarioError, names_a_file, read_bounded
+from pacs.core.resources import (
+    MAX_FILE_BYTES,
+    ScenarioError,
+    first_line,
+    names_a_file,
+    read_bounded,
+)
 from pacs.core.scheduler import Domain
 from pacs.doors import domain as doors_domain
 from pacs.doors import figure as doors_figure
@@ -168,20 +175,24 @@ def load_plugins() -> list[str]:
     """Register the domains of installed packages (entry-point group ``pacs.domains``).
 
     Each entry point's object is a :class:`DomainSpec`, or a callable returning one.
-    A plug-in that fails to load is left out with one warning naming it, so that
-    a broken third-party package cannot stop the built-in domains from working.
+    A plug-in that fails to load — it raises, exits, writes to standard output or
+    does not finish within :data:`pacs.core.plugins.LOAD_SECONDS` — is left out
+    with one warning naming it, so that a broken third-party package cannot stop
+    the built-in domains from working.
 
     Returns:
         The names of the domains registered by plug-ins.
     """
     added = []
     for ep in entry_points(group=ENTRY_POINT_GROUP):
+        obj = plugins.load_entry_point(ep, "domain")
+        if obj is None:
+            continue
         try:
-            obj = ep.load()
-            found = obj if isinstance(obj, DomainSpec) else obj()
+            found = obj if isinstance(obj, DomainSpec) else obj()  # type: ignore[operator]
             if not isinstance(found, DomainSpec):
                 raise TypeError(f"{ep.value} is not a DomainSpec")
-            register(found)
+            register(found, plugin=ep.name)
         except Exception as exc:  # any failure of third-party code: warn and go on
             log.warning("pacs: domain plug-in %r left out: %s", ep.name, _first_line(exc))
             continue
@@ -190,8 +201,7 @@ def load_plugins() -> list[str]:
 
 
 def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0] if text else ''}"
+    return f"{type(exc).__name__}: {first_line(exc)}"
 
 
 _plugins_loaded = False

@@ -10,7 +10,10 @@ pipe's buffer, 64 KiB on Linux: it is written before ``head`` leaves). ``pacs li
 stopped by SIGINT, SIGTERM or SIGHUP stops the robot, writes the trace and
 exits 130, 143 or 129 (128 + the signal's number); a ``pacs live --robot irsim``
 run whose robot touches a wall, or strays from a planning step's segment beyond
-the tolerance, writes the trace and exits 1.
+the tolerance, writes the trace and exits 1. An exception raised in a plug-in's
+code (or a value from a plug-in that pacs cannot use) ends the command with one
+line naming the plug-in and what failed, and exit status 3; ``-v`` adds the
+traceback (:mod:`pacs.core.plugins`).
 """
 
 from __future__ import annotations
@@ -21,14 +24,17 @@ import os
 import re
 import signal
 import sys
+import traceback
 from collections.abc import Callable, Sequence
 
 from pacs.cli.common import UsageError, _announcer
 from pacs.cli.parser import build_parser
+from pacs.core import plugins
 from pacs.core.budget import set_announcer
 from pacs.core.estimators import ModelError
 from pacs.core.resources import ScenarioError
 from pacs.core.strict import RuleBroken
+from pacs.core.watchdog import StepOverran
 from pacs.experiments.run import ExperimentError
 
 __all__ = ["UsageError", "build_parser", "error_line", "main"]
@@ -104,12 +110,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     where = "pacs"
+    verbose = False
     try:
         args, extra = parser.parse_known_args(argv)
         where = _command(args)
         if extra:  # named after the command they were given to
             raise UsageError(f"unrecognized arguments: {' '.join(extra)}")
-        _configure_logging(args.verbose)
+        verbose = bool(args.verbose)
+        _configure_logging(verbose)
         func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
         if func is None:
             return _missing_command(parser, args)
@@ -127,13 +135,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 128 + signal.SIGPIPE
-    except (UsageError, ScenarioError, ModelError, ExperimentError, RuleBroken, OSError) as exc:
+    except (
+        UsageError,
+        ScenarioError,
+        ModelError,
+        ExperimentError,
+        RuleBroken,
+        StepOverran,
+        OSError,
+    ) as exc:
         # OSError: e.g. a disk full while writing results
         print(error_line(exc, where), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{where}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a plug-in's fault is said in one line; pacs's own is a bug
+        line = plugins.blame(exc)
+        if line is None:
+            raise
+        if verbose:
+            traceback.print_exception(exc, file=sys.stderr)
+        print(f"{where}: {line}", file=sys.stderr)
+        return plugins.PLUGIN_FAULT
 
 
 if __name__ == "__main__":

@@ -14,9 +14,11 @@ from pacs.core.budget import (
     Announcer,
     parse_seconds,
     set_time_limit,
+    time_limit,
 )
 from pacs.core.config import PlanningConfig
 from pacs.core.resources import (
+    memory_limit,
     parse_bytes,
     set_memory_limit,
 )
@@ -102,6 +104,10 @@ def _set_limits(args: argparse.Namespace) -> None:
         set_memory_limit(args.memory_limit)
     if getattr(args, "time_limit", None) is not None:
         set_time_limit(args.time_limit)
+    # A malformed $PACS_TIME_LIMIT or $PACS_MEMORY_LIMIT is one line and exit 2 in every
+    # command, before any work (not a planner failure in a live run's worker).
+    time_limit()
+    memory_limit()
 
 
 def _scenario(args: argparse.Namespace) -> Any:

@@ -28,9 +28,7 @@ from pacs.core.budget import (
 from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS
 from pacs.core.sim import MODES
-from pacs.domains import (
-    builtin_scenarios,
-)
+from pacs.domains import builtin_scenarios
 from pacs.experiments.run import (
     DASK_TIMEOUT,
 )
@@ -377,7 +375,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scenario", help="built-in scenarios")
     ssub = p.add_subparsers(dest="scenario_command", parser_class=_Parser)
     q = ssub.add_parser("show", help="print a built-in scenario as TOML")
-    q.add_argument("name", metavar="NAME", help=f"one of: {', '.join(builtin_scenarios())}")
+    # the built-in domains' names only: building the parser loads no plug-in
+    builtin = ", ".join(builtin_scenarios(plugins=False))
+    q.add_argument(
+        "name", metavar="NAME", help=f"one of: {builtin}, or a plug-in's ('pacs scenario list')"
+    )
     q.set_defaults(func=cmd_scenario_show)
     q = ssub.add_parser("list", help="list the built-in scenarios")
     q.set_defaults(func=cmd_scenario_list)

@@ -2,7 +2,8 @@
 
 ``τ`` is a property of the computer that plans, not of the world: the runner
 builds the clock from a planning configuration (:data:`CLOCKS`), and the AWP
-decision asks the clock for its prediction.
+decision asks the clock for its prediction. Every step a clock runs is watched
+against the wall-clock time limit (:mod:`pacs.core.watchdog`), whatever the clock.
 """
 
 from __future__ import annotations
@@ -10,7 +11,9 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from pacs.core.budget import time_limit
 from pacs.core.scheduler import PlanningClock
+from pacs.core.watchdog import watched
 
 
 class ModelledClock:
@@ -23,7 +26,8 @@ class ModelledClock:
         return self.node_time * nodes
 
     def run(self, work: Callable[[], int]) -> tuple[int, float]:
-        nodes = work()
+        with watched("step", time_limit):
+            nodes = work()
         return nodes, self.node_time * nodes
 
 
@@ -68,7 +72,8 @@ class MeasuredClock:
 
     def run(self, work: Callable[[], int]) -> tuple[int, float]:
         t0 = self.timer()
-        nodes = work()
+        with watched("step", time_limit):
+            nodes = work()
         dt = (self.timer() - t0 + self.carried) * self.scale
         self.carried = 0.0
         self.seconds += dt

@@ -82,6 +82,7 @@ from pacs.core.trace import (
     pwa_plan_events,
     trace_event,
 )
+from pacs.core.watchdog import StepOverran
 
 log = logging.getLogger(__name__)
 
@@ -289,8 +290,8 @@ class LiveExecutor:
             wait([fut], timeout=TICK)
         try:
             return fut.result()
-        except Exception as exc:  # the planner failed: never let it take the robot down
-            raise PlannerFailure(_reason(exc)) from None
+        except (Exception, StepOverran) as exc:  # the planner failed or overran: never let
+            raise PlannerFailure(_reason(exc)) from None  # it take the robot down
 
     def _settle(self, fut: Future[Any]) -> Any:
         """After a cancel (robot stopped): the step in flight's result, or ``None``.

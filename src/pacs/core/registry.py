@@ -15,9 +15,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from pacs.core import plugins
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import LearnedModel
-from pacs.core.resources import ScenarioError, parse_toml
+from pacs.core.resources import ScenarioError, first_line, parse_toml
 from pacs.core.scene import Scene
 from pacs.core.scheduler import Domain
 
@@ -119,6 +120,8 @@ class DomainSpec:
 
 
 _REGISTRY: dict[str, DomainSpec] = {}
+#: Domain name → the plug-in (entry point name) that registered it.
+_PLUGIN_OF: dict[str, str] = {}
 #: Called once, the first time a name is not registered (the plug-ins' loader).
 _FALLBACK: list[Callable[[], object]] = []
 
@@ -136,11 +139,19 @@ def _load_more() -> bool:
     return ran
 
 
-def register(spec: DomainSpec) -> None:
-    """Register a domain (once per name)."""
+def register(spec: DomainSpec, plugin: str | None = None) -> None:
+    """Register a domain (once per name).
+
+    Args:
+        spec: the domain.
+        plugin: the name of the plug-in (entry point) that provides it, if one does:
+            its faults are then said as the plug-in's (:mod:`pacs.core.plugins`).
+    """
     if spec.name in _REGISTRY and _REGISTRY[spec.name] != spec:
         raise ValueError(f"domain {spec.name!r} is already registered")
     _REGISTRY[spec.name] = spec
+    if plugin is not None:
+        _PLUGIN_OF[spec.name] = plugin
 
 
 def registered() -> tuple[str, ...]:
@@ -153,16 +164,19 @@ def spec(name: str) -> DomainSpec:
     if name not in _REGISTRY and _load_more():
         return spec(name)
     try:
-        return _REGISTRY[name]
+        found = _REGISTRY[name]
     except KeyError:
         names = ", ".join(_REGISTRY) or "none"
         raise ScenarioError(f"unknown domain {name!r} (registered: {names})") from None
+    return found
 
 
 def spec_of(scenario: Any) -> DomainSpec:
     """The registered domain whose scenarios ``scenario`` is one of."""
     for s in _REGISTRY.values():
         if isinstance(scenario, s.scenario_type):
+            if s.name in _PLUGIN_OF:
+                plugins.in_use("domain", _PLUGIN_OF[s.name])
             return s
     raise ScenarioError(f"no registered domain has scenarios of type {type(scenario).__name__}")
 
@@ -186,4 +200,16 @@ def parse(text: str, name: str = "custom") -> Any:
     domain = data.pop("domain", DEFAULT_DOMAIN)
     if not isinstance(domain, str):
         raise ScenarioError("domain must be a string naming a registered domain")
-    return spec(domain).from_dict(data, name)
+    found = spec(domain)
+    if domain in _PLUGIN_OF:
+        plugins.in_use("domain", _PLUGIN_OF[domain])
+    try:
+        return found.from_dict(data, name)
+    except ScenarioError:
+        raise
+    except Exception as exc:  # a plug-in's reader failing is a one-line error
+        if domain not in _PLUGIN_OF:
+            raise
+        raise ScenarioError(
+            f"plug-in domain {domain!r} could not read it: {type(exc).__name__}: {first_line(exc)}"
+        ) from None

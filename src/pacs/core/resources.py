@@ -15,6 +15,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
+from pacs.core.watchdog import StepOverran
+
 #: Default bound on the planner's tables (bytes); raise it with ``--memory-limit``
 #: or the environment variable ``PACS_MEMORY_LIMIT`` (e.g. ``8GiB``).
 DEFAULT_MEMORY_LIMIT = 4 << 30
@@ -41,12 +43,12 @@ class ResourceLimitError(ScenarioError):
 
 
 def refused_step(reason: str) -> str | None:
-    """The message of a step the limits refused, from a failure's ``"Type: message"``.
+    """The message of a step the limits refused or stopped, from a failure's ``"Type: message"``.
 
     ``None`` when the failure was something else (a planner crash).
     """
     kind, _, message = reason.partition(": ")
-    return message if kind == ResourceLimitError.__name__ else None
+    return message if kind in (ResourceLimitError.__name__, StepOverran.__name__) else None
 
 
 def parse_bytes(text: str) -> int:
@@ -179,7 +181,7 @@ def parse_toml(text: str) -> dict[str, Any]:
     except RecursionError:
         raise ScenarioError("malformed TOML: nested too deeply") from None
     except ValueError as exc:  # e.g. an integer past Python's digit limit
-        raise ScenarioError(f"malformed TOML: {_first_line(exc)}") from None
+        raise ScenarioError(f"malformed TOML: {first_line(exc)}") from None
     except MemoryError:
         raise ScenarioError("malformed TOML: too large to parse") from None
 
@@ -197,7 +199,7 @@ def _first_long_line(text: str) -> int | None:
     return None
 
 
-def _first_line(exc: BaseException, limit: int = 200) -> str:
+def first_line(exc: BaseException, limit: int = 200) -> str:
     """The first line of ``exc``'s message, at most ``limit`` characters."""
     lines = str(exc).splitlines()
     return (lines[0] if lines else type(exc).__name__)[:limit]

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from pacs.core.config import Clock, PlanningConfig
+from pacs.core.resources import first_line
 from pacs.core.scheduler import Domain
 from pacs.core.sim import MODES, TrialCache, run_trial
 from pacs.core.trace import reduction
@@ -362,7 +363,7 @@ def _dask_run(
     except Exception as exc:  # Dask raises many kinds; all mean "unreachable"
         raise ExperimentError(
             f"cannot reach the Dask scheduler at {address} within {timeout:g} s "
-            f"({type(exc).__name__}: {_first_line(exc)})"
+            f"({type(exc).__name__}: {first_line(exc)})"
         ) from None
     try:
         try:
@@ -386,7 +387,7 @@ def _dask_run(
             except Exception as exc:  # the scheduler died, a task failed
                 raise ExperimentError(
                     f"the Dask run at {address} failed ({type(exc).__name__}: "
-                    f"{_first_line(exc)}); the completed trials are kept, the same command resumes"
+                    f"{first_line(exc)}); the completed trials are kept, the same command resumes"
                 ) from None
             for chunk in chunks:
                 yield from chunk
@@ -410,11 +411,6 @@ def _forward_logs(client: Any) -> None:
     level = logging.getLogger("pacs").getEffectiveLevel()
     client.run(_set_log_level, "pacs", level)
     client.forward_logging("pacs", level)
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else "no detail"
 
 
 def run_experiment(
