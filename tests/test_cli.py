@@ -420,3 +420,42 @@ def test_learn_without_held_out_cases_reports_no_errors(capsys, monkeypatch, tmp
     assert "held out 0" in out and "no held-out cases" in out and "MAE" not in out
     held = json.loads(out_file.read_text())["held_out"]
     assert held["model"] == {"mae": None, "rmse": None} and held["mean_rho"] is None
+
+
+@pytest.mark.parametrize(
+    ("argv", "said"),
+    [
+        (["--truth", "width=61.2"], "width 61.200 cm"),
+        (["--scenario", "building-small", "--truth", "widths=[60,70]"], "widths 60.000, 70.000"),
+        (["--scenario", "building-small", "--truth", "widths=55"], "widths 55.000, 55.000"),
+    ],
+)
+def test_truth_fixes_any_domain_s_truth(argv: list[str], said: str, capsys) -> None:
+    assert main(["run", "--mode", "sequential", "--json", *argv]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert main(["run", "--mode", "sequential", *argv]) == 0
+    assert said in capsys.readouterr().out
+    assert doc["width" if "width=" in argv[-1] else "widths"] is not None
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        (["--truth", "w=3"], "pacs run: --truth of domain 'gate' takes width=... (not 'w')"),
+        (["--truth", "width"], "pacs run: --truth takes KEY=VALUE, got 'width'"),
+        (["--truth", "width=abc"], "pacs run: --truth: width must be a number of cm, got 'abc'"),
+        (["--truth", "width=nan"], "pacs run: --truth: width must be a number of cm, got 'nan'"),
+        (["--truth", "width=1", "--truth", "width=2"], "pacs run: --truth 'width' is given twice"),
+        (
+            ["--truth", "width=1", "--width", "2"],
+            "pacs run: --width and --truth fix the same truth: give one",
+        ),
+        (
+            ["--scenario", "building-small", "--truth", "widths=[1,2,3]"],
+            "pacs run: --truth: widths must be one width or 2 (one per door), got 3",
+        ),
+    ],
+)
+def test_a_bad_truth_is_one_line(argv: list[str], line: str, capsys) -> None:
+    assert main(["run", *argv]) == 2
+    assert capsys.readouterr().err.splitlines() == [line]

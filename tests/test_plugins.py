@@ -105,15 +105,19 @@ def test_a_broken_plug_in_is_left_out_with_one_warning(tmp_path: Path) -> None:
     assert "broken" in out.stderr and out.stderr.count("\n") == 1
 
 
-def faulty(tmp_path: Path, old: str, new: str, module: str = "door.py") -> Path:
-    """A site with the example plug-in, ``old`` replaced by ``new`` in ``module``."""
+def faulty(
+    tmp_path: Path, old: str, new: str, module: str = "door.py", **more: tuple[str, str]
+) -> Path:
+    """A site with the example plug-in, ``old`` replaced by ``new`` in ``module`` (and
+    each further ``(old, new)`` of ``more``)."""
     site = tmp_path / "site"
     site.mkdir()
     for name in ("door.py", "door_plugin.py"):
         text = (ROOT / "examples" / name).read_text("utf-8")
         if name == module:
-            assert old in text, old
-            text = text.replace(old, new)
+            for a, b in [(old, new), *more.values()]:
+                assert a in text, a
+                text = text.replace(a, b)
         (site / name).write_text(text, "utf-8")
     info = site / "door_plugin-0.1.dist-info"
     info.mkdir()
@@ -243,3 +247,44 @@ def test_a_step_that_never_returns_ends_the_run_at_the_time_limit(
     assert len(out.stderr.splitlines()) == 1 and line in out.stderr
     if command == "live":  # the robot was stopped and took the tentative plan; trace written
         assert "tentative plan" in out.stderr and trace.stat().st_size > 0
+
+
+def test_a_measurement_that_is_not_a_number_shows_in_every_output(tmp_path: Path) -> None:
+    """The protocols allow any JSON value as a measurement: figures, animation, recording
+    and plan print it as the domain words it (here by str())."""
+    site = faulty(
+        tmp_path,
+        "        return 0.5 if rng.uniform() < unsure(at) else float(truth)\n",
+        '        return "unsure" if rng.uniform() < unsure(at) else '
+        '("open" if truth else "shut")\n',
+        interpret=("        if measurement == 0.5:\n", '        if measurement == "unsure":\n'),
+        opened=(
+            "        is_open = measurement == 1.0\n",
+            '        is_open = measurement == "open"\n',
+        ),
+    )
+    argv = ["run", "--scenario", "door-demo", "--seed", "1", "--plot", str(tmp_path / "p.png")]
+    argv += ["--animate", str(tmp_path / "a.gif"), "--trace", str(tmp_path / "t.jsonl")]
+    out = pacs(site, *argv)
+    assert out.returncode == 0 and out.stderr == "", out.stderr
+    assert (tmp_path / "p.png").stat().st_size > 0 and (tmp_path / "a.gif").stat().st_size > 0
+    assert '"measurement": "' in (tmp_path / "t.jsonl").read_text()
+    plan = pacs(site, "plan", "--scenario", "door-demo", "--iterations", "1")
+    assert plan.returncode == 0 and plan.stderr == "", plan.stderr
+    assert "–" in plan.stdout  # the planner has no open_nodes(): optional
+
+
+def test_truth_fixes_a_plug_in_s_truth(site: Path) -> None:
+    """A plug-in with one truth key takes that key's value as its truth (--truth)."""
+    for value in ("1", "0"):
+        doc = json.loads(
+            pacs(
+                site, "run", "--scenario", "door-demo", "--truth", f"door_open={value}", "--json"
+            ).stdout
+        )
+        assert doc["door_open"] == float(value)
+    out = pacs(site, "run", "--scenario", "door-demo", "--truth", "width=3")
+    assert out.returncode == 2
+    assert out.stderr.splitlines() == [
+        "pacs run: --truth of domain 'door' takes door_open=... (not 'width')"
+    ]

@@ -15,6 +15,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import logging
+import math
+from collections.abc import Mapping
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
@@ -55,6 +57,36 @@ from pacs.gate import scenario as gate_scenario
 from pacs.gate.domain import GateDomain
 
 log = logging.getLogger(__name__)
+
+
+#: The largest true width a run may be fixed to (cm), as the CLI's ``--width``.
+MAX_TRUE_WIDTH = 1e6
+
+
+def _width(value: Any, what: str) -> float:
+    """A true width (cm): a number in ``(0, MAX_TRUE_WIDTH]``, or ``ValueError``."""
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise ValueError(f"{what} must be a number of cm, got {str(value)[:40]!r}")
+    w = float(value)
+    if not (math.isfinite(w) and 0.0 < w <= MAX_TRUE_WIDTH):
+        raise ValueError(f"{what} must be positive and at most {MAX_TRUE_WIDTH:g} cm, got {w!r}")
+    return w
+
+
+def _gate_truth(s: gate_scenario.Scenario, fields: Mapping[str, Any]) -> float:
+    return _width(fields["width"], "width")
+
+
+def _doors_truth(
+    s: doors_scenario.DoorsScenario, fields: Mapping[str, Any]
+) -> float | tuple[float, ...]:
+    """One width for every door, or one per door (cm)."""
+    v = fields["widths"]
+    if not isinstance(v, list):
+        return _width(v, "widths")
+    if len(v) != s.k:
+        raise ValueError(f"widths must be one width or {s.k} (one per door), got {len(v)}")
+    return tuple(_width(w, f"widths[{k}]") for k, w in enumerate(v))
 
 
 def _gate_vary(s: gate_scenario.Scenario, p0: float) -> gate_scenario.Scenario:
@@ -99,6 +131,7 @@ register(
         n_points=lambda d: d.space.n_points,
         warm_up=gate_domain.warm_up,
         truth_unit="cm",
+        truth_from=_gate_truth,
         improvement=lambda s: s.planner.improvement,
         swept=lambda s: float(s.gate_width.p0),
         paper=True,
@@ -153,6 +186,7 @@ register(
             for name in doors_scenario.BUILTIN_SCENARIOS
         },
         truth_keys=("widths",),
+        truth_from=_doors_truth,
         truth_unit="cm",
         learn=lambda s, n, seed: doors_learning.learn_model(s, n, seed),
         n_points=lambda d: len(d.searcher.points.xy),

@@ -123,10 +123,9 @@ def plot_run(
     plt.close(fig)
 
 
-def _fmt_measurement(m: Any) -> str:
-    """``M=61.2`` (one width) or ``M=61.2, 55.0`` (one per door)."""
-    vals = list(m) if isinstance(m, list | tuple) else [m]
-    return "M=" + ", ".join(f"{v:.1f}" for v in vals)
+def _fmt_measurement(s: Any, m: Any) -> str:
+    """``M=61.2`` (one width), ``M=61.2, 55.0`` (one per door), or the domain's words."""
+    return "M=" + spec_of(s).presentation.describe(m)
 
 
 def _run_title(s: Any, trial: Trial) -> str:
@@ -190,9 +189,10 @@ def run_figure(scenario: Any, trial: Trial, planning: PlanningConfig | None = No
             )  # fmt: skip
     # Trajectory, marked by what the planner was doing.
     moves = [e for e in trial.events if e["event"] == "move"]
+    goal = moves[-1]["to"] if moves else None  # the destination: where the run's last move ends
     for mv in moves:
         (x0, y0), (x1, y1) = mv["position"], mv["to"]
-        if mv.get("route") == corridor and mv["to"] == list(s.destination):
+        if mv.get("route") == corridor and mv["to"] == goal:
             continue  # the corridor, drawn above
         if mv.get("planning"):
             plan = next(p for p in reversed(plans) if p["t"] == mv["t"])
@@ -215,7 +215,7 @@ def run_figure(scenario: Any, trial: Trial, planning: PlanningConfig | None = No
                 [], [], ls="none", marker="X", color="#e377c2", mec="black", label="observation"
             )
             ax.annotate(
-                f"{_fmt_measurement(ev['measurement'])} ({ev['outcome']})",
+                f"{_fmt_measurement(s, ev['measurement'])} ({ev['outcome']})",
                 ev["position"],
                 textcoords="offset points",
                 xytext=(8, 4),

@@ -25,7 +25,7 @@ from matplotlib.ticker import FixedLocator, NullLocator
 from pacs.animation.story import Move, MoveKind, Story, TimeWarp, consistent_segment, state_key
 from pacs.core.config import PlanningConfig
 from pacs.core.geometry import Point
-from pacs.core.registry import presentation_of
+from pacs.core.registry import describe_measurement, is_number, presentation_of
 from pacs.core.trace import Trial
 from pacs.plotting import CASE_COLOURS, CASE_LABELS, describe
 
@@ -81,7 +81,11 @@ def _fmt(p: Any) -> str:
 
 
 def _observation_lines(
-    ev: dict[str, Any], n: int, sensors: list[tuple[str, Callable[[Point], float]]], now: float
+    ev: dict[str, Any],
+    n: int,
+    sensors: list[tuple[str, Callable[[Point], float]]],
+    now: float,
+    say: Callable[[Any], str] = describe_measurement,
 ) -> list[str]:
     """Side-panel lines of observation ``n`` (from 1): ``M ± e = [lo, hi]`` per sensor."""
     y = (ev["position"][0], ev["position"][1])
@@ -91,12 +95,12 @@ def _observation_lines(
     m = ev["measurement"]
     values = list(m) if isinstance(m, list | tuple) else [m]
     lines = [f"{head} → {ev['outcome']}"]
-    if len(sensors) == len(values):
+    if len(sensors) == len(values) and all(is_number(v) for v in values):
         for (name, err), v in zip(sensors, values, strict=True):
             e = err(y)
             lines.append(f"   {name}: M = {v:.1f} ± {e:.1f} cm = [{v - e:.1f}, {v + e:.1f}]")
     else:
-        lines.append("   M = " + ", ".join(f"{v:.1f}" for v in values))
+        lines.append("   M = " + say(m))
     return lines
 
 
@@ -124,6 +128,7 @@ class Frames:
         self.story, self.warp, self.trial = story, warp, trial
         look = presentation_of(scenario)
         self.sensors = look.sensors(scenario) if look and look.sensors else []
+        self.say = look.describe if look is not None else describe_measurement
         fig = plt.figure(figsize=FIGSIZE, dpi=DPI)
         gs = fig.add_gridspec(
             3, 2, width_ratios=(1.1, 1.0), height_ratios=(2.9, 1.4, 1.0), hspace=0.35
@@ -380,7 +385,7 @@ class Frames:
             lines.append("observations:")
             first = max(0, len(seen) - MAX_OBS_LINES)
             for i, o in enumerate(seen[first:], start=first + 1):
-                lines.extend(_observation_lines(o, i, self.sensors, t))
+                lines.extend(_observation_lines(o, i, self.sensors, t, self.say))
                 lines.extend(self._resumed(o, t))
 
     def _resumed(self, obs: dict[str, Any], t: float) -> list[str]:

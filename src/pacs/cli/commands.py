@@ -22,6 +22,7 @@ from pacs.cli.common import (
     UsageError,
     _domain,
     _dumps,
+    _fixed_truth,
     _fmt_point,
     _scenario,
 )
@@ -45,6 +46,7 @@ from pacs.cli.reports import (
 from pacs.core.config import Clock
 from pacs.core.live import run_live
 from pacs.core.planning import plan_steps
+from pacs.core.registry import spec_of
 from pacs.core.resources import (
     refused_step,
 )
@@ -87,13 +89,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise UsageError(f"--iterations must be non-negative and at most {MAX_ITERATIONS}")
     s = _scenario(args)
     domain: Any = _domain(s, args)
-    est = domain.estimator
+    improvement = spec_of(s).improvement(s)  # the DomainSpec hook: no attribute of a Domain
     x = domain.start()
     planner: Any = domain.planner(x, domain.initial_state())
     steps: list[dict[str, Any]] = []
+    open_nodes = getattr(planner, "open_nodes", None)
     if not args.json:
         print(
-            f"scenario {s.name}  p0 {_fmt_p0(s)}  improvement {est.name}  "
+            f"scenario {s.name}  p0 {_fmt_p0(s)}  improvement {improvement}  "
             f"{n_points(domain, s)} observation points"
         )
         print(
@@ -114,7 +117,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
             ),
             "best_cost": planner.best_cost(x),
             "candidates": len(planner.fss()),
-            "open_nodes": planner.open_nodes(),
+            # optional (AnytimePlanner): a planner without it shows "–", JSON null
+            "open_nodes": open_nodes() if open_nodes is not None else None,
             "nodes": nodes,
             "next_nodes": nxt,
             "seconds": seconds,
@@ -125,7 +129,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
             sub = st["best_subgoal"]
             print(
                 f"{iteration:>4}  {sub if isinstance(sub, str) else _fmt_point(tuple(sub)):>16}  "
-                f"{st['best_cost']:>11.4f}  {st['candidates']:>5}  {st['open_nodes']:>6}  "
+                f"{st['best_cost']:>11.4f}  {st['candidates']:>5}  "
+                f"{'–' if st['open_nodes'] is None else st['open_nodes']:>6}  "
                 f"{nodes:>9}  {nxt:>9}  {seconds:>8.4f}  {counting:>8.4f}",
                 flush=True,
             )
@@ -133,7 +138,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     for step in plan_steps(planner, x, args.iterations):
         record(step.iteration, step.nodes, step.seconds)
     if args.json:
-        doc = {"scenario": s.name, "p0": _p0(s), "improvement": est.name, "steps": steps}
+        doc = {"scenario": s.name, "p0": _p0(s), "improvement": improvement, "steps": steps}
         print(_dumps(doc))
         return 0
     total = sum(st["nodes"] for st in steps)
@@ -161,13 +166,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     animation = _animation_module(args)
     recording = _recording_module(args)
     s = _scenario(args)
+    truth = _fixed_truth(s, args)
     domain = _domain(s, args)
     modes = list(MODES) if args.compare else [args.mode]
     trials: list[Trial] = []
     for m in modes:
         if args.clock != "modelled" and trials:  # measured runs each start cold (tables)
             domain = _domain(s, args)
-        trials.append(run_trial(domain, m, args.seed, args.width, strict=args.strict))
+        trials.append(run_trial(domain, m, args.seed, truth, strict=args.strict))
     main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
     try:
         return _report_run(args, s, trials)
@@ -234,15 +240,16 @@ def cmd_live(args: argparse.Namespace) -> int:
     cancel = threading.Event()
     with _stop_signals(cancel) as received:
         s = _scenario(args)
+        truth = _fixed_truth(s, args)
         domain = _domain(s, args, clock=Clock.MEASURED)  # live runs plan on the measured clock
         if args.strict:
             domain = strict(domain)
         if config is None:
-            trial = run_live(domain, args.mode, args.seed, args.time_scale, args.width, cancel)
+            trial = run_live(domain, args.mode, args.seed, args.time_scale, truth, cancel)
         else:
             try:
                 trial = run_irsim(
-                    domain, s, args.mode, args.seed, args.time_scale, args.width, cancel, config
+                    domain, s, args.mode, args.seed, args.time_scale, truth, cancel, config
                 )
             except NoScene as exc:
                 raise UsageError(f"--robot irsim: {exc}") from None

@@ -17,6 +17,7 @@ from pacs.core.budget import (
     time_limit,
 )
 from pacs.core.config import PlanningConfig
+from pacs.core.registry import truth_from
 from pacs.core.resources import (
     memory_limit,
     parse_bytes,
@@ -57,7 +58,6 @@ PLAN_SPEAKS_AFTER = 1.0
 MAX_ITERATIONS = 100_000
 MAX_CASES = 1_000_000
 MAX_SEED = 2**63 - 1
-MAX_WIDTH = 1e6  # cm, as [robot] width
 
 
 def _time_limit_arg(text: str) -> float:
@@ -147,6 +147,26 @@ def _planning(s: Any, args: argparse.Namespace, clock: str | None = None) -> Pla
         node_time=getattr(args, "node_time", None),
         **_planning_options(s, args),
     )
+
+
+def _fixed_truth(s: Any, args: argparse.Namespace) -> Any:
+    """The truth ``--width`` or ``--truth KEY=VALUE …`` fixes (``None``: drawn), checked."""
+    if args.width is not None:
+        return args.width
+    if not args.truth:
+        return None
+    fields: dict[str, Any] = {}
+    for item in args.truth:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--truth takes KEY=VALUE, got {item!r:.60}")
+        if key in fields:
+            raise UsageError(f"--truth {key!r:.40} is given twice")
+        try:
+            fields[key] = json.loads(text)
+        except (ValueError, RecursionError):  # not JSON: the text itself
+            fields[key] = text
+    return truth_from(s, fields)
 
 
 def _domain(s: Any, args: argparse.Namespace, clock: str | None = None) -> Domain[Any, Any, Any]:

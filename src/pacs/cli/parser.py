@@ -208,6 +208,14 @@ def build_parser() -> argparse.ArgumentParser:
             help="fix the true gate width (cm; doors: every door's; default: drawn from the prior)",
         )
         p.add_argument(
+            "--truth",
+            action="append",
+            metavar="KEY=VALUE",
+            help="fix the hidden truth of any domain: a field of its trials' truth (the gate "
+            "world's width, the doors world's widths, a plug-in's own), VALUE in JSON "
+            "(e.g. widths=[60,70,45,80,50]); repeatable (default: drawn from the prior)",
+        )
+        p.add_argument(
             "--improvement",
             choices=sorted(ESTIMATORS),
             help="improvement estimator (default: the scenario's)",

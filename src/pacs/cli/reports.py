@@ -9,10 +9,11 @@ import os
 from pathlib import Path
 from typing import Any
 
-from pacs.cli.common import MAX_SEED, MAX_WIDTH, UsageError, _fmt_point
+from pacs.cli.common import MAX_SEED, UsageError, _fmt_point
 from pacs.core.config import PlanningConfig
 from pacs.core.trace import Trial
 from pacs.domains import (
+    MAX_TRUE_WIDTH,
     spec_of,
 )
 from pacs.experiments.store import atomic_path
@@ -59,8 +60,12 @@ def _check_outputs(*paths: str | None) -> None:
 
 def _check_trial_args(args: argparse.Namespace) -> None:
     """Seed, fixed width and output paths of ``run`` / ``live``, before computing."""
-    if args.width is not None and not (math.isfinite(args.width) and 0 < args.width <= MAX_WIDTH):
-        raise UsageError(f"--width must be a positive number of cm (at most {MAX_WIDTH:g})")
+    if args.width is not None and not (
+        math.isfinite(args.width) and 0 < args.width <= MAX_TRUE_WIDTH
+    ):
+        raise UsageError(f"--width must be a positive number of cm (at most {MAX_TRUE_WIDTH:g})")
+    if args.width is not None and args.truth:
+        raise UsageError("--width and --truth fix the same truth: give one")
     _check_seed(args.seed)
     _check_outputs(args.trace, args.plot, args.timing, args.animate, args.record)
 

@@ -47,7 +47,11 @@ Key = Hashable
 
 
 class AnytimePlanner(Protocol):
-    """What the scheduler needs from an anytime planner (one planning problem)."""
+    """What the scheduler needs from an anytime planner (one planning problem).
+
+    Optional, outside the protocol: ``open_nodes() -> int``, the number of open
+    nodes, which ``pacs plan`` prints (``–`` and JSON ``null`` without it).
+    """
 
     def initial_nodes(self) -> int:
         """Nodes the initial FSS computation will search."""

@@ -49,6 +49,8 @@ class Presentation:
         scene: ``scene(scenario, truth)`` → the world as geometry
             (:class:`~pacs.core.scene.Scene`) for simulators and recordings; ``truth``
             is a trial's ``truth`` mapping, or ``None`` when not known.
+        measurement: ``measurement(value)`` → a measurement as the figures and the
+            animation print it (without: :func:`describe_measurement`).
     """
 
     draw_map: MapDrawer | None = None
@@ -56,6 +58,27 @@ class Presentation:
     sensors: Sensors | None = None
     corridor: str = "fallback"
     scene: Callable[[Any, Mapping[str, Any] | None], Scene] | None = None
+    measurement: Callable[[Any], str] | None = None
+
+    def describe(self, value: Any) -> str:
+        """``value`` (a trace's measurement) as the figures and the animation print it."""
+        if self.measurement is not None:
+            return str(self.measurement(value))
+        return describe_measurement(value)
+
+
+def is_number(v: Any) -> bool:
+    """Whether ``v`` is a real number (not a bool)."""
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def describe_measurement(value: Any) -> str:
+    """A measurement in words: numbers to 0.1 (``61.2, 55.0`` for a list), anything else by ``str``.
+
+    The protocols allow any JSON value as a measurement, so nothing here assumes a number.
+    """
+    values = list(value) if isinstance(value, list | tuple) else [value]
+    return ", ".join(f"{v:.1f}" if is_number(v) else str(v) for v in values)
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,6 +105,10 @@ class DomainSpec:
             (``Domain.truth_fields``; the gate world's ``width``), each a finite
             number or a list of them; the experiments store checks records by them.
         truth_unit: the unit the CLI prints after them (``cm`` for a width).
+        truth_from: ``truth_from(scenario, fields)`` → the domain's truth from fields
+            of its trials' truth (``--truth KEY=VALUE``; raises ``ValueError`` for a
+            bad one). Without it, a domain with one truth key takes that key's value
+            as its truth.
         learn: ``learn(scenario, n_cases, seed)`` → the fitted learned model of
             ``pacs learn`` (its ``meta`` has ``training`` and ``held_out``).
         n_points: ``n_points(domain)`` → the number of observation points (``pacs plan``).
@@ -108,6 +135,7 @@ class DomainSpec:
     builtins: Mapping[str, Callable[[], str]] = field(default_factory=dict)
     truth_keys: tuple[str, ...] = ("width",)
     truth_unit: str = ""
+    truth_from: Callable[[Any, Mapping[str, Any]], Any] | None = None
     learn: Callable[[Any, int, int], LearnedModel] | None = None
     n_points: Callable[[Any], int] | None = None
     warm_up: Callable[[], None] | None = None
@@ -169,6 +197,31 @@ def spec(name: str) -> DomainSpec:
         names = ", ".join(_REGISTRY) or "none"
         raise ScenarioError(f"unknown domain {name!r} (registered: {names})") from None
     return found
+
+
+def truth_from(scenario: Any, fields: Mapping[str, Any]) -> Any:
+    """The truth of ``scenario``'s domain fixed by ``fields`` (``--truth KEY=VALUE``).
+
+    Raises:
+        ScenarioError: a key that is not one of the domain's truth keys, a missing
+            one, or a value the domain refuses (one line).
+    """
+    found = spec_of(scenario)
+    keys = found.truth_keys
+    unknown = sorted(set(fields) - set(keys))
+    if unknown or set(fields) != set(keys):
+        raise ScenarioError(
+            f"--truth of domain {found.name!r} takes {', '.join(k + '=...' for k in keys)}"
+            + (f" (not {unknown[0]!r})" if unknown else "")
+        )
+    try:
+        if found.truth_from is not None:
+            return found.truth_from(scenario, fields)
+        if len(keys) == 1:
+            return fields[keys[0]]
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(f"--truth: {first_line(exc)}") from None
+    raise ScenarioError(f"domain {found.name!r} cannot fix its truth from --truth")
 
 
 def spec_of(scenario: Any) -> DomainSpec:
