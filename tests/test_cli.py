@@ -6,6 +6,7 @@ import argparse
 import itertools
 import json
 import os
+import signal
 import subprocess
 import sys
 from importlib.metadata import version
@@ -16,6 +17,7 @@ import pytest
 from pacs.cli import build_parser, commands, main
 from pacs.core.sim import MODES
 from pacs.gate.scenario import BUILTIN_SCENARIOS, parse_scenario
+from pacs.robots import registry as robot_registry
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -218,7 +220,7 @@ def test_figure_formats_are_checked_before_computing(capsys, monkeypatch, argv: 
         raise AssertionError("a trial ran before the output paths were checked")
 
     monkeypatch.setattr(commands, "run_trial", never)
-    monkeypatch.setattr(commands, "run_live", never)
+    monkeypatch.setattr(robot_registry, "run_live", never)
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1
     assert "suffix" in err or "unsupported image format" in err
@@ -294,14 +296,14 @@ def test_live_json_of_a_cancelled_run_is_strict_json(capsys, monkeypatch) -> Non
     """A cancelled run decided nothing (NaN times): its --json has null, never NaN."""
     import threading
 
-    real = commands.run_live
+    real = robot_registry.run_live
 
     def cancelled_at_once(*args, **kwargs):
         cancel = threading.Event()
         cancel.set()
         return real(*args[:5], cancel=cancel)
 
-    monkeypatch.setattr(commands, "run_live", cancelled_at_once)
+    monkeypatch.setattr(robot_registry, "run_live", cancelled_at_once)
     code, out, _ = run(capsys, "live", "--time-scale", "400", "--json")
     assert code == 130
     assert "NaN" not in out
@@ -320,7 +322,7 @@ def test_live_stopped_by_memory_outside_the_planner_is_one_line_exit_1(
                          "reason": "MemoryError: out of memory"})  # fmt: skip
         return t
 
-    monkeypatch.setattr(commands, "run_live", out_of_memory)
+    monkeypatch.setattr(robot_registry, "run_live", out_of_memory)
     trace = tmp_path / "t.jsonl"
     code, _, err = run(capsys, "live", "--trace", str(trace))
     assert code == 1
@@ -459,3 +461,21 @@ def test_truth_fixes_any_domain_s_truth(argv: list[str], said: str, capsys) -> N
 def test_a_bad_truth_is_one_line(argv: list[str], line: str, capsys) -> None:
     assert main(["run", *argv]) == 2
     assert capsys.readouterr().err.splitlines() == [line]
+
+
+def test_a_signal_while_live_writes_its_outputs_lets_them_finish(tmp_path, monkeypatch) -> None:
+    """Signals are handled to the last byte written: the trace and the recording are
+    whole, and the exit status still says the signal (128 + N)."""
+    pytest.importorskip("mcap")
+    real = commands._write_outputs
+
+    def signalled(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(commands, "_write_outputs", signalled)
+    trace, rec = tmp_path / "t.jsonl", tmp_path / "r.mcap"
+    argv = ["live", "--time-scale", "200", "--trace", str(trace), "--record", str(rec)]
+    assert main(argv) == 128 + signal.SIGTERM
+    assert '"event": "arrive"' in trace.read_text() and rec.stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.mcap", "t.jsonl"]

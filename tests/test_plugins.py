@@ -288,3 +288,94 @@ def test_truth_fixes_a_plug_in_s_truth(site: Path) -> None:
     assert out.stderr.splitlines() == [
         "pacs run: --truth of domain 'door' takes door_open=... (not 'width')"
     ]
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "said"),
+    [
+        (ITERATE, "        return -5\n", "a planning step returned -5 nodes"),
+        (
+            "        return [leg for leg in legs if leg[1] > 0.0]\n",
+            "        return [(GOAL, -1.0)]\n",
+            "route_legs gave",
+        ),
+        (
+            "        return DETOUR if self.detour_cost(x) < self.cost(y, x) else y\n",
+            "        return (math.nan, math.nan)\n",
+            "an action's target must be two finite numbers",
+        ),
+    ],
+    ids=["negative-count", "negative-leg", "nan-target"],
+)
+def test_a_plug_in_s_nonsense_is_refused_in_one_line(
+    tmp_path: Path, old: str, new: str, said: str
+) -> None:
+    site = faulty(tmp_path, old, new)
+    out = pacs(site, "run", "--scenario", "door-demo", "--mode", "awp", "--truth", "door_open=0")
+    assert out.returncode == 3 and out.stdout == "", out.stderr
+    assert "Traceback" not in out.stderr
+    line = out.stderr.splitlines()[-1]  # (a NaN target also warns that the robot stays)
+    assert line.startswith("pacs run: plug-in domain 'door' ") and said in line
+
+
+def test_a_plug_in_whose_body_cannot_move_is_left_out_at_import(tmp_path: Path) -> None:
+    """A speed of 0 (a ZeroDivisionError traceback before): Body refuses it when built,
+    here at the plug-in's import, so the plug-in is left out with one warning."""
+    site = faulty(
+        tmp_path,
+        "DETOUR_LEN, SPEED, T_OBS = 700.0, 20.0, 1.0",
+        "DETOUR_LEN, SPEED, T_OBS = 700.0, 0.0, 1.0",
+    )
+    out = pacs(site, "run", "--scenario", "door-demo")
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    warning, line = out.stderr.splitlines()
+    assert "left out: ValueError: Body.speed must be a positive number of cm/s" in warning
+    assert line.startswith("pacs run: no built-in scenario or file named 'door-demo'")
+
+
+FAKE_ROBOT = '''
+from pacs.core.robot import SimulatedRobot
+from pacs.robots.registry import RobotSpec
+
+
+class Counting(SimulatedRobot):
+    """The ideal robot, counting its motion commands (a third robot, from a plug-in)."""
+
+    def __init__(self, request, rng):
+        super().__init__(request.domain, rng, request.time_scale, request.truth)
+        self.moves = 0
+        self.options = dict(request.options)
+
+    def move_towards(self, target, speed):
+        self.moves += 1
+        super().move_towards(target, speed)
+
+
+SPEC = RobotSpec("counting", "the ideal robot, counting its commands", make=Counting)
+'''
+
+
+def test_a_robot_registered_by_a_plug_in_runs_live(tmp_path: Path) -> None:
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "fake_robot.py").write_text(FAKE_ROBOT, "utf-8")
+    info = site / "fake_robot-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fake-robot\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[pacs.robots]\ncounting = fake_robot:SPEC\n")
+    trace = tmp_path / "t.jsonl"
+    argv = ["live", "--robot", "counting", "--time-scale", "200", "--trace", str(trace)]
+    out = pacs(site, *argv, "--robot-option", "colour=blue", "--json")
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    assert doc["route"] in ("gate", "detour") and doc["width"] > 0  # its truth, drawn by seed
+    ideal = json.loads(pacs(site, "live", "--time-scale", "200", "--json").stdout)
+    assert doc["width"] == ideal["width"]  # the same seed, the same world
+    assert '"event": "arrive"' in trace.read_text()
+    bad = pacs(site, "live", "--robot", "roomba")
+    assert bad.returncode == 2
+    assert bad.stderr.splitlines() == [
+        "pacs live: unknown robot 'roomba' (choose from ideal, irsim, counting)"
+    ]
+    refused = pacs(site, "live", "--robot-option", "x=1")
+    assert refused.stderr.splitlines() == ["pacs live: --robot-option is for plug-in robots"]

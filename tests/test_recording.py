@@ -32,6 +32,7 @@ from pacs import cli
 from pacs.cli import commands
 from pacs.core.trace import Trial
 from pacs.domains import load_scenario, spec_of
+from pacs.robots import registry as robot_registry
 
 SCENARIOS = {"miura-shirai": ["gate"], "building-small": ["door 1", "door 2"]}
 #: The topics every recording of a built-in world has (``/planner/pwa`` only with PWA).
@@ -323,7 +324,7 @@ def test_an_unwritable_record_path_is_one_line_exit_2_before_the_run(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     monkeypatch.setattr(commands, "run_trial", _no_trial)
-    monkeypatch.setattr(commands, "run_live", _no_trial)
+    monkeypatch.setattr(robot_registry, "run_live", _no_trial)
     trace = tmp_path / "t.jsonl"
     code = cli.main([command, "--trace", str(trace), "--record", str(tmp_path / where)])
     out, err = capsys.readouterr()
@@ -470,14 +471,14 @@ def test_compare_records_the_both_run(tmp_path: Path) -> None:
 def test_a_cancelled_live_run_is_recorded_as_far_as_it_went(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    real = commands.run_live
+    real = robot_registry.run_live
 
     def cancelled_at_once(*args: Any, **kwargs: Any) -> Any:
         cancel = threading.Event()
         cancel.set()
         return real(*args[:5], cancel=cancel)
 
-    monkeypatch.setattr(commands, "run_live", cancelled_at_once)
+    monkeypatch.setattr(robot_registry, "run_live", cancelled_at_once)
     trace, record = tmp_path / "t.jsonl", tmp_path / "r.mcap"
     argv = ["live", "--time-scale", "400", "--json", "--trace", str(trace), "--record", str(record)]
     assert cli.main(argv) == 130
@@ -520,3 +521,16 @@ def test_a_domain_without_a_scene_records_its_trace_alone(tmp_path: Path) -> Non
     assert set(counts) == set(ALWAYS) - {"/map", "/openings"} | {"/planner/pwa"}
     assert counts["/log"] == len(trial.events)
     assert read(tmp_path / "door.mcap").counts == counts
+
+
+@pytest.mark.parametrize("t", [2.0**32, 1e300, -1.0])
+def test_a_time_a_recording_cannot_hold_is_one_line(tmp_path: Path, t: float) -> None:
+    """Timestamps' seconds are 32-bit: a later (or negative) robot time is refused in
+    one line, nothing is left at the path (an OverflowError traceback before)."""
+    from pacs import recording
+
+    trial = Trial("both", 1, {"width": 50.0})
+    trial.events.append({"t": t, "event": "arrive", "position": [0.0, 0.0]})
+    with pytest.raises(ValueError, match="a recording's times run from 0 to 4294967295 s"):
+        recording.record_run(trial, tmp_path / "r.mcap", load_scenario("miura-shirai"))
+    assert list(tmp_path.iterdir()) == []

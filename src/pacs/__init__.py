@@ -15,11 +15,13 @@ from pacs.core.clocks import CLOCKS
 from pacs.core.config import Clock, PlanningConfig
 from pacs.core.estimators import ESTIMATORS, Estimator, LearnedModel
 from pacs.core.geometry import Point, Segment
-from pacs.core.live import Robot as LiveRobot
-from pacs.core.live import SimulatedRobot, run_live
+from pacs.core.live import run_live
+from pacs.core.modes import MODES, PAPER_MODES, Mode
 from pacs.core.overlap import OverlapMotion, PreFss
 from pacs.core.registry import DomainSpec
 from pacs.core.resources import ResourceLimitError, ScenarioError
+from pacs.core.robot import Robot as LiveRobot
+from pacs.core.robot import SimulatedRobot
 from pacs.core.scheduler import (
     CASES,
     Action,
@@ -35,7 +37,7 @@ from pacs.core.scheduler import (
     PlanningClock,
     Prediction,
 )
-from pacs.core.sim import MODES, PAPER_MODES, Mode, TrialCache, run_trial
+from pacs.core.sim import TrialCache, run_trial
 from pacs.core.trace import Trial, reduction
 from pacs.domains import (
     builtin_scenarios,

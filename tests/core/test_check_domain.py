@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import subprocess
 import sys
 
@@ -87,8 +88,30 @@ class _NoBody(door.DoorDomain):
     body = (20.0, 50.0, 1.0)  # the three numbers, not a Body
 
 
+def _made_by_hand(**fields: float) -> door.Body:
+    """A Body past its own check (a plug-in could build one so): the checker still sees it."""
+    body = object.__new__(door.Body)
+    for k, v in fields.items():
+        object.__setattr__(body, k, v)
+    return body
+
+
 class _BadBody(door.DoorDomain):
-    body = door.Body(speed=0.0, min_turning_radius=50.0, observation_time=1.0)
+    body = _made_by_hand(speed=0.0, min_turning_radius=50.0, observation_time=1.0)
+
+
+@pytest.mark.parametrize(
+    "fields",
+    [
+        {"speed": 0.0, "min_turning_radius": 50.0, "observation_time": 1.0},
+        {"speed": math.nan, "min_turning_radius": 50.0, "observation_time": 1.0},
+        {"speed": 20.0, "min_turning_radius": -1.0, "observation_time": 1.0},
+        {"speed": 20.0, "min_turning_radius": 50.0, "observation_time": math.inf},
+    ],
+)
+def test_a_body_no_robot_has_is_refused_when_built(fields) -> None:
+    with pytest.raises(ValueError, match="Body"):
+        door.Body(**fields)
 
 
 class _NoPlanning(door.DoorDomain):

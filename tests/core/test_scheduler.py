@@ -631,3 +631,25 @@ def test_a_large_knapsack_gives_up_when_the_action_ends() -> None:
 
     assert knapsack(values, times, nodes, list(range(n)), 0.3 * sum(times), stop) == []
     assert len(asked) == 4
+
+
+def test_a_large_knapsack_never_builds_a_table_beyond_its_bound(monkeypatch) -> None:
+    """The attack's case (building, PWA at τ = 1e-6 s: thousands of options and a
+    capacity of 10⁷ nodes) once allocated a 3.8 GiB table; now the table is sized first
+    and the greedy choice used beyond MAX_TABLE_BYTES."""
+    import tracemalloc
+
+    monkeypatch.setattr(knapsack_module, "MAX_BRANCHES", 10)  # the branch and bound gives up
+    rng = np.random.default_rng(3)
+    n = 2800
+    nodes = rng.integers(5_000, 20_000, n).tolist()
+    times = [1e-6 * k for k in nodes]
+    values = (rng.uniform(0.0, 1e-3, n) * np.asarray(times)).tolist()
+    tracemalloc.start()
+    try:
+        pick = knapsack(values, times, nodes, list(range(n)), 10.0)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 2 * knapsack_module.MAX_TABLE_BYTES
+    assert sum(times[i] for i in pick) <= 10.0 + 1e-9 and pick

@@ -28,6 +28,21 @@ from pacs.core.strict import (
 door = example("door")
 
 
+def _made_by_hand(kind: ActionKind, target: tuple[float, float]) -> Action:
+    """An Action past its own check (a plug-in could build one so): the rule still sees it."""
+    a = object.__new__(Action)
+    for k, v in (("kind", kind), ("target", target), ("route", None)):
+        object.__setattr__(a, k, v)
+    return a
+
+
+def test_an_observation_target_that_is_not_finite_is_refused_when_built() -> None:
+    with pytest.raises(ValueError, match="two finite numbers"):
+        Action(ActionKind.OBSERVE, (0.0, math.nan))
+    with pytest.raises(ValueError, match="two finite numbers"):
+        Action(ActionKind.OBSERVE, (1.0,))  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize(
     ("check", "args", "rule"),
     [
@@ -41,7 +56,7 @@ door = example("door")
         (check_fss, (np.array([[0.0, math.inf]]),), "fss"),
         (check_action, (Action(ActionKind.COMMIT, (0.0, 0.0)),), "action"),
         (check_action, ("observe",), "action"),
-        (check_action, (Action(ActionKind.OBSERVE, (0.0, math.nan)),), "action"),
+        (check_action, (_made_by_hand(ActionKind.OBSERVE, (0.0, math.nan)),), "action"),
         (check_predictions, ([Prediction(0, 0.8, 1), Prediction(1, 0.61, 2)],), "prediction"),
         (check_predictions, ([Prediction(0, -0.1, 1)],), "prediction"),
         (check_predictions, ([Prediction(0, 0.5, 1), Prediction(0, 0.5, 2)],), "prediction"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -330,3 +331,41 @@ def test_fuzzed_scheduler_addresses_are_checked_in_one_line(address: str) -> Non
         assert "\n" not in str(exc)
     else:
         assert address.startswith(("tcp://", "tls://", "ws://", "wss://", "inproc://"))
+
+
+def _faster(trials: int = 3):
+    """The same experiment but for the robot's speed: its records are another experiment's."""
+    s = SCEN
+    robot = dataclasses.replace(s.robot, max_speed=40.0)
+    return make_config("table1", dataclasses.replace(s, robot=robot), [0.3, 0.7], trials, 1)
+
+
+@pytest.mark.parametrize("where", ["appended", "prepended", "replacing"])
+def test_a_record_of_another_experiment_is_refused_in_one_line(
+    tmp_path: Path, finished, where: str
+) -> None:
+    out = copy_of(finished, tmp_path / "d")
+    other = tmp_path / "other"
+    run_experiment(_faster(1), other, jobs=1, progress=False)
+    trials, foreign = out / "trials.jsonl", lines_of(other / "trials.jsonl")
+    genuine = lines_of(trials)
+    mixed = {
+        "appended": genuine + foreign,
+        "prepended": foreign + genuine,
+        "replacing": foreign,
+    }[where]
+    trials.write_text("\n".join(mixed) + "\n")
+    if where == "replacing":
+        (out / "config.json").unlink()  # the attack: the configuration is gone too
+    before = trials.read_bytes()
+    with pytest.raises(ExperimentError, match="is a record of another experiment") as info:
+        run_experiment(cfg(), out, jobs=1, progress=False)
+    line = mixed.index(foreign[0]) + 1
+    assert str(info.value).startswith(f"{trials}: line {line} is a record of another experiment")
+    assert trials.read_bytes() == before  # nothing replaced
+
+
+def test_every_record_names_its_cell_s_experiment(finished) -> None:
+    recs = [json.loads(x) for x in lines_of(finished[0] / "trials.jsonl")]
+    digests = {r["experiment"] for r in recs}
+    assert len(digests) == 1 and len(next(iter(digests))) == 16

@@ -304,10 +304,22 @@ def test_pacs_live_irsim_prints_the_robot_line_and_animates(capsys, tmp_path) ->
 @pytest.mark.parametrize(
     ("argv", "says"),
     [
-        (["--robot", "roomba"], "argument --robot: invalid choice: 'roomba'"),
+        (["--robot", "roomba"], "unknown robot 'roomba' (choose from ideal, irsim"),
         (["--render"], "--render is for --robot irsim"),
         (["--keep-moving"], "--keep-moving is for --robot irsim"),
-        (["--robot", "irsim", "--ramp", "0"], "--ramp must be a positive number of seconds"),
+        (["--robot", "irsim", "--ramp", "0"], "--ramp must be in [0.001, 60] s, got 0"),
+        (["--robot", "irsim", "--ramp", "1e6"], "--ramp must be in [0.001, 60] s, got 1e+06"),
+        (["--robot", "irsim", "--ramp", "1e-320"], "--ramp must be in [0.001, 60] s"),
+        (["--robot", "irsim", "--ramp", "nan"], "--ramp must be in [0.001, 60] s"),
+        (
+            ["--robot", "irsim", "--time-scale", "1e6"],
+            "--robot irsim runs at most 1000 robot seconds per wall second",
+        ),
+        (
+            ["--robot", "irsim", "--speed", "1e-6", "--time-scale", "1000"],
+            "this run would take at least 3.38e+06 s of wall time",
+        ),
+        (["--speed", "1e-6"], "this run would take at least 1.69e+08 s of wall time"),
     ],
 )
 def test_bad_robot_options_are_one_line_and_exit_2(capsys, argv, says) -> None:
@@ -367,3 +379,39 @@ def test_the_executor_reports_nothing_for_the_ideal_robot() -> None:
     trial = run_live(make_domain(GATE), "both", 1, SCALE)
     assert "robot" not in trial.summary()
     assert not any("stray" in e for e in trial.events)
+
+
+@pytest.mark.parametrize(
+    ("p", "q", "hit"),
+    [
+        ((-50.0, 0.0), (50.0, 0.0), True),  # straight through, both poses clear of it
+        ((-50.0, 0.0), (-20.0, 0.0), False),
+        ((-50.0, 0.0), (-9.0, 0.0), True),  # ends within the robot's radius
+        ((-50.0, 150.0), (50.0, 150.0), False),  # past its end
+        ((-50.0, 109.0), (50.0, 109.0), True),  # the disc clips its end
+    ],
+)
+def test_a_wall_crossed_between_two_contact_checks_is_a_collision(p, q, hit) -> None:
+    """IR-SIM checks contact at the poses after each step; the segment swept between
+    them is checked too, so no speed steps over a wall unseen."""
+    from pacs.core.scene import Scene
+    from pacs.robots.irsim import swept_walls
+
+    scene = Scene((((0.0, -100.0), (0.0, 100.0)),), (), (), (), 20.0)
+    assert swept_walls(scene, p, q) == (("wall 1",) if hit else ())
+
+
+def test_a_route_from_the_door_point_itself_leaves_on_the_far_side() -> None:
+    """Deciding in the opening, the robot leaves square to it away from the start
+    (it left on the start side, crossing the opening at a slant, before)."""
+    from pacs.core.scene import Opening, Route, Scene
+    from pacs.robots.control import route_path
+
+    door = Opening("door 1", (0.0, 400.0), (1.0, 0.0), 50.0, True)
+    route = Route("door 1", ((0.0, 400.0), (300.0, 700.0)), 300.0 * 2**0.5)
+    for start in ((0.0, 0.0), (0.0, 800.0)):
+        scene = Scene((), (door,), (("start", start), ("destination", (300.0, 700.0))),
+                      (route,), 40.0)  # fmt: skip
+        waypoints, _, _ = route_path(scene, (0.0, 400.0), "door 1")
+        exit_ = waypoints[0]
+        assert exit_[0] == 0.0 and (exit_[1] - 400.0) * (start[1] - 400.0) < 0

@@ -47,8 +47,8 @@ from PIL import Image
 from pacs.animation.frames import DPI, Frames
 from pacs.animation.story import Story, TimeWarp
 from pacs.core.config import PlanningConfig
+from pacs.core.files import atomic_path
 from pacs.core.trace import Trial
-from pacs.experiments.store import atomic_path
 
 log = logging.getLogger(__name__)
 

@@ -33,6 +33,7 @@ from pacs.core import plugins
 from pacs.core.budget import set_announcer
 from pacs.core.estimators import ModelError
 from pacs.core.resources import ScenarioError
+from pacs.core.stops import Stopped, stop_on_signals
 from pacs.core.strict import RuleBroken
 from pacs.core.watchdog import StepOverran
 from pacs.experiments.run import ExperimentError
@@ -124,7 +125,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Long work speaks: the one-process commands say what a long planning step costs.
         set_announcer(_announcer(where) if args.command in ("plan", "run") else None)
         try:
-            code = func(args)
+            with stop_on_signals():  # pacs live sets its own inside (they stop the robot)
+                code = func(args)
         finally:
             set_announcer(None)
         sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
@@ -150,6 +152,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{where}: interrupted", file=sys.stderr)
         return 130
+    except Stopped as stop:  # every finally has run: no temporary file is left
+        said = "interrupted" if stop.signum == signal.SIGINT else f"stopped by {stop.name}"
+        print(f"{where}: {said}", file=sys.stderr)
+        return stop.exit_status
     except Exception as exc:  # a plug-in's fault is said in one line; pacs's own is a bug
         line = plugins.blame(exc)
         if line is None:

@@ -14,9 +14,11 @@ from typing import Any
 from pacs.cli.common import UsageError, _domain, _planning_options, _set_limits
 from pacs.cli.reports import _check_seed
 from pacs.core.estimators import MAX_MODEL_BYTES, ModelError
+from pacs.core.files import atomic_path
 from pacs.core.resources import (
     read_bounded,
 )
+from pacs.core.stops import Stopped, stop_on_signals
 from pacs.domains import (
     load_scenario,
     override,
@@ -36,8 +38,6 @@ from pacs.experiments.run import (
     write_sweep,
     write_table1,
 )
-from pacs.experiments.store import atomic_path
-from pacs.experiments.workers import Stopped, stop_on_signals
 
 log = logging.getLogger("pacs")
 

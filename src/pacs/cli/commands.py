@@ -11,8 +11,6 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +23,7 @@ from pacs.cli.common import (
     _fixed_truth,
     _fmt_point,
     _scenario,
+    key_values,
 )
 from pacs.cli.reports import (
     NOISE_NOTE,
@@ -44,14 +43,17 @@ from pacs.cli.reports import (
     within_noise,
 )
 from pacs.core.config import Clock
-from pacs.core.live import run_live
+from pacs.core.files import atomic_path
+from pacs.core.modes import MODES
 from pacs.core.planning import plan_steps
+from pacs.core.protocols import checked_legs
 from pacs.core.registry import spec_of
 from pacs.core.resources import (
     refused_step,
 )
 from pacs.core.scheduler import ActionKind
-from pacs.core.sim import MODES, run_trial
+from pacs.core.sim import run_trial
+from pacs.core.stops import signals_set
 from pacs.core.strict import RuleBroken, strict
 from pacs.core.trace import Trial, reduction
 from pacs.domains import (
@@ -60,20 +62,25 @@ from pacs.domains import (
     learn,
     n_points,
 )
-from pacs.experiments.store import atomic_path
-from pacs.robots.executor import NoScene, run_irsim
+from pacs.robots.executor import NoScene
 from pacs.robots.irsim import IrSimConfig, IrSimUnavailable, load_irsim
+from pacs.robots.registry import LiveRequest, RobotSpec, drive, robot_spec
 
 log = logging.getLogger("pacs")
-
-#: The robots of ``pacs live --robot``.
-ROBOTS = ("ideal", "irsim")
 
 
 #: Robot seconds per wall second ``pacs live`` accepts: a run lasts its robot time
 #: divided by the scale (the gate world's ≈ 650 s is about 18 h at the lowest).
 MIN_TIME_SCALE = 0.01
 MAX_TIME_SCALE = 1e6
+#: The IR-SIM robot's limit: its simulator steps every 0.1 s of robot time in real
+#: time, 10⁴ steps per wall second at this scale, about what one core keeps up with.
+MAX_IRSIM_TIME_SCALE = 1e3
+#: ``--ramp`` (s): shorter than IR-SIM's step is full speed at once; longer is no robot.
+MIN_RAMP, MAX_RAMP = 1e-3, 60.0
+#: The longest ``pacs live`` run started (wall s): its always-feasible plan (the route
+#: driven when no observation decides anything) at the time scale, a day.
+MAX_LIVE_WALL = 86400.0
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -223,7 +230,19 @@ def _report_run(args: argparse.Namespace, s: Any, trials: list[Trial]) -> int:
 
 
 def cmd_live(args: argparse.Namespace) -> int:
-    """``pacs live``: the scheduler driving a simulated robot in real time."""
+    """``pacs live``: the scheduler driving a simulated robot in real time.
+
+    SIGINT, SIGTERM and SIGHUP are handled from the first instruction to the last
+    byte written: one received before the run starts cancels it at once, one
+    received while the outputs are written lets them finish; the trace (and the
+    recording) are written, and the exit status is 128 + the signal's number.
+    """
+    cancel = threading.Event()
+    with signals_set(cancel) as received:
+        return _live(args, cancel, received)
+
+
+def _live(args: argparse.Namespace, cancel: threading.Event, received: list[int]) -> int:
     if not (math.isfinite(args.time_scale) and args.time_scale > 0):
         raise UsageError("--time-scale must be positive")
     if not MIN_TIME_SCALE <= args.time_scale <= MAX_TIME_SCALE:
@@ -233,26 +252,24 @@ def cmd_live(args: argparse.Namespace) -> int:
             f"per wall second, got {args.time_scale:g}"
         )
     _check_trial_args(args)
-    config = _robot_config(args)
+    robot, options = _robot_config(args)
+    config = options.get("config")
     plotting = _plotting_module(args)
     animation = _animation_module(args)
     recording = _recording_module(args)
-    cancel = threading.Event()
-    with _stop_signals(cancel) as received:
-        s = _scenario(args)
-        truth = _fixed_truth(s, args)
-        domain = _domain(s, args, clock=Clock.MEASURED)  # live runs plan on the measured clock
-        if args.strict:
-            domain = strict(domain)
-        if config is None:
-            trial = run_live(domain, args.mode, args.seed, args.time_scale, truth, cancel)
-        else:
-            try:
-                trial = run_irsim(
-                    domain, s, args.mode, args.seed, args.time_scale, truth, cancel, config
-                )
-            except NoScene as exc:
-                raise UsageError(f"--robot irsim: {exc}") from None
+    s = _scenario(args)
+    truth = _fixed_truth(s, args)
+    domain = _domain(s, args, clock=Clock.MEASURED)  # live runs plan on the measured clock
+    _check_duration(domain, args.time_scale, config)
+    if args.strict:
+        domain = strict(domain)
+    try:
+        request = LiveRequest(
+            domain, s, args.mode, args.seed, args.time_scale, truth, cancel, options
+        )
+        trial = drive(robot, request)
+    except NoScene as exc:
+        raise UsageError(f"--robot {robot.name}: {exc}") from None
     stop = next((e for e in reversed(trial.events) if e["event"] == "cancel"), None)
     if stop is not None:
         # An unfinished run has no complete picture; the trace and the recording are kept.
@@ -295,6 +312,8 @@ def cmd_live(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 1
+    if received:  # a signal, even one that came while the outputs were written
+        return 128 + received[0]
     if not trial.cancelled:
         return 0
     if reason:  # stopped by the run itself (a collision; memory exhausted outside the planner)
@@ -302,27 +321,67 @@ def cmd_live(args: argparse.Namespace) -> int:
     return 128 + (received[0] if received else signal.SIGINT)
 
 
-def _robot_config(args: argparse.Namespace) -> IrSimConfig | None:
-    """The IR-SIM robot's configuration, or ``None`` for the ideal robot (checked first)."""
+def _check_duration(domain: Any, time_scale: float, config: IrSimConfig | None) -> None:
+    """Refuse a live run whose always-feasible plan alone outlasts :data:`MAX_LIVE_WALL`.
+
+    The plan drives to the fallback target, observes and takes the fallback route:
+    its robot time (plus the IR-SIM robot's ramps), over the time scale, is a lower
+    bound on what the run may take (a drive of 10⁹ s at ``--speed 1e-6``, say).
+    """
+    body = domain.body
+    x, target = domain.start(), domain.fallback_target()
+    legs = checked_legs(domain.route_legs(target, domain.fallback_route()))
+    length = math.dist(x, target) + sum(d for _, d in legs)
+    robot = length / body.speed + body.observation_time
+    if config is not None:
+        robot += 2.0 * config.ramp * (len(legs) + 1)
+    wall = robot / time_scale
+    if not wall <= MAX_LIVE_WALL:
+        raise UsageError(
+            f"this run would take at least {wall:.3g} s of wall time ({robot:.3g} s of robot "
+            f"time at --time-scale {time_scale:g}), more than {MAX_LIVE_WALL:g} s: raise "
+            "--time-scale or --speed"
+        )
+
+
+def _robot_config(args: argparse.Namespace) -> tuple[RobotSpec, dict[str, Any]]:
+    """The robot of ``--robot`` and its options (checked first).
+
+    IR-SIM's are ``--ramp``, ``--render`` and ``--keep-moving`` (``{"config":
+    IrSimConfig}``); a plug-in robot's are ``--robot-option KEY=VALUE`` (values in
+    JSON, else the text).
+    """
+    robot = robot_spec(args.robot)
+    given = args.robot_option or []
+    if robot.name in ("ideal", "irsim") and given:
+        raise UsageError("--robot-option is for plug-in robots")
+    options = key_values(given, "--robot-option")
     if args.robot != "irsim":
-        for option, given in (
+        for option, on in (
             ("--render", args.render),
             ("--keep-moving", args.keep_moving),
             ("--ramp", args.ramp is not None),
         ):
-            if given:
+            if on:
                 raise UsageError(f"{option} is for --robot irsim")
-        return None
+        return robot, options
     ramp = IrSimConfig().ramp if args.ramp is None else args.ramp
-    if not (math.isfinite(ramp) and ramp > 0):
-        raise UsageError("--ramp must be a positive number of seconds")
+    if not (math.isfinite(ramp) and MIN_RAMP <= ramp <= MAX_RAMP):
+        raise UsageError(f"--ramp must be in [{MIN_RAMP:g}, {MAX_RAMP:g}] s, got {ramp:g}")
+    if args.time_scale > MAX_IRSIM_TIME_SCALE:
+        raise UsageError(
+            f"--robot irsim runs at most {MAX_IRSIM_TIME_SCALE:g} robot seconds per wall second "
+            f"(its simulator steps every 0.1 s), got --time-scale {args.time_scale:g}"
+        )
     if args.render and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UsageError("--render needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set)")
     try:
         load_irsim(args.render)
     except IrSimUnavailable as exc:
         raise UsageError(str(exc)) from None
-    return IrSimConfig(ramp=ramp, render=args.render, keep_moving=args.keep_moving)
+    return robot, {
+        "config": IrSimConfig(ramp=ramp, render=args.render, keep_moving=args.keep_moving)
+    }
 
 
 def _robot_line(robot: dict[str, Any]) -> str:
@@ -332,28 +391,6 @@ def _robot_line(robot: dict[str, Any]) -> str:
         f"{robot['steps_checked']} planning steps (tolerance {robot['stray_tolerance']:g} cm); "
         f"route driven {robot['route_driven']:.0f} cm of {robot['route_charged']:.0f} charged"
     )
-
-
-STOP_SIGNALS = tuple(
-    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
-)
-
-
-@contextmanager
-def _stop_signals(cancel: threading.Event) -> Iterator[list[int]]:
-    """While inside, :data:`STOP_SIGNALS` set ``cancel``; yields the signals received."""
-    received: list[int] = []
-
-    def handler(signum: int, frame: object) -> None:
-        received.append(signum)
-        cancel.set()
-
-    previous = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
-    try:
-        yield received
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
 
 
 def cmd_scenario_show(args: argparse.Namespace) -> int:

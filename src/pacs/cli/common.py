@@ -155,18 +155,27 @@ def _fixed_truth(s: Any, args: argparse.Namespace) -> Any:
         return args.width
     if not args.truth:
         return None
+    return truth_from(s, key_values(args.truth, "--truth"))
+
+
+def key_values(items: list[str], option: str) -> dict[str, Any]:
+    """``KEY=VALUE`` arguments of ``option`` as a mapping (VALUE in JSON, else the text).
+
+    Raises:
+        UsageError: an item without ``=`` or a key given twice (one line).
+    """
     fields: dict[str, Any] = {}
-    for item in args.truth:
+    for item in items:
         key, sep, text = item.partition("=")
         if not sep or not key:
-            raise UsageError(f"--truth takes KEY=VALUE, got {item!r:.60}")
+            raise UsageError(f"{option} takes KEY=VALUE, got {item!r:.60}")
         if key in fields:
-            raise UsageError(f"--truth {key!r:.40} is given twice")
+            raise UsageError(f"{option} {key!r:.40} is given twice")
         try:
             fields[key] = json.loads(text)
         except (ValueError, RecursionError):  # not JSON: the text itself
             fields[key] = text
-    return truth_from(s, fields)
+    return fields
 
 
 def _domain(s: Any, args: argparse.Namespace, clock: str | None = None) -> Domain[Any, Any, Any]:

@@ -11,7 +11,6 @@ from importlib.metadata import PackageNotFoundError, version
 
 from pacs.cli.campaigns import cmd_sweep, cmd_table1
 from pacs.cli.commands import (
-    ROBOTS,
     cmd_learn,
     cmd_live,
     cmd_plan,
@@ -27,12 +26,13 @@ from pacs.core.budget import (
 )
 from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS
-from pacs.core.sim import MODES
+from pacs.core.modes import MODES
 from pacs.domains import builtin_scenarios
 from pacs.experiments.run import (
     DASK_TIMEOUT,
 )
 from pacs.robots.irsim import IrSimConfig
+from pacs.robots.registry import robot_names, robot_spec
 
 log = logging.getLogger("pacs")
 
@@ -350,21 +350,34 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("live", help="run the scheduler live with a simulated robot")
     trial_opts(p)
-    p.add_argument("--time-scale", type=float, default=20.0, help="robot seconds per wall second")
+    p.add_argument(
+        "--time-scale",
+        type=float,
+        default=20.0,
+        help="robot seconds per wall second, in [0.01, 1e6] (--robot irsim: at most 1e3); "
+        "a run whose always-feasible plan alone would take more than a day of wall time is "
+        "refused",
+    )
+    robots = "; ".join(f"{n}: {robot_spec(n).summary}" for n in robot_names())
     p.add_argument(
         "--robot",
-        choices=ROBOTS,
+        metavar="NAME",
         default="ideal",
-        help="the robot: ideal (a point that starts and stops at once) or irsim (IR-SIM's "
-        "differential-drive robot with acceleration limits, in a world with walls; needs the "
-        "sim extra; docs/robots.md)",
+        help=f"the robot ({robots}; or a plug-in's, entry-point group pacs.robots)",
+    )
+    p.add_argument(
+        "--robot-option",
+        action="append",
+        metavar="KEY=VALUE",
+        help="an option of a plug-in robot (VALUE in JSON, else the text); repeatable "
+        "(default: the robot's own)",
     )
     p.add_argument(
         "--ramp",
         type=float,
         default=None,
-        help="--robot irsim: seconds (s) from rest to full speed, braking alike "
-        f"(acceleration = speed / ramp; default {IrSimConfig().ramp:g})",
+        help="--robot irsim: seconds (s) from rest to full speed, braking alike, in "
+        f"[0.001, 60] (acceleration = speed / ramp; default {IrSimConfig().ramp:g})",
     )
     p.add_argument(
         "--keep-moving",

@@ -11,12 +11,12 @@ from typing import Any
 
 from pacs.cli.common import MAX_SEED, UsageError, _fmt_point
 from pacs.core.config import PlanningConfig
+from pacs.core.files import atomic_path
 from pacs.core.trace import Trial
 from pacs.domains import (
     MAX_TRUE_WIDTH,
     spec_of,
 )
-from pacs.experiments.store import atomic_path
 
 log = logging.getLogger("pacs")
 

@@ -34,8 +34,9 @@ import numpy as np
 
 from pacs.core.config import PlanningConfig
 from pacs.core.consistency import is_consistent
+from pacs.core.modes import MODES
 from pacs.core.scheduler import Action, ActionKind, Body, Domain
-from pacs.core.sim import MODES, run_trial
+from pacs.core.sim import run_trial
 from pacs.core.strict import RuleBroken, StrictPlanner, check_observation
 
 log = logging.getLogger(__name__)

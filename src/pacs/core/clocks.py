@@ -8,12 +8,29 @@ against the wall-clock time limit (:mod:`pacs.core.watchdog`), whatever the cloc
 
 from __future__ import annotations
 
+import operator
 import time
 from collections.abc import Callable
 
 from pacs.core.budget import time_limit
 from pacs.core.scheduler import PlanningClock
 from pacs.core.watchdog import watched
+
+
+def node_count(nodes: object) -> int:
+    """A step's returned node count, checked: a non-negative integer.
+
+    Raises:
+        ValueError: anything else (a negative count would make planning time run
+            backwards; a float or ``None`` is no count).
+    """
+    try:
+        n = operator.index(nodes)  # type: ignore[arg-type]
+    except TypeError:
+        raise ValueError(f"a planning step returned {nodes!r:.40} as its node count") from None
+    if n < 0:
+        raise ValueError(f"a planning step returned {n} nodes: a count is not negative")
+    return n
 
 
 class ModelledClock:
@@ -27,7 +44,7 @@ class ModelledClock:
 
     def run(self, work: Callable[[], int]) -> tuple[int, float]:
         with watched("step", time_limit):
-            nodes = work()
+            nodes = node_count(work())
         return nodes, self.node_time * nodes
 
 
@@ -73,7 +90,7 @@ class MeasuredClock:
     def run(self, work: Callable[[], int]) -> tuple[int, float]:
         t0 = self.timer()
         with watched("step", time_limit):
-            nodes = work()
+            nodes = node_count(work())
         dt = (self.timer() - t0 + self.carried) * self.scale
         self.carried = 0.0
         self.seconds += dt

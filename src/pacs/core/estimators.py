@@ -189,9 +189,9 @@ class LearnedModel:
         """
         y = np.zeros(len(x))
         for lo in range(0, len(x), PREDICT_ROWS):  # bounded memory: rows are independent
-            m = design_matrix(x[lo : lo + PREDICT_ROWS], self.terms)
             part = y[lo : lo + PREDICT_ROWS]
-            with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"):  # overflow gives inf, and inf is taken as 1 below
+                m = design_matrix(x[lo : lo + PREDICT_ROWS], self.terms)
                 for k, c in enumerate(self.coefficients):
                     part += c * m[:, k]
         # A value that is not finite must not make costs NaN: ρ̂ = 1 never prunes wrongly.

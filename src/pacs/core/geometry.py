@@ -12,6 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+#: Metres per centimetre: pacs works in cm; simulators and viewers (IR-SIM,
+#: Foxglove) in m. The one conversion.
+M_PER_CM = 0.01
+
 Point = tuple[float, float]
 
 #: Tolerance on cross products for "inside or on a triangle" (cm², model §4).

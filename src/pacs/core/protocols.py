@@ -14,6 +14,7 @@ truth ``T`` (a gate width), the measurement ``M`` and the planner ``P``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Hashable
 from dataclasses import dataclass
 from enum import StrEnum
@@ -131,6 +132,21 @@ class Action:
     target: Point
     route: str | None = None
 
+    def __post_init__(self) -> None:
+        """The robot never moves on a value that is not finite.
+
+        Raises:
+            ValueError: an observation's target that is not two finite numbers.
+        """
+        if self.kind == ActionKind.OBSERVE:
+            try:
+                ok = len(self.target) == 2 and all(math.isfinite(float(v)) for v in self.target)
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ValueError(f"an action's target must be two finite numbers (cm), got "
+                                 f"{self.target!r:.60}")  # fmt: skip
+
 
 @dataclass(frozen=True, slots=True)
 class Observation(Generic[M, S]):
@@ -181,6 +197,41 @@ class Body:
     speed: float
     min_turning_radius: float
     observation_time: float
+
+    def __post_init__(self) -> None:
+        """Refuse a body no robot has: a speed that is not positive, a value not finite.
+
+        Raises:
+            ValueError: with one line naming the field.
+        """
+        if not (isinstance(self.speed, int | float) and math.isfinite(self.speed)) or not (
+            self.speed > 0
+        ):
+            raise ValueError(f"Body.speed must be a positive number of cm/s, got {self.speed!r}")
+        for name in ("min_turning_radius", "observation_time"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"Body.{name} must be a finite number ≥ 0, got {v!r}")
+
+
+def checked_legs(legs: object) -> list[tuple[Point, float]]:
+    """A domain's :meth:`~Agent.route_legs`, checked before the robot drives them.
+
+    Raises:
+        ValueError: not a list of (finite point, finite length ≥ 0 cm) pairs.
+    """
+    out: list[tuple[Point, float]] = []
+    try:
+        for end, length in legs:  # type: ignore[attr-defined]
+            x, y, d = float(end[0]), float(end[1]), float(length)
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(d) and d >= 0):
+                raise ValueError
+            out.append(((x, y), d))
+    except (TypeError, ValueError, IndexError):
+        raise ValueError(
+            f"route_legs gave {legs!r:.80}: legs are (end point, length ≥ 0 cm), all finite"
+        ) from None
+    return out
 
 
 #: The domain's planner.

@@ -24,7 +24,9 @@ from pacs.core.config import Clock
 from pacs.core.consistency import along
 from pacs.core.episode import plan_episode, run_episodes
 from pacs.core.geometry import Point
+from pacs.core.modes import MODES, PAPER_MODES, Mode
 from pacs.core.overlap import OverlapMotion
+from pacs.core.protocols import checked_legs
 from pacs.core.scheduler import (
     CASES,
     Action,
@@ -53,26 +55,7 @@ from pacs.core.trace import (
 
 log = logging.getLogger(__name__)
 
-
-@dataclass(frozen=True, slots=True)
-class Mode:
-    """Which parallelism is on."""
-
-    awp: bool  # acting while planning
-    pwa: bool  # planning while acting
-    overlap: bool = False  # acting during the initial FSS computations (model §6.1)
-
-
-#: Modes of model §8, feeding the CLI: the paper's four, then ours.
-MODES: dict[str, Mode] = {
-    "sequential": Mode(awp=False, pwa=False),
-    "awp": Mode(awp=True, pwa=False),
-    "pwa": Mode(awp=False, pwa=True),
-    "both": Mode(awp=True, pwa=True),
-    "overlap": Mode(awp=True, pwa=True, overlap=True),
-}
-#: The paper's modes (model §8): what Table 1 reports by default.
-PAPER_MODES: tuple[str, ...] = ("sequential", "awp", "pwa", "both")
+__all__ = ["MODES", "PAPER_MODES", "Mode", "TrialCache", "run_trial"]
 
 
 @dataclass
@@ -405,7 +388,7 @@ class _VirtualTimeline:
         tr.route = route
         tr.t_decide = self.t
         self._emit_trial("decide", route=route)
-        legs = self.domain.route_legs(self.x, route)
+        legs = checked_legs(self.domain.route_legs(self.x, route))
         self._wait_for_agent()
         for end, length in legs:
             dur = length / self.domain.body.speed

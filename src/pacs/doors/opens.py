@@ -201,16 +201,8 @@ class OpenNodes:
     def count(self, searcher: Searcher) -> int:
         """Nodes the one-step searches of these nodes search (each counted; kept)."""
         if self._counts is None:
-            if self._blocks is None:
-                pts = searcher.points
-                got = [searcher.count(pts.point(n.point), n.belief) for n in self.nodes()]
-                self._counts = sum(got)
-            else:
-                total = 0
-                for b in self._blocks:
-                    status, lo, hi = b.columns()
-                    total += int(searcher.count_nodes(b.option.point, status, lo, hi).sum())
-                self._counts = total
+            count_all([self], searcher)
+        assert self._counts is not None
         return self._counts
 
     def weighted_cost(self, start: float) -> float:
@@ -220,6 +212,38 @@ class OpenNodes:
     def improvement(self, optimistic: bool = False) -> float:
         """``Σ ΔC(n)`` (s), added node after node (``ρ = 1`` with ``optimistic``)."""
         return running_sum(0.0, self.optimistic if optimistic else self.gain, None)
+
+
+def count_all(opens: Sequence[OpenNodes], searcher: Searcher) -> int:
+    """:meth:`OpenNodes.count` of each of ``opens`` (kept in each), in one count.
+
+    The blocks of every one not counted yet are counted together
+    (:meth:`~pacs.doors.search.Searcher.count_nodes` with a point per node);
+    counts are integers, the same however they are grouped.
+
+    Returns:
+        The sum of their counts.
+    """
+    todo = [o for o in opens if o._counts is None]
+    for o in [o for o in todo if o._blocks is None]:  # nodes given one by one
+        pts = searcher.points
+        o._counts = sum(searcher.count(pts.point(n.point), n.belief) for n in o.nodes())
+    todo = [o for o in todo if o._blocks is not None]
+    blocks = [(o, b) for o in todo for b in o._blocks or ()]
+    for o in todo:
+        o._counts = 0
+    if blocks:
+        cols = [b.columns() for _, b in blocks]
+        z = np.concatenate([np.full(len(b), b.option.point, dtype=np.int64) for _, b in blocks])
+        status = np.concatenate([c[0] for c in cols])
+        lo = np.concatenate([c[1] for c in cols]).astype(np.float64, copy=False)
+        hi = np.concatenate([c[2] for c in cols]).astype(np.float64, copy=False)
+        per = searcher.count_nodes(z, status, lo, hi)
+        start = 0
+        for o, b in blocks:
+            o._counts = int(o._counts or 0) + int(per[start : start + len(b)].sum())
+            start += len(b)
+    return sum(int(o._counts or 0) for o in opens)
 
 
 def _columns(nodes: list[OpenNode]) -> tuple[list[float], ...]:

@@ -44,7 +44,7 @@ from pacs.doors.model import (
     tour_cost,
     undecided,
 )
-from pacs.doors.opens import OpenBlock, OpenNode, OpenNodes, expand
+from pacs.doors.opens import OpenBlock, OpenNode, OpenNodes, count_all, expand
 from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import ObserveOption, Searcher, SearchResult
 from pacs.sensing import Belief
@@ -433,7 +433,7 @@ class DoorsPlanner:
         if not self.has_open():
             return 0
         if not self.share:  # every node counts: its block's count, from the columns
-            return sum(self.candidates[ci].open.count(self.searcher) for ci in self.active)
+            return count_all([self.candidates[ci].open for ci in self.active], self.searcher)
         total = 0
         for node in self._counted():
             key = (node.point, node.belief)

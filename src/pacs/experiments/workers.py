@@ -7,8 +7,7 @@
   resource tracker is started to outlive anyone. Workers ignore SIGINT and
   SIGHUP (the parent decides) and send their log records to the parent, which
   hands them to its own loggers at its levels: ``pacs -v`` shows them.
-* :func:`stop_on_signals` — SIGINT, SIGTERM and SIGHUP raise :class:`Stopped`
-  in the main thread, so a run stops at once and can say so in one line.
+The signals that stop a run are :mod:`pacs.core.stops`'.
 """
 
 from __future__ import annotations
@@ -28,54 +27,13 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
+from pacs.core.stops import STOP_SIGNALS
+
 log = logging.getLogger(__name__)
 
 #: How often a worker checks that its parent is alive (s), where prctl is missing.
 WATCHDOG_PERIOD = 0.5
 _PR_SET_PDEATHSIG = 1
-#: Signals that stop a run (those this system has).
-STOP_SIGNALS = tuple(
-    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
-)
-
-
-class Stopped(BaseException):
-    """The run was asked to stop by a signal (a ``BaseException``, like Ctrl-C).
-
-    Attributes:
-        signum: the signal number.
-    """
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signum)
-        self.signum = signum
-
-    @property
-    def name(self) -> str:
-        return signal.Signals(self.signum).name
-
-    @property
-    def exit_status(self) -> int:
-        """The shell's convention: 128 + the signal number (130, 143, 129)."""
-        return 128 + self.signum
-
-
-@contextlib.contextmanager
-def stop_on_signals() -> Iterator[None]:
-    """Within the block, SIGINT, SIGTERM and SIGHUP raise :class:`Stopped` (main thread)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum: int, frame: Any) -> None:
-        raise Stopped(signum)
-
-    old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def die_with_parent(parent_pid: int) -> None:

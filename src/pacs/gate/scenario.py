@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from pacs.core.config import DEFAULT_NODE_TIME, PlanningConfig
+from pacs.core.config import DEFAULT_NODE_TIME, MAX_NODE_TIME, PlanningConfig
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
 from pacs.core.geometry import Point, cross, dist, lattice_in_triangle
 from pacs.core.resources import (
@@ -77,7 +77,7 @@ RANGES: dict[tuple[str, str], tuple[float, float, bool, str]] = {
     ("planner", "grid_spacing"): (1e-6, 1e6, False, "cm"),
     ("planner", "granularity"): (1e-6, 1e6, False, "cm"),
     ("planner", "reobserve_ratio"): (1e-300, 1e3, False, ""),
-    ("planner", "node_time"): (0.0, 1e3, False, "s/node"),
+    ("planner", "node_time"): (0.0, MAX_NODE_TIME, False, "s/node"),
 }
 
 

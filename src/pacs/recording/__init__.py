@@ -43,12 +43,12 @@ from mcap.reader import make_reader
 
 from pacs.animation.story import Story, consistent_segment
 from pacs.core.config import PlanningConfig
-from pacs.core.geometry import Point
+from pacs.core.files import atomic_write
+from pacs.core.geometry import M_PER_CM, Point
 from pacs.core.registry import presentation_of
 from pacs.core.scene import Scene
 from pacs.core.trace import Trial
 from pacs.domains import planning_defaults, spec_of
-from pacs.experiments.store import atomic_write
 from pacs.recording import entities as fx
 from pacs.recording.logs import Sensors, known_at, log_level, log_text
 from pacs.sensing import Belief
@@ -167,14 +167,27 @@ def check_record_path(path: str | Path) -> None:
         raise ValueError(f"{path}: a recording is an MCAP file (.mcap), {shown}")
 
 
+#: The latest robot time a recording can hold (s): its timestamps' seconds are 32-bit.
+MAX_RECORD_SECONDS = 2**32 - 1
+
+
 def _ns(t: float) -> int:
-    """Robot time ``t`` (s) as a log time (ns)."""
+    """Robot time ``t`` (s) as a log time (ns).
+
+    Raises:
+        ValueError: ``t`` is not a finite time in ``[0, MAX_RECORD_SECONDS]``.
+    """
+    if not (math.isfinite(t) and 0.0 <= t <= MAX_RECORD_SECONDS):
+        raise ValueError(
+            f"cannot hold robot time {t:.6g} s: a recording's times run from 0 to "
+            f"{MAX_RECORD_SECONDS} s (the trace, written first, has the whole run)"
+        )
     return EPOCH_NS + round(t * 1e9)
 
 
 def _m(v: float) -> float:
     """A length in cm as metres."""
-    return float(v) * fx.M_PER_CM
+    return float(v) * M_PER_CM
 
 
 def _num(v: Any) -> float | None:

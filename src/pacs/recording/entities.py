@@ -32,13 +32,11 @@ from foxglove.messages import (
     Vector3,
 )
 
-from pacs.core.geometry import Point
+from pacs.core.geometry import M_PER_CM, Point
 from pacs.core.scene import Opening, Scene
 
 #: The one coordinate frame of every message (Foxglove's 3D panel: display frame "map").
 FRAME = "map"
-#: Metres per centimetre: pacs works in cm, Foxglove in m.
-M_PER_CM = 0.01
 
 #: Colours (r, g, b, a in [0, 1]).
 WALL = (0.2, 0.2, 0.2, 1.0)
@@ -56,6 +54,9 @@ STATUS = {
     "impassable": (0.84, 0.15, 0.16, 1.0),
     "undecided": (0.95, 0.7, 0.1, 1.0),
 }
+
+#: The longest an entity is shown (ns): a Duration holds at most 2³¹ − 1 seconds.
+MAX_LIFETIME_NS = (2**31 - 1) * 1_000_000_000
 
 
 def stamp(ns: int) -> Timestamp:
@@ -200,7 +201,8 @@ def planner_update(
         cubes = [CubePrimitive(pose=pose(p), size=d, color=_colour(PRUNED)) for p in pruned]
         entities.append(entity(ns, "pruned", cubes=cubes))
     if segment is not None and segment_ns > 0:
-        life = Duration(sec=segment_ns // 1_000_000_000, nsec=segment_ns % 1_000_000_000)
+        life_ns = min(segment_ns, MAX_LIFETIME_NS)  # a Duration's seconds are 32-bit, signed
+        life = Duration(sec=life_ns // 1_000_000_000, nsec=life_ns % 1_000_000_000)
         entities.append(
             entity(ns, "consistent segment", lifetime=life, lines=[_line(segment, SEGMENT, 0.12)])
         )

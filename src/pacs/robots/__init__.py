@@ -4,7 +4,7 @@
 acceleration limits, discrete steps), the pose-versus-segment check and the
 paths the robot drives after a decision. :mod:`pacs.robots.irsim` is the shell:
 the IR-SIM world built from a domain's :class:`~pacs.core.scene.Scene`, the
-robot implementing :class:`pacs.core.live.Robot` on it, and the live executor
+robot implementing :class:`pacs.core.robot.Robot` on it, and the live executor
 that checks every planning step's poses against its consistent segment and ends
 a run that touches a wall as failed (``docs/robots.md``).
 """

@@ -272,7 +272,8 @@ def route_path(
     approach point first, on the perpendicular through the opening's centre,
     ``robot_width / 2 + clearance`` (cm) before the wall on ``at``'s side, so that
     the body enters the opening square to it (an opening barely wider than the
-    robot cannot be entered, or left, at a slant), and as far beyond it an exit
+    robot cannot be entered, or left, at a slant), and as far beyond it (on the
+    side away from the start when ``at`` is in the opening itself) an exit
     point unless the route goes on along the perpendicular. A route the scene does not have is the
     straight line to the destination.
 
@@ -293,11 +294,14 @@ def route_path(
     if opening is not None:
         (cx, cy), (ux, uy) = opening.centre, opening.along
         nx, ny = -uy, ux
-        side = (at[0] - cx) * nx + (at[1] - cy) * ny
+        side = own = (at[0] - cx) * nx + (at[1] - cy) * ny
+        if abs(own) <= POS_TOL:  # in the opening itself: it came from the start's side
+            sx, sy = scene.point("start")
+            side = (sx - cx) * nx + (sy - cy) * ny
         sign = 1.0 if side >= 0.0 else -1.0
         back = scene.robot_width / 2.0 + clearance
         approach = (cx + sign * back * nx, cy + sign * back * ny)
-        if math.dist(at, approach) > POS_TOL and abs(side) > back:
+        if math.dist(at, approach) > POS_TOL and abs(own) > back:
             head = (approach,)
         exit_ = (cx - sign * back * nx, cy - sign * back * ny)
         if len(pts) > 1 and segment_distance(exit_, Segment(pts[0], pts[1])) > POS_TOL:

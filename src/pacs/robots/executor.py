@@ -55,7 +55,7 @@ class IrSimExecutor(LiveExecutor):
     Args:
         domain: the world.
         robot: the IR-SIM robot (built on the same domain).
-        mode: a key of :data:`pacs.core.sim.MODES`.
+        mode: a key of :data:`pacs.core.modes.MODES`.
         time_scale: robot seconds per wall second (the robot's and the planning clock's).
         cancel: set it to stop the run; the robot sets it when it touches a wall.
 

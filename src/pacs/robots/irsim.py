@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from pacs.core.geometry import Point, Segment
+from pacs.core.geometry import M_PER_CM, Point, Segment
 from pacs.core.scene import Scene
 from pacs.core.scheduler import Domain, Measurement
 from pacs.robots.control import (
@@ -60,9 +60,6 @@ __all__ = [
     "load_irsim",
     "world_config",
 ]
-
-#: Metres per cm: the one conversion between pacs's units and IR-SIM's.
-M_PER_CM = 0.01
 
 
 class IrSimUnavailable(RuntimeError):
@@ -192,8 +189,34 @@ def world_config(scene: Scene, limits: Limits, heading: float) -> dict[str, Any]
     }
 
 
+def _segments_distance(a: Point, b: Point, c: Point, d: Point) -> float:
+    """The least distance (cm) between segments ``ab`` and ``cd``."""
+
+    def orient(p: Point, q: Point, r: Point) -> float:
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+    if o1 * o2 < 0 and o3 * o4 < 0:
+        return 0.0  # they cross
+    ab, cd = Segment(a, b), Segment(c, d)
+    return min(
+        segment_distance(c, ab), segment_distance(d, ab),
+        segment_distance(a, cd), segment_distance(b, cd),
+    )  # fmt: skip
+
+
+def swept_walls(scene: Scene, p: Point, q: Point) -> tuple[str, ...]:
+    """The walls the robot's disc touches anywhere on its way from ``p`` to ``q`` (names)."""
+    r = scene.robot_width / 2.0
+    return tuple(
+        f"wall {i + 1}"
+        for i, (a, b) in enumerate(scene.walls)
+        if _segments_distance(p, q, a, b) < r
+    )
+
+
 class IrSimRobot:
-    """The :class:`pacs.core.live.Robot` protocol on an IR-SIM differential-drive robot.
+    """The :class:`pacs.core.robot.Robot` protocol on an IR-SIM differential-drive robot.
 
     Its measurements are the domain's, taken at the simulator's pose, with the
     draws in the domain's order (the truth first, then each observation's), as
@@ -300,6 +323,13 @@ class IrSimRobot:
             names = tuple(sorted(str(o.name) for o in self._body.collision_obj))
             # IR-SIM holds the robot where it touched; its command stays unfinished.
             self.collision = RobotCollision(self._t, self._pose.point, names)
+        elif self.collision is None:
+            # IR-SIM checks the pose after the step only: a wall crossed between two
+            # poses is found here, on the segment swept (so no speed steps over one).
+            crossed = swept_walls(self.scene, self.track[-2][1:], self._pose.point)
+            if crossed:  # reported where the step ended (the run stops the robot there)
+                self.collision = RobotCollision(self._t, self._pose.point, crossed)
+        if self.collision is not None and self.collision.t == self._t:
             if self.on_collision is not None:
                 self.on_collision(self.collision)
 
@@ -321,7 +351,7 @@ class IrSimRobot:
             self._catch_up()
             return [(x, y) for _, x, y in self.track[mark:]]
 
-    # -- pacs.core.live.Robot --------------------------------------------------------
+    # -- pacs.core.robot.Robot --------------------------------------------------------
     def clock(self) -> float:
         with self._lock:
             self._catch_up()

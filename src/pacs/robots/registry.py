@@ -1,0 +1,188 @@
+"""The robots ``pacs live --robot NAME`` drives: the built-in ones and plug-ins.
+
+A robot is a :class:`RobotSpec`, registered once under its name, as domains
+are (:mod:`pacs.core.registry`): the built-in ``ideal`` (the paper's point
+robot, :class:`~pacs.core.robot.SimulatedRobot`) and ``irsim`` (IR-SIM's
+differential-drive robot, :mod:`pacs.robots.irsim`), and a third-party
+package's through the entry-point group :data:`ENTRY_POINT_GROUP`::
+
+    [project.entry-points."pacs.robots"]
+    turtle = "my_robot:SPEC"
+
+A plug-in robot gives :attr:`RobotSpec.make`, a factory of a
+:class:`~pacs.core.robot.Robot` that the core's
+:class:`~pacs.core.live.LiveExecutor` drives (a ROS 2 bridge, a simulator of
+its own); its options come from ``pacs live --robot-option KEY=VALUE``. Plug-ins
+are loaded the first time a name is not among the built-in robots, within the
+bounds of :mod:`pacs.core.plugins`.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from typing import Any
+
+import numpy as np
+
+from pacs.core import plugins
+from pacs.core.live import LiveExecutor, run_live
+from pacs.core.resources import ScenarioError
+from pacs.core.robot import Robot
+from pacs.core.scheduler import Domain
+from pacs.core.strict import strict as strict_domain
+from pacs.core.trace import Trial
+from pacs.robots.executor import run_irsim
+
+log = logging.getLogger(__name__)
+
+#: The entry-point group third-party robots register under (an object: a RobotSpec).
+ENTRY_POINT_GROUP = "pacs.robots"
+
+
+@dataclass(frozen=True, slots=True)
+class LiveRequest:
+    """What ``pacs live`` asks of a robot: one live trial.
+
+    Attributes:
+        domain: the world, planned on the measured clock.
+        scenario: its scenario (for a robot that builds a world of its own).
+        mode: a key of :data:`pacs.core.modes.MODES`.
+        seed: the trial's seed: the robot draws the truth from it first.
+        time_scale: robot seconds per wall second.
+        truth: the truth to fix (``--truth``), or ``None`` to draw it.
+        cancel: set to stop the run (a signal); the robot is then stopped.
+        options: the robot's own options (``--robot-option KEY=VALUE``).
+        strict: whether the domain's rules are checked as it runs.
+    """
+
+    domain: Domain[Any, Any, Any]
+    scenario: Any
+    mode: str
+    seed: int
+    time_scale: float
+    truth: Any
+    cancel: threading.Event
+    options: Mapping[str, Any]
+    strict: bool = False
+
+
+#: ``make(request, rng)`` → the robot, which draws the trial's truth from ``rng`` first
+#: (``domain.draw_truth(rng, request.truth)``), as the ideal robot does, so that every
+#: robot meets the same world for a seed.
+RobotFactory = Callable[[LiveRequest, np.random.Generator], Robot]
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSpec:
+    """A robot for ``pacs live --robot``.
+
+    Attributes:
+        name: the value of ``--robot``.
+        summary: one line for the help.
+        make: a factory of the robot, driven by the core's live executor.
+        run: or, for a robot that needs an executor of its own (``irsim``), the
+            whole live trial. Exactly one of the two is given.
+    """
+
+    name: str
+    summary: str
+    make: RobotFactory | None = None
+    run: Callable[[LiveRequest], Trial] | None = None
+
+    def __post_init__(self) -> None:
+        if (self.make is None) == (self.run is None):
+            raise ValueError(f"robot {self.name!r}: give exactly one of make and run")
+
+
+_ROBOTS: dict[str, RobotSpec] = {}
+_plugins_loaded = False
+
+
+def register_robot(spec: RobotSpec) -> None:
+    """Register a robot (once per name)."""
+    if spec.name in _ROBOTS and _ROBOTS[spec.name] != spec:
+        raise ValueError(f"robot {spec.name!r} is already registered")
+    _ROBOTS[spec.name] = spec
+
+
+def _load_plugins() -> None:
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        obj = plugins.load_entry_point(ep, "robot")
+        if obj is None:
+            continue
+        if not isinstance(obj, RobotSpec):
+            log.warning("pacs: robot plug-in %r left out: not a RobotSpec", ep.name)
+            continue
+        try:
+            register_robot(obj)
+        except ValueError as exc:
+            log.warning("pacs: robot plug-in %r left out: %s", ep.name, exc)
+
+
+def robot_names(with_plugins: bool = False) -> tuple[str, ...]:
+    """The registered robots' names (the plug-ins' too with ``with_plugins``)."""
+    if with_plugins:
+        _load_plugins()
+    return tuple(_ROBOTS)
+
+
+def robot_spec(name: str) -> RobotSpec:
+    """The robot ``name`` (plug-ins loaded if it is not a built-in one).
+
+    Raises:
+        ScenarioError: no such robot (one line naming those there are).
+    """
+    if name not in _ROBOTS:
+        _load_plugins()
+    if name not in _ROBOTS:
+        raise ScenarioError(f"unknown robot {name!r} (choose from {', '.join(_ROBOTS)})")
+    plugins.in_use("robot", name)
+    return _ROBOTS[name]
+
+
+def drive(spec: RobotSpec, request: LiveRequest) -> Trial:
+    """One live trial on the robot ``spec``."""
+    r = request
+    if spec.run is not None:
+        trial = spec.run(r)
+    else:
+        assert spec.make is not None
+        robot = spec.make(r, np.random.default_rng(r.seed))
+        agent = strict_domain(r.domain) if r.strict else r.domain
+        trial = LiveExecutor(agent, robot, r.mode, r.time_scale, r.cancel).run()
+        drawn = getattr(robot, "truth", None)  # a simulated robot's hidden truth, if it says
+        if drawn is not None and not trial.truth:
+            trial.truth = r.domain.truth_fields(drawn)
+    trial.seed = r.seed
+    return trial
+
+
+def _ideal(r: LiveRequest) -> Trial:
+    return run_live(r.domain, r.mode, r.seed, r.time_scale, r.truth, r.cancel, strict=r.strict)
+
+
+def _irsim(r: LiveRequest) -> Trial:
+    domain = strict_domain(r.domain) if r.strict else r.domain
+    config = r.options["config"]
+    return run_irsim(domain, r.scenario, r.mode, r.seed, r.time_scale, r.truth, r.cancel, config)
+
+
+register_robot(
+    RobotSpec("ideal", "a point that starts and stops at once (the paper's)", run=_ideal)
+)
+register_robot(
+    RobotSpec(
+        "irsim",
+        "IR-SIM's differential-drive robot with acceleration limits, in a world with walls "
+        "(needs the sim extra; docs/robots.md)",
+        run=_irsim,
+    )
+)
