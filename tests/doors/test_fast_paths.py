@@ -172,3 +172,30 @@ def test_features_without_numba_equal_the_compiled_ones(monkeypatch):
         want = features.features_at(*args).matrix()
         monkeypatch.setattr(features, "AVAILABLE", True)
         assert np.array_equal(got, want, equal_nan=True)
+
+
+def test_the_next_iterations_of_many_planners_counted_together_equal_each_counted_alone():
+    """Planning while acting counts its prepared planners in one call
+    (DoorsPlanner.next_nodes_many); the counts are those of next_nodes() one by one,
+    each counted in a fresh searcher so that no table is shared between the two."""
+    from pacs.core.config import PlanningConfig
+    from pacs.core.scheduler import next_nodes_of
+    from pacs.domains import load_scenario, make_domain
+
+    def prepared():
+        d = make_domain(load_scenario("building-small"), PlanningConfig())
+        root = d.planner(d.start(), d.initial_state())
+        root.generate()
+        root.prune(d.start())
+        target = d.action(root, d.start()).target
+        out = []
+        for pr in d.predictions(root, d.start()):
+            q = d.planner(target, pr.state)
+            q.generate()
+            q.prune(target)
+            out.append(q)
+        return out
+
+    together, alone = prepared(), prepared()
+    assert len(together) > 3
+    assert next_nodes_of(together) == [q.next_nodes() for q in alone]

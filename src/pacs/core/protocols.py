@@ -51,7 +51,11 @@ class AnytimePlanner(Protocol):
     """What the scheduler needs from an anytime planner (one planning problem).
 
     Optional, outside the protocol: ``open_nodes() -> int``, the number of open
-    nodes, which ``pacs plan`` prints (``–`` and JSON ``null`` without it).
+    nodes, which ``pacs plan`` prints (``–`` and JSON ``null`` without it); and a
+    class method ``next_nodes_many(planners) -> list[int]``, the
+    :meth:`next_nodes` of many planners of the class at once, the same counts,
+    which planning while acting uses to count its prepared planners together
+    (:func:`pacs.core.scheduler.next_nodes_of`).
     """
 
     def initial_nodes(self) -> int:

@@ -380,25 +380,52 @@ def _options(
     planners: dict[Key, AnytimePlanner], clock: PlanningClock, left: ActionTime
 ) -> list[tuple[Key, int, float]] | None:
     """The options that fit alone: (key, ``N_next``, ``C_all^exp``); ``None`` once expired."""
-    opts = []
+    todo = []
     for key, planner in planners.items():
         if left.expired():
             return None
         if not planner.has_open():
             continue
-        remaining = left.left()
-        if clock.predict(planner.min_next_nodes()) > remaining + FIT_TOL:
+        if clock.predict(planner.min_next_nodes()) > left.left() + FIT_TOL:
             continue  # even its lower bound does not fit: no exact count needed
-        n = planner.next_nodes()
-        t = clock.predict(n)
-        if t <= left.left() + FIT_TOL:
-            opts.append((key, n, t))
+        todo.append((key, planner))
+    opts = []
+    for lo in range(0, len(todo), COUNT_CHUNK):
+        if left.expired():
+            return None
+        chunk = todo[lo : lo + COUNT_CHUNK]
+        counts = next_nodes_of([p for _, p in chunk])
+        for (key, _), n in zip(chunk, counts, strict=True):
+            t = clock.predict(n)
+            if t <= left.left() + FIT_TOL:
+                opts.append((key, n, t))
     return opts
+
+
+#: Planners whose next iterations are counted in one call (planning while acting asks
+#: whether its action has ended between two such calls).
+COUNT_CHUNK = 64
+
+
+def next_nodes_of(planners: Sequence[AnytimePlanner]) -> list[int]:
+    """``next_nodes()`` of each planner, counted together where their class can.
+
+    A planner class may offer ``next_nodes_many(planners) -> list[int]``, a class
+    method giving the same counts for many of its planners in one call (the
+    doors world counts their open nodes in one pass); otherwise each is asked.
+    """
+    if not planners:
+        return []
+    many = getattr(type(planners[0]), "next_nodes_many", None)
+    if many is not None and all(type(p) is type(planners[0]) for p in planners):
+        return [int(n) for n in many(list(planners))]
+    return [p.next_nodes() for p in planners]
 
 
 __all__ = [
     "BRUTE_FORCE_MAX",
     "CASES",
+    "COUNT_CHUNK",
     "FIT_TOL",
     "VALUE_TOL",
     "Action",
@@ -422,5 +449,6 @@ __all__ = [
     "PwaStep",
     "decide",
     "knapsack",
+    "next_nodes_of",
     "plan_while_acting",
 ]

@@ -444,6 +444,20 @@ class DoorsPlanner:
             total += n
         return total
 
+    @classmethod
+    def next_nodes_many(cls, planners: list[DoorsPlanner]) -> list[int]:
+        """:meth:`next_nodes` of each planner, the open nodes of all counted in one call.
+
+        Planners that share searches (``share_searches``) or another searcher
+        than the first are counted one by one; counts are integers, the same
+        however they are grouped.
+        """
+        first = planners[0].searcher if planners else None
+        batch = [p for p in planners if not p.share and p.searcher is first and p.has_open()]
+        if first is not None and batch:
+            count_all([p.candidates[ci].open for p in batch for ci in p.active], first)
+        return [p.next_nodes() for p in planners]  # the counts are kept: cheap now
+
     @_gc_paused
     def iterate(self) -> int:
         """Expand every open node of the active candidates; returns nodes searched."""
