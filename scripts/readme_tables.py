@@ -510,10 +510,10 @@ def doors_modelled(ctx: Context) -> str:
 
 
 def doors_overlap_prune_measured(ctx: Context) -> str:
-    """``pacs table1 --scenario building --clock measured --trials 10 --prune-by-bound``."""
+    """``pacs table1 --scenario building --clock measured --trials 30 --prune-by-bound``."""
     return _stored(
         "building-table1-overlap-prune-measured", "table1", "--scenario", "building",
-        "--clock", "measured", "--trials", "10", "--p0", DOORS_P0, "--prune-by-bound",
+        "--clock", "measured", "--trials", "30", "--p0", DOORS_P0, "--prune-by-bound",
     )  # fmt: skip
 
 

@@ -25,10 +25,12 @@ from __future__ import annotations
 import contextlib
 import io
 import logging
+import os
 import threading
 import traceback
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint
+from pathlib import Path
 from types import TracebackType
 
 from pacs.core.resources import first_line
@@ -145,6 +147,29 @@ def _frames(exc: BaseException) -> list[TracebackType]:
     return seen
 
 
+#: pacs's own package directory: frames of files under it are pacs's.
+_PACS = Path(__file__).resolve().parents[1]
+#: The standard library's directory: its frames are nobody's in particular.
+_STDLIB = Path(os.__file__).resolve().parent
+
+
+def _first_call_out(exc: BaseException) -> str | None:
+    """The function pacs called last outside itself and the standard library, if any.
+
+    For a plug-in whose distribution does not list its modules (no ``RECORD``, no
+    ``top_level.txt``), the first frame outside pacs after a frame of pacs, seen
+    from the innermost one, is taken as the plug-in's.
+    """
+    frames = _frames(exc)
+    for inner, outer in zip(reversed(frames[1:]), reversed(frames[:-1]), strict=True):
+        mine = Path(inner.tb_frame.f_code.co_filename).resolve()
+        theirs = Path(outer.tb_frame.f_code.co_filename).resolve()
+        if _PACS in theirs.parents and _PACS not in mine.parents and _STDLIB not in mine.parents:
+            code = inner.tb_frame.f_code
+            return getattr(code, "co_qualname", code.co_name)
+    return None
+
+
 def blame(exc: BaseException) -> str | None:
     """One line blaming a plug-in for ``exc``, or ``None`` if no plug-in is to blame."""
     for tb in _frames(exc):
@@ -159,6 +184,12 @@ def blame(exc: BaseException) -> str | None:
             )
     if _IN_USE:
         plugin = _IN_USE[-1]
+        called = _first_call_out(exc)  # a module the distribution did not list as its own
+        if called is not None:
+            return (
+                f"plug-in {plugin.kind} {plugin.name!r} failed in {called}: "
+                f"{type(exc).__name__}: {first_line(exc)}"
+            )
         last = traceback.extract_tb(exc.__traceback__)[-1:] if exc.__traceback__ else []
         at = f" in {last[0].name}" if last else ""
         return (
