@@ -373,6 +373,10 @@ def test_a_failed_output_write_leaves_no_file(capsys, monkeypatch, tmp_path) -> 
 _EARLY_CTRL_C = """
 import importlib.abc, os, signal, sys
 
+# As from a terminal: a parent (a test runner's worker) may have left SIGINT ignored,
+# which a child inherits, and then no Ctrl-C would arrive at all.
+signal.signal(signal.SIGINT, signal.default_int_handler)
+
 class CtrlC(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
         if name == "pacs.core.scheduler":
