@@ -1,24 +1,42 @@
-"""MkDocs hooks (``hooks:`` in ``mkdocs.yml``): pages that include the repository's own text.
+"""MkDocs hooks (``hooks:`` in ``mkdocs.yml``): pages that show the repository's own code.
 
-A line ``<!-- python: PATH NAME -->`` is replaced, when the site is built, by
-the source of the top-level function or class ``NAME`` (or ``Class.method``)
-of the Python file ``PATH`` (from the repository root), as a fenced code
-block, so a page cannot drift from the code it shows;
-``docs/writing-a-domain.md`` walks through ``examples/door.py`` with it. (The
-result tables are written in ``docs/results.md`` itself, by
-``scripts/readme_tables.py``.)
+A block
+
+    <!-- python: PATH NAME -->
+    ```python
+    …
+    ```
+    <!-- /python -->
+
+holds the source of the top-level function, class or assignment ``NAME`` (or
+``Class.method``) of the Python file ``PATH`` (from the repository root), so
+that the page shows its code when read as a file too;
+``docs/writing-a-domain.md`` walks through ``examples/door.py`` with them.
+``python scripts/docs_hooks.py`` writes the blocks (a bare ``<!-- python: PATH
+NAME -->`` line becomes one); ``--check`` only compares, and the site build
+refuses a page whose blocks differ from the code, so a page cannot drift from
+the code it shows. (The result tables are written in ``docs/results.md``
+itself, by ``scripts/readme_tables.py``.)
 """
 
 from __future__ import annotations
 
 import ast
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
 from mkdocs.exceptions import PluginError
 
-_PYTHON = re.compile(r"^<!-- python: (?P<path>\S+) (?P<name>[\w.]+) -->[ \t]*$", re.MULTILINE)
+_PYTHON = re.compile(
+    r"^<!-- python: (?P<path>\S+) (?P<name>[\w.]+) -->[ \t]*"
+    r"(?:\n```python\n.*?^```\n<!-- /python -->[ \t]*)?$",
+    re.MULTILINE | re.DOTALL,
+)
+ROOT = Path(__file__).resolve().parent.parent
+#: The pages with blocks of code.
+PAGES = ("docs/writing-a-domain.md",)
 
 
 def _defines(node: ast.stmt) -> set[str]:
@@ -65,19 +83,61 @@ def python_source(source: str, name: str) -> str:
     return "\n".join(line[indent:] for line in lines) + "\n"
 
 
-def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
-    """MkDocs hook: replace a page's ``<!-- python: … -->`` lines."""
-    root = Path(config.config_file_path).parent
-    page_path = page.file.src_uri
+def fill(markdown: str, root: Path, where: str = "page") -> str:
+    """``markdown`` with every ``<!-- python: … -->`` block holding the code it names.
+
+    Raises:
+        KeyError, OSError: a file that cannot be read or defines no such name,
+            with ``where`` in the message.
+    """
 
     def code(match: re.Match[str]) -> str:
         path, name = match["path"], match["name"]
         try:
             source = (root / path).read_text(encoding="utf-8")
-            return f"```python\n{python_source(source, name)}```"
         except OSError as exc:
-            raise PluginError(f"{page_path}: cannot read {path}: {exc.strerror}") from None
+            raise OSError(f"{where}: cannot read {path}: {exc.strerror}") from None
+        try:
+            text = python_source(source, name)
         except KeyError:
-            raise PluginError(f"{page_path}: {path} defines no {name}") from None
+            raise KeyError(f"{where}: {path} defines no {name}") from None
+        return f"<!-- python: {path} {name} -->\n```python\n{text}```\n<!-- /python -->"
 
     return _PYTHON.sub(code, markdown)
+
+
+def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
+    """MkDocs hook: refuse a page whose ``<!-- python: … -->`` blocks differ from the code."""
+    root = Path(config.config_file_path).parent
+    page_path = page.file.src_uri
+    try:
+        current = fill(markdown, root, page_path)
+    except (KeyError, OSError) as exc:
+        raise PluginError(str(exc).strip("'\"")) from None
+    if current != markdown:
+        raise PluginError(
+            f"{page_path}: its code blocks differ from the code; run python scripts/docs_hooks.py"
+        )
+    return markdown
+
+
+def main() -> int:
+    """Write the pages' code blocks (``--check``: exit 1 when one is out of date)."""
+    check = "--check" in sys.argv[1:]
+    stale = []
+    for page in PAGES:
+        path = ROOT / page
+        text = path.read_text(encoding="utf-8")
+        current = fill(text, ROOT, page)
+        if current != text:
+            stale.append(page)
+            if not check:
+                path.write_text(current, encoding="utf-8")
+    if check and stale:
+        print(f"out of date: {', '.join(stale)} (run python scripts/docs_hooks.py)")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -206,3 +206,14 @@ def test_sphinx_roles_become_inline_code() -> None:
         "See `run_trial`, `Domain`, `Planner.iterate` and `pacs.core.sim.MODES`; "
         "``kept`` and :other:`x`."
     )
+
+
+def test_writing_a_domain_shows_its_code_in_the_markdown_itself() -> None:
+    """Read as a file, the page shows the example's code (blocks written by
+    ``scripts/docs_hooks.py``), and the blocks are the example's current code."""
+    hooks = _script_or_skip("docs_hooks")
+    page = (DOCS / "writing-a-domain.md").read_text(encoding="utf-8")
+    assert page.count("```python\n") >= page.count("<!-- python: ") >= 6
+    assert hooks.fill(page, ROOT) == page
+    stale = page.replace("DETOUR_LEN, SPEED, T_OBS = 700.0", "DETOUR_LEN, SPEED, T_OBS = 701.0")
+    assert hooks.fill(stale, ROOT) == page  # a drifted block is rewritten (the build refuses it)
