@@ -22,16 +22,28 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def distribution(
+    site: Path, name: str, group: str, entry: str, top_level: tuple[str, ...] = ()
+) -> None:
+    """An installed distribution ``name`` 0.1 in ``site`` with one entry point of ``group``."""
+    info = site / f"{name.replace('-', '_')}-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[{group}]\n{entry}\n")
+    if top_level:
+        (info / "top_level.txt").write_text("".join(f"{m}\n" for m in top_level))
+
+
+#: The example door domain's distribution.
+DOOR = ("door-plugin", "pacs.domains", "door = door_plugin:SPEC", ("door", "door_plugin"))
+
+
 @pytest.fixture(scope="module")
 def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     site = tmp_path_factory.mktemp("site")
     for name in ("door.py", "door_plugin.py"):
         shutil.copy(ROOT / "examples" / name, site / name)
-    info = site / "door_plugin-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: door-plugin\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[pacs.domains]\ndoor = door_plugin:SPEC\n")
-    (info / "top_level.txt").write_text("door\ndoor_plugin\n")
+    distribution(site, *DOOR)
     return site
 
 
@@ -95,10 +107,7 @@ def test_a_file_of_the_plug_in_domain_loads(site: Path, tmp_path: Path) -> None:
 
 
 def test_a_broken_plug_in_is_left_out_with_one_warning(tmp_path: Path) -> None:
-    info = tmp_path / "broken-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[pacs.domains]\nbroken = no_such_module:SPEC\n")
+    distribution(tmp_path, "broken", "pacs.domains", "broken = no_such_module:SPEC")
     out = pacs(tmp_path, "scenario", "list")
     assert out.returncode == 0
     assert "miura-shirai" in out.stdout
@@ -119,11 +128,7 @@ def faulty(
                 assert a in text, a
                 text = text.replace(a, b)
         (site / name).write_text(text, "utf-8")
-    info = site / "door_plugin-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: door-plugin\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[pacs.domains]\ndoor = door_plugin:SPEC\n")
-    (info / "top_level.txt").write_text("door\ndoor_plugin\n")
+    distribution(site, *DOOR)
     return site
 
 
@@ -359,10 +364,7 @@ def test_a_robot_registered_by_a_plug_in_runs_live(tmp_path: Path) -> None:
     site = tmp_path / "site"
     site.mkdir()
     (site / "fake_robot.py").write_text(FAKE_ROBOT, "utf-8")
-    info = site / "fake_robot-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fake-robot\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[pacs.robots]\ncounting = fake_robot:SPEC\n")
+    distribution(site, "fake-robot", "pacs.robots", "counting = fake_robot:SPEC")
     trace = tmp_path / "t.jsonl"
     argv = ["live", "--robot", "counting", "--time-scale", "200", "--trace", str(trace)]
     out = pacs(site, *argv, "--robot-option", "colour=blue", "--json")

@@ -14,10 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import logging
 import math
 from collections.abc import Mapping
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +39,6 @@ from pacs.core.registry import (
 from pacs.core.resources import (
     MAX_FILE_BYTES,
     ScenarioError,
-    first_line,
     names_a_file,
     read_bounded,
 )
@@ -55,9 +53,6 @@ from pacs.gate import figure as gate_figure
 from pacs.gate import learning as gate_learning
 from pacs.gate import scenario as gate_scenario
 from pacs.gate.domain import GateDomain
-
-log = logging.getLogger(__name__)
-
 
 #: The largest true width a run may be fixed to (cm), as the CLI's ``--width``.
 MAX_TRUE_WIDTH = 1e6
@@ -217,25 +212,15 @@ def load_plugins() -> list[str]:
     Returns:
         The names of the domains registered by plug-ins.
     """
-    added = []
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        obj = plugins.load_entry_point(ep, "domain")
-        if obj is None:
-            continue
-        try:
-            found = obj if isinstance(obj, DomainSpec) else obj()  # type: ignore[operator]
-            if not isinstance(found, DomainSpec):
-                raise TypeError(f"{ep.value} is not a DomainSpec")
-            register(found, plugin=ep.name)
-        except Exception as exc:  # any failure of third-party code: warn and go on
-            log.warning("pacs: domain plug-in %r left out: %s", ep.name, _first_line(exc))
-            continue
-        added.append(found.name)
-    return added
 
+    def register_spec(ep: EntryPoint, obj: object) -> str:
+        found = obj if isinstance(obj, DomainSpec) else obj()  # type: ignore[operator]
+        if not isinstance(found, DomainSpec):
+            raise TypeError(f"{ep.value} is not a DomainSpec")
+        register(found, plugin=ep.name)
+        return found.name
 
-def _first_line(exc: BaseException) -> str:
-    return f"{type(exc).__name__}: {first_line(exc)}"
+    return plugins.load_group(ENTRY_POINT_GROUP, "domain", register_spec)
 
 
 _plugins_loaded = False

@@ -28,12 +28,14 @@ import logging
 import os
 import threading
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
-from importlib.metadata import EntryPoint
+from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 from types import TracebackType
 
-from pacs.core.resources import first_line
+from pacs.core.errors import exception_chain
+from pacs.core.resources import first_line, typed_line
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +110,7 @@ def load_entry_point(ep: EntryPoint, kind: str, seconds: float = LOAD_SECONDS) -
     elif "error" in box:
         err = box["error"]
         assert isinstance(err, BaseException)
-        why = f"{type(err).__name__}: {first_line(err)}"
+        why = typed_line(err)
     elif out.getvalue():
         why = "it writes to standard output when imported"
     if why is not None:
@@ -118,6 +120,31 @@ def load_entry_point(ep: EntryPoint, kind: str, seconds: float = LOAD_SECONDS) -
     for module in plugin.modules:
         _BY_MODULE.setdefault(module, plugin)
     return box["object"]
+
+
+def load_group(group: str, kind: str, register: Callable[[EntryPoint, object], str]) -> list[str]:
+    """Load every entry point of ``group`` (:func:`load_entry_point`) and register it.
+
+    Args:
+        group: the entry-point group (``pacs.domains``, ``pacs.robots``).
+        kind: what its plug-ins provide, for messages.
+        register: ``register(ep, obj)`` checks and registers a loaded object,
+            returning the name registered; any exception leaves the plug-in out
+            with one warning.
+
+    Returns:
+        The names registered.
+    """
+    added = []
+    for ep in entry_points(group=group):
+        obj = load_entry_point(ep, kind)
+        if obj is None:
+            continue
+        try:
+            added.append(register(ep, obj))
+        except Exception as exc:  # any failure of third-party code: warn and go on
+            log.warning("pacs: %s plug-in %r left out: %s", kind, ep.name, typed_line(exc))
+    return added
 
 
 def known(kind: str, name: str) -> Plugin | None:
@@ -135,15 +162,11 @@ def in_use(kind: str, name: str) -> None:
 def _frames(exc: BaseException) -> list[TracebackType]:
     """The traceback entries of ``exc`` and of the exceptions it came from, outermost first."""
     seen: list[TracebackType] = []
-    todo: BaseException | None = exc
-    chain: set[int] = set()
-    while todo is not None and id(todo) not in chain:
-        chain.add(id(todo))
-        tb = todo.__traceback__
+    for e in exception_chain(exc):
+        tb = e.__traceback__
         while tb is not None:
             seen.append(tb)
             tb = tb.tb_next
-        todo = todo.__cause__ or todo.__context__
     return seen
 
 
@@ -172,28 +195,24 @@ def _first_call_out(exc: BaseException) -> str | None:
 
 def blame(exc: BaseException) -> str | None:
     """One line blaming a plug-in for ``exc``, or ``None`` if no plug-in is to blame."""
+    plugin: Plugin | None = None
+    where: str | None = None
     for tb in _frames(exc):
         frame = tb.tb_frame
-        module = str(frame.f_globals.get("__name__", "")).partition(".")[0]
-        plugin = _BY_MODULE.get(module)
+        plugin = _BY_MODULE.get(str(frame.f_globals.get("__name__", "")).partition(".")[0])
         if plugin is not None:
             where = getattr(frame.f_code, "co_qualname", frame.f_code.co_name)
-            return (
-                f"plug-in {plugin.kind} {plugin.name!r} failed in {where}: "
-                f"{type(exc).__name__}: {first_line(exc)}"
-            )
-    if _IN_USE:
-        plugin = _IN_USE[-1]
-        called = _first_call_out(exc)  # a module the distribution did not list as its own
-        if called is not None:
-            return (
-                f"plug-in {plugin.kind} {plugin.name!r} failed in {called}: "
-                f"{type(exc).__name__}: {first_line(exc)}"
-            )
-        last = traceback.extract_tb(exc.__traceback__)[-1:] if exc.__traceback__ else []
-        at = f" in {last[0].name}" if last else ""
-        return (
-            f"plug-in {plugin.kind} {plugin.name!r} gave pacs something it cannot use "
-            f"({type(exc).__name__}{at}: {first_line(exc)}); --strict names the rule broken"
-        )
-    return None
+            break
+    if plugin is None and _IN_USE:
+        # a module the distribution did not list as its own, or a value pacs cannot use
+        plugin, where = _IN_USE[-1], _first_call_out(exc)
+    if plugin is None:
+        return None
+    if where is not None:
+        return f"plug-in {plugin.kind} {plugin.name!r} failed in {where}: {typed_line(exc)}"
+    last = traceback.extract_tb(exc.__traceback__)[-1:] if exc.__traceback__ else []
+    at = f" in {last[0].name}" if last else ""
+    return (
+        f"plug-in {plugin.kind} {plugin.name!r} gave pacs something it cannot use "
+        f"({type(exc).__name__}{at}: {first_line(exc)}); --strict names the rule broken"
+    )

@@ -18,7 +18,7 @@ from typing import Any
 from pacs.core import plugins
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import LearnedModel
-from pacs.core.resources import ScenarioError, first_line, parse_toml
+from pacs.core.resources import ScenarioError, first_line, parse_toml, typed_line
 from pacs.core.scene import Scene
 from pacs.core.scheduler import Domain
 
@@ -264,5 +264,5 @@ def parse(text: str, name: str = "custom") -> Any:
         if domain not in _PLUGIN_OF:
             raise
         raise ScenarioError(
-            f"plug-in domain {domain!r} could not read it: {type(exc).__name__}: {first_line(exc)}"
+            f"plug-in domain {domain!r} could not read it: {typed_line(exc)}"
         ) from None

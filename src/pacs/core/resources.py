@@ -205,6 +205,11 @@ def first_line(exc: BaseException, limit: int = 200) -> str:
     return (lines[0] if lines else type(exc).__name__)[:limit]
 
 
+def typed_line(exc: BaseException) -> str:
+    """``Type: first line`` of ``exc`` (:func:`first_line`), for one-line messages."""
+    return f"{type(exc).__name__}: {first_line(exc)}"
+
+
 def finite_number(where: str, value: Any) -> float:
     """``value`` as a finite float, or a one-line :class:`ScenarioError` naming ``where``.
 

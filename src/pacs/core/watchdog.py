@@ -30,6 +30,8 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 
+from pacs.core.errors import exception_chain
+
 #: Seconds a step has to end after :class:`StepOverran` was raised in it.
 GRACE = 2.0
 #: Seconds past the limit before a step is stopped: a step whose predicted time is
@@ -49,8 +51,8 @@ class StepOverran(BaseException):
 
 
 _cond = threading.Condition()
-#: Watched thread id → (deadline (monotonic s), message, raised already).
-_due: dict[int, tuple[float, str, bool]] = {}
+#: Watched thread id → (deadline (monotonic s), the step, its limit (s), raised already).
+_due: dict[int, tuple[float, str, float, bool]] = {}
 _thread: threading.Thread | None = None
 
 
@@ -72,11 +74,7 @@ def watched(what: str, limit: Callable[[], float]) -> Iterator[None]:
         outer = tid in _due
         if not outer:
             seconds = limit()
-            message = (
-                f"a planning {what} ran for more than the time limit {seconds:g} s "
-                f"(raise it with --time-limit or PACS_TIME_LIMIT)"
-            )
-            _due[tid] = (time.monotonic() + seconds + SLACK, message, False)
+            _due[tid] = (time.monotonic() + seconds + SLACK, what, seconds, False)
             _start()
             _cond.notify()
     if outer:
@@ -88,23 +86,24 @@ def watched(what: str, limit: Callable[[], float]) -> Iterator[None]:
         # Raised inside a call from compiled code, it may come back wrapped (a
         # SystemError "returned a result with an exception set" caused by it).
         if _overran(exc):
-            raise StepOverran(message) from None
+            raise StepOverran(_message(what, seconds)) from None
         raise
     finally:
         with _cond:
             _due.pop(tid, None)
 
 
+def _message(what: str, seconds: float) -> str:
+    """The one line of a step that ran past its limit (written only then: not per step)."""
+    return (
+        f"a planning {what} ran for more than the time limit {seconds:g} s "
+        f"(raise it with --time-limit or PACS_TIME_LIMIT)"
+    )
+
+
 def _overran(exc: BaseException) -> bool:
     """Whether ``exc`` is, or came from, a :class:`StepOverran`."""
-    seen: set[int] = set()
-    todo: BaseException | None = exc
-    while todo is not None and id(todo) not in seen:
-        if isinstance(todo, StepOverran):
-            return True
-        seen.add(id(todo))
-        todo = todo.__cause__ or todo.__context__
-    return False
+    return any(isinstance(e, StepOverran) for e in exception_chain(exc))
 
 
 def _start() -> None:
@@ -122,15 +121,16 @@ def _watch() -> None:
     with _cond:
         while True:
             now = time.monotonic()
-            for tid, (deadline, message, raised) in list(_due.items()):
+            for tid, (deadline, what, seconds, raised) in list(_due.items()):
                 if deadline > now:
                     continue
                 if not raised:
-                    _due[tid] = (now + GRACE, message, True)
+                    _due[tid] = (now + GRACE, what, seconds, True)
                     _raise_in(tid)
                 else:  # it did not stop: end the process, saying why
+                    message = _message(what, seconds)
                     sys.stderr.write(f"pacs: {message}; the step did not stop, so pacs exits\n")
                     sys.stderr.flush()
                     os._exit(2)
-            wait = min((d for d, _, _ in _due.values()), default=now + 3600.0) - now
+            wait = min((entry[0] for entry in _due.values()), default=now + 3600.0) - now
             _cond.wait(max(wait, 0.0))

@@ -224,26 +224,30 @@ def count_all(opens: Sequence[OpenNodes], searcher: Searcher) -> int:
     Returns:
         The sum of their counts.
     """
-    todo = [o for o in opens if o._counts is None]
-    for o in [o for o in todo if o._blocks is None]:  # nodes given one by one
-        pts = searcher.points
-        o._counts = sum(searcher.count(pts.point(n.point), n.belief) for n in o.nodes())
-    todo = [o for o in todo if o._blocks is not None]
-    blocks = [(o, b) for o in todo for b in o._blocks or ()]
-    for o in todo:
-        o._counts = 0
+    pts = searcher.points
+    todo: list[tuple[OpenNodes, list[OpenBlock]]] = []
+    for o in opens:
+        if o._counts is not None:
+            continue
+        if o._blocks is None:  # nodes given one by one
+            o._counts = sum(searcher.count(pts.point(n.point), n.belief) for n in o.nodes())
+        else:
+            todo.append((o, o._blocks))
+    blocks = [b for _, bl in todo for b in bl]
+    per = np.zeros(0, dtype=np.int64)
     if blocks:
-        cols = [b.columns() for _, b in blocks]
-        z = np.concatenate([np.full(len(b), b.option.point, dtype=np.int64) for _, b in blocks])
+        cols = [b.columns() for b in blocks]
+        z = np.concatenate([np.full(len(b), b.option.point, dtype=np.int64) for b in blocks])
         status = np.concatenate([c[0] for c in cols])
         lo = np.concatenate([c[1] for c in cols]).astype(np.float64, copy=False)
         hi = np.concatenate([c[2] for c in cols]).astype(np.float64, copy=False)
         per = searcher.count_nodes(z, status, lo, hi)
-        start = 0
-        for o, b in blocks:
-            o._counts = int(o._counts or 0) + int(per[start : start + len(b)].sum())
-            start += len(b)
-    return sum(int(o._counts or 0) for o in opens)
+    start = 0
+    for o, bl in todo:  # each one's rows, in the order they were concatenated
+        n = sum(len(b) for b in bl)
+        o._counts = int(per[start : start + n].sum())
+        start += n
+    return sum(o._counts or 0 for o in opens)
 
 
 def _columns(nodes: list[OpenNode]) -> tuple[list[float], ...]:

@@ -36,7 +36,7 @@ from typing import Any
 
 from pacs.core.config import Clock, PlanningConfig
 from pacs.core.modes import MODES
-from pacs.core.resources import first_line
+from pacs.core.resources import typed_line
 from pacs.core.scheduler import Domain
 from pacs.core.sim import TrialCache, run_trial
 from pacs.domains import make_domain, parse_scenario, vary
@@ -372,8 +372,7 @@ def _dask_run(
         client = Client(address, timeout=timeout)
     except Exception as exc:  # Dask raises many kinds; all mean "unreachable"
         raise ExperimentError(
-            f"cannot reach the Dask scheduler at {address} within {timeout:g} s "
-            f"({type(exc).__name__}: {first_line(exc)})"
+            f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({typed_line(exc)})"
         ) from None
     try:
         try:
@@ -396,8 +395,8 @@ def _dask_run(
                 ) from None
             except Exception as exc:  # the scheduler died, a task failed
                 raise ExperimentError(
-                    f"the Dask run at {address} failed ({type(exc).__name__}: "
-                    f"{first_line(exc)}); the completed trials are kept, the same command resumes"
+                    f"the Dask run at {address} failed ({typed_line(exc)}); the completed trials "
+                    "are kept, the same command resumes"
                 ) from None
             for chunk in chunks:
                 yield from chunk

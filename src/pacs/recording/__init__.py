@@ -172,16 +172,7 @@ MAX_RECORD_SECONDS = 2**32 - 1
 
 
 def _ns(t: float) -> int:
-    """Robot time ``t`` (s) as a log time (ns).
-
-    Raises:
-        ValueError: ``t`` is not a finite time in ``[0, MAX_RECORD_SECONDS]``.
-    """
-    if not (math.isfinite(t) and 0.0 <= t <= MAX_RECORD_SECONDS):
-        raise ValueError(
-            f"cannot hold robot time {t:.6g} s: a recording's times run from 0 to "
-            f"{MAX_RECORD_SECONDS} s (the trace, written first, has the whole run)"
-        )
+    """Robot time ``t`` (s), in ``[0, MAX_RECORD_SECONDS]`` (checked by :func:`_story`), in ns."""
     return EPOCH_NS + round(t * 1e9)
 
 
@@ -314,6 +305,12 @@ def _story(trial: Trial) -> Story | None:
         vals = [ev["t"], *ev["position"], ev.get("duration", 0.0), *ev.get("to", ())]
         if not all(math.isfinite(v) for v in vals):
             raise ValueError(f"a {ev['event']} event has a time or position that is not finite")
+        t, end = ev["t"], ev["t"] + ev.get("duration", 0.0)
+        if not (0.0 <= t and end <= MAX_RECORD_SECONDS):  # every message's time lies inside
+            raise ValueError(
+                f"cannot hold robot time {t if t < 0 else end:.6g} s: a recording's times run "
+                f"from 0 to {MAX_RECORD_SECONDS} s (the trace, written first, has the whole run)"
+            )
     try:
         return Story.of(trial)
     except ValueError:  # no events, or none spanning time

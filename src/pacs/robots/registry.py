@@ -19,11 +19,10 @@ bounds of :mod:`pacs.core.plugins`.
 
 from __future__ import annotations
 
-import logging
 import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint
 from typing import Any
 
 import numpy as np
@@ -36,8 +35,6 @@ from pacs.core.scheduler import Domain
 from pacs.core.strict import strict as strict_domain
 from pacs.core.trace import Trial
 from pacs.robots.executor import run_irsim
-
-log = logging.getLogger(__name__)
 
 #: The entry-point group third-party robots register under (an object: a RobotSpec).
 ENTRY_POINT_GROUP = "pacs.robots"
@@ -114,17 +111,14 @@ def _load_plugins() -> None:
     if _plugins_loaded:
         return
     _plugins_loaded = True
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        obj = plugins.load_entry_point(ep, "robot")
-        if obj is None:
-            continue
+
+    def register_spec(ep: EntryPoint, obj: object) -> str:
         if not isinstance(obj, RobotSpec):
-            log.warning("pacs: robot plug-in %r left out: not a RobotSpec", ep.name)
-            continue
-        try:
-            register_robot(obj)
-        except ValueError as exc:
-            log.warning("pacs: robot plug-in %r left out: %s", ep.name, exc)
+            raise TypeError(f"{ep.value} is not a RobotSpec")
+        register_robot(obj)
+        return obj.name
+
+    plugins.load_group(ENTRY_POINT_GROUP, "robot", register_spec)
 
 
 def robot_names(with_plugins: bool = False) -> tuple[str, ...]:
