@@ -39,10 +39,11 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
 
 from pacs.core.jit import njit
+from pacs.domains import load_scenario
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import JointBelief, prior_belief
 from pacs.doors.planner import DoorsPlanner
-from pacs.doors.scenario import DoorsScenario, load_scenario
+from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import Backend, ObserveOption, Searcher
 
 Job = tuple[tuple[float, float], JointBelief]

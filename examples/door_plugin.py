@@ -23,7 +23,14 @@ from typing import Any
 
 from door import DoorDomain
 
-from pacs import DomainSpec, PlanningConfig, ScenarioError
+from pacs import (
+    DomainSpec,
+    PlanningConfig,
+    ScenarioCodec,
+    ScenarioError,
+    SweptParameter,
+    TruthSchema,
+)
 
 #: The built-in scenario, as a file of this domain would read.
 DEMO = 'domain = "door"\nname = "door-demo"\np_open = 0.5\nnode_time = 0.05\n'
@@ -62,7 +69,7 @@ def from_dict(data: dict[str, Any], name: str) -> DoorScenario:
 
 
 def to_toml(s: DoorScenario) -> str:
-    """The scenario as TOML (``pacs`` adds the ``domain`` key)."""
+    """The scenario as TOML (without the ``domain`` key: ``pacs`` adds it)."""
     return f'name = "{s.name}"\np_open = {s.p_open!r}\nnode_time = {s.node_time!r}\n'
 
 
@@ -81,14 +88,17 @@ def override(s: DoorScenario, p0: float | None = None, **ignored: Any) -> DoorSc
 SPEC = DomainSpec(
     name="door",
     scenario_type=DoorScenario,
-    from_dict=from_dict,
-    to_toml=to_toml,
+    codec=ScenarioCodec(
+        from_dict=from_dict,
+        to_toml=to_toml,
+        builtins={"door-demo": lambda: DEMO},
+        planning=lambda s: PlanningConfig(node_time=s.node_time),
+    ),
     make=make,
-    vary=lambda s, p0: dataclasses.replace(s, p_open=p0),
+    truth=TruthSchema(keys=("door_open",)),
+    swept=SweptParameter(
+        set=lambda s, p0: dataclasses.replace(s, p_open=p0), get=lambda s: s.p_open
+    ),
     override=override,
-    planning=lambda s: PlanningConfig(node_time=s.node_time),
-    builtins={"door-demo": lambda: DEMO},
-    truth_keys=("door_open",),
     improvement=lambda s: "none",
-    swept=lambda s: s.p_open,
 )

@@ -49,10 +49,11 @@ from pacs.core.clocks import MeasuredClock
 from pacs.core.config import Clock
 from pacs.core.sim import PAPER_MODES, run_trial
 from pacs.core.trace import Trial
+from pacs.domains import load_scenario as load_doors
+from pacs.domains import parse_scenario
 from pacs.doors.domain import DoorsDomain
 from pacs.doors.learning import make_estimator
-from pacs.doors.scenario import DoorsScenario, parse_scenario
-from pacs.doors.scenario import load_scenario as load_doors
+from pacs.doors.scenario import DoorsScenario
 from pacs.gate.domain import GateDomain
 
 GOLDEN_DIR = Path(__file__).with_name("golden")

@@ -16,7 +16,8 @@ import pytest
 
 from pacs.cli import build_parser, commands, main
 from pacs.core.sim import MODES
-from pacs.gate.scenario import BUILTIN_SCENARIOS, parse_scenario
+from pacs.domains import parse_scenario
+from pacs.gate.scenario import BUILTIN_SCENARIOS
 from pacs.robots import registry as robot_registry
 
 
@@ -449,8 +450,8 @@ def test_truth_fixes_any_domain_s_truth(argv: list[str], said: str, capsys) -> N
     [
         (["--truth", "w=3"], "pacs run: --truth of domain 'gate' takes width=... (not 'w')"),
         (["--truth", "width"], "pacs run: --truth takes KEY=VALUE, got 'width'"),
-        (["--truth", "width=abc"], "pacs run: --truth: width must be a number of cm, got 'abc'"),
-        (["--truth", "width=nan"], "pacs run: --truth: width must be a number of cm, got 'nan'"),
+        (["--truth", "width=abc"], "pacs run: --truth: width (cm) must be a number, got 'abc'"),
+        (["--truth", "width=nan"], "pacs run: --truth: width (cm) must be a number, got 'nan'"),
         (["--truth", "width=1", "--truth", "width=2"], "pacs run: --truth 'width' is given twice"),
         (
             ["--truth", "width=1", "--width", "2"],

@@ -39,8 +39,9 @@ from hypothesis import strategies as st
 
 from pacs.cli import main
 from pacs.core import resources
+from pacs.domains import builtin_text, load_scenario, parse_scenario
 from pacs.gate import scenario as world
-from pacs.gate.scenario import RANGES, builtin_text
+from pacs.gate.scenario import RANGES
 
 #: Wall-clock bound of one example (s); the fuzzed runs are small by construction.
 EXAMPLE_SECONDS = 30
@@ -144,7 +145,7 @@ keys = st.sampled_from(sorted(RANGES))
 def _plausible(key: tuple[str, str]) -> st.SearchStrategy[str]:
     """Values inside the key's accepted range, spread over its orders of magnitude."""
     lo, hi, _, _ = RANGES[key]
-    builtin = world.parse_scenario(builtin_text("miura-shirai"))
+    builtin = parse_scenario(builtin_text("miura-shirai"))
     current = world.scenario_to_dict(builtin)[key[0]][key[1]]
     if isinstance(current, list):
         coordinate = st.one_of(st.floats(-400.0, 700.0), st.sampled_from([lo, hi, 0.0]))
@@ -365,8 +366,8 @@ def test_toml_reader_accepts_a_byte_order_mark(tmp_path: Path) -> None:
     assert resources.parse_toml("\ufeff" + text) == resources.parse_toml(text)
     p = tmp_path / "bom.toml"
     p.write_bytes(b"\xef\xbb\xbf" + text.encode())
-    assert world.scenario_to_dict(world.load_scenario(p)) == world.scenario_to_dict(
-        world.load_scenario("miura-shirai")
+    assert world.scenario_to_dict(load_scenario(p)) == world.scenario_to_dict(
+        load_scenario("miura-shirai")
     )
 
 

@@ -28,8 +28,8 @@ def test_the_session_uses_a_fresh_numba_cache_that_subprocesses_inherit() -> Non
 
 
 def test_compiled_kernels_are_cached_in_the_session_directory() -> None:
+    from pacs.domains import load_scenario
     from pacs.doors.model import prior_belief
-    from pacs.doors.scenario import load_scenario
     from pacs.doors.search import Searcher
 
     s = load_scenario("building-small")

@@ -203,7 +203,7 @@ def check_against_trace(rec: Recording, events: list[dict[str, Any]], scenario: 
 def check_beliefs(rec: Recording, scenario: str, truth: dict[str, Any]) -> None:
     """Each belief starts at the prior, only narrows, and always holds the true width."""
     s = load_scenario(scenario)
-    hook = spec_of(s).presentation.scene
+    hook = spec_of(s).scene
     assert hook is not None
     widths = truth.get("widths", [truth.get("width")])
     for o, w in zip(hook(s, None).openings, widths, strict=True):

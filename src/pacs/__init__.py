@@ -18,7 +18,13 @@ from pacs.core.geometry import Point, Segment
 from pacs.core.live import run_live
 from pacs.core.modes import MODES, PAPER_MODES, Mode
 from pacs.core.overlap import OverlapMotion, PreFss
-from pacs.core.registry import DomainSpec
+from pacs.core.registry import (
+    DomainSpec,
+    Presentation,
+    ScenarioCodec,
+    SweptParameter,
+    TruthSchema,
+)
 from pacs.core.resources import ResourceLimitError, ScenarioError
 from pacs.core.robot import Robot as LiveRobot
 from pacs.core.robot import SimulatedRobot
@@ -103,17 +109,21 @@ __all__ = [
     "Point",
     "PreFss",
     "Prediction",
+    "Presentation",
     "ResourceLimitError",
     "Robot",
     "Scenario",
+    "ScenarioCodec",
     "ScenarioError",
     "SearchSpace",
     "Segment",
     "Sensor",
     "SimulatedRobot",
     "Status",
+    "SweptParameter",
     "Trial",
     "TrialCache",
+    "TruthSchema",
     "__version__",
     "builtin_scenarios",
     "check_domain",

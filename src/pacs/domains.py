@@ -17,7 +17,6 @@ import functools
 import math
 from collections.abc import Mapping
 from importlib.metadata import EntryPoint
-from pathlib import Path
 from typing import Any
 
 from pacs.core import plugins
@@ -29,18 +28,22 @@ from pacs.core.registry import (
     ENTRY_POINT_GROUP,
     DomainSpec,
     Presentation,
+    ScenarioCodec,
+    SweptParameter,
+    TruthSchema,
     on_unknown,
-    parse,
     register,
     registered,
     spec,
     spec_of,
 )
-from pacs.core.resources import (
-    MAX_FILE_BYTES,
-    ScenarioError,
-    names_a_file,
-    read_bounded,
+from pacs.core.resources import ScenarioError, finite_number
+from pacs.core.scenarios import (
+    builtin_scenarios,
+    builtin_text,
+    load_scenario,
+    parse_scenario,
+    scenario_to_toml,
 )
 from pacs.core.scheduler import Domain
 from pacs.doors import domain as doors_domain
@@ -60,10 +63,8 @@ MAX_TRUE_WIDTH = 1e6
 
 def _width(value: Any, what: str) -> float:
     """A true width (cm): a number in ``(0, MAX_TRUE_WIDTH]``, or ``ValueError``."""
-    if not isinstance(value, int | float) or isinstance(value, bool):
-        raise ValueError(f"{what} must be a number of cm, got {str(value)[:40]!r}")
-    w = float(value)
-    if not (math.isfinite(w) and 0.0 < w <= MAX_TRUE_WIDTH):
+    w = finite_number(f"{what} (cm)", value)
+    if not 0.0 < w <= MAX_TRUE_WIDTH:
         raise ValueError(f"{what} must be positive and at most {MAX_TRUE_WIDTH:g} cm, got {w!r}")
     return w
 
@@ -112,37 +113,25 @@ register(
     DomainSpec(
         name="gate",
         scenario_type=gate_scenario.Scenario,
-        from_dict=gate_scenario.scenario_from_dict,
-        to_toml=gate_scenario.scenario_to_toml,
+        codec=gate_scenario.CODEC,
         make=GateDomain,
-        vary=_gate_vary,
+        truth=TruthSchema(keys=("width",), unit="cm", parse=_gate_truth),
+        swept=SweptParameter(set=_gate_vary, get=lambda s: float(s.gate_width.p0)),
         override=_gate_override,
-        planning=gate_scenario.Scenario.planning_defaults,
-        builtins={
-            name: functools.partial(gate_scenario.builtin_text, name)
-            for name in gate_scenario.BUILTIN_SCENARIOS
-        },
+        scene=gate_figure.scene,
         learn=lambda s, n, seed: gate_learning.learn_model(s, n_cases=n, seed=seed),
         n_points=lambda d: d.space.n_points,
         warm_up=gate_domain.warm_up,
-        truth_unit="cm",
-        truth_from=_gate_truth,
         improvement=lambda s: s.planner.improvement,
-        swept=lambda s: float(s.gate_width.p0),
         paper=True,
         presentation=Presentation(
             draw_map=gate_figure.draw_gate_world,
             run_title=gate_figure.run_title,
             sensors=gate_figure.sensors,
             corridor="detour",
-            scene=gate_figure.scene,
         ),
     )
 )
-
-
-def _doors_from_dict(data: dict[str, Any], name: str) -> doors_scenario.DoorsScenario:
-    return doors_scenario.scenario_from_dict({**data, "domain": doors_scenario.DOMAIN}, name)
 
 
 def _doors_override(
@@ -170,31 +159,24 @@ register(
     DomainSpec(
         name=doors_scenario.DOMAIN,
         scenario_type=doors_scenario.DoorsScenario,
-        from_dict=_doors_from_dict,
-        to_toml=doors_scenario.scenario_to_toml,
+        codec=doors_scenario.CODEC,
         make=DoorsDomain,
-        vary=doors_scenario.DoorsScenario.with_p0,
+        truth=TruthSchema(keys=("widths",), unit="cm", parse=_doors_truth),
+        swept=SweptParameter(
+            set=doors_scenario.DoorsScenario.with_p0, get=lambda s: [d.p0 for d in s.doors]
+        ),
         override=_doors_override,
-        planning=doors_scenario.DoorsScenario.planning_defaults,
-        builtins={
-            name: functools.partial(doors_scenario.builtin_text, name)
-            for name in doors_scenario.BUILTIN_SCENARIOS
-        },
-        truth_keys=("widths",),
-        truth_from=_doors_truth,
-        truth_unit="cm",
+        scene=doors_figure.scene,
         learn=lambda s, n, seed: doors_learning.learn_model(s, n, seed),
         n_points=lambda d: len(d.searcher.points.xy),
         warm_up=doors_domain.warm_up,
         improvement=lambda s: s.improvement,
-        swept=lambda s: [d.p0 for d in s.doors],
         threads=True,
         presentation=Presentation(
             draw_map=doors_figure.draw_doors_world,
             run_title=doors_figure.run_title,
             sensors=doors_figure.sensors,
             corridor="fallback",
-            scene=doors_figure.scene,
         ),
     )
 )
@@ -238,51 +220,6 @@ def _load_plugins_once() -> None:
 on_unknown(_load_plugins_once)
 
 
-def builtin_scenarios(plugins: bool = True) -> dict[str, str]:
-    """Built-in scenario name → its domain, over every registered domain.
-
-    Args:
-        plugins: load the plug-in domains first (else: those registered so far).
-    """
-    if plugins:
-        _load_plugins_once()
-    return {name: d for d in registered() for name in spec(d).builtins}
-
-
-def builtin_text(name: str) -> str:
-    """The TOML text of a built-in scenario of any registered domain."""
-    if name not in builtin_scenarios(plugins=False):
-        _load_plugins_once()
-    for d in registered():
-        if name in spec(d).builtins:
-            return spec(d).builtins[name]()
-    names = ", ".join(builtin_scenarios())
-    raise ScenarioError(f"unknown built-in scenario {name!r} (choose from {names})")
-
-
-def parse_scenario(text: str, name: str = "custom") -> Any:
-    """Parse a scenario of any registered domain (its ``domain`` key; default gate)."""
-    return parse(text, name)
-
-
-def load_scenario(name_or_path: str | Path = "miura-shirai") -> Any:
-    """Load a built-in scenario by name, or a TOML file of any registered domain by path."""
-    key = str(name_or_path)
-    if key in builtin_scenarios(plugins=False) or (
-        not names_a_file(Path(key)) and key in builtin_scenarios()
-    ):
-        return parse(builtin_text(key), key)
-    path = Path(key)
-    if not names_a_file(path):  # a symlink loop is read: ELOOP, not missing
-        names = ", ".join(builtin_scenarios())
-        raise ScenarioError(f"no built-in scenario or file named {key!r} (built-ins: {names})")
-    text = read_bounded(path, MAX_FILE_BYTES, ScenarioError)  # its errors name the file
-    try:
-        return parse(text, path.stem)
-    except ScenarioError as exc:  # malformed TOML, a missing or bad value: say which file
-        raise type(exc)(f"{path}: {exc}") from None
-
-
 def learn(scenario: Any, n_cases: int, seed: int) -> LearnedModel:
     """Fit the learned estimator of the scenario's domain (``pacs learn``)."""
     fit = spec_of(scenario).learn
@@ -312,7 +249,7 @@ def warm_up(scenario: Any) -> None:
 
 def planning_defaults(scenario: Any) -> PlanningConfig:
     """The planning configuration a scenario's file carries (see :class:`DomainSpec`)."""
-    return spec_of(scenario).planning(scenario)
+    return spec_of(scenario).codec.planning(scenario)
 
 
 def make_domain(
@@ -330,24 +267,45 @@ def make_domain(
     """
     warm_up(scenario)
     s = spec_of(scenario)
-    return s.make(scenario, planning or s.planning(scenario), **options)
-
-
-def scenario_to_toml(scenario: Any) -> str:
-    """A scenario of any registered domain as TOML (the gate world's has no ``domain`` key)."""
-    text = spec_of(scenario).to_toml(scenario)
-    name = spec_of(scenario).name
-    return text if name == DEFAULT_DOMAIN else f'domain = "{name}"\n' + text
+    return s.make(scenario, planning or s.codec.planning(scenario), **options)
 
 
 def override(scenario: Any, **options: Any) -> Any:
-    """The scenario with the CLI's options set (see :class:`DomainSpec`)."""
-    return spec_of(scenario).override(scenario, **options)
+    """The scenario with the CLI's options about the world set (see :class:`DomainSpec`).
+
+    A domain without its own ``override`` takes ``p0`` through its swept parameter
+    and refuses the others (one line).
+    """
+    found = spec_of(scenario)
+    if found.override is not None:
+        return found.override(scenario, **options)
+    given = sorted(k for k, v in options.items() if v is not None)
+    refused = [k for k in given if k != "p0"]
+    if refused:
+        raise ScenarioError(f"domain {found.name!r} has no option {refused[0]!r}")
+    return vary(scenario, options["p0"]) if "p0" in given else scenario
+
+
+def _swept(scenario: Any) -> SweptParameter[Any]:
+    found = spec_of(scenario)
+    if found.swept is None:
+        raise ScenarioError(f"domain {found.name!r} has no parameter that tables vary")
+    return found.swept
 
 
 def vary(scenario: Any, value: float) -> Any:
-    """The scenario with its domain's swept parameter (the gate world: ``p0``) set."""
-    return spec_of(scenario).vary(scenario, value)
+    """The scenario with its domain's swept parameter (the gate world: ``p0``) set.
+
+    Raises:
+        ScenarioError: the domain has no swept parameter.
+    """
+    return _swept(scenario).set(scenario, value)
+
+
+def swept_value(scenario: Any) -> float | list[float]:
+    """The value of the scenario's swept parameter, as printed (``nan`` without one)."""
+    found = spec_of(scenario)
+    return math.nan if found.swept is None else found.swept.get(scenario)
 
 
 __all__ = [
@@ -355,6 +313,9 @@ __all__ = [
     "ENTRY_POINT_GROUP",
     "DomainSpec",
     "Presentation",
+    "ScenarioCodec",
+    "SweptParameter",
+    "TruthSchema",
     "builtin_scenarios",
     "builtin_text",
     "learn",
@@ -370,6 +331,7 @@ __all__ = [
     "scenario_to_toml",
     "spec",
     "spec_of",
+    "swept_value",
     "vary",
     "warm_up",
 ]

@@ -146,8 +146,8 @@ def test_scheduler_logs_its_decisions(caplog) -> None:
     import logging
 
     from pacs.core.sim import run_trial
+    from pacs.domains import load_scenario
     from pacs.gate.domain import GateDomain
-    from pacs.gate.scenario import load_scenario
 
     with caplog.at_level(logging.DEBUG, logger="pacs.core.scheduler"):
         run_trial(GateDomain(load_scenario("miura-shirai")), "both", 2)

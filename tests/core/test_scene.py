@@ -12,7 +12,7 @@ from pacs.domains import load_scenario, spec_of
 
 def _scene(name: str, truth: dict[str, object] | None):
     s = load_scenario(name)
-    hook = spec_of(s).presentation.scene
+    hook = spec_of(s).scene
     assert hook is not None
     return s, hook(s, truth)
 
@@ -72,6 +72,6 @@ def test_every_opening_carries_its_prior_interval(name: str) -> None:
     s, sc = _scene(name, None)
     priors = [o.prior for o in sc.openings]
     assert all(p is not None and p[0] < sc.robot_width < p[1] for p in priors)
-    p0 = spec_of(s).swept(s)
+    p0 = spec_of(s).swept.get(s)
     for (lo, hi), p in zip(priors, p0 if isinstance(p0, list) else [p0], strict=True):
         assert (sc.robot_width - lo) / (hi - lo) == pytest.approx(1.0 - p)

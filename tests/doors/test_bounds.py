@@ -13,12 +13,13 @@ from golden_traces import doors_building
 from pacs.core.geometry import Segment
 from pacs.core.resources import ScenarioError
 from pacs.core.sim import run_trial
+from pacs.domains import load_scenario
 from pacs.doors.bounds import BOUND_MARGIN, commit_needed, lower_bounds
 from pacs.doors.domain import DoorsDomain
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import prior_belief
 from pacs.doors.planner import DoorsPlanner, pts_point
-from pacs.doors.scenario import load_scenario, scenario_from_dict, scenario_to_dict
+from pacs.doors.scenario import scenario_from_dict, scenario_to_dict
 from pacs.doors.search import Searcher
 
 SMALL = load_scenario("building-small")

@@ -12,10 +12,16 @@ import pytest
 from pacs.cli import main
 from pacs.core import resources
 from pacs.core.sim import MODES
-from pacs.domains import builtin_text, parse_scenario, planning_defaults
+from pacs.domains import (
+    builtin_text,
+    load_scenario,
+    parse_scenario,
+    planning_defaults,
+    scenario_to_toml,
+)
 from pacs.domains import load_scenario as load_any
 from pacs.doors.domain import DoorsDomain
-from pacs.doors.scenario import DoorsScenario, load_scenario, scenario_to_toml
+from pacs.doors.scenario import DoorsScenario
 from pacs.experiments import run as experiments_run
 from pacs.experiments.store import ExperimentConfig, check_record, load_trials
 
@@ -173,7 +179,7 @@ def test_bad_doors_options_one_line_exit_2(capsys) -> None:
 def _patched(patch: dict[str, str]) -> str:
     """``building-small`` as TOML with the dotted keys replaced (``doors.<i>.key``)."""
     s = load_scenario("building-small")
-    lines = ['domain = "doors"', *scenario_to_toml(s).splitlines()]
+    lines = scenario_to_toml(s).splitlines()
     out, section, door = [], "", -1
     for line in lines:
         if line.startswith("[["):

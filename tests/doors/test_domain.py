@@ -12,9 +12,9 @@ import pytest
 
 from pacs.core.check import check_domain
 from pacs.core.sim import MODES, run_trial
+from pacs.domains import load_scenario
 from pacs.doors.domain import DoorsDomain, route_index, route_name
 from pacs.doors.model import FALLBACK
-from pacs.doors.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pacs.domains import load_scenario
 from pacs.doors import batch, kernels
 from pacs.doors.model import PASSABLE, TIME_TOL, best_tour, normalise, prior_belief, undecided
-from pacs.doors.scenario import load_scenario
 from pacs.doors.search import Searcher
 
 

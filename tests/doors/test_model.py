@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from helpers import model_differences
 from pacs.core.estimators import make_estimator
+from pacs.domains import load_scenario
 from pacs.doors.features import feature_row
 from pacs.doors.learning import learn_model, load_default, model_json, shipped_model
 from pacs.doors.learning import make_estimator as doors_estimator
@@ -32,7 +33,7 @@ from pacs.doors.model import (
     undecided,
 )
 from pacs.doors.planner import DoorsPlanner
-from pacs.doors.scenario import load_scenario, scenario_from_dict, scenario_to_dict
+from pacs.doors.scenario import scenario_from_dict, scenario_to_dict
 from pacs.doors.search import Searcher
 from pacs.sensing import Belief
 

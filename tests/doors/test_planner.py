@@ -9,11 +9,11 @@ import pytest
 
 from doors.reference import OUT, PASS_, Ref, RefPlanner, learned_rho
 from golden_traces import doors_building
+from pacs.domains import load_scenario
 from pacs.doors import kernels
 from pacs.doors.learning import load_default, make_estimator
 from pacs.doors.model import PASSABLE, RULED_OUT, normalise, prior_belief
 from pacs.doors.planner import DoorsPlanner, pts_point
-from pacs.doors.scenario import load_scenario
 from pacs.doors.search import Searcher
 from pacs.sensing import Belief
 

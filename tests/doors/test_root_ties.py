@@ -14,9 +14,10 @@ import math
 import numpy as np
 
 from pacs.core.estimators import Optimistic
+from pacs.domains import load_scenario
 from pacs.doors.model import PASSABLE, RULED_OUT, normalise, undecided
 from pacs.doors.planner import DoorsPlanner
-from pacs.doors.scenario import DoorsScenario, load_scenario
+from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import Searcher
 from pacs.sensing import Belief
 

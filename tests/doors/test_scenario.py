@@ -15,17 +15,11 @@ import pytest
 
 from pacs.core.estimators import Optimistic
 from pacs.core.resources import ResourceLimitError, ScenarioError, set_memory_limit
+from pacs.domains import load_scenario, parse_scenario
 from pacs.doors import kernels, model
 from pacs.doors.model import normalise, prior_belief, undecided
 from pacs.doors.planner import DoorsPlanner
-from pacs.doors.scenario import (
-    TIME_TOL,
-    estimate_memory,
-    load_scenario,
-    parse_scenario,
-    scenario_from_dict,
-    scenario_to_dict,
-)
+from pacs.doors.scenario import TIME_TOL, estimate_memory, scenario_from_dict, scenario_to_dict
 
 
 def base() -> dict:
@@ -147,7 +141,7 @@ def test_memory_limit_is_checked_before_allocating():
 def test_malformed_and_missing_files(tmp_path):
     with pytest.raises(ScenarioError, match="malformed TOML"):
         parse_scenario("domain = ")
-    with pytest.raises(ScenarioError, match="no built-in doors scenario"):
+    with pytest.raises(ScenarioError, match="no built-in scenario or file"):
         load_scenario(str(tmp_path / "none.toml"))
     p = tmp_path / "x.toml"
     p.write_bytes(b"\xff\xfe")

@@ -113,7 +113,7 @@ def _round_trip(data: dict[str, Any]) -> bool:
     """Whether the loader accepts ``data``; if so, check that its written text reads back."""
     body = {k: v for k, v in data.items() if k != "domain"}
     try:
-        s = spec(data.get("domain", DEFAULT_DOMAIN)).from_dict(body, "custom")
+        s = spec(data.get("domain", DEFAULT_DOMAIN)).codec.from_dict(body, "custom")
     except ScenarioError:
         return False  # not a scenario: nothing is written for it
     written = scenario_to_toml(s)

@@ -11,11 +11,11 @@ import pytest
 
 from golden_traces import doors_building, trial_text
 from pacs.core.sim import MODES, run_trial
+from pacs.domains import load_scenario
 from pacs.doors.domain import DoorsDomain
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import normalise, prior_belief
 from pacs.doors.planner import DoorsPlanner
-from pacs.doors.scenario import load_scenario
 from pacs.doors.search import Searcher
 
 

@@ -8,7 +8,8 @@ import pytest
 
 from pacs import ScenarioError, load_scenario, parse_scenario, scenario_to_toml
 from pacs.core import resources
-from pacs.gate.scenario import BUILTIN_SCENARIOS, builtin_text
+from pacs.domains import builtin_text
+from pacs.gate.scenario import BUILTIN_SCENARIOS
 
 
 def test_builtins_have_spec_values() -> None:
@@ -202,7 +203,7 @@ def test_integer_too_large_for_a_float() -> None:
 @pytest.mark.parametrize(
     ("content", "message"),
     [
-        (b"\0" * (world.MAX_FILE_BYTES + 10), "larger than"),
+        (b"\0" * (resources.MAX_FILE_BYTES + 10), "larger than"),
         (b"\xff\xfe[world]", "not UTF-8"),
         (b"a = " + b"[" * 100_000, "longer than 1000 characters"),  # bounded before parsing
         (b"a = " + b"{b = " * 50_000, "longer than 1000 characters"),

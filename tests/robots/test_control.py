@@ -159,7 +159,7 @@ def test_stray_is_the_distance_to_the_segment() -> None:
 
 def test_route_path_enters_an_opening_square_and_reports_the_charged_length() -> None:
     s = load_scenario("miura-shirai")
-    scene = spec_of(s).presentation.scene(s, {"width": 61.0})
+    scene = spec_of(s).scene(s, {"width": 61.0})
     at = (-25.0, 225.0)
     waypoints, drawn, charged = route_path(scene, at, "gate")
     assert waypoints[0] == pytest.approx((-150.0, 450.0 - 40.0))  # 30 + 10 cm before the wall

@@ -25,7 +25,8 @@ from matplotlib.ticker import FixedLocator, NullLocator
 from pacs.animation.story import Move, MoveKind, Story, TimeWarp, consistent_segment, state_key
 from pacs.core.config import PlanningConfig
 from pacs.core.geometry import Point
-from pacs.core.registry import describe_measurement, is_number, presentation_of
+from pacs.core.registry import describe_measurement, presentation_of
+from pacs.core.resources import is_number
 from pacs.core.trace import Trial
 from pacs.plotting import CASE_COLOURS, CASE_LABELS, describe
 

@@ -16,6 +16,7 @@ from pacs.core.trace import Trial
 from pacs.domains import (
     MAX_TRUE_WIDTH,
     spec_of,
+    swept_value,
 )
 
 log = logging.getLogger("pacs")
@@ -183,7 +184,7 @@ def _write_outputs(
 
 def _p0(s: Any) -> float | list[float]:
     """The scenario's swept value (``p0``: the gate's, or one per door)."""
-    return spec_of(s).swept(s)
+    return swept_value(s)
 
 
 def _fmt_p0(s: Any) -> str:
@@ -204,7 +205,7 @@ def _header(s: Any, seed: int, truth: dict[str, Any], clock: str, extra: str = "
     """``scenario NAME  p0 P  seed N  width W cm  clock C``: what a trial ran."""
     return (
         f"scenario {s.name}  p0 {_fmt_p0(s)}  seed {seed}  "
-        f"{_fmt_truth(truth, spec_of(s).truth_unit)}  "
+        f"{_fmt_truth(truth, spec_of(s).truth.unit)}  "
         f"clock {clock}{extra}"
     )
 

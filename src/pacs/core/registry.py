@@ -10,17 +10,19 @@ and the experiments reach a domain only through its spec.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 from pacs.core import plugins
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import LearnedModel
-from pacs.core.resources import ScenarioError, first_line, parse_toml, typed_line
+from pacs.core.resources import ScenarioError, first_line, is_number, parse_toml
 from pacs.core.scene import Scene
 from pacs.core.scheduler import Domain
+
+#: A domain's scenario type.
+Sc = TypeVar("Sc")
 
 #: The domain of a scenario file without a ``domain`` key.
 DEFAULT_DOMAIN = "gate"
@@ -46,9 +48,6 @@ class Presentation:
             truth for a figure's title (without: mode and seed).
         sensors: the sensing errors the animation shows beside measurements.
         corridor: what the long way round is called in legends.
-        scene: ``scene(scenario, truth)`` → the world as geometry
-            (:class:`~pacs.core.scene.Scene`) for simulators and recordings; ``truth``
-            is a trial's ``truth`` mapping, or ``None`` when not known.
         measurement: ``measurement(value)`` → a measurement as the figures and the
             animation print it (without: :func:`describe_measurement`).
     """
@@ -57,7 +56,6 @@ class Presentation:
     run_title: Callable[[Any, Any], str] | None = None
     sensors: Sensors | None = None
     corridor: str = "fallback"
-    scene: Callable[[Any, Mapping[str, Any] | None], Scene] | None = None
     measurement: Callable[[Any], str] | None = None
 
     def describe(self, value: Any) -> str:
@@ -67,9 +65,14 @@ class Presentation:
         return describe_measurement(value)
 
 
-def is_number(v: Any) -> bool:
-    """Whether ``v`` is a real number (not a bool)."""
-    return isinstance(v, int | float) and not isinstance(v, bool)
+def _default_planning(scenario: Any) -> PlanningConfig:
+    """A scenario file that carries no planning defaults: the configuration's own."""
+    return PlanningConfig()
+
+
+def _unknown_improvement(scenario: Any) -> str:
+    """A domain that does not name its improvement estimator."""
+    return "?"
 
 
 def describe_measurement(value: Any) -> str:
@@ -82,69 +85,153 @@ def describe_measurement(value: Any) -> str:
 
 
 @dataclass(frozen=True, slots=True)
-class DomainSpec:
-    """How to read, write, vary and instantiate one domain's scenarios.
+class ScenarioCodec(Generic[Sc]):
+    """How a domain's scenarios are read from and written to TOML.
+
+    Attributes:
+        from_dict: ``from_dict(data, name)``: the parsed TOML (without its ``domain``
+            key) and a fallback name (the file's stem) → a validated scenario. Any
+            exception it raises becomes one line naming the file
+            (:class:`~pacs.core.resources.ScenarioError` is said as it is).
+        to_toml: scenario → TOML text that ``from_dict`` reads back equal. It may
+            leave out the ``domain`` key (the registry then writes it) or write it
+            with the domain's own name; any other ``domain`` is refused.
+        builtins: built-in scenario name → a loader of its TOML text.
+        planning: ``planning(scenario)`` → the planning defaults its file carries
+            (e.g. a ``[planner]`` table's ``node_time``), from which the runner builds
+            the configuration with its own options (default: ``PlanningConfig()``).
+    """
+
+    from_dict: Callable[[dict[str, Any], str], Sc]
+    to_toml: Callable[[Sc], str]
+    builtins: Mapping[str, Callable[[], str]] = field(default_factory=dict)
+    planning: Callable[[Sc], PlanningConfig] = _default_planning
+
+    def parse(self, text: str, name: str = "custom") -> Sc:
+        """A scenario of this domain from TOML ``text`` (its ``domain`` key, if any, ignored).
+
+        Raises:
+            ScenarioError: malformed TOML, or what ``from_dict`` raises.
+        """
+        data = parse_toml(text)
+        data.pop("domain", None)
+        return self.from_dict(data, name)
+
+    def builtin(self, name: str) -> Sc:
+        """The built-in scenario ``name`` of this domain (``KeyError`` if it has none)."""
+        return self.parse(self.builtins[name](), name)
+
+
+@dataclass(frozen=True, slots=True)
+class SweptParameter(Generic[Sc]):
+    """The one parameter of a scenario that tables and sweeps vary (``--p0``).
+
+    Attributes:
+        set: ``set(scenario, value)`` → the scenario with it set to ``value``
+            (the gate world's prior ``p0``; the doors world's, every door's).
+        get: ``get(scenario)`` → its value as printed (a number, or one per part of
+            the world, e.g. one per door).
+        name: what it is called in tables and sweeps.
+    """
+
+    set: Callable[[Sc, float], Sc]
+    get: Callable[[Sc], float | list[float]]
+    name: str = "p0"
+
+
+@dataclass(frozen=True, slots=True)
+class TruthSchema(Generic[Sc]):
+    """What a trial's hidden truth is made of, in its summary and on the CLI.
+
+    Attributes:
+        keys: the JSON fields of the truth in a trial's summary (the values of
+            ``Domain.truth_fields``), each a finite number or a list of them; the
+            experiments store checks records by them.
+        unit: the unit the CLI prints after them (``cm`` for a width).
+        parse: ``parse(scenario, fields)`` → the domain's truth from ``--truth
+            KEY=VALUE`` fields (raises ``ValueError`` for a bad one). Without it, a
+            truth of one key is that key's value, and ``--truth`` is refused otherwise.
+    """
+
+    keys: tuple[str, ...]
+    unit: str = ""
+    parse: Callable[[Sc, Mapping[str, Any]], Any] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class DomainSpec(Generic[Sc]):
+    """Everything pacs needs of one domain: how to read, vary, show and instantiate it.
 
     Attributes:
         name: the value of a scenario file's ``domain`` key.
         scenario_type: the class of its scenario values.
-        from_dict: parsed TOML (without the ``domain`` key) and a fallback name →
-            a validated scenario (raises :class:`ScenarioError`).
-        to_toml: scenario → TOML text that :func:`parse` reads back.
+        codec: how its scenarios are read and written (:class:`ScenarioCodec`).
         make: ``make(scenario, planning, estimator=None, model=None)`` → a
             :class:`Domain` whose planners search with ``planning`` (a
             :class:`~pacs.core.config.PlanningConfig`) and whose ``planning`` it is.
-        vary: ``vary(scenario, value)`` → the scenario with the parameter that
-            tables and sweeps vary (the gate world: the prior ``p0``) set.
+        truth: what a trial's hidden truth is made of (:class:`TruthSchema`).
+        swept: the parameter tables and sweeps vary (:class:`SweptParameter`);
+            without it, ``table1`` and ``sweep`` refuse the domain.
         override: ``override(scenario, **options)`` → the scenario with the CLI's
             options about the world set (``p0``, ``improvement``, ``speed``; ``None``
             leaves a value as it is). Options about planning are not the scenario's:
-            they go into the :class:`~pacs.core.config.PlanningConfig`.
-        builtins: built-in scenario name → its TOML text loader.
-        truth_keys: the JSON fields of the hidden truth in a trial's summary
-            (``Domain.truth_fields``; the gate world's ``width``), each a finite
-            number or a list of them; the experiments store checks records by them.
-        truth_unit: the unit the CLI prints after them (``cm`` for a width).
-        truth_from: ``truth_from(scenario, fields)`` → the domain's truth from fields
-            of its trials' truth (``--truth KEY=VALUE``; raises ``ValueError`` for a
-            bad one). Without it, a domain with one truth key takes that key's value
-            as its truth.
+            they go into the :class:`~pacs.core.config.PlanningConfig`. Without it:
+            ``p0`` through ``swept``, the others refused when given.
+        scene: ``scene(scenario, truth)`` → the world as geometry
+            (:class:`~pacs.core.scene.Scene`) for simulated robots and recordings;
+            ``truth`` is a trial's ``truth`` mapping, or ``None`` when not known.
+            Without it, ``--robot irsim`` refuses the domain and recordings show no
+            map.
         learn: ``learn(scenario, n_cases, seed)`` → the fitted learned model of
             ``pacs learn`` (its ``meta`` has ``training`` and ``held_out``).
         n_points: ``n_points(domain)`` → the number of observation points (``pacs plan``).
         warm_up: compiles (or loads from the cache) the domain's compiled kernels,
-            so that the first run timed on the measured clock does not pay for it.
+            once per process, so that no run timed on the measured clock pays for it.
         improvement: ``improvement(scenario)`` → its improvement estimator's name.
-        swept: ``swept(scenario)`` → the value ``vary`` sets, as printed (the gate
-            world's ``p0``; the doors world's, one per door).
-        planning: ``planning(scenario)`` → the planning defaults its file carries
-            (its ``[planner]`` table's ``node_time``, ``share_searches``, ...), from
-            which the runner builds the configuration with its own options.
         threads: whether its planner searches with ``PlanningConfig.workers`` threads.
         paper: whether the paper's Table 1 is the reference of its tables.
         presentation: the figures' and the animation's hooks.
     """
 
     name: str
-    scenario_type: type
-    from_dict: Callable[[dict[str, Any], str], Any]
-    to_toml: Callable[[Any], str]
+    scenario_type: type[Sc]
+    codec: ScenarioCodec[Sc]
     make: Callable[..., Domain[Any, Any, Any]]
-    vary: Callable[[Any, float], Any]
-    override: Callable[..., Any]
-    builtins: Mapping[str, Callable[[], str]] = field(default_factory=dict)
-    truth_keys: tuple[str, ...] = ("width",)
-    truth_unit: str = ""
-    truth_from: Callable[[Any, Mapping[str, Any]], Any] | None = None
-    learn: Callable[[Any, int, int], LearnedModel] | None = None
+    truth: TruthSchema[Sc]
+    swept: SweptParameter[Sc] | None = None
+    override: Callable[..., Sc] | None = None
+    scene: Callable[[Sc, Mapping[str, Any] | None], Scene] | None = None
+    learn: Callable[[Sc, int, int], LearnedModel] | None = None
     n_points: Callable[[Any], int] | None = None
     warm_up: Callable[[], None] | None = None
-    improvement: Callable[[Any], str] = lambda s: "?"
-    swept: Callable[[Any], float | list[float]] = lambda s: math.nan
-    planning: Callable[[Any], PlanningConfig] = lambda s: PlanningConfig()
+    improvement: Callable[[Sc], str] = _unknown_improvement
     threads: bool = False
     paper: bool = False
     presentation: Presentation = field(default_factory=Presentation)
+
+    def __post_init__(self) -> None:
+        """Refuse a spec whose parts are of the wrong kind (one line naming the field).
+
+        Raises:
+            TypeError: ``name`` not a non-empty string, ``scenario_type`` not a class,
+                ``codec``/``truth``/``swept``/``presentation`` not of their types.
+        """
+        if not (isinstance(self.name, str) and self.name):
+            raise TypeError(f"DomainSpec.name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.scenario_type, type):
+            raise TypeError(f"DomainSpec.scenario_type must be a class, got {self.scenario_type!r}")
+        for attr, kind in (
+            ("codec", ScenarioCodec),
+            ("truth", TruthSchema),
+            ("presentation", Presentation),
+        ):
+            if not isinstance(getattr(self, attr), kind):
+                raise TypeError(f"DomainSpec.{attr} must be a {kind.__name__}")
+        if self.swept is not None and not isinstance(self.swept, SweptParameter):
+            raise TypeError("DomainSpec.swept must be a SweptParameter or None")
+        keys = self.truth.keys
+        if not (isinstance(keys, tuple) and keys and all(isinstance(k, str) and k for k in keys)):
+            raise TypeError(f"TruthSchema.keys must be a non-empty tuple of names, got {keys!r}")
 
 
 _REGISTRY: dict[str, DomainSpec] = {}
@@ -159,8 +246,8 @@ def on_unknown(loader: Callable[[], object]) -> None:
     _FALLBACK.append(loader)
 
 
-def _load_more() -> bool:
-    """Run the pending loaders; whether any ran."""
+def load_pending() -> bool:
+    """Run the pending loaders (the plug-ins' scan); whether any ran."""
     ran = bool(_FALLBACK)
     while _FALLBACK:
         _FALLBACK.pop(0)()
@@ -182,6 +269,11 @@ def register(spec: DomainSpec, plugin: str | None = None) -> None:
         _PLUGIN_OF[spec.name] = plugin
 
 
+def plugin_of(name: str) -> str | None:
+    """The plug-in (entry point) that registered domain ``name``; ``None`` if built in."""
+    return _PLUGIN_OF.get(name)
+
+
 def registered() -> tuple[str, ...]:
     """Names of the registered domains, in registration order."""
     return tuple(_REGISTRY)
@@ -189,7 +281,7 @@ def registered() -> tuple[str, ...]:
 
 def spec(name: str) -> DomainSpec:
     """The registered domain ``name`` (one-line :class:`ScenarioError` if unknown)."""
-    if name not in _REGISTRY and _load_more():
+    if name not in _REGISTRY and load_pending():
         return spec(name)
     try:
         found = _REGISTRY[name]
@@ -207,7 +299,7 @@ def truth_from(scenario: Any, fields: Mapping[str, Any]) -> Any:
             one, or a value the domain refuses (one line).
     """
     found = spec_of(scenario)
-    keys = found.truth_keys
+    keys = found.truth.keys
     unknown = sorted(set(fields) - set(keys))
     if unknown or set(fields) != set(keys):
         raise ScenarioError(
@@ -215,8 +307,8 @@ def truth_from(scenario: Any, fields: Mapping[str, Any]) -> Any:
             + (f" (not {unknown[0]!r})" if unknown else "")
         )
     try:
-        if found.truth_from is not None:
-            return found.truth_from(scenario, fields)
+        if found.truth.parse is not None:
+            return found.truth.parse(scenario, fields)
         if len(keys) == 1:
             return fields[keys[0]]
     except (ValueError, TypeError) as exc:
@@ -247,22 +339,16 @@ def presentation_of(scenario: Any) -> Presentation | None:
         return None
 
 
-def parse(text: str, name: str = "custom") -> Any:
-    """Parse a scenario TOML ``text`` of any registered domain."""
-    data = parse_toml(text)
-    domain = data.pop("domain", DEFAULT_DOMAIN)
-    if not isinstance(domain, str):
-        raise ScenarioError("domain must be a string naming a registered domain")
-    found = spec(domain)
-    if domain in _PLUGIN_OF:
-        plugins.in_use("domain", _PLUGIN_OF[domain])
+def scene_of(scenario: Any, truth: Mapping[str, Any] | None = None) -> Scene | None:
+    """``scenario``'s world as geometry (its domain's ``scene`` hook) for a trial's truth.
+
+    ``None`` when there is no scenario, it is one of no registered domain, or its
+    domain has no ``scene``.
+    """
+    if scenario is None:
+        return None
     try:
-        return found.from_dict(data, name)
+        make = spec_of(scenario).scene
     except ScenarioError:
-        raise
-    except Exception as exc:  # a plug-in's reader failing is a one-line error
-        if domain not in _PLUGIN_OF:
-            raise
-        raise ScenarioError(
-            f"plug-in domain {domain!r} could not read it: {typed_line(exc)}"
-        ) from None
+        return None
+    return None if make is None else make(scenario, truth)

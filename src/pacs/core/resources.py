@@ -8,10 +8,13 @@ before anything is allocated.
 
 from __future__ import annotations
 
+import functools
+import importlib.resources
 import math
+import numbers
 import os
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -148,6 +151,16 @@ def read_bounded(path: Path, limit: int, error: type[Exception], what: str = "")
         raise error(f"cannot read {what}{path}: not UTF-8 text") from None
 
 
+def packaged_text(package: str, file: str) -> str:
+    """The UTF-8 text of ``file`` shipped in ``package`` (e.g. a built-in scenario)."""
+    return importlib.resources.files(package).joinpath(file).read_text("utf-8")
+
+
+def packaged_texts(package: str, files: Mapping[str, str]) -> dict[str, Callable[[], str]]:
+    """Name → a loader of the text of its file in ``package`` (a domain's built-ins)."""
+    return {name: functools.partial(packaged_text, package, file) for name, file in files.items()}
+
+
 def names_a_file(path: Path) -> bool:
     """Whether ``path`` names something to read: a symlink loop or a dangling link too.
 
@@ -210,12 +223,17 @@ def typed_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {first_line(exc)}"
 
 
+def is_number(v: Any) -> bool:
+    """Whether ``v`` is a real number: Python's or NumPy's, not a bool."""
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
 def finite_number(where: str, value: Any) -> float:
     """``value`` as a finite float, or a one-line :class:`ScenarioError` naming ``where``.
 
     Booleans are not numbers; an integer too large for a float is refused.
     """
-    if not isinstance(value, int | float) or isinstance(value, bool):
+    if not is_number(value):
         raise ScenarioError(f"{where} must be a number, got {str(value)[:40]!r}")
     try:
         x = float(value)

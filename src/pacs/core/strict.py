@@ -21,6 +21,7 @@ import numpy as np
 from pacs.core.geometry import Point, Segment
 from pacs.core.overlap import PreFss
 from pacs.core.protocols import Action, ActionKind, AnytimePlanner, Domain, Observation, Prediction
+from pacs.core.resources import is_number
 
 #: How far above 1 the predicted probabilities of an action's outcomes may sum.
 PROBABILITY_TOL = 1e-9
@@ -59,10 +60,6 @@ class RuleBroken(ValueError):
         self.rule = rule
 
 
-def _number(v: Any) -> bool:
-    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
-
-
 def check_node_count(what: str, n: Any) -> int:
     """Rule ``node-count``; returns ``n`` as an ``int``."""
     if not isinstance(n, int | np.integer) or isinstance(n, bool) or n < 0:
@@ -80,7 +77,7 @@ def check_step_count(what: str, got: int, predicted: int | None, lower: int | No
 
 def check_cost(what: str, v: Any) -> float:
     """Rule ``cost`` for one value (``inf`` allowed)."""
-    if not _number(v) or math.isnan(v):
+    if not is_number(v) or math.isnan(v):
         raise RuleBroken("cost", f"{what} is {v!r}")
     return float(v)
 
@@ -103,7 +100,7 @@ def check_fss(fss: Any) -> None:
 def check_point(rule: str, what: str, p: Any) -> None:
     """Rule ``rule`` (``fss`` or ``action``) for a point: two finite numbers."""
     try:
-        ok = len(p) == 2 and all(_number(c) and math.isfinite(c) for c in p)
+        ok = len(p) == 2 and all(is_number(c) and math.isfinite(c) for c in p)
     except TypeError:
         ok = False
     if not ok:
@@ -124,7 +121,7 @@ def check_predictions(preds: Any) -> None:
     if not isinstance(preds, Sequence) or not all(isinstance(p, Prediction) for p in preds):
         raise RuleBroken("prediction", f"predictions() returned {preds!r}")
     probs = [p.probability for p in preds]
-    if not all(_number(q) and 0.0 <= q <= 1.0 for q in probs):
+    if not all(is_number(q) and 0.0 <= q <= 1.0 for q in probs):
         raise RuleBroken("prediction", f"probabilities outside [0, 1]: {probs[:5]}")
     if sum(probs) > 1.0 + PROBABILITY_TOL:
         raise RuleBroken("prediction", f"probabilities sum to {sum(probs):.6g} > 1")
@@ -146,7 +143,7 @@ def check_observation(obs: Any) -> None:
 def check_trial(t_decide: Any, t_arrive: Any, planning_time: Any) -> None:
     """Rule ``trial``, on a finished trial's metrics."""
     times = (t_decide, t_arrive, planning_time)
-    if not all(_number(v) and math.isfinite(v) and v >= 0 for v in times):
+    if not all(is_number(v) and math.isfinite(v) and v >= 0 for v in times):
         raise RuleBroken("trial", f"times not finite and >= 0: {times}")
     if t_arrive < t_decide:
         raise RuleBroken("trial", f"arrives at {t_arrive:g} s, before it decides at {t_decide:g} s")

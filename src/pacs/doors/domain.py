@@ -24,7 +24,7 @@ from pacs.doors.features import DOORS_FEATURES
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import FALLBACK, JointBelief, normalise, prior_belief, safe_route
 from pacs.doors.planner import DoorsPlanner, interpret_observation
-from pacs.doors.scenario import DoorsScenario, load_scenario
+from pacs.doors.scenario import CODEC, DoorsScenario
 from pacs.doors.search import Searcher
 
 #: The fallback route's name; door ``k`` (0-based) is ``f"door {k + 1}"``.
@@ -205,7 +205,7 @@ def warm_up() -> None:
     A process's first search otherwise pays for it, and under the measured clock
     that is the first run's planning time.
     """
-    s = load_scenario("building-small")
+    s = CODEC.builtin("building-small")
     Searcher(s).search(s.start, prior_belief(s))
     # Every compiled path a planning step takes, not only the one-step search: an
     # iteration's batched searches, the count of the next one, the learned estimator's

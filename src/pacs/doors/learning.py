@@ -34,7 +34,7 @@ from pacs.core.estimators import make_estimator as generic_estimator
 from pacs.doors.features import DOORS_FEATURES, feature_row
 from pacs.doors.model import JointBelief, normalise, prior_belief, undecided
 from pacs.doors.planner import DoorsPlanner
-from pacs.doors.scenario import DoorsScenario, load_scenario
+from pacs.doors.scenario import CODEC, DoorsScenario
 from pacs.doors.search import Searcher
 from pacs.sensing import Belief, Status, classify, posterior
 
@@ -170,7 +170,7 @@ def load_default(scenario: str = DEFAULT_SCENARIO) -> LearnedModel:
 def shipped_model(scenario: str = DEFAULT_SCENARIO) -> str:
     """Refit the file text of ``scenario``'s shipped model with its cases and seed."""
     _, cases, seed = SHIPPED_MODELS[scenario]
-    return model_json(learn_model(load_scenario(scenario), cases, seed))
+    return model_json(learn_model(CODEC.builtin(scenario), cases, seed))
 
 
 if __name__ == "__main__":  # python -m pacs.doors.learning rewrites the shipped models

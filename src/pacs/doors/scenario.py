@@ -22,8 +22,6 @@ tables are estimated from the scenario before anything is allocated
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,17 +30,15 @@ from numpy.typing import NDArray
 from pacs.core.config import MAX_WORKERS, PlanningConfig
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
 from pacs.core.geometry import Point, dist
+from pacs.core.registry import ScenarioCodec
 from pacs.core.resources import (
-    MAX_FILE_BYTES,
     MAX_NAME,
     ResourceLimitError,
     ScenarioError,
     finite_number,
     format_bytes,
     memory_limit,
-    names_a_file,
-    parse_toml,
-    read_bounded,
+    packaged_texts,
 )
 from pacs.core.tomlout import toml_value
 from pacs.doors.geometry import lattice_box, observation_points
@@ -554,17 +550,15 @@ BUILTIN_SCENARIOS: dict[str, str] = {
 }
 
 
-def scenario_to_toml(s: DoorsScenario, with_domain: bool = False) -> str:
-    """The scenario as TOML that :func:`parse_scenario` reads back equal (``domain`` optional).
+def to_toml(s: DoorsScenario) -> str:
+    """The scenario as TOML that :func:`scenario_from_dict` reads back equal.
 
-    Values as :func:`pacs.core.tomlout.toml_value` writes them (``workers`` an integer,
-    the name a TOML string escaped as TOML needs).
-
-    The registry adds the ``domain`` key itself, so it asks for the text without it.
+    With its ``domain`` key first; values as :func:`pacs.core.tomlout.toml_value`
+    writes them (``workers`` an integer, the name a TOML string escaped as TOML needs).
     """
     data = scenario_to_dict(s)
     data.pop("domain")
-    lines = [f'domain = "{DOMAIN}"'] if with_domain else []
+    lines = [f'domain = "{DOMAIN}"']
     for key in ("name", "start", "destination"):
         lines.append(f"{key} = {toml_value(data.pop(key))}")
     doors = data.pop("doors")
@@ -577,51 +571,23 @@ def scenario_to_toml(s: DoorsScenario, with_domain: bool = False) -> str:
     return "\n".join(lines) + "\n"
 
 
-def builtin_text(name: str) -> str:
-    """The TOML text of a built-in doors scenario."""
-    if name not in BUILTIN_SCENARIOS:
-        names = ", ".join(BUILTIN_SCENARIOS)
-        raise ScenarioError(f"unknown built-in doors scenario {name!r} (choose from {names})")
-    return (
-        resources.files("pacs.doors.scenarios").joinpath(BUILTIN_SCENARIOS[name]).read_text("utf-8")
-    )
+def _from_table(data: dict[str, Any], name: str) -> DoorsScenario:
+    """:func:`scenario_from_dict` of a file's table without its ``domain`` key."""
+    return scenario_from_dict({**data, "domain": DOMAIN}, name)
 
 
-def parse_scenario(text: str, name: str = "custom") -> DoorsScenario:
-    """Parse and validate TOML ``text``.
-
-    Raises:
-        ScenarioError: one line.
-    """
-    data = parse_toml(text)
-    return scenario_from_dict(data, name)
-
-
-def load_scenario(name_or_path: str | Path = "building-small") -> DoorsScenario:
-    """Load a built-in doors scenario by name, or a TOML file by path.
-
-    Raises:
-        ScenarioError: one line.
-    """
-    key = str(name_or_path)
-    if key in BUILTIN_SCENARIOS:
-        text = (
-            resources.files("pacs.doors.scenarios")
-            .joinpath(BUILTIN_SCENARIOS[key])
-            .read_text("utf-8")
-        )
-        return parse_scenario(text, key)
-    path = Path(key)
-    if not names_a_file(path):  # a symlink loop is read: ELOOP, not missing
-        names = ", ".join(BUILTIN_SCENARIOS)
-        raise ScenarioError(
-            f"no built-in doors scenario or file named {key!r} (built-ins: {names})"
-        )
-    return parse_scenario(read_bounded(path, MAX_FILE_BYTES, ScenarioError), path.stem)
+#: How the doors world's scenarios are read and written (the registry's road).
+CODEC: ScenarioCodec[DoorsScenario] = ScenarioCodec(
+    from_dict=_from_table,
+    to_toml=to_toml,
+    builtins=packaged_texts("pacs.doors.scenarios", BUILTIN_SCENARIOS),
+    planning=DoorsScenario.planning_defaults,
+)
 
 
 __all__ = [
     "BUILTIN_SCENARIOS",
+    "CODEC",
     "Door",
     "DoorsScenario",
     "MemoryEstimate",
@@ -629,9 +595,7 @@ __all__ = [
     "ScenarioError",
     "check_memory",
     "estimate_memory",
-    "load_scenario",
-    "parse_scenario",
     "scenario_from_dict",
-    "scenario_to_toml",
+    "to_toml",
     "validate",
 ]

@@ -166,7 +166,7 @@ class ExperimentConfig:
 
     def truth_keys(self) -> tuple[str, ...]:
         """The truth fields of its records: its scenario's domain's (e.g. ``width``)."""
-        return spec_of(parse_scenario(self.scenario)).truth_keys
+        return spec_of(parse_scenario(self.scenario)).truth.keys
 
     def seeds(self) -> range:
         return range(self.seed, self.seed + self.trials)

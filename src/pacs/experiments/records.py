@@ -44,8 +44,6 @@ _RECORD_KEYS = frozenset(
 #: the digest of the cell it belongs to (records written before there was one lack it).
 _OPTIONAL_KEYS = frozenset({"overlap", "scheduler_time", "experiment"})
 _HEX = re.compile("[0-9a-f]+")
-#: The truth fields of the gate world (the default of :func:`check_record`).
-GATE_TRUTH = ("width",)
 
 TrialKey = tuple[float, float, int]
 
@@ -72,7 +70,7 @@ def check_record(
     rec: object,
     cells: Collection[tuple[float, float]],
     seeds: range,
-    truth_keys: Sequence[str] = GATE_TRUTH,
+    truth_keys: Sequence[str],
 ) -> str | None:
     """Why ``rec`` is not a valid trial record (``None`` if it is one).
 
@@ -80,7 +78,7 @@ def check_record(
         rec: a parsed line of ``trials.jsonl``.
         cells: the experiment's ``(node_time, p0)`` cells.
         seeds: the experiment's seeds.
-        truth_keys: the domain's truth fields (``DomainSpec.truth_keys``).
+        truth_keys: the domain's truth fields (``DomainSpec.truth.keys``).
     """
     if not isinstance(rec, dict):
         return "not an object"

@@ -51,7 +51,6 @@ from pacs.experiments.config import (
     make_config,
 )
 from pacs.experiments.records import (
-    GATE_TRUTH,
     MAX_LINE_BYTES,
     PWA_KEYS,
     Loaded,
@@ -67,7 +66,6 @@ from pacs.experiments.records import (
 __all__ = [
     "CONFIG_FILE",
     "EXPERIMENT_CLOCKS",
-    "GATE_TRUTH",
     "KINDS",
     "LOCK_FILE",
     "MAX_CONFIG_BYTES",

@@ -19,7 +19,7 @@ from pacs.core.scheduler import Action, ActionKind, Body, Observation, Predictio
 from pacs.gate import kernels
 from pacs.gate.features import make_estimator
 from pacs.gate.planner import Planner
-from pacs.gate.scenario import Scenario, load_scenario
+from pacs.gate.scenario import CODEC, Scenario
 from pacs.gate.search import SearchSpace
 from pacs.sensing import Belief, Status, classify, measurement_bin, outcomes
 
@@ -150,7 +150,7 @@ def warm_up() -> None:
     paid the compilation as planning time.
     """
     kernels.warm_up()
-    s = load_scenario("miura-shirai")
+    s = CODEC.builtin("miura-shirai")
     d = GateDomain(s, PlanningConfig(prune_by_bound=True))
     p = d.planner(s.start, d.initial_state())
     p.generate()

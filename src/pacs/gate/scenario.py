@@ -24,8 +24,6 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,8 +31,8 @@ import numpy as np
 from pacs.core.config import DEFAULT_NODE_TIME, MAX_NODE_TIME, PlanningConfig
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
 from pacs.core.geometry import Point, cross, dist, lattice_in_triangle
+from pacs.core.registry import ScenarioCodec
 from pacs.core.resources import (
-    MAX_FILE_BYTES,
     MAX_NAME,
     MEMORY_LIMIT_ENV,
     ResourceLimitError,
@@ -42,9 +40,7 @@ from pacs.core.resources import (
     finite_number,
     format_bytes,
     memory_limit,
-    names_a_file,
-    parse_toml,
-    read_bounded,
+    packaged_texts,
 )
 from pacs.core.tomlout import toml_value
 
@@ -581,8 +577,11 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     }
 
 
-def scenario_to_toml(s: Scenario) -> str:
-    """The scenario as a TOML document that :func:`load_scenario` reads back."""
+def to_toml(s: Scenario) -> str:
+    """The scenario as a TOML document that :func:`scenario_from_dict` reads back equal.
+
+    Without a ``domain`` key: the gate world is the default domain.
+    """
     data = scenario_to_dict(s)
     lines = [f"name = {toml_value(data.pop('name'))}"]
     for section, keys in data.items():
@@ -599,27 +598,10 @@ BUILTIN_SCENARIOS: dict[str, str] = {
 }
 
 
-def builtin_text(name: str) -> str:
-    """The TOML text of a built-in scenario."""
-    if name not in BUILTIN_SCENARIOS:
-        names = ", ".join(BUILTIN_SCENARIOS)
-        raise ScenarioError(f"unknown built-in scenario {name!r} (choose from {names})")
-    return resources.files("pacs.scenarios").joinpath(BUILTIN_SCENARIOS[name]).read_text("utf-8")
-
-
-def parse_scenario(text: str, name: str = "custom") -> Scenario:
-    """Parse and validate TOML ``text``."""
-    data = parse_toml(text)
-    return scenario_from_dict(data, name)
-
-
-def load_scenario(name_or_path: str | Path = "miura-shirai") -> Scenario:
-    """Load a built-in scenario by name, or a TOML file by path."""
-    key = str(name_or_path)
-    if key in BUILTIN_SCENARIOS:
-        return parse_scenario(builtin_text(key), key)
-    path = Path(key)
-    if not names_a_file(path):  # a symlink loop is read: ELOOP, not missing
-        names = ", ".join(BUILTIN_SCENARIOS)
-        raise ScenarioError(f"no built-in scenario or file named {key!r} (built-ins: {names})")
-    return parse_scenario(read_bounded(path, MAX_FILE_BYTES, ScenarioError), path.stem)
+#: How the gate world's scenarios are read and written (the registry's road).
+CODEC: ScenarioCodec[Scenario] = ScenarioCodec(
+    from_dict=scenario_from_dict,
+    to_toml=to_toml,
+    builtins=packaged_texts("pacs.scenarios", BUILTIN_SCENARIOS),
+    planning=Scenario.planning_defaults,
+)

@@ -14,7 +14,7 @@ compression thread the whole file is byte-identical for the same trace.
 
 What is recorded is read from the trace (through :class:`~pacs.animation.story.Story`,
 as the animation reads it) and from the domain's
-:attr:`~pacs.core.registry.Presentation.scene` and
+:attr:`~pacs.core.registry.DomainSpec.scene` and
 :attr:`~pacs.core.registry.Presentation.sensors` hooks: nothing is
 recomputed by the planner.
 """
@@ -45,7 +45,7 @@ from pacs.animation.story import Story, consistent_segment
 from pacs.core.config import PlanningConfig
 from pacs.core.files import atomic_write
 from pacs.core.geometry import M_PER_CM, Point
-from pacs.core.registry import presentation_of
+from pacs.core.registry import presentation_of, scene_of
 from pacs.core.scene import Scene
 from pacs.core.trace import Trial
 from pacs.domains import planning_defaults, spec_of
@@ -323,8 +323,8 @@ def messages(trial: Trial, scenario: Any = None) -> list[_Msg]:
     sensors: Sensors = look.sensors(scenario) if look and look.sensors else []
     story = _story(trial)
     out: list[_Msg] = []
-    if look is not None and look.scene is not None:
-        scene = look.scene(scenario, trial.truth)
+    scene = scene_of(scenario, trial.truth)
+    if scene is not None:
         out.append(_Msg(_ns(0.0), 0, "/map", fx.map_update(_ns(0.0), scene)))
         out += _belief_msgs(scene, sensors, story.observes if story else ())
     if story is not None:

@@ -46,7 +46,7 @@ STRAY_TOL = 0.1
 
 
 class NoScene(ValueError):
-    """The scenario's domain gives no scene (``Presentation.scene``) to simulate."""
+    """The scenario's domain gives no scene (``DomainSpec.scene``) to simulate."""
 
 
 class IrSimExecutor(LiveExecutor):
@@ -218,7 +218,7 @@ class IrSimExecutor(LiveExecutor):
 def scene_builder(scenario: Any) -> Any:
     """``truth fields → Scene`` of ``scenario``'s domain (raises :class:`NoScene`)."""
     sp = spec_of(scenario)
-    make = sp.presentation.scene
+    make = sp.scene
     if make is None:
         raise NoScene(f"the {sp.name} world gives no scene for a simulator")
     return lambda truth: make(scenario, truth)
