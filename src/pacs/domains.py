@@ -23,6 +23,7 @@ from pacs.core import plugins
 from pacs.core.budget import fixed_work
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import LearnedModel
+from pacs.core.motion import robot_dynamics
 from pacs.core.registry import (
     DEFAULT_DOMAIN,
     ENTRY_POINT_GROUP,
@@ -46,6 +47,7 @@ from pacs.core.scenarios import (
     scenario_to_toml,
 )
 from pacs.core.scheduler import Domain
+from pacs.doors import codec as doors_codec
 from pacs.doors import domain as doors_domain
 from pacs.doors import figure as doors_figure
 from pacs.doors import learning as doors_learning
@@ -94,8 +96,12 @@ def _gate_override(
     p0: float | None = None,
     improvement: str | None = None,
     speed: float | None = None,
+    robot: str | None = None,
 ) -> gate_scenario.Scenario:
-    """The CLI's options about the world on a gate scenario (validated by ``replace``)."""
+    """The CLI's options about the world on a gate scenario (validated by ``replace``).
+
+    ``robot``: ``"ideal"`` or ``"dynamic"`` (model §6.3), the robot simulated.
+    """
     overrides: dict[str, dict[str, Any]] = {}
     if p0 is not None:
         overrides["gate_width"] = {"p0": p0}
@@ -106,6 +112,9 @@ def _gate_override(
         overrides["planner"] = planner
     if speed is not None:
         overrides["robot"] = {"max_speed": speed}
+    if robot is not None:
+        limits = robot_dynamics(robot, s.robot.dynamics, speed or s.robot.max_speed)
+        overrides["robot"] = {**overrides.get("robot", {}), **dataclasses.asdict(limits)}
     return s.replace(**overrides) if overrides else s
 
 
@@ -139,8 +148,12 @@ def _doors_override(
     p0: float | None = None,
     improvement: str | None = None,
     speed: float | None = None,
+    robot: str | None = None,
 ) -> doors_scenario.DoorsScenario:
-    """The CLI's options about the world on a doors scenario (validated; ``p0``: every door's)."""
+    """The CLI's options about the world on a doors scenario (validated; ``p0``: every door's).
+
+    ``robot``: ``"ideal"`` or ``"dynamic"`` (model §6.3), the robot simulated.
+    """
     if p0 is not None:
         s = s.with_p0(p0)
     changes: dict[str, Any] = {}
@@ -148,6 +161,8 @@ def _doors_override(
         changes["improvement"] = improvement
     if speed is not None:
         changes["max_speed"] = speed
+    if robot is not None:
+        changes["dynamics"] = robot_dynamics(robot, s.dynamics, speed or s.max_speed)
     if not changes:
         return s
     out = dataclasses.replace(s, **changes)
@@ -159,7 +174,7 @@ register(
     DomainSpec(
         name=doors_scenario.DOMAIN,
         scenario_type=doors_scenario.DoorsScenario,
-        codec=doors_scenario.CODEC,
+        codec=doors_codec.CODEC,
         make=DoorsDomain,
         truth=TruthSchema(keys=("widths",), unit="cm", parse=_doors_truth),
         swept=SweptParameter(

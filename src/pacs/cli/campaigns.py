@@ -66,6 +66,8 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
         s = override(s, improvement=args.improvement)
     if args.speed is not None:
         s = override(s, speed=args.speed)
+    if args.robot_model is not None:
+        s = override(s, robot=args.robot_model)
     p0s = parse_floats(args.p0, "--p0")
     model = None
     if args.model is not None:

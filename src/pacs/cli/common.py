@@ -118,6 +118,7 @@ def _scenario(args: argparse.Namespace) -> Any:
         p0=getattr(args, "p0", None),
         improvement=getattr(args, "improvement", None),
         speed=getattr(args, "speed", None),
+        robot=getattr(args, "robot_model", None),
     )
     _planning(s, args)  # the planning options are checked with the scenario, before any work
     return s

@@ -27,6 +27,7 @@ from pacs.core.budget import (
 from pacs.core.clocks import CLOCKS
 from pacs.core.estimators import ESTIMATORS
 from pacs.core.modes import MODES
+from pacs.core.motion import ROBOT_MODELS
 from pacs.domains import builtin_scenarios
 from pacs.experiments.run import (
     DASK_TIMEOUT,
@@ -174,6 +175,17 @@ def build_parser() -> argparse.ArgumentParser:
             f"measured so far (default {DEFAULT_TIME_LIMIT:g} s, or ${TIME_LIMIT_ENV})",
         )
 
+    def robot_model_opt(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--robot",
+            dest="robot_model",
+            choices=list(ROBOT_MODELS),
+            help="the robot simulated: ideal (the paper's: full speed at once, turns in no "
+            "time) or dynamic (the scenario's [robot] accel, turn_rate, turn_accel, IR-SIM's "
+            "for those it lacks; docs/model.md §6.3) (default: the scenario's limits, none: "
+            "ideal)",
+        )
+
     def model_opt(p: argparse.ArgumentParser, experiment: bool = False) -> None:
         stored = "; kept with the results: another model needs another --out"
         p.add_argument(
@@ -267,6 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="simulate one trial")
     trial_opts(p)
+    robot_model_opt(p)
     p.add_argument(
         "--clock",
         choices=list(CLOCKS),
@@ -292,6 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--p0", default="0.1,0.3,0.5,0.7,0.9", help="comma-separated p0 values")
         p.add_argument("--seed", type=int, default=1, help="base seed")
         prune_opt(p)
+        robot_model_opt(p)
         p.add_argument(
             "--jobs",
             type=int,

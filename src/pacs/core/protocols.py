@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from pacs.core.config import PlanningConfig
 from pacs.core.geometry import Point, Segment
+from pacs.core.motion import IDEAL, Dynamics
 from pacs.core.overlap import PreFss
 
 #: The planning state (e.g. a belief): hashable, so that equal states share work.
@@ -196,11 +197,16 @@ class Body:
         speed: maximum speed ``v`` (cm/s).
         min_turning_radius: ``r_min`` of the consistency criterion (cm).
         observation_time: the duration of one observation (s).
+        dynamics: its acceleration and turn limits (model §6.3; default: none, the
+            paper's robot).
+        radius: half its width (cm): how near a wall its centre may pass.
     """
 
     speed: float
     min_turning_radius: float
     observation_time: float
+    dynamics: Dynamics = IDEAL
+    radius: float = 0.0
 
     def __post_init__(self) -> None:
         """Refuse a body no robot has: a speed that is not positive, a value not finite.
@@ -212,7 +218,9 @@ class Body:
             self.speed > 0
         ):
             raise ValueError(f"Body.speed must be a positive number of cm/s, got {self.speed!r}")
-        for name in ("min_turning_radius", "observation_time"):
+        if not isinstance(self.dynamics, Dynamics):
+            raise ValueError(f"Body.dynamics must be a Dynamics, got {self.dynamics!r:.60}")
+        for name in ("min_turning_radius", "observation_time", "radius"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"Body.{name} must be a finite number ≥ 0, got {v!r}")

@@ -20,11 +20,12 @@ from pacs.core.config import PlanningConfig
 from pacs.core.estimators import Estimator, LearnedModel
 from pacs.core.geometry import Point, Segment
 from pacs.core.scheduler import Action, ActionKind, Body, Observation, Prediction
+from pacs.doors.codec import CODEC
 from pacs.doors.features import DOORS_FEATURES
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import FALLBACK, JointBelief, normalise, prior_belief, safe_route
 from pacs.doors.planner import DoorsPlanner, interpret_observation
-from pacs.doors.scenario import CODEC, DoorsScenario
+from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import Searcher
 
 #: The fallback route's name; door ``k`` (0-based) is ``f"door {k + 1}"``.
@@ -80,7 +81,13 @@ class DoorsDomain:
         self.scenario = scenario
         self._planning = planning if planning is not None else scenario.planning_defaults()
         s = scenario
-        self._body = Body(s.max_speed, s.min_turning_radius, s.observation_time)
+        self._body = Body(
+            s.max_speed,
+            s.min_turning_radius,
+            s.observation_time,
+            dynamics=s.dynamics,
+            radius=s.robot_width / 2.0,
+        )
         self.searcher = Searcher(scenario, prune_by_bound=self._planning.prune_by_bound)
         if estimator is None:
             estimator = make_estimator(scenario.improvement, _model(model), scenario.name)

@@ -31,10 +31,11 @@ from pacs.core.estimators import (
     fit_learned,
 )
 from pacs.core.estimators import make_estimator as generic_estimator
+from pacs.doors.codec import CODEC
 from pacs.doors.features import DOORS_FEATURES, feature_row
 from pacs.doors.model import JointBelief, normalise, prior_belief, undecided
 from pacs.doors.planner import DoorsPlanner
-from pacs.doors.scenario import CODEC, DoorsScenario
+from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import Searcher
 from pacs.sensing import Belief, Status, classify, posterior
 

@@ -8,7 +8,8 @@ A :class:`DoorsScenario` is an immutable value read from a TOML file::
     destination = [x, y]               # cm
     [fallback]   entrance, length
     [[doors]]    position, route_length, p0, prior_range     (2 to 6 of them)
-    [robot]      width, max_speed, min_turning_radius
+    [robot]      width, max_speed, min_turning_radius,
+                 accel, turn_rate, turn_accel (optional, inf: the paper's robot)
     [sensor]     observation_time, error_coefficient
     [planner]    grid_spacing, granularity, reobserve_ratio, improvement, share_searches,
                  prune_by_bound (optional, false), workers (optional, 1)
@@ -30,7 +31,7 @@ from numpy.typing import NDArray
 from pacs.core.config import MAX_WORKERS, PlanningConfig
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
 from pacs.core.geometry import Point, dist
-from pacs.core.registry import ScenarioCodec
+from pacs.core.motion import DYNAMICS_KEYS, IDEAL, Dynamics, limit_value, limits_table
 from pacs.core.resources import (
     MAX_NAME,
     ResourceLimitError,
@@ -38,9 +39,7 @@ from pacs.core.resources import (
     finite_number,
     format_bytes,
     memory_limit,
-    packaged_texts,
 )
-from pacs.core.tomlout import toml_value
 from pacs.doors.geometry import lattice_box, observation_points
 
 DOMAIN = "doors"
@@ -124,6 +123,8 @@ class DoorsScenario:
         prune_by_bound: skip options an admissible bound proves useless (spec §12;
             changes nothing but the nodes searched).
         workers: threads sharing a planning step's one-step searches (speed only).
+        dynamics: the robot's acceleration and turn limits (``[robot]`` ``accel``,
+            ``turn_rate``, ``turn_accel``; absent: the paper's robot, model §6.3).
     """
 
     name: str
@@ -144,6 +145,7 @@ class DoorsScenario:
     share_searches: bool = False
     workers: int = 1
     prune_by_bound: bool = False
+    dynamics: Dynamics = IDEAL
 
     @property
     def k(self) -> int:
@@ -192,7 +194,7 @@ class DoorsScenario:
 _TOP = {"domain", "name", "start", "destination", "fallback", "doors", "robot", "sensor", "planner"}
 _SECTIONS: dict[str, tuple[str, ...]] = {
     "fallback": ("entrance", "length"),
-    "robot": ("width", "max_speed", "min_turning_radius"),
+    "robot": ("width", "max_speed", "min_turning_radius", *DYNAMICS_KEYS),
     "sensor": ("observation_time", "error_coefficient"),
     "planner": (
         "grid_spacing",
@@ -331,6 +333,13 @@ def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> DoorsScena
         share_searches=share,
         workers=workers,
         prune_by_bound=bound,
+        dynamics=Dynamics(
+            **{
+                k: limit_value(f"robot.{k}", sec["robot"][k])
+                for k in DYNAMICS_KEYS
+                if k in sec["robot"]
+            }
+        ),
     )
     _check_geometry(s)
     return s
@@ -357,6 +366,7 @@ def scenario_to_dict(s: DoorsScenario) -> dict[str, Any]:
             "width": s.robot_width,
             "max_speed": s.max_speed,
             "min_turning_radius": s.min_turning_radius,
+            **limits_table(s.dynamics),  # only when finite: the paper's files read back equal
         },
         "sensor": {
             "observation_time": s.observation_time,
@@ -542,52 +552,7 @@ def _lattice_points(s: DoorsScenario) -> NDArray[np.float64]:
     return np.asarray(pts[door < 0])
 
 
-# -- files ------------------------------------------------------------------------------
-
-BUILTIN_SCENARIOS: dict[str, str] = {
-    "building-small": "building-small.toml",
-    "building": "building.toml",
-}
-
-
-def to_toml(s: DoorsScenario) -> str:
-    """The scenario as TOML that :func:`scenario_from_dict` reads back equal.
-
-    With its ``domain`` key first; values as :func:`pacs.core.tomlout.toml_value`
-    writes them (``workers`` an integer, the name a TOML string escaped as TOML needs).
-    """
-    data = scenario_to_dict(s)
-    data.pop("domain")
-    lines = [f'domain = "{DOMAIN}"']
-    for key in ("name", "start", "destination"):
-        lines.append(f"{key} = {toml_value(data.pop(key))}")
-    doors = data.pop("doors")
-    for section, keys in data.items():
-        lines += ["", f"[{section}]"]
-        lines.extend(f"{key} = {toml_value(value)}" for key, value in keys.items())
-    for d in doors:
-        lines += ["", "[[doors]]"]
-        lines.extend(f"{key} = {toml_value(value)}" for key, value in d.items())
-    return "\n".join(lines) + "\n"
-
-
-def _from_table(data: dict[str, Any], name: str) -> DoorsScenario:
-    """:func:`scenario_from_dict` of a file's table without its ``domain`` key."""
-    return scenario_from_dict({**data, "domain": DOMAIN}, name)
-
-
-#: How the doors world's scenarios are read and written (the registry's road).
-CODEC: ScenarioCodec[DoorsScenario] = ScenarioCodec(
-    from_dict=_from_table,
-    to_toml=to_toml,
-    builtins=packaged_texts("pacs.doors.scenarios", BUILTIN_SCENARIOS),
-    planning=DoorsScenario.planning_defaults,
-)
-
-
 __all__ = [
-    "BUILTIN_SCENARIOS",
-    "CODEC",
     "Door",
     "DoorsScenario",
     "MemoryEstimate",
@@ -596,6 +561,5 @@ __all__ = [
     "check_memory",
     "estimate_memory",
     "scenario_from_dict",
-    "to_toml",
     "validate",
 ]

@@ -49,7 +49,13 @@ class GateDomain:
         self.scenario = scenario
         self._planning = planning if planning is not None else scenario.planning_defaults()
         r = scenario.robot
-        self._body = Body(r.max_speed, r.min_turning_radius, scenario.sensor.observation_time)
+        self._body = Body(
+            r.max_speed,
+            r.min_turning_radius,
+            scenario.sensor.observation_time,
+            dynamics=r.dynamics,
+            radius=r.width / 2.0,
+        )
         self.space = SearchSpace(scenario, prune_by_bound=self._planning.prune_by_bound)
         self.estimator = estimator or make_estimator(scenario.planner.improvement, model)
 

@@ -4,7 +4,8 @@ A :class:`Scenario` is an immutable value. Scenarios are read from TOML files
 whose sections and keys are named as in model §2::
 
     [world]      start, gate, destination, detour_entrance, detour_length
-    [robot]      width, max_speed, min_turning_radius
+    [robot]      width, max_speed, min_turning_radius,
+                 accel, turn_rate, turn_accel (optional, inf: the paper's robot)
     [sensor]     observation_time, error_coefficient
     [gate_width] prior_range, p0
     [planner]    grid_spacing, granularity, reobserve_ratio, node_time,
@@ -21,16 +22,14 @@ refusing a scenario that would need more than :func:`memory_limit`.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from pacs.core.config import DEFAULT_NODE_TIME, MAX_NODE_TIME, PlanningConfig
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
-from pacs.core.geometry import Point, cross, dist, lattice_in_triangle
+from pacs.core.geometry import Point, cross, dist
+from pacs.core.motion import DYNAMICS_KEYS, Dynamics, limit_value, limits_table
 from pacs.core.registry import ScenarioCodec
 from pacs.core.resources import (
     MAX_NAME,
@@ -43,6 +42,15 @@ from pacs.core.resources import (
     packaged_texts,
 )
 from pacs.core.tomlout import toml_value
+from pacs.gate.memory import (
+    EDGE_BYTES,
+    LATTICE_CELL_BYTES,
+    LAYOUT_BYTES,
+    NODE_BYTES,
+    MemoryEstimate,
+    lattice_cells,
+    table_sizes,
+)
 
 #: Largest observation-point lattice accepted (the planner's work grows with its square).
 MAX_POINTS = 20_000
@@ -85,11 +93,22 @@ class Robot:
         width: robot width ``w_r`` (cm); the gate is passable iff wider.
         max_speed: maximum speed ``v`` (cm/s).
         min_turning_radius: ``r_min`` (cm), used only by the consistency criterion.
+        accel: linear acceleration and braking ``a`` (cm/s², ``inf``: the paper's).
+        turn_rate: angular speed ``ω`` (rad/s, ``inf``: turns in no time).
+        turn_accel: angular acceleration ``α`` (rad/s², ``inf``).
     """
 
     width: float = 60.0
     max_speed: float = 5.0
     min_turning_radius: float = 100.0
+    accel: float = math.inf
+    turn_rate: float = math.inf
+    turn_accel: float = math.inf
+
+    @property
+    def dynamics(self) -> Dynamics:
+        """The limits of its motion (model §6.3); the paper's robot has none."""
+        return Dynamics(self.accel, self.turn_rate, self.turn_accel)
 
 
 @dataclass(frozen=True, slots=True)
@@ -219,6 +238,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, Any]]] = {
         "width": ("float", ...),
         "max_speed": ("float", ...),
         "min_turning_radius": ("float", ...),
+        **{key: ("limit", math.inf) for key in DYNAMICS_KEYS},
     },
     "sensor": {
         "observation_time": ("float", ...),
@@ -252,6 +272,8 @@ def _coerce(section: str, key: str, kind: str, value: Any) -> Any:
         return (finite_number(where, value[0]), finite_number(where, value[1]))
     if kind == "float":
         return finite_number(where, value)
+    if kind == "limit":
+        return limit_value(where, value)
     if kind == "bool":
         if not isinstance(value, bool):
             raise ScenarioError(f"{where} must be true or false, got {value!r}")
@@ -346,95 +368,6 @@ def _check_values(s: Scenario) -> None:
 
 # -- bounded work: the planner's tables before they exist ------------------------
 
-#: Bytes per cell of the lattice bounding box (index grids, points, cross products).
-LATTICE_CELL_BYTES = 128
-#: Bytes per element of the per-point bin-edge table (with its temporaries).
-EDGE_BYTES = 128
-#: Bytes per element of a registered one-step search layout (the layout, its
-#: copy in the concatenated tables and the copy made when those are rebuilt).
-LAYOUT_BYTES = 120
-#: Bytes per AND-OR tree node of a planner (its columns and their regrowth copy).
-NODE_BYTES = 208
-
-
-@dataclass(frozen=True, slots=True)
-class MemoryEstimate:
-    """Upper bounds on the planner's static tables for a scenario.
-
-    Attributes:
-        lattice_cells: cells of the lattice bounding box examined.
-        points: observation points.
-        edge_elements: elements of the bin-edge table (``Σ_z n_z + 1``).
-        layout_elements: elements of every layout the planner may build (one
-            per position it may plan from: the start and every point), each
-            bounded by the successors the re-observation rule allows.
-        tree_nodes: nodes of the plan tree from the start after one iteration, if
-            no candidate is pruned.
-        min_error: smallest non-zero error ``e(z)`` at a point (cm; ``inf`` if none).
-        max_error: largest error ``e(z)`` at a point (cm).
-        total: bytes of all of these together.
-    """
-
-    lattice_cells: float
-    points: int
-    edge_elements: float
-    layout_elements: float
-    tree_nodes: float
-    min_error: float
-    max_error: float
-    total: float
-
-
-@functools.lru_cache(maxsize=64)
-def _estimate(
-    start: Point, gate: Point, entrance: Point, k: float, h: float, delta: float, gamma: float
-) -> tuple[int, float, float, float, float, float]:
-    """Points, edge elements, layout elements, tree nodes, smallest non-zero and largest error."""
-    pts = lattice_in_triangle(start, gate, entrance, h)
-    pts = np.concatenate([pts, [gate, entrance]])
-    d2 = np.sum(np.square(pts - np.asarray(gate)), axis=1)
-    with np.errstate(over="ignore", invalid="ignore"):
-        e = k * d2
-        e[d2 <= 1e-18] = 0.0  # the gate itself (within 1e-9 cm)
-        n_el = np.where(e > 0.0, np.maximum(1.0, np.ceil(2.0 * e / delta - 1e-9)) + 1.0, 1.0)
-    positive = e[e > 0.0]
-    min_error = float(positive.min()) if positive.size else math.inf
-    max_error = float(positive.max()) if positive.size else 0.0
-    # Successors z of a position x satisfy e(z) ≤ γ·e(x) + 1e-12 (or z = G).
-    order = np.argsort(e, kind="stable")
-    e_sorted = e[order]
-    cum = np.cumsum(n_el[order])
-    e_start = k * dist(start, gate) ** 2
-    positions = np.append(e, e_start)
-    with np.errstate(over="ignore", invalid="ignore"):
-        reach = np.searchsorted(e_sorted, gamma * positions + 1e-12, side="right")
-    per_position = np.where(reach > 0, cum[np.maximum(reach - 1, 0)], 0.0) + 1.0
-    # The plan tree from the start after its first iteration: every successor z of the
-    # start contributes its bins, and each of those at most the most bins of z's successors.
-    bins = n_el - 1.0
-    most = np.maximum.accumulate(bins[order])
-    most_after = np.where(reach[:-1] > 0, most[np.maximum(reach[:-1] - 1, 0)], 0.0)
-    first = e <= gamma * e_start + 1e-12
-    with np.errstate(over="ignore", invalid="ignore"):
-        tree = float(np.sum(bins[first]) + np.sum(bins[first] * most_after[first]))
-    return (
-        len(pts),
-        float(n_el.sum()),
-        float(per_position.sum()),
-        tree,
-        min_error,
-        max_error,
-    )
-
-
-def _lattice_cells_raw(start: Point, gate: Point, entrance: Point, h: float) -> float:
-    """Cells of the bounding box :func:`lattice_in_triangle` examines (no allocation)."""
-    xs = (start[0], gate[0], entrance[0])
-    ys = (start[1], gate[1], entrance[1])
-    nx = math.ceil(max(xs) / h) - math.floor(min(xs) / h) + 3
-    ny = math.ceil(max(ys) / h) - math.floor(min(ys) / h) + 3
-    return float(nx) * float(ny)
-
 
 def estimate_memory(s: Scenario) -> MemoryEstimate:
     """Upper bounds on the planner's tables, computed without building them.
@@ -442,13 +375,13 @@ def estimate_memory(s: Scenario) -> MemoryEstimate:
     Raises:
         ScenarioError: the lattice bounding box alone exceeds :data:`MAX_LATTICE_CELLS`.
     """
-    cells = _lattice_cells_raw(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
+    cells = lattice_cells(s.start, s.gate, s.detour_entrance, s.planner.grid_spacing)
     if cells > MAX_LATTICE_CELLS:
         raise ScenarioError(
             f"[planner] grid_spacing {s.planner.grid_spacing:g} gives a lattice of {cells:.3g} "
             f"cells around the triangle (at most {MAX_LATTICE_CELLS}); use a larger spacing"
         )
-    n, edges, layouts, tree, min_error, max_error = _estimate(
+    n, edges, layouts, tree, min_error, max_error = table_sizes(
         s.start,
         s.gate,
         s.detour_entrance,
@@ -566,7 +499,10 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
             "detour_entrance": list(s.detour_entrance),
             "detour_length": s.detour_length,
         },
-        "robot": dataclasses.asdict(s.robot),
+        "robot": {  # the dynamics only when finite: the paper's files read back equal
+            **{k: getattr(s.robot, k) for k in ("width", "max_speed", "min_turning_radius")},
+            **limits_table(s.robot.dynamics),
+        },
         "sensor": dataclasses.asdict(s.sensor),
         "gate_width": dataclasses.asdict(s.gate_width),
         "planner": {

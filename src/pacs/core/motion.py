@@ -1,0 +1,334 @@
+"""The robot that drives: time and position along a route under acceleration and turn limits.
+
+Pure functions in the scenario's units (cm, s, rad). The robot is a
+differential drive that **stops and turns on the spot at every corner**
+(model §6.3): a route is a sequence of straight *legs*, each driven from rest
+to rest — accelerating at ``a`` up to the speed ``v``, cruising, braking at
+``a`` to stop exactly at the leg's end — after turning on the spot, from rest
+to rest, through the angle between the robot's heading and the leg's
+direction, at most at the turn rate ``ω`` with angular acceleration ``α``.
+This is what the IR-SIM robot's controller does (:mod:`pacs.robots.control`),
+and the ideal robot of the paper is its limit ``a, ω, α → ∞``, where every
+formula below returns the paper's ``d / v`` bit for bit.
+
+**A move from rest to rest** over a distance ``d`` at most at speed ``v`` with
+acceleration (and braking) ``a`` takes the time-optimal trapezoidal profile
+
+.. math::
+
+    T(d) = \\begin{cases}
+        d / v + v / a & d \\ge v^2 / a \\text{ (reaches } v\\text{)}\\\\
+        2 \\sqrt{d / a} & \\text{otherwise (a triangle, peak } \\sqrt{a d}\\text{)}
+    \\end{cases}
+
+and the same formula in ``(θ, ω, α)`` is a turn through ``θ``. ``T`` is
+increasing, concave and ``T(0) = 0``, hence subadditive:
+``T(d₁ + d₂) ≤ T(d₁) + T(d₂)`` — a bound that charges a shorter distance, or
+several legs as one, stays a lower bound (model §6.3).
+
+Ruckig (time-optimal, jerk-limited, online) was considered for the profile and
+not used: the model has no jerk limit, for which its profiles reduce to this
+trapezoid; the planners evaluate ``T`` inside Numba kernels, which cannot call
+it; and an independent implementation must reproduce times to 1e-9 s from a
+formula it can write down.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from pacs.core.geometry import Point
+from pacs.core.resources import ScenarioError, is_number
+
+__all__ = [
+    "DEFAULT_RAMP",
+    "DEFAULT_TURN_ACCEL",
+    "DEFAULT_TURN_RATE",
+    "DYNAMICS_KEYS",
+    "IDEAL",
+    "ROBOT_MODELS",
+    "Dynamics",
+    "Pose",
+    "Stop",
+    "braking_distance",
+    "heading_of",
+    "limit_value",
+    "limits_table",
+    "profile_distance",
+    "rest_to_rest",
+    "robot_dynamics",
+    "route_time",
+    "stop_after",
+    "turn_angle",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Dynamics:
+    """The limits of a robot's motion beyond its top speed (``inf``: no limit).
+
+    Attributes:
+        accel: linear acceleration and braking ``a`` (cm/s²).
+        turn_rate: angular speed ``ω`` (rad/s).
+        turn_accel: angular acceleration ``α`` (rad/s²).
+    """
+
+    accel: float = math.inf
+    turn_rate: float = math.inf
+    turn_accel: float = math.inf
+
+    def __post_init__(self) -> None:
+        """Refuse a limit that is not a positive number (``inf`` allowed, NaN not).
+
+        Raises:
+            ValueError: one line naming the limit.
+        """
+        for name in ("accel", "turn_rate", "turn_accel"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and not isinstance(v, bool) and v > 0):
+                raise ValueError(f"robot.{name} must be a positive number or inf, got {v!r}")
+
+    @property
+    def ideal(self) -> bool:
+        """Whether this is the paper's robot: full speed at once, turns in no time."""
+        return self.accel == self.turn_rate == self.turn_accel == math.inf
+
+    def straight(self, length: float, speed: float) -> float:
+        """Time (s) of a leg of ``length`` (cm) from rest to rest at most at ``speed``."""
+        return rest_to_rest(length, speed, self.accel)
+
+    def turn(self, angle: float) -> float:
+        """Time (s) of a turn on the spot through ``angle`` (rad, either sign)."""
+        return rest_to_rest(abs(angle), self.turn_rate, self.turn_accel)
+
+
+#: The paper's robot.
+IDEAL = Dynamics()
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """Where the robot is (cm) and where it faces (rad, counter-clockwise from +x)."""
+
+    x: float
+    y: float
+    heading: float
+
+    @property
+    def point(self) -> Point:
+        return (self.x, self.y)
+
+
+def rest_to_rest(distance: float, top: float, accel: float) -> float:
+    """The time-optimal time (s) to cover ``distance`` from rest to rest.
+
+    Args:
+        distance: how far (cm, or rad for a turn); ``≤ 0`` takes no time.
+        top: the speed limit (cm/s or rad/s); ``inf`` with a finite ``accel``
+            leaves only the triangle.
+        accel: the acceleration limit, braking alike; ``inf``: full speed at once.
+
+    Returns:
+        ``d / v`` when ``accel`` is infinite (exactly the ideal robot's),
+        ``d / v + v / a`` when ``d ≥ v² / a``, else ``2·sqrt(d / a)``.
+    """
+    if distance <= 0.0:
+        return 0.0
+    if accel == math.inf:
+        return distance / top
+    if top != math.inf and distance >= top * top / accel:
+        return distance / top + top / accel
+    return 2.0 * math.sqrt(distance / accel)
+
+
+def profile_distance(t: float, distance: float, top: float, accel: float) -> float:
+    """How far (cm) a rest-to-rest move of ``distance`` has gone after ``t`` seconds.
+
+    The inverse of :func:`rest_to_rest` along the profile: ``distance`` once
+    ``t ≥ rest_to_rest(distance, top, accel)``, 0 for ``t ≤ 0``.
+    """
+    total = rest_to_rest(distance, top, accel)
+    if t <= 0.0 or distance <= 0.0:
+        return 0.0
+    if t >= total:
+        return distance
+    if accel == math.inf:
+        return top * t
+    peak = min(top, math.sqrt(accel * distance))  # the profile's highest speed
+    ramp = peak / accel  # time to reach it, and to brake from it
+    if t <= ramp:
+        return 0.5 * accel * t * t
+    if t <= total - ramp:
+        return 0.5 * peak * ramp + peak * (t - ramp)
+    left = total - t
+    return distance - 0.5 * accel * left * left
+
+
+def braking_distance(speed: float, accel: float) -> float:
+    """Distance (cm) to stop from ``speed`` (cm/s) braking at ``accel``: ``s² / (2a)``."""
+    return 0.0 if accel == math.inf or speed <= 0.0 else speed * speed / (2.0 * accel)
+
+
+def heading_of(a: Point, b: Point) -> float:
+    """The direction (rad) from ``a`` to ``b``."""
+    return math.atan2(b[1] - a[1], b[0] - a[0])
+
+
+def turn_angle(heading: float, direction: float) -> float:
+    """The smallest turn (rad, in ``[0, π]``) from ``heading`` to ``direction``."""
+    return abs(math.atan2(math.sin(direction - heading), math.cos(direction - heading)))
+
+
+def route_time(
+    start: Pose, points: Sequence[Point], speed: float, dynamics: Dynamics = IDEAL
+) -> tuple[float, Pose]:
+    """Time (s) to drive through ``points`` from ``start``, stopping and turning at each.
+
+    Each leg: a turn on the spot from the heading to the leg's direction, then
+    the leg from rest to rest. A leg of length 0 turns nothing and takes no time.
+
+    Returns:
+        The time, and the pose at the end (facing the last leg's direction).
+    """
+    t, at, heading = 0.0, start.point, start.heading
+    for p in points:
+        d = math.dist(at, p)
+        if d > 0.0:
+            direction = heading_of(at, p)
+            t += dynamics.turn(turn_angle(heading, direction)) + dynamics.straight(d, speed)
+            at, heading = p, direction
+    return t, Pose(at[0], at[1], heading)
+
+
+#: The ``[robot]`` keys of a scenario file that set :class:`Dynamics` (absent: ``inf``).
+DYNAMICS_KEYS = ("accel", "turn_rate", "turn_accel")
+#: The largest finite limit a file may give; above it the robot is as good as ideal.
+MAX_LIMIT = 1e12
+#: The smallest limit a file may give (below it no trial ends in a bounded time).
+MIN_LIMIT = 1e-6
+
+
+def limit_value(where: str, value: Any) -> float:
+    """A dynamics limit of a scenario file: a number in ``[MIN_LIMIT, MAX_LIMIT]`` or ``inf``.
+
+    Raises:
+        ScenarioError: one line naming ``where``.
+    """
+    if not is_number(value) or math.isnan(value):
+        raise ScenarioError(f"{where} must be a number or inf, got {str(value)[:40]!r}")
+    x = float(value)
+    if x != math.inf and not MIN_LIMIT <= x <= MAX_LIMIT:
+        raise ScenarioError(f"{where} must be in [{MIN_LIMIT:g}, {MAX_LIMIT:g}] or inf, got {x:g}")
+    return x
+
+
+def limits_table(dynamics: Dynamics) -> dict[str, float]:
+    """The finite limits of ``dynamics`` as ``[robot]`` keys (the ideal robot writes none)."""
+    return {k: getattr(dynamics, k) for k in DYNAMICS_KEYS if getattr(dynamics, k) != math.inf}
+
+
+#: The robots ``pacs run``, ``table1`` and ``sweep`` simulate (``--robot``).
+ROBOT_MODELS = ("ideal", "dynamic")
+#: ``--robot dynamic``'s limits where a scenario gives none: IR-SIM's robot (docs/robots.md):
+#: full speed in ``DEFAULT_RAMP`` seconds (``a = v / DEFAULT_RAMP``), ...
+DEFAULT_RAMP = 0.5
+#: ... turning at most at ``DEFAULT_TURN_RATE`` rad/s, ...
+DEFAULT_TURN_RATE = 1.0
+#: ... accelerating its turns at most at ``DEFAULT_TURN_ACCEL`` rad/s².
+DEFAULT_TURN_ACCEL = 2.0
+
+
+def robot_dynamics(model: str, given: Dynamics, speed: float) -> Dynamics:
+    """The limits ``--robot model`` simulates for a robot of top ``speed`` (cm/s).
+
+    Args:
+        model: ``"ideal"`` (none: the paper's robot) or ``"dynamic"`` (``given``'s
+            finite limits, IR-SIM's defaults for the others).
+        given: the scenario's limits.
+        speed: the scenario's top speed (cm/s).
+
+    Raises:
+        ValueError: another model (one line).
+    """
+    if model == "ideal":
+        return IDEAL
+    if model != "dynamic":
+        raise ValueError(f"robot model must be one of {', '.join(ROBOT_MODELS)}, got {model!r}")
+    fill = {
+        "accel": speed / DEFAULT_RAMP,
+        "turn_rate": DEFAULT_TURN_RATE,
+        "turn_accel": DEFAULT_TURN_ACCEL,
+    }
+    return Dynamics(
+        **{k: v if (v := getattr(given, k)) != math.inf else fill[k] for k in DYNAMICS_KEYS}
+    )
+
+
+def _speed_at(t: float, distance: float, top: float, accel: float) -> float:
+    """The speed of a rest-to-rest move of ``distance`` at its time ``t`` (model §6.3)."""
+    total = rest_to_rest(distance, top, accel)
+    if t <= 0.0 or t >= total:
+        return 0.0
+    peak = min(top, math.sqrt(accel * distance))
+    return min(accel * t, peak, accel * (total - t))
+
+
+@dataclass(frozen=True, slots=True)
+class Stop:
+    """A move cut short: where the robot comes to rest, and when.
+
+    Attributes:
+        pose: where it is at rest.
+        moving: how long it turned or drove before the cut (s), at most the cut's time.
+        braking: how long it then took to come to rest (s).
+        travelled: how far it drove (cm).
+    """
+
+    pose: Pose
+    moving: float
+    braking: float
+    travelled: float
+
+
+def stop_after(
+    start: Pose, target: Point, length: float, speed: float, dynamics: Dynamics, t: float
+) -> Stop:
+    """A move towards ``target`` over ``length`` (cm) at most at ``speed``, told to stop at ``t``.
+
+    The move (model §6.3) turns on the spot to face ``target``, then drives
+    ``length`` from rest to rest. Told to stop ``t`` seconds in, it brakes at
+    once at the limit of its phase — the turn at ``turn_accel``, the straight at
+    ``accel`` — and comes to rest: never beyond ``length`` along the line, since
+    the rest-to-rest profile can always stop by its end. A move that has ended by
+    ``t`` is at its end.
+    """
+    d = min(length, math.dist(start.point, target))
+    if d <= 0.0:
+        return Stop(start, 0.0, 0.0, 0.0)
+    direction = heading_of(start.point, target)
+    angle = math.atan2(math.sin(direction - start.heading), math.cos(direction - start.heading))
+    rate, spin = dynamics.turn_rate, dynamics.turn_accel
+    turning = dynamics.turn(angle)
+    if t < turning:  # cut in the turn: the heading goes on by what braking the turn takes
+        u = _speed_at(t, abs(angle), rate, spin)
+        done = profile_distance(t, abs(angle), rate, spin) + braking_distance(u, spin)
+        heading = start.heading + math.copysign(min(done, abs(angle)), angle)
+        braking = 0.0 if spin == math.inf else u / spin
+        return Stop(Pose(start.x, start.y, heading), t, braking, 0.0)
+    total = rest_to_rest(d, speed, dynamics.accel)
+    tau = t - turning
+    if tau >= total:
+        s, braking, moving = d, 0.0, turning + total
+    else:
+        u = _speed_at(tau, d, speed, dynamics.accel)
+        s = min(
+            d, profile_distance(tau, d, speed, dynamics.accel) + braking_distance(u, dynamics.accel)
+        )
+        braking = 0.0 if dynamics.accel == math.inf else u / dynamics.accel
+        moving = t
+    f = s / math.dist(start.point, target)
+    end = Pose(start.x + f * (target[0] - start.x), start.y + f * (target[1] - start.y), direction)
+    return Stop(end, moving, braking, s)
