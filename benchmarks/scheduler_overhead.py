@@ -28,8 +28,8 @@ import argparse
 import statistics
 from typing import Any
 
-import pacs.core.live as live_module
 import pacs.core.sim as sim_module
+import pacs.core.worker as live_module  # the live executor runs planning while acting there
 from pacs.core.config import Clock, PlanningConfig
 from pacs.core.live import run_live
 from pacs.core.scheduler import PwaResult

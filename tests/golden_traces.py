@@ -200,7 +200,7 @@ def patched(obj: object, name: str, value: object) -> Iterator[None]:
 class Coverage:
     """What the time-pressure runs exercised (checked by the golden test)."""
 
-    cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(sim.CASES, 0))
+    cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(scheduler.CASES, 0))
     knapsack_calls: int = 0
     strict_subsets: int = 0
     seeds_with_strict_subset: set[int] = field(default_factory=set)

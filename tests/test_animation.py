@@ -29,7 +29,6 @@ from pacs.cli import commands, reports
 from pacs.core.sim import run_trial
 from pacs.core.trace import Trial
 from pacs.domains import load_scenario, make_domain, registered, scenario_to_toml, spec
-from pacs.robots import registry as robot_registry
 
 #: A small scenario per registered domain (a new domain's first built-in otherwise).
 SMALL = {"gate": tiny, "doors": lambda: load_scenario("building-small")}
@@ -297,7 +296,7 @@ def test_bad_animation_options_are_one_line_exit_2(
     capsys, monkeypatch, argv: list[str], needle: str
 ) -> None:
     monkeypatch.setattr(commands, "run_trial", _no_trial)
-    monkeypatch.setattr(robot_registry, "run_live", _no_trial)
+    monkeypatch.setattr(commands, "drive", _no_trial)
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and needle in err and err.count("\n") == 1
 
@@ -306,7 +305,7 @@ def test_bad_animation_options_are_one_line_exit_2(
 def test_mp4_without_ffmpeg_exits_2_before_computing(capsys, monkeypatch, command: str) -> None:
     monkeypatch.setattr(matplotlib.animation.writers, "is_available", lambda name: False)
     monkeypatch.setattr(commands, "run_trial", _no_trial)
-    monkeypatch.setattr(robot_registry, "run_live", _no_trial)
+    monkeypatch.setattr(commands, "drive", _no_trial)
     code, out, err = run(capsys, command, "--animate", "run.mp4")
     assert code == 2 and out == "" and err.count("\n") == 1 and "needs ffmpeg" in err
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import os
@@ -17,7 +18,6 @@ import pytest
 from pacs.cli import build_parser, commands, main
 from pacs.core.sim import MODES
 from pacs.gate.scenario import BUILTIN_SCENARIOS, parse_scenario
-from pacs.robots import registry as robot_registry
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -220,7 +220,7 @@ def test_figure_formats_are_checked_before_computing(capsys, monkeypatch, argv: 
         raise AssertionError("a trial ran before the output paths were checked")
 
     monkeypatch.setattr(commands, "run_trial", never)
-    monkeypatch.setattr(robot_registry, "run_live", never)
+    monkeypatch.setattr(commands, "drive", never)
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1
     assert "suffix" in err or "unsupported image format" in err
@@ -296,14 +296,14 @@ def test_live_json_of_a_cancelled_run_is_strict_json(capsys, monkeypatch) -> Non
     """A cancelled run decided nothing (NaN times): its --json has null, never NaN."""
     import threading
 
-    real = robot_registry.run_live
+    real = commands.drive
 
-    def cancelled_at_once(*args, **kwargs):
+    def cancelled_at_once(spec, request):
         cancel = threading.Event()
         cancel.set()
-        return real(*args[:5], cancel=cancel)
+        return real(spec, dataclasses.replace(request, cancel=cancel))
 
-    monkeypatch.setattr(robot_registry, "run_live", cancelled_at_once)
+    monkeypatch.setattr(commands, "drive", cancelled_at_once)
     code, out, _ = run(capsys, "live", "--time-scale", "400", "--json")
     assert code == 130
     assert "NaN" not in out
@@ -316,13 +316,14 @@ def test_live_stopped_by_memory_outside_the_planner_is_one_line_exit_1(
 ) -> None:
     from pacs.core.trace import Trial
 
-    def out_of_memory(domain, mode, seed, *args, **kwargs):
-        t = Trial(mode=mode, seed=seed, truth=domain.truth_fields(None), cancelled=True)
+    def out_of_memory(spec, request):
+        r = request
+        t = Trial(mode=r.mode, seed=r.seed, truth=r.domain.truth_fields(None), cancelled=True)
         t.events.append({"t": 1.5, "event": "cancel", "position": [0.0, 0.0],
                          "reason": "MemoryError: out of memory"})  # fmt: skip
         return t
 
-    monkeypatch.setattr(robot_registry, "run_live", out_of_memory)
+    monkeypatch.setattr(commands, "drive", out_of_memory)
     trace = tmp_path / "t.jsonl"
     code, _, err = run(capsys, "live", "--trace", str(trace))
     assert code == 1

@@ -339,7 +339,7 @@ def test_a_plug_in_whose_body_cannot_move_is_left_out_at_import(tmp_path: Path) 
 
 
 FAKE_ROBOT = '''
-from pacs.core.robot import SimulatedRobot
+from pacs.core.robot import LiveObserver, SimulatedRobot
 from pacs.robots.registry import RobotSpec
 
 
@@ -355,8 +355,25 @@ class Counting(SimulatedRobot):
         self.moves += 1
         super().move_towards(target, speed)
 
+    def report(self):
+        return {"name": "counting", "moves": self.moves, **self.options}
 
-SPEC = RobotSpec("counting", "the ideal robot, counting its commands", make=Counting)
+
+class Steps(LiveObserver):
+    """Told of every planning step (the plug-in's observer)."""
+
+    def __init__(self, robot):
+        self.steps = 0
+
+    def step_started(self, step, allowed):
+        self.steps += 1
+
+    def report(self):
+        return {"steps": self.steps}
+
+
+SPEC = RobotSpec("counting", "the ideal robot, counting its commands", make=Counting,
+                 observers=lambda robot: [Steps(robot)])
 '''
 
 
@@ -371,6 +388,9 @@ def test_a_robot_registered_by_a_plug_in_runs_live(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
     assert doc["route"] in ("gate", "detour") and doc["width"] > 0  # its truth, drawn by seed
+    # Its hook's report and its observer's: the summary's robot fields.
+    assert doc["robot"]["name"] == "counting" and doc["robot"]["colour"] == "blue"
+    assert doc["robot"]["moves"] > 0 and doc["robot"]["steps"] >= 1
     ideal = json.loads(pacs(site, "live", "--time-scale", "200", "--json").stdout)
     assert doc["width"] == ideal["width"]  # the same seed, the same world
     assert '"event": "arrive"' in trace.read_text()

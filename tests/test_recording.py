@@ -7,6 +7,7 @@ ns), and what they carry (positions in m, beliefs that contain the true width).
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import importlib.util
 import itertools
@@ -32,7 +33,6 @@ from pacs import cli
 from pacs.cli import commands
 from pacs.core.trace import Trial
 from pacs.domains import load_scenario, spec_of
-from pacs.robots import registry as robot_registry
 
 SCENARIOS = {"miura-shirai": ["gate"], "building-small": ["door 1", "door 2"]}
 #: The topics every recording of a built-in world has (``/planner/pwa`` only with PWA).
@@ -324,7 +324,7 @@ def test_an_unwritable_record_path_is_one_line_exit_2_before_the_run(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     monkeypatch.setattr(commands, "run_trial", _no_trial)
-    monkeypatch.setattr(robot_registry, "run_live", _no_trial)
+    monkeypatch.setattr(commands, "drive", _no_trial)
     trace = tmp_path / "t.jsonl"
     code = cli.main([command, "--trace", str(trace), "--record", str(tmp_path / where)])
     out, err = capsys.readouterr()
@@ -471,14 +471,14 @@ def test_compare_records_the_both_run(tmp_path: Path) -> None:
 def test_a_cancelled_live_run_is_recorded_as_far_as_it_went(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    real = robot_registry.run_live
+    real = commands.drive
 
-    def cancelled_at_once(*args: Any, **kwargs: Any) -> Any:
+    def cancelled_at_once(spec: Any, request: Any) -> Any:
         cancel = threading.Event()
         cancel.set()
-        return real(*args[:5], cancel=cancel)
+        return real(spec, dataclasses.replace(request, cancel=cancel))
 
-    monkeypatch.setattr(robot_registry, "run_live", cancelled_at_once)
+    monkeypatch.setattr(commands, "drive", cancelled_at_once)
     trace, record = tmp_path / "t.jsonl", tmp_path / "r.mcap"
     argv = ["live", "--time-scale", "400", "--json", "--trace", str(trace), "--record", str(record)]
     assert cli.main(argv) == 130

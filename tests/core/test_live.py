@@ -225,7 +225,7 @@ def test_cli_live_stops_cleanly_on_each_signal(tmp_path: Path, sig: int, code: i
 
 
 def test_cancel_during_a_long_planning_step_records_it_as_interrupted(monkeypatch) -> None:
-    monkeypatch.setattr("pacs.core.live.GRACE", 0.05)
+    monkeypatch.setattr("pacs.core.worker.GRACE", 0.05)
     domain = GateDomain(SCEN)
 
     def factory(x, state):

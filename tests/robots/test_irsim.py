@@ -19,14 +19,14 @@ import pytest
 from pacs import load_scenario, make_domain
 from pacs.cli import main
 from pacs.core.geometry import Segment
-from pacs.core.live import SimulatedRobot, run_live
+from pacs.core.live import LiveExecutor, SimulatedRobot, run_live
 from pacs.core.scene import Route, Scene, corridor, wall_scene
 from pacs.core.scheduler import Case, Decision
 from pacs.core.sim import MODES
 from pacs.domains import spec_of
 from pacs.robots import executor, irsim
 from pacs.robots.control import POS_TOL, stray
-from pacs.robots.executor import STRAY_TOL, IrSimExecutor, run_irsim, scene_builder
+from pacs.robots.executor import STRAY_TOL, IrSimCheck, run_irsim, scene_builder
 from pacs.robots.irsim import IrSimConfig, IrSimRobot
 
 GATE = load_scenario("miura-shirai")
@@ -190,8 +190,11 @@ class _SlowPlanner:
         return 1
 
 
-def _one_iteration(slip: float, keep_moving: bool = False) -> IrSimExecutor:
-    """One refinement iteration of 0.1 wall s at x100 (10 robot s), Case 1 towards (0, 300)."""
+def _one_iteration(slip: float, keep_moving: bool = False) -> tuple[LiveExecutor, IrSimCheck]:
+    """One refinement iteration of 0.1 wall s at x100 (10 robot s), Case 1 towards (0, 300).
+
+    On the core's live executor itself, the IR-SIM check attached as an observer.
+    """
     r = robot(scenario=SMALL, scale=100.0, truth=[70.0, 70.0],
               config=IrSimConfig(keep_moving=keep_moving))  # fmt: skip
     if slip:
@@ -203,30 +206,32 @@ def _one_iteration(slip: float, keep_moving: bool = False) -> IrSimExecutor:
                 r._body.state[0, 0] += slip * irsim.M_PER_CM
 
         r._step = slipping
-    ex = IrSimExecutor(make_domain(SMALL), r, "awp", 100.0)
+    check = IrSimCheck(r)
+    ex = LiveExecutor(make_domain(SMALL), r, "awp", 100.0, observers=[check])
+    assert type(ex) is LiveExecutor  # no executor of its own
     dec = Decision(Case.PLAN, (0.0, 300.0), 200.0, 100.0, 2.0, 50.0, 10.0, 10.0,
                    np.array([[0.0, 300.0]]))  # fmt: skip
     ex.iterate(_SlowPlanner(0.1), dec, 1)
-    return ex
+    return ex, check
 
 
 @pytest.mark.parametrize("keep_moving", [False, True])
 def test_a_planning_step_on_its_segment_strays_nothing(keep_moving) -> None:
-    ex = _one_iteration(0.0, keep_moving)
-    (step,) = ex.steps
+    ex, check = _one_iteration(0.0, keep_moving)
+    (step,) = check.steps
     assert step["length"] == pytest.approx(200.0) and step["stray"] <= 1e-9
     plan = next(e for e in ex.trial.events if e["event"] == "plan")
     assert plan["stray"] == step["stray"]
-    moved = math.dist((0.0, 0.0), ex.ir.position())
+    moved = math.dist((0.0, 0.0), ex.robot.position())
     assert 100.0 < moved <= 200.0 + POS_TOL  # it drove, and not past z(D_a*)
 
 
 def test_a_robot_that_leaves_its_segment_is_caught() -> None:
     """A robot that slips sideways 0.05 cm a step while it drives: the check sees it."""
-    ex = _one_iteration(0.05)
-    (step,) = ex.steps
+    _, check = _one_iteration(0.05)
+    (step,) = check.steps
     assert step["stray"] > STRAY_TOL
-    rb = ex.report()
+    rb = check.report()
     assert rb["max_stray"] == step["stray"] and not rb["within_tolerance"]
 
 

@@ -305,7 +305,7 @@ def _live(args: argparse.Namespace, cancel: threading.Event, received: list[int]
         # (it never waits on a planner that cannot plan), and the command says so.
         print(f"pacs live: {refused}; the robot took the tentative plan", file=sys.stderr)
         return 2
-    if trial.robot and not trial.robot["within_tolerance"]:
+    if not trial.robot.get("within_tolerance", True):  # a robot whose steps are checked
         print(
             f"pacs live: the robot strayed {trial.robot['max_stray']:.3f} cm from a planning "
             f"step's segment (tolerance {trial.robot['stray_tolerance']:g} cm)",
@@ -385,7 +385,14 @@ def _robot_config(args: argparse.Namespace) -> tuple[RobotSpec, dict[str, Any]]:
 
 
 def _robot_line(robot: dict[str, Any]) -> str:
-    """What the simulated robot did: its stray, the tolerance, the route's two lengths."""
+    """What the simulated robot did: its stray, the tolerance, the route's two lengths.
+
+    A robot that reports other fields (a plug-in's) has them listed as they are.
+    """
+    if "max_stray" not in robot:
+        rest = {k: v for k, v in robot.items() if k != "name"}
+        said = (f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in rest.items())
+        return f"  robot {robot.get('name', 'plug-in')}: {', '.join(said)}"
     return (
         f"  robot {robot['name']}: max stray {robot['max_stray']:.3g} cm from the segments of "
         f"{robot['steps_checked']} planning steps (tolerance {robot['stray_tolerance']:g} cm); "

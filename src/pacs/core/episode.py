@@ -16,7 +16,9 @@ from collections.abc import Callable
 from typing import Any, Protocol
 
 from pacs.core.geometry import Point
+from pacs.core.modes import Mode
 from pacs.core.overlap import OverlapMotion, overlap_motion
+from pacs.core.record import TrialRecorder
 from pacs.core.scheduler import (
     Action,
     ActionKind,
@@ -38,28 +40,30 @@ class PlannerFailure(RuntimeError):
 
 
 class Timeline(Protocol):
-    """How time advances for :func:`plan_episode` and :func:`run_episodes`."""
+    """How time advances for :func:`plan_episode` and :func:`run_episodes`.
+
+    Its verbs are the ones that take time (plan, act, drive, record now and
+    here); what does not depend on time is read from its ``mode`` and counted
+    in its ``record``.
+
+    Attributes:
+        domain: the world.
+        clock: the planning clock the decisions predict with.
+        mode: what overlaps what (acting while planning, planning while acting,
+            acting during initial computations).
+    """
 
     domain: Domain[Any, Any, Any]
     clock: PlanningClock
+    mode: Mode
 
     @property
-    def awp(self) -> bool:
-        """Whether the robot may move while planning (acting while planning)."""
-        ...
-
-    @property
-    def pwa(self) -> bool:
-        """Whether the robot plans while it acts (planning while acting)."""
-        ...
-
-    @property
-    def overlap(self) -> bool:
-        """Whether the robot moves during initial FSS computations (model §6.1)."""
+    def record(self) -> TrialRecorder:
+        """Where decisions and resumes are counted (the episode's or the trial's)."""
         ...
 
     def position(self) -> Point:
-        """The robot's position now."""
+        """Where the robot decides from, now (cm)."""
         ...
 
     def checkpoint(self) -> None:
@@ -78,11 +82,7 @@ class Timeline(Protocol):
         """One refinement iteration under ``dec``, moving at most ``D_a*`` towards ``y*``."""
         ...
 
-    def count(self, case: Case) -> None:
-        """Count an AWP decision."""
-        ...
-
-    def emit(self, event: str, **fields: Any) -> None:
+    def emit(self, event: str, **fields: Any) -> object:
         """Record an event now, here."""
         ...
 
@@ -102,14 +102,6 @@ class Timeline(Protocol):
 
     def act(self, y: Point, state: Any, pwa: Any) -> tuple[Observation, dict[Key, AnytimePlanner]]:
         """Drive to ``y`` and observe; collect what planning while acting prepared."""
-        ...
-
-    def resumed(self, key: Key) -> None:
-        """The next episode resumes the planner prepared for outcome ``key``."""
-        ...
-
-    def observed(self, key: Key | None) -> None:
-        """The observation's outcome (the simulation's replay path)."""
         ...
 
     def finish(self, route: str) -> None:
@@ -132,9 +124,8 @@ def plan_episode(tl: Timeline, planner: AnytimePlanner | None, state: Any) -> tu
     if planner is None:
         x = tl.position()
         planner = tl.new_planner(x, state)
-        motion = (
-            overlap_motion(x, planner.pre_fss(), body.min_turning_radius) if tl.overlap else None
-        )
+        r_min = body.min_turning_radius
+        motion = overlap_motion(x, planner.pre_fss(), r_min) if tl.mode.overlap else None
         tl.generate(planner, motion)
     iteration = 0
     while True:  # acting while planning: Case 1 / 2a / stop refine, 2b / done execute
@@ -142,14 +133,14 @@ def plan_episode(tl: Timeline, planner: AnytimePlanner | None, state: Any) -> tu
         x = tl.position()
         planner.prune(x)
         dec = decide(
-            planner, x, tl.clock, awp=tl.awp, speed=body.speed, r_min=body.min_turning_radius
+            planner, x, tl.clock, awp=tl.mode.awp, speed=body.speed, r_min=body.min_turning_radius
         )
         if not dec.refines:
             if dec.case is Case.EXECUTE:
-                tl.count(Case.EXECUTE)
+                tl.record.count(Case.EXECUTE)
             break
         iteration += 1
-        tl.count(dec.case)
+        tl.record.count(dec.case)
         tl.iterate(planner, dec, iteration)
     x = tl.position()
     action = d.action(planner, x)
@@ -158,7 +149,7 @@ def plan_episode(tl: Timeline, planner: AnytimePlanner | None, state: Any) -> tu
         cost=dec.best_cost, fss=[point_list(q) for q in dec.fss.tolist()],
     )  # fmt: skip
     pwa = None
-    if action.kind is ActionKind.OBSERVE and tl.pwa:
+    if action.kind is ActionKind.OBSERVE and tl.mode.pwa:
         y = action.target
         budget = math.dist(x, y) / body.speed + body.observation_time
         pwa = tl.start_pwa(d.predictions(planner, x), functools.partial(d.planner, y), y, budget)
@@ -186,9 +177,8 @@ def run_episodes(tl: Timeline) -> None:
             return
         state = obs.state
         planner = prepared.get(obs.key) if obs.key is not None else None
-        if planner is not None and obs.key is not None:
-            tl.resumed(obs.key)
-        tl.observed(obs.key)
+        if planner is not None:
+            tl.record.resumed()
     # The planner failed. Its tables, and those planning while acting prepared, may be
     # what exhausted memory: no reference to them is kept while the fallback runs.
     planner, prepared, pwa = None, {}, None

@@ -5,6 +5,16 @@ The same scheduling rules as the simulation (:func:`pacs.core.scheduler.decide`,
 with planning times measured and predictions calibrated online from the
 measured node rate.
 
+One executor for every robot: :class:`LiveExecutor` is the real-time
+:class:`~pacs.core.episode.Timeline` of the one loop; what differs between
+robots is the robot's hooks (:class:`~pacs.core.robot.Robot`: the decision
+point, braking, the route driven, a report) and the
+:class:`~pacs.core.robot.LiveObserver` objects attached to it (the IR-SIM
+robot's stray and collision check). Its jobs live in pieces of their own: the
+worker thread and the waits for it, with the cancel and the settling of the
+step in flight (:mod:`pacs.core.worker`), the bookkeeping shared with the
+simulation (:mod:`pacs.core.record`), the fallback (:mod:`pacs.core.fallback`).
+
 Safety rules:
 
 * every motion command ends at the end of the consistent segment
@@ -21,8 +31,8 @@ Safety rules:
 * cancelling (Ctrl-C, SIGTERM or SIGHUP in ``pacs live``) stops the robot at
   once; the trace is kept complete: the move in flight up to where the robot
   stopped, and the planning done during it (the step in flight is given
-  :data:`GRACE` wall seconds to finish, planning while acting starts no new
-  step, and a step still running is recorded as ``interrupted``).
+  :data:`~pacs.core.worker.GRACE` wall seconds to finish, planning while acting
+  starts no new step, and a step still running is recorded as ``interrupted``).
 
 Trace events mean what they mean in the simulation: a ``plan`` event's
 ``t`` and ``position`` are where its planning step started.
@@ -35,64 +45,44 @@ loop stays on time with it (see the README).
 
 from __future__ import annotations
 
-import functools
 import gc
 import logging
 import math
 import threading
-import time
-import traceback
-from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor, wait
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from pacs.core.action_time import ActionDeadline
 from pacs.core.clocks import AgentWait, MeasuredClock
 from pacs.core.consistency import along
 from pacs.core.episode import PlannerFailure, plan_episode, run_episodes
+from pacs.core.fallback import tentative_plan
 from pacs.core.geometry import Point
 from pacs.core.modes import MODES
 from pacs.core.overlap import OverlapMotion
 from pacs.core.protocols import checked_legs
-from pacs.core.resources import refused_step
-from pacs.core.robot import Cancelled, Robot, SimulatedRobot
+from pacs.core.realtime import ControlLoop, Step
+from pacs.core.record import TrialRecorder
+from pacs.core.robot import Cancelled, LiveObserver, Robot, SimulatedRobot
 from pacs.core.scheduler import (
     Action,
     AnytimePlanner,
-    Case,
     Decision,
     Domain,
     Key,
     Observation,
     PlanningClock,
     Prediction,
-    PwaResult,
     initial_step,
-    plan_while_acting,
 )
 from pacs.core.strict import strict as strict_domain
-from pacs.core.trace import (
-    Trial,
-    initial_plan_fields,
-    iteration_plan_fields,
-    move_event,
-    point_list,
-    pwa_plan_events,
-    trace_event,
-)
-from pacs.core.watchdog import StepOverran
+from pacs.core.trace import Trial, initial_plan_fields, iteration_plan_fields, point_list
+from pacs.core.worker import PlannerWorker, PwaRun, failure_reason
 
 log = logging.getLogger(__name__)
 
 __all__ = ["Cancelled", "LiveExecutor", "PwaRun", "Robot", "SimulatedRobot", "run_live"]
-
-#: Control-loop period (wall seconds) while waiting on the planner or the robot.
-TICK = 0.002
-#: After a cancel, wall seconds the planning step in flight may take to finish.
-GRACE = 1.0
 
 
 class LiveExecutor:
@@ -106,6 +96,8 @@ class LiveExecutor:
         cancel: set it to stop the run (the robot stops, the trace is kept).
         planner_factory: builds planners (default ``domain.planner``; tests
             inject slow or failing planners here).
+        observers: told of every planning step and action; their reports join
+            the robot's in the trial's ``robot`` fields.
     """
 
     def __init__(
@@ -116,163 +108,80 @@ class LiveExecutor:
         time_scale: float = 10.0,
         cancel: threading.Event | None = None,
         planner_factory: Callable[[Point, Any], AnytimePlanner] | None = None,
+        observers: Sequence[LiveObserver] = (),
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}")
-        self.domain = self.d = domain
+        self.domain = domain
         self.robot = robot
         self.mode = MODES[mode]
         # The first estimate of τ before any node is measured: the configuration's.
-        self.measured = MeasuredClock(domain.planning.node_time, time_scale)
-        self.clock: PlanningClock = self.measured
+        self.clock: PlanningClock = MeasuredClock(domain.planning.node_time, time_scale)
         self.cancel = cancel or threading.Event()
         self.make_planner = planner_factory or domain.planner
         self.trial = Trial(mode=mode, seed=-1, truth=domain.truth_fields(None))
-        self.worker = _new_worker()
-        #: Robot time at which the cancel was noticed (and the robot stopped).
-        self.t_cancel: float | None = None
+        self.record = TrialRecorder(self.trial.events)
+        self.worker = PlannerWorker(self.cancel, robot.clock)
         self.agent = AgentWait(robot.clock)  # the robot waiting for the agent (model §9)
+        self.loop = ControlLoop(robot, self.worker, self.clock, self.record, self.agent, observers)
+        self._decided_at: Point | None = None  # the last decision point (cm)
 
-    # -- plumbing --------------------------------------------------------------------
     def emit(
         self, event: str, t: float | None = None, at: Point | None = None, **fields: Any
-    ) -> None:
-        """Record an event at time ``t`` and position ``at`` (default: now, here)."""
+    ) -> dict[str, Any]:
+        """Record an event at time ``t`` (s) and position ``at`` (cm), default now and here."""
         when = self.robot.clock() if t is None else t
         where = self.robot.position() if at is None else at
-        self.trial.events.append(trace_event(when, event, where, **fields))
+        return self.record.emit(when, event, where, **fields)
 
-    def _check_cancel(self) -> None:
-        if self.cancel.is_set():
-            if self.t_cancel is None:
-                self.t_cancel = self.robot.clock()
-            raise Cancelled
-
-    def _wait(self, fut: Future[Any]) -> Any:
-        """Wait for the worker, keeping the control loop alive (cancel, robot)."""
-        while not fut.done():
-            self._check_cancel()
-            wait([fut], timeout=TICK)
-        try:
-            return fut.result()
-        except (Exception, StepOverran) as exc:  # the planner failed or overran: never let
-            raise PlannerFailure(_reason(exc)) from None  # it take the robot down
-
-    def _settle(self, fut: Future[Any]) -> Any:
-        """After a cancel (robot stopped): the step in flight's result, or ``None``.
-
-        Waits at most :data:`GRACE` wall seconds; a failed step counts as unfinished.
-        """
-        done, _ = wait([fut], timeout=GRACE)
-        if not done or fut.exception() is not None:
-            return None
-        return fut.result()
-
-    def _account(self, nodes: int, dur: float, moving: float) -> None:
-        """Add a planning step of ``dur`` s, ``moving`` s of it with the robot moving."""
-        tr = self.trial
-        tr.nodes += nodes
-        tr.planning_time += dur
-        hidden = min(moving, dur)
-        tr.hidden_planning_time += hidden
-        tr.stopped_planning_time += dur - hidden
-
-    def _stopped_move(self, start: Point, t0: float, speed: float, **extra: Any) -> None:
-        """Record the move from ``start`` (begun at ``t0``) to where the robot is now."""
-        end = self.robot.position()
-        if math.dist(start, end) > 0:
-            dur = self.robot.clock() - t0
-            self.trial.events.append(move_event(t0, start, end, speed, dur, **extra))
-
-    def _drive(
-        self, target: Point, speed: float, length: float | None = None, **extra: Any
-    ) -> None:
-        """Drive to ``target`` (along a known path of ``length`` if given) and wait.
-
-        On a cancel the robot stops and the move is recorded up to where it stopped.
-        """
-        start, t0 = self.robot.position(), self.robot.clock()
-        straight = math.dist(start, target)
-        if length is None or abs(length - straight) <= 1e-9:
-            if straight <= 1e-9:
-                return
-            self.robot.move_towards(target, speed)
-        else:
-            self.robot.follow(target, length, speed)
-        try:
-            while self.robot.moving():
-                self._check_cancel()
-                time.sleep(TICK / 4)
-        except Cancelled:
-            self.robot.stop()
-            self._stopped_move(start, t0, speed, cancelled=True, **extra)
-            raise
-        self._stopped_move(start, t0, speed, **extra)
-
-    # -- the run --------------------------------------------------------------------
     def run(self) -> Trial:
         """Run until the destination (or cancel); always leaves the robot stopped."""
-        tr = self.trial
-        if isinstance(self.robot, SimulatedRobot):
-            tr.truth = self.d.truth_fields(self.robot.truth)
+        tr, robot = self.trial, self.robot
+        drawn = robot.drawn_truth()
+        if drawn is not None:
+            tr.truth = self.domain.truth_fields(drawn)
         log.info("live run started (mode %s)", tr.mode)
         self.agent.section_starts()
         try:
             run_episodes(self)
         except (Cancelled, KeyboardInterrupt):
-            self.robot.stop()
+            robot.stop()
             tr.cancelled = True
             self.emit("cancel")
             log.info("live run cancelled")
         except MemoryError:  # outside the planner (its failure falls back): stop here
-            self.robot.stop()
+            robot.stop()
             gc.collect()
             tr.cancelled = True
             self.emit("cancel", reason="MemoryError: out of memory")
             log.error("live run stopped: out of memory")
         finally:
-            self.robot.stop()
-            self.worker.shutdown(wait=False, cancel_futures=True)
-        tr.scheduler_time = self.agent.total
+            robot.stop()
+            self.worker.close()
+            robot.close()
+        self.record.waited(self.agent.total)
+        self.record.fill(tr)
         tr.events.sort(key=lambda ev: ev["t"])
+        self.loop.run_ended(tr)
         return tr
 
     # -- the Timeline of pacs.core.episode, in real time ----------------------------
-    @property
-    def awp(self) -> bool:
-        return self.mode.awp
-
-    @property
-    def pwa(self) -> bool:
-        return self.mode.pwa
-
-    @property
-    def overlap(self) -> bool:
-        return self.mode.overlap
-
     def position(self) -> Point:
-        return self.robot.position()
+        """Where the scheduler decides from: the robot's decision point."""
+        self._decided_at = self.robot.decision_point()
+        return self._decided_at
 
     def checkpoint(self) -> None:
-        self._check_cancel()
+        self.worker.checkpoint()
 
     def new_planner(self, x: Point, state: Any) -> AnytimePlanner:
         return self.make_planner(x, state)
-
-    def count(self, case: Case) -> None:
-        self.trial.cases[case] += 1
 
     def episode(self, planner: AnytimePlanner | None, state: Any) -> tuple[Action, Any]:
         try:
             return plan_episode(self, planner, state)
         except MemoryError as exc:  # pruning or deciding, in this thread: the planner's too
-            raise PlannerFailure(_reason(exc)) from None
-
-    def resumed(self, key: Key) -> None:
-        self.trial.pwa["resumed"] += 1
-
-    def observed(self, key: Key | None) -> None:
-        pass
+            raise PlannerFailure(failure_reason(exc)) from None
 
     def start_pwa(
         self,
@@ -283,12 +192,7 @@ class LiveExecutor:
     ) -> PwaRun:
         """Planning while acting in the worker thread, on the action's clock (model §9)."""
         x = self.robot.position()
-        deadline = ActionDeadline(budget, self.robot.clock)
-        res = PwaResult()
-        fut = self.worker.submit(
-            plan_while_acting, predictions, make, y, budget, self.clock, deadline, res
-        )
-        return PwaRun(fut, x, deadline, res, budget)
+        return self.worker.start_pwa(predictions, make, y, budget, self.clock, x)
 
     def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
         """Initial FSS computation, standing or driving along ``motion`` (model §6.1).
@@ -298,47 +202,67 @@ class LiveExecutor:
         computation ends, and the candidates are pruned where it stopped.
         """
         self.agent.waited()
-        x = self.robot.position()
-        t0 = self.robot.clock()
-        v = self.d.body.speed
-        if motion is not None and motion.distance > 0.0:
-            self.robot.move_towards(along(x, motion.target, motion.distance), v)
-        near = None if motion is None else motion.segment(x)
-        fut = self.worker.submit(self.clock.run, initial_step(planner, near))
+        robot, v = self.robot, self.domain.body.speed
+        x, t0 = robot.position(), robot.clock()
+        near, to, drives = None, x, False
+        if motion is not None:
+            near = motion.segment(x)
+            drives = motion.distance > 0.0
+            to = near.end if drives else x
 
-        def record(nodes: int, dur: float) -> None:
-            end = self.robot.position()
+        def done(nodes: int, dur: float, cancelled: bool) -> dict[str, Any]:
+            end = robot.position()
             moving = math.dist(x, end) / v
             planner.prune(end)
-            self._account(nodes, dur, moving)
-            self.emit("plan", t=t0, at=x, **initial_plan_fields(planner, end, nodes, dur, motion))
+            self.record.planning_step(nodes, dur, min(moving, dur))
+            fields = initial_plan_fields(planner, end, nodes, dur, motion)
+            plan = self.emit("plan", t=t0, at=x, **fields)
             if end != x:
-                self.trial.events.append(move_event(t0, x, end, v, moving, planning=True))
+                self.record.move(t0, x, end, v, moving, planning=True)
+            return plan
 
-        try:
-            nodes, dur = self._wait(fut)
-        except Cancelled:
-            self.robot.stop()
-            res = self._settle(fut)
-            if res is None:
-                self._interrupted("initial", 0, t0, x, math.dist(x, self.robot.position()) / v)
-                self._stopped_move(x, t0, v, planning=True, cancelled=True)
-            else:
-                record(*res)
-            raise
-        finally:
-            self.robot.stop()
-            self.agent.section_starts()
-        record(nodes, dur)
+        command = (lambda: robot.move_towards(to, v)) if drives else None
+        step = Step("initial", "initial", 0, x, t0, v, (x, to))
+        self.loop.planning_step(step, command, initial_step(planner, near), done)
 
-    def _interrupted(self, case: str, iteration: int, t0: float, x: Point, moving: float) -> None:
-        """A planning step still running after the grace period: what is known of it."""
-        dur = self.robot.clock() - t0
-        self._account(0, dur, moving)
-        self.emit(
-            "plan", t=t0, at=x, iteration=iteration, nodes=None, duration=dur, case=case,
-            interrupted=True,
-        )  # fmt: skip
+    def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
+        """One refinement iteration, moving along ``z(D_a*)`` at most.
+
+        The command ends at ``z(D_a*)`` from the decision point: an overrun stops
+        the robot there. A robot that does not keep moving is stopped at the end;
+        one that does (:attr:`Robot.keeps_moving`) decided from its stopping point,
+        brakes on a decision not to move and otherwise keeps its command, which
+        the next decision replaces (it does not wait for the decision, so no wait
+        for the agent is charged).
+        """
+        robot, keep = self.robot, self.robot.keeps_moving
+        if not keep:
+            self.agent.waited()
+        x, t0 = robot.position(), robot.clock()
+        origin = (self._decided_at or x) if keep else x
+        moves = dec.speed > 0 and dec.d_a > 0
+        to = along(origin, dec.target, dec.d_a) if moves else origin
+        # A braking robot covers ground at up to full speed.
+        speed = dec.speed if moves or not keep else self.domain.body.speed
+
+        def done(nodes: int, dur: float, cancelled: bool) -> dict[str, Any]:
+            end = robot.position()
+            moving = math.dist(x, end) / speed if speed > 0 else 0.0
+            self.record.planning_step(nodes, dur, min(moving, dur))
+            fields = iteration_plan_fields(dec, iteration, nodes, dur)
+            plan = self.emit("plan", t=t0, at=x, **fields)
+            if cancelled:
+                self.loop.stopped_move(x, t0, speed, planning=True, cancelled=True)
+            elif end != x:
+                self.record.move(t0, x, end, speed, moving, planning=True)
+            return plan
+
+        command = (lambda: robot.move_towards(to, dec.speed)) if moves else None
+        if keep and not moves:
+            command = robot.brake
+        allowed = (x, origin, to) if keep else (x, to)
+        step = Step("iteration", dec.case, iteration, x, t0, speed, allowed)
+        self.loop.planning_step(step, command, planner.iterate, done, stop_at_end=not keep)
 
     def act(
         self, y: Point, state: Any, pwa: PwaRun | None
@@ -353,7 +277,7 @@ class LiveExecutor:
         self.agent.waited()
         t_act = self.robot.clock()
         try:
-            obs = self._observe_at(y, state)
+            obs = self.observe_at(y, state)
         except Cancelled:
             if pwa is not None:
                 self._collect(pwa, t_act, wait=False)
@@ -363,190 +287,48 @@ class LiveExecutor:
         return obs, self._collect(pwa, t_act, wait=obs.route is None)
 
     def _collect(self, pwa: PwaRun, t_act: float, wait: bool) -> dict[Key, AnytimePlanner]:
-        """Stop planning while acting; record and return what it prepared.
-
-        With ``wait``, work between steps (a count, a planner being built) is
-        waited for, being short; a step in flight never is. Only a worker still
-        busy is left behind for a new one.
-        """
-        in_flight, snap = pwa.deadline.stop(functools.partial(_snapshot, pwa))
-        if not pwa.future.done() and (in_flight is not None or not wait):
-            # The worker finishes (or abandons) on its own; the next steps get a new one.
-            self.worker.shutdown(wait=False)
-            self.worker = _new_worker()
-            res = snap
-        else:
-            try:
-                res = self._wait(pwa.future)
-            except PlannerFailure as exc:
-                log.warning("planning while acting failed: %s", exc)
-                res = snap
-                res.planners = {}
+        """Stop planning while acting; record and return what it prepared."""
+        res = self.worker.stop_pwa(pwa, wait)
         # Its steps ended within the action; the wait for the rest is the agent's (model §9).
-        self._record_pwa(res, t_act, pwa.x)
+        self.record.planned_while_acting(res, t_act, pwa.x, res.step_time, res.step_time)
         return res.planners
 
-    def _observe_at(self, y: Point, state: Any) -> Observation:
-        """Drive to ``y``, observe there and record it; what the measurement means."""
-        self._drive(y, self.d.body.speed)
+    def observe_at(self, y: Point, state: Any) -> Observation:
+        """Drive to ``y`` (cm), observe there and record it; what the measurement means."""
+        self.loop.action_started("observe")
+        self.loop.drive(y, self.domain.body.speed)
         self.trial.observations.append(point_list(y))
         t_obs = self.robot.clock()
         m = self.robot.observe()
         self.agent.section_starts()  # interpreting it is waited for
-        obs = self.d.interpret(y, state, m)
+        obs = self.domain.interpret(y, state, m)
         self.emit(
             "observe", t=t_obs, duration=self.robot.clock() - t_obs, measurement=m,
             outcome=obs.outcome, bin=obs.key,
         )  # fmt: skip
         return obs
 
-    def _record_pwa(self, res: PwaResult, t_act: float, x: Point) -> None:
-        """Trace and metrics of planning while acting: its kept steps, all hidden."""
-        tr = self.trial
-        tr.events.extend(pwa_plan_events(res, t_act, x))
-        self._account(res.nodes, res.step_time, res.step_time)
-        tr.pwa["states_predicted"] += res.states_predicted
-        tr.pwa["options_run"] += res.options_run
-
-    def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
-        """One refinement iteration, moving along ``z(D_a*)`` at most (robot stopped at the end)."""
-        self.agent.waited()
-        x = self.robot.position()
-        self._iterate_from(planner, dec, iteration, x, self.robot.clock(), x, keep_moving=False)
-
-    def _iterate_from(
-        self,
-        planner: AnytimePlanner,
-        dec: Decision,
-        iteration: int,
-        x: Point,
-        t0: float,
-        origin: Point,
-        keep_moving: bool,
-    ) -> None:
-        """One refinement iteration with the robot at ``x`` at ``t0``, decided from ``origin``.
-
-        The command ends at ``z(D_a*)`` from ``origin``: an overrun stops the robot
-        there. Without ``keep_moving`` the robot is stopped at the end (``origin`` is
-        ``x``); with it (a robot that cannot stop at once deciding from its stopping
-        point ``origin``) a decision not to move brakes it (:meth:`_brake`), and it
-        keeps its command at the end, which the next decision replaces.
-        """
-        moves = dec.speed > 0 and dec.d_a > 0
-        if moves:
-            self.robot.move_towards(along(origin, dec.target, dec.d_a), dec.speed)
-        elif keep_moving:
-            self._brake()
-        # A braking robot covers ground at up to full speed.
-        speed = dec.speed if moves or not keep_moving else self.d.body.speed
-        fut = self.worker.submit(self.clock.run, planner.iterate)
-        try:
-            nodes, dur = self._wait(fut)
-        except Cancelled:
-            self.robot.stop()
-            moving = math.dist(x, self.robot.position()) / speed if speed > 0 else 0.0
-            settled = self._settle(fut)
-            if settled is None:
-                self._interrupted(dec.case, iteration, t0, x, moving)
-            else:
-                self._account(settled[0], settled[1], moving)
-                self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, *settled))
-            self._stopped_move(x, t0, speed, planning=True, cancelled=True)
-            raise
-        except BaseException:
-            self.robot.stop()
-            raise
-        if not keep_moving:
-            self.robot.stop()
-        self.agent.section_starts()
-        end = self.robot.position()
-        moving = math.dist(x, end) / speed if speed > 0 else 0.0
-        self._account(nodes, dur, moving)
-        self.emit("plan", t=t0, at=x, **iteration_plan_fields(dec, iteration, nodes, dur))
-        if end != x:
-            self.trial.events.append(move_event(t0, x, end, speed, moving, planning=True))
-
-    def _brake(self) -> None:
-        """Start braking without waiting for rest (a robot that stops at once: stop)."""
-        self.robot.stop()
-
     def fallback(self, reason: str, state: Any) -> None:
-        """The planner failed: go to the gate point, observe, take the route.
-
-        The robot stops first; the planners' memory (no longer referenced,
-        see :func:`~pacs.core.episode.run_episodes`) is collected before anything
-        is built, as a failure may have been memory running out.
-        """
-        self.robot.stop()
-        gc.collect()
-        tr = self.trial
-        tr.fallback = reason
-        # A step refused by the limits is reported by the caller; a crash is a warning.
-        log.log(
-            logging.INFO if refused_step(reason) is not None else logging.WARNING,
-            "planner failed (%s): falling back to the tentative plan", reason,
-        )  # fmt: skip
-        g = self.d.fallback_target()
-        self.emit(
-            "commit", action="observe", subgoal=point_list(g), case=Case.FALLBACK, reason=reason
-        )
-        obs = self._observe_at(g, state)
-        self.finish(obs.route or self.d.fallback_route())
+        """The planner failed: :func:`~pacs.core.fallback.tentative_plan`."""
+        tentative_plan(self, reason, state)
 
     def finish(self, route: str) -> None:
+        """Drive the decided ``route`` as the robot drives it (:meth:`Robot.route_drive`)."""
         self.agent.waited()
-        tr = self.trial
+        self.loop.action_started("route")
+        tr, robot, v = self.trial, self.robot, self.domain.body.speed
         tr.route = route
-        tr.t_decide = self.robot.clock()
+        tr.t_decide = robot.clock()
         self.emit("decide", route=route)
-        for end, length in checked_legs(self.d.route_legs(self.robot.position(), route)):
-            self._drive(end, self.d.body.speed, length=length, route=route)
-        tr.t_arrive = self.robot.clock()
+        legs = checked_legs(self.domain.route_legs(robot.position(), route))
+        drive = robot.route_drive(route, legs)
+        for end, length in drive.legs:
+            self.loop.drive(end, v, length=length, route=route)
+        if drive.rest > 0.0:  # what the robot does not drive of the route's charged length
+            robot.sleep(drive.rest)
+            self.checkpoint()
+        tr.t_arrive = robot.clock()
         self.emit("arrive", route=route)
-
-
-def _new_worker() -> ThreadPoolExecutor:
-    """The planner's worker thread."""
-    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="pacs-planner")
-
-
-@dataclass(frozen=True, slots=True)
-class PwaRun:
-    """Planning while acting under way in the worker: what the control thread holds."""
-
-    future: Future[PwaResult]
-    x: Point  # where the action began
-    deadline: ActionDeadline
-    result: PwaResult  # filled in place by the worker
-    budget: float  # T_pwa (s)
-
-
-def _snapshot(pwa: PwaRun) -> PwaResult:
-    """What planning while acting finished by now (taken under its deadline's lock)."""
-    r = pwa.result
-    planners = {k: p for k, p in r.planners.items() if k != pwa.deadline.abandoned}
-    time_used = min(pwa.deadline.elapsed(), pwa.budget)
-    return PwaResult(
-        planners, list(r.steps), r.nodes, time_used, r.options_run, r.states_predicted,
-        pwa.deadline.abandoned, r.step_time,
-    )  # fmt: skip
-
-
-def _reason(exc: BaseException) -> str:
-    """Why the planner failed, in one line: ``exc``'s type and message's first line.
-
-    The frames of ``exc``'s traceback are cleared first (the worker's, with what it
-    had allocated), and building the text allocates little: with memory exhausted
-    this must not fail too.
-    """
-    traceback.clear_frames(exc.__traceback__)
-    exc.__traceback__ = None
-    name = type(exc).__name__
-    try:
-        lines = str(exc).splitlines()
-        return f"{name}: {lines[0][:200]}" if lines else name
-    except MemoryError:
-        return name
 
 
 def run_live(

@@ -27,11 +27,10 @@ from pacs.core.geometry import Point
 from pacs.core.modes import MODES, PAPER_MODES, Mode
 from pacs.core.overlap import OverlapMotion
 from pacs.core.protocols import checked_legs
+from pacs.core.record import TrialRecorder
 from pacs.core.scheduler import (
-    CASES,
     Action,
     AnytimePlanner,
-    Case,
     Decision,
     Domain,
     Key,
@@ -47,29 +46,12 @@ from pacs.core.trace import (
     Trial,
     initial_plan_fields,
     iteration_plan_fields,
-    move_event,
     point_list,
-    pwa_plan_events,
-    trace_event,
 )
 
 log = logging.getLogger(__name__)
 
 __all__ = ["MODES", "PAPER_MODES", "Mode", "TrialCache", "run_trial"]
-
-
-@dataclass
-class _Tally:
-    """Metric increments of one episode."""
-
-    nodes: int = 0
-    planning_time: float = 0.0
-    hidden: float = 0.0
-    stopped: float = 0.0
-    cases: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CASES, 0))
-    states_predicted: int = 0
-    options_run: int = 0
-    waiting: float = 0.0  # the robot waiting for the agent's work outside planning steps
 
 
 @dataclass
@@ -81,20 +63,18 @@ class Episode:
     :class:`TrialCache`). Event times are relative to the episode's start.
 
     Attributes:
-        events: the episode's trace events.
+        record: the episode's events and tallies (times from its start).
         duration: time from the start to the commit (s).
         end: robot position at the commit.
         action: what executing ``fp*`` means.
-        tally: metric increments.
         prepared: planners prepared by planning while acting, by outcome key.
         overrun: measured planning while acting that outlasted the action (s).
     """
 
-    events: list[dict[str, Any]]
+    record: TrialRecorder
     duration: float
     end: Point
     action: Action
-    tally: _Tally
     prepared: dict[Key, AnytimePlanner]
     overrun: float
 
@@ -113,6 +93,15 @@ class TrialCache:
         self.episodes: dict[tuple[Any, ...], Episode] = {}
         self.hits = 0
         self.misses = 0
+
+
+@dataclass
+class _Computing:
+    """The episode being computed: its time from its start (s), the robot's place (cm)."""
+
+    x: Point
+    t: float = 0.0
+    record: TrialRecorder = field(default_factory=TrialRecorder)
 
 
 class _VirtualTimeline:
@@ -143,18 +132,23 @@ class _VirtualTimeline:
         self.mode = mode
         self.clock = clock
         self.trial = trial
+        self.trial_record = TrialRecorder(trial.events)
         self.rng = rng
         self.truth = truth
         self.cache = cache
         self.t = 0.0
         self.x = domain.start()
-        self.path: tuple[Any, ...] = ()
-        self.rec = _EpisodeRecorder(self.x)  # the episode being computed
-        self.current: Episode | None = None  # the episode being executed
+        self.path: tuple[Any, ...] = ()  # the outcomes observed so far (the replay key)
+        self.ep = _Computing(self.x)  # the episode being computed
         self.measured = clock if isinstance(clock, MeasuredClock) else None
         self.in_episode = False
         # On the measured clock, the robot waits for the agent's work between its events.
         self.agent = None if self.measured is None else AgentWait(self._now)
+
+    @property
+    def record(self) -> TrialRecorder:
+        """What is being recorded: the episode being computed, or else the trial."""
+        return self.ep.record if self.in_episode else self.trial_record
 
     def _now(self) -> float:
         """The measured clock's wall time, in robot seconds."""
@@ -172,33 +166,20 @@ class _VirtualTimeline:
             return
         waited = self.agent.waited()
         if self.in_episode:
-            self.rec.t += waited
-            self.rec.tally.waiting += waited
+            self.ep.t += waited
         else:
             self.t += waited
-            self.trial.scheduler_time += waited
-
-    @property
-    def awp(self) -> bool:
-        return self.mode.awp
-
-    @property
-    def pwa(self) -> bool:
-        return self.mode.pwa
-
-    @property
-    def overlap(self) -> bool:
-        return self.mode.overlap
+        self.record.waited(waited)
 
     def _emit_trial(self, event: str, **fields: Any) -> None:
-        self.trial.events.append(trace_event(self.t, event, self.x, **fields))
+        self.trial_record.emit(self.t, event, self.x, **fields)
 
     def _move(self, to: Point, speed: float, duration: float, **extra: Any) -> None:
-        self.trial.events.append(move_event(self.t, self.x, to, speed, duration, **extra))
+        self.trial_record.move(self.t, self.x, to, speed, duration, **extra)
 
-    # -- one episode (relative time, recorded in self.rec) -------------------------
+    # -- one episode (relative time, recorded in self.ep) -------------------------
     def position(self) -> Point:
-        return self.rec.x
+        return self.ep.x
 
     def checkpoint(self) -> None:
         pass
@@ -208,34 +189,31 @@ class _VirtualTimeline:
 
     def emit(self, event: str, **fields: Any) -> None:
         self._wait_for_agent()
-        self.rec.emit(event, **fields)
-
-    def count(self, case: Case) -> None:
-        self.rec.tally.cases[case] += 1
+        self.ep.record.emit(self.ep.t, event, self.ep.x, **fields)
 
     def generate(self, planner: AnytimePlanner, motion: OverlapMotion | None = None) -> None:
-        ep = self.rec
+        ep = self.ep
         v = self.domain.body.speed
         near = None if motion is None else motion.segment(ep.x)
         self._wait_for_agent()
-        nodes, dur = ep.plan_step(self.clock, initial_step(planner, near))
+        nodes, dur = self.clock.run(initial_step(planner, near))
         self._section_starts()
         if motion is None:
             end, moving = ep.x, 0.0
         else:  # driving towards the target, within the pre-FSS's segment (model §6.1)
             end, moving = self._motion(motion.target, v, dur, motion.distance)
         planner.prune(end)
-        ep.emit("plan", **initial_plan_fields(planner, end, nodes, dur, motion))
-        self._moved(end, v, moving, dur)
+        ep.record.emit(ep.t, "plan", ep.x, **initial_plan_fields(planner, end, nodes, dur, motion))
+        self._moved(end, v, nodes, moving, dur)
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
-        ep = self.rec
+        ep = self.ep
         self._wait_for_agent()
-        nodes, dur = ep.plan_step(self.clock, planner.iterate)
+        nodes, dur = self.clock.run(planner.iterate)
         self._section_starts()
-        ep.emit("plan", **iteration_plan_fields(dec, iteration, nodes, dur))
+        ep.record.emit(ep.t, "plan", ep.x, **iteration_plan_fields(dec, iteration, nodes, dur))
         end, moving = self._motion(dec.target, dec.speed, dur, dec.d_a)
-        self._moved(end, dec.speed, moving, dur)
+        self._moved(end, dec.speed, nodes, moving, dur)
 
     def _motion(self, target: Point, speed: float, dur: float, limit: float) -> tuple[Point, float]:
         """Where a planning step of ``dur`` s towards ``target`` ends, and how long it moves.
@@ -245,20 +223,19 @@ class _VirtualTimeline:
         """
         moved = min(speed * dur, limit) if speed > 0.0 else 0.0
         if not moved > 0.0:
-            return self.rec.x, 0.0
+            return self.ep.x, 0.0
         moving = moved / speed
         if self.mode.overlap:  # never more hidden than the step (the paper's modes keep
             moving = min(moving, dur)  # their recorded rounding, which can be 1e-17 over)
-        return along(self.rec.x, target, moved), moving
+        return along(self.ep.x, target, moved), moving
 
-    def _moved(self, end: Point, speed: float, moving: float, dur: float) -> None:
+    def _moved(self, end: Point, speed: float, nodes: int, moving: float, dur: float) -> None:
         """Record a planning step of ``dur`` s that moved ``moving`` s of it, to ``end``."""
-        ep = self.rec
+        ep = self.ep
         if moving > 0.0:
-            ep.events.append(move_event(ep.t, ep.x, end, speed, moving, planning=True))
+            ep.record.move(ep.t, ep.x, end, speed, moving, planning=True)
             ep.x = end
-        ep.tally.hidden += moving
-        ep.tally.stopped += dur - moving
+        ep.record.planning_step(nodes, dur, moving)
         ep.t += dur
 
     def start_pwa(
@@ -273,23 +250,16 @@ class _VirtualTimeline:
         On the measured clock its budget is the action's time, everything included
         (:class:`~pacs.core.action_time.ActionDeadline`).
         """
-        ep = self.rec
+        ep = self.ep
         self._wait_for_agent()  # the predictions: the robot waits for them to start
         deadline = None if self.measured is None else ActionDeadline(budget, self._now)
         res = plan_while_acting(predictions, make, y, budget, self.clock, deadline)
         self._section_starts()  # its time is the action's
-        ep.events.extend(pwa_plan_events(res, ep.t, ep.x))
-        tl = ep.tally
-        tl.nodes += res.nodes
         if self.measured is None:  # the paper's countdown: its steps' time, all of it
-            tl.planning_time += res.time_used
-            tl.hidden += min(res.time_used, budget)
-            tl.stopped += max(0.0, res.time_used - budget)
+            used, hidden = res.time_used, min(res.time_used, budget)
         else:  # its kept steps, ended within the action; waiting past it is the agent's
-            tl.planning_time += res.step_time
-            tl.hidden += res.step_time
-        tl.states_predicted += res.states_predicted
-        tl.options_run += res.options_run
+            used = hidden = res.step_time
+        ep.record.planned_while_acting(res, ep.t, ep.x, used, hidden)
         return res
 
     def episode(self, planner: AnytimePlanner | None, state: Any) -> tuple[Action, Any]:
@@ -297,54 +267,37 @@ class _VirtualTimeline:
         cache = self.cache
         ep = cache.episodes.get(self.path) if cache is not None else None
         if ep is None:
-            self.rec = _EpisodeRecorder(self.x)
+            self.ep = _Computing(self.x)
             self.in_episode = True
             try:
                 action, res = plan_episode(self, planner, state)
             finally:
                 self.in_episode = False
-            rec = self.rec
+            done = self.ep
             overrun = 0.0
             prepared: dict[Any, AnytimePlanner] = {}
             if res is not None:
                 y = action.target
                 budget = (
-                    math.dist(rec.x, y) / self.domain.body.speed + self.domain.body.observation_time
+                    math.dist(done.x, y) / self.domain.body.speed
+                    + self.domain.body.observation_time
                 )
                 overrun = max(0.0, res.time_used - budget)
                 prepared = res.planners
-            ep = Episode(rec.events, rec.t, rec.x, action, rec.tally, prepared, overrun)
+            ep = Episode(done.record, done.t, done.x, action, prepared, overrun)
             if cache is not None:
                 cache.episodes[self.path] = ep
                 cache.misses += 1
         elif cache is not None:
             cache.hits += 1
-        self._apply(ep)
-        self.current = ep
-        return ep.action, ep
-
-    def _apply(self, ep: Episode) -> None:
-        """Append an episode (computed or replayed) at the current time."""
-        tr = self.trial
-        for ev in ep.events:
-            shifted = dict(ev)
-            shifted["t"] = self.t + ev["t"]
-            tr.events.append(shifted)
-        tl = ep.tally
-        tr.nodes += tl.nodes
-        tr.planning_time += tl.planning_time
-        tr.hidden_planning_time += tl.hidden
-        tr.stopped_planning_time += tl.stopped
-        tr.scheduler_time += tl.waiting
-        for k, n in tl.cases.items():
-            tr.cases[k] += n
-        tr.pwa["states_predicted"] += tl.states_predicted
-        tr.pwa["options_run"] += tl.options_run
+        self.trial_record.add(ep.record, self.t)  # computed or replayed, at the current time
         self.t += ep.duration
         self.x = ep.end
+        return ep.action, ep
 
     # -- acting (absolute time) ------------------------------------------------------
     def act(self, y: Point, state: Any, pwa: Any) -> tuple[Observation, dict[Key, AnytimePlanner]]:
+        """Drive to ``y``, observe, and extend the replay path with the outcome."""
         d = self.domain
         ep: Episode = pwa
         self._wait_for_agent()
@@ -369,14 +322,9 @@ class _VirtualTimeline:
         overrun = ep.overrun if self.measured is None or obs.route is None else 0.0
         self.t += d.body.observation_time + overrun
         if self.measured is not None:
-            self.trial.scheduler_time += overrun
+            self.trial_record.waited(overrun)
+        self.path = (*self.path, obs.key)
         return obs, ep.prepared
-
-    def resumed(self, key: Key) -> None:
-        self.trial.pwa["resumed"] += 1
-
-    def observed(self, key: Key | None) -> None:
-        self.path = (*self.path, key)
 
     def fallback(self, reason: str, state: Any) -> None:
         raise RuntimeError(f"the planner failed in a simulation: {reason}")
@@ -397,25 +345,6 @@ class _VirtualTimeline:
             self.x = end
         tr.t_arrive = self.t
         self._emit_trial("arrive", route=route)
-
-
-class _EpisodeRecorder:
-    """Time, position, events and tally of an episode being computed."""
-
-    def __init__(self, x: Point) -> None:
-        self.t = 0.0
-        self.x = x
-        self.events: list[dict[str, Any]] = []
-        self.tally = _Tally()
-
-    def emit(self, event: str, **fields: Any) -> None:
-        self.events.append(trace_event(self.t, event, self.x, **fields))
-
-    def plan_step(self, clock: PlanningClock, work: Callable[[], int]) -> tuple[int, float]:
-        nodes, dur = clock.run(work)
-        self.tally.nodes += nodes
-        self.tally.planning_time += dur
-        return nodes, dur
 
 
 def run_trial(
@@ -452,6 +381,7 @@ def run_trial(
     agent = strict_domain(domain) if strict else domain
     timeline = _VirtualTimeline(agent, MODES[mode], CLOCKS[clock](tau), trial, rng, drawn, cache)
     run_episodes(timeline)
+    timeline.trial_record.fill(trial)
     # Planning-while-acting steps overlap the move they hide behind: order by time.
     trial.events.sort(key=lambda ev: ev["t"])
     if strict:

@@ -30,7 +30,7 @@ import os
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from pacs.core.geometry import M_PER_CM, Point, Segment
+from pacs.core.robot import Robot, RouteDrive
 from pacs.core.scene import Scene
 from pacs.core.scheduler import Domain, Measurement
 from pacs.robots.control import (
@@ -48,6 +49,7 @@ from pacs.robots.control import (
     Velocity,
     braking_distance,
     control,
+    route_path,
     segment_distance,
 )
 
@@ -215,13 +217,19 @@ def swept_walls(scene: Scene, p: Point, q: Point) -> tuple[str, ...]:
     )
 
 
-class IrSimRobot:
+class IrSimRobot(Robot):
     """The :class:`pacs.core.robot.Robot` protocol on an IR-SIM differential-drive robot.
 
     Its measurements are the domain's, taken at the simulator's pose, with the
     draws in the domain's order (the truth first, then each observation's), as
     the ideal robot's: the same seed gives the same truth. IR-SIM's own noise is
     off, so the same seed and the same commands give the same poses.
+
+    Its hooks: with ``config.keep_moving`` it keeps moving between refinement
+    iterations, decides from its stopping point and brakes without waiting for
+    rest (model §6.2); it drives the scene's drawing of the decided route and
+    waits out what is schematic of it (:meth:`route_drive`); it reports its
+    dynamics. The checks of its runs are :class:`pacs.robots.executor.IrSimCheck`.
 
     Args:
         domain: the world (speed, observation time, measurements).
@@ -275,6 +283,8 @@ class IrSimRobot:
         self.max_accel = 0.0  # cm/s², used
         self.max_command_stray = 0.0  # cm: farthest from a commanded straight line
         self.refused = 0  # commands with a value that is not finite
+        self.route_charged = math.nan  # cm, the decided route as the planner charges it
+        self.route_driven = math.nan  # cm, what the robot drives of it
         self._last_render = 0.0
         self._wall0 = time.perf_counter()
 
@@ -473,6 +483,43 @@ class IrSimRobot:
         self.sleep(self.domain.body.observation_time)
         return self.domain.measure(pos, self.truth, self.rng)
 
+    # -- the hooks of pacs.core.robot.Robot ---------------------------------------------
+    @property
+    def keeps_moving(self) -> bool:
+        """``config.keep_moving``: not stopped between refinement iterations (model §6.2)."""
+        return self.config.keep_moving
+
+    def decision_point(self) -> Point:
+        """Where the scheduler decides from: with ``keep_moving``, the stopping point.
+
+        The robot is committed to it (it brakes to rest there unless the decision's
+        command, issued a moment later, goes on in its direction).
+        """
+        if not self.config.keep_moving:
+            return self.position()
+        return self.stopping_point(commit=True)
+
+    def brake(self) -> None:
+        """Brake towards the stopping point, not waiting for rest (:meth:`halt`)."""
+        self.halt()
+
+    def route_drive(self, route: str, legs: Sequence[tuple[Point, float]]) -> RouteDrive:
+        """Drive the scene's drawing of ``route`` (:func:`~pacs.robots.control.route_path`).
+
+        A schematic route's charged length beyond its drawing is waited out at the
+        destination at full speed, so that the arrival charges what the planner
+        charges; both lengths (cm) are kept for the report.
+        """
+        waypoints, drawn, charged = route_path(self.scene, self.position(), route)
+        self.route_charged, self.route_driven = charged, drawn
+        speed = self.domain.body.speed
+        rest = (charged - drawn) / speed if charged > drawn else 0.0
+        return RouteDrive(tuple((p, None) for p in waypoints), rest)
+
+    def drawn_truth(self) -> Any:
+        """The truth drawn (or fixed) for the trial, which the scene shows."""
+        return self.truth
+
     def close(self) -> None:
         """Release the simulator (its window, when rendered)."""
         with contextlib.suppress(Exception):
@@ -486,6 +533,7 @@ class IrSimRobot:
     def report(self) -> dict[str, Any]:
         """What the robot did, for the trial summary (cm, s)."""
         return {
+            "name": "irsim",
             "dt": self.limits.dt,
             "accel": self.limits.accel,
             "turn_rate": self.limits.turn_rate,

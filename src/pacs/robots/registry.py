@@ -9,10 +9,14 @@ package's through the entry-point group :data:`ENTRY_POINT_GROUP`::
     [project.entry-points."pacs.robots"]
     turtle = "my_robot:SPEC"
 
-A plug-in robot gives :attr:`RobotSpec.make`, a factory of a
-:class:`~pacs.core.robot.Robot` that the core's
-:class:`~pacs.core.live.LiveExecutor` drives (a ROS 2 bridge, a simulator of
-its own); its options come from ``pacs live --robot-option KEY=VALUE``. Plug-ins
+Every robot, built-in or not, is the same two pieces: :attr:`RobotSpec.make`,
+a factory of a :class:`~pacs.core.robot.Robot` (its hooks say what differs:
+a ROS 2 bridge, a simulator of its own), and optionally
+:attr:`RobotSpec.observers`, the :class:`~pacs.core.robot.LiveObserver`
+objects that check its run (the IR-SIM robot's stray and collision check).
+:func:`drive` runs both on the core's one
+:class:`~pacs.core.live.LiveExecutor`; no robot needs an executor of its own.
+A plug-in's options come from ``pacs live --robot-option KEY=VALUE``. Plug-ins
 are loaded the first time a name is not among the built-in robots, within the
 bounds of :mod:`pacs.core.plugins`.
 """
@@ -20,7 +24,7 @@ bounds of :mod:`pacs.core.plugins`.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint
 from typing import Any
@@ -28,13 +32,13 @@ from typing import Any
 import numpy as np
 
 from pacs.core import plugins
-from pacs.core.live import LiveExecutor, run_live
+from pacs.core.live import LiveExecutor
 from pacs.core.resources import ScenarioError
-from pacs.core.robot import Robot
+from pacs.core.robot import LiveObserver, Robot, SimulatedRobot
 from pacs.core.scheduler import Domain
 from pacs.core.strict import strict as strict_domain
 from pacs.core.trace import Trial
-from pacs.robots.executor import run_irsim
+from pacs.robots import executor
 
 #: The entry-point group third-party robots register under (an object: a RobotSpec).
 ENTRY_POINT_GROUP = "pacs.robots"
@@ -71,6 +75,14 @@ class LiveRequest:
 #: (``domain.draw_truth(rng, request.truth)``), as the ideal robot does, so that every
 #: robot meets the same world for a seed.
 RobotFactory = Callable[[LiveRequest, np.random.Generator], Robot]
+#: ``observers(robot)`` → the observers to attach to the executor for the robot
+#: ``make`` built (none by default).
+ObserverFactory = Callable[[Any], Sequence[LiveObserver]]
+
+
+def no_observers(robot: Robot) -> Sequence[LiveObserver]:
+    """A robot whose runs nothing observes: none."""
+    return ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,18 +93,14 @@ class RobotSpec:
         name: the value of ``--robot``.
         summary: one line for the help.
         make: a factory of the robot, driven by the core's live executor.
-        run: or, for a robot that needs an executor of its own (``irsim``), the
-            whole live trial. Exactly one of the two is given.
+        observers: the observers of a run of the robot ``make`` built (its
+            checks); none by default.
     """
 
     name: str
     summary: str
-    make: RobotFactory | None = None
-    run: Callable[[LiveRequest], Trial] | None = None
-
-    def __post_init__(self) -> None:
-        if (self.make is None) == (self.run is None):
-            raise ValueError(f"robot {self.name!r}: give exactly one of make and run")
+    make: RobotFactory
+    observers: ObserverFactory = no_observers
 
 
 _ROBOTS: dict[str, RobotSpec] = {}
@@ -143,40 +151,43 @@ def robot_spec(name: str) -> RobotSpec:
 
 
 def drive(spec: RobotSpec, request: LiveRequest) -> Trial:
-    """One live trial on the robot ``spec``."""
+    """One live trial on the robot ``spec``: its robot and observers on the live executor.
+
+    The robot is built with ``default_rng(request.seed)`` (it draws the truth
+    first); the executor plans with the domain, checked if ``request.strict``.
+    """
     r = request
-    if spec.run is not None:
-        trial = spec.run(r)
-    else:
-        assert spec.make is not None
-        robot = spec.make(r, np.random.default_rng(r.seed))
-        agent = strict_domain(r.domain) if r.strict else r.domain
-        trial = LiveExecutor(agent, robot, r.mode, r.time_scale, r.cancel).run()
-        drawn = getattr(robot, "truth", None)  # a simulated robot's hidden truth, if it says
-        if drawn is not None and not trial.truth:
-            trial.truth = r.domain.truth_fields(drawn)
+    robot = spec.make(r, np.random.default_rng(r.seed))
+    agent = strict_domain(r.domain) if r.strict else r.domain
+    observers = spec.observers(robot)
+    trial = LiveExecutor(agent, robot, r.mode, r.time_scale, r.cancel, observers=observers).run()
     trial.seed = r.seed
     return trial
 
 
-def _ideal(r: LiveRequest) -> Trial:
-    return run_live(r.domain, r.mode, r.seed, r.time_scale, r.truth, r.cancel, strict=r.strict)
+def _ideal(r: LiveRequest, rng: np.random.Generator) -> SimulatedRobot:
+    return SimulatedRobot(r.domain, rng, r.time_scale, r.truth)
 
 
-def _irsim(r: LiveRequest) -> Trial:
-    domain = strict_domain(r.domain) if r.strict else r.domain
+def _irsim(r: LiveRequest, rng: np.random.Generator) -> Robot:
+    # Looked up in pacs.robots.executor when called (tests replace its scene builder).
     config = r.options["config"]
-    return run_irsim(domain, r.scenario, r.mode, r.seed, r.time_scale, r.truth, r.cancel, config)
+    return executor.irsim_robot(r.domain, r.scenario, rng, r.time_scale, r.truth, config, r.cancel)
+
+
+def _irsim_checks(robot: Any) -> Sequence[LiveObserver]:
+    return (executor.IrSimCheck(robot),)
 
 
 register_robot(
-    RobotSpec("ideal", "a point that starts and stops at once (the paper's)", run=_ideal)
+    RobotSpec("ideal", "a point that starts and stops at once (the paper's)", make=_ideal)
 )
 register_robot(
     RobotSpec(
         "irsim",
         "IR-SIM's differential-drive robot with acceleration limits, in a world with walls "
         "(needs the sim extra; docs/robots.md)",
-        run=_irsim,
+        make=_irsim,
+        observers=_irsim_checks,
     )
 )
