@@ -11,11 +11,17 @@ Run (both worlds, 20 seeds; about 12 minutes on 2 cores, the two worlds in paral
 Per seed and mode it runs ``pacs live`` three times on the same draws (the same
 seed: the same truth and measurements): the ideal robot, the IR-SIM robot
 braking to rest after every planning step, and the IR-SIM robot with
-``keep_moving`` (decisions from the stopping point). One JSON line per run;
-``--table`` prints the markdown table of docs/robots.md from those lines:
-means of ``t_decide`` and ``t_arrive`` (robot s) over the seeds on which no
-robot's run failed, the paired gap to the ideal robot with its 95 %
-confidence interval, the runs that collided, the largest stray.
+``keep_moving`` (decisions from the stopping point); and the simulation of
+the driving robot (``pacs run --robot dynamic``, docs/model.md §6.3: the
+IR-SIM robot's limits, on the measured clock at the same time scale), which
+is to predict the IR-SIM robot. One JSON line per run; ``--table`` prints the
+markdown table of docs/robots.md from those lines: means of ``t_decide`` and
+``t_arrive`` (robot s) over the seeds on which no robot's run failed, the
+paired gap to the ideal robot with its 95 % confidence interval, the runs
+that collided, the largest stray; ``--agreement`` the table of how well the
+simulated driving robot predicts IR-SIM's (paired, per mode): the gaps of
+``t_decide`` and ``t_arrive``, each mode's reduction against sequential under
+both, and the route's time as charged against as driven.
 """
 
 from __future__ import annotations
@@ -28,24 +34,39 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from pacs import MODES, load_scenario, make_domain
+from pacs import MODES, load_scenario, make_domain, run_trial
+from pacs.core.config import Clock
 from pacs.core.live import run_live
-from pacs.domains import warm_up
+from pacs.domains import override, planning_defaults, warm_up
 from pacs.robots.executor import run_irsim
 from pacs.robots.irsim import IrSimConfig
 
-ROBOTS = {"ideal": None, "irsim": IrSimConfig(), "irsim-keep": IrSimConfig(keep_moving=True)}
+ROBOTS = {
+    "ideal": None,
+    "irsim": IrSimConfig(),
+    "irsim-keep": IrSimConfig(keep_moving=True),
+    "dynamic": None,  # the simulation of the driving robot: pacs run --robot dynamic
+}
 
 
 def one(name: str, robot: str, mode: str, seed: int, scale: float) -> dict[str, Any]:
-    """One live run's row."""
+    """One run's row (live, or the driving robot's simulation on the measured clock)."""
     s = load_scenario(name)
-    domain = make_domain(s)
     config = ROBOTS[robot]
-    if config is None:
+    domain = make_domain(s)
+    if robot == "dynamic":
+        driving = override(s, robot="dynamic")
+        measured = planning_defaults(driving).with_options(clock=Clock.MEASURED)
+        tr = run_trial(make_domain(driving, measured), mode, seed, time_scale=scale)
+    elif config is None:
         tr = run_live(domain, mode, seed, scale)
     else:
         tr = run_irsim(domain, s, mode, seed, scale, config=config)
+    decide = next((e for e in tr.events if e["event"] == "decide"), None)
+    charged = None
+    if decide is not None and tr.route:  # what the planner charges for the route (s)
+        legs = domain.route_legs(tuple(decide["position"]), tr.route)
+        charged = sum(length for _, length in legs) / domain.body.speed
     sm = _nulls(tr.summary())
     rb = sm.get("robot", {})
     return {
@@ -62,6 +83,7 @@ def one(name: str, robot: str, mode: str, seed: int, scale: float) -> dict[str, 
         "cancelled": bool(sm.get("cancelled", False)),
         "collision": rb.get("collision"),
         "max_stray": rb.get("max_stray"),
+        "route_charged": charged,
     }
 
 
@@ -81,12 +103,13 @@ def measure(args: argparse.Namespace) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     s = load_scenario(args.scenario)
     warm_up(s)
-    for robot in ROBOTS:  # a throwaway run each: first-call costs out of the measurement
+    robots = args.robots.split(",")
+    for robot in robots:  # a throwaway run each: first-call costs out of the measurement
         one(args.scenario, robot, "both", 10_000, args.time_scale)
     with out.open("w", encoding="utf-8") as f:
         for seed in range(1, args.seeds + 1):
             for mode in MODES:
-                for robot in ROBOTS:
+                for robot in robots:
                     row = one(args.scenario, robot, mode, seed, args.time_scale)
                     f.write(json.dumps(row, allow_nan=False) + "\n")
                     f.flush()
@@ -137,15 +160,85 @@ def table(paths: list[str]) -> str:
     return "\n".join(lines)
 
 
+def _paired(rows: list[dict[str, Any]], key: str, a: str, b: str) -> list[tuple[float, float]]:
+    """``(a's, b's)`` values of ``key`` on the seeds both finished."""
+    by = {(r["robot"], r["seed"]): r for r in rows if not r["cancelled"] and r[key] is not None}
+    seeds = sorted({s for (rb, s) in by if rb == a} & {s for (rb, s) in by if rb == b})
+    return [(by[a, s][key], by[b, s][key]) for s in seeds]
+
+
+def agreement(paths: list[str]) -> str:
+    """How well the simulated driving robot predicts the IR-SIM robot (per world and mode).
+
+    Columns: the seeds paired, the mean gap of ``t_decide`` and ``t_arrive``
+    (simulation − IR-SIM, % of IR-SIM's mean), each mode's reduction of ``t_decide``
+    against sequential under both robots (mean of the paired per-seed reductions),
+    and the decided route's time charged by the planner against IR-SIM's driven
+    time (``t_arrive − t_decide``).
+    """
+    rows = [json.loads(line) for p in paths for line in Path(p).read_text("utf-8").splitlines()]
+    lines = [
+        "| world (time scale) | mode | seeds | t_decide gap | t_arrive gap | reduction "
+        "(dynamic) | reduction (IR-SIM) | route charged / driven |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name in dict.fromkeys(r["scenario"] for r in rows):
+        world = [r for r in rows if r["scenario"] == name]
+        seq = {
+            (r["robot"], r["seed"]): r["t_decide"]
+            for r in world
+            if r["mode"] == "sequential" and not r["cancelled"]
+        }
+        for mode in MODES:
+            cell = [r for r in world if r["mode"] == mode]
+            if not any(r["robot"] == "dynamic" for r in cell):
+                continue
+            out = [f"`{name}` (×{cell[0]['time_scale']:g})", mode]
+            dec = _paired(cell, "t_decide", "dynamic", "irsim")
+            arr = _paired(cell, "t_arrive", "dynamic", "irsim")
+            out.append(str(len(dec)))
+            for pairs in (dec, arr):
+                gap = statistics.fmean(a - b for a, b in pairs) if pairs else math.nan
+                base = statistics.fmean(b for _, b in pairs) if pairs else math.nan
+                out.append(f"{100 * gap / base:+.1f} %")
+            for robot in ("dynamic", "irsim"):
+                red = [
+                    1 - r["t_decide"] / seq[robot, r["seed"]]
+                    for r in cell
+                    if r["robot"] == robot and not r["cancelled"] and (robot, r["seed"]) in seq
+                ]
+                out.append(f"{100 * statistics.fmean(red):+.1f} %" if red else "–")
+            drive = [
+                (r["route_charged"], r["t_arrive"] - r["t_decide"])
+                for r in cell
+                if r["robot"] == "irsim" and not r["cancelled"] and r["route_charged"] is not None
+            ]
+            if drive:
+                charged = statistics.fmean(c for c, _ in drive)
+                out.append(f"{charged / statistics.fmean(d for _, d in drive):.3f}")
+            else:
+                out.append("–")
+            lines.append("| " + " | ".join(out) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="miura-shirai")
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--time-scale", type=float, default=100.0)
     ap.add_argument("--out", default="results/irsim/run.jsonl")
+    ap.add_argument(
+        "--robots", default=",".join(ROBOTS), help="comma-separated, of " + ", ".join(ROBOTS)
+    )
     ap.add_argument("--table", nargs="+", metavar="JSONL", help="print the table of these runs")
+    ap.add_argument(
+        "--agreement", nargs="+", metavar="JSONL", help="print how dynamic predicts IR-SIM"
+    )
     args = ap.parse_args()
-    if args.table:
+    if args.agreement:
+        print(agreement(args.agreement))
+    elif args.table:
         print(table(args.table))
     else:
         measure(args)

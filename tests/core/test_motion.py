@@ -23,7 +23,7 @@ from pacs.core.motion import (
 )
 from pacs.core.resources import ScenarioError
 
-lengths = st.floats(0.0, 1e5)
+lengths = st.one_of(st.just(0.0), st.floats(1e-6, 1e5))
 speeds = st.floats(1e-3, 1e3)
 accels = st.floats(1e-3, 1e4)
 

@@ -11,7 +11,6 @@ drives, stopping it at the end of the consistent segment.
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -64,6 +63,10 @@ class Timeline(Protocol):
 
     def position(self) -> Point:
         """Where the robot decides from, now (cm)."""
+        ...
+
+    def travel_time(self, y: Point) -> float:
+        """How long driving from here to ``y`` takes (s), the turn included (model §6.3)."""
         ...
 
     def checkpoint(self) -> None:
@@ -151,7 +154,7 @@ def plan_episode(tl: Timeline, planner: AnytimePlanner | None, state: Any) -> tu
     pwa = None
     if action.kind is ActionKind.OBSERVE and tl.mode.pwa:
         y = action.target
-        budget = math.dist(x, y) / body.speed + body.observation_time
+        budget = tl.travel_time(y) + body.observation_time
         pwa = tl.start_pwa(d.predictions(planner, x), functools.partial(d.planner, y), y, budget)
     return action, pwa
 

@@ -171,6 +171,12 @@ class LiveExecutor:
         self._decided_at = self.robot.decision_point()
         return self._decided_at
 
+    def travel_time(self, y: Point) -> float:
+        """The drive from the last decision point to ``y`` (s); a live robot's turn not counted."""
+        x = self.robot.position() if self._decided_at is None else self._decided_at
+        body = self.domain.body
+        return body.dynamics.straight(math.dist(x, y), body.speed)
+
     def checkpoint(self) -> None:
         self.worker.checkpoint()
 

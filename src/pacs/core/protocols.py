@@ -200,6 +200,9 @@ class Body:
         dynamics: its acceleration and turn limits (model §6.3; default: none, the
             paper's robot).
         radius: half its width (cm): how near a wall its centre may pass.
+        heading: where it faces at the start (rad, counter-clockwise from +x): a
+            driving robot's first turn depends on it (model §6.3 starts it facing
+            the destination).
     """
 
     speed: float
@@ -207,6 +210,7 @@ class Body:
     observation_time: float
     dynamics: Dynamics = IDEAL
     radius: float = 0.0
+    heading: float = 0.0
 
     def __post_init__(self) -> None:
         """Refuse a body no robot has: a speed that is not positive, a value not finite.
@@ -220,6 +224,8 @@ class Body:
             raise ValueError(f"Body.speed must be a positive number of cm/s, got {self.speed!r}")
         if not isinstance(self.dynamics, Dynamics):
             raise ValueError(f"Body.dynamics must be a Dynamics, got {self.dynamics!r:.60}")
+        if not (isinstance(self.heading, int | float) and math.isfinite(self.heading)):
+            raise ValueError(f"Body.heading must be a finite angle (rad), got {self.heading!r}")
         for name in ("min_turning_radius", "observation_time", "radius"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):

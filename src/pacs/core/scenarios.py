@@ -90,9 +90,10 @@ def parse_scenario(text: str, name: str = "custom") -> Any:
     try:
         return found.codec.from_dict(data, name)
     except ScenarioError as exc:
-        if named:
+        if named or not str(exc).startswith(("unknown", "missing")):
             raise
-        raise ScenarioError(
+        # Keys the default domain does not know: perhaps another domain's file.
+        raise type(exc)(
             f"{exc} (a file without a domain key is a {DEFAULT_DOMAIN} scenario;"
             ' another domain\'s starts with domain = "NAME")'
         ) from None

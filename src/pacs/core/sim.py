@@ -25,6 +25,7 @@ from pacs.core.consistency import along
 from pacs.core.episode import plan_episode, run_episodes
 from pacs.core.geometry import Point
 from pacs.core.modes import MODES, PAPER_MODES, Mode
+from pacs.core.motion import Pose, Stop, heading_of, route_time, stop_after, turn_angle
 from pacs.core.overlap import OverlapMotion
 from pacs.core.protocols import checked_legs
 from pacs.core.record import TrialRecorder
@@ -66,6 +67,7 @@ class Episode:
         record: the episode's events and tallies (times from its start).
         duration: time from the start to the commit (s).
         end: robot position at the commit.
+        heading: the robot's heading there (rad; a driving robot's, model §6.3).
         action: what executing ``fp*`` means.
         prepared: planners prepared by planning while acting, by outcome key.
         overrun: measured planning while acting that outlasted the action (s).
@@ -77,6 +79,7 @@ class Episode:
     action: Action
     prepared: dict[Key, AnytimePlanner]
     overrun: float
+    heading: float = 0.0
 
 
 class TrialCache:
@@ -100,6 +103,7 @@ class _Computing:
     """The episode being computed: its time from its start (s), the robot's place (cm)."""
 
     x: Point
+    heading: float
     t: float = 0.0
     record: TrialRecorder = field(default_factory=TrialRecorder)
 
@@ -138,8 +142,11 @@ class _VirtualTimeline:
         self.cache = cache
         self.t = 0.0
         self.x = domain.start()
+        self.dynamics = domain.body.dynamics
+        #: The robot's heading (rad): a driving robot's turns depend on it (model §6.3).
+        self.heading = domain.body.heading
         self.path: tuple[Any, ...] = ()  # the outcomes observed so far (the replay key)
-        self.ep = _Computing(self.x)  # the episode being computed
+        self.ep = _Computing(self.x, self.heading)  # the episode being computed
         self.measured = clock if isinstance(clock, MeasuredClock) else None
         self.in_episode = False
         # On the measured clock, the robot waits for the agent's work between its events.
@@ -181,6 +188,12 @@ class _VirtualTimeline:
     def position(self) -> Point:
         return self.ep.x
 
+    def travel_time(self, y: Point) -> float:
+        x, v = self.ep.x, self.domain.body.speed
+        if self.dynamics.ideal:
+            return math.dist(x, y) / v
+        return route_time(Pose(*x, self.ep.heading), [y], v, self.dynamics)[0]
+
     def checkpoint(self) -> None:
         pass
 
@@ -199,12 +212,12 @@ class _VirtualTimeline:
         nodes, dur = self.clock.run(initial_step(planner, near))
         self._section_starts()
         if motion is None:
-            end, moving = ep.x, 0.0
+            end, moving, after = ep.x, 0.0, None
         else:  # driving towards the target, within the pre-FSS's segment (model §6.1)
-            end, moving = self._motion(motion.target, v, dur, motion.distance)
+            end, moving, after = self._motion(motion.target, v, dur, motion.distance)
         planner.prune(end)
         ep.record.emit(ep.t, "plan", ep.x, **initial_plan_fields(planner, end, nodes, dur, motion))
-        self._moved(end, v, nodes, moving, dur)
+        self._moved(end, v, nodes, moving, dur, after)
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
         ep = self.ep
@@ -212,31 +225,49 @@ class _VirtualTimeline:
         nodes, dur = self.clock.run(planner.iterate)
         self._section_starts()
         ep.record.emit(ep.t, "plan", ep.x, **iteration_plan_fields(dec, iteration, nodes, dur))
-        end, moving = self._motion(dec.target, dec.speed, dur, dec.d_a)
-        self._moved(end, dec.speed, nodes, moving, dur)
+        end, moving, after = self._motion(dec.target, dec.speed, dur, dec.d_a)
+        self._moved(end, dec.speed, nodes, moving, dur, after)
 
-    def _motion(self, target: Point, speed: float, dur: float, limit: float) -> tuple[Point, float]:
+    def _motion(
+        self, target: Point, speed: float, dur: float, limit: float
+    ) -> tuple[Point, float, Stop | None]:
         """Where a planning step of ``dur`` s towards ``target`` ends, and how long it moves.
 
         At ``speed`` (cm/s), never beyond ``limit`` (cm) along the segment, even if
-        planning overruns.
+        planning overruns. A driving robot (model §6.3) turns, ramps and brakes to
+        rest when the step ends: its :class:`~pacs.core.motion.Stop` is returned too.
         """
+        if not self.dynamics.ideal:
+            if not (speed > 0.0 and limit > 0.0):
+                return self.ep.x, 0.0, None
+            cut = stop_after(
+                Pose(*self.ep.x, self.ep.heading), target, limit, speed, self.dynamics, dur
+            )
+            return cut.pose.point, cut.moving, cut
         moved = min(speed * dur, limit) if speed > 0.0 else 0.0
         if not moved > 0.0:
-            return self.ep.x, 0.0
+            return self.ep.x, 0.0, None
         moving = moved / speed
         if self.mode.overlap:  # never more hidden than the step (the paper's modes keep
             moving = min(moving, dur)  # their recorded rounding, which can be 1e-17 over)
-        return along(self.ep.x, target, moved), moving
+        return along(self.ep.x, target, moved), moving, None
 
-    def _moved(self, end: Point, speed: float, nodes: int, moving: float, dur: float) -> None:
-        """Record a planning step of ``dur`` s that moved ``moving`` s of it, to ``end``."""
+    def _moved(
+        self, end: Point, speed: float, nodes: int, moving: float, dur: float, cut: Stop | None
+    ) -> None:
+        """Record a planning step of ``dur`` s that moved ``moving`` s of it, to ``end``.
+
+        A driving robot's step ends when the robot is at rest, ``cut.braking`` later.
+        """
         ep = self.ep
+        braking = 0.0 if cut is None else cut.braking
         if moving > 0.0:
-            ep.record.move(ep.t, ep.x, end, speed, moving, planning=True)
+            ep.record.move(ep.t, ep.x, end, speed, moving + braking, planning=True)
             ep.x = end
+        if cut is not None:
+            ep.heading = cut.pose.heading
         ep.record.planning_step(nodes, dur, moving)
-        ep.t += dur
+        ep.t += dur + braking
 
     def start_pwa(
         self,
@@ -267,7 +298,7 @@ class _VirtualTimeline:
         cache = self.cache
         ep = cache.episodes.get(self.path) if cache is not None else None
         if ep is None:
-            self.ep = _Computing(self.x)
+            self.ep = _Computing(self.x, self.heading)
             self.in_episode = True
             try:
                 action, res = plan_episode(self, planner, state)
@@ -278,13 +309,10 @@ class _VirtualTimeline:
             prepared: dict[Any, AnytimePlanner] = {}
             if res is not None:
                 y = action.target
-                budget = (
-                    math.dist(done.x, y) / self.domain.body.speed
-                    + self.domain.body.observation_time
-                )
+                budget = self.travel_time(y) + self.domain.body.observation_time
                 overrun = max(0.0, res.time_used - budget)
                 prepared = res.planners
-            ep = Episode(done.record, done.t, done.x, action, prepared, overrun)
+            ep = Episode(done.record, done.t, done.x, action, prepared, overrun, done.heading)
             if cache is not None:
                 cache.episodes[self.path] = ep
                 cache.misses += 1
@@ -293,6 +321,7 @@ class _VirtualTimeline:
         self.trial_record.add(ep.record, self.t)  # computed or replayed, at the current time
         self.t += ep.duration
         self.x = ep.end
+        self.heading = ep.heading
         return ep.action, ep
 
     # -- acting (absolute time) ------------------------------------------------------
@@ -301,11 +330,8 @@ class _VirtualTimeline:
         d = self.domain
         ep: Episode = pwa
         self._wait_for_agent()
-        leg = math.dist(self.x, y) / d.body.speed
-        if leg > 0.0:
-            self._move(y, d.body.speed, leg)
-            self.t += leg
-            self.x = y
+        if math.dist(self.x, y) > 0.0:
+            self._drive(y, math.dist(self.x, y))
         self.trial.observations.append(point_list(y))
         m = d.measure(y, self.truth, self.rng)
         self._section_starts()  # the observation ended: interpreting it is waited for
@@ -326,6 +352,25 @@ class _VirtualTimeline:
         self.path = (*self.path, obs.key)
         return obs, ep.prepared
 
+    def _drive(self, end: Point, length: float, **extra: Any) -> None:
+        """Drive ``length`` (cm) to ``end`` at full speed (model §6.3 for a driving robot).
+
+        The paper's robot takes ``length / v``; a driving robot first turns to face
+        ``end`` (when it is not there), then drives ``length`` from rest to rest.
+        """
+        v = self.domain.body.speed
+        if self.dynamics.ideal:
+            dur = length / v
+        else:
+            dur = self.dynamics.straight(length, v)
+            if math.dist(self.x, end) > 0.0:
+                direction = heading_of(self.x, end)
+                dur += self.dynamics.turn(turn_angle(self.heading, direction))
+                self.heading = direction
+        self._move(end, v, dur, **extra)
+        self.t += dur
+        self.x = end
+
     def fallback(self, reason: str, state: Any) -> None:
         raise RuntimeError(f"the planner failed in a simulation: {reason}")
 
@@ -339,10 +384,7 @@ class _VirtualTimeline:
         legs = checked_legs(self.domain.route_legs(self.x, route))
         self._wait_for_agent()
         for end, length in legs:
-            dur = length / self.domain.body.speed
-            self._move(end, self.domain.body.speed, dur, route=route)
-            self.t += dur
-            self.x = end
+            self._drive(end, length, route=route)
         tr.t_arrive = self.t
         self._emit_trial("arrive", route=route)
 
@@ -354,6 +396,7 @@ def run_trial(
     truth: Any = None,
     cache: TrialCache | None = None,
     strict: bool = False,
+    time_scale: float = 1.0,
 ) -> Trial:
     """Simulate one trial of ``domain`` in ``mode`` with ``rng = default_rng(seed)``.
 
@@ -366,6 +409,8 @@ def run_trial(
         strict: check the rules the docs require of the domain as it runs
             (:mod:`pacs.core.strict`): the first broken ends the trial with
             :class:`~pacs.core.strict.RuleBroken`.
+        time_scale: on the measured clock, robot seconds per wall second of
+            computation (as in a live run at ``--time-scale``; 1 otherwise).
 
     The planning clock is ``domain.planning``'s: its ``clock`` with ``τ = node_time``.
     """
@@ -378,8 +423,13 @@ def run_trial(
         raise ValueError("episodes can be replayed only under the modelled clock")
     drawn = domain.draw_truth(rng, truth)
     trial.truth = domain.truth_fields(drawn)
+    if not (math.isfinite(time_scale) and time_scale > 0):
+        raise ValueError(f"time scale must be positive and finite, got {time_scale!r}")
     agent = strict_domain(domain) if strict else domain
-    timeline = _VirtualTimeline(agent, MODES[mode], CLOCKS[clock](tau), trial, rng, drawn, cache)
+    planning = (
+        MeasuredClock(tau, scale=time_scale) if clock == Clock.MEASURED else CLOCKS[clock](tau)
+    )
+    timeline = _VirtualTimeline(agent, MODES[mode], planning, trial, rng, drawn, cache)
     run_episodes(timeline)
     timeline.trial_record.fill(trial)
     # Planning-while-acting steps overlap the move they hide behind: order by time.

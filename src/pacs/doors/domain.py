@@ -19,6 +19,7 @@ import numpy as np
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import Estimator, LearnedModel
 from pacs.core.geometry import Point, Segment
+from pacs.core.motion import heading_of
 from pacs.core.scheduler import Action, ActionKind, Body, Observation, Prediction
 from pacs.doors.codec import CODEC
 from pacs.doors.features import DOORS_FEATURES
@@ -87,6 +88,7 @@ class DoorsDomain:
             s.observation_time,
             dynamics=s.dynamics,
             radius=s.robot_width / 2.0,
+            heading=heading_of(s.start, s.destination),
         )
         self.searcher = Searcher(scenario, prune_by_bound=self._planning.prune_by_bound)
         if estimator is None:

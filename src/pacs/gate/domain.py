@@ -15,6 +15,7 @@ import numpy as np
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point
+from pacs.core.motion import heading_of
 from pacs.core.scheduler import Action, ActionKind, Body, Observation, Prediction
 from pacs.gate import kernels
 from pacs.gate.features import make_estimator
@@ -55,6 +56,7 @@ class GateDomain:
             scenario.sensor.observation_time,
             dynamics=r.dynamics,
             radius=r.width / 2.0,
+            heading=heading_of(scenario.start, scenario.destination),
         )
         self.space = SearchSpace(scenario, prune_by_bound=self._planning.prune_by_bound)
         self.estimator = estimator or make_estimator(scenario.planner.improvement, model)

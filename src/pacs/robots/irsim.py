@@ -38,6 +38,13 @@ from typing import Any
 import numpy as np
 
 from pacs.core.geometry import M_PER_CM, Point, Segment
+from pacs.core.motion import (
+    DEFAULT_RAMP,
+    DEFAULT_TURN_ACCEL,
+    DEFAULT_TURN_RATE,
+    IDEAL,
+    Dynamics,
+)
 from pacs.core.robot import Robot, RouteDrive
 from pacs.core.scene import Scene
 from pacs.core.scheduler import Domain, Measurement
@@ -72,6 +79,10 @@ class IrSimUnavailable(RuntimeError):
 class IrSimConfig:
     """The simulated robot's dynamics beyond the scenario's speed.
 
+    The scenario's own ``[robot]`` limits (model §6.3: ``accel``, ``turn_rate``,
+    ``turn_accel``) are the robot's; these stand for those it does not give, so
+    that ``pacs run --robot dynamic`` simulates the same robot by default.
+
     Attributes:
         ramp: time (s) to reach the scenario's speed from rest; the acceleration
             limit is ``speed / ramp`` (cm/s²), braking alike.
@@ -86,16 +97,30 @@ class IrSimConfig:
             rest at the end of every planning step, as the ideal robot stops.
     """
 
-    ramp: float = 0.5
-    turn_rate: float = 1.0
-    turn_accel: float = 2.0
+    ramp: float = DEFAULT_RAMP
+    turn_rate: float = DEFAULT_TURN_RATE
+    turn_accel: float = DEFAULT_TURN_ACCEL
     dt: float = 0.1
     render: bool = False
     keep_moving: bool = False
 
-    def limits(self, speed: float) -> Limits:
-        """The controller's limits for a robot of maximum ``speed`` (cm/s)."""
-        return Limits(speed, speed / self.ramp, self.turn_rate, self.turn_accel, self.dt)
+    def limits(self, speed: float, given: Dynamics = IDEAL) -> Limits:
+        """The controller's limits for a robot of maximum ``speed`` (cm/s).
+
+        Args:
+            speed: the top speed (cm/s).
+            given: the scenario's limits; each finite one is kept.
+        """
+        own = Dynamics(speed / self.ramp, self.turn_rate, self.turn_accel)
+        a, w, dw = (
+            g if g != math.inf else o
+            for g, o in zip(
+                (given.accel, given.turn_rate, given.turn_accel),
+                (own.accel, own.turn_rate, own.turn_accel),
+                strict=True,
+            )
+        )
+        return Limits(speed, a, w, dw, self.dt)
 
 
 @dataclass(frozen=True, slots=True)
@@ -259,7 +284,7 @@ class IrSimRobot(Robot):
         self.rng = rng
         self.scale = time_scale
         self.config = config or IrSimConfig()
-        self.limits = self.config.limits(domain.body.speed)
+        self.limits = self.config.limits(domain.body.speed, domain.body.dynamics)
         self.truth = domain.draw_truth(rng, truth)
         self.scene = scene_of(domain.truth_fields(self.truth))
         self.on_collision = on_collision
