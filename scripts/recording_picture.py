@@ -188,31 +188,18 @@ def draw(messages: list[tuple[str, int, Any]], at: int, out: Path) -> None:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"3D panel from above, frame map, t = {at / NS:.2f} s", fontsize=9)
-    # The Plot panel: each opening's belief interval over time.
-    beliefs: dict[str, list[tuple[float, float, float, float | None, float]]] = {}
+    # The Plot panel: each opening's belief over time.
+    beliefs: dict[str, list[tuple[float, dict[str, Any]]]] = {}
     for topic, t, b in messages:
         if topic.startswith("/belief/"):
-            beliefs.setdefault(b["opening"], []).append(
-                (t / NS, b["lo"], b["hi"], b["width"], b["robot_width"])
-            )
+            beliefs.setdefault(b["opening"], []).append((t / NS, b))
     end = max(t for _, t, _ in messages) / NS
-    for i, (name, seq) in enumerate(sorted(beliefs.items())):
-        ts = [s[0] for s in seq] + [end]
-        lo = [s[1] for s in seq] + [seq[-1][1]]
-        hi = [s[2] for s in seq] + [seq[-1][2]]
-        colour = f"C{i}"
-        plot.fill_between(
-            ts, lo, hi, step="post", alpha=0.3, color=colour, label=f"{name}: widths still possible"
-        )
-        if seq[-1][3] is not None:
-            plot.axhline(seq[-1][3], color=colour, ls=":", lw=1, label=f"{name}: true width")
-    if beliefs:
-        robot = next(iter(beliefs.values()))[0][4]
-        plot.axhline(robot, color="black", ls="--", lw=1, label="robot width")
+    if all("lo" in seq[0][1] for seq in beliefs.values()):
+        _plot_intervals(plot, beliefs, end)
+    else:
+        _plot_values(plot, beliefs, end)
     plot.axvline(at / NS, color="grey", lw=1)
     plot.set_xlabel("t (s, robot time)")
-    plot.set_ylabel("width (m)")
-    plot.set_title("Plot panel: /belief/NAME.lo and .hi", fontsize=9)
     plot.legend(fontsize=6, loc="upper right")
     # The Log panel: the last lines at the time shown.
     lines = [(t, b) for topic, t, b in messages if topic == "/log" and t <= at][-LOG_LINES:]
@@ -235,6 +222,43 @@ def draw(messages: list[tuple[str, int, Any]], at: int, out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
     plt.close(fig)
+
+
+def _plot_intervals(
+    plot: Any, beliefs: dict[str, list[tuple[float, dict[str, Any]]]], end: float
+) -> None:
+    """``pacs.Belief`` messages: the interval of widths still possible, and the robot's width."""
+    for i, (name, seq) in enumerate(sorted(beliefs.items())):
+        ts = [t for t, _ in seq] + [end]
+        lo = [b["lo"] for _, b in seq] + [seq[-1][1]["lo"]]
+        hi = [b["hi"] for _, b in seq] + [seq[-1][1]["hi"]]
+        colour = f"C{i}"
+        plot.fill_between(
+            ts, lo, hi, step="post", alpha=0.3, color=colour, label=f"{name}: widths still possible"
+        )
+        if seq[-1][1]["width"] is not None:
+            plot.axhline(
+                seq[-1][1]["width"], color=colour, ls=":", lw=1, label=f"{name}: true width"
+            )
+    if beliefs:
+        robot = next(iter(beliefs.values()))[0][1]["robot_width"]
+        plot.axhline(robot, color="black", ls="--", lw=1, label="robot width")
+    plot.set_ylabel("width (m)")
+    plot.set_title("Plot panel: /belief/NAME.lo and .hi", fontsize=9)
+
+
+def _plot_values(
+    plot: Any, beliefs: dict[str, list[tuple[float, dict[str, Any]]]], end: float
+) -> None:
+    """``pacs.OpeningBelief`` messages (a domain's belief hook): the number each follows."""
+    for i, (name, seq) in enumerate(sorted(beliefs.items())):
+        shown = [(t, b["value"]) for t, b in seq if b["value"] is not None]
+        if shown:
+            ts = [t for t, _ in shown] + [end]
+            vs = [v for _, v in shown] + [shown[-1][1]]
+            plot.step(ts, vs, where="post", color=f"C{i}", label=f"{name}: {seq[-1][1]['belief']}")
+    plot.set_ylabel("belief (the hook's number)")
+    plot.set_title("Plot panel: /belief/NAME.value", fontsize=9)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,6 +20,7 @@ from pacs.core.modes import MODES, PAPER_MODES, Mode
 from pacs.core.overlap import OverlapMotion, PreFss
 from pacs.core.registry import (
     DomainSpec,
+    OpeningBelief,
     Presentation,
     ScenarioCodec,
     SweptParameter,
@@ -100,6 +101,7 @@ __all__ = [
     "Mode",
     "NodeFeatures",
     "Observation",
+    "OpeningBelief",
     "Outcomes",
     "OverlapMotion",
     "Planner",

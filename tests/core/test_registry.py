@@ -132,3 +132,20 @@ def test_the_codec_parses_text_with_or_without_its_domain_key() -> None:
     assert [codec.planning(x).node_time for x in (s, fine)] == [
         x.planner.node_time for x in (s, fine)
     ]
+
+
+def test_a_belief_hook_s_values_become_opening_beliefs() -> None:
+    """An OpeningBelief is kept; anything else is shown by str(), undecided, and followed
+    as a number when it is one; no hook, no beliefs (the interval of the scene instead)."""
+    said = {"a": registry.OpeningBelief("P(open) = 1.00", "pass", 1.0), "b": 0.25, "c": "dim"}
+    look = registry.Presentation(belief=lambda s, observed: {**said, "n": len(observed)})
+    beliefs = look.beliefs(Toy(), [((0.0, 0.0), "open")])
+    assert beliefs == {
+        "a": registry.OpeningBelief("P(open) = 1.00", "pass", 1.0),
+        "b": registry.OpeningBelief("0.25", "undecided", 0.25),
+        "c": registry.OpeningBelief("dim", "undecided", None),
+        "n": registry.OpeningBelief("1", "undecided", 1.0),
+    }
+    assert registry.Presentation().beliefs(Toy(), []) is None
+    with pytest.raises(ValueError, match="status must be one of pass, impassable, undecided"):
+        registry.OpeningBelief("x", "open")

@@ -92,7 +92,6 @@ def test_with_p0_validates(base) -> None:
 # -- every number bounded; the planner's memory estimated before anything is built ------
 
 from pacs.core.resources import parse_bytes, set_memory_limit  # noqa: E402
-from pacs.gate import scenario as world  # noqa: E402
 from pacs.gate.scenario import RANGES, estimate_memory  # noqa: E402
 
 

@@ -13,6 +13,7 @@ import pytest
 
 from pacs import load_scenario
 from pacs.core.geometry import Segment
+from pacs.core.scene import Route, corridor, wall_scene
 from pacs.domains import spec_of
 from pacs.robots.control import (
     POS_TOL,
@@ -169,3 +170,18 @@ def test_route_path_enters_an_opening_square_and_reports_the_charged_length() ->
     waypoints, drawn, charged = route_path(scene, at, "detour")
     assert waypoints[-1] == s.destination and charged > drawn  # schematic
     assert charged == pytest.approx(math.dist(at, s.detour_entrance) + s.detour_length)
+
+
+def test_a_route_that_leaves_its_opening_at_a_slant_is_charged_from_the_opening() -> None:
+    """An exit point beyond the opening (the route turns after it) leaves the charged
+    length as the planner charges it: to the opening, then the route's length."""
+    gate, turn, goal = (0.0, 400.0), (300.0, 550.0), (0.0, 700.0)
+    route = Route("gate", (gate, turn, goal), math.dist(gate, turn) + math.dist(turn, goal))
+    long_way = Route("fallback", corridor((500.0, 0.0), goal), 1500.0)
+    points = (("start", (0.0, 0.0)), ("destination", goal))
+    scene = wall_scene([("gate", gate, 90.0)], 50.0, points, [route], long_way)
+    at = (0.0, 300.0)
+    waypoints, drawn, charged = route_path(scene, at, "gate")
+    assert waypoints[0] == pytest.approx((0.0, 400.0 - 35.0)) and waypoints[1] == gate  # square in
+    assert waypoints[2] == pytest.approx((0.0, 400.0 + 35.0)) and waypoints[3:] == (turn, goal)
+    assert charged == pytest.approx(100.0 + route.length) and drawn > charged

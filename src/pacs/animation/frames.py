@@ -22,7 +22,15 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import FixedLocator, NullLocator
 
-from pacs.animation.story import Move, MoveKind, Story, TimeWarp, consistent_segment, state_key
+from pacs.animation.story import (
+    Move,
+    MoveKind,
+    Story,
+    TimeWarp,
+    beliefs_over,
+    consistent_segment,
+    state_key,
+)
 from pacs.core.config import PlanningConfig
 from pacs.core.geometry import Point
 from pacs.core.registry import describe_measurement, presentation_of
@@ -87,8 +95,12 @@ def _observation_lines(
     sensors: list[tuple[str, Callable[[Point], float]]],
     now: float,
     say: Callable[[Any], str] = describe_measurement,
+    belief: str = "",
 ) -> list[str]:
-    """Side-panel lines of observation ``n`` (from 1): ``M ± e = [lo, hi]`` per sensor."""
+    """Side-panel lines of observation ``n`` (from 1): ``M ± e = [lo, hi]`` per sensor.
+
+    ``belief``: what is believed after it, in words (the domain's ``belief`` hook), if any.
+    """
     y = (ev["position"][0], ev["position"][1])
     head = f"{n}. at {_fmt(y)}, t = {ev['t']:.2f} s"
     if now < ev["t"] + ev["duration"]:
@@ -102,6 +114,8 @@ def _observation_lines(
             lines.append(f"   {name}: M = {v:.1f} ± {e:.1f} cm = [{v - e:.1f}, {v + e:.1f}]")
     else:
         lines.append("   M = " + say(m))
+    if belief:
+        lines.append("   belief: " + belief)
     return lines
 
 
@@ -130,6 +144,11 @@ class Frames:
         look = presentation_of(scenario)
         self.sensors = look.sensors(scenario) if look and look.sensors else []
         self.say = look.describe if look is not None else describe_measurement
+        #: After each observation, what the domain's belief hook says, in words.
+        self.believed = [
+            ", ".join(f"{name} {b.text}" for name, b in now.items())
+            for now in beliefs_over(look, scenario, story.observes)[1:]
+        ]
         fig = plt.figure(figsize=FIGSIZE, dpi=DPI)
         gs = fig.add_gridspec(
             3, 2, width_ratios=(1.1, 1.0), height_ratios=(2.9, 1.4, 1.0), hspace=0.35
@@ -386,7 +405,8 @@ class Frames:
             lines.append("observations:")
             first = max(0, len(seen) - MAX_OBS_LINES)
             for i, o in enumerate(seen[first:], start=first + 1):
-                lines.extend(_observation_lines(o, i, self.sensors, t, self.say))
+                after = self.believed[i - 1] if self.believed else ""
+                lines.extend(_observation_lines(o, i, self.sensors, t, self.say, after))
                 lines.extend(self._resumed(o, t))
 
     def _resumed(self, obs: dict[str, Any], t: float) -> list[str]:

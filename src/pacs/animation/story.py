@@ -11,6 +11,7 @@ import bisect
 import itertools
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
@@ -19,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.geometry import Point
+from pacs.core.registry import OpeningBelief, Presentation
 from pacs.core.trace import Trial
 
 #: Share of the display time given to the intervals in which the planner works (if compressed).
@@ -97,6 +99,21 @@ def consistent_segment(step: dict[str, Any]) -> tuple[Point, Point] | None:
     length = math.hypot(bx - x0, by - y0)
     f = min(d_a / length, 1.0) if length else 0.0
     return (x0, y0), (x0 + f * (bx - x0), y0 + f * (by - y0))
+
+
+def beliefs_over(
+    look: Presentation | None, scenario: Any, observes: Sequence[dict[str, Any]]
+) -> list[dict[str, OpeningBelief]]:
+    """What the domain's ``belief`` hook says of each opening before and after each
+    observation of the trace (``1 + len(observes)`` mappings); empty without the hook."""
+    if look is None or look.belief is None:
+        return []
+    seen: list[tuple[Point, Any]] = []
+    out = [look.beliefs(scenario, seen) or {}]
+    for ev in observes:
+        seen.append(((float(ev["position"][0]), float(ev["position"][1])), ev.get("measurement")))
+        out.append(look.beliefs(scenario, seen) or {})
+    return out
 
 
 def state_key(value: Any) -> str:

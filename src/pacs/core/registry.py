@@ -10,13 +10,14 @@ and the experiments reach a domain only through its spec.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
 from pacs.core import plugins
 from pacs.core.config import PlanningConfig
 from pacs.core.estimators import LearnedModel
+from pacs.core.geometry import Point
 from pacs.core.resources import ScenarioError, first_line, is_number, parse_toml
 from pacs.core.scene import Scene
 from pacs.core.scheduler import Domain
@@ -36,6 +37,52 @@ ENTRY_POINT_GROUP = "pacs.domains"
 MapDrawer = Callable[[Any, Any, Any, dict[str, Any]], None]
 #: ``sensors(scenario)`` → ``[(name, e(y))]``: each sensed quantity's error (cm) at ``y``.
 Sensors = Callable[[Any], list[tuple[str, Callable[[tuple[float, float]], float]]]]
+#: ``belief(scenario, observed)`` → opening name → what is believed of it after the
+#: observations ``observed`` (``(position in cm, measurement)`` pairs, oldest first;
+#: none: the prior), an :class:`OpeningBelief` or any value (shown by ``str()``).
+Beliefs = Callable[[Any, Sequence[tuple[Point, Any]]], Mapping[str, Any]]
+
+#: What an opening's belief may say of it (the colours of recordings and figures).
+BELIEF_STATUSES = ("pass", "impassable", "undecided")
+
+
+@dataclass(frozen=True, slots=True)
+class OpeningBelief:
+    """What is believed of one opening (a gate, a door, a passage), as recordings show it.
+
+    Attributes:
+        text: the belief in words, e.g. ``"P(open) = 0.82"``.
+        status: ``"pass"`` (known passable), ``"impassable"`` or ``"undecided"``: the
+            opening's colour (green, red, amber).
+        value: a number a plot follows over the run (e.g. ``P(open)``), or ``None``.
+    """
+
+    text: str
+    status: str = "undecided"
+    value: float | None = None
+
+    def __post_init__(self) -> None:
+        """Refuse a status no recording can colour.
+
+        Raises:
+            ValueError: ``status`` not one of :data:`BELIEF_STATUSES`.
+        """
+        if self.status not in BELIEF_STATUSES:
+            raise ValueError(
+                f"OpeningBelief.status must be one of {', '.join(BELIEF_STATUSES)}, "
+                f"got {self.status!r}"
+            )
+
+
+def opening_belief(value: Any) -> OpeningBelief:
+    """``value`` (what a ``belief`` hook said of an opening) as an :class:`OpeningBelief`.
+
+    An :class:`OpeningBelief` is kept; anything else is shown by ``str()``, undecided,
+    and followed as a number when it is one (a hook may return ``P(open)`` alone).
+    """
+    if isinstance(value, OpeningBelief):
+        return value
+    return OpeningBelief(str(value), value=float(value) if is_number(value) else None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,6 +97,12 @@ class Presentation:
         corridor: what the long way round is called in legends.
         measurement: ``measurement(value)`` → a measurement as the figures and the
             animation print it (without: :func:`describe_measurement`).
+        belief: ``belief(scenario, observed)`` → each opening's belief after the
+            observations ``observed`` (:data:`Beliefs`), for the recordings'
+            ``/openings`` and ``/belief/NAME`` and the animation's observations;
+            for a belief that is not an interval of widths (e.g. ``P(open)`` of a
+            categorical sensor). Without it, the belief is the scene's prior interval
+            narrowed by ``sensors``.
     """
 
     draw_map: MapDrawer | None = None
@@ -57,12 +110,27 @@ class Presentation:
     sensors: Sensors | None = None
     corridor: str = "fallback"
     measurement: Callable[[Any], str] | None = None
+    belief: Beliefs | None = None
 
     def describe(self, value: Any) -> str:
         """``value`` (a trace's measurement) as the figures and the animation print it."""
         if self.measurement is not None:
             return str(self.measurement(value))
         return describe_measurement(value)
+
+    def beliefs(
+        self, scenario: Any, observed: Sequence[tuple[Point, Any]]
+    ) -> dict[str, OpeningBelief] | None:
+        """Each opening's belief after ``observed`` by the ``belief`` hook (``None`` without it).
+
+        Args:
+            scenario: the run's scenario.
+            observed: ``(position in cm, measurement)`` of each observation so far.
+        """
+        if self.belief is None:
+            return None
+        said = self.belief(scenario, list(observed))
+        return {str(name): opening_belief(v) for name, v in said.items()}
 
 
 def _default_planning(scenario: Any) -> PlanningConfig:

@@ -15,8 +15,9 @@ compression thread the whole file is byte-identical for the same trace.
 What is recorded is read from the trace (through :class:`~pacs.animation.story.Story`,
 as the animation reads it) and from the domain's
 :attr:`~pacs.core.registry.DomainSpec.scene` and
-:attr:`~pacs.core.registry.Presentation.sensors` hooks: nothing is
-recomputed by the planner.
+:attr:`~pacs.core.registry.Presentation.sensors` hooks (or its
+:attr:`~pacs.core.registry.Presentation.belief` hook, for beliefs that are not
+intervals of widths): nothing is recomputed by the planner.
 """
 
 from __future__ import annotations
@@ -41,11 +42,11 @@ from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import Log, PoseInFrame, PosesInFrame, SceneUpdate
 from mcap.reader import make_reader
 
-from pacs.animation.story import Story, consistent_segment
+from pacs.animation.story import Story, beliefs_over, consistent_segment
 from pacs.core.config import PlanningConfig
 from pacs.core.files import atomic_write
 from pacs.core.geometry import M_PER_CM, Point
-from pacs.core.registry import presentation_of, scene_of
+from pacs.core.registry import OpeningBelief, presentation_of, scene_of
 from pacs.core.scene import Scene
 from pacs.core.trace import Trial
 from pacs.domains import planning_defaults, spec_of
@@ -75,7 +76,8 @@ TOPICS: dict[str, tuple[str, str]] = {
     "/belief/NAME": (
         "pacs.Belief",
         "the interval of widths still possible (m): the prior narrowed by each "
-        "measurement M ± e(y); at t = 0 and when each observation ends",
+        "measurement M ± e(y) (a domain with a belief hook: pacs.OpeningBelief, what "
+        "the hook says); at t = 0 and when each observation ends",
     ),
     "/robot/pose": ("foxglove.PoseInFrame", f"the robot, every {POSE_PERIOD:g} s while it moves"),
     "/robot/path": ("foxglove.PosesInFrame", "the path driven so far; when each move ends"),
@@ -103,6 +105,19 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "width": {"type": ["number", "null"], "description": "true width (m)"},
             "robot_width": _NUMBER,
             "status": {"type": "string", "enum": ["pass", "impassable", "undecided"]},
+            "observations": {"type": "integer"},
+        },
+    },
+    "pacs.OpeningBelief": {
+        "title": "pacs.OpeningBelief",
+        "description": "An opening's belief as its domain's belief hook says it.",
+        "type": "object",
+        "properties": {
+            "opening": {"type": "string"},
+            "belief": {"type": "string", "description": "the belief in words"},
+            "value": {"type": ["number", "null"], "description": "a number to plot"},
+            "status": {"type": "string", "enum": ["pass", "impassable", "undecided"]},
+            "passable": {"type": ["boolean", "null"], "description": "the truth"},
             "observations": {"type": "integer"},
         },
     },
@@ -201,7 +216,8 @@ def _belief_msgs(scene: Scene, sensors: Sensors, observes: Sequence[dict[str, An
             name: (lo, hi, Belief(lo, hi).status(scene.robot_width).value)
             for name, (lo, hi) in now.items()
         }
-        out.append(_Msg(ns, 1, "/openings", fx.opening_update(ns, scene.openings, shown)))
+        labels = {n: (st, f"W in [{lo:.1f}, {hi:.1f}] cm") for n, (lo, hi, st) in shown.items()}
+        out.append(_Msg(ns, 1, "/openings", fx.opening_update(ns, scene.openings, labels)))
         for name, (lo, hi, status) in shown.items():
             w = truth.get(name, math.nan)
             body = {
@@ -227,6 +243,26 @@ def _belief_msgs(scene: Scene, sensors: Sensors, observes: Sequence[dict[str, An
                 now[name] = (lo, hi)  # (an empty intersection: the latest measurement)
                 seen[name] = seen.get(name, 0) + 1
         emit(known_at(ev))
+    return out
+
+
+def _hook_belief_msgs(
+    scene: Scene, said: list[dict[str, OpeningBelief]], observes: Sequence[dict[str, Any]]
+) -> list[_Msg]:
+    """``/openings`` and ``/belief/NAME`` from the domain's ``belief`` hook: what it
+    ``said`` of each opening at 0 and as each observation ends."""
+    passable = {o.name: o.passable for o in scene.openings}
+    out: list[_Msg] = []
+    for n, (t, now) in enumerate(zip([0.0, *map(known_at, observes)], said, strict=True)):
+        ns = _ns(t)
+        labels = {name: (b.status, b.text) for name, b in now.items()}
+        out.append(_Msg(ns, 1, "/openings", fx.opening_update(ns, scene.openings, labels)))
+        for name, b in now.items():
+            body = {
+                "opening": name, "belief": b.text, "value": _num(b.value), "status": b.status,
+                "passable": passable.get(name), "observations": n,
+            }  # fmt: skip
+            out.append(_Msg(ns, 1, "/belief/" + name.replace(" ", "_"), body, "pacs.OpeningBelief"))
     return out
 
 
@@ -326,7 +362,12 @@ def messages(trial: Trial, scenario: Any = None) -> list[_Msg]:
     scene = scene_of(scenario, trial.truth)
     if scene is not None:
         out.append(_Msg(_ns(0.0), 0, "/map", fx.map_update(_ns(0.0), scene)))
-        out += _belief_msgs(scene, sensors, story.observes if story else ())
+        observes = story.observes if story else ()
+        said = beliefs_over(look, scenario, observes)
+        if said:
+            out += _hook_belief_msgs(scene, said, observes)
+        else:
+            out += _belief_msgs(scene, sensors, observes)
     if story is not None:
         out += _pose_msgs(story) + _planner_msgs(story)
     for ev in trial.events:

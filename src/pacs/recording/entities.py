@@ -152,19 +152,19 @@ def map_update(ns: int, scene: Scene) -> SceneUpdate:
 
 
 def opening_update(
-    ns: int, openings: Sequence[Opening], beliefs: dict[str, tuple[float, float, str]]
+    ns: int, openings: Sequence[Opening], beliefs: dict[str, tuple[str, str]]
 ) -> SceneUpdate:
-    """Each opening across its true width, coloured by its belief ``(lo, hi, status)`` (cm).
+    """Each opening across its true width, coloured by its belief ``(status, words)``.
 
-    An opening without a belief is drawn as undecided; one of unknown width as a
-    small cube at its centre.
+    The label is the opening's name and status, and the belief's words below
+    (``W in [48.0, 66.0] cm``, ``P(open) = 0.82``) unless they are empty. An opening
+    without a belief is drawn as undecided; one of unknown width as a small cube at
+    its centre.
     """
     entities = []
     for o in openings:
-        lo, hi, status = beliefs.get(o.name, (math.nan, math.nan, "undecided"))
-        label = f"{o.name} ({status})"
-        if not math.isnan(lo):
-            label += f"\nW in [{lo:.1f}, {hi:.1f}] cm"
+        status, words = beliefs.get(o.name, ("undecided", ""))
+        label = f"{o.name} ({status})" + (f"\n{words}" if words else "")
         (cx, cy), (ux, uy) = o.centre, o.along
         above = (cx - 40.0 * uy, cy + 40.0 * ux)  # beside the wall, on its left
         rgba = STATUS.get(status, STATUS["undecided"])

@@ -289,7 +289,8 @@ def route_path(
         dest = scene.point("destination")
         return (dest,), math.dist(at, dest), math.dist(at, dest)
     pts = found.points
-    opening = next((o for o in scene.openings if math.dist(o.centre, pts[0]) <= 1.0), None)
+    first = pts[0]  # where the charged length starts (pts loses it if an exit is added)
+    opening = next((o for o in scene.openings if math.dist(o.centre, first) <= 1.0), None)
     head: tuple[Point, ...] = ()
     if opening is not None:
         (cx, cy), (ux, uy) = opening.centre, opening.along
@@ -311,4 +312,4 @@ def route_path(
     if math.dist(at, waypoints[0]) <= POS_TOL:
         waypoints = waypoints[1:]
     drawn = _polyline_length((at, *waypoints))
-    return waypoints, drawn, math.dist(at, pts[0]) + found.length
+    return waypoints, drawn, math.dist(at, first) + found.length
