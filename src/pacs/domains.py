@@ -292,9 +292,16 @@ def override(scenario: Any, **options: Any) -> Any:
     and refuses the others (one line).
     """
     found = spec_of(scenario)
-    if found.override is not None:
-        return found.override(scenario, **options)
     given = sorted(k for k, v in options.items() if v is not None)
+    if found.override is not None:  # only the options given: a plug-in may know fewer
+        try:
+            return found.override(scenario, **{k: options[k] for k in given})
+        except TypeError as exc:
+            if "unexpected keyword argument" not in str(exc):
+                raise
+            raise ScenarioError(
+                f"domain {found.name!r} has no option among {', '.join(given)}"
+            ) from None
     refused = [k for k in given if k != "p0"]
     if refused:
         raise ScenarioError(f"domain {found.name!r} has no option {refused[0]!r}")

@@ -149,3 +149,13 @@ def test_a_belief_hook_s_values_become_opening_beliefs() -> None:
     assert registry.Presentation().beliefs(Toy(), []) is None
     with pytest.raises(ValueError, match="status must be one of pass, impassable, undecided"):
         registry.OpeningBelief("x", "open")
+
+
+def test_an_override_that_knows_fewer_options_gets_only_those_given(toy) -> None:
+    def own(s: Toy, p0: float | None = None) -> Toy:
+        return s if p0 is None else dataclasses.replace(s, p=p0)
+
+    toy("toy", override=own)
+    assert override(Toy(), p0=0.2, improvement=None, speed=None, robot=None) == Toy(p=0.2)
+    with pytest.raises(ScenarioError, match="has no option among robot"):
+        override(Toy(), robot="dynamic")
