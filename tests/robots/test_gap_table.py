@@ -27,3 +27,16 @@ def test_the_docs_table_is_the_committed_runs_table() -> None:
     text = (ROOT / "docs" / "robots.md").read_text("utf-8")
     block = text.split("<!-- table:irsim -->\n", 1)[1].split("\n<!-- /table:irsim -->", 1)[0]
     assert block == _gap_module().table(runs)
+
+
+def test_the_agreement_table_is_the_committed_runs_table() -> None:
+    """docs/robots.md's simulation-against-IR-SIM table is what --agreement prints."""
+    runs = [
+        str(ROOT / "results" / "irsim-agreement" / f"{name}.jsonl")
+        for name in ("miura-shirai", "building-small")
+    ]
+    text = (ROOT / "docs" / "robots.md").read_text("utf-8")
+    block = text.split("<!-- table:agreement -->\n", 1)[1].split("\n<!-- /table:agreement -->")[0]
+    assert block == _gap_module().agreement(runs)
+    rows = [line for line in block.splitlines()[2:]]
+    assert len(rows) == 10  # both worlds, every mode
