@@ -197,6 +197,12 @@ def table1_learned(ctx: Context) -> str:
     return table1(ctx, None)
 
 
+def table1_dynamic(ctx: Context) -> str:
+    """``pacs table1 --robot dynamic`` (the driving robot of model §6.3)."""
+    out = _experiment(ctx, "table1-dynamic", "table1", "--robot", "dynamic")
+    return (out / "table.md").read_text("utf-8")
+
+
 def table1_optimistic(ctx: Context) -> str:
     """``pacs table1 --improvement optimistic``."""
     return table1(ctx, "optimistic")
@@ -675,6 +681,7 @@ def missing_extra(name: str) -> str | None:
 
 GENERATORS: dict[str, Callable[[Context], str]] = {
     "table1-learned": table1_learned,
+    "table1-dynamic": table1_dynamic,
     "table1-optimistic": table1_optimistic,
     "table1-exhaustive": table1_exhaustive,
     "table1-summary": table1_summary,
