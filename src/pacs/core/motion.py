@@ -310,6 +310,8 @@ def stop_after(
         return Stop(start, 0.0, 0.0, 0.0)
     direction = heading_of(start.point, target)
     angle = math.atan2(math.sin(direction - start.heading), math.cos(direction - start.heading))
+    if angle == -math.pi:  # wrapped to (−π, π]: counter-clockwise at exactly π
+        angle = math.pi
     rate, spin = dynamics.turn_rate, dynamics.turn_accel
     turning = dynamics.turn(angle)
     if t < turning:  # cut in the turn: the heading goes on by what braking the turn takes
