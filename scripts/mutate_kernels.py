@@ -3,11 +3,11 @@
 Run:  .venv/bin/python scripts/mutate_kernels.py [--only NAME ...] [--timeout S] [--list]
 
 mutmut (``tests/mutation.sh``) does not reach the compiled kernels of
-``src/pacs/doors/kernels.py`` and ``src/pacs/doors/batch.py``: Numba compiles
-them from their source, and its on-disk cache would not even notice a mutant
-of ``kernels.py`` that ``batch.py``'s kernels call. So each mutant below (a
-file, an exact source fragment that occurs in it once, and its replacement)
-is applied to a fresh copy of ``src/`` in a temporary directory, never to the
+``src/pacs/doors/`` (``rules.py``, ``merging.py``, ``batch.py``, ``counting.py``):
+Numba compiles them from their source, and its on-disk cache would not even
+notice a mutant of ``rules.py`` that the other modules' kernels call. So each
+mutant below (a file, an exact source fragment that occurs in it once, and its
+replacement) is applied to a fresh copy of ``src/`` in a temporary directory, never to the
 working tree, and ``tests/doors`` runs against that copy (``PYTHONPATH``) with
 a fresh ``NUMBA_CACHE_DIR``, serially, stopping at the first failure
 (``-x -q -p no:cacheprovider -n 0 -m "not slow"``: the one ``slow`` doors test
@@ -29,8 +29,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-KERNELS = "pacs/doors/kernels.py"
+RULES = "pacs/doors/rules.py"
+MERGING = "pacs/doors/merging.py"
 BATCH = "pacs/doors/batch.py"
+COUNTING = "pacs/doors/counting.py"
 
 
 @dataclass(frozen=True)
@@ -43,52 +45,52 @@ class Mutant:
 
 
 MUTANTS = [
-    Mutant("safe-undecided-passable", KERNELS, "if status[k] == 1 and dt_z[k] < safe:",
+    Mutant("safe-undecided-passable", RULES, "if status[k] == 1 and dt_z[k] < safe:",
            "if status[k] != 2 and dt_z[k] < safe:",
            "safe_time: an undecided door counts as passable"),
-    Mutant("worth-trying-no-tobs", KERNELS, "return door_time + t_obs < safe - TIME_TOL",
+    Mutant("worth-trying-no-tobs", RULES, "return door_time + t_obs < safe - TIME_TOL",
            "return door_time < safe - TIME_TOL",
            "worth_trying: the observation time dropped from the rule"),
-    Mutant("worth-trying-slack-sign", KERNELS, "return door_time + t_obs < safe - TIME_TOL",
+    Mutant("worth-trying-slack-sign", RULES, "return door_time + t_obs < safe - TIME_TOL",
            "return door_time + t_obs < safe + TIME_TOL",
            "worth_trying: the 1e-9 slack on the wrong side"),
-    Mutant("no-interval-dedup", KERNELS,
+    Mutant("no-interval-dedup", RULES,
            "if codes[qrow] >= 0 and ab[qrow, 0] == ab[row, 0] and ab[qrow, 1] == ab[row, 1]:",
            "if False:",
            "bin_classes: equal bin intervals no longer share a class (no merging)"),
-    Mutant("dedup-loop-off-by-one", KERNELS, "for qi in range(ri):",
+    Mutant("dedup-loop-off-by-one", RULES, "for qi in range(ri):",
            "for qi in range(ri - 1):",
            "bin_classes: the row just before is never compared"),
-    Mutant("dedup-wrong-index", KERNELS, "and ab[qrow, 1] == ab[row, 1]:",
+    Mutant("dedup-wrong-index", RULES, "and ab[qrow, 1] == ab[row, 1]:",
            "and ab[qrow, 1] == ab[row, 0]:",
            "bin_classes: b compared with a"),
-    Mutant("stride-wrong-index", KERNELS, "stride[i] = stride[i + 1] * radix[i + 1]",
+    Mutant("stride-wrong-index", MERGING, "stride[i] = stride[i + 1] * radix[i + 1]",
            "stride[i] = stride[i + 1] * radix[i]",
            "search_loop: the mixed-radix strides use the wrong radix"),
-    Mutant("decode-off-by-one", KERNELS, "for i in range(nu - 1, -1, -1):\n            combo[i]",
+    Mutant("decode-off-by-one", MERGING, "for i in range(nu - 1, -1, -1):\n            combo[i]",
            "for i in range(nu - 1, 0, -1):\n            combo[i]",
            "search_loop: the first door's row of a combination is never decoded"),
-    Mutant("prob-product-off-by-one", KERNELS,
+    Mutant("prob-product-off-by-one", MERGING,
            "for i in range(1, nu):\n            p = p * probs",
            "for i in range(2, nu):\n            p = p * probs",
            "search_loop: the second door's probability left out of the product"),
-    Mutant("safe-wrong-index", KERNELS,
+    Mutant("safe-wrong-index", MERGING,
            "if codes[base[i] + combo[i]] == -1 and dt_z[u[i]] < safe:",
            "if codes[base[i] + combo[i]] == -1 and dt_z[i] < safe:",
            "search_loop: door i of U taken for door u[i] in the safe route"),
-    Mutant("merge-overwrites", KERNELS, "prob[found] = prob[found] + p",
+    Mutant("merge-overwrites", MERGING, "prob[found] = prob[found] + p",
            "prob[found] = p",
            "search_loop: a merged outcome keeps its last member's probability"),
-    Mutant("pi-flipped", KERNELS, "pi[k] = (sb[g, i] - w_r) / (sb[g, i] - sa[g, i])",
+    Mutant("pi-flipped", MERGING, "pi[k] = (sb[g, i] - w_r) / (sb[g, i] - sa[g, i])",
            "pi[k] = (w_r - sa[g, i]) / (sb[g, i] - sa[g, i])",
            "search_loop: π_k is the probability of impassable"),
-    Mutant("tour-end-unweighted", KERNELS, "cc = cc + r * s_end\n            if cc < best",
+    Mutant("tour-end-unweighted", MERGING, "cc = cc + r * s_end\n            if cc < best",
            "cc = cc + s_end\n            if cc < best",
            "search_loop: the tour's final safe route not weighted by its probability"),
-    Mutant("tour-min-flipped", KERNELS, "cost[g] = s_z if s_z <= best else best",
+    Mutant("tour-min-flipped", MERGING, "cost[g] = s_z if s_z <= best else best",
            "cost[g] = s_z if s_z >= best else best",
            "search_loop: T = max(S, T_tour) instead of the minimum"),
-    Mutant("lower-unweighted", KERNELS, "tot += r * pi[k] * dt_z[k]", "tot += pi[k] * dt_z[k]",
+    Mutant("lower-unweighted", MERGING, "tot += r * pi[k] * dt_z[k]", "tot += pi[k] * dt_z[k]",
            "search_loop: the lower bound's terms not weighted by r"),
     Mutant("lb-sort-off-by-one", BATCH, "while m >= 0 and dt[z, lb[m]] > t:",
            "while m > 0 and dt[z, lb[m]] > t:",
@@ -102,18 +104,18 @@ MUTANTS = [
     Mutant("key-no-offset", BATCH, "key[n + g, i] = codes[off[j, i] + g_combo[g, i]]",
            "key[n + g, i] = codes[g_combo[g, i]]",
            "_batch_loop: the outcome key read from the wrong table"),
-    Mutant("count-base", BATCH, "total = 2 + ns", "total = 1 + ns",
-           "_count_loop: one node too few per search"),
-    Mutant("count-classes-off-by-one", BATCH, "for passed in range(1 << nu):",
+    Mutant("count-base", COUNTING, "total = 2 + succ.shape[0]", "total = 1 + succ.shape[0]",
+           "_search_count: one node too few per search"),
+    Mutant("count-classes-off-by-one", COUNTING, "for passed in range(1 << nu):",
            "for passed in range((1 << nu) - 1):",
-           "_count_loop: the class 'every door passable' not counted"),
-    Mutant("count-no-worth-trying", BATCH,
+           "_search_count: the class 'every door passable' not counted"),
+    Mutant("count-no-worth-trying", COUNTING,
            "if not passed >> i & 1 and worth_trying(dt[z, u[i]], t_obs, safe):",
            "if not passed >> i & 1:",
-           "_count_loop: the worth-trying rule dropped from the count"),
-    Mutant("count-distinct-off-by-one", BATCH,
+           "_search_count: the worth-trying rule dropped from the count"),
+    Mutant("count-distinct-off-by-one", COUNTING,
            "scratch) - 2", "scratch) - 1",
-           "_count_loop: one distinct interval too many per door"),
+           "_search_count: one distinct interval too many per door"),
     Mutant("best-tour-transposed", BATCH,
            "if status[k] == 1 and dt_g[prev, k] < s_end:",
            "if status[k] == 1 and dt_g[k, prev] < s_end:",
@@ -143,7 +145,7 @@ def run_tests(mutant: Mutant | None, timeout: float, pytest_args: list[str]) -> 
         env["TMPDIR"] = tmp  # the session's own cache (conftest) goes even if pytest crashes
         env.pop("PACS_TEST_NUMBA_CACHE_DIR", None)
         where = subprocess.run(
-            [sys.executable, "-c", "import pacs.doors.kernels as k; print(k.__file__)"],
+            [sys.executable, "-c", "import pacs.doors.merging as k; print(k.__file__)"],
             env=env, capture_output=True, text=True, check=True, cwd=ROOT,
         ).stdout.strip()  # fmt: skip
         if not Path(where).is_relative_to(src):

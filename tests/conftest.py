@@ -2,8 +2,8 @@
 
 A fresh Numba cache for every test session (docs/testing.md, "Compiled kernels and
 Numba's cache"). Numba's on-disk cache checks only a kernel's own source file, so a
-kernel that calls a kernel of another module (``pacs.doors.batch`` →
-``pacs.doors.kernels``) would keep stale machine code after an edit of the callee.
+kernel that calls a kernel of another module (``pacs.doors.merging`` →
+``pacs.doors.rules``) would keep stale machine code after an edit of the callee.
 The session therefore compiles into a new temporary directory, set as
 ``NUMBA_CACHE_DIR`` in ``os.environ`` before anything imports Numba: this file is
 imported before the test modules, and the only earlier imports are pytest's plugins

@@ -35,7 +35,7 @@ def test_compiled_kernels_are_cached_in_the_session_directory() -> None:
     s = load_scenario("building-small")
     assert Searcher(s).search(s.start, prior_belief(s)).nodes > 0
     cached = {p.name.split("-")[0] for p in Path(os.environ["NUMBA_CACHE_DIR"]).rglob("*.nbi")}
-    assert {"batch._batch_loop", "kernels.bin_classes"} <= cached
+    assert {"batch._batch_loop", "rules.bin_classes"} <= cached
 
 
 def _dispatchers() -> dict[str, int]:
@@ -45,10 +45,14 @@ def _dispatchers() -> dict[str, int]:
     out = {}
     for name in (
         "pacs.gate.kernels",
-        "pacs.doors.kernels",
+        "pacs.doors.rules",
+        "pacs.doors.tours",
+        "pacs.doors.merging",
         "pacs.doors.batch",
+        "pacs.doors.counting",
         "pacs.doors.bounds",
         "pacs.doors.tables",
+        "pacs.doors.features",
     ):
         module = importlib.import_module(name)
         for attr, fn in vars(module).items():

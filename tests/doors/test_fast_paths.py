@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from golden_traces import doors_building
-from pacs.doors import kernels
-from pacs.doors.batch import fixed_parts, merged_count, running_sum
+from pacs.doors import rules, tours
+from pacs.doors.batch import fixed_parts, running_sum
+from pacs.doors.counting import merged_count
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import door_outcomes, normalise, prior_belief, undecided
 from pacs.doors.opens import OpenNodes
@@ -67,13 +68,13 @@ def test_running_sums_add_in_order():
 @pytest.mark.parametrize("n", range(6))
 def test_tour_links_find_each_prefix(n):
     u = list(range(0, 2 * n, 2))
-    tours = kernels.tour_table(u)
+    table = tours.tour_table(u)
     pos = np.full(max(u, default=0) + 1, -1, dtype=np.int64)
     pos[u] = np.arange(n)
     if n == 0:
         return
-    parent, last, need = kernels.tour_links(tours, pos)
-    rows = [tuple(int(k) for k in t[t >= 0]) for t in tours]
+    parent, last, need = tours.tour_links(table, pos)
+    rows = [tuple(int(k) for k in t[t >= 0]) for t in table]
     for t, row in enumerate(rows):
         assert last[t] == row[-1]
         assert need[t] == sum(1 << int(pos[k]) for k in row)
@@ -142,13 +143,13 @@ def test_merged_count_equals_the_sum_over_every_passable_set():
         t_obs = float(rng.uniform(0, 3))
         want = 0
         for passed in range(1 << len(u)):
-            safe = kernels.safe_time(fb[0], dt[0], status)
+            safe = rules.safe_time(fb[0], dt[0], status)
             for i, k in enumerate(u.tolist()):
                 if passed >> i & 1 and dt[0, k] < safe:
                     safe = dt[0, k]
             prod = 1
             for i, k in enumerate(u.tolist()):
-                if not passed >> i & 1 and kernels.worth_trying(dt[0, k], t_obs, safe):
+                if not passed >> i & 1 and rules.worth_trying(dt[0, k], t_obs, safe):
                     prod *= 1 + int(distinct[i])
             want += prod
         assert merged_count(0, u, status, distinct, dt, fb, t_obs) == want

@@ -9,17 +9,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pacs.doors import batch, kernels
+from pacs.doors import batch, rules
 from pacs.doors.model import PASSABLE, TIME_TOL, best_tour, normalise, prior_belief, undecided
 from pacs.doors.scenario import load_scenario
 from pacs.doors.search import Searcher
 
 
-@pytest.mark.parametrize("fn", [kernels.worth_trying, kernels.worth_trying.py_func])
+@pytest.mark.parametrize("fn", [rules.worth_trying, rules.worth_trying.py_func])
 def test_worth_trying_needs_the_slack_on_the_safe_side(fn) -> None:
     """``door_k(z) + t_obs < S − 1e-9`` (spec §3): a door that saves less than the
     slack is not worth trying (the model's ``normalise`` uses the same constant)."""
-    assert kernels.TIME_TOL == TIME_TOL == 1e-9
+    assert rules.TIME_TOL == TIME_TOL == 1e-9
     door, t_obs = 10.0, 1.0
     for margin, worth in ((-1e-6, False), (0.0, False), (5e-10, False), (2e-9, True)):
         safe = door + t_obs + margin

@@ -9,7 +9,7 @@ import pytest
 
 from doors.reference import OUT, PASS_, Ref, RefPlanner, learned_rho
 from golden_traces import doors_building
-from pacs.doors import kernels
+from pacs.core.jit import AVAILABLE
 from pacs.doors.learning import load_default, make_estimator
 from pacs.doors.model import PASSABLE, RULED_OUT, normalise, prior_belief
 from pacs.doors.planner import DoorsPlanner, pts_point
@@ -73,8 +73,8 @@ def test_numba_and_numpy_searches_are_identical():
 
 
 def test_kernel_available_flag_matches_import():
-    assert kernels.AVAILABLE in (True, False)
-    if not kernels.AVAILABLE:  # pragma: no cover
+    assert AVAILABLE in (True, False)
+    if not AVAILABLE:  # pragma: no cover
         pytest.skip("Numba is not installed")
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from pacs.core.estimators import Optimistic
 from pacs.core.resources import ResourceLimitError, ScenarioError, set_memory_limit
-from pacs.doors import kernels, model
+from pacs.doors import model, rules
 from pacs.doors.model import normalise, prior_belief, undecided
 from pacs.doors.planner import DoorsPlanner
 from pacs.doors.scenario import (
@@ -194,7 +194,7 @@ def test_validation_refuses_doors_the_root_normalisation_rules_out():
     """Validation tests "worth trying from the start" as normalisation does (one TIME_TOL):
     a door within 1e-9 s of the fallback passed validation, then the root belief was
     decided and ``pacs plan``/``run`` failed with a ValueError."""
-    assert model.TIME_TOL is TIME_TOL and kernels.TIME_TOL is TIME_TOL and TIME_TOL == 1e-9
+    assert model.TIME_TOL is TIME_TOL and rules.TIME_TOL is TIME_TOL and TIME_TOL == 1e-9
     inside = band(0.5e-9)
     with pytest.raises(ScenarioError, match="door no shorter than the fallback: doors\\[1\\]"):
         scenario_from_dict(inside)

@@ -2,17 +2,18 @@
 
 A one-step search of an OR node ``(x, B)`` evaluates *observe at z'* for every
 successor ``z'``. :func:`search_batch_numba` does it in one compiled call
-(Numba, ``nogil=True``): per successor, :func:`pacs.doors.kernels.search_loop`
+(Numba, ``nogil=True``): per successor, :func:`pacs.doors.merging.search_loop`
 over the per-door outcome tables kept in one store of arrays (:class:`Tables`),
 then ``Σ P·cost`` in outcome order and the option's cost ``|x z'|/v + t_obs +
 Σ P·cost`` (s). The results come back stacked (:class:`Batch`), so the caller
 builds Python objects only for the options it keeps.
 :func:`search_batch_numpy` is the reference: one
-:func:`pacs.doors.kernels.search_numpy` call per successor, with the same
+:func:`pacs.doors.merging.search_numpy` call per successor, with the same
 floating-point operations in the same order (tested identical).
-:func:`best_tour_numba` is :func:`pacs.doors.model.best_tour` compiled.
-:func:`count_batch` counts the nodes such a search would count without costing
-any outcome (doors spec §5).
+:func:`best_tour_numba` is :func:`pacs.doors.model.best_tour` compiled;
+:func:`running_sum` and :func:`fixed_parts` add a batch's terms in order, as a
+loop over them would. The nodes such a search counts are counted without
+costing any outcome in :mod:`pacs.doors.counting`.
 """
 
 from __future__ import annotations
@@ -24,23 +25,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.jit import njit
-from pacs.doors.kernels import (
-    Geometry,
-    Merged,
-    bin_classes,
-    safe_time,
-    search_loop,
-    search_numpy,
-    worth_trying,
-)
+from pacs.doors.merging import Geometry, Merged, arrays_equal, search_loop, search_numpy
 from pacs.doors.scenario import TIME_TOL
 
 __all__ = [
     "Batch",
     "Tables",
     "best_tour_numba",
-    "count_batch",
-    "merged_count",
     "search_batch_numba",
     "search_batch_numpy",
 ]
@@ -132,10 +123,7 @@ class Batch:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Batch):
             return NotImplemented
-        return all(
-            np.array_equal(getattr(self, f), getattr(other, f), equal_nan=True)
-            for f in self.__slots__
-        )
+        return arrays_equal(self, other)
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -285,7 +273,7 @@ def search_batch_numba(
         dx: ``|x z'|`` (cm) per successor.
         u: the doors of ``U(B)`` (0-based, ascending).
         status: per door, 0 undecided, 1 passable, 2 ruled out (in ``B``).
-        tours: :func:`tour_table` of ``u``.
+        tours: :func:`~pacs.doors.tours.tour_table` of ``u``.
         off, cnt: per successor and door of ``u``, the first row of its outcome
             table in ``tab`` and its number of rows, ``(m, |U|)``.
         tab: the tables.
@@ -372,104 +360,6 @@ def search_batch_numpy(
 
 
 @njit(cache=True, nogil=True)
-def merged_count(z: Any, u: Any, status: Any, distinct: Any, dt: Any, fb: Any, t_obs: Any) -> Any:
-    """Merged outcomes of *observe at z*, ``Σ_P Π (1 + d_k)`` (see :func:`count_batch`).
-
-    ``distinct[i]`` is ``d_k`` of door ``u[i]``: the distinct bin intervals of its
-    table at ``z``. The sets ``P`` of doors found passable are taken by their
-    door of least ``door_k(z)`` (``S_P`` is the lesser of it and ``S``): with
-    the doors in that order, ``P`` led by the ``m``-th holds none before it and
-    any of those after it, each of which adds a factor ``1`` (in ``P``) plus
-    ``1 + d_k`` or ``1`` (not in ``P``, worth trying or not). So the ``2^|U|``
-    sets are counted in ``|U|² `` steps, exactly.
-    """
-    nu = u.shape[0]
-    safe0 = safe_time(fb[z], dt[z], status)
-    order = np.empty(nu, dtype=np.int64)  # u by door_k(z) (a stable insertion sort)
-    for i in range(nu):
-        order[i] = i
-    for i in range(1, nu):
-        oi = order[i]
-        m = i - 1
-        while m >= 0 and dt[z, u[order[m]]] > dt[z, u[oi]]:
-            order[m + 1] = order[m]
-            m -= 1
-        order[m + 1] = oi
-    total = 1  # P empty
-    for i in range(nu):
-        if worth_trying(dt[z, u[i]], t_obs, safe0):
-            total *= 1 + distinct[i]
-    for m in range(nu):
-        lead = dt[z, u[order[m]]]
-        safe = lead if lead < safe0 else safe0
-        prod = 1
-        for j in range(nu):
-            i = order[j]
-            worth = worth_trying(dt[z, u[i]], t_obs, safe)
-            if j < m:
-                prod *= 1 + distinct[i] if worth else 1
-            elif j > m:
-                prod *= 2 + distinct[i] if worth else 2
-        total += prod
-    return total
-
-
-@njit(cache=True, nogil=True)
-def _count_loop(  # the Numba kernel of count_batch
-    succ: Any,
-    u: Any,
-    status: Any,
-    off: Any,
-    cnt: Any,
-    codes: Any,
-    ab: Any,
-    dt: Any,
-    fb: Any,
-    t_obs: Any,
-) -> Any:
-    ns = succ.shape[0]
-    nu = u.shape[0]
-    total = 2 + ns
-    distinct = np.zeros(nu, dtype=np.int64)
-    width = 0
-    for j in range(ns):
-        for i in range(nu):
-            if cnt[j, i] > width:
-                width = cnt[j, i]
-    scratch = np.zeros(width, dtype=np.int64)
-    for j in range(ns):
-        for i in range(nu):  # distinct bin intervals of door u[i]'s table at z
-            distinct[i] = bin_classes(codes, ab, off[j, i], cnt[j, i], scratch) - 2
-        total += merged_count(succ[j], u, status, distinct, dt, fb, t_obs)
-    return total
-
-
-def count_batch(
-    succ: NDArray[np.int64],
-    u: NDArray[np.int64],
-    status: NDArray[np.int64],
-    off: NDArray[np.int64],
-    cnt: NDArray[np.int64],
-    tab: Tables,
-) -> int:
-    """Nodes a one-step search of ``(x, B)`` counts, ``2 + Σ_z' (1 + m_z')``, costing nothing.
-
-    The merged outcomes of *observe at z'* are counted, not built (doors spec §5):
-    a door found passable is passable after normalisation, so the doors found
-    passable, ``P ⊆ U``, split the outcomes into ``2^|U|`` classes that never
-    merge. Within class ``P`` the safe route ``S_P`` is fixed, and each other door
-    ``k`` of ``U`` contributes, independently, *ruled out* plus — if it is worth
-    trying, ``door_k(z') + t_obs < S_P − 1e-9`` — its distinct bin intervals
-    ``d_k``:
-
-        m_z' = Σ_{P ⊆ U} Π_{k ∈ U∖P, worth trying} (1 + d_k)
-
-    Arguments as in :func:`search_batch_numba`; equal to its count (tested).
-    """
-    return int(_count_loop(succ, u, status, off, cnt, tab.codes, tab.ab, tab.dt, tab.fb, tab.t_obs))
-
-
-@njit(cache=True, nogil=True)
 def _best_tour(  # the Numba kernel of best_tour_numba
     dxg: Any,
     pi: Any,
@@ -523,7 +413,7 @@ def best_tour_numba(
         dxg: ``|x G_k|`` (cm) per door.
         pi: ``π_k`` per door (read for the doors of ``U`` only).
         status: per door, 0 undecided, 1 passable, 2 ruled out.
-        tours: :func:`tour_table` of ``U`` (its order is the tie rule).
+        tours: :func:`~pacs.doors.tours.tour_table` of ``U`` (its order is the tie rule).
         tab: the tables (door-point geometry).
     """
     best, which = _best_tour(

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from pacs.core.geometry import Point
 from pacs.core.jit import njit
 from pacs.doors.batch import Tables
-from pacs.doors.kernels import safe_time
+from pacs.doors.rules import safe_time
 from pacs.doors.scenario import TIME_TOL
 
 #: Relative margin taken off every lower bound (see the module's docstring).

@@ -12,13 +12,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.geometry import dist
-from pacs.doors.kernels import AVAILABLE, S_BIN, features_loop
+from pacs.core.jit import AVAILABLE, njit
 from pacs.doors.model import JointBelief, undecided
+from pacs.doors.rules import S_BIN
 from pacs.doors.scenario import DoorsScenario
 from pacs.sensing import Belief
 
@@ -131,6 +133,51 @@ def features_at(
         )
         return DoorsNodeFeatures(x)
     return _features_numpy(s, u, dzg[z][:, u].T, ez[z][:, u].T, state, a, b, base)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def features_loop(  # the compiled pass of features_at
+    z: Any,
+    u: Any,
+    state: Any,
+    a: Any,
+    b: Any,
+    dzg: Any,
+    ez: Any,
+    prior_range: Any,
+    w_r: Any,
+    base: Any,
+) -> Any:
+    n, nu = state.shape
+    out = np.empty((n, 4))
+    for g in range(n):
+        width_sum = 0.0
+        err_sum = 0.0
+        miss = 1.0
+        near = np.inf
+        count = 0
+        for i in range(nu):
+            if state[g, i] != S_BIN:
+                continue
+            k = u[i]
+            ai, bi = a[g, i], b[g, i]
+            w = bi - ai
+            if bi <= ai:
+                pi = 1.0 if ai > w_r else 0.0
+            else:  # np.minimum(1, np.maximum(0, x)), NaN kept
+                x = (bi - w_r) / w
+                pi = x if x != x else (1.0 if not 1.0 > x else (x if x > 0.0 else 0.0))
+            width_sum = width_sum + w / prior_range[k]
+            miss = miss * (1.0 - pi)
+            err_sum = err_sum + ez[z[g], k] / w
+            if dzg[z[g], k] < near:
+                near = dzg[z[g], k]
+            count += 1
+        out[g, 0] = width_sum / count
+        out[g, 1] = 1.0 - miss
+        out[g, 2] = err_sum / count
+        out[g, 3] = near / base
+    return out
 
 
 def _features_numpy(

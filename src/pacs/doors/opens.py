@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point, dist
-from pacs.doors import kernels
+from pacs.doors import rules
 from pacs.doors.batch import fixed_parts, running_sum
 from pacs.doors.features import DoorsNodeFeatures, features_at
 from pacs.doors.model import PASSABLE, JointBelief, undecided
@@ -82,7 +82,7 @@ class OpenBlock:
         u = undecided(self.option.belief)
         state = self.option.merged.state[self.rows]
         bits = np.array([1 << k for k in u], dtype=np.int64)
-        return np.asarray((state == kernels.S_BIN) @ bits, dtype=np.int64)
+        return np.asarray((state == rules.S_BIN) @ bits, dtype=np.int64)
 
     def columns(self) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
         """The nodes' beliefs as columns, one per door: status and interval (cm).
@@ -96,7 +96,7 @@ class OpenBlock:
         u = undecided(b)
         m = self.option.merged
         st = m.state[self.rows]
-        status[:, u] = np.where(st == kernels.S_BIN, 0, np.where(st == kernels.S_PASS, 1, 2))
+        status[:, u] = np.where(st == rules.S_BIN, 0, np.where(st == rules.S_PASS, 1, 2))
         lo[:, u], hi[:, u] = m.a[self.rows], m.b[self.rows]
         return status, lo, hi
 
@@ -260,7 +260,7 @@ def _columns(nodes: list[OpenNode]) -> tuple[list[float], ...]:
     )
 
 
-#: The float columns of :class:`~pacs.doors.kernels.Merged` an expansion reads.
+#: The float columns of :class:`~pacs.doors.merging.Merged` an expansion reads.
 _MERGED = ("prob", "cost", "lower")
 
 

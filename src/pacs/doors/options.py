@@ -17,8 +17,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.geometry import Point
-from pacs.doors import kernels
+from pacs.doors import rules
 from pacs.doors.batch import Batch, Tables
+from pacs.doors.merging import Merged
 from pacs.doors.model import PASSABLE, RULED_OUT, Entry, JointBelief, undecided
 from pacs.doors.scenario import TIME_TOL
 from pacs.sensing import Belief
@@ -58,7 +59,7 @@ class ObserveOption:
 
     point: int
     cost: float
-    merged: kernels.Merged
+    merged: Merged
     belief: JointBelief
 
     @property
@@ -92,7 +93,7 @@ class ObserveOption:
         for i, k in enumerate(undecided(b)):
             # A door's entry is fixed by its state and, for an interval, its bin code.
             state = m.state[rows, i]
-            sig = np.where(state == kernels.S_BIN, m.combo[rows, i], state - 2)
+            sig = np.where(state == rules.S_BIN, m.combo[rows, i], state - 2)
             uniq, first, inverse = np.unique(sig, return_index=True, return_inverse=True)
             lo, hi = m.a[rows, i][first].tolist(), m.b[rows, i][first].tolist()
             objs: list[Entry] = [

@@ -9,7 +9,10 @@ of the scheduler's ``AnytimePlanner`` protocol.
 
 A candidate's cost with the robot at ``x`` is ``C_p = |x y_p|/v + rest_p`` (s),
 ``rest_p`` kept additively: the fixed part of every expanded node plus
-``Σ_open P(n)·T(n)``.
+``Σ_open P(n)·T(n)``. The candidates and what the planner answers the domain
+adapter are in :mod:`pacs.doors.plans`, the root's pre-FSS and pruned search in
+:mod:`pacs.doors.root`, a real observation's interpretation in
+:mod:`pacs.doors.interpretation`.
 """
 
 from __future__ import annotations
@@ -17,11 +20,9 @@ from __future__ import annotations
 import functools
 import gc
 import logging
-import math
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
-from typing import Literal, TypeVar
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,24 +31,14 @@ from pacs.core.budget import check_step
 from pacs.core.config import MAX_WORKERS
 from pacs.core.estimators import Estimator
 from pacs.core.geometry import Point, Segment, dist
-from pacs.core.overlap import PreFss, terminal_cap
-from pacs.doors.bounds import incumbent, probe, root_bounds, root_needed
-from pacs.doors.model import (
-    FALLBACK,
-    PASSABLE,
-    RULED_OUT,
-    JointBelief,
-    best_tour,
-    interpret,
-    normalise,
-    safe_route,
-    tour_cost,
-    undecided,
-)
+from pacs.core.overlap import PreFss
+from pacs.doors.interpretation import interpret_observation
+from pacs.doors.model import JointBelief, normalise, undecided
 from pacs.doors.opens import OpenBlock, OpenNode, OpenNodes, count_all, expand
+from pacs.doors.plans import Action, Candidate, Predicted
+from pacs.doors.root import pre_fss, root_pruned, safe_leg, tour_rest
 from pacs.doors.scenario import DoorsScenario
 from pacs.doors.search import ObserveOption, Searcher, SearchResult
-from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
 
@@ -89,62 +80,6 @@ def _gc_paused(step: Callable[..., _R]) -> Callable[..., _R]:
             gc.enable()
 
     return run
-
-
-Kind = Literal["safe", "tour", "observe"]
-
-
-@dataclass(slots=True)
-class Candidate:
-    """One candidate plan at the root (mutable bookkeeping of the planner).
-
-    Attributes:
-        kind: ``safe``, ``tour`` or ``observe``.
-        subgoal: first subgoal ``y_p`` (cm).
-        fixed: the fixed part of ``rest_p`` (s).
-        open: its open nodes.
-        route: for ``safe``, the route (−1 fallback, else a door); tour: the doors.
-        option: for ``observe``, the root's option *observe at y_p* (its merged outcomes).
-        nodes: nodes searched in this candidate's tree.
-    """
-
-    kind: Kind
-    subgoal: Point
-    fixed: float
-    open: OpenNodes = field(default_factory=OpenNodes)
-    route: int = FALLBACK
-    tour: tuple[int, ...] = ()
-    option: ObserveOption | None = None
-    point: int = -1
-
-    def rest(self) -> float:
-        """``rest_p`` (s): fixed part plus ``Σ_open P·T``."""
-        return self.open.weighted_cost(self.fixed)
-
-
-@dataclass(frozen=True, slots=True)
-class Action:
-    """What executing the best plan means (for the scheduler's domain adapter).
-
-    Attributes:
-        kind: ``route`` (drive a decided route) or ``observe`` (go to ``target``
-            and observe there).
-        target: the first subgoal (cm).
-        route: for ``route``, −1 fallback or the door index.
-    """
-
-    kind: Literal["route", "observe"]
-    target: Point
-    route: int = FALLBACK
-
-
-@dataclass(frozen=True, slots=True)
-class Predicted:
-    """A predicted OR-node outcome of the best plan's observation (spec §7)."""
-
-    key: tuple[int, ...]
-    probability: float
-    belief: JointBelief
 
 
 class DoorsPlanner:
@@ -249,93 +184,17 @@ class DoorsPlanner:
         if near is None:
             r = self.searcher.search(self.x0, self.belief, self.workers, every=True)
         else:
-            r = self._root_pruned(near)
+            r = root_pruned(self.s, self.searcher, self.x0, self.belief, near, self.workers)
         self.searcher.rate.add(r.nodes, time.perf_counter() - t0)
         return r
-
-    def _root_pruned(self, near: Segment) -> SearchResult:
-        """Cost only the root's options that may survive the first pruning (spec §12).
-
-        With the robot anywhere on ``near`` (from the root ``x0`` to ``e``) when
-        the candidates are pruned, each costed candidate bounds every other
-        (:func:`~pacs.doors.bounds.incumbent`). *Safe route now* and *tour now*
-        first, then the probe — of the options that may survive, the one of
-        least bound with the robot at ``e`` — then every option
-        :func:`~pacs.doors.bounds.root_needed` keeps against the least bounds.
-        """
-        s, sr, v, x0 = self.s, self.searcher, self.s.max_speed, self.x0
-        e = near.end
-        job = sr.prepare(x0, self.belief)
-        tour = sr.tour(job)
-        sub, length = self._safe_leg(job.safe[1])
-        g1 = s.doors[tour[1][0]].position
-        best = min(
-            incumbent(x0, e, sub, length / v, v),
-            incumbent(x0, e, g1, _tour_rest(s, self.belief, tour[1]), v),
-        )
-        succ = job.arrays[0]
-        lower, at_e = root_bounds(x0, e, sr.points.xy[succ], job.dx, sr.betas(job), v)
-        at = probe(at_e, root_needed(lower, best))
-        if at >= 0:
-            got = sr.cost_options(job, np.array([at], dtype=np.intp))
-            rest = float(got.cost[0]) - float(job.dx[at]) / v
-            best = min(best, incumbent(x0, e, sr.points.point(int(succ[at])), rest, v))
-        needed = root_needed(lower, best)
-        if at >= 0:
-            needed[at] = True
-        # the probe is costed again with the others: one batch, in successor order,
-        # rather than a copy of a large batch to insert it (it counts once)
-        idx = np.flatnonzero(needed)
-        return sr.assemble(job, tour, [(idx, sr.cost_options(job, idx, self.workers))])
-
-    def _safe_leg(self, route: int) -> tuple[Point, float]:
-        """The safe candidate's first subgoal and route length (cm)."""
-        s = self.s
-        if route == FALLBACK:
-            return s.fallback_entrance, s.fallback_length
-        return s.doors[route].position, s.doors[route].route_length
 
     def pre_fss(self) -> PreFss:
         """Before :meth:`generate`: a superset of its candidates' first subgoals (spec §6.1).
 
-        In order: *safe route now* (its subgoal and exact cost ``S(x, B)``), every
-        undecided door point ``G_k`` (the tour's first subgoal is one of them),
-        bounded by ``|x G_k|/v + R(G_k)``, and *observe at z* for every successor
-        ``z`` of the root, bounded by ``|x z|/v + t_obs + R(z)``, where ``R(q)`` is
-        the least route time from ``q``: ``min(fallback(q), min door_k(q))`` over
-        the doors not ruled out. Under a pruning estimator the terminal candidate
-        whose exact cost exceeds the other's (*safe route now* against *tour now*,
-        ``T_tour(x, B)``) by more than :data:`~pacs.core.overlap.CAP_TOL` is left
-        out (the doors' entries for the tour), with the motion capped so that it
-        is surely pruned (:func:`~pacs.core.overlap.terminal_cap`).
+        :func:`pacs.doors.root.pre_fss` of the root, pruned as this planner's
+        estimator prunes.
         """
-        s, x, b, sr = self.s, self.x0, self.belief, self.searcher
-        v = s.max_speed
-        open_doors = [k for k, e in enumerate(b) if e is not RULED_OUT]
-        # R at the observation points, from the searcher's route times (door points are
-        # observation points too).
-        least = np.minimum(
-            sr.fallback_times, sr.door_times[:, open_doors].min(axis=1, initial=np.inf)
-        )
-
-        safe_cost, route = safe_route(s, x, b)
-        safe_at = s.fallback_entrance if route == FALLBACK else s.doors[route].position
-        g_idx = np.array([sr.points.index(s.doors[k].position) for k in undecided(b)], np.intp)
-        z_idx = sr.successors(x, b)
-        gs, zs = sr.points.xy[g_idx], sr.points.xy[z_idx]
-        door_lb = np.hypot(gs[:, 0] - x[0], gs[:, 1] - x[1]) / v + least[g_idx]
-        obs_lb = np.hypot(zs[:, 0] - x[0], zs[:, 1] - x[1]) / v + s.observation_time
-        obs_lb = obs_lb + least[z_idx]
-        parts = [(np.array([safe_at], dtype=np.float64), np.array([safe_cost])), (gs, door_lb)]
-        cap = math.inf
-        if self.estimator.prunes:
-            tour_cost_x = best_tour(s, x, b)[0]
-            if (c := terminal_cap(safe_cost, tour_cost_x, v)) > 0.0:
-                parts, cap = parts[1:], c
-            elif (c := terminal_cap(tour_cost_x, safe_cost, v)) > 0.0:
-                parts, cap = parts[:1], c
-        parts.append((zs, obs_lb))
-        return PreFss(np.vstack([p for p, _ in parts]), np.concatenate([c for _, c in parts]), cap)
+        return pre_fss(self.s, self.searcher, self.x0, self.belief, self.estimator.prunes)
 
     @_gc_paused
     def generate(self, near: Segment | None = None) -> int:
@@ -351,12 +210,12 @@ class DoorsPlanner:
         n = r.nodes
         s, pts = self.s, self.searcher.points
         v = s.max_speed
-        sub, length = self._safe_leg(r.safe[1])
+        sub, length = safe_leg(s, r.safe[1])
         route = r.safe[1]
         self.candidates = [Candidate("safe", sub, length / v, route=route)]
         _, seq = r.tour
         g1 = s.doors[seq[0]].position
-        rest = _tour_rest(s, self.belief, seq)
+        rest = tour_rest(s, self.belief, seq)
         self.candidates.append(Candidate("tour", g1, rest, tour=seq))
         opts = r.observe
         subgoals = [pts.point(o.point) for o in opts]
@@ -630,55 +489,6 @@ class DoorsPlanner:
         return interpret_observation(self.s, self.searcher, at, belief, measurements)
 
 
-def interpret_observation(
-    s: DoorsScenario,
-    searcher: Searcher,
-    at: Point,
-    belief: JointBelief,
-    measurements: list[float] | tuple[float, ...],
-) -> tuple[tuple[int, ...], JointBelief, bool]:
-    """A real observation at ``at`` (spec §9): its merged outcome's key, belief, decided.
-
-    :meth:`DoorsPlanner.interpret` without a planner (the domain adapter's use).
-
-    Raises:
-        ValueError: a measurement is not finite, or ``at`` is not an observation point.
-    """
-    if len(measurements) != s.k or not all(np.isfinite(measurements)):
-        raise ValueError("need one finite measurement per door")
-    z = searcher.points.index(at)
-    if searcher.points.point(z) != (float(at[0]), float(at[1])):
-        raise ValueError(f"{at} is not an observation point")
-    codes, _ = interpret(s, at, belief, measurements)
-    member = _member(s, searcher, z, belief, codes)
-    for o in searcher.observe(at, belief, z).outcomes:
-        if o.belief == member:
-            return o.key, o.belief, o.decided
-    raise AssertionError("every real observation lands in an outcome")  # pragma: no cover
-
-
 def pts_point(p: DoorsPlanner, i: int) -> Point:
     """Observation point ``i`` of planner ``p``."""
     return p.searcher.points.point(i)
-
-
-def _member(
-    s: DoorsScenario, searcher: Searcher, z: int, b: JointBelief, codes: tuple[int, ...]
-) -> JointBelief:
-    """The normalised belief of the joint outcome with code tuple ``codes`` at ``z``."""
-    new = list(b)
-    for k, c in zip(undecided(b), codes, strict=True):
-        if c == -2:
-            new[k] = RULED_OUT
-        elif c == -1:
-            new[k] = PASSABLE
-        else:
-            tab = searcher.door_table(z, k, b[k])  # type: ignore[arg-type]
-            row = int(np.flatnonzero(tab[0] == c)[0])
-            new[k] = Belief(float(tab[2][row, 0]), float(tab[2][row, 1]))
-    return normalise(s, searcher.points.point(z), tuple(new))
-
-
-def _tour_rest(s: DoorsScenario, b: JointBelief, seq: tuple[int, ...]) -> float:
-    """The tour candidate's ``rest_p`` (s): its cost from ``G_σ1`` onwards (spec §5)."""
-    return tour_cost(s, s.doors[seq[0]].position, b, seq)

@@ -33,16 +33,11 @@ from pacs.core.budget import SearchRate
 from pacs.core.cancel import checkpoint
 from pacs.core.config import MAX_WORKERS
 from pacs.core.geometry import Point, dist
-from pacs.doors import kernels
-from pacs.doors.batch import (
-    Batch,
-    Tables,
-    best_tour_numba,
-    count_batch,
-    search_batch_numba,
-    search_batch_numpy,
-)
+from pacs.core.jit import AVAILABLE
+from pacs.doors.batch import Batch, Tables, best_tour_numba, search_batch_numba, search_batch_numpy
 from pacs.doors.bounds import commit_needed, lower_bounds, option_betas, probe
+from pacs.doors.counting import count_batch, count_nodes
+from pacs.doors.merging import Geometry
 from pacs.doors.model import (
     PASSABLE,
     JointBelief,
@@ -63,7 +58,8 @@ from pacs.doors.options import (
     _result,
 )
 from pacs.doors.scenario import TIME_TOL, DoorsScenario
-from pacs.doors.tables import count_nodes, door_rows
+from pacs.doors.tables import door_rows
+from pacs.doors.tours import tour_table
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)
@@ -98,7 +94,7 @@ class Searcher:
         self.s = scenario
         self.points: Points = make_points(scenario)
         if backend is None:
-            backend = "numba" if kernels.AVAILABLE else "numpy"
+            backend = "numba" if AVAILABLE else "numpy"
         self.backend: Backend = backend
         xy = self.points.xy
         n, k_doors = len(xy), scenario.k
@@ -195,7 +191,7 @@ class Searcher:
         """Nodes :meth:`search` of ``(x, B)`` counts, computed without costing an outcome.
 
         Fills the successors' per-door outcome tables (kept, as a search would)
-        and counts the merged outcomes (:func:`pacs.doors.batch.count_batch`).
+        and counts the merged outcomes (:func:`pacs.doors.counting.count_batch`).
         """
         with self._lock:
             (succ, u, status, _, off, cnt), _, tab = self._prepare(x, b)
@@ -288,7 +284,7 @@ class Searcher:
             ).reshape(len(pts.xy), s.k)
         return self._dzg, self._feature_errors
 
-    def geometry(self, z: int) -> kernels.Geometry:
+    def geometry(self, z: int) -> Geometry:
         """Route data of successor ``z`` for the kernels."""
         return self.tables().geometry(z)
 
@@ -369,7 +365,7 @@ class Searcher:
         )
         tours = self._tours.get(mask)
         if tours is None:
-            tours = self._tours[mask] = kernels.tour_table(u)
+            tours = self._tours[mask] = tour_table(u)
         all_succ, all_dx = self._layout(x, mask)
         if succ is None:
             succ, dx = all_succ, all_dx

@@ -1,13 +1,11 @@
-"""Compiled kernels of the per-door outcome store (doors spec §3, §5).
+"""Compiled kernel of the per-door outcome store (doors spec §3).
 
 The one-step search reads per-door outcome tables — the outcomes of observing
 one door under one belief interval from one point — from a store of arrays
 (:class:`~pacs.doors.search.Searcher`). :func:`door_rows` computes a door's
 tables at many points in one compiled call, with the floating-point operations
-of :func:`pacs.sensing.outcomes` (tested equal); :func:`count_nodes` counts the
-nodes the one-step searches of many open nodes would search, as
-:func:`~pacs.doors.batch.count_batch` does for one, without building their
-beliefs.
+of :func:`pacs.sensing.outcomes` (tested equal). The nodes a search of them
+counts are counted in :mod:`pacs.doors.counting`.
 """
 
 from __future__ import annotations
@@ -18,11 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.jit import njit
-from pacs.doors.batch import merged_count
-from pacs.doors.kernels import bin_classes
 from pacs.sensing import BIN_DROP, BIN_SLACK
 
-__all__ = ["count_nodes", "door_rows"]
+__all__ = ["door_rows"]
 
 
 @njit(cache=True, nogil=True)
@@ -99,77 +95,3 @@ def door_rows(
         NaN for the decided outcomes).
     """
     return _door_rows(float(a), float(b), errors, float(w_r), float(granularity))
-
-
-@njit(cache=True, nogil=True)
-def _count_nodes(  # the Numba kernel of count_nodes
-    group: Any,
-    succ: Any,
-    succ_start: Any,
-    tid: Any,
-    status: Any,
-    off: Any,
-    cnt: Any,
-    codes: Any,
-    ab: Any,
-    dt: Any,
-    fb: Any,
-    t_obs: Any,
-    distinct_at: Any,
-) -> Any:
-    n, nk = tid.shape
-    out = np.zeros(n, dtype=np.int64)
-    u = np.empty(nk, dtype=np.int64)
-    ids = np.empty(nk, dtype=np.int64)
-    distinct = np.empty(nk, dtype=np.int64)
-    scratch = np.zeros(max(1, cnt.max()) if cnt.size else 1, dtype=np.int64)
-    for g in range(n):
-        nu = 0
-        for k in range(nk):
-            if tid[g, k] >= 0:
-                u[nu], ids[nu] = k, tid[g, k]
-                nu += 1
-        j = group[g]
-        total = 2 + succ_start[j + 1] - succ_start[j]
-        for q in range(succ_start[j], succ_start[j + 1]):
-            z = succ[q]
-            for i in range(nu):  # distinct bin intervals of door u[i]'s table at z, kept
-                d = distinct_at[ids[i], z]
-                if d < 0:
-                    d = bin_classes(codes, ab, off[ids[i], z], cnt[ids[i], z], scratch) - 2
-                    distinct_at[ids[i], z] = d
-                distinct[i] = d
-            total += merged_count(z, u[:nu], status[g], distinct[:nu], dt, fb, t_obs)
-        out[g] = total
-    return out
-
-
-def count_nodes(
-    group: NDArray[np.int64],
-    succ: NDArray[np.int64],
-    succ_start: NDArray[np.int64],
-    tid: NDArray[np.int64],
-    status: NDArray[np.int64],
-    store: tuple[NDArray[Any], ...],
-    dt: NDArray[np.float64],
-    fb: NDArray[np.float64],
-    t_obs: float,
-) -> NDArray[np.int64]:
-    """Per open node, the nodes its one-step search counts (:func:`count_batch`'s count).
-
-    Args:
-        group: per node, its successor list (a row of ``succ_start``).
-        succ: the successor lists one after another; ``succ_start``: their offsets.
-        tid: per node and door, the table id of the door's interval (−1: decided).
-        status: per node and door, 0 undecided, 1 passable, 2 ruled out.
-        store: the store's first rows and row counts per table and point, codes
-            and intervals (every table the successors need filled).
-        dt, fb: ``door_k(z)`` and ``fallback(z)`` (s); t_obs: observation time (s).
-    """
-    off, cnt, codes, ab = store
-    distinct_at = np.full(off.shape, -1, dtype=np.int64)
-    return np.asarray(
-        _count_nodes(
-            group, succ, succ_start, tid, status, off, cnt, codes, ab, dt, fb, t_obs, distinct_at
-        )
-    )

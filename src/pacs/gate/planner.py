@@ -27,8 +27,9 @@ from pacs.core.geometry import Point, Segment
 from pacs.core.overlap import PreFss
 from pacs.core.resources import ResourceLimitError, format_bytes, memory_limit
 from pacs.gate.features import NodeFeatures, make_estimator
+from pacs.gate.lattice import Layout
 from pacs.gate.scenario import NODE_BYTES
-from pacs.gate.search import DETOUR, OPEN, Layout, Options, SearchResult, SearchSpace
+from pacs.gate.search import DETOUR, OPEN, Options, SearchResult, SearchSpace
 from pacs.sensing import Belief
 
 log = logging.getLogger(__name__)

@@ -1,4 +1,4 @@
-"""Kernels of the doors world's one-step search: merged joint outcomes and their costs.
+"""Merged joint outcomes of one observation and their costs (doors spec §4).
 
 For one successor ``z`` of an OR node ``(x, B)``, the joint outcomes are the
 product of the per-door outcome tables of the doors of ``U(B)`` (spec §4),
@@ -12,49 +12,41 @@ code). The kernels compute, for each one,
 
 merge equal signatures (exact float comparison; the first member gives the key
 and the order, probabilities are added in enumeration order; a door's entry is
-one of its table's classes, :func:`bin_classes`, so a combination finds its
-merged outcome by the mixed-radix slot of its classes, in constant time), and cost every
-merged outcome: ``S(z, B')`` (s) when decided, else the tentative
-``T(z, B') = min(S(z, B'), T_tour(z, B'))`` and the lower bound ``LB(z, B')``
-(spec §4), with the tours taken from a table of every tour of ``U(B)``
-(by length, then lexicographically) restricted to the doors still undecided.
+one of its table's classes, :func:`~pacs.doors.rules.bin_classes`, so a
+combination finds its merged outcome by the mixed-radix slot of its classes, in
+constant time), and cost every merged outcome: ``S(z, B')`` (s) when decided,
+else the tentative ``T(z, B') = min(S(z, B'), T_tour(z, B'))`` and the lower
+bound ``LB(z, B')`` (spec §4), with the tours taken from a table of every tour
+of ``U(B)`` (:func:`~pacs.doors.tours.tour_table`) restricted to the doors
+still undecided.
 
 :func:`search_numba` (Numba, ``nogil=True`` so that threads can search in
 parallel) and :func:`search_numpy` (array passes) do the same floating-point
 operations in the same order and give identical results (tested);
 :mod:`pacs.doors.batch` runs :func:`search_loop` for every successor of a node
-in one compiled call. Without
-Numba, :data:`AVAILABLE` is false and the "compiled" function runs as Python.
+in one compiled call. Without Numba (:data:`pacs.core.jit.AVAILABLE` false)
+the "compiled" function runs as Python.
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.core.jit import AVAILABLE, njit
+from pacs.core.jit import njit
+from pacs.doors.rules import S_BIN, S_OUT, S_PASS, bin_classes, safe_time
 from pacs.doors.scenario import TIME_TOL
+from pacs.doors.tours import tour_links
 
-#: Signature states: ruled out, passable, undecided interval.
-S_OUT, S_PASS, S_BIN = 0, 1, 2
+__all__ = ["Geometry", "Merged", "arrays_equal", "search_loop", "search_numba", "search_numpy"]
 
-__all__ = [
-    "AVAILABLE",
-    "Geometry",
-    "Merged",
-    "bin_classes",
-    "features_loop",
-    "safe_time",
-    "search_loop",
-    "search_numba",
-    "search_numpy",
-    "tour_table",
-    "worth_trying",
-]
+
+def arrays_equal(a: Any, b: Any) -> bool:
+    """Whether two records of arrays (:class:`Merged`, a batch of them) are equal, NaN to NaN."""
+    return all(np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True) for f in a.__slots__)
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,110 +98,9 @@ class Merged:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Merged):
             return NotImplemented
-        return all(
-            np.array_equal(getattr(self, f), getattr(other, f), equal_nan=True)
-            for f in self.__slots__
-        )
+        return arrays_equal(self, other)
 
     __hash__ = None  # type: ignore[assignment]
-
-
-def tour_table(u: list[int]) -> NDArray[np.int64]:
-    """Every tour of the doors ``u``: by length, then lexicographically; ``−1`` pads."""
-    rows = [t for n in range(1, len(u) + 1) for t in itertools.permutations(u, n)]
-    out = np.full((len(rows), max(1, len(u))), -1, dtype=np.int64)
-    for i, t in enumerate(rows):
-        out[i, : len(t)] = t
-    return out
-
-
-@njit(cache=True, nogil=True)
-def safe_time(fb_z: Any, dt_z: Any, status: Any) -> Any:
-    """``S(z, B)`` (s) from ``fallback(z)``, ``door_k(z)`` and the doors' states (1 passable).
-
-    The fallback first, then the passable doors by index, switching only to a
-    strictly smaller time (spec §3).
-    """
-    safe = fb_z
-    for k in range(status.shape[0]):
-        if status[k] == 1 and dt_z[k] < safe:
-            safe = dt_z[k]
-    return safe
-
-
-@njit(cache=True, nogil=True)
-def worth_trying(door_time: Any, t_obs: Any, safe: Any) -> Any:
-    """Whether an undecided door is worth trying: ``door_k(z) + t_obs < S − 1e-9`` (spec §3)."""
-    return door_time + t_obs < safe - TIME_TOL
-
-
-@njit(cache=True, nogil=True)
-def bin_classes(codes: Any, ab: Any, first: Any, n: Any, out: Any) -> Any:
-    """Entry classes of one per-door table's rows ``first … first + n − 1``, into ``out``.
-
-    Class 0 is *impassable*, 1 *pass*, ``2 + c`` the ``c``-th distinct bin
-    interval ``(a, b)`` of the table (exact comparison), in row order. Returns
-    the number of classes, ``2 +`` the distinct intervals.
-    """
-    nc = 2
-    for ri in range(n):
-        row = first + ri
-        code = codes[row]
-        if code == -2:
-            out[ri] = 0
-        elif code == -1:
-            out[ri] = 1
-        else:
-            ci = -1
-            for qi in range(ri):
-                qrow = first + qi
-                if codes[qrow] >= 0 and ab[qrow, 0] == ab[row, 0] and ab[qrow, 1] == ab[row, 1]:
-                    ci = out[qi]
-                    break
-            if ci < 0:
-                ci = nc
-                nc += 1
-            out[ri] = ci
-    return nc
-
-
-@njit(cache=True, nogil=True)
-def tour_links(tours: Any, pos: Any) -> Any:
-    """Per tour of a :func:`tour_table`: its prefix, its last door and its doors' columns.
-
-    Returns ``parent`` (the row of the tour without its last door, −1 for a
-    one-door tour), ``last`` (its last door) and ``need`` (bit ``pos[k]`` set
-    for each door ``k`` of it). The table lists the tours by length, then
-    lexicographically, so one level's prefixes are the rows of the level
-    before in order, and one forward scan per level finds them.
-    """
-    nt, width = tours.shape
-    parent = np.full(nt, -1, dtype=np.int64)
-    last = np.zeros(nt, dtype=np.int64)
-    need = np.zeros(nt, dtype=np.int64)
-    first = np.zeros(width + 1, dtype=np.int64)  # first row of each length
-    p = -1
-    for t in range(nt):
-        n = 0
-        while n < width and tours[t, n] >= 0:
-            need[t] |= 1 << pos[tours[t, n]]
-            n += 1
-        last[t] = tours[t, n - 1]
-        if t == 0 or tours[t - 1, n - 1] < 0 or (n < width and tours[t - 1, n] >= 0):
-            first[n] = t  # a new length begins
-            p = first[n - 1]
-        if n > 1:
-            while True:
-                same = True
-                for j in range(n - 1):
-                    if tours[p, j] != tours[t, j]:
-                        same = False
-                        break
-                if same:
-                    break
-                p += 1
-            parent[t] = p
-    return parent, last, need
 
 
 @njit(cache=True, nogil=True)
@@ -451,51 +342,6 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     )
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def features_loop(  # the compiled pass of pacs.doors.features.features_at
-    z: Any,
-    u: Any,
-    state: Any,
-    a: Any,
-    b: Any,
-    dzg: Any,
-    ez: Any,
-    prior_range: Any,
-    w_r: Any,
-    base: Any,
-) -> Any:
-    n, nu = state.shape
-    out = np.empty((n, 4))
-    for g in range(n):
-        width_sum = 0.0
-        err_sum = 0.0
-        miss = 1.0
-        near = np.inf
-        count = 0
-        for i in range(nu):
-            if state[g, i] != S_BIN:
-                continue
-            k = u[i]
-            ai, bi = a[g, i], b[g, i]
-            w = bi - ai
-            if bi <= ai:
-                pi = 1.0 if ai > w_r else 0.0
-            else:  # np.minimum(1, np.maximum(0, x)), NaN kept
-                x = (bi - w_r) / w
-                pi = x if x != x else (1.0 if not 1.0 > x else (x if x > 0.0 else 0.0))
-            width_sum = width_sum + w / prior_range[k]
-            miss = miss * (1.0 - pi)
-            err_sum = err_sum + ez[z[g], k] / w
-            if dzg[z[g], k] < near:
-                near = dzg[z[g], k]
-            count += 1
-        out[g, 0] = width_sum / count
-        out[g, 1] = 1.0 - miss
-        out[g, 2] = err_sum / count
-        out[g, 3] = near / base
-    return out
-
-
 def search_numba(
     u: NDArray[np.int64],
     codes: NDArray[np.int64],
@@ -516,7 +362,7 @@ def search_numba(
         counts: outcomes per door of ``u``.
         status: per door, 0 undecided, 1 passable, 2 ruled out (in ``B``).
         geo: route data of ``z`` and of the door points.
-        tours: :func:`tour_table` of ``u``.
+        tours: :func:`~pacs.doors.tours.tour_table` of ``u``.
         lb_order: ``u`` sorted by ``door_k(z)``, ties by index.
     """
     base = (np.cumsum(counts) - counts).astype(np.int64)
