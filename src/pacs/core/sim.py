@@ -426,9 +426,11 @@ def run_trial(
     if not (math.isfinite(time_scale) and time_scale > 0):
         raise ValueError(f"time scale must be positive and finite, got {time_scale!r}")
     agent = strict_domain(domain) if strict else domain
-    planning = (
-        MeasuredClock(tau, scale=time_scale) if clock == Clock.MEASURED else CLOCKS[clock](tau)
-    )
+    planning = CLOCKS[clock](tau)
+    if time_scale != 1.0:
+        if not isinstance(planning, MeasuredClock):
+            raise ValueError("a time scale applies to the measured clock only")
+        planning.scale = time_scale
     timeline = _VirtualTimeline(agent, MODES[mode], planning, trial, rng, drawn, cache)
     run_episodes(timeline)
     timeline.trial_record.fill(trial)
