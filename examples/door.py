@@ -98,6 +98,9 @@ class DoorPlanner:
     def best_cost(self, x: Point) -> float:
         return min([self.detour_cost(x)] + [self.cost(y, x) for y in self.points[: self.done]])
 
+    def costs(self, x: Point) -> np.ndarray:  # optional: each candidate's cost, in fss() order
+        return np.array([*(self.cost(y, x) for y in self.points[: self.done]), self.detour_cost(x)])
+
     def min_new_cost(self, x: Point) -> float:
         rest = [self.cost(y, x) for y in self.points[self.done :]]
         return min(rest) if rest else math.inf

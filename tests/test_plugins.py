@@ -150,6 +150,54 @@ def test_a_strict_run_catches_a_plug_in_s_wrong_node_count(tmp_path: Path) -> No
 
 
 ITERATE = "        self.done += 1\n        return 1\n"
+GENERATE = "        self.done = 2\n        return 2\n"
+
+
+@pytest.mark.parametrize("mode", ["pwa", "both"])
+def test_a_strict_live_run_ends_at_a_rule_broken_in_planning_while_acting(
+    tmp_path: Path, mode: str
+) -> None:
+    """The planners of planning while acting (made away from the start) miscount
+    generate(): without --strict unseen; with it the robot falls back, the trace is
+    written, exit 2 and one line naming the rule."""
+    site = faulty(
+        tmp_path,
+        GENERATE,
+        "        self.done = 2\n        return 2 if self.points[0] == (0, 0) else 9\n",
+    )
+    trace = tmp_path / "live.jsonl"
+    argv = ("live", "--scenario", "door-demo", "--mode", mode, "--seed", "2", "--time-scale")
+    argv += ("200", "--trace", str(trace))
+    assert pacs(site, *argv).returncode == 0
+    out = pacs(site, *argv, "--strict")
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.splitlines() == [
+        "pacs live: rule 'step-count' broken: generate() searched 9 nodes, 2 were counted "
+        "(planning while acting); the robot took the tentative plan"
+    ]
+    events = [json.loads(x) for x in trace.read_text().splitlines()]
+    assert events[-1]["event"] == "arrive"
+    assert [e["case"] for e in events if e["event"] == "commit"][-1] == "fallback"
+
+
+def test_a_strict_live_run_stops_at_a_rule_interpret_breaks(tmp_path: Path) -> None:
+    """interpret() (which the fallback needs too) returns None for an unsure look: the
+    robot stops there, the trace is written, exit 2 and one line naming the rule."""
+    site = faulty(
+        tmp_path,
+        'return Observation(measurement, "unsure", key=0, state=state)',
+        "return None  # type: ignore[return-value]",
+    )
+    trace = tmp_path / "live.jsonl"
+    argv = ("live", "--scenario", "door-demo", "--mode", "sequential", "--seed", "2")
+    out = pacs(site, *argv, "--time-scale", "200", "--trace", str(trace), "--strict")
+    assert out.returncode == 2 and out.stdout == ""
+    (line,) = out.stderr.splitlines()
+    assert line.startswith(
+        "pacs live: rule 'interpretation' broken: interpret() returned None; robot stopped at "
+    )
+    events = [json.loads(x) for x in trace.read_text().splitlines()]
+    assert events[-1]["event"] == "cancel" and events[-1]["reason"].startswith("RuleBroken")
 
 
 @pytest.mark.parametrize(

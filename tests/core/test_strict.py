@@ -9,12 +9,14 @@ import numpy as np
 import pytest
 
 from helpers import example
-from pacs import MODES, run_live, run_trial
+from pacs import MODES, PreFss, run_live, run_trial
 from pacs.core.protocols import Action, ActionKind, Observation, Prediction
 from pacs.core.strict import (
     RULES,
     RuleBroken,
     check_action,
+    check_best,
+    check_bounds,
     check_costs,
     check_fss,
     check_node_count,
@@ -52,6 +54,13 @@ def test_an_observation_target_that_is_not_finite_is_refused_when_built() -> Non
         (check_step_count, ("iterate()", 6, 1, None), "step-count"),
         (check_step_count, ("iterate()", 1, None, 2), "step-count"),
         (check_costs, ("costs(x)", [1.0, math.nan]), "cost"),
+        (check_best, (4.0, (1.0, 1.0), [[0.0, 0.0], [1.0, 1.0]], [5.0, 6.0]), "cost"),
+        (check_best, (5.0, (1.0, 1.0), [[0.0, 0.0], [1.0, 1.0]], [5.0, 6.0]), "cost"),
+        (
+            check_bounds,
+            (PreFss(np.array([[0.0, 0.0]]), np.array([110.0])), [[0, 0]], [10]),
+            "bound",
+        ),
         (check_fss, (np.zeros((0, 2)),), "fss"),
         (check_fss, (np.array([[0.0, math.inf]]),), "fss"),
         (check_action, (Action(ActionKind.COMMIT, (0.0, 0.0)),), "action"),
@@ -77,6 +86,12 @@ def test_each_rule_alone_passes_the_good_values() -> None:
     check_node_count("iterate()", np.int64(3))
     check_step_count("iterate()", 3, 3, 2)
     check_costs("costs(x)", [1.0, math.inf])
+    check_best(5.0, (0.0, 0.0), [[0.0, 0.0], [1.0, 1.0]], [5.0, 6.0])
+    check_best(math.inf, (0.0, 0.0), [[0.0, 0.0]], [math.inf])
+    check_best(1.0, (0.0, 0.0), [[0.0, 0.0]], [5.0, 1.0])  # pruned ones' costs too: not compared
+    # A point listed twice bounds its candidates by the lesser bound; one not listed: not this rule.
+    pre = PreFss(np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([12.0, 10.0]))
+    check_bounds(pre, [[0.0, 0.0], [3.0, 4.0]], [10.0 + 1e-10, 1.0])
     check_fss(np.array([[0.0, 1.0]]))
     check_action(Action(ActionKind.COMMIT, (0.0, 0.0), "detour"))
     check_predictions([Prediction(0, 0.5, 1), Prediction(1, 0.5 + 1e-12, 2)])
@@ -96,6 +111,16 @@ class _Planner(door.DoorPlanner):  # type: ignore[misc]
     def best_cost(self, x) -> float:  # type: ignore[no-untyped-def]
         return math.nan if self.fault == "nan" else super().best_cost(x)
 
+    def cost(self, y, x) -> float:  # type: ignore[no-untyped-def]
+        # One candidate's cost NaN: best_cost's min() skips it, costs(x) shows it.
+        return math.nan if self.fault == "nan-one" and y == self.points[1] else super().cost(y, x)
+
+    def pre_fss(self):  # type: ignore[no-untyped-def]
+        pre = super().pre_fss()
+        if self.fault == "bound":  # bounds 100 s above the costs generate() makes
+            return dataclasses.replace(pre, bounds=pre.bounds + 100.0)
+        return pre
+
 
 class _Faulty(door.DoorDomain):  # type: ignore[misc]
     def __init__(self, fault: str) -> None:
@@ -104,7 +129,9 @@ class _Faulty(door.DoorDomain):  # type: ignore[misc]
 
     def planner(self, position, state):  # type: ignore[no-untyped-def]
         p = _Planner(position, state)
-        p.fault = self.fault
+        # "pwa-generate": only the planners of planning while acting (made away from the start)
+        pwa = position != self.start()
+        p.fault = "generate" if self.fault == "pwa-generate" and pwa else self.fault
         return p
 
     def predictions(self, planner, x):  # type: ignore[no-untyped-def]
@@ -121,6 +148,8 @@ FAULTS = {
     "iterate": ("step-count", "pwa"),
     "generate": ("step-count", "pwa"),
     "nan": ("cost", "sequential"),
+    "nan-one": ("cost", "sequential"),
+    "bound": ("bound", "overlap"),
     "probabilities": ("prediction", "pwa"),
     "interpret": ("interpretation", "sequential"),
 }
@@ -134,6 +163,20 @@ def test_a_strict_trial_ends_at_the_first_rule_broken(fault: str) -> None:
         for seed in (1, 2, 3, 4):  # an unsure observation (PWA's resume) in one of them
             run_trial(d, mode, seed, strict=True)
     assert info.value.rule == rule
+
+
+@pytest.mark.parametrize("mode", ["sequential", "awp", "pwa", "both"])
+def test_generate_s_count_is_checked_in_every_mode(mode: str) -> None:
+    """Asked just before it, by the scheduler (PWA) or else by the strict run itself."""
+    with pytest.raises(RuleBroken, match=r"generate\(\) searched 9 nodes, 2 were counted"):
+        run_trial(_Faulty("generate"), mode, 1, strict=True)
+    assert run_trial(_Faulty("generate"), mode, 1).events[-1]["event"] == "arrive"
+
+
+def test_a_sum_below_the_undecided_share_is_check_domain_s_not_the_strict_run_s() -> None:
+    """A run cannot know the decided share: 0.71 of the right sum passes --strict."""
+    for seed in (1, 2, 3, 4):
+        run_trial(_Underconfident(), "pwa", seed, strict=True)
 
 
 def test_strict_runs_of_a_good_domain_are_unchanged() -> None:
@@ -152,6 +195,24 @@ def test_a_strict_live_run_falls_back_naming_the_rule() -> None:
     assert trial.fallback.startswith("RuleBroken") and "step-count" in trial.fallback
 
 
+def test_a_rule_broken_in_planning_while_acting_falls_back_too() -> None:
+    """In the worker, while the robot acts: not a warning, the planner's failure."""
+    assert not run_live(_Faulty("pwa-generate"), "pwa", 2, time_scale=500.0).fallback
+    trial = run_live(_Faulty("pwa-generate"), "pwa", 2, time_scale=500.0, strict=True)
+    assert trial.fallback == (
+        "RuleBroken: rule 'step-count' broken: generate() searched 9 nodes, 2 were counted "
+        "(planning while acting)"
+    )
+    assert trial.events[-1]["event"] == "arrive"
+    assert [e["case"] for e in trial.events if e["event"] == "commit"][-1] == "fallback"
+
+
+def test_a_rule_interpret_breaks_live_stops_the_robot_with_the_trace_kept() -> None:
+    trial = run_live(_Faulty("interpret"), "sequential", 2, time_scale=500.0, strict=True)
+    assert trial.cancelled and trial.events[-1]["event"] == "cancel"
+    assert trial.events[-1]["reason"].startswith("RuleBroken: rule 'interpretation' broken")
+
+
 class _Underconfident(door.DoorDomain):  # type: ignore[misc]
     """Predictions scaled to 0.71 of what interpretations show."""
 
@@ -168,6 +229,8 @@ class _Underconfident(door.DoorDomain):  # type: ignore[misc]
         (_Faulty("iterate"), "rule 'step-count' broken: iterate() searched 6 nodes, 1 were"),
         (_Faulty("generate"), "rule 'step-count' broken: generate() searched 9 nodes, 2 were"),
         (_Faulty("nan"), "rule 'cost' broken: best_cost(x) is nan"),
+        (_Faulty("nan-one"), "rule 'cost' broken: costs(x): candidates [1] cost NaN"),
+        (_Faulty("bound"), "rule 'bound' broken: pre_fss() bounds the candidate at (0, 0) by"),
         (_Faulty("interpret"), "rule 'interpretation' broken"),
         (_Underconfident(), "predicted probabilities of the first observation sum to"),
     ],
@@ -178,6 +241,33 @@ def test_check_domain_catches_each_fault_in_one_line(domain, message) -> None:
     with pytest.raises(DomainCheckError) as info:
         check_domain(domain)
     assert any(line.startswith(message) or message in line for line in str(info.value).splitlines())
+
+
+def test_check_domain_reports_a_rule_broken_in_every_run_once() -> None:
+    from pacs import DomainCheckError, check_domain
+
+    with pytest.raises(DomainCheckError) as info:
+        check_domain(_Faulty("generate"))
+    lines = str(info.value).splitlines()
+    assert lines == [
+        "the first planner: rule 'step-count' broken: generate() searched 9 nodes, 2 were "
+        f"counted (in {1 + 3 * len(MODES)} runs)"
+    ]
+
+
+class _NoCosts(door.DoorDomain):  # type: ignore[misc]
+    def planner(self, position, state):  # type: ignore[no-untyped-def]
+        p = door.DoorPlanner(position, state)
+        p.costs = None  # the optional member left out
+        return p
+
+
+def test_check_domain_warns_of_a_planner_without_costs() -> None:
+    from pacs import check_domain
+    from pacs.core.check import NO_COSTS
+
+    assert check_domain(_NoCosts(), seeds=(1,)) == [NO_COSTS]
+    assert check_domain(door.DoorDomain(), seeds=(1,)) == []
 
 
 def test_the_docs_list_every_rule_as_the_code_states_it() -> None:

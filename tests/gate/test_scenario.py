@@ -68,6 +68,7 @@ def _text(**edits: str) -> str:
         (_text(improvement='improvement = "magic"'), "improvement must be one of"),
         (_text(share_searches="share_searches = 1"), "must be true or false"),
         (builtin_text("miura-shirai") + "\n[extra]\nx = 1\n", "unknown section [extra]"),
+        ("p_open = 0.3\n" + builtin_text("miura-shirai"), "unknown key 'p_open' (a file"),
         ("[world\nstart = 1", "malformed TOML"),
     ],
 )

@@ -6,6 +6,7 @@ Run after ``pip install -e .`` (the commands find the domain by its entry point)
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -15,7 +16,16 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from pacs import MODES, DomainCheckError, Point, ScenarioError, check_domain, run_trial
+from pacs import (
+    MODES,
+    DomainCheckError,
+    Point,
+    PreFss,
+    ScenarioError,
+    Segment,
+    check_domain,
+    run_trial,
+)
 
 from pacs_passages.domain import PassagesDomain
 from pacs_passages.planner import PassagesPlanner
@@ -55,6 +65,59 @@ def test_check_domain_catches_a_wrong_node_count() -> None:
     """The checker is not a formality: a planner that miscounts its work fails it."""
     with pytest.raises(DomainCheckError, match="step-count"):
         check_domain(MiscountingDomain(SCENARIO))
+
+
+class OverCounting(PassagesPlanner):
+    """A planner whose initial computation says it searched 7 nodes more than it counted."""
+
+    def generate(self, near: Segment | None = None) -> int:
+        return super().generate(near) + 7
+
+
+class NanCandidate(PassagesPlanner):
+    """One candidate's cost NaN: ``best_cost``'s ``min()`` skips it, ``costs(x)`` shows it."""
+
+    def generate(self, near: Segment | None = None) -> int:
+        n = super().generate(near)
+        self.after[next(reversed(self.after))] = math.nan
+        return n
+
+
+class LooseBounds(PassagesPlanner):
+    """Pre-FSS bounds 100 s above the costs :meth:`generate` then finds."""
+
+    def pre_fss(self) -> PreFss:
+        pre = super().pre_fss()
+        return dataclasses.replace(pre, bounds=pre.bounds + 100.0)
+
+
+def with_planner(cls: type[PassagesPlanner]) -> PassagesDomain:
+    """The domain, its planners of class ``cls``."""
+
+    class Faulty(PassagesDomain):
+        def planner(self, position: Point, state: Belief) -> PassagesPlanner:
+            return cls(self.scenario, position, state)
+
+    return Faulty(SCENARIO)
+
+
+@pytest.mark.parametrize(
+    ("cls", "rule"), [(OverCounting, "step-count"), (NanCandidate, "cost"), (LooseBounds, "bound")]
+)
+def test_check_domain_catches_each_mistake_once(cls: type[PassagesPlanner], rule: str) -> None:
+    with pytest.raises(DomainCheckError) as info:
+        check_domain(with_planner(cls))
+    said = [line for line in str(info.value).splitlines() if f"rule '{rule}' broken" in line]
+    assert len(said) == 1, str(info.value)
+
+
+def test_a_strict_run_checks_the_initial_count_in_every_mode() -> None:
+    """Not only where planning while acting asks for it: ``sequential`` too."""
+    for mode in MODES:
+        run_trial(with_planner(OverCounting), mode, seed=1)  # without --strict: unseen
+    for mode in ("sequential", "awp", "pwa", "both"):
+        with pytest.raises(ValueError, match="rule 'step-count' broken: generate"):
+            run_trial(with_planner(OverCounting), mode, seed=1, strict=True)
 
 
 def test_readings_probabilities_sum_to_one_everywhere() -> None:

@@ -277,9 +277,10 @@ def _live(args: argparse.Namespace, cancel: threading.Event, received: list[int]
         if received:
             stop["signal"] = signal.Signals(received[0]).name
     _write_outputs(args, s, trial, plotting, animation, domain.planning, recording)
-    if args.strict and trial.fallback.startswith(RuleBroken.__name__):
-        # The planner broke a rule in the worker: the robot fell back; the run failed.
-        print(f"pacs live: {trial.fallback.partition(': ')[2]}", file=sys.stderr)
+    broken = _broken_rule(trial, stop) if args.strict else None
+    if broken is not None:
+        # A rule broken: the robot fell back (or stopped); the trace is written; the run failed.
+        print(f"pacs live: {broken}", file=sys.stderr)
         return 2
     reason = stop.get("reason") if stop is not None and not received else None
     if args.json:
@@ -319,6 +320,21 @@ def _live(args: argparse.Namespace, cancel: threading.Event, received: list[int]
     if reason:  # stopped by the run itself (a collision; memory exhausted outside the planner)
         return 1
     return 128 + (received[0] if received else signal.SIGINT)
+
+
+def _broken_rule(trial: Trial, stop: dict[str, Any] | None) -> str | None:
+    """The strict rule a live run broke, in one line with what the robot did; else ``None``.
+
+    The planner's (a step, planning while acting, a decision) is the trial's
+    ``fallback``: the robot took the tentative plan; ``interpret()``'s is the
+    ``reason`` of the ``cancel`` event: the robot stopped there.
+    """
+    tag = f"{RuleBroken.__name__}: "
+    if trial.fallback.startswith(tag):
+        return f"{trial.fallback.removeprefix(tag)}; the robot took the tentative plan"
+    if stop is not None and str(stop.get("reason", "")).startswith(tag):
+        return f"{str(stop['reason']).removeprefix(tag)}; robot stopped at {stop['t']:.3f} s"
+    return None
 
 
 def _check_duration(domain: Any, time_scale: float, config: IrSimConfig | None) -> None:

@@ -240,7 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
             "--strict",
             action="store_true",
             help="check the rules the docs require of the domain while it runs (counts, "
-            "costs, predictions, interpretations); the first broken ends the run: exit 2",
+            "costs, bounds, predictions, interpretations); the first broken ends the run: "
+            "exit 2",
         )
 
     def output_opts(p: argparse.ArgumentParser) -> None:

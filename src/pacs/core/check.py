@@ -12,14 +12,21 @@ protocol and the simulation and reports every rule broken, in one
 * an observation's interpretation lands in a predicted state, or is reported
   (as a warning) as unpredicted; a decided one names a route;
 * every rule of the strict run (:mod:`pacs.core.strict`: each step's node count
-  against the count asked for before it, costs never NaN, predictions and
-  interpretations at every step), in trials of every mode;
+  against the count asked for just before it, costs never NaN, the pre-FSS's
+  bounds at most the costs, predictions and interpretations at every step), on
+  the first planner and in trials of every mode;
 * the predicted probabilities of the first observation against the frequency
   of undecided outcomes among ``draws`` simulated ones (a sum of 0.71 where
-  every outcome is undecided is caught);
+  every outcome is undecided is caught; the strict run, which knows nothing of
+  the decided outcomes, checks only that it is at most 1);
 * determinism: the same seed gives the same trace, byte for byte, in every mode;
 * motion while planning never leaves the consistent segment ``z(D_a*)`` and
   every commit's subgoal is in its FSS.
+
+A rule broken in many trials is reported once, where it was first broken, with
+the number of runs that broke it. A planner without the optional ``costs(x)``
+is reported as a warning: a NaN in one candidate's cost (that ``best_cost``
+skips, as Python's ``min`` does) and bounds above costs cannot be checked.
 """
 
 from __future__ import annotations
@@ -39,6 +46,12 @@ from pacs.core.scheduler import Action, ActionKind, Body, Domain
 from pacs.core.sim import run_trial
 from pacs.core.strict import RuleBroken, StrictPlanner, check_observation
 
+#: The warning for a planner without ``costs(x)`` (optional; what it leaves unchecked).
+NO_COSTS = (
+    "the planner has no costs(x): a NaN in one candidate's cost and pre-FSS bounds above "
+    "costs cannot be checked (AnytimePlanner's optional costs)"
+)
+
 log = logging.getLogger(__name__)
 
 
@@ -53,7 +66,10 @@ def _finite(v: Any) -> bool:
 def check_domain(
     domain: Domain[Any, Any, Any], seeds: Sequence[int] = (1, 2, 3), draws: int = 400
 ) -> list[str]:
-    """Check ``domain`` against the protocol; return the warnings (unpredicted outcomes).
+    """Check ``domain`` against the protocol; return the warnings.
+
+    The warnings are the unpredicted outcomes, and :data:`NO_COSTS` for a
+    planner without ``costs(x)``.
 
     Args:
         domain: the domain to check.
@@ -61,7 +77,8 @@ def check_domain(
         draws: simulated observations drawn at the first action to check interpretation.
 
     Raises:
-        DomainCheckError: listing every rule broken.
+        DomainCheckError: listing every rule broken, each once (a rule broken in
+            several runs says in how many: ``(in 16 runs)``).
     """
     problems: list[str] = []
     warnings: list[str] = []
@@ -90,30 +107,59 @@ def check_domain(
         json.dumps(domain.truth_fields(None), allow_nan=True)
     except (TypeError, ValueError) as exc:
         problems.append(f"truth_fields() must be JSON fields: {exc}")
+    runs = _Runs()
     try:
         _check_planner(domain, x, state, draws, problems, warnings)
     except RuleBroken as exc:
-        problems.append(f"the first planner: {exc}")
+        runs.broke("the first planner", exc)
     for seed in seeds:
         for mode in MODES:
+            where = f"seed {seed} mode {mode}"
             try:
                 a = run_trial(domain, mode, seed, strict=True)
             except RuleBroken as exc:
-                problems.append(f"seed {seed} mode {mode}: {exc}")
+                runs.broke(where, exc)
                 continue
             b = run_trial(domain, mode, seed)
+            found: list[str] = []
             if a.trace_lines() != b.trace_lines():
-                problems.append(f"seed {seed} mode {mode}: the same seed gives another trace")
-            _check_trace(domain, a.events, f"seed {seed} mode {mode}", problems)
+                found.append("the same seed gives another trace")
+            _check_trace(domain, a.events, found)
             try:
                 json.dumps(a.summary(), allow_nan=True)
             except (TypeError, ValueError) as exc:
-                problems.append(f"seed {seed} mode {mode}: summary is not JSON: {exc}")
+                found.append(f"summary is not JSON: {exc}")
+            for text in found:
+                runs.add(where, text)
+    problems.extend(runs.lines())
     if problems:
         raise DomainCheckError("\n".join(problems))
     for w in warnings:
         log.warning("%s", w)
     return warnings
+
+
+class _Runs:
+    """The problems found in runs, each once: where it was first found, and in how many runs.
+
+    A broken rule is one problem whatever its message (the counts it names differ
+    from run to run); any other problem is one by its text.
+    """
+
+    def __init__(self) -> None:
+        self._found: dict[str, tuple[str, set[str]]] = {}
+
+    def add(self, where: str, text: str, key: str | None = None) -> None:
+        self._found.setdefault(key or text, (f"{where}: {text}", set()))[1].add(where)
+
+    def broke(self, where: str, exc: RuleBroken) -> None:
+        self.add(where, str(exc), f"rule {exc.rule}")
+
+    def lines(self) -> list[str]:
+        return [
+            first if len(wheres) == 1 else f"{first} (in {len(wheres)} runs)"
+            for first, wheres in self._found.values()
+        ]
 
 
 def _check_pre_fss(pre: Any, fss: Any, problems: list[str]) -> None:
@@ -137,7 +183,9 @@ def _check_planner(
     problems: list[str],
     warnings: list[str],
 ) -> None:
-    planner = StrictPlanner(domain.planner(x, state))
+    planner = StrictPlanner(domain.planner(x, state), x)
+    if not callable(getattr(planner.inner, "costs", None)):
+        warnings.append(NO_COSTS)
     pre = planner.pre_fss()
     for step, count in (("generate", "initial_nodes"), ("iterate", "next_nodes")):
         if step == "iterate" and not planner.has_open():
@@ -212,24 +260,24 @@ def _check_frequency(predicted: float, undecided: int, draws: int, problems: lis
 
 
 def _check_trace(
-    domain: Domain[Any, Any, Any], events: list[dict[str, Any]], where: str, problems: list[str]
+    domain: Domain[Any, Any, Any], events: list[dict[str, Any]], problems: list[str]
 ) -> None:
     plans = [e for e in events if e["event"] == "plan" and "d_a" in e]
     for mv in (e for e in events if e["event"] == "move" and e.get("planning")):
         plan = next((p for p in reversed(plans) if p["t"] == mv["t"]), None)
         if plan is None:
-            problems.append(f"{where}: a move while planning without its plan step")
+            problems.append("a move while planning without its plan step")
             continue
         if math.dist(mv["position"], mv["to"]) > plan["d_a"] + 1e-9:
-            problems.append(f"{where}: a move while planning goes beyond D_a*")
+            problems.append("a move while planning goes beyond D_a*")
         u = np.subtract(plan["best_subgoal"], mv["position"])
         heading = tuple(u / np.linalg.norm(u))
         if not is_consistent(
             tuple(mv["to"]), heading, plan["fss"], domain.body.min_turning_radius, 1e-4
         ):
-            problems.append(f"{where}: a move while planning leaves the consistent segment")
+            problems.append("a move while planning leaves the consistent segment")
     for c in (e for e in events if e["event"] == "commit"):
         if "fss" in c and c["subgoal"] not in c["fss"]:
-            problems.append(f"{where}: the committed subgoal is not in the FSS")
+            problems.append("the committed subgoal is not in the FSS")
     if not events or events[-1]["event"] != "arrive":
-        problems.append(f"{where}: a trial must end with an arrive event")
+        problems.append("a trial must end with an arrive event")

@@ -35,7 +35,17 @@ from pacs.core.trace import point_list
 
 
 class PlannerFailure(RuntimeError):
-    """The planner raised; the run falls back to the domain's tentative plan."""
+    """The planner raised; the run falls back to the domain's tentative plan.
+
+    Args:
+        reason: why, in one line (the run's ``fallback``).
+        rule: the rule of a strict run it broke (:class:`~pacs.core.strict.RuleBroken`),
+            if that is why: the run falls back, then fails.
+    """
+
+    def __init__(self, reason: str, rule: str | None = None) -> None:
+        super().__init__(reason)
+        self.rule = rule
 
 
 class Timeline(Protocol):
@@ -174,7 +184,11 @@ def run_episodes(tl: Timeline) -> None:
             assert action.route is not None
             tl.finish(action.route)
             return
-        obs, prepared = tl.act(action.target, state, pwa)
+        try:
+            obs, prepared = tl.act(action.target, state, pwa)
+        except PlannerFailure as exc:  # live: planning while acting broke a strict rule
+            reason = str(exc)
+            break
         if obs.route is not None:
             tl.finish(obs.route)
             return

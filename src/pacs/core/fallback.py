@@ -55,9 +55,11 @@ def tentative_plan(ex: Acting, reason: str, state: Any) -> None:
     ex.robot.stop()
     gc.collect()
     ex.trial.fallback = reason
-    # A step refused by the limits is reported by the caller; a crash is a warning.
+    # A step refused by the limits, or a strict rule broken, is reported by the caller;
+    # a crash is a warning.
+    reported = refused_step(reason) is not None or reason.startswith("RuleBroken: ")
     log.log(
-        logging.INFO if refused_step(reason) is not None else logging.WARNING,
+        logging.INFO if reported else logging.WARNING,
         "planner failed (%s): falling back to the tentative plan", reason,
     )  # fmt: skip
     d = ex.domain

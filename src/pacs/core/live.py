@@ -28,6 +28,10 @@ Safety rules:
   has the memory they held. Should memory still run out outside the planner, the
   robot stops and the run ends as cancelled, its ``cancel`` event giving the
   ``reason``;
+* a strict run's broken rule (:mod:`pacs.core.strict`) is such a failure too,
+  wherever the planner breaks it (a planning step, planning while acting, a
+  decision); one ``interpret()`` breaks stops the robot where it is, the run
+  cancelled with the rule as its ``reason``;
 * cancelling (Ctrl-C, SIGTERM or SIGHUP in ``pacs live``) stops the robot at
   once; the trace is kept complete: the move in flight up to where the robot
   stopped, and the planning done during it (the step in flight is given
@@ -76,9 +80,10 @@ from pacs.core.scheduler import (
     Prediction,
     initial_step,
 )
+from pacs.core.strict import RuleBroken
 from pacs.core.strict import strict as strict_domain
 from pacs.core.trace import Trial, initial_plan_fields, iteration_plan_fields, point_list
-from pacs.core.worker import PlannerWorker, PwaRun, failure_reason
+from pacs.core.worker import PlannerWorker, PwaBroken, PwaRun, failure_reason
 
 log = logging.getLogger(__name__)
 
@@ -149,6 +154,11 @@ class LiveExecutor:
             tr.cancelled = True
             self.emit("cancel")
             log.info("live run cancelled")
+        except RuleBroken as exc:  # strict: interpret() (the fallback needs it too): stop here
+            robot.stop()
+            tr.cancelled = True
+            self.emit("cancel", reason=failure_reason(exc))
+            log.info("live run stopped: %s", exc)  # the caller reports it
         except MemoryError:  # outside the planner (its failure falls back): stop here
             robot.stop()
             gc.collect()
@@ -188,6 +198,8 @@ class LiveExecutor:
             return plan_episode(self, planner, state)
         except MemoryError as exc:  # pruning or deciding, in this thread: the planner's too
             raise PlannerFailure(failure_reason(exc)) from None
+        except RuleBroken as exc:  # strict: a cost, an action or predictions, in this thread
+            raise PlannerFailure(failure_reason(exc), exc.rule) from None
 
     def start_pwa(
         self,
@@ -294,7 +306,12 @@ class LiveExecutor:
 
     def _collect(self, pwa: PwaRun, t_act: float, wait: bool) -> dict[Key, AnytimePlanner]:
         """Stop planning while acting; record and return what it prepared."""
-        res = self.worker.stop_pwa(pwa, wait)
+        try:
+            res = self.worker.stop_pwa(pwa, wait)
+        except PwaBroken as exc:  # strict: what finished is recorded, then the run falls back
+            done = exc.result
+            self.record.planned_while_acting(done, t_act, pwa.x, done.step_time, done.step_time)
+            raise
         # Its steps ended within the action; the wait for the rest is the agent's (model §9).
         self.record.planned_while_acting(res, t_act, pwa.x, res.step_time, res.step_time)
         return res.planners
@@ -350,7 +367,12 @@ def run_live(
     """A live trial of ``domain`` with a :class:`SimulatedRobot` (its draws).
 
     ``strict`` checks the rules the docs require of the domain as it runs
-    (:mod:`pacs.core.strict`); a broken one falls back, its rule the reason.
+    (:mod:`pacs.core.strict`): one the planner breaks, in a planning step, in
+    planning while acting or in a decision, makes the robot fall back to the
+    tentative plan, the rule the trial's ``fallback``; one ``interpret()``
+    breaks (the fallback needs it too) stops the robot there, the rule the
+    ``reason`` of its ``cancel`` event. Either way the trace is complete and
+    ``pacs live --strict`` exits 2 naming the rule.
     """
     robot = SimulatedRobot(domain, np.random.default_rng(seed), time_scale, truth)
     agent = strict_domain(domain) if strict else domain

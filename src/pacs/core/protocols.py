@@ -51,12 +51,25 @@ Key = Hashable
 class AnytimePlanner(Protocol):
     """What the scheduler needs from an anytime planner (one planning problem).
 
-    Optional, outside the protocol: ``open_nodes() -> int``, the number of open
-    nodes, which ``pacs plan`` prints (``–`` and JSON ``null`` without it); and a
-    class method ``next_nodes_many(planners) -> list[int]``, the
-    :meth:`next_nodes` of many planners of the class at once, the same counts,
-    which planning while acting uses to count its prepared planners together
-    (:func:`pacs.core.scheduler.next_nodes_of`).
+    Optional, outside the protocol (looked up by name; a planner without them
+    runs the same):
+
+    * ``costs(x) -> NDArray[np.float64]``: every active candidate's cost ``C_p``
+      (s) with the robot at ``x``, an array in the order of :meth:`fss` (or one
+      per candidate made, pruned ones included, in the same order, as the gate
+      world's planner gives). The scheduler never asks; the strict run and
+      :func:`~pacs.core.check.check_domain` read it to check that no
+      candidate's cost is NaN (a NaN that :meth:`best_cost` skips, as Python's
+      ``min`` does, is seen only here), that :meth:`best_cost` is the least of
+      them and that the :meth:`pre_fss` bounds are at most them (rules ``cost``
+      and ``bound`` of :data:`pacs.core.strict.RULES`); without it these go
+      unchecked, which ``check_domain`` warns of;
+    * ``open_nodes() -> int``, the number of open nodes, which ``pacs plan``
+      prints (``–`` and JSON ``null`` without it);
+    * a class method ``next_nodes_many(planners) -> list[int]``, the
+      :meth:`next_nodes` of many planners of the class at once, the same counts,
+      which planning while acting uses to count its prepared planners together
+      (:func:`pacs.core.scheduler.next_nodes_of`).
     """
 
     def initial_nodes(self) -> int:

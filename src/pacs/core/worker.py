@@ -33,12 +33,13 @@ from pacs.core.scheduler import (
     PwaResult,
     plan_while_acting,
 )
+from pacs.core.strict import RuleBroken
 from pacs.core.watchdog import StepOverran
 
 #: The live run's logger: what it says is said as the live executor's.
 log = logging.getLogger("pacs.core.live")
 
-__all__ = ["GRACE", "TICK", "PlannerWorker", "PwaRun", "failure_reason"]
+__all__ = ["GRACE", "TICK", "PlannerWorker", "PwaBroken", "PwaRun", "failure_reason"]
 
 #: Control-loop period (wall seconds) while waiting on the planner or the robot.
 TICK = 0.002
@@ -63,6 +64,18 @@ class PwaRun:
     deadline: ActionDeadline
     result: PwaResult
     budget: float
+
+
+class PwaBroken(PlannerFailure):
+    """Planning while acting broke a rule of the strict run: the run falls back.
+
+    Attributes:
+        result: what it finished before (its steps, for the trace; no planners).
+    """
+
+    def __init__(self, reason: str, rule: str, result: PwaResult) -> None:
+        super().__init__(reason, rule)
+        self.result = result
 
 
 class PlannerWorker:
@@ -104,7 +117,8 @@ class PlannerWorker:
         try:
             return fut.result()
         except (Exception, StepOverran) as exc:  # the planner failed or overran: never let
-            raise PlannerFailure(failure_reason(exc)) from None  # it take the robot down
+            rule = exc.rule if isinstance(exc, RuleBroken) else None  # it take the robot down
+            raise PlannerFailure(failure_reason(exc), rule) from None
 
     def settle(self, fut: Future[Any]) -> Any:
         """After a cancel (robot stopped): the step in flight's result, or ``None``.
@@ -140,7 +154,12 @@ class PlannerWorker:
         With ``wait``, work between steps (a count, a planner being built) is
         waited for, being short; a step in flight never is: a worker still
         busy is left to finish (or abandon) it on its own, and the next steps
-        get a new one. A failure keeps the steps that finished, no planners.
+        get a new one. A failure keeps the steps that finished, no planners;
+        a rule of the strict run broken is the planner's failure: the run falls
+        back (a step abandoned in flight is dropped unchecked).
+
+        Raises:
+            PwaBroken: planning while acting broke a rule (strict runs only).
         """
         in_flight, snap = pwa.deadline.stop(functools.partial(_snapshot, pwa))
         if not pwa.future.done() and (in_flight is not None or not wait):
@@ -150,8 +169,10 @@ class PlannerWorker:
         try:
             res: PwaResult = self.wait(pwa.future)
         except PlannerFailure as exc:
-            log.warning("planning while acting failed: %s", exc)
             snap.planners = {}
+            if exc.rule is not None:  # strict: a broken rule ends the run, not just PWA
+                raise PwaBroken(f"{exc} (planning while acting)", exc.rule, snap) from None
+            log.warning("planning while acting failed: %s", exc)
             return snap
         return res
 

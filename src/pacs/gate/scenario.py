@@ -449,6 +449,8 @@ def scenario_from_dict(data: dict[str, Any], name: str = "custom") -> Scenario:
                 if data[section] != "gate":
                     raise ScenarioError(f"domain {data[section]!r} is not the gate world")
                 continue
+            if not isinstance(data[section], dict):  # a value at the top, not a table
+                raise ScenarioError(f"unknown key {section!r}")
             raise ScenarioError(f"unknown section [{section}]")
     values: dict[str, dict[str, Any]] = {}
     for section, keys in _SCHEMA.items():

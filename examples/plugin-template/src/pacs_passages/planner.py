@@ -156,6 +156,14 @@ class PassagesPlanner:
         bounds.append(self.route_time(self.root, FALLBACK))
         return PreFss(np.array([*points, ENTRANCE], dtype=float), np.array(bounds))
 
+    def costs(self, x: Point) -> NDArray[np.float64]:
+        """Each candidate's cost (s) with the robot at ``x``, in the order of :meth:`fss`.
+
+        Optional in the protocol: the scheduler never asks, ``--strict`` and
+        ``check_domain`` do (no NaN, :meth:`best_cost` the least, bounds below).
+        """
+        return np.array([*(self.cost(y, x) for y in self.after), self.route_time(x, FALLBACK)])
+
     def best_target(self, x: Point) -> Point:
         """The first subgoal of the best plan: an observation point, or the fallback's entrance."""
         fallback = self.route_time(x, FALLBACK)
