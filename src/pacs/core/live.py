@@ -149,22 +149,16 @@ class LiveExecutor:
         self.agent.section_starts()
         try:
             run_episodes(self)
-        except (Cancelled, KeyboardInterrupt):
-            robot.stop()
-            tr.cancelled = True
-            self.emit("cancel")
-            log.info("live run cancelled")
-        except RuleBroken as exc:  # strict: interpret() (the fallback needs it too): stop here
-            robot.stop()
-            tr.cancelled = True
-            self.emit("cancel", reason=failure_reason(exc))
-            log.info("live run stopped: %s", exc)  # the caller reports it
-        except MemoryError:  # outside the planner (its failure falls back): stop here
+        except (Cancelled, KeyboardInterrupt, RuleBroken, MemoryError) as exc:
+            # Cancelled; a strict rule interpret() broke (the fallback needs it too); memory
+            # run out outside the planner (its failure falls back): the robot stops here.
             robot.stop()
             gc.collect()
             tr.cancelled = True
-            self.emit("cancel", reason="MemoryError: out of memory")
-            log.error("live run stopped: out of memory")
+            why = _stop_reason(exc)
+            self.emit("cancel") if why is None else self.emit("cancel", reason=why)
+            level = logging.ERROR if isinstance(exc, MemoryError) else logging.INFO
+            log.log(level, "live run cancelled" if why is None else f"live run stopped: {why}")
         finally:
             robot.stop()
             self.worker.close()
@@ -244,14 +238,10 @@ class LiveExecutor:
         self.loop.planning_step(step, command, initial_step(planner, near), done)
 
     def iterate(self, planner: AnytimePlanner, dec: Decision, iteration: int) -> None:
-        """One refinement iteration, moving along ``z(D_a*)`` at most.
+        """One refinement iteration, commanded to ``z(D_a*)`` (an overrun stops there).
 
-        The command ends at ``z(D_a*)`` from the decision point: an overrun stops
-        the robot there. A robot that does not keep moving is stopped at the end;
-        one that does (:attr:`Robot.keeps_moving`) decided from its stopping point,
-        brakes on a decision not to move and otherwise keeps its command, which
-        the next decision replaces (it does not wait for the decision, so no wait
-        for the agent is charged).
+        Stopped at its end, unless the robot keeps moving (:attr:`Robot.keeps_moving`,
+        model §6.2): then its command stands until the next decision replaces it.
         """
         robot, keep = self.robot, self.robot.keeps_moving
         if not keep:
@@ -287,10 +277,8 @@ class LiveExecutor:
     ) -> tuple[Observation, dict[Key, AnytimePlanner]]:
         """Drive to ``y`` and observe while planning while acting runs, then stop it.
 
-        Planning while acting ends with the action (model §9): when the
-        observation decides the route the robot leaves at once; otherwise what
-        finished is collected without waiting for a step still running, whose
-        planner is abandoned to a worker of its own. On a cancel, the same.
+        It ends with the action (model §9): a step still running is abandoned to a
+        worker of its own, and when the observation decides, the robot leaves at once.
         """
         self.agent.waited()
         t_act = self.robot.clock()
@@ -352,6 +340,13 @@ class LiveExecutor:
             self.checkpoint()
         tr.t_arrive = robot.clock()
         self.emit("arrive", route=route)
+
+
+def _stop_reason(exc: BaseException) -> str | None:
+    """Why a live run stopped the robot where it was (``None``: it was cancelled)."""
+    if isinstance(exc, Cancelled | KeyboardInterrupt):
+        return None
+    return "MemoryError: out of memory" if isinstance(exc, MemoryError) else failure_reason(exc)
 
 
 def run_live(
