@@ -17,6 +17,7 @@ from pacs.core.estimators import ESTIMATORS, Estimator, LearnedModel
 from pacs.core.geometry import Point, Segment
 from pacs.core.live import run_live
 from pacs.core.modes import MODES, PAPER_MODES, Mode
+from pacs.core.motion import IDEAL, ROBOT_MODELS, Dynamics, robot_dynamics
 from pacs.core.overlap import OverlapMotion, PreFss
 from pacs.core.registry import (
     DomainSpec,
@@ -77,8 +78,10 @@ __all__ = [
     "CASES",
     "CLOCKS",
     "ESTIMATORS",
+    "IDEAL",
     "MODES",
     "PAPER_MODES",
+    "ROBOT_MODELS",
     "Action",
     "ActionKind",
     "Agent",
@@ -91,6 +94,7 @@ __all__ = [
     "Domain",
     "DomainCheckError",
     "DomainSpec",
+    "Dynamics",
     "Environment",
     "Estimator",
     "GateDomain",
@@ -141,6 +145,7 @@ __all__ = [
     "reduction",
     "register",
     "registered",
+    "robot_dynamics",
     "run_live",
     "run_trial",
     "scenario_to_toml",

@@ -17,6 +17,7 @@ from typing import Any
 
 import pytest
 from pacs import (
+    IDEAL,
     MODES,
     DomainCheckError,
     Point,
@@ -24,12 +25,13 @@ from pacs import (
     ScenarioError,
     Segment,
     check_domain,
+    robot_dynamics,
     run_trial,
 )
 
 from pacs_passages.domain import PassagesDomain
 from pacs_passages.planner import PassagesPlanner
-from pacs_passages.scenario import PassagesScenario, from_dict
+from pacs_passages.scenario import PassagesScenario, from_dict, to_toml
 from pacs_passages.spec import SPEC
 from pacs_passages.world import POINTS, READINGS, ROUTES, Belief, joint_likelihood
 
@@ -174,3 +176,16 @@ def test_pacs_runs_the_installed_plug_in(tmp_path: Path) -> None:
     out = pacs("run", "--scenario", "two-passages", "--json", "--trace", str(tmp_path / "t.jsonl"))
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["route"] in ROUTES
+
+
+def test_the_robot_that_drives_takes_longer_and_its_limits_round_trip() -> None:
+    """``--robot dynamic`` (model §6.3): ramps and turns make every trial longer."""
+    s = SPEC.codec.builtin("two-passages")
+    assert SPEC.override is not None
+    driving = SPEC.override(s, robot="dynamic")
+    assert driving.dynamics == robot_dynamics("dynamic", IDEAL, s.speed)
+    assert SPEC.codec.parse(to_toml(driving), driving.name) == driving
+    assert "accel" not in to_toml(s)  # the ideal robot writes no limits
+    ideal = run_trial(PassagesDomain(s), "both", 1)
+    dynamic = run_trial(PassagesDomain(driving), "both", 1)
+    assert dynamic.truth == ideal.truth and dynamic.t_arrive > ideal.t_arrive

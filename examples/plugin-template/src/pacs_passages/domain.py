@@ -58,6 +58,8 @@ class PassagesDomain:
             speed=scenario.speed,
             min_turning_radius=TURNING_RADIUS,
             observation_time=OBSERVATION_TIME,
+            dynamics=scenario.dynamics,
+            heading=math.atan2(GOAL[1] - START[1], GOAL[0] - START[0]),  # facing the goal
         )
         self.planning = planning or PlanningConfig(node_time=scenario.node_time)
 

@@ -9,6 +9,9 @@ A file of this domain reads::
     sensor_range = 400.0 # cm
     speed = 25.0         # cm/s
     node_time = 0.25     # s of planning per search node
+    accel = 50.0         # optional: cm/s², braking alike (absent: inf, the paper's robot)
+    turn_rate = 1.0      # optional: rad/s
+    turn_accel = 2.0     # optional: rad/s²
 """
 
 from __future__ import annotations
@@ -18,12 +21,14 @@ from dataclasses import dataclass, fields
 from importlib.resources import files
 from typing import Any
 
-from pacs import Point, ScenarioError
+from pacs import Dynamics, Point, ScenarioError
 
 from pacs_passages.world import NEAR, PASSAGES
 
 #: The value of a scenario file's ``domain`` key.
 DOMAIN = "passages"
+#: The keys of the robot's limits, optional (absent: ``inf``).
+LIMITS = ("accel", "turn_rate", "turn_accel")
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +44,9 @@ class PassagesScenario:
         sensor_range: the distance (cm) from which readings are least reliable, > 0.
         speed: the robot's speed (cm/s), > 0.
         node_time: modelled planning time per search node (s/node), in ``[0, 1]``.
+        accel: the robot's acceleration and braking (cm/s², ``inf``: at once).
+        turn_rate: its turn rate (rad/s, ``inf``: turns in no time).
+        turn_accel: its angular acceleration (rad/s², ``inf``).
     """
 
     name: str = "two-passages"
@@ -47,6 +55,9 @@ class PassagesScenario:
     sensor_range: float = 400.0
     speed: float = 25.0
     node_time: float = 0.25
+    accel: float = math.inf
+    turn_rate: float = math.inf
+    turn_accel: float = math.inf
 
     def __post_init__(self) -> None:
         """Refuse a world no robot could be in (one line naming the value).
@@ -65,6 +76,14 @@ class PassagesScenario:
             value = getattr(self, key)
             if not (math.isfinite(value) and ok):
                 raise ScenarioError(f"{key} must be {wanted}, got {value!r}")
+        for key in LIMITS:  # the robot that drives (pacs run --robot dynamic): inf allowed
+            if not getattr(self, key) > 0.0:
+                raise ScenarioError(f"{key} must be > 0 or inf, got {getattr(self, key)!r}")
+
+    @property
+    def dynamics(self) -> Dynamics:
+        """The robot's acceleration and turn limits (all ``inf``: the paper's robot)."""
+        return Dynamics(self.accel, self.turn_rate, self.turn_accel)
 
     def false_reading_at(self, at: Point) -> tuple[float, ...]:
         """The probability that a reading from ``at`` is false, for each passage."""
@@ -105,7 +124,11 @@ def from_dict(data: dict[str, Any], name: str) -> PassagesScenario:
 def to_toml(s: PassagesScenario) -> str:
     """The scenario as TOML that :func:`from_dict` reads back equal (with its ``domain``)."""
     lines = [f'domain = "{DOMAIN}"', f"name = {_quoted(s.name)}"]
-    lines += [f"{key} = {getattr(s, key)!r}" for key in KEYS[1:]]
+    lines += [
+        f"{key} = {getattr(s, key)!r}"
+        for key in KEYS[1:]
+        if key not in LIMITS or getattr(s, key) != math.inf  # a limit only when it is one
+    ]
     return "\n".join(lines) + "\n"
 
 

@@ -22,6 +22,7 @@ from pacs import (
     ScenarioError,
     SweptParameter,
     TruthSchema,
+    robot_dynamics,
 )
 from pacs.core.scene import Route, Scene, corridor, truth_value, wall_scene
 
@@ -51,9 +52,16 @@ def make(
 
 
 def override(
-    s: PassagesScenario, p0: float | None = None, speed: float | None = None, **others: Any
+    s: PassagesScenario,
+    p0: float | None = None,
+    speed: float | None = None,
+    robot: str | None = None,
+    **others: Any,
 ) -> PassagesScenario:
-    """The CLI's ``--p0`` (every passage's prior) and ``--speed`` (cm/s) on a scenario.
+    """The CLI's ``--p0`` (every passage's prior), ``--speed`` (cm/s) and ``--robot``.
+
+    ``robot``: ``"ideal"`` (no limits) or ``"dynamic"`` (the scenario's limits,
+    IR-SIM's robot's for those it lacks: :func:`pacs.robot_dynamics`).
 
     Raises:
         ScenarioError: another option about the world (this world has no estimator).
@@ -65,6 +73,9 @@ def override(
         s = dataclasses.replace(s, p_open=p0)
     if speed is not None:
         s = dataclasses.replace(s, speed=speed)
+    if robot is not None:
+        limits = robot_dynamics(robot, s.dynamics, s.speed)
+        s = dataclasses.replace(s, **dataclasses.asdict(limits))
     return s
 
 
