@@ -46,7 +46,10 @@ ROBOTS = {
     "irsim": IrSimConfig(),
     "irsim-keep": IrSimConfig(keep_moving=True),
     "dynamic": None,  # the simulation of the driving robot: pacs run --robot dynamic
+    "dynamic-keep": None,  # ... with --keep-moving, to predict irsim-keep
 }
+#: Each simulated driving robot and the IR-SIM robot it is to predict.
+PAIRS = (("dynamic", "irsim"), ("dynamic-keep", "irsim-keep"))
 
 
 def one(name: str, robot: str, mode: str, seed: int, scale: float) -> dict[str, Any]:
@@ -54,10 +57,13 @@ def one(name: str, robot: str, mode: str, seed: int, scale: float) -> dict[str, 
     s = load_scenario(name)
     config = ROBOTS[robot]
     domain = make_domain(s)
-    if robot == "dynamic":
+    if robot.startswith("dynamic"):
         driving = override(s, robot="dynamic")
         measured = planning_defaults(driving).with_options(clock=Clock.MEASURED)
-        tr = run_trial(make_domain(driving, measured), mode, seed, time_scale=scale)
+        keep = robot == "dynamic-keep"
+        tr = run_trial(
+            make_domain(driving, measured), mode, seed, time_scale=scale, keep_moving=keep
+        )
     elif config is None:
         tr = run_live(domain, mode, seed, scale)
     else:
@@ -150,8 +156,12 @@ def table(paths: list[str]) -> str:
                     if robot == "ideal":
                         out.append("")
                         continue
-                    gap = [r[key] - ideal[r["seed"]][key] for r in done]
-                    base = statistics.fmean(ideal[r["seed"]][key] for r in done)
+                    paired = [r for r in done if r["seed"] in ideal]
+                    if not paired:  # no ideal run of these seeds to pair with
+                        out.append("–")
+                        continue
+                    gap = [r[key] - ideal[r["seed"]][key] for r in paired]
+                    base = statistics.fmean(ideal[r["seed"]][key] for r in paired)
                     m = statistics.fmean(gap)
                     out.append(f"{m:+.2f} ± {_ci(gap):.2f} ({100 * m / base:+.0f} %)")
                 out.append(f"{hit}/{len(mine)}" if robot != "ideal" else "")
@@ -178,9 +188,9 @@ def agreement(paths: list[str]) -> str:
     """
     rows = [json.loads(line) for p in paths for line in Path(p).read_text("utf-8").splitlines()]
     lines = [
-        "| world (time scale) | mode | seeds | t_decide gap | t_arrive gap | reduction "
-        "(dynamic) | reduction (IR-SIM) | route charged / driven |",
-        "|---|---|---|---|---|---|---|---|",
+        "| world (time scale) | mode | robots | seeds | t_decide gap | t_arrive gap | "
+        "reduction (simulated) | reduction (IR-SIM) | route charged / driven |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name in dict.fromkeys(r["scenario"] for r in rows):
         world = [r for r in rows if r["scenario"] == name]
@@ -189,37 +199,50 @@ def agreement(paths: list[str]) -> str:
             for r in world
             if r["mode"] == "sequential" and not r["cancelled"]
         }
-        for mode in MODES:
-            cell = [r for r in world if r["mode"] == mode]
-            if not any(r["robot"] == "dynamic" for r in cell):
-                continue
-            out = [f"`{name}` (×{cell[0]['time_scale']:g})", mode]
-            dec = _paired(cell, "t_decide", "dynamic", "irsim")
-            arr = _paired(cell, "t_arrive", "dynamic", "irsim")
-            out.append(str(len(dec)))
-            for pairs in (dec, arr):
-                gap = statistics.fmean(a - b for a, b in pairs) if pairs else math.nan
-                base = statistics.fmean(b for _, b in pairs) if pairs else math.nan
-                out.append(f"{100 * gap / base:+.1f} %")
-            for robot in ("dynamic", "irsim"):
-                red = [
-                    1 - r["t_decide"] / seq[robot, r["seed"]]
-                    for r in cell
-                    if r["robot"] == robot and not r["cancelled"] and (robot, r["seed"]) in seq
-                ]
-                out.append(f"{100 * statistics.fmean(red):+.1f} %" if red else "–")
-            drive = [
-                (r["route_charged"], r["t_arrive"] - r["t_decide"])
-                for r in cell
-                if r["robot"] == "irsim" and not r["cancelled"] and r["route_charged"] is not None
-            ]
-            if drive:
-                charged = statistics.fmean(c for c, _ in drive)
-                out.append(f"{charged / statistics.fmean(d for _, d in drive):.3f}")
-            else:
-                out.append("–")
-            lines.append("| " + " | ".join(out) + " |")
+        for sim, real in PAIRS:
+            for mode in MODES:
+                cell = [r for r in world if r["mode"] == mode]
+                if not any(r["robot"] == sim for r in cell):
+                    continue
+                lines.append(_agreement_row(name, mode, cell, seq, sim, real))
     return "\n".join(lines)
+
+
+def _agreement_row(
+    name: str,
+    mode: str,
+    cell: list[dict[str, Any]],
+    seq: dict[tuple[str, int], float],
+    sim: str,
+    real: str,
+) -> str:
+    """One row of :func:`agreement`: simulated robot ``sim`` against IR-SIM's ``real``."""
+    out = [f"`{name}` (×{cell[0]['time_scale']:g})", mode, f"{sim} / {real}"]
+    dec = _paired(cell, "t_decide", sim, real)
+    arr = _paired(cell, "t_arrive", sim, real)
+    out.append(str(len(dec)))
+    for pairs in (dec, arr):
+        gap = statistics.fmean(a - b for a, b in pairs) if pairs else math.nan
+        base = statistics.fmean(b for _, b in pairs) if pairs else math.nan
+        out.append(f"{100 * gap / base:+.1f} %")
+    for robot in (sim, real):
+        red = [
+            1 - r["t_decide"] / seq[robot, r["seed"]]
+            for r in cell
+            if r["robot"] == robot and not r["cancelled"] and (robot, r["seed"]) in seq
+        ]
+        out.append(f"{100 * statistics.fmean(red):+.1f} %" if red else "–")
+    drive = [
+        (r["route_charged"], r["t_arrive"] - r["t_decide"])
+        for r in cell
+        if r["robot"] == real and not r["cancelled"] and r["route_charged"] is not None
+    ]
+    if drive:
+        charged = statistics.fmean(c for c, _ in drive)
+        out.append(f"{charged / statistics.fmean(d for _, d in drive):.3f}")
+    else:
+        out.append("–")
+    return "| " + " | ".join(out) + " |"
 
 
 def main() -> None:

@@ -92,3 +92,69 @@ def test_the_cli_runs_the_driving_robot(capsys) -> None:
     s = override(load_scenario("miura-shirai"), robot="dynamic")
     assert s.robot.dynamics == Dynamics(10.0, 1.0, 2.0)
     assert override(s, robot="ideal").robot.dynamics == IDEAL
+
+
+# -- keeping moving between refinement iterations (model §6.3) --------------------------
+
+
+def _building(dynamic: bool = True):
+    s = load_scenario("building-small")
+    return override(s, robot="dynamic") if dynamic else s
+
+
+def test_keeping_moving_changes_nothing_for_the_papers_robot() -> None:
+    d = make_domain(_building(dynamic=False))
+    for mode in ("awp", "overlap"):
+        plain, keep = run_trial(d, mode, 2), run_trial(d, mode, 2, keep_moving=True)
+        assert plain.events == keep.events
+
+
+def test_keeping_moving_is_deterministic_and_replays_exactly() -> None:
+    d = make_domain(_building())
+    cache = TrialCache()
+    for seed in (1, 2, 3):
+        a = run_trial(d, "both", seed, keep_moving=True)
+        b = run_trial(d, "both", seed, cache=cache, keep_moving=True)
+        assert a.events == b.events and json.dumps(a.summary()) == json.dumps(b.summary())
+
+
+def test_keeping_moving_recovers_what_braking_after_every_step_loses() -> None:
+    d = make_domain(_building())
+    seeds = range(1, 9)
+    for mode in ("awp", "both"):
+        rest = [run_trial(d, mode, s).t_decide for s in seeds]
+        keep = [run_trial(d, mode, s, keep_moving=True).t_decide for s in seeds]
+        assert sum(keep) < sum(rest)
+        assert all(k <= r + 1e-9 for k, r in zip(keep, rest, strict=True))
+
+
+def test_a_robot_that_keeps_moving_stays_on_the_path_each_step_allowed() -> None:
+    """Each step's motion ends on ``x → z0`` (braking) or on ``z0 → z(D_a*)`` from ``z0``."""
+    d = make_domain(_building())
+    checked = 0
+    for seed in range(1, 7):
+        tr = run_trial(d, "awp", seed, keep_moving=True)
+        plans = {e["t"]: e for e in tr.events if e["event"] == "plan" and "decided_at" in e}
+        for m in _moves(tr):
+            plan = plans.get(m["t"])
+            if plan is None or not m.get("planning"):
+                continue
+            x, end, z0 = m["position"], m["to"], plan["decided_at"]
+            y = plan["best_subgoal"]
+            on_brake = _on_segment(end, x, z0)
+            reach = math.dist(z0, end) <= plan["d_a"] + 1e-6 and _on_segment(end, z0, y)
+            assert on_brake or reach, (seed, m, plan)
+            checked += 1
+    assert checked > 10
+
+
+def _on_segment(p, a, b, tol: float = 1e-6) -> bool:
+    ab = math.dist(a, b)
+    return math.dist(a, p) + math.dist(p, b) <= ab + tol * max(1.0, ab)
+
+
+def test_the_cli_refuses_keeping_the_papers_robot_moving(capsys) -> None:
+    assert main(["run", "--keep-moving"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--robot dynamic" in err
+    assert main(["run", "--scenario", "building-small", "--robot", "dynamic", "--keep-moving"]) == 0

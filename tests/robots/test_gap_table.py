@@ -33,10 +33,10 @@ def test_the_agreement_table_is_the_committed_runs_table() -> None:
     """docs/robots.md's simulation-against-IR-SIM table is what --agreement prints."""
     runs = [
         str(ROOT / "results" / "irsim-agreement" / f"{name}.jsonl")
-        for name in ("miura-shirai", "building-small")
+        for name in ("miura-shirai", "miura-shirai-keep", "building-small", "building-small-keep")
     ]
     text = (ROOT / "docs" / "robots.md").read_text("utf-8")
     block = text.split("<!-- table:agreement -->\n", 1)[1].split("\n<!-- /table:agreement -->")[0]
     assert block == _gap_module().agreement(runs)
     rows = [line for line in block.splitlines()[2:]]
-    assert len(rows) == 10  # both worlds, every mode
+    assert len(rows) == 20  # both worlds, both pairs, every mode

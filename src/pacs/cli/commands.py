@@ -175,12 +175,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     s = _scenario(args)
     truth = _fixed_truth(s, args)
     domain = _domain(s, args)
+    if args.keep_moving and domain.body.dynamics.ideal:
+        raise UsageError("--keep-moving: the robot has no limits to brake by (--robot dynamic)")
     modes = list(MODES) if args.compare else [args.mode]
     trials: list[Trial] = []
     for m in modes:
         if args.clock != "modelled" and trials:  # measured runs each start cold (tables)
             domain = _domain(s, args)
-        trials.append(run_trial(domain, m, args.seed, truth, strict=args.strict))
+        trials.append(
+            run_trial(domain, m, args.seed, truth, strict=args.strict, keep_moving=args.keep_moving)
+        )
     main_trial = trials[-1] if not args.compare else trials[modes.index("both")]
     try:
         return _report_run(args, s, trials)

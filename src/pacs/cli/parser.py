@@ -282,6 +282,12 @@ def build_parser() -> argparse.ArgumentParser:
     trial_opts(p)
     robot_model_opt(p)
     p.add_argument(
+        "--keep-moving",
+        action="store_true",
+        help="a driving robot (--robot dynamic): do not brake between refinement iterations; "
+        "decide each step from where it would come to rest (docs/model.md §6.3)",
+    )
+    p.add_argument(
         "--clock",
         choices=list(CLOCKS),
         default="modelled",

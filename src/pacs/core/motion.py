@@ -334,3 +334,138 @@ def stop_after(
     f = s / math.dist(start.point, target)
     end = Pose(start.x + f * (target[0] - start.x), start.y + f * (target[1] - start.y), direction)
     return Stop(end, moving, braking, s)
+
+
+# -- keeping moving between planning steps (model §6.3, --keep-moving) ------------------
+
+
+def glide_time(u0: float, length: float, cap: float, accel: float) -> float:
+    """Time (s) from speed ``u0`` (cm/s) to rest ``length`` (cm) ahead, at most at ``cap``.
+
+    The robot speeds up to (or slows down to) its peak ``p``, cruises, and brakes
+    at ``accel`` to stop at ``length``: ``p = min(cap, sqrt(a·L + u0²/2))`` when
+    ``u0 ≤ cap``, else ``cap``. ``length`` below the braking distance
+    ``u0²/(2a)`` is taken as that distance (the robot cannot stop sooner).
+    """
+    return _glide(u0, length, cap, accel)[-1]
+
+
+def _glide(u0: float, length: float, cap: float, a: float) -> tuple[float, ...]:
+    """``(p, sign, t1, d1, t2, d2, t3, total)`` of a glide (see :func:`glide_time`)."""
+    if a == math.inf:
+        t2 = length / cap if cap > 0.0 else 0.0
+        return (cap, 1.0, 0.0, 0.0, t2, length, 0.0, t2)
+    length = max(length, u0 * u0 / (2.0 * a))
+    if u0 <= cap:
+        p, sign = min(cap, math.sqrt(a * length + u0 * u0 / 2.0)), 1.0
+    else:
+        p, sign = cap, -1.0
+    t1, d1 = abs(p - u0) / a, abs(p * p - u0 * u0) / (2.0 * a)
+    t3, d3 = p / a, p * p / (2.0 * a)
+    d2 = max(0.0, length - d1 - d3)
+    t2 = d2 / p if p > 0.0 else 0.0
+    return (p, sign, t1, d1, t2, d2, t3, t1 + t2 + t3)
+
+
+def glide_state(
+    t: float, u0: float, length: float, cap: float, accel: float
+) -> tuple[float, float]:
+    """How far (cm) a glide (:func:`glide_time`) has gone after ``t`` s, and its speed (cm/s)."""
+    p, sign, t1, d1, t2, d2, _, total = _glide(u0, length, cap, accel)
+    if accel == math.inf:
+        return (min(cap * t, d2), cap if t < total else 0.0) if t > 0.0 else (0.0, u0)
+    if t <= 0.0:
+        return 0.0, u0
+    if t < t1:
+        return u0 * t + sign * accel * t * t / 2.0, u0 + sign * accel * t
+    if t < t1 + t2:
+        return d1 + p * (t - t1), p
+    if t < total:
+        tau = t - t1 - t2
+        return d1 + d2 + p * tau - accel * tau * tau / 2.0, p - accel * tau
+    return d1 + d2 + p * p / (2.0 * accel), 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Moving:
+    """A robot that may be driving: its pose and its speed along its heading (cm/s)."""
+
+    pose: Pose
+    speed: float = 0.0
+
+    def stopping_point(self, accel: float) -> Point:
+        """Where it comes to rest braking at once at ``accel``: ``x + (u²/2a)·(cos h, sin h)``."""
+        b = braking_distance(self.speed, accel)
+        p = self.pose
+        return (p.x + b * math.cos(p.heading), p.y + b * math.sin(p.heading))
+
+
+#: A command within this angle (rad) of the heading goes on without braking (model §6.2).
+SAME_HEADING = 1e-3
+
+
+@dataclass(frozen=True, slots=True)
+class Ride:
+    """Where a command leaves a moving robot after some time.
+
+    Attributes:
+        state: the robot then (still moving, unless the command has ended or a
+            turn was cut, which brakes to rest).
+        moving: how long of that time it turned or drove (s).
+        braking: how long a cut turn then took to come to rest (s; 0 otherwise).
+        total: how long the whole command takes (s), at rest at its end.
+    """
+
+    state: Moving
+    moving: float
+    braking: float
+    total: float
+
+
+def ride(
+    start: Moving, target: Point | None, length: float, speed: float, dyn: Dynamics, t: float
+) -> Ride:
+    """A command from a robot that may be moving, ``t`` seconds on (model §6.3, keep moving).
+
+    The command is to drive ``length`` (cm) from the robot's stopping point ``z0``
+    towards ``target`` at most at ``speed``, and stop there; ``target`` ``None``
+    (or nothing to drive) is to brake to ``z0``. A robot moving within
+    :data:`SAME_HEADING` of the direction ``z0 → target`` goes on without braking
+    (a glide over ``|x z0|`` plus the length); otherwise it brakes to ``z0``,
+    turns there on the spot and drives from rest. Unlike :func:`stop_after` the
+    robot is not braked at ``t``: the next command takes it from where it is; a
+    turn cut at ``t`` is braked (the robot then at rest).
+    """
+    a, x, h, u = dyn.accel, start.pose.point, start.pose.heading, start.speed
+    z0 = start.stopping_point(a)
+    ahead = 0.0 if target is None else min(length, math.dist(z0, target))
+    if ahead <= 0.0 or speed <= 0.0:  # brake to z0
+        return _along(start, braking_distance(u, a), 0.0, a, t)
+    assert target is not None
+    direction = heading_of(z0, target)
+    if u > 0.0 and turn_angle(h, direction) <= SAME_HEADING:
+        return _along(start, math.dist(x, z0) + ahead, speed, a, t)
+    brake = 0.0 if a == math.inf or u <= 0.0 else u / a
+    at_rest = Moving(Pose(z0[0], z0[1], h))
+    if t < brake:
+        r = _along(start, braking_distance(u, a), 0.0, a, t)
+        rest = stop_after(at_rest.pose, target, ahead, speed, dyn, math.inf)
+        return Ride(r.state, t, 0.0, brake + rest.moving)
+    cut = stop_after(at_rest.pose, target, ahead, speed, dyn, t - brake)
+    turning = dyn.turn(turn_angle(h, direction))
+    total = brake + stop_after(at_rest.pose, target, ahead, speed, dyn, math.inf).moving
+    if t - brake < turning:  # cut in the turn: braked, at rest
+        return Ride(Moving(cut.pose), min(t, total), cut.braking, total)
+    s, w = glide_state(t - brake - turning, 0.0, ahead, speed, a)
+    f = s / math.dist(z0, target)
+    end = Pose(z0[0] + f * (target[0] - z0[0]), z0[1] + f * (target[1] - z0[1]), direction)
+    return Ride(Moving(end, w), min(t, total), 0.0, total)
+
+
+def _along(start: Moving, length: float, cap: float, a: float, t: float) -> Ride:
+    """A glide along the heading from ``start`` over ``length``, ``t`` seconds on."""
+    p = start.pose
+    s, w = glide_state(t, start.speed, length, cap, a)
+    total = glide_time(start.speed, length, cap, a)
+    end = Pose(p.x + s * math.cos(p.heading), p.y + s * math.sin(p.heading), p.heading)
+    return Ride(Moving(end, w), min(t, total), 0.0, total)

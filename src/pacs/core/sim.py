@@ -25,7 +25,16 @@ from pacs.core.consistency import along
 from pacs.core.episode import plan_episode, run_episodes
 from pacs.core.geometry import Point
 from pacs.core.modes import MODES, PAPER_MODES, Mode
-from pacs.core.motion import Pose, Stop, heading_of, route_time, stop_after, turn_angle
+from pacs.core.motion import (
+    Moving,
+    Pose,
+    Stop,
+    heading_of,
+    ride,
+    route_time,
+    stop_after,
+    turn_angle,
+)
 from pacs.core.overlap import OverlapMotion
 from pacs.core.protocols import checked_legs
 from pacs.core.record import TrialRecorder
@@ -68,6 +77,7 @@ class Episode:
         duration: time from the start to the commit (s).
         end: robot position at the commit.
         heading: the robot's heading there (rad; a driving robot's, model §6.3).
+        drive: the command a robot that keeps moving is still driving there.
         action: what executing ``fp*`` means.
         prepared: planners prepared by planning while acting, by outcome key.
         overrun: measured planning while acting that outlasted the action (s).
@@ -80,6 +90,7 @@ class Episode:
     prepared: dict[Key, AnytimePlanner]
     overrun: float
     heading: float = 0.0
+    drive: _Drive | None = None
 
 
 class TrialCache:
@@ -98,6 +109,18 @@ class TrialCache:
         self.misses = 0
 
 
+@dataclass(frozen=True, slots=True)
+class _Drive:
+    """A command a robot that keeps moving is driving (model §6.3): its :func:`ride` and age."""
+
+    start: Moving
+    target: Point | None
+    length: float
+    cap: float
+    elapsed: float
+    now: Moving
+
+
 @dataclass
 class _Computing:
     """The episode being computed: its time from its start (s), the robot's place (cm)."""
@@ -106,6 +129,7 @@ class _Computing:
     heading: float
     t: float = 0.0
     record: TrialRecorder = field(default_factory=TrialRecorder)
+    drive: _Drive | None = None  # keep moving: the command being driven
 
 
 class _VirtualTimeline:
@@ -131,6 +155,7 @@ class _VirtualTimeline:
         rng: np.random.Generator,
         truth: Any,
         cache: TrialCache | None,
+        keep_moving: bool = False,
     ) -> None:
         self.domain = domain
         self.mode = mode
@@ -143,6 +168,9 @@ class _VirtualTimeline:
         self.t = 0.0
         self.x = domain.start()
         self.dynamics = domain.body.dynamics
+        #: Keep moving between refinement iterations (model §6.3): a driving robot only.
+        self.keep_moving = keep_moving and not self.dynamics.ideal
+        self.drive: _Drive | None = None  # the command still driven after an episode
         #: The robot's heading (rad): a driving robot's turns depend on it (model §6.3).
         self.heading = domain.body.heading
         self.path: tuple[Any, ...] = ()  # the outcomes observed so far (the replay key)
@@ -172,10 +200,11 @@ class _VirtualTimeline:
         if self.agent is None:
             return
         waited = self.agent.waited()
+        braking = self._drive_on(waited)[1] if waited > 0.0 else 0.0  # keeps moving meanwhile
         if self.in_episode:
-            self.ep.t += waited
+            self.ep.t += waited + braking
         else:
-            self.t += waited
+            self.t += waited + braking
         self.record.waited(waited)
 
     def _emit_trial(self, event: str, **fields: Any) -> None:
@@ -186,12 +215,26 @@ class _VirtualTimeline:
 
     # -- one episode (relative time, recorded in self.ep) -------------------------
     def position(self) -> Point:
-        return self.ep.x
+        """Where decisions are taken: a robot that keeps moving decides from its stopping point.
+
+        It is committed to it at once (it brakes towards it while the decision is
+        made, and so never passes it), as the IR-SIM robot is (model §6.2).
+        """
+        drive = self.ep.drive
+        if drive is None:
+            return self.ep.x
+        if drive.target is not None:
+            self.ep.drive = _Drive(drive.now, None, 0.0, 0.0, 0.0, drive.now)
+        return drive.now.stopping_point(self.dynamics.accel)
 
     def travel_time(self, y: Point) -> float:
         x, v = self.ep.x, self.domain.body.speed
         if self.dynamics.ideal:
             return math.dist(x, y) / v
+        drive = self.ep.drive
+        if drive is not None:
+            z0 = drive.now.stopping_point(self.dynamics.accel)
+            return ride(drive.now, y, math.dist(z0, y), v, self.dynamics, math.inf).total
         return route_time(Pose(*x, self.ep.heading), [y], v, self.dynamics)[0]
 
     def checkpoint(self) -> None:
@@ -224,9 +267,59 @@ class _VirtualTimeline:
         self._wait_for_agent()
         nodes, dur = self.clock.run(planner.iterate)
         self._section_starts()
-        ep.record.emit(ep.t, "plan", ep.x, **iteration_plan_fields(dec, iteration, nodes, dur))
+        fields = iteration_plan_fields(dec, iteration, nodes, dur)
+        if ep.drive is not None:  # keeps moving: decided from its stopping point, not from x
+            fields["decided_at"] = point_list(ep.drive.now.stopping_point(self.dynamics.accel))
+        ep.record.emit(ep.t, "plan", ep.x, **fields)
+        if self.keep_moving:
+            self._ride_step(dec, nodes, dur)
+            return
         end, moving, after = self._motion(dec.target, dec.speed, dur, dec.d_a)
         self._moved(end, dec.speed, nodes, moving, dur, after)
+
+    def _ride_step(self, dec: Decision, nodes: int, dur: float) -> None:
+        """An iteration of a robot that keeps moving: its command stands until the next one.
+
+        The command (model §6.3): from the stopping point the decision was taken
+        at, ``D_a*`` towards ``y*`` at the decision's speed (or braking, when the
+        iteration does not move); the robot is not braked when the step ends.
+        """
+        ep = self.ep
+        moves = dec.speed > 0.0 and dec.d_a > 0.0
+        now = Moving(Pose(*ep.x, ep.heading)) if ep.drive is None else ep.drive.now
+        ep.drive = _Drive(now, dec.target if moves else None, dec.d_a, dec.speed, 0.0, now)
+        moving, braking = self._drive_on(dur, planning=True)
+        ep.record.planning_step(nodes, dur, moving)
+        ep.t += dur + braking
+
+    def _drive_on(self, seconds: float, planning: bool = False) -> tuple[float, float]:
+        """Advance the command a robot that keeps moving drives by ``seconds``.
+
+        Returns:
+            How long of it the robot moved, and how long a turn cut at its end took
+            to brake (s). Nothing happens without a command.
+        """
+        drive = self.ep.drive if self.in_episode else self.drive
+        if drive is None:
+            return 0.0, 0.0
+        r = ride(drive.start, drive.target, drive.length, drive.cap, self.dynamics,
+                 drive.elapsed + seconds)  # fmt: skip
+        moving = max(0.0, r.moving - drive.elapsed)
+        after = _Drive(drive.start, drive.target, drive.length, drive.cap,
+                       drive.elapsed + seconds, r.state)  # fmt: skip
+        left = after if r.state.speed > 0.0 else None
+        end = r.state.pose
+        if self.in_episode:
+            ep = self.ep
+            if moving > 0.0:
+                ep.record.move(ep.t, ep.x, end.point, drive.cap or self.domain.body.speed,
+                               moving + r.braking, planning=planning)  # fmt: skip
+            ep.x, ep.heading, ep.drive = end.point, end.heading, left
+        else:
+            if moving > 0.0:
+                self._move(end.point, drive.cap or self.domain.body.speed, moving + r.braking)
+            self.x, self.heading, self.drive = end.point, end.heading, left
+        return moving, r.braking
 
     def _motion(
         self, target: Point, speed: float, dur: float, limit: float
@@ -298,7 +391,7 @@ class _VirtualTimeline:
         cache = self.cache
         ep = cache.episodes.get(self.path) if cache is not None else None
         if ep is None:
-            self.ep = _Computing(self.x, self.heading)
+            self.ep = _Computing(self.x, self.heading, drive=self.drive)
             self.in_episode = True
             try:
                 action, res = plan_episode(self, planner, state)
@@ -312,7 +405,9 @@ class _VirtualTimeline:
                 budget = self.travel_time(y) + self.domain.body.observation_time
                 overrun = max(0.0, res.time_used - budget)
                 prepared = res.planners
-            ep = Episode(done.record, done.t, done.x, action, prepared, overrun, done.heading)
+            ep = Episode(
+                done.record, done.t, done.x, action, prepared, overrun, done.heading, done.drive
+            )
             if cache is not None:
                 cache.episodes[self.path] = ep
                 cache.misses += 1
@@ -322,6 +417,7 @@ class _VirtualTimeline:
         self.t += ep.duration
         self.x = ep.end
         self.heading = ep.heading
+        self.drive = ep.drive
         return ep.action, ep
 
     # -- acting (absolute time) ------------------------------------------------------
@@ -330,7 +426,9 @@ class _VirtualTimeline:
         d = self.domain
         ep: Episode = pwa
         self._wait_for_agent()
-        if math.dist(self.x, y) > 0.0:
+        if self.drive is not None:  # keeps moving: drives on to y, or brakes, turns and goes
+            self._ride_to(y)
+        elif math.dist(self.x, y) > 0.0:
             self._drive(y, math.dist(self.x, y))
         self.trial.observations.append(point_list(y))
         m = d.measure(y, self.truth, self.rng)
@@ -351,6 +449,18 @@ class _VirtualTimeline:
             self.trial_record.waited(overrun)
         self.path = (*self.path, obs.key)
         return obs, ep.prepared
+
+    def _ride_to(self, y: Point | None) -> None:
+        """A robot that keeps moving drives on to ``y`` and stops there (``None``: brakes)."""
+        assert self.drive is not None
+        now, v = self.drive.now, self.domain.body.speed
+        z0 = now.stopping_point(self.dynamics.accel)
+        ahead = 0.0 if y is None else math.dist(z0, y)
+        r = ride(now, y, ahead, v, self.dynamics, math.inf)
+        end = r.state.pose.point if y is None else y
+        self._move(end, v, r.total)
+        self.t += r.total
+        self.x, self.heading, self.drive = end, r.state.pose.heading, None
 
     def _drive(self, end: Point, length: float, **extra: Any) -> None:
         """Drive ``length`` (cm) to ``end`` at full speed (model §6.3 for a driving robot).
@@ -381,6 +491,8 @@ class _VirtualTimeline:
         tr.route = route
         tr.t_decide = self.t
         self._emit_trial("decide", route=route)
+        if self.drive is not None:  # keeps moving: the route starts from rest, where it stops
+            self._ride_to(None)
         legs = checked_legs(self.domain.route_legs(self.x, route))
         self._wait_for_agent()
         for end, length in legs:
@@ -397,6 +509,7 @@ def run_trial(
     cache: TrialCache | None = None,
     strict: bool = False,
     time_scale: float = 1.0,
+    keep_moving: bool = False,
 ) -> Trial:
     """Simulate one trial of ``domain`` in ``mode`` with ``rng = default_rng(seed)``.
 
@@ -411,6 +524,9 @@ def run_trial(
             :class:`~pacs.core.strict.RuleBroken`.
         time_scale: on the measured clock, robot seconds per wall second of
             computation (as in a live run at ``--time-scale``; 1 otherwise).
+        keep_moving: a driving robot (model §6.3) is not braked between refinement
+            iterations; each decision is taken from its stopping point (no effect on
+            the paper's robot).
 
     The planning clock is ``domain.planning``'s: its ``clock`` with ``τ = node_time``.
     """
@@ -431,7 +547,9 @@ def run_trial(
         if not isinstance(planning, MeasuredClock):
             raise ValueError("a time scale applies to the measured clock only")
         planning.scale = time_scale
-    timeline = _VirtualTimeline(agent, MODES[mode], planning, trial, rng, drawn, cache)
+    timeline = _VirtualTimeline(
+        agent, MODES[mode], planning, trial, rng, drawn, cache, keep_moving=keep_moving
+    )
     run_episodes(timeline)
     timeline.trial_record.fill(trial)
     # Planning-while-acting steps overlap the move they hide behind: order by time.
