@@ -11,12 +11,14 @@ from hypothesis import strategies as st
 from pacs.core.motion import (
     IDEAL,
     Dynamics,
+    Moving,
     Pose,
     braking_distance,
     limit_value,
     limits_table,
     profile_distance,
     rest_to_rest,
+    ride,
     route_time,
     stop_after,
     turn_angle,
@@ -152,3 +154,19 @@ def test_file_limits_and_their_table() -> None:
             limit_value("[robot] accel", bad)
     assert limits_table(IDEAL) == {}
     assert limits_table(Dynamics(accel=2.0)) == {"accel": 2.0}
+
+
+@given(st.floats(0.0, 8.0), st.floats(-3.0, 3.0))
+def test_a_command_renewed_in_its_direction_costs_nothing(t1: float, heading: float) -> None:
+    """Keep moving (model §6.3): cutting a ride and renewing it towards the same target,
+    turning or driving, ends when the uncut ride would have ended."""
+    dyn = Dynamics(accel=8.0, turn_rate=1.0, turn_accel=2.0)
+    start, target = Moving(Pose(0.0, 0.0, heading)), (300.0, 40.0)
+    whole = ride(start, target, 200.0, 5.0, dyn, math.inf)
+    cut = ride(start, target, 200.0, 5.0, dyn, t1)
+    if cut.state.facing is None and cut.state.speed == 0.0 and t1 < whole.total:
+        return  # not started: nothing carries over
+    left = 200.0 - math.dist((0.0, 0.0), cut.state.stopping_point(dyn.accel))
+    renewed = ride(cut.state, target, left, 5.0, dyn, math.inf)
+    assert t1 + renewed.total == pytest.approx(max(whole.total, t1), rel=1e-9, abs=1e-9)
+    assert renewed.state.pose.point == pytest.approx(whole.state.pose.point, abs=1e-6)

@@ -388,10 +388,19 @@ def glide_state(
 
 @dataclass(frozen=True, slots=True)
 class Moving:
-    """A robot that may be driving: its pose and its speed along its heading (cm/s)."""
+    """A robot that may be driving or turning on the spot.
+
+    Attributes:
+        pose: where it is and faces.
+        speed: its speed along its heading (cm/s).
+        spin: its turn rate (rad/s, ≥ 0) towards ``facing``, turning on the spot.
+        facing: the heading (rad) its turn ends at (``None``: not turning).
+    """
 
     pose: Pose
     speed: float = 0.0
+    spin: float = 0.0
+    facing: float | None = None
 
     def stopping_point(self, accel: float) -> Point:
         """Where it comes to rest braking at once at ``accel``: ``x + (u²/2a)·(cos h, sin h)``."""
@@ -409,16 +418,13 @@ class Ride:
     """Where a command leaves a moving robot after some time.
 
     Attributes:
-        state: the robot then (still moving, unless the command has ended or a
-            turn was cut, which brakes to rest).
+        state: the robot then (driving or turning on, unless the command has ended).
         moving: how long of that time it turned or drove (s).
-        braking: how long a cut turn then took to come to rest (s; 0 otherwise).
         total: how long the whole command takes (s), at rest at its end.
     """
 
     state: Moving
     moving: float
-    braking: float
     total: float
 
 
@@ -433,10 +439,12 @@ def ride(
     :data:`SAME_HEADING` of the direction ``z0 → target`` goes on without braking
     (a glide over ``|x z0|`` plus the length); otherwise it brakes to ``z0``,
     turns there on the spot and drives from rest. Unlike :func:`stop_after` the
-    robot is not braked at ``t``: the next command takes it from where it is; a
-    turn cut at ``t`` is braked (the robot then at rest).
+    robot is not braked at ``t``: the next command takes it from where it is,
+    driving or turning (:func:`_turning`).
     """
     a, x, h, u = dyn.accel, start.pose.point, start.pose.heading, start.speed
+    if start.facing is not None:
+        return _turning(start, target, length, speed, dyn, t)
     z0 = start.stopping_point(a)
     ahead = 0.0 if target is None else min(length, math.dist(z0, target))
     if ahead <= 0.0 or speed <= 0.0:  # brake to z0
@@ -450,16 +458,72 @@ def ride(
     if t < brake:
         r = _along(start, braking_distance(u, a), 0.0, a, t)
         rest = stop_after(at_rest.pose, target, ahead, speed, dyn, math.inf)
-        return Ride(r.state, t, 0.0, brake + rest.moving)
-    cut = stop_after(at_rest.pose, target, ahead, speed, dyn, t - brake)
+        return Ride(r.state, t, brake + rest.moving)
     turning = dyn.turn(turn_angle(h, direction))
     total = brake + stop_after(at_rest.pose, target, ahead, speed, dyn, math.inf).moving
-    if t - brake < turning:  # cut in the turn: braked, at rest
-        return Ride(Moving(cut.pose), min(t, total), cut.braking, total)
+    if t - brake < turning:  # in the turn: it goes on turning towards the target
+        angle = _signed(h, direction)
+        done, spin = glide_state(t - brake, 0.0, abs(angle), dyn.turn_rate, dyn.turn_accel)
+        pose = Pose(z0[0], z0[1], h + math.copysign(done, angle))
+        return Ride(Moving(pose, 0.0, spin, h + angle), min(t, total), total)
     s, w = glide_state(t - brake - turning, 0.0, ahead, speed, a)
     f = s / math.dist(z0, target)
     end = Pose(z0[0] + f * (target[0] - z0[0]), z0[1] + f * (target[1] - z0[1]), direction)
-    return Ride(Moving(end, w), min(t, total), 0.0, total)
+    return Ride(Moving(end, w), min(t, total), total)
+
+
+def _signed(heading: float, direction: float) -> float:
+    """The turn (rad, in ``(−π, π]``) from ``heading`` to ``direction``, the short way."""
+    angle = math.atan2(math.sin(direction - heading), math.cos(direction - heading))
+    return math.pi if angle == -math.pi else angle
+
+
+def _turning(
+    start: Moving, target: Point | None, length: float, speed: float, dyn: Dynamics, t: float
+) -> Ride:
+    """:func:`ride` from a robot turning on the spot towards ``start.facing``.
+
+    A command towards ``facing`` (within :data:`SAME_HEADING`), or one to stay
+    (``length`` 0 or no target: a decision being taken), lets the turn run on
+    to ``facing`` and then drives from rest; any other brakes the turn first
+    (``spin / α`` s) and starts a new command from rest where it stops.
+    """
+    assert start.facing is not None
+    x, h, w0 = start.pose.point, start.pose.heading, start.spin
+    rate, spin_accel = dyn.turn_rate, dyn.turn_accel
+    ahead = 0.0 if target is None else min(length, math.dist(x, target))
+    goes_on = ahead <= 0.0 or speed <= 0.0
+    if not goes_on:
+        assert target is not None
+        goes_on = turn_angle(heading_of(x, target), start.facing) <= SAME_HEADING
+    if goes_on:
+        angle = _signed(h, start.facing)
+        turn = glide_time(w0, abs(angle), rate, spin_accel)
+        straight = dyn.straight(ahead, speed) if ahead > 0.0 else 0.0
+        total = turn + straight
+        if t < turn:
+            done, w = glide_state(t, w0, abs(angle), rate, spin_accel)
+            pose = Pose(x[0], x[1], h + math.copysign(done, angle))
+            return Ride(Moving(pose, 0.0, w, start.facing), t, total)
+        facing = Pose(x[0], x[1], start.facing)
+        if ahead <= 0.0:
+            return Ride(Moving(facing), turn, turn)
+        assert target is not None
+        s, u = glide_state(t - turn, 0.0, ahead, speed, dyn.accel)
+        f = s / math.dist(x, target)
+        end = Pose(x[0] + f * (target[0] - x[0]), x[1] + f * (target[1] - x[1]), start.facing)
+        return Ride(Moving(end, u), min(t, total), total)
+    sign = math.copysign(1.0, _signed(h, start.facing))
+    stop = braking_distance(w0, spin_accel)
+    brake = 0.0 if spin_accel == math.inf else w0 / spin_accel
+    rest = Moving(Pose(x[0], x[1], h + sign * stop))
+    total = brake + ride(rest, target, length, speed, dyn, math.inf).total
+    if t < brake:
+        done, w = glide_state(t, w0, stop, 0.0, spin_accel)
+        pose = Pose(x[0], x[1], h + sign * done)
+        return Ride(Moving(pose, 0.0, w, h + sign * stop), t, total)
+    after = ride(rest, target, length, speed, dyn, t - brake)
+    return Ride(after.state, brake + after.moving, total)
 
 
 def _along(start: Moving, length: float, cap: float, a: float, t: float) -> Ride:
@@ -468,4 +532,4 @@ def _along(start: Moving, length: float, cap: float, a: float, t: float) -> Ride
     s, w = glide_state(t, start.speed, length, cap, a)
     total = glide_time(start.speed, length, cap, a)
     end = Pose(p.x + s * math.cos(p.heading), p.y + s * math.sin(p.heading), p.heading)
-    return Ride(Moving(end, w), min(t, total), 0.0, total)
+    return Ride(Moving(end, w), min(t, total), total)

@@ -200,11 +200,12 @@ class _VirtualTimeline:
         if self.agent is None:
             return
         waited = self.agent.waited()
-        braking = self._drive_on(waited)[1] if waited > 0.0 else 0.0  # keeps moving meanwhile
+        if waited > 0.0:
+            self._drive_on(waited)  # a robot that keeps moving drives on meanwhile
         if self.in_episode:
-            self.ep.t += waited + braking
+            self.ep.t += waited
         else:
-            self.t += waited + braking
+            self.t += waited
         self.record.waited(waited)
 
     def _emit_trial(self, event: str, **fields: Any) -> None:
@@ -288,38 +289,37 @@ class _VirtualTimeline:
         moves = dec.speed > 0.0 and dec.d_a > 0.0
         now = Moving(Pose(*ep.x, ep.heading)) if ep.drive is None else ep.drive.now
         ep.drive = _Drive(now, dec.target if moves else None, dec.d_a, dec.speed, 0.0, now)
-        moving, braking = self._drive_on(dur, planning=True)
+        moving = self._drive_on(dur, planning=True)
         ep.record.planning_step(nodes, dur, moving)
-        ep.t += dur + braking
+        ep.t += dur
 
-    def _drive_on(self, seconds: float, planning: bool = False) -> tuple[float, float]:
+    def _drive_on(self, seconds: float, planning: bool = False) -> float:
         """Advance the command a robot that keeps moving drives by ``seconds``.
 
         Returns:
-            How long of it the robot moved, and how long a turn cut at its end took
-            to brake (s). Nothing happens without a command.
+            How long of it the robot turned or drove (s); 0 without a command.
         """
         drive = self.ep.drive if self.in_episode else self.drive
         if drive is None:
-            return 0.0, 0.0
+            return 0.0
         r = ride(drive.start, drive.target, drive.length, drive.cap, self.dynamics,
                  drive.elapsed + seconds)  # fmt: skip
         moving = max(0.0, r.moving - drive.elapsed)
         after = _Drive(drive.start, drive.target, drive.length, drive.cap,
                        drive.elapsed + seconds, r.state)  # fmt: skip
-        left = after if r.state.speed > 0.0 else None
+        left = after if r.state.speed > 0.0 or r.state.facing is not None else None
         end = r.state.pose
         if self.in_episode:
             ep = self.ep
             if moving > 0.0:
                 ep.record.move(ep.t, ep.x, end.point, drive.cap or self.domain.body.speed,
-                               moving + r.braking, planning=planning)  # fmt: skip
+                               moving, planning=planning)  # fmt: skip
             ep.x, ep.heading, ep.drive = end.point, end.heading, left
         else:
             if moving > 0.0:
-                self._move(end.point, drive.cap or self.domain.body.speed, moving + r.braking)
+                self._move(end.point, drive.cap or self.domain.body.speed, moving)
             self.x, self.heading, self.drive = end.point, end.heading, left
-        return moving, r.braking
+        return moving
 
     def _motion(
         self, target: Point, speed: float, dur: float, limit: float
