@@ -127,9 +127,14 @@ def _ci(xs: list[float]) -> float:
     return 1.96 * statistics.stdev(xs) / math.sqrt(len(xs)) if len(xs) > 1 else math.nan
 
 
+def _rows(paths: list[str]) -> list[dict[str, Any]]:
+    """The runs written to ``paths`` (one JSON object a line)."""
+    return [json.loads(line) for p in paths for line in Path(p).read_text("utf-8").splitlines()]
+
+
 def table(paths: list[str]) -> str:
     """The markdown table: per world, mode and robot, over the seeds every robot finished."""
-    rows = [json.loads(line) for p in paths for line in Path(p).read_text("utf-8").splitlines()]
+    rows = _rows(paths)
     lines = [
         "| world (time scale) | mode | robot | t_decide s | gap s (%) | t_arrive s | gap s (%) "
         "| collided | max stray cm |",
@@ -186,7 +191,7 @@ def agreement(paths: list[str]) -> str:
     and the decided route's time charged by the planner against IR-SIM's driven
     time (``t_arrive − t_decide``).
     """
-    rows = [json.loads(line) for p in paths for line in Path(p).read_text("utf-8").splitlines()]
+    rows = _rows(paths)
     lines = [
         "| world (time scale) | mode | robots | seeds | t_decide gap | t_arrive gap | "
         "reduction (simulated) | reduction (IR-SIM) | route charged / driven |",

@@ -45,9 +45,9 @@ def drive(pose: Pose, cmd: Command | None, lim: Limits, steps: int = 20_000, sto
         if done or (cmd is None and vel.at_rest):
             return poses, vels, True
         pose = Pose(
-            pose.x + vel.v * math.cos(pose.theta) * lim.dt,
-            pose.y + vel.v * math.sin(pose.theta) * lim.dt,
-            pose.theta + vel.w * lim.dt,
+            pose.x + vel.v * math.cos(pose.heading) * lim.dt,
+            pose.y + vel.v * math.sin(pose.heading) * lim.dt,
+            pose.heading + vel.w * lim.dt,
         )
         poses.append(pose)
         vels.append(vel)

@@ -96,6 +96,19 @@ class Dynamics:
         """Whether this is the paper's robot: full speed at once, turns in no time."""
         return self.accel == self.turn_rate == self.turn_accel == math.inf
 
+    def filled(self, other: Dynamics) -> Dynamics:
+        """These limits, each one that is infinite (none) taken from ``other``."""
+        return Dynamics(
+            *(
+                mine if mine != math.inf else theirs
+                for mine, theirs in zip(
+                    (self.accel, self.turn_rate, self.turn_accel),
+                    (other.accel, other.turn_rate, other.turn_accel),
+                    strict=True,
+                )
+            )
+        )
+
     def straight(self, length: float, speed: float) -> float:
         """Time (s) of a leg of ``length`` (cm) from rest to rest at most at ``speed``."""
         return rest_to_rest(length, speed, self.accel)
@@ -179,7 +192,16 @@ def heading_of(a: Point, b: Point) -> float:
 
 def turn_angle(heading: float, direction: float) -> float:
     """The smallest turn (rad, in ``[0, π]``) from ``heading`` to ``direction``."""
-    return abs(math.atan2(math.sin(direction - heading), math.cos(direction - heading)))
+    return abs(_signed(heading, direction))
+
+
+def _signed(heading: float, direction: float) -> float:
+    """The turn (rad, in ``(−π, π]``) from ``heading`` to ``direction``, the short way.
+
+    At exactly π it is counter-clockwise (model §6.3).
+    """
+    angle = math.atan2(math.sin(direction - heading), math.cos(direction - heading))
+    return math.pi if angle == -math.pi else angle
 
 
 def route_time(
@@ -257,14 +279,7 @@ def robot_dynamics(model: str, given: Dynamics, speed: float) -> Dynamics:
         return IDEAL
     if model != "dynamic":
         raise ValueError(f"robot model must be one of {', '.join(ROBOT_MODELS)}, got {model!r}")
-    fill = {
-        "accel": speed / DEFAULT_RAMP,
-        "turn_rate": DEFAULT_TURN_RATE,
-        "turn_accel": DEFAULT_TURN_ACCEL,
-    }
-    return Dynamics(
-        **{k: v if (v := getattr(given, k)) != math.inf else fill[k] for k in DYNAMICS_KEYS}
-    )
+    return given.filled(Dynamics(speed / DEFAULT_RAMP, DEFAULT_TURN_RATE, DEFAULT_TURN_ACCEL))
 
 
 def _speed_at(t: float, distance: float, top: float, accel: float) -> float:
@@ -309,9 +324,7 @@ def stop_after(
     if d <= 0.0:
         return Stop(start, 0.0, 0.0, 0.0)
     direction = heading_of(start.point, target)
-    angle = math.atan2(math.sin(direction - start.heading), math.cos(direction - start.heading))
-    if angle == -math.pi:  # wrapped to (−π, π]: counter-clockwise at exactly π
-        angle = math.pi
+    angle = _signed(start.heading, direction)
     rate, spin = dynamics.turn_rate, dynamics.turn_accel
     turning = dynamics.turn(angle)
     if t < turning:  # cut in the turn: the heading goes on by what braking the turn takes
@@ -470,12 +483,6 @@ def ride(
     f = s / math.dist(z0, target)
     end = Pose(z0[0] + f * (target[0] - z0[0]), z0[1] + f * (target[1] - z0[1]), direction)
     return Ride(Moving(end, w), min(t, total), total)
-
-
-def _signed(heading: float, direction: float) -> float:
-    """The turn (rad, in ``(−π, π]``) from ``heading`` to ``direction``, the short way."""
-    angle = math.atan2(math.sin(direction - heading), math.cos(direction - heading))
-    return math.pi if angle == -math.pi else angle
 
 
 def _turning(

@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass
 
 from pacs.core.geometry import Point, Segment
+from pacs.core.motion import Pose
 from pacs.core.scene import Scene
 
 __all__ = [
@@ -85,19 +86,6 @@ class Limits:
     def ramp(self) -> float:
         """Time (s) to reach full speed from rest, ``speed / accel``."""
         return self.speed / self.accel
-
-
-@dataclass(frozen=True, slots=True)
-class Pose:
-    """Position (cm) and heading (rad)."""
-
-    x: float
-    y: float
-    theta: float
-
-    @property
-    def point(self) -> Point:
-        return (self.x, self.y)
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,7 +180,7 @@ def control(pose: Pose, vel: Velocity, cmd: Command | None, lim: Limits) -> tupl
         ``cmd`` is done (the robot at rest within :data:`POS_TOL` of its target).
         A value that is not finite anywhere brakes the robot.
     """
-    finite = all(math.isfinite(c) for c in (pose.x, pose.y, pose.theta, vel.v, vel.w))
+    finite = all(math.isfinite(c) for c in (pose.x, pose.y, pose.heading, vel.v, vel.w))
     if cmd is None or not finite:
         return _brake(vel, lim), False
     tx, ty = cmd.target
@@ -204,7 +192,7 @@ def control(pose: Pose, vel: Velocity, cmd: Command | None, lim: Limits) -> tupl
     if d <= POS_TOL:
         out = _brake(vel, lim)
         return out, out.at_rest
-    err = _wrap(math.atan2(dy, dx) - pose.theta)
+    err = _wrap(math.atan2(dy, dx) - pose.heading)
     if vel.v > 0.0 and abs(err) > DRIVE_TOL and d > HOLD_HEADING:
         return _brake(vel, lim), False  # a new direction: stop first, never reverse
     if vel.v == 0.0 and abs(err) > ALIGN_TOL:

@@ -111,16 +111,8 @@ class IrSimConfig:
             speed: the top speed (cm/s).
             given: the scenario's limits; each finite one is kept.
         """
-        own = Dynamics(speed / self.ramp, self.turn_rate, self.turn_accel)
-        a, w, dw = (
-            g if g != math.inf else o
-            for g, o in zip(
-                (given.accel, given.turn_rate, given.turn_accel),
-                (own.accel, own.turn_rate, own.turn_accel),
-                strict=True,
-            )
-        )
-        return Limits(speed, a, w, dw, self.dt)
+        d = given.filled(Dynamics(speed / self.ramp, self.turn_rate, self.turn_accel))
+        return Limits(speed, d.accel, d.turn_rate, d.turn_accel, self.dt)
 
 
 @dataclass(frozen=True, slots=True)
@@ -401,7 +393,7 @@ class IrSimRobot(Robot):
         """The simulator's heading (rad)."""
         with self._lock:
             self._catch_up()
-            return self._pose.theta
+            return self._pose.heading
 
     def stopping_point(self, commit: bool = False) -> Point:
         """Where the robot comes to rest if it brakes now (cm): ahead by its braking distance.
@@ -415,7 +407,7 @@ class IrSimRobot(Robot):
             self._catch_up()
             p, v = self._pose, self._vel.v
             b = braking_distance(v, self.limits.accel, self.limits.dt)
-            z = (p.x + b * math.cos(p.theta), p.y + b * math.sin(p.theta))
+            z = (p.x + b * math.cos(p.heading), p.y + b * math.sin(p.heading))
             if commit and self.collision is None:
                 speed = self._cmd.speed if self._cmd is not None else self.limits.speed
                 self._cmd, self._queue = Command(z, speed), []
