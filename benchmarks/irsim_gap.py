@@ -36,6 +36,7 @@ from typing import Any
 
 from pacs import MODES, load_scenario, make_domain, run_trial
 from pacs.core.config import Clock
+from pacs.core.legs import LegTime
 from pacs.core.live import run_live
 from pacs.domains import override, planning_defaults, warm_up
 from pacs.robots.executor import run_irsim
@@ -56,6 +57,9 @@ def one(name: str, robot: str, mode: str, seed: int, scale: float) -> dict[str, 
     """One run's row (live, or the driving robot's simulation on the measured clock)."""
     s = load_scenario(name)
     config = ROBOTS[robot]
+    if config is not None:  # the planner charges the robot that drives (model §6.4)
+        plain = make_domain(s).body
+        s = override(s, robot=config.dynamics(plain.speed, plain.dynamics))
     domain = make_domain(s)
     if robot.startswith("dynamic"):
         driving = override(s, robot="dynamic")
@@ -72,7 +76,10 @@ def one(name: str, robot: str, mode: str, seed: int, scale: float) -> dict[str, 
     charged = None
     if decide is not None and tr.route:  # what the planner charges for the route (s)
         legs = domain.route_legs(tuple(decide["position"]), tr.route)
-        charged = sum(length for _, length in legs) / domain.body.speed
+        # as the planner charges it (model §6.4): T(d) per leg, d/v for the paper's robot
+        charged = LegTime.of(domain.body.speed, domain.body.dynamics).route(
+            *(length for _, length in legs)
+        )
     sm = _nulls(tr.summary())
     rb = sm.get("robot", {})
     return {

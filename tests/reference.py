@@ -43,6 +43,7 @@ class RefWorld:
         self.s = s
         self.S, self.G, self.E, self.D = s.start, s.gate, s.detour_entrance, s.destination
         self.v = s.robot.max_speed
+        self.a = s.robot.accel  # inf: the paper's robot
         self.w = s.robot.width
         self.L = s.detour_length
         self.t_obs = s.sensor.observation_time
@@ -61,11 +62,24 @@ class RefWorld:
                 pts.append(extra)
         self.points = sorted(pts)
 
+    def T(self, d):
+        """A leg of ``d`` cm, rest to rest: d/v, or the trapezoid (model §6.3)."""
+        v, a = self.v, self.a
+        if a == math.inf:
+            return d / v
+        if d <= v * v / a:  # the triangle (the two forms meet at d = v²/a)
+            return 2 * math.sqrt(d / a)
+        return d / v + v / a
+
     def gate(self, p):
-        return (math.dist(p, self.G) + math.dist(self.G, self.D)) / self.v
+        if self.a == math.inf:
+            return (math.dist(p, self.G) + math.dist(self.G, self.D)) / self.v
+        return self.T(math.dist(p, self.G)) + self.T(math.dist(self.G, self.D))
 
     def detour(self, p):
-        return (math.dist(p, self.E) + self.L) / self.v
+        if self.a == math.inf:
+            return (math.dist(p, self.E) + self.L) / self.v
+        return self.T(math.dist(p, self.E)) + self.T(self.L)
 
     def err(self, p):
         if math.dist(p, self.G) <= 1e-9:
@@ -120,11 +134,18 @@ class RefWorld:
 
     def tentative(self, z, a, b):
         pp = self.p_pass(a, b)
+        if self.a == math.inf:
+            return (
+                math.dist(z, self.G) / self.v
+                + self.t_obs
+                + pp * math.dist(self.G, self.D) / self.v
+                + (1 - pp) * (math.dist(self.G, self.E) + self.L) / self.v
+            )
         return (
-            math.dist(z, self.G) / self.v
+            self.T(math.dist(z, self.G))
             + self.t_obs
-            + pp * math.dist(self.G, self.D) / self.v
-            + (1 - pp) * (math.dist(self.G, self.E) + self.L) / self.v
+            + pp * self.T(math.dist(self.G, self.D))
+            + (1 - pp) * (self.T(math.dist(self.G, self.E)) + self.T(self.L))
         )
 
     def lower_bound(self, z, a, b):
@@ -145,7 +166,7 @@ class RefPlanner:
 
     def _observe_option(self, x, z, a, b):
         kids = []
-        fixed = math.dist(x, z) / self.w.v + self.w.t_obs
+        fixed = self.w.T(math.dist(x, z)) + self.w.t_obs
         count = 1
         for kind, p, bel, j in self.w.outcomes(z, a, b):
             count += 1
@@ -200,9 +221,9 @@ class RefPlanner:
     def cost(self, cand, x):
         if cand["detour"]:
             return self.w.detour(x)
-        leg = math.dist(x, cand["subgoal"]) / self.w.v
+        leg = self.w.T(math.dist(x, cand["subgoal"]))
         opt = cand["opt"]
-        return leg - math.dist(self.root, cand["subgoal"]) / self.w.v + self.option_value(opt)
+        return leg - self.w.T(math.dist(self.root, cand["subgoal"])) + self.option_value(opt)
 
     def expand(self, node):
         z, a, b = node["z"], node["a"], node["b"]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import math
 from collections.abc import Mapping
 from importlib.metadata import EntryPoint
@@ -308,6 +309,15 @@ def override(scenario: Any, **options: Any) -> Any:
     return vary(scenario, options["p0"]) if "p0" in given else scenario
 
 
+def override_options(scenario: Any) -> frozenset[str]:
+    """The options :func:`override` takes for this scenario's domain (``p0`` at least)."""
+    found = spec_of(scenario)
+    if found.override is None:
+        return frozenset({"p0"})
+    params = list(inspect.signature(found.override).parameters)[1:]  # after the scenario
+    return frozenset(params) | {"p0"}
+
+
 def _swept(scenario: Any) -> SweptParameter[Any]:
     found = spec_of(scenario)
     if found.swept is None:
@@ -346,6 +356,7 @@ __all__ = [
     "make_domain",
     "n_points",
     "override",
+    "override_options",
     "parse_scenario",
     "planning_defaults",
     "register",

@@ -86,10 +86,13 @@ def test_planning_steps_stop_inside_their_consistent_segment() -> None:
 def test_the_cli_runs_the_driving_robot(capsys) -> None:
     assert main(["run", "--scenario", "miura-shirai", "--robot", "dynamic", "--json"]) == 0
     dyn = json.loads(capsys.readouterr().out)
-    assert main(["run", "--scenario", "miura-shirai", "--json"]) == 0
-    ideal = json.loads(capsys.readouterr().out)
-    assert dyn["t_arrive"] > ideal["t_arrive"]
     s = override(load_scenario("miura-shirai"), robot="dynamic")
+    # The decided route, from the last observation point, takes the driving robot
+    # longer than the paper's robot would take on it (its plan may differ from
+    # the paper's robot's: its planner charges T(d), model §6.4).
+    x = tuple(dyn["observations"][-1]) if dyn["observations"] else s.start
+    paper = s.detour_time(x) if dyn["route"] == "detour" else s.gate_time(x)
+    assert dyn["t_arrive"] - dyn["t_decide"] > paper
     assert s.robot.dynamics == Dynamics(10.0, 1.0, 2.0)
     assert override(s, robot="ideal").robot.dynamics == IDEAL
 

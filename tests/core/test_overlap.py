@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pacs.core.consistency import along, consistent_distance, is_consistent
+from pacs.core.legs import LegTime
 from pacs.core.overlap import (
     BOUND_TOL,
     CAP_TOL,
@@ -19,7 +20,7 @@ from pacs.core.overlap import (
     terminal_cap,
 )
 from pacs.core.sim import PAPER_MODES, run_trial
-from pacs.domains import load_scenario, make_domain
+from pacs.domains import load_scenario, make_domain, override
 
 
 def test_the_target_is_the_least_bound_and_ties_go_to_the_farthest() -> None:
@@ -51,26 +52,29 @@ def test_the_cap_bounds_the_motion_and_non_finite_values_mean_no_motion() -> Non
 
 
 def test_terminal_cap_is_half_the_margin_at_speed() -> None:
-    assert terminal_cap(10.0, 4.0, 50.0) == pytest.approx(0.5 * 50.0 * (6.0 - CAP_TOL))
-    assert terminal_cap(4.0, 10.0, 50.0) == 0.0
-    assert terminal_cap(4.0 + CAP_TOL / 2, 4.0, 50.0) == 0.0
-    assert terminal_cap(math.nan, 4.0, 50.0) == 0.0
+    assert terminal_cap(10.0, 4.0, LegTime(50.0)) == pytest.approx(0.5 * 50.0 * (6.0 - CAP_TOL))
+    assert terminal_cap(4.0, 10.0, LegTime(50.0)) == 0.0
+    assert terminal_cap(4.0 + CAP_TOL / 2, 4.0, LegTime(50.0)) == 0.0
+    assert terminal_cap(math.nan, 4.0, LegTime(50.0)) == 0.0
 
 
-def _roots(name: str, p0: float):
-    d = make_domain(load_scenario(name).with_p0(p0))
+def _roots(name: str, p0: float, robot: str = "ideal"):
+    d = make_domain(override(load_scenario(name).with_p0(p0), robot=robot))
     return d, d.planner(d.start(), d.initial_state())
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(
     st.sampled_from(["miura-shirai", "building-small"]),
     st.sampled_from([0.05, 0.3, 0.5, 0.7, 0.95]),
     st.floats(0.0, 1.0),
+    st.sampled_from(["ideal", "dynamic"]),
 )
-def test_the_fss_after_pruning_anywhere_on_the_segment_is_in_the_pre_fss(name, p0, f) -> None:
+def test_the_fss_after_pruning_anywhere_on_the_segment_is_in_the_pre_fss(
+    name, p0, f, robot
+) -> None:
     """The safety claim: wherever the computation ends on the segment, FSS ⊆ pre-FSS."""
-    d, planner = _roots(name, p0)
+    d, planner = _roots(name, p0, robot)
     x = d.start()
     pre = planner.pre_fss()
     m = overlap_motion(x, pre, d.body.min_turning_radius)
@@ -89,8 +93,9 @@ def test_the_fss_after_pruning_anywhere_on_the_segment_is_in_the_pre_fss(name, p
 
 
 @pytest.mark.parametrize("name", ["miura-shirai", "building-small"])
-def test_the_pre_fss_holds_every_candidate_but_the_left_out_terminal_ones(name: str) -> None:
-    _, planner = _roots(name, 0.5)
+@pytest.mark.parametrize("robot", ["ideal", "dynamic"])
+def test_the_pre_fss_holds_every_candidate_but_the_left_out_terminal_ones(name, robot) -> None:
+    _, planner = _roots(name, 0.5, robot)
     pre = planner.pre_fss()
     planner.generate()
     pts = {tuple(q) for q in pre.points.tolist()}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -11,10 +12,12 @@ from hypothesis import strategies as st
 
 from golden_traces import doors_building
 from pacs.core.geometry import Segment
+from pacs.core.legs import LegTime
+from pacs.core.motion import Dynamics
 from pacs.core.resources import ScenarioError
 from pacs.core.sim import run_trial
 from pacs.domains import load_scenario
-from pacs.doors.bounds import BOUND_MARGIN, commit_needed, lower_bounds
+from pacs.doors.bounds import BOUND_MARGIN, commit_needed, incumbent, lower_bounds, root_bounds
 from pacs.doors.domain import DoorsDomain
 from pacs.doors.learning import make_estimator
 from pacs.doors.model import prior_belief
@@ -23,6 +26,12 @@ from pacs.doors.scenario import scenario_from_dict, scenario_to_dict
 from pacs.doors.search import Searcher
 
 SMALL = load_scenario("building-small")
+#: The driving robot (model §6.3): legs cost ``T(d)``, not ``d/v`` (model §6.4).
+DRIVING = Dynamics(100.0, 1.0, 2.0)
+
+
+def driving(s):
+    return dataclasses.replace(s, dynamics=DRIVING)
 
 
 def pruned(s):
@@ -77,8 +86,10 @@ def assert_same_steps(s, improvement, iterations, near=None):
 
 @pytest.mark.parametrize("improvement", ["learned", "optimistic", "exhaustive"])
 @pytest.mark.parametrize("p0", [0.2, 0.5, 0.8])
-def test_every_step_is_the_same_with_fewer_nodes(improvement, p0):
-    before, after = assert_same_steps(SMALL.with_p0(p0), improvement, 4)
+@pytest.mark.parametrize("robot", [None, DRIVING])
+def test_every_step_is_the_same_with_fewer_nodes(improvement, p0, robot):
+    s = SMALL.with_p0(p0) if robot is None else driving(SMALL.with_p0(p0))
+    before, after = assert_same_steps(s, improvement, 4)
     assert after < before
 
 
@@ -88,9 +99,11 @@ def test_the_four_door_building_is_the_same_step_by_step(p0):
     assert after < 0.9 * before
 
 
-def test_the_root_pruned_for_a_segment_is_the_same_anywhere_on_it():
+@pytest.mark.parametrize("robot", [None, DRIVING])
+def test_the_root_pruned_for_a_segment_is_the_same_anywhere_on_it(robot):
     """In mode overlap the first pruning happens wherever the robot stopped on its segment."""
     s = doors_building().with_p0(0.5)
+    s = s if robot is None else driving(s)
     base = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("learned"))
     base.generate()
     target = base.candidates[2].subgoal
@@ -102,7 +115,7 @@ def test_the_root_pruned_for_a_segment_is_the_same_anywhere_on_it():
     n = p.generate(seg)
     assert n < base.nodes_searched
     kept = list(p.active)
-    for f in (0.0, 0.3, 0.7, 1.0):
+    for f in (0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0):
         x = (s.start[0] + f * (end[0] - s.start[0]), s.start[1] + f * (end[1] - s.start[1]))
         a = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("learned"))
         a.generate()
@@ -143,16 +156,21 @@ def random_scenario(data):
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.data(), st.sampled_from(["learned", "optimistic", "exhaustive"]))
-def test_random_small_scenarios_are_the_same_step_by_step(data, improvement):
+@given(st.data(), st.sampled_from(["learned", "optimistic", "exhaustive"]), st.booleans())
+def test_random_small_scenarios_are_the_same_step_by_step(data, improvement, drives):
     s = random_scenario(data)
+    if drives:
+        s = dataclasses.replace(
+            s, dynamics=Dynamics(data.draw(st.sampled_from([5.0, 25.0, 100.0, 1000.0])), 1.0, 2.0)
+        )
     assert_same_steps(s, improvement, 3)
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.sampled_from([0.2, 0.5, 0.8]), st.data())
-def test_the_bound_is_below_the_cost_and_the_optimistic_cost(p0, data):
+@given(st.sampled_from([0.2, 0.5, 0.8]), st.data(), st.booleans())
+def test_the_bound_is_below_the_cost_and_the_optimistic_cost(p0, data, drives):
     s = doors_building().with_p0(p0)
+    s = driving(s) if drives else s
     p = DoorsPlanner(s, s.start, prior_belief(s), make_estimator("exhaustive"))
     p.generate()
     nodes = [n for c in p.candidates for n in c.open]
@@ -161,14 +179,15 @@ def test_the_bound_is_below_the_cost_and_the_optimistic_cost(p0, data):
     z = pts_point(p, n.point)
     job = sr.prepare(z, n.belief)
     full = sr.search(z, n.belief, every=True)
-    lower = lower_bounds(job.dx / s.max_speed, sr.betas(job))
+    leg = s.leg.many(job.dx)
+    lower = lower_bounds(leg, sr.betas(job))
     bt = full.batch
     for j in range(len(bt.points)):
         m = bt.merged(j)
-        optimistic = job.dx[j] / s.max_speed + s.observation_time + float(m.prob @ m.lower)
+        optimistic = leg[j] + s.observation_time + float(m.prob @ m.lower)
         assert lower[j] <= optimistic <= bt.cost[j] + 1e-9
         # tight: within a few per cent of Σ P·LB at most successors
-    ratio = lower / (job.dx / s.max_speed + s.observation_time + _sum_p_lower(bt))
+    ratio = lower / (leg + s.observation_time + _sum_p_lower(bt))
     assert np.median(ratio) > 0.95 and ratio.max() <= 1.0 - BOUND_MARGIN / 2
 
 
@@ -195,8 +214,12 @@ def test_a_sequential_run_makes_the_same_decisions(seed):
 
 
 @pytest.mark.parametrize("mode", ["awp", "pwa", "both", "overlap"])
-def test_every_mode_runs_with_pruning(mode):
-    t = run_trial(DoorsDomain(pruned(SMALL.with_p0(0.4))), mode, 3)
+@pytest.mark.parametrize("robot", [None, DRIVING])
+def test_every_mode_runs_with_pruning_and_holds_every_rule(mode, robot):
+    """Strict: under pruning ``next_nodes`` is an upper bound (``counts_exactly`` false)."""
+    s = pruned(SMALL.with_p0(0.4))
+    s = s if robot is None else driving(s)
+    t = run_trial(DoorsDomain(s), mode, 3, strict=True)
     assert t.summary()["route"] is not None
 
 
@@ -210,3 +233,36 @@ def test_the_numpy_backend_prunes_as_the_compiled_one(p0):
     for n in nodes:
         z = pts_point(p, n.point)
         assert a.search(z, n.belief) == b.search(z, n.belief)
+
+
+COORD = st.floats(-300.0, 300.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.tuples(COORD, COORD),
+    st.tuples(COORD, COORD),
+    st.tuples(COORD, COORD),
+    st.floats(0.0, 100.0),
+    st.sampled_from([math.inf, 1.0, 100.0, 1e4]),
+    st.floats(0.0, 1.0),
+)
+def test_the_root_bounds_hold_anywhere_on_the_segment(x0, e, y, rest, accel, f):
+    """What root pruning under motion needs (spec §12): with the robot at any ``x`` of
+    ``x0 → e``, an option's bound is at most its optimistic cost ``T(|x z'|) + β`` and the
+    incumbent at least a candidate's cost ``T(|x y|) + rest``. The paper's robot's bounds
+    both fall by ``|x0 x|/v`` along the segment; a robot that drives has no such coupling.
+    """
+    leg = LegTime(50.0, accel)
+    xy = np.array([y])
+    dx = np.hypot(xy[:, 0] - x0[0], xy[:, 1] - x0[1])
+    lower, _ = root_bounds(x0, e, xy, dx, np.array([rest]), leg)
+    top = incumbent(x0, e, y, rest, leg)
+    x = (x0[0] + f * (e[0] - x0[0]), x0[1] + f * (e[1] - x0[1]))
+    cost = leg(math.dist(x, y)) + rest
+    slack = 1e-9 * (1.0 + cost)
+    if leg.ideal:
+        moved = math.dist(x0, x) / leg.speed
+        assert lower[0] - moved <= cost + slack and top - moved >= cost - slack
+    else:
+        assert lower[0] <= cost + slack and top >= cost - slack

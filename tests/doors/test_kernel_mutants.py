@@ -6,6 +6,8 @@ passed: the rule holds only at a boundary that simulated geometry never hits.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -62,7 +64,7 @@ def test_tour_ends_on_the_fastest_passable_door_of_an_asymmetric_table(fn) -> No
     length = np.array([400.0, 0.0, 0.0])
     fb_g = np.array([100.0, 100.0, 100.0])
     dt_g = np.array([[0.0, 10.0, 5.0], [1.0, 0.0, 0.0], [50.0, 0.0, 0.0]])
-    best, which = fn(dxg, pi, status, tours, dgg, dt_g, fb_g, length, v, t_obs)
+    best, which = fn(dxg, pi, status, tours, dgg, dt_g, fb_g, length, v, math.inf, t_obs)
     assert which == 0
     want = 100.0 / v + t_obs + pi0 * 400.0 / v + (1 - pi0) * 5.0
     assert best == pytest.approx(want, rel=0, abs=1e-12)

@@ -49,8 +49,10 @@ def test_observation_points_and_successors(base) -> None:
 
 @pytest.mark.parametrize("improvement", ["exhaustive", "optimistic"])
 @pytest.mark.parametrize("p0", [0.2, 0.4, 0.8])
-def test_matches_reference_step_by_step(improvement: str, p0: float) -> None:
-    scen = tiny(grid_spacing=50.0).with_p0(p0)
+@pytest.mark.parametrize("accel", [math.inf, 10.0, 0.5])
+def test_matches_reference_step_by_step(improvement: str, p0: float, accel: float) -> None:
+    """Also for a robot that drives (legs ``T(d)``, model §6.4): full speed after 0.5 s, 10 s."""
+    scen = tiny(grid_spacing=50.0).with_p0(p0).replace(robot={"accel": accel})
     _, p, r = _pair(scen, improvement)
     x = scen.start
     assert p.generate() == r.generate()

@@ -20,11 +20,12 @@ from pacs import load_scenario, make_domain
 from pacs.cli import main
 from pacs.core.geometry import Segment
 from pacs.core.live import LiveExecutor, SimulatedRobot, run_live
+from pacs.core.motion import Dynamics
 from pacs.core.scene import Route, Scene, corridor, wall_scene
 from pacs.core.scheduler import Case, Decision
 from pacs.core.sim import MODES
-from pacs.domains import spec_of
-from pacs.robots import executor, irsim
+from pacs.domains import override, spec_of
+from pacs.robots import executor, irsim, registry
 from pacs.robots.control import POS_TOL, stray
 from pacs.robots.executor import STRAY_TOL, IrSimCheck, run_irsim, scene_builder
 from pacs.robots.irsim import IrSimConfig, IrSimRobot
@@ -420,3 +421,27 @@ def test_a_route_from_the_door_point_itself_leaves_on_the_far_side() -> None:
         waypoints, _, _ = route_path(scene, (0.0, 400.0), "door 1")
         exit_ = waypoints[0]
         assert exit_[0] == 0.0 and (exit_[1] - 400.0) * (start[1] - 400.0) < 0
+
+
+@pytest.mark.parametrize("ramp", [0.5, 1.0])
+def test_pacs_live_plans_for_the_robot_that_drives(tmp_path, capsys, ramp) -> None:
+    """The planner charges IR-SIM's robot, ``a = v/ramp`` (model §6.4), not the paper's."""
+    trace = tmp_path / "t.jsonl"
+    code = main(["live", "--robot", "irsim", "--scenario", "building-small", "--time-scale",
+                 "200", "--ramp", str(ramp), "--trace", str(trace)])  # fmt: skip
+    capsys.readouterr()
+    assert code == 0
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    first = next(e for e in events if e.get("event") == "plan")
+
+    def first_cost(scenario) -> float:
+        d = make_domain(scenario)
+        p = d.planner(d.start(), d.initial_state())
+        p.generate()
+        p.prune(d.start())
+        return float(p.best_cost(d.start()))
+
+    driving = override(SMALL, robot=Dynamics(SMALL.max_speed / ramp, 1.0, 2.0))
+    assert first["best_cost"] == pytest.approx(first_cost(driving), abs=1e-9)
+    assert first["best_cost"] > first_cost(SMALL) + 0.1
+    assert registry.robot_spec("irsim").limits is not None

@@ -61,6 +61,8 @@ from pacs.domains import (
     builtin_text,
     learn,
     n_points,
+    override,
+    override_options,
 )
 from pacs.robots.executor import NoScene
 from pacs.robots.irsim import IrSimConfig, IrSimUnavailable, load_irsim
@@ -264,6 +266,12 @@ def _live(args: argparse.Namespace, cancel: threading.Event, received: list[int]
     s = _scenario(args)
     truth = _fixed_truth(s, args)
     domain = _domain(s, args, clock=Clock.MEASURED)  # live runs plan on the measured clock
+    if robot.limits is not None:  # the planner charges the robot that drives (model §6.4)
+        body = domain.body
+        limits = robot.limits(options, body.speed, body.dynamics)
+        if limits != body.dynamics and "robot" in override_options(s):
+            s = override(s, robot=limits)
+            domain = _domain(s, args, clock=Clock.MEASURED)
     _check_duration(domain, args.time_scale, config)
     if args.strict:
         domain = strict(domain)

@@ -85,6 +85,21 @@ def line_distance(a: ArrayLike, b: ArrayLike, p: ArrayLike) -> NDArray[np.float6
     return np.asarray(np.abs(cross(a_, b_, p)) / length)
 
 
+def segment_distance(a: Point, b: Point, p: ArrayLike) -> NDArray[np.float64]:
+    """Distance (cm) from each ``p`` to the closed segment ``a → b`` (to ``a`` when ``a == b``).
+
+    The foot is ``a + t·(b − a)``, ``t = clip(((p − a)·(b − a))/|ab|², 0, 1)``.
+    """
+    p_ = np.asarray(p, dtype=float).reshape(-1, 2)
+    ux, uy = b[0] - a[0], b[1] - a[1]
+    n2 = ux * ux + uy * uy
+    dx, dy = p_[:, 0] - a[0], p_[:, 1] - a[1]
+    if n2 == 0.0:
+        return np.asarray(np.hypot(dx, dy))
+    t = np.clip((dx * ux + dy * uy) / n2, 0.0, 1.0)
+    return np.asarray(np.hypot(dx - t * ux, dy - t * uy))
+
+
 def triangle_area(a: Point, b: Point, c: Point) -> float:
     """Unsigned area (cm²) of the triangle ``a, b, c``."""
     return abs(float(cross(a, b, c))) / 2.0

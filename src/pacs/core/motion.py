@@ -263,18 +263,21 @@ DEFAULT_TURN_RATE = 1.0
 DEFAULT_TURN_ACCEL = 2.0
 
 
-def robot_dynamics(model: str, given: Dynamics, speed: float) -> Dynamics:
+def robot_dynamics(model: str | Dynamics, given: Dynamics, speed: float) -> Dynamics:
     """The limits ``--robot model`` simulates for a robot of top ``speed`` (cm/s).
 
     Args:
         model: ``"ideal"`` (none: the paper's robot) or ``"dynamic"`` (``given``'s
-            finite limits, IR-SIM's defaults for the others).
+            finite limits, IR-SIM's defaults for the others); or the limits
+            themselves (a robot's own, :attr:`pacs.robots.registry.RobotSpec.limits`).
         given: the scenario's limits.
         speed: the scenario's top speed (cm/s).
 
     Raises:
         ValueError: another model (one line).
     """
+    if isinstance(model, Dynamics):
+        return model
     if model == "ideal":
         return IDEAL
     if model != "dynamic":

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from pacs.core.consistency import along, consistent_distance
 from pacs.core.geometry import Point, Segment
+from pacs.core.legs import LegTime
 
 #: Lower bounds closer than this (s) tie when choosing the target.
 BOUND_TOL = 1e-9
@@ -67,13 +68,18 @@ class OverlapMotion:
         return Segment(x, along(x, self.target, self.distance))
 
 
-def terminal_cap(cost: float, other: float, speed: float) -> float:
+def terminal_cap(cost: float, other: float, leg: LegTime) -> float:
     """Motion (cm) under which a terminal candidate of ``cost`` is pruned against ``other``.
 
-    ``v·(cost − other − CAP_TOL)/2`` when positive, else 0 (it cannot be left out).
+    ``v·(cost − other − CAP_TOL)/2`` when positive, else 0 (it cannot be left
+    out); for a robot that drives ``T⁻¹((cost − other − CAP_TOL)/2)``
+    (:meth:`~pacs.core.legs.LegTime.within`): both costs change by at most
+    ``T(|x x'|)`` (model §6.4).
     """
     gap = cost - other - CAP_TOL
-    return 0.5 * speed * gap if gap > 0.0 and math.isfinite(gap) else 0.0
+    if not (gap > 0.0 and math.isfinite(gap)):
+        return 0.0
+    return 0.5 * leg.speed * gap if leg.ideal else leg.within(0.5 * gap)
 
 
 def overlap_motion(x: Point, pre: PreFss, r_min: float) -> OverlapMotion:

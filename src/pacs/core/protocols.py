@@ -54,6 +54,10 @@ class AnytimePlanner(Protocol):
     Optional, outside the protocol (looked up by name; a planner without them
     runs the same):
 
+    * ``counts_exactly: bool`` (default true): whether :meth:`next_nodes` is the
+      exact count of the next :meth:`iterate`; false: an upper bound (the doors
+      world's under bound pruning, its spec §12), which the strict run then
+      checks as ``≤``;
     * ``costs(x) -> NDArray[np.float64]``: every active candidate's cost ``C_p``
       (s) with the robot at ``x``, an array in the order of :meth:`fss` (or one
       per candidate made, pruned ones included, in the same order, as the gate

@@ -41,7 +41,8 @@ COST_TOL = 1e-9
 RULES: dict[str, str] = {
     "node-count": "a planning step or a count returns an integer number of nodes >= 0",
     "step-count": (
-        "generate() searches exactly initial_nodes() and iterate() exactly next_nodes(), "
+        "generate() searches exactly initial_nodes() and iterate() exactly next_nodes() (at "
+        "most, and no lower bound, where the planner's counts_exactly is false), "
         "each asked just before it (by the scheduler, else by the strict run); next_nodes() "
         "and iterate() at least min_next_nodes(); generate(near) (mode overlap) is not "
         "compared, a segment keeping what pruning anywhere in it keeps"
@@ -90,11 +91,18 @@ def check_node_count(what: str, n: Any) -> int:
     return int(n)
 
 
-def check_step_count(what: str, got: int, predicted: int | None, lower: int | None) -> None:
-    """Rule ``step-count``: ``got`` nodes against the count asked for before the step."""
-    if predicted is not None and got != predicted:
+def check_step_count(
+    what: str, got: int, predicted: int | None, lower: int | None, exact: bool = True
+) -> None:
+    """Rule ``step-count``: ``got`` nodes against the count asked for before the step.
+
+    ``exact`` false (a planner whose ``counts_exactly`` is false, as the doors
+    world's under bound pruning): the counts are those of the step without
+    pruning, of which only ``got ≤ predicted`` holds.
+    """
+    if predicted is not None and (got != predicted if exact else got > predicted):
         raise RuleBroken("step-count", f"{what} searched {got} nodes, {predicted} were counted")
-    if lower is not None and got < lower:
+    if exact and lower is not None and got < lower:
         raise RuleBroken("step-count", f"{what} searched {got} nodes, fewer than its bound {lower}")
 
 
@@ -277,7 +285,8 @@ class StrictPlanner:
 
     def _step(self, what: str, got: Any) -> int:
         n = check_node_count(what, got)
-        check_step_count(what, n, self._counted, self._lower)
+        exact = bool(getattr(self.inner, "counts_exactly", True))
+        check_step_count(what, n, self._counted, self._lower, exact)
         self._counted = self._lower = None
         return n
 

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.jit import njit
+from pacs.core.legs import leg_seconds, share_seconds
 from pacs.doors.merging import Geometry, Merged, arrays_equal, search_loop, search_numpy
 from pacs.doors.scenario import TIME_TOL
 
@@ -46,8 +47,8 @@ class Tables:
             another: codes (−2, −1, bins), probabilities, bin intervals (cm, NaN
             for decided outcomes).
         dt: ``door_k(z)`` (s), ``(n, K)``; fb: ``fallback(z)`` (s), ``(n,)``.
-        dzg: ``|z G_k|`` (cm), ``(n, K)``; dgg, dt_g, fb_g, length, v, t_obs, w_r:
-            as in :class:`Geometry`.
+        dzg: ``|z G_k|`` (cm), ``(n, K)``; dgg, dt_g, fb_g, length, v, accel, t_obs,
+            w_r: as in :class:`Geometry`.
     """
 
     codes: NDArray[np.int64]
@@ -61,6 +62,7 @@ class Tables:
     fb_g: NDArray[np.float64]
     length: NDArray[np.float64]
     v: float
+    accel: float
     t_obs: float
     w_r: float
 
@@ -75,6 +77,7 @@ class Tables:
             self.fb_g,
             self.length,
             self.v,
+            self.accel,
             self.t_obs,
             self.w_r,
         )
@@ -162,6 +165,7 @@ def _batch_loop(  # the batched Numba kernel: arrays as described in search_batc
     fb_g: Any,
     length: Any,
     v: Any,
+    accel: Any,
     t_obs: Any,
     w_r: Any,
 ) -> Any:
@@ -209,6 +213,7 @@ def _batch_loop(  # the batched Numba kernel: arrays as described in search_batc
             fb_g,
             length,
             v,
+            accel,
             t_obs,
             w_r,
             tours,
@@ -218,7 +223,7 @@ def _batch_loop(  # the batched Numba kernel: arrays as described in search_batc
         expected = 0.0
         for g in range(ng):
             expected += g_prob[g] * g_cost[g]
-        ocost[j] = dx[j] / v + t_obs + expected
+        ocost[j] = leg_seconds(dx[j], v, accel) + t_obs + expected
         if n + ng > cap:
             while n + ng > cap:
                 cap *= 2
@@ -299,6 +304,7 @@ def search_batch_numba(
             tab.fb_g,
             tab.length,
             tab.v,
+            tab.accel,
             tab.t_obs,
             tab.w_r,
         ),
@@ -370,6 +376,7 @@ def _best_tour(  # the Numba kernel of best_tour_numba
     fb_g: Any,
     length: Any,
     v: Any,
+    accel: Any,
     t_obs: Any,
 ) -> Any:
     nk = status.shape[0]
@@ -384,7 +391,8 @@ def _best_tour(  # the Numba kernel of best_tour_numba
             if k < 0:
                 break
             dd = dxg[k] if prev < 0 else dgg[prev, k]
-            cc = cc + r * (dd / v + t_obs + pi[k] * length[k] / v)
+            gain = share_seconds(pi[k], length[k], v, accel)
+            cc = cc + r * (leg_seconds(dd, v, accel) + t_obs + gain)
             r = r * (1.0 - pi[k])
             prev = k
         if prev < 0:
@@ -417,7 +425,7 @@ def best_tour_numba(
         tab: the tables (door-point geometry).
     """
     best, which = _best_tour(
-        dxg, pi, status, tours, tab.dgg, tab.dt_g, tab.fb_g, tab.length, tab.v, tab.t_obs
+        dxg, pi, status, tours, tab.dgg, tab.dt_g, tab.fb_g, tab.length, tab.v, tab.accel, tab.t_obs
     )
     if which < 0:
         return float(best), ()

@@ -39,8 +39,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.core.geometry import Point
+from pacs.core.geometry import Point, segment_distance
 from pacs.core.jit import njit
+from pacs.core.legs import LegTime
 from pacs.doors.batch import Tables
 from pacs.doors.rules import safe_time
 from pacs.doors.scenario import TIME_TOL
@@ -183,26 +184,38 @@ def commit_needed(
 
 def root_bounds(
     x0: Point, e: Point, xy: NDArray[np.float64], dx: NDArray[np.float64],
-    betas: NDArray[np.float64], v: float,
+    betas: NDArray[np.float64], leg: LegTime,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
-    """The root's options' bounds with the robot at ``x0`` and at ``e`` (the probe's key), s.
+    """The root's options' bounds for :func:`root_needed`, and with the robot at ``e`` (s).
 
-    ``xy`` are the successors, ``dx`` their distances from ``x0`` (cm); at ``e == x0``
-    both are ``lower``.
+    ``xy`` are the successors, ``dx`` their distances from ``x0`` (cm). The
+    first is the bound with the robot at ``x0`` (the paper's robot, whose
+    costs all fall by ``|x0 x|/v`` along the segment), or for a robot that
+    drives (legs ``T(d)``, spec §2) the least anywhere on ``x0 → e``,
+    ``T(dist(z', x0 e)) + β``; the second (the probe's key) is at ``e``. At
+    ``e == x0`` both are the bound at ``x0``.
     """
-    lower = lower_bounds(dx / v, betas)
+    lower = lower_bounds(leg.many(dx), betas)
     if e == x0:
         return lower, lower
-    return lower, lower_bounds(np.hypot(xy[:, 0] - e[0], xy[:, 1] - e[1]) / v, betas)
+    at_e = lower_bounds(leg.many(np.hypot(xy[:, 0] - e[0], xy[:, 1] - e[1])), betas)
+    if not leg.ideal:
+        lower = lower_bounds(leg.many(segment_distance(x0, e, xy)), betas)
+    return lower, at_e
 
 
-def incumbent(x0: Point, e: Point, y: Point, rest: float, v: float) -> float:
+def incumbent(x0: Point, e: Point, y: Point, rest: float, leg: LegTime) -> float:
     """An upper bound of a costed candidate's ``C_q(x)`` anywhere on ``x0 → e`` (s).
 
-    ``(|x0 e| + |e y|)/v + rest``: at ``x``, ``|x y| ≤ |x e| + |e y|`` and
-    ``|x e| = |x0 e| − |x0 x|``.
+    The paper's robot: ``(|x0 e| + |e y|)/v + rest``: at ``x``, ``|x y| ≤ |x e| +
+    |e y|`` and ``|x e| = |x0 e| − |x0 x|``, so the bound falls along the
+    segment as the options' bounds do. A robot that drives: ``T(max(|x0 y|,
+    |e y|)) + rest``, the most anywhere on it (``|x y|`` is convex along a
+    segment, ``T`` increasing).
     """
-    return (math.dist(x0, e) + math.dist(e, y)) / v + rest
+    if leg.ideal:
+        return (math.dist(x0, e) + math.dist(e, y)) / leg.speed + rest
+    return leg(max(math.dist(x0, y), math.dist(e, y))) + rest
 
 
 def root_needed(lower: NDArray[np.float64], best: float) -> NDArray[np.bool_]:

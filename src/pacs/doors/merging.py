@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.jit import njit
+from pacs.core.legs import LegTime, leg_seconds, share_seconds
 from pacs.doors.rules import S_BIN, S_OUT, S_PASS, bin_classes, safe_time
 from pacs.doors.scenario import TIME_TOL
 from pacs.doors.tours import tour_links
@@ -57,7 +58,8 @@ class Geometry:
         dt_z: ``door_k(z)`` (s) per door; fb_z: ``fallback(z)`` (s).
         dz: ``|z G_k|`` (cm); dgg: ``|G_j G_k|`` (cm), ``(K, K)``.
         dt_g: ``door_k(G_j)`` (s), ``(K, K)``; fb_g: ``fallback(G_j)`` (s).
-        length: ``ℓ_k`` (cm); v: speed (cm/s); t_obs (s); w_r (cm).
+        length: ``ℓ_k`` (cm); v: speed (cm/s); accel: its limit ``a`` (cm/s², ``inf``:
+            the paper's robot; a leg of ``d`` takes ``T(d)``, spec §2); t_obs (s); w_r (cm).
     """
 
     dt_z: NDArray[np.float64]
@@ -68,6 +70,7 @@ class Geometry:
     fb_g: NDArray[np.float64]
     length: NDArray[np.float64]
     v: float
+    accel: float
     t_obs: float
     w_r: float
 
@@ -120,6 +123,7 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
     fb_g: Any,
     length: Any,
     v: Any,
+    accel: Any,
     t_obs: Any,
     w_r: Any,
     tours: Any,
@@ -231,16 +235,16 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
             if not need[t] & ~m:
                 valid[c] = t
                 c += 1
-    leg = np.empty((nk, nk))  # |G_j G_k|/v (s)
+    leg = np.empty((nk, nk))  # T(|G_j G_k|) (s)
     for j in range(nk):
         for k in range(nk):
-            leg[j, k] = dgg[j, k] / v
+            leg[j, k] = leg_seconds(dgg[j, k], v, accel)
     t_cc = np.empty(nt)  # per tour, its cost before the safe route at its end (s)
     t_r = np.empty(nt)  # and the probability that every door of it fails
     dead = np.zeros(nt, dtype=np.bool_)  # no tour that extends it can lower the best
     s_end = np.zeros(nk)
     first = np.zeros(nk)  # per open door: the first leg of a tour from it (s)
-    gain = np.zeros(nk)  # π_k ℓ_k / v (s)
+    gain = np.zeros(nk)  # π_k T(ℓ_k) (s)
     fail = np.zeros(nk)  # 1 − π_k
     onward = np.zeros(nk)  # per open door, the least next leg of a tour from it (s)
     decided = np.zeros(ng, dtype=np.bool_)
@@ -276,9 +280,9 @@ def search_loop(  # the Numba kernel: arrays as described in search_numba
         for i in range(nu):  # per open door: its legs' parts, the safe route from it
             if open_mask >> i & 1:
                 prev = u[i]
-                gain[prev] = pi[prev] * length[prev] / v
+                gain[prev] = share_seconds(pi[prev], length[prev], v, accel)
                 fail[prev] = 1.0 - pi[prev]
-                first[prev] = dz[prev] / v + t_obs + gain[prev]
+                first[prev] = leg_seconds(dz[prev], v, accel) + t_obs + gain[prev]
                 s = fb_g[prev]
                 for k in range(nk):
                     if passable[k] and dt_g[prev, k] < s:
@@ -383,6 +387,7 @@ def search_numba(
             geo.fb_g,
             geo.length,
             geo.v,
+            geo.accel,
             geo.t_obs,
             geo.w_r,
             tours,
@@ -412,6 +417,7 @@ def search_numpy(
     for i in range(1, nu):
         p = p * probs[rows[:, i]]
     safe0 = float(geo.fb_z)
+    leg = LegTime(geo.v, geo.accel)
     for k in range(nk):
         if status[k] == 1 and geo.dt_z[k] < safe0:
             safe0 = float(geo.dt_z[k])
@@ -466,7 +472,11 @@ def search_numpy(
         prev = -1
         for k in doors:
             dd = geo.dz[k] if prev < 0 else geo.dgg[prev, k]
-            cc = cc + r * (dd / geo.v + geo.t_obs + pi[:, k] * geo.length[k] / geo.v)
+            if leg.ideal:
+                gain = pi[:, k] * geo.length[k] / geo.v
+            else:
+                gain = pi[:, k] * leg(float(geo.length[k]))
+            cc = cc + r * (leg(float(dd)) + geo.t_obs + gain)
             r = r * (1.0 - pi[:, k])
             prev = int(k)
         s_end = np.full(ng, float(geo.fb_g[prev]))

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pacs.core.geometry import Point, dist
+from pacs.core.legs import leg_seconds, share_seconds
 from pacs.doors.geometry import observation_points
 from pacs.doors.scenario import TIME_TOL, DoorsScenario
 from pacs.sensing import Belief, Status, classify, measurement_bin, outcomes
@@ -154,11 +155,12 @@ def joint_outcomes(s: DoorsScenario, z: Point, b: JointBelief) -> list[JointOutc
 def tour_cost(s: DoorsScenario, z: Point, b: JointBelief, seq: tuple[int, ...]) -> float:
     """Cost (s) from ``z`` of the tour ``seq`` (doors of ``U(B)``, spec §4)."""
     c, r, p = 0.0, 1.0, z
-    v = s.max_speed
+    v, a = s.max_speed, s.dynamics.accel
     for k in seq:
         pi = p_pass(s, b[k])  # type: ignore[arg-type]
         g = s.doors[k].position
-        c = c + r * (dist(p, g) / v + s.observation_time + pi * s.doors[k].route_length / v)
+        gain = share_seconds(pi, s.doors[k].route_length, v, a)
+        c = c + r * (leg_seconds(dist(p, g), v, a) + s.observation_time + gain)
         r = r * (1.0 - pi)
         p = g
     return c + r * safe_route(s, p, b)[0]

@@ -300,8 +300,8 @@ def expand(
     np.cumsum(sizes, out=start[1:])
     prob, cost, lower = (np.concatenate([getattr(m, f) for m in ms]) for f in _MERGED)
     decided = np.concatenate([m.decided for m in ms])
-    v, t_obs = s.max_speed, s.observation_time
-    first = [dist(x, sr.points.point(o.point)) / v + t_obs for o, x in zip(opts, at, strict=True)]
+    leg, t_obs = s.leg, s.observation_time
+    first = [leg(dist(x, sr.points.point(o.point))) + t_obs for o, x in zip(opts, at, strict=True)]
     parts = fixed_parts(start, prob, cost, decided, np.array(first, dtype=np.float64))
     fixed = [p * f for p, f in zip(probability, parts.tolist(), strict=True)]
     rows = np.flatnonzero(~decided)

@@ -209,10 +209,9 @@ class DoorsPlanner:
         r = self._root_search(near)
         n = r.nodes
         s, pts = self.s, self.searcher.points
-        v = s.max_speed
         sub, length = safe_leg(s, r.safe[1])
         route = r.safe[1]
-        self.candidates = [Candidate("safe", sub, length / v, route=route)]
+        self.candidates = [Candidate("safe", sub, s.leg(length), route=route)]
         _, seq = r.tour
         g1 = s.doors[seq[0]].position
         rest = tour_rest(s, self.belief, seq)
@@ -278,6 +277,11 @@ class DoorsPlanner:
                         continue
                     seen.add(key)
                 yield node
+
+    @property
+    def counts_exactly(self) -> bool:
+        """Whether :meth:`next_nodes` is exact: not under bound pruning (spec §12: a bound)."""
+        return not self.searcher.prune
 
     @_gc_paused
     def next_nodes(self) -> int:
@@ -354,10 +358,10 @@ class DoorsPlanner:
 
     def costs(self, x: Point) -> NDArray[np.float64]:
         """``C_p`` (s) of the active candidates with the robot at ``x``."""
-        v = self.s.max_speed
+        leg = self.s.leg
         return np.array(
             [
-                dist(x, self.candidates[i].subgoal) / v + self.candidates[i].rest()
+                leg(dist(x, self.candidates[i].subgoal)) + self.candidates[i].rest()
                 for i in self.active
             ]
         )

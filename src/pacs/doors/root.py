@@ -46,7 +46,7 @@ def pre_fss(s: DoorsScenario, sr: Searcher, x: Point, b: JointBelief, prunes: bo
     is left out (the doors' entries for the tour), with the motion capped so that
     it is surely pruned (:func:`~pacs.core.overlap.terminal_cap`).
     """
-    v = s.max_speed
+    leg = s.leg
     open_doors = [k for k, e in enumerate(b) if e is not RULED_OUT]
     # R at the observation points, from the searcher's route times (door points are
     # observation points too).
@@ -57,16 +57,16 @@ def pre_fss(s: DoorsScenario, sr: Searcher, x: Point, b: JointBelief, prunes: bo
     g_idx = np.array([sr.points.index(s.doors[k].position) for k in undecided(b)], np.intp)
     z_idx = sr.successors(x, b)
     gs, zs = sr.points.xy[g_idx], sr.points.xy[z_idx]
-    door_lb = np.hypot(gs[:, 0] - x[0], gs[:, 1] - x[1]) / v + least[g_idx]
-    obs_lb = np.hypot(zs[:, 0] - x[0], zs[:, 1] - x[1]) / v + s.observation_time
+    door_lb = leg.many(np.hypot(gs[:, 0] - x[0], gs[:, 1] - x[1])) + least[g_idx]
+    obs_lb = leg.many(np.hypot(zs[:, 0] - x[0], zs[:, 1] - x[1])) + s.observation_time
     obs_lb = obs_lb + least[z_idx]
     parts = [(np.array([safe_at], dtype=np.float64), np.array([safe_cost])), (gs, door_lb)]
     cap = math.inf
     if prunes:
         tour_cost_x = best_tour(s, x, b)[0]
-        if (c := terminal_cap(safe_cost, tour_cost_x, v)) > 0.0:
+        if (c := terminal_cap(safe_cost, tour_cost_x, leg)) > 0.0:
             parts, cap = parts[1:], c
-        elif (c := terminal_cap(tour_cost_x, safe_cost, v)) > 0.0:
+        elif (c := terminal_cap(tour_cost_x, safe_cost, leg)) > 0.0:
             parts, cap = parts[:1], c
     parts.append((zs, obs_lb))
     return PreFss(np.vstack([p for p, _ in parts]), np.concatenate([c for _, c in parts]), cap)
@@ -85,23 +85,23 @@ def root_pruned(
     :func:`~pacs.doors.bounds.root_needed` keeps against the least bounds
     (costed on ``workers`` threads).
     """
-    v = s.max_speed
+    leg = s.leg
     e = near.end
     job = sr.prepare(x0, b)
     tour = sr.tour(job)
     sub, length = safe_leg(s, job.safe[1])
     g1 = s.doors[tour[1][0]].position
     best = min(
-        incumbent(x0, e, sub, length / v, v),
-        incumbent(x0, e, g1, tour_rest(s, b, tour[1]), v),
+        incumbent(x0, e, sub, leg(length), leg),
+        incumbent(x0, e, g1, tour_rest(s, b, tour[1]), leg),
     )
     succ = job.arrays[0]
-    lower, at_e = root_bounds(x0, e, sr.points.xy[succ], job.dx, sr.betas(job), v)
+    lower, at_e = root_bounds(x0, e, sr.points.xy[succ], job.dx, sr.betas(job), leg)
     at = probe(at_e, root_needed(lower, best))
     if at >= 0:
         got = sr.cost_options(job, np.array([at], dtype=np.intp))
-        rest = float(got.cost[0]) - float(job.dx[at]) / v
-        best = min(best, incumbent(x0, e, sr.points.point(int(succ[at])), rest, v))
+        rest = float(got.cost[0]) - leg(float(job.dx[at]))
+        best = min(best, incumbent(x0, e, sr.points.point(int(succ[at])), rest, leg))
     needed = root_needed(lower, best)
     if at >= 0:
         needed[at] = True

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from pacs.core.config import MAX_WORKERS, PlanningConfig
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
 from pacs.core.geometry import Point, dist
+from pacs.core.legs import LegTime
 from pacs.core.motion import DYNAMICS_KEYS, IDEAL, Dynamics, limit_value, limits_table
 from pacs.core.resources import (
     MAX_NAME,
@@ -148,18 +149,23 @@ class DoorsScenario:
     dynamics: Dynamics = IDEAL
 
     @property
+    def leg(self) -> LegTime:
+        """What a leg of the plans costs (spec §2): ``d/v``, or the driving robot's ``T(d)``."""
+        return LegTime.of(self.max_speed, self.dynamics)
+
+    @property
     def k(self) -> int:
         """Number of doors ``K``."""
         return len(self.doors)
 
     def door_time(self, k: int, p: Point) -> float:
-        """``door_k(p) = (|p G_k| + ℓ_k)/v`` (s), ``k`` 0-based."""
+        """``door_k(p) = T(|p G_k|) + T(ℓ_k)`` (s), ``k`` 0-based; ``(|p G_k| + ℓ_k)/v`` ideally."""
         d = self.doors[k]
-        return (dist(p, d.position) + d.route_length) / self.max_speed
+        return self.leg.route(dist(p, d.position), d.route_length)
 
     def fallback_time(self, p: Point) -> float:
-        """``fallback(p) = (|p F| + L_F)/v`` (s)."""
-        return (dist(p, self.fallback_entrance) + self.fallback_length) / self.max_speed
+        """``fallback(p) = T(|p F|) + T(L_F)`` (s); ``(|p F| + L_F)/v`` ideally."""
+        return self.leg.route(dist(p, self.fallback_entrance), self.fallback_length)
 
     def error(self, k: int, p: Point) -> float:
         """``e_k(p) = c·|p G_k|²`` (cm)."""

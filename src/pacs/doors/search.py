@@ -303,6 +303,7 @@ class Searcher:
             self._fb_g,
             self._length,
             s.max_speed,
+            s.dynamics.accel,
             s.observation_time,
             s.robot_width,
         )
@@ -486,7 +487,7 @@ class Searcher:
         first = job.safe[0]
         if tour[0] < first - TIME_TOL:
             first = tour[0]
-        lower = lower_bounds(job.dx / self.s.max_speed, self.betas(job))
+        lower = lower_bounds(self.s.leg.many(job.dx), self.betas(job))
         at = probe(lower, lower < first - TIME_TOL)
         parts: list[tuple[NDArray[np.intp], Batch]] = []
         cost = math.inf

@@ -24,6 +24,7 @@ from pacs.core.geometry import (
     lexsort_points,
     line_distance,
 )
+from pacs.core.legs import LegTime
 from pacs.gate.scenario import Scenario, validate
 from pacs.sensing import BIN_SLACK
 
@@ -49,7 +50,7 @@ class Layout:
     position: Point
     detour_cost: float  # detour(x) (s)
     pair_z: NDArray[np.intp]  # successor point indices
-    pair_leg: NDArray[np.float64]  # |xz|/v + t_obs (s)
+    pair_leg: NDArray[np.float64]  # T(|xz|) + t_obs (s), T(d) = d/v for the paper's robot
     pair_nel: NDArray[np.intp]  # elements per successor
     pair_is_gate: NDArray[np.bool_]  # exact observation (e = 0): G, or any point if k = 0
     max_bins: int  # most undecided bins of one successor (bounds a node's children)
@@ -57,7 +58,7 @@ class Layout:
     el_e: NDArray[np.float64]  # error half-width e(z) (cm); 1 for an exact point's element
     el_mid: NDArray[np.float64]  # midpoint of the bin that starts here (cm)
     el_bin: NDArray[np.intp]  # bin index j starting at this edge, -1 for the last edge
-    el_c1: NDArray[np.float64]  # |zG|/v + t_obs (s)
+    el_c1: NDArray[np.float64]  # T(|zG|) + t_obs (s)
 
     @property
     def n_pairs(self) -> int:
@@ -120,6 +121,8 @@ class Lattice:
         v = s.robot.max_speed
         self.w_r = s.robot.width
         self.v = v
+        #: What a leg costs (model §6.4): ``d/v``, or the driving robot's ``T(d)``.
+        self.leg = leg = LegTime(v, s.robot.accel)
         self.t_obs = s.sensor.observation_time
         self.k = s.sensor.error_coefficient
         self.gamma = s.planner.reobserve_ratio
@@ -146,13 +149,17 @@ class Lattice:
         self.error = self.k * d_g * d_g
         self.error[self.gate_index] = 0.0
         self.line_dist = line_distance(s.gate, s.detour_entrance, arr)
-        self.gate_cost = (d_g + gd) / v  # gate(z)
-        self.detour_cost = (d_e + s.detour_length) / v  # detour(z)
-        self.c1 = d_g / v + self.t_obs  # |zG|/v + t_obs
-        self.gd_v = gd / v
-        self.gel_v = (ge + s.detour_length) / v
-        # Optimistic gap T - LB = t_obs + (1 - P_pass)(|zG| + |GE| - |zE|)/v.
-        self.gap_slope = (d_g + ge - d_e) / v
+        self.gate_cost = leg.route_many(d_g, gd)  # gate(z) = T(|zG|) + T(|GD|)
+        self.detour_cost = leg.route_many(d_e, s.detour_length)  # detour(z) = T(|zE|) + T(L)
+        self.c1 = leg.many(d_g) + self.t_obs  # T(|zG|) + t_obs
+        self.gd_v = leg(gd)  # T(|GD|)
+        self.gel_v = leg.route(ge, s.detour_length)  # T(|GE|) + T(L)
+        # Optimistic gap T - LB = t_obs + (1 - P_pass)(T(|zG|) + T(|GE|) - T(|zE|)),
+        # for the paper's robot (|zG| + |GE| - |zE|)/v.
+        if leg.ideal:
+            self.gap_slope = (d_g + ge - d_e) / v
+        else:
+            self.gap_slope = leg.many(d_g) + leg(ge) - leg.many(d_e)
         self.start_to_gate = math.dist(s.start, s.gate)
         self._layouts: dict[Point, Layout] = {}
         self._registry: list[Layout] = []
@@ -242,7 +249,7 @@ class Lattice:
     def _make_layout(self, p: Point) -> Layout:
         succ = self.successors(p)
         zs = self.points[succ]
-        leg = np.hypot(zs[:, 0] - p[0], zs[:, 1] - p[1]) / self.v + self.t_obs
+        leg = self.leg.many(np.hypot(zs[:, 0] - p[0], zs[:, 1] - p[1])) + self.t_obs
         ptr = self._tab_ptr
         nel = (ptr[succ + 1] - ptr[succ]).astype(np.intp)
         idx = ranges(ptr[succ], nel)
@@ -250,7 +257,7 @@ class Lattice:
         detour = (
             float(self.detour_cost[i])
             if i >= 0
-            else (math.dist(p, self.entrance) + self.scenario.detour_length) / self.v
+            else self.leg.route(math.dist(p, self.entrance), self.scenario.detour_length)
         )
         return Layout(
             uid=len(self._registry),

@@ -197,7 +197,7 @@ class Planner:
         """``C_p = |x y_p|/v + rest_p`` for every candidate (s), robot at ``x``."""
         key = (float(x[0]), float(x[1]))
         if self._costs_at is None or self._costs_at[0] != key:
-            leg = np.hypot(self.c_xy[:, 0] - x[0], self.c_xy[:, 1] - x[1]) / self.space.v
+            leg = self.space.leg.many(np.hypot(self.c_xy[:, 0] - x[0], self.c_xy[:, 1] - x[1]))
             self._costs_at = (key, leg + self._rest())
         return self._costs_at[1]
 
@@ -320,7 +320,7 @@ class Planner:
         self.c_detour[0] = True
         # C_p - |x y_p|/v: L/v for detour now; t_obs + terminal outcomes otherwise.
         legs = o.pair_fixed - (lay.pair_leg - sp.t_obs)
-        self.c_fixed = np.concatenate([[sp.scenario.detour_length / sp.v], legs])
+        self.c_fixed = np.concatenate([[sp.leg(sp.scenario.detour_length)], legs])
         self.c_active = np.ones(k + 1, dtype=bool)
         self.c_pimp = np.concatenate([[0.0], o.pair_pimp])
         self.c_ppass = np.concatenate([[0.0], o.pair_ppass])
@@ -358,10 +358,10 @@ class Planner:
         lay = sp.layout(x)
         e = sp.points[sp.entrance_index]
         zs = sp.points[lay.pair_z]
-        v = sp.v
-        # |x z|/v + t_obs is the layout's leg; gate(z) and detour(z) are the space's tables
+        leg = sp.leg
+        # T(|x z|) + t_obs is the layout's leg; gate(z) and detour(z) are the space's tables
         observe = lay.pair_leg + np.minimum(sp.gate_cost[lay.pair_z], sp.detour_cost[lay.pair_z])
-        detour_now = math.dist(x, (float(e[0]), float(e[1]))) / v + s.detour_length / v
+        detour_now = leg(math.dist(x, (float(e[0]), float(e[1])))) + leg(s.detour_length)
         return PreFss(np.vstack([e[None, :], zs]), np.concatenate([[detour_now], observe]))
 
     def _root_options(self) -> Options:

@@ -104,6 +104,11 @@ class IrSimConfig:
     render: bool = False
     keep_moving: bool = False
 
+    def dynamics(self, speed: float, given: Dynamics = IDEAL) -> Dynamics:
+        """The limits this robot drives with (cm/s², rad/s, rad/s²): ``given``'s finite
+        ones, ``a = speed/ramp``, the turn rate and acceleration for the others."""
+        return given.filled(Dynamics(speed / self.ramp, self.turn_rate, self.turn_accel))
+
     def limits(self, speed: float, given: Dynamics = IDEAL) -> Limits:
         """The controller's limits for a robot of maximum ``speed`` (cm/s).
 
@@ -111,7 +116,7 @@ class IrSimConfig:
             speed: the top speed (cm/s).
             given: the scenario's limits; each finite one is kept.
         """
-        d = given.filled(Dynamics(speed / self.ramp, self.turn_rate, self.turn_accel))
+        d = self.dynamics(speed, given)
         return Limits(speed, d.accel, d.turn_rate, d.turn_accel, self.dt)
 
 

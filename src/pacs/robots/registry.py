@@ -33,6 +33,7 @@ import numpy as np
 
 from pacs.core import plugins
 from pacs.core.live import LiveExecutor
+from pacs.core.motion import Dynamics
 from pacs.core.resources import ScenarioError
 from pacs.core.robot import LiveObserver, Robot, SimulatedRobot
 from pacs.core.scheduler import Domain
@@ -80,6 +81,10 @@ RobotFactory = Callable[[LiveRequest, np.random.Generator], Robot]
 ObserverFactory = Callable[[Any], Sequence[LiveObserver]]
 
 
+#: ``limits(options, speed, given)`` → the limits a robot drives with (see RobotSpec).
+RobotLimits = Callable[[Mapping[str, Any], float, Dynamics], Dynamics]
+
+
 def no_observers(robot: Robot) -> Sequence[LiveObserver]:
     """A robot whose runs nothing observes: none."""
     return ()
@@ -95,12 +100,18 @@ class RobotSpec:
         make: a factory of the robot, driven by the core's live executor.
         observers: the observers of a run of the robot ``make`` built (its
             checks); none by default.
+        limits: ``limits(options, speed, given)``: the acceleration and turn
+            limits the robot drives with, for a top ``speed`` (cm/s) and the
+            scenario's limits ``given``; ``pacs live`` plans with them, so that
+            the planner charges the robot that drives (model §6.4). ``None``
+            (the default): the scenario's.
     """
 
     name: str
     summary: str
     make: RobotFactory
     observers: ObserverFactory = no_observers
+    limits: RobotLimits | None = None
 
 
 _ROBOTS: dict[str, RobotSpec] = {}
@@ -179,6 +190,10 @@ def _irsim_checks(robot: Any) -> Sequence[LiveObserver]:
     return (executor.IrSimCheck(robot),)
 
 
+def _irsim_limits(options: Mapping[str, Any], speed: float, given: Dynamics) -> Dynamics:
+    return options["config"].dynamics(speed, given)
+
+
 register_robot(
     RobotSpec("ideal", "a point that starts and stops at once (the paper's)", make=_ideal)
 )
@@ -189,5 +204,6 @@ register_robot(
         "(needs the sim extra; docs/robots.md)",
         make=_irsim,
         observers=_irsim_checks,
+        limits=_irsim_limits,
     )
 )

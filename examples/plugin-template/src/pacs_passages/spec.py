@@ -14,6 +14,7 @@ from typing import Any
 
 from pacs import (
     DomainSpec,
+    Dynamics,
     OpeningBelief,
     PlanningConfig,
     Point,
@@ -55,13 +56,14 @@ def override(
     s: PassagesScenario,
     p0: float | None = None,
     speed: float | None = None,
-    robot: str | None = None,
+    robot: str | Dynamics | None = None,
     **others: Any,
 ) -> PassagesScenario:
     """The CLI's ``--p0`` (every passage's prior), ``--speed`` (cm/s) and ``--robot``.
 
-    ``robot``: ``"ideal"`` (no limits) or ``"dynamic"`` (the scenario's limits,
-    IR-SIM's robot's for those it lacks: :func:`pacs.robot_dynamics`).
+    ``robot``: ``"ideal"`` (no limits), ``"dynamic"`` (the scenario's limits,
+    IR-SIM's robot's for those it lacks: :func:`pacs.robot_dynamics`) or the
+    limits a live robot drives with (``pacs live --robot irsim``).
 
     Raises:
         ScenarioError: another option about the world (this world has no estimator).
