@@ -7,7 +7,7 @@ Every block of ``README.md`` and ``docs/results.md`` between a line
 generator ``NAME`` below, which runs the same code as the command the page
 names (``pacs table1``, ``pacs sweep``, ``pacs run --compare``, the
 benchmarks), so neither page can drift from what the commands print. Without
-names, every block is regenerated (about a minute on two cores: three Table 1
+names, every block is regenerated (about a minute on two cores: the Table 1
 campaigns and a sweep); ``--check`` writes nothing and exits 1 if a block
 differs. Experiments run in a fresh temporary directory unless ``--out`` keeps
 them (then reruns resume what is there).
@@ -200,6 +200,12 @@ def table1_learned(ctx: Context) -> str:
 def table1_dynamic(ctx: Context) -> str:
     """``pacs table1 --robot dynamic`` (the driving robot of model §6.3)."""
     out = _experiment(ctx, "table1-dynamic", "table1", "--robot", "dynamic")
+    return (out / "table.md").read_text("utf-8")
+
+
+def table1_dynamic_keep(ctx: Context) -> str:
+    """``pacs table1 --robot dynamic --keep-moving`` (not braked between iterations, §6.3)."""
+    out = _experiment(ctx, "table1-dynamic-keep", "table1", "--robot", "dynamic", "--keep-moving")
     return (out / "table.md").read_text("utf-8")
 
 
@@ -682,6 +688,7 @@ def missing_extra(name: str) -> str | None:
 GENERATORS: dict[str, Callable[[Context], str]] = {
     "table1-learned": table1_learned,
     "table1-dynamic": table1_dynamic,
+    "table1-dynamic-keep": table1_dynamic_keep,
     "table1-optimistic": table1_optimistic,
     "table1-exhaustive": table1_exhaustive,
     "table1-summary": table1_summary,

@@ -388,13 +388,16 @@ def _paper_lines(ax: Any) -> None:
     )  # fmt: skip
 
 
-def plot_sweep(rows: list[dict[str, Any]], path: str | Path, scenario: Any | None = None) -> None:
+def plot_sweep(
+    rows: list[dict[str, Any]], path: str | Path, scenario: Any | None = None, note: str = ""
+) -> None:
     """Gain and hidden share of planning against ``τ`` (log axis), one line per p0.
 
     Args:
         rows: the summary rows (:func:`pacs.experiments.summarise`).
         path: output image.
         scenario: the scenario, named in the title with its estimator (``τ`` is the axis).
+        note: appended to the title (e.g. the robot simulated); nothing by default.
     """
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(13, 4))
     p0s = sorted({r["p0"] for r in rows})
@@ -424,7 +427,7 @@ def plot_sweep(rows: list[dict[str, Any]], path: str | Path, scenario: Any | Non
         else ""
     )
     fig.suptitle(
-        f"{head}where parallel scheduling pays: planning speed against gain",
+        f"{head}where parallel scheduling pays: planning speed against gain{note}",
         fontsize=10,
         parse_math=False,
     )

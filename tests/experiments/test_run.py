@@ -260,7 +260,10 @@ def test_a_process_keeps_its_two_most_recent_cells_only(monkeypatch) -> None:
     run_module._cell(text, planning, 0.7)
     assert run_module._cell(text, planning, 0.5) is first  # kept, now the most recent
     run_module._cell(text, planning, 0.3)
-    assert list(run_module._WORKER) == [(text, planning, 0.5, None), (text, planning, 0.3, None)]
+    kept = [(text, planning, 0.5, None, False), (text, planning, 0.3, None, False)]
+    assert list(run_module._WORKER) == kept
+    moving = run_module._cell(text, planning, 0.3, keep_moving=True)  # another cache
+    assert moving is not run_module._cell(text, planning, 0.3)
 
 
 def test_table_csv_leaves_undefined_cells_empty(tmp_path) -> None:

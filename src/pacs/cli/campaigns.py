@@ -76,7 +76,7 @@ def _experiment(args: argparse.Namespace, kind: str, node_times: list[float] | N
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     config = make_config(
         kind, s, p0s, args.trials, args.seed, node_times, args.clock, model=model, modes=modes,
-        planning=_planning_options(s, args),
+        planning=_planning_options(s, args), keep_moving=args.keep_moving,
     )  # fmt: skip
     jobs = _jobs(args.jobs)
     if args.scheduler:
@@ -109,15 +109,17 @@ def _run_and_report(
         on_start=resumed.append,
     )  # fmt: skip
     elapsed = time.perf_counter() - t0
+    robot = config.robot()
     rows = summarise(records, paper=spec_of(s).paper)
     table = table1_markdown(rows) if config.kind == "table1" else sweep_markdown(rows)
     if not os.access(out, os.W_OK):
         log.warning("%s is not writable: the tables are printed, not written", out)
     else:
-        _write_results(config, s, rows, out)
+        _write_results(config, s, rows, out, robot)
     sys.stdout.write(table)
     n_modes = len(config.modes)
-    print(_experiment_summary(len(records) // n_modes, n_modes, sum(resumed), elapsed, out))
+    summary = _experiment_summary(len(records) // n_modes, n_modes, sum(resumed), elapsed, out)
+    print(summary + _robot_words(robot))
     return 0
 
 
@@ -131,7 +133,18 @@ def _experiment_summary(trials: int, modes: int, resumed: int, elapsed: float, o
     )
 
 
-def _write_results(config: ExperimentConfig, s: Any, rows: list[dict[str, Any]], out: Path) -> None:
+def _robot_words(robot: str) -> str:
+    """``ExperimentConfig.robot()`` for the reports: nothing for the paper's robot.
+
+    ``" (robot dynamic)"``, ``" (robot dynamic, keeping moving)"`` (model §6.3).
+    """
+    return "" if robot == "ideal" else f" (robot {robot})"
+
+
+def _write_results(
+    config: ExperimentConfig, s: Any, rows: list[dict[str, Any]], out: Path, robot: str
+) -> None:
+    """The tables, and the figure (its title names a driving robot: ``robot``)."""
     if config.kind == "table1":
         write_table1(rows, out)
     else:
@@ -144,10 +157,10 @@ def _write_results(config: ExperimentConfig, s: Any, rows: list[dict[str, Any]],
     figure = out / f"{config.kind}.png"
     with atomic_path(figure) as tmp:
         if config.kind == "table1":
-            title = f"{config.trials} trials, clock {config.clock}"
+            title = f"{config.trials} trials, clock {config.clock}{_robot_words(robot)}"
             plotting.plot_table1(rows, tmp, title, scenario=s)
         else:
-            plotting.plot_sweep(rows, tmp, scenario=s)
+            plotting.plot_sweep(rows, tmp, scenario=s, note=_robot_words(robot))
 
 
 def cmd_table1(args: argparse.Namespace) -> int:

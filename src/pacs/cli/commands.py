@@ -62,6 +62,7 @@ from pacs.domains import (
     learn,
     n_points,
 )
+from pacs.experiments.config import KEEP_MOVING_NEEDS_LIMITS
 from pacs.robots.executor import NoScene
 from pacs.robots.irsim import IrSimConfig, IrSimUnavailable, load_irsim
 from pacs.robots.registry import LiveRequest, RobotSpec, drive, robot_spec
@@ -176,7 +177,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     truth = _fixed_truth(s, args)
     domain = _domain(s, args)
     if args.keep_moving and domain.body.dynamics.ideal:
-        raise UsageError("--keep-moving: the robot has no limits to brake by (--robot dynamic)")
+        raise UsageError(KEEP_MOVING_NEEDS_LIMITS)
     modes = list(MODES) if args.compare else [args.mode]
     trials: list[Trial] = []
     for m in modes:

@@ -314,6 +314,13 @@ def build_parser() -> argparse.ArgumentParser:
         prune_opt(p)
         robot_model_opt(p)
         p.add_argument(
+            "--keep-moving",
+            action="store_true",
+            help="a driving robot (--robot dynamic): do not brake between refinement iterations; "
+            "decide each step from where it would come to rest (docs/model.md §6.3); kept with "
+            "the results: the other choice needs another --out",
+        )
+        p.add_argument(
             "--jobs",
             type=int,
             help="worker processes (default: this process, moving to the idle cores "

@@ -1,7 +1,8 @@
 """What an experiment runs: its configuration, as ``config.json`` stores it (model §10).
 
 An :class:`ExperimentConfig` names the scenario, the cells (``τ`` × ``p0``), the
-trials per cell, the clock, the modes and the planning options; a rerun must
+trials per cell, the clock, the modes, the planning options and whether a
+driving robot keeps moving (model §6.3); a rerun must
 match it (:meth:`ExperimentConfig.same_experiment`). :func:`cell_digest` is what
 makes one cell's trials what they are, carried by each of its records.
 """
@@ -31,6 +32,8 @@ MAX_CONFIG_BYTES = 1 << 20
 MAX_TRIALS = 200_000
 #: Hex digits of a record's ``experiment`` digest (:func:`cell_digest`).
 DIGEST_DIGITS = 16
+#: Why ``keep_moving`` is refused for a robot without limits (``pacs run``, ``table1``, ``sweep``).
+KEEP_MOVING_NEEDS_LIMITS = "--keep-moving: the robot has no limits to brake by (--robot dynamic)"
 
 
 def _is_int(x: object) -> bool:
@@ -67,6 +70,10 @@ class ExperimentConfig:
             ``config.json`` when there are none. With ``clock`` and each cell's
             ``τ`` they make the cell's :class:`~pacs.core.config.PlanningConfig`
             (:meth:`planning_config`).
+        keep_moving: a driving robot is not braked between refinement iterations
+            (``--keep-moving``, model §6.3; :func:`~pacs.core.sim.run_trial`'s
+            ``keep_moving``); absent from ``config.json`` when off, so the file and
+            the records' digests of every other experiment are unchanged.
     """
 
     kind: str
@@ -79,6 +86,7 @@ class ExperimentConfig:
     model: str | None = None
     modes: tuple[str, ...] = PAPER_MODES
     planning: tuple[tuple[str, bool | int], ...] = ()
+    keep_moving: bool = False
 
     def planning_config(self, node_time: float) -> PlanningConfig:
         """The planning configuration of its cells at ``τ = node_time`` (s/node)."""
@@ -97,6 +105,8 @@ class ExperimentConfig:
             doc["planning"] = dict(self.planning)
         else:
             del doc["planning"]
+        if not self.keep_moving:  # nor is one whose robot brakes after every step
+            del doc["keep_moving"]
         doc["p0s"] = list(self.p0s)
         doc["node_times"] = list(self.node_times)
         return json.dumps(doc, indent=2, sort_keys=True) + "\n"
@@ -109,12 +119,13 @@ class ExperimentConfig:
             doc = json.loads(text)
         except (ValueError, RecursionError):
             raise bad from None
-        optional = {"model", "modes", "planning"}
+        optional = {"model", "modes", "planning", "keep_moving"}
         if not isinstance(doc, dict) or set(doc) - optional != set(cls.__slots__) - optional:
             raise bad
         model = doc.get("model")
         modes = doc.get("modes", list(PAPER_MODES))
         planning = doc.get("planning", {})
+        keep_moving = doc.get("keep_moving", False)
         lists = doc["p0s"], doc["node_times"]
         if not (
             doc["kind"] in KINDS
@@ -126,12 +137,13 @@ class ExperimentConfig:
             and isinstance(modes, list)
             and _valid_modes(modes)
             and _valid_planning(planning)
+            and isinstance(keep_moving, bool)
         ):
             raise bad
         p0s, taus = (tuple(float(x) for x in v) for v in lists)
         return cls(
             doc["kind"], doc["scenario"], p0s, taus, doc["trials"], doc["seed"], doc["clock"],
-            model, tuple(modes), tuple(sorted(planning.items())),
+            model, tuple(modes), tuple(sorted(planning.items())), keep_moving,
         )  # fmt: skip
 
     def normalised(self) -> ExperimentConfig:
@@ -139,6 +151,7 @@ class ExperimentConfig:
         return ExperimentConfig(
             self.kind, self.scenario, tuple(sorted(self.p0s)), tuple(sorted(self.node_times)),
             self.trials, self.seed, self.clock, self.model, self.modes, self.planning,
+            self.keep_moving,
         )  # fmt: skip
 
     def same_experiment(self, other: ExperimentConfig) -> bool:
@@ -161,6 +174,24 @@ class ExperimentConfig:
         except ScenarioError:
             return False
 
+    def digest(self, node_time: float) -> str:
+        """The :func:`cell_digest` of its cells at ``τ = node_time`` (records' ``experiment``)."""
+        return cell_digest(
+            self.scenario, self.planning_config(node_time), self.model, self.keep_moving
+        )
+
+    def robot(self) -> str:
+        """The robot its trials simulate, as the reports name it (model §6.3).
+
+        Returns:
+            ``"ideal"`` (the paper's robot: its scenario gives no limits),
+            ``"dynamic"`` (braked to rest after every planning step) or
+            ``"dynamic, keeping moving"``.
+        """
+        if not _drives(parse_scenario(self.scenario)):
+            return "ideal"
+        return "dynamic, keeping moving" if self.keep_moving else "dynamic"
+
     def cells(self) -> list[tuple[float, float]]:
         return [(tau, p0) for tau in self.node_times for p0 in self.p0s]
 
@@ -181,20 +212,26 @@ class ExperimentConfig:
 PLANNING_OPTIONS: dict[str, type] = {"share_searches": bool, "prune_by_bound": bool, "workers": int}
 
 
-def cell_digest(scenario: str, planning: PlanningConfig, model: str | None) -> str:
+def cell_digest(
+    scenario: str, planning: PlanningConfig, model: str | None, keep_moving: bool = False
+) -> str:
     """What makes a cell's trials what they are, as a short digest (a record's ``experiment``).
 
     The scenario (without the planning defaults of its ``[planner]`` table, which
-    ``planning`` holds), the cell's planning configuration (clock, ``τ``, options)
-    and the learned model: two records of one ``(τ, p0, seed, mode)`` with the same
+    ``planning`` holds; a driving robot's limits are in its ``[robot]`` table), the
+    cell's planning configuration (clock, ``τ``, options), the learned model and
+    ``keep_moving``: two records of one ``(τ, p0, seed, mode)`` with the same
     digest are the same trial; a record of another experiment (another speed, say)
-    has another digest, and the store refuses it.
+    has another digest, and the store refuses it. ``keep_moving`` enters the digest
+    only when on, so every digest written before it existed is unchanged.
     """
-    doc = {
+    doc: dict[str, Any] = {
         "scenario": _without_planning(scenario),
         "planning": asdict(planning),
         "model": model,
     }
+    if keep_moving:
+        doc["keep_moving"] = True
     text = json.dumps(doc, sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:DIGEST_DIGITS]
 
@@ -210,6 +247,15 @@ def _without_planning(scenario: str) -> dict[str, Any] | None:
         for key in PLANNING_OPTIONS:
             planner.pop(key, None)
     return data
+
+
+def _drives(scenario: Any) -> bool:
+    """Whether the scenario's robot has limits (model §6.3), as its domain's body says.
+
+    The domain is made without loading its compiled kernels (nothing is planned).
+    """
+    found = spec_of(scenario)
+    return not found.make(scenario, planning_defaults(scenario)).body.dynamics.ideal
 
 
 def _valid_planning(planning: Any) -> bool:
@@ -245,6 +291,7 @@ def make_config(
     model: str | None = None,
     modes: Sequence[str] = tuple(MODES),
     planning: dict[str, bool | int | None] | None = None,
+    keep_moving: bool = False,
 ) -> ExperimentConfig:
     """Validate arguments into an :class:`ExperimentConfig` (values sorted, bounded).
 
@@ -253,6 +300,9 @@ def make_config(
 
     ``model`` is a learned model's JSON text, checked by the caller (the CLI loads it).
     ``modes`` are put in the order of :data:`~pacs.core.modes.MODES`.
+    ``keep_moving`` needs a robot that drives (the scenario's ``[robot]`` limits,
+    e.g. ``override(scenario, robot="dynamic")``): :data:`KEEP_MOVING_NEEDS_LIMITS`
+    otherwise.
     """
     if not _valid_modes(list(modes)):
         raise ExperimentError(
@@ -282,6 +332,8 @@ def make_config(
         vary(scenario, p0)
     if clock not in EXPERIMENT_CLOCKS:
         raise ExperimentError(f"unknown clock {clock!r}")
+    if keep_moving and not _drives(scenario):
+        raise ExperimentError(KEEP_MOVING_NEEDS_LIMITS)
     if len(set(p0s)) != len(p0s) or len(set(taus)) != len(taus):
         raise ExperimentError("p0 and node-time values must be distinct")
     total = len(p0s) * len(taus) * trials
@@ -293,5 +345,5 @@ def make_config(
     return ExperimentConfig(
         kind, scenario_to_toml(scenario), tuple(sorted(float(p) for p in p0s)),
         tuple(sorted(float(t) for t in taus)), trials, seed, clock, model,
-        tuple(m for m in MODES if m in modes), tuple(sorted(options.items())),
+        tuple(m for m in MODES if m in modes), tuple(sorted(options.items())), bool(keep_moving),
     )  # fmt: skip

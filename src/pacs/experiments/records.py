@@ -28,7 +28,6 @@ from pacs.experiments.config import (
     ExperimentError,
     _is_finite,
     _is_int,
-    cell_digest,
 )
 
 #: Longest line of ``trials.jsonl`` parsed (bytes); a real record is under 1 kB.
@@ -165,10 +164,7 @@ def load_trials(path: Path, config: ExperimentConfig) -> Loaded:
     out = Loaded()
     cells, seeds, truth = set(config.cells()), config.seeds(), config.truth_keys()
     modes = config.modes
-    digests = {
-        tau: cell_digest(config.scenario, config.planning_config(tau), config.model)
-        for tau in config.node_times
-    }
+    digests = {tau: config.digest(tau) for tau in config.node_times}
     groups: dict[TrialKey, dict[str, tuple[dict[str, Any], bytes]]] = {}
     number = 0
     with _open_regular(path, os.O_RDONLY) as fd, open(fd, "rb", closefd=False) as f:
@@ -199,7 +195,7 @@ def load_trials(path: Path, config: ExperimentConfig) -> Loaded:
                 raise ExperimentError(
                     f"{path}: line {number} is a record of another experiment (digest {tag}, "
                     f"this experiment's {digests[rec['node_time']]}: another scenario, clock, "
-                    "planning or model); move the file away or choose another --out"
+                    "planning, model or --keep-moving); move the file away or choose another --out"
                 )
             g = groups.setdefault(record_key(rec), {})
             if rec["mode"] in g:

@@ -2,11 +2,13 @@
 
 An experiment is a grid of planning speeds ``τ`` (``planner.node_time``) and
 initial probabilities ``p0``; each cell runs trials with seeds ``s … s+n−1``
-in the four modes on common random numbers. Work is split into tasks (a cell
-and a block of seeds) that run in this process, in local worker processes
-(:mod:`pacs.experiments.workers`) or on a Dask distributed cluster; each worker keeps one
-domain and one episode cache per cell. The results directory and its
-guarantees are :mod:`pacs.experiments.store`'s.
+in the four modes on common random numbers (a driving robot braked after every
+planning step, or kept moving: ``ExperimentConfig.keep_moving``, model §6.3).
+Work is split into tasks (a cell and a block of seeds) that run in this
+process, in local worker processes (:mod:`pacs.experiments.workers`) or on a
+Dask distributed cluster; each worker keeps one domain and one episode cache
+per cell. The results directory and its guarantees are
+:mod:`pacs.experiments.store`'s.
 
 By default (``jobs=None``) a run starts in this process and moves what remains
 to a pool only when the measured work left would pay for starting the pool, so
@@ -113,7 +115,7 @@ def usable_cores() -> int:
 # -- work done in workers ------------------------------------------------------------
 
 _WORKER: dict[
-    tuple[str, PlanningConfig, float, str | None],
+    tuple[str, PlanningConfig, float, str | None, bool],
     tuple[Domain[Any, Any, Any], dict[str, TrialCache]],
 ] = {}
 #: Cells a process keeps (domain tables and episode caches), the most recently used.
@@ -147,10 +149,18 @@ def _domain(scenario: Any, planning: PlanningConfig, model: str | None) -> Domai
 
 
 def _cell(
-    scenario: str, planning: PlanningConfig, p0: float, model: str | None = None
+    scenario: str,
+    planning: PlanningConfig,
+    p0: float,
+    model: str | None = None,
+    keep_moving: bool = False,
 ) -> tuple[Domain[Any, Any, Any], dict[str, TrialCache]]:
-    """The domain of a cell (its swept parameter set) and one episode cache per mode."""
-    key = (scenario, planning, p0, model)
+    """The domain of a cell (its swept parameter set) and one episode cache per mode.
+
+    Its episodes are those of a robot that keeps moving or not (``keep_moving``):
+    the two never share a cache.
+    """
+    key = (scenario, planning, p0, model, keep_moving)
     got = _WORKER.pop(key, None)
     if got is None:
         log.debug("pid %d: preparing cell node_time %g p0 %g", os.getpid(), planning.node_time, p0)
@@ -169,18 +179,21 @@ def run_trials(
     seeds: Sequence[int],
     model: str | None = None,
     modes: Sequence[str] = tuple(MODES),
+    keep_moving: bool = False,
 ) -> Iterator[tuple[TrialKey, bytes]]:
     """Run the trials of one task, yielding per seed one JSON line per mode as one block.
 
     ``planning`` is the cell's (``ExperimentConfig.planning_config``: its clock and
     ``τ``); ``model`` is the learned model's JSON text (``ExperimentConfig.model``), sent with
     the task so that it reaches worker processes and Dask workers on other machines;
-    ``modes`` are the experiment's (``ExperimentConfig.modes``), run in that order.
+    ``modes`` are the experiment's (``ExperimentConfig.modes``), run in that order;
+    ``keep_moving`` is ``ExperimentConfig.keep_moving`` (:func:`run_trial`'s).
     """
     tau = planning.node_time
-    digest = cell_digest(scenario, planning, model)  # which experiment its records are of
+    # which experiment its records are of
+    digest = cell_digest(scenario, planning, model, keep_moving)
     if planning.clock == Clock.MODELLED:
-        domain, caches = _cell(scenario, planning, p0, model)
+        domain, caches = _cell(scenario, planning, p0, model, keep_moving)
         measured = None
     else:
         measured = vary(parse_scenario(scenario), p0)
@@ -196,7 +209,7 @@ def run_trials(
                 # it, so every measured run starts cold, with a domain of its own
                 # (make_domain loads the compiled kernels before, once per process).
                 domain, cache = _domain(measured, planning, model), None
-            t = run_trial(domain, mode, seed, cache=cache)
+            t = run_trial(domain, mode, seed, cache=cache, keep_moving=keep_moving)
             rec = {"node_time": tau, "p0": p0, **t.summary(), "experiment": digest}
             lines.append(json.dumps(rec, sort_keys=True))
         yield (tau, p0, seed), ("\n".join(lines) + "\n").encode()
@@ -209,14 +222,16 @@ def run_task(
     seeds: Sequence[int],
     model: str | None = None,
     modes: Sequence[str] = tuple(MODES),
+    keep_moving: bool = False,
 ) -> list[tuple[TrialKey, bytes]]:
     """Run the trials of one task; return, per seed, one JSON line per mode as one block."""
-    return list(run_trials(scenario, planning, p0, seeds, model, modes))
+    return list(run_trials(scenario, planning, p0, seeds, model, modes, keep_moving))
 
 
 # -- where tasks run ---------------------------------------------------------------
 
-Task = tuple[str, PlanningConfig, float, list[int], str | None, tuple[str, ...]]
+#: :func:`run_trials`' arguments: scenario, planning, p0, seeds, model, modes, keep_moving.
+Task = tuple[str, PlanningConfig, float, list[int], str | None, tuple[str, ...], bool]
 
 
 def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Task]:
@@ -226,7 +241,10 @@ def _tasks(config: ExperimentConfig, done: set[TrialKey], size: int) -> list[Tas
         for i in range(0, len(todo), size):
             chunk = todo[i : i + size]
             planning = config.planning_config(tau)
-            tasks.append((config.scenario, planning, p0, chunk, config.model, config.modes))
+            tasks.append(
+                (config.scenario, planning, p0, chunk, config.model, config.modes,
+                 config.keep_moving)
+            )  # fmt: skip
     return tasks
 
 
