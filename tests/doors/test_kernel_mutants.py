@@ -6,7 +6,10 @@ passed: the rule holds only at a boundary that simulated geometry never hits.
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -68,3 +71,22 @@ def test_tour_ends_on_the_fastest_passable_door_of_an_asymmetric_table(fn) -> No
     assert which == 0
     want = 100.0 / v + t_obs + pi0 * 400.0 / v + (1 - pi0) * 5.0
     assert best == pytest.approx(want, rel=0, abs=1e-12)
+
+
+def test_every_hand_made_mutant_still_applies(monkeypatch) -> None:
+    """Each mutant's fragment occurs exactly once in its file: the list cannot go stale."""
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location(
+        "mutate_kernels", root / "scripts/mutate_kernels.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "mutate_kernels", module)  # its dataclass looks itself up
+    spec.loader.exec_module(module)
+    stale = [
+        m.name
+        for m in module.MUTANTS
+        if (root / "src" / m.file).read_text(encoding="utf-8").count(m.fragment) != 1
+    ]
+    assert not stale
