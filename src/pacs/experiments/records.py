@@ -4,7 +4,7 @@ A record is one trial and mode: its cell (``τ``, ``p0``), seed, mode, the
 trial's summary, the truth, and the digest of its cell's experiment. Every
 line read is checked (:func:`check_record`); the first valid complete trial of
 each key is kept (:func:`load_trials`), a record of another experiment is
-refused. Files are opened without following links (:func:`read_bounded`).
+refused. Files are opened without following links (:func:`read_no_follow`).
 """
 
 from __future__ import annotations
@@ -236,8 +236,12 @@ def _open_regular(path: Path, flags: int, mode: int = 0o644) -> Iterator[int]:
         os.close(fd)
 
 
-def read_bounded(path: Path, limit: int) -> bytes:
-    """The contents of a regular file of at most ``limit`` bytes (not through a link)."""
+def read_no_follow(path: Path, limit: int) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes, opened without following links.
+
+    Not :func:`pacs.core.resources.read_bounded` (text, through links): a results
+    directory's files are never read through a link another writer may have planted.
+    """
     with _open_regular(path, os.O_RDONLY) as fd:
         if os.fstat(fd).st_size > limit:
             raise ExperimentError(f"{path} is larger than {limit} bytes")

@@ -59,7 +59,7 @@ from pacs.experiments.records import (
     _open_regular,
     check_record,
     load_trials,
-    read_bounded,
+    read_no_follow,
     record_key,
 )
 
@@ -85,7 +85,7 @@ __all__ = [
     "check_record",
     "load_trials",
     "make_config",
-    "read_bounded",
+    "read_no_follow",
     "record_key",
 ]
 
@@ -169,7 +169,7 @@ class Store:
     def _check_config(self) -> None:
         if not _exists(self.config_path):
             return
-        text = read_bounded(self.config_path, MAX_CONFIG_BYTES)
+        text = read_no_follow(self.config_path, MAX_CONFIG_BYTES)
         try:
             old = ExperimentConfig.from_json(text.decode("utf-8")).normalised()
         except (ExperimentError, UnicodeDecodeError):
