@@ -3,6 +3,11 @@
 Recursive trees of plain Python objects, no caching, no NumPy beyond
 ``pacs.sensing.outcomes`` for the per-door outcomes (the gate world's, tested
 there). Slow on purpose: it exists to be obviously right.
+
+A robot that drives (``s.dynamics.accel`` finite, doors spec §2, model §6.3–6.4)
+is charged each leg of length ``d`` as ``T(d)``, the rest-to-rest trapezoid,
+written out here from model §6.3's formula; with ``accel = inf`` every
+formula is the paper's, as it was (``(d + ℓ)/v``, ``π·ℓ/v``).
 """
 
 from __future__ import annotations
@@ -19,19 +24,50 @@ def d(p, q):
     return math.hypot(q[0] - p[0], q[1] - p[1])
 
 
+def trapezoid(dist, c, a):
+    """Model §6.3: rest to rest over ``dist`` at most at speed ``c``, acceleration ``a``."""
+    if dist <= 0:
+        return 0.0
+    if a == math.inf:
+        return dist / c
+    if c == math.inf or dist < c * c / a:
+        return 2 * math.sqrt(dist / a)
+    return dist / c + c / a
+
+
 class Ref:
     def __init__(self, s, rho=None):
         self.s = s
         self.rho = rho  # None: optimistic ρ = 1 (and exhaustive, which never prunes)
+        dyn = getattr(s, "dynamics", None)
+        self.accel = math.inf if dyn is None else dyn.accel
+        self.ideal = self.accel == math.inf
         self.points = self._points()
 
     # §2
+    def leg(self, dist):
+        """A leg's time: ``d/v`` for the paper's robot, the trapezoid for one that drives."""
+        if self.ideal:
+            return dist / self.s.max_speed
+        return trapezoid(dist, self.s.max_speed, self.accel)
+
     def door(self, k, p):
         g = self.s.doors[k]
+        if not self.ideal:
+            return self.leg(d(p, g.position)) + self.leg(g.route_length)
         return (d(p, g.position) + g.route_length) / self.s.max_speed
 
     def fallback(self, p):
+        if not self.ideal:
+            return self.leg(d(p, self.s.fallback_entrance)) + self.leg(self.s.fallback_length)
         return (d(p, self.s.fallback_entrance) + self.s.fallback_length) / self.s.max_speed
+
+    def share(self, pk, k):
+        """A tour's share ``π_k·ℓ_k/v`` (paper, in that order) or ``π_k·T(ℓ_k)``."""
+        ell = self.s.doors[k].route_length
+        if self.ideal:
+            return pk * ell / self.s.max_speed
+        return pk * self.leg(ell)
 
     def err(self, k, p):
         r = d(p, self.s.doors[k].position)
@@ -119,22 +155,23 @@ class Ref:
     def tour(self, z, b):
         u = [k for k, e in enumerate(b) if isinstance(e, tuple)]
         best, bs = math.inf, None
-        v = self.s.max_speed
         for n in range(1, len(u) + 1):
             for sig in itertools.permutations(u, n):
-                c, r, p = 0.0, 1.0, z
-                for k in sig:
-                    g = self.s.doors[k]
-                    pk = self.pi(b[k])
-                    c = c + r * (
-                        d(p, g.position) / v + self.s.observation_time + pk * g.route_length / v
-                    )
-                    r = r * (1 - pk)
-                    p = g.position
-                c = c + r * self.safe(p, b)
+                c = self.tour_of(z, b, sig)
                 if c < best - 1e-9:
                     best, bs = c, sig
         return best, bs
+
+    def tour_of(self, z, b, sig):
+        """§4's loop for the tour ``sig`` from ``z``."""
+        c, r, p = 0.0, 1.0, z
+        for k in sig:
+            g = self.s.doors[k]
+            pk = self.pi(b[k])
+            c = c + r * (self.leg(d(p, g.position)) + self.s.observation_time + self.share(pk, k))
+            r = r * (1 - pk)
+            p = g.position
+        return c + r * self.safe(p, b)
 
     def T(self, z, b):
         return min(self.safe(z, b), self.tour(z, b)[0])
@@ -156,14 +193,13 @@ class Ref:
 
     def options(self, x, b):
         """[(cost, kind, data)] in option order, and the count."""
-        v = self.s.max_speed
         opts = [(self.safe(x, b), "safe", None), (self.tour(x, b)[0], "tour", None)]
         count = 2
         for z in self.succ(x, b):
             outs = self.joint(z, b)
             count += 1 + len(outs)
             children = []
-            c = d(x, z) / v + self.s.observation_time
+            c = self.leg(d(x, z)) + self.s.observation_time
             tot = 0.0
             for _key, p, nb in outs:
                 if any(isinstance(e, tuple) for e in nb):
@@ -185,7 +221,12 @@ class Ref:
         if kind != "observe":
             return val
         _z, children, c0 = val
-        return c0 + sum(p * self.cost(ch) for p, ch in children)
+        if self.ideal:
+            return c0 + sum(p * self.cost(ch) for p, ch in children)
+        # spec §5 (exact ties) and §12: t_obs plus P·cost added one by one, in order
+        for p, ch in children:
+            c0 = c0 + p * self.cost(ch)
+        return c0
 
     def opens(self, n, p, acc):
         if isinstance(n, float):
@@ -210,7 +251,7 @@ class Ref:
             z, children = data
             n["choice"] = (
                 "observe",
-                (z, children, d(n["z"], z) / self.s.max_speed + self.s.observation_time),
+                (z, children, self.leg(d(n["z"], z)) + self.s.observation_time),
             )
         else:
             n["choice"] = (kind, c)
@@ -223,21 +264,25 @@ class RefPlanner:
         self.b = ref.norm(x0, b)
 
     def generate(self):
-        r, v, s = self.r, self.r.s.max_speed, self.r.s
+        r, s = self.r, self.r.s
         opts, count = r.options(self.x0, self.b)
         self.cands = []
-        # safe: first subgoal F or the door point, rest L/v
-        best, route = s.fallback_time(self.x0), -1
+        # safe: first subgoal F or the door point, rest L/v (T(L) for a robot that drives)
+        best, route = r.fallback(self.x0), -1
         for k, e in enumerate(self.b):
             if e == PASS_ and r.door(k, self.x0) < best:
                 best, route = r.door(k, self.x0), k
         if route < 0:
-            self.cands.append((s.fallback_entrance, s.fallback_length / v, None))
+            self.cands.append((s.fallback_entrance, r.leg(s.fallback_length), None))
         else:
-            self.cands.append((s.doors[route].position, s.doors[route].route_length / v, None))
+            self.cands.append((s.doors[route].position, r.leg(s.doors[route].route_length), None))
         tcost, sig = r.tour(self.x0, self.b)
         g1 = s.doors[sig[0]].position
-        self.cands.append((g1, tcost - d(self.x0, g1) / v, None))
+        if r.ideal:
+            self.cands.append((g1, tcost - d(self.x0, g1) / s.max_speed, None))
+        else:
+            # spec §12: the tour formula of §4 started at G_σ1 (its first leg has length 0)
+            self.cands.append((g1, r.tour_of(g1, self.b, sig), None))
         for _c, _kind, data in opts[2:]:
             z, children = data
             root = {
@@ -251,11 +296,10 @@ class RefPlanner:
         return count
 
     def costs(self, x):
-        v = self.r.s.max_speed
         out = []
         for i in self.active:
             y, rest, tree = self.cands[i]
-            out.append(d(x, y) / v + (rest if tree is None else self.r.cost(tree)))
+            out.append(self.r.leg(d(x, y)) + (rest if tree is None else self.r.cost(tree)))
         return out
 
     def open_nodes(self, i):
@@ -293,6 +337,51 @@ class RefPlanner:
         return c[j], self.cands[self.active[j]][0]
 
 
+def inverse_trapezoid(t, c, a):
+    """Model §6.4: ``a·t²/4`` for ``t ≤ 2·c/a``, ``c·(t − c/a)`` beyond, ``c·t`` at ``a = ∞``."""
+    if a == math.inf:
+        return c * t
+    if t <= 2 * c / a:
+        return a * t * t / 4
+    return c * (t - c / a)
+
+
+def pre_fss(ref, x, b, improvement):
+    """Spec §12 (pre-FSS, model §6.1): ``(points, bounds, cap)`` from the words alone."""
+    s = ref.s
+    b = ref.norm(x, b)
+    u = [k for k, e in enumerate(b) if isinstance(e, tuple)]
+
+    def least(q):  # R(q): the least time to D from q by any route not ruled out
+        best = ref.fallback(q)
+        for k, e in enumerate(b):
+            if e != OUT:
+                best = min(best, ref.door(k, q))
+        return best
+
+    route = -1
+    cs = ref.fallback(x)
+    for k, e in enumerate(b):
+        if e == PASS_ and ref.door(k, x) < cs:
+            cs, route = ref.door(k, x), k
+    safe = [(s.fallback_entrance if route < 0 else s.doors[route].position, cs)]
+    doors = [
+        (s.doors[k].position, ref.leg(d(x, s.doors[k].position)) + least(s.doors[k].position))
+        for k in u
+    ]
+    obs = [(z, ref.leg(d(x, z)) + s.observation_time + least(z)) for z in ref.succ(x, b)]
+    cap = math.inf
+    if improvement != "exhaustive":
+        ct = ref.tour(x, b)[0]
+        if cs - ct > 1e-6:
+            safe, cap = [], (cs - ct - 1e-6) / 2
+        elif ct - cs > 1e-6:
+            doors, cap = [], (ct - cs - 1e-6) / 2
+        cap = inverse_trapezoid(cap, s.max_speed, ref.accel)
+    entries = safe + doors + obs
+    return [q for q, _ in entries], [c for _, c in entries], cap
+
+
 def outcomes_of(x, e, s):
     """Per-door outcomes (code, P, entry) sorted by code, from pacs.sensing."""
     from pacs.sensing import Belief
@@ -323,6 +412,11 @@ def _hull(pts):
 
 
 def _inside(hull, q):
+    if len(hull) == 2:  # §4: a degenerate hull (all on a line) is that segment
+        (ax, ay), (bx, by) = hull
+        t = ((q[0] - ax) * (bx - ax) + (q[1] - ay) * (by - ay)) / ((bx - ax) ** 2 + (by - ay) ** 2)
+        t = min(1.0, max(0.0, t))
+        return d(q, (ax + t * (bx - ax), ay + t * (by - ay))) <= 1e-9
     return all(_cross(hull[i], hull[(i + 1) % len(hull)], q) >= -1e-9 for i in range(len(hull)))
 
 

@@ -266,3 +266,60 @@ def test_the_root_bounds_hold_anywhere_on_the_segment(x0, e, y, rest, accel, f):
         assert lower[0] - moved <= cost + slack and top - moved >= cost - slack
     else:
         assert lower[0] <= cost + slack and top >= cost - slack
+
+
+def _root_pruned_on_segment_matches(s, x0, end, improvement, fractions):
+    """Spec §12 (the root): generate(near) pruned at x ≡ an unpruned generate pruned at x."""
+    b = prior_belief(s)
+    seg = Segment(x0, end)
+    p = DoorsPlanner(s, x0, b, make_estimator(improvement), Searcher(s, prune_by_bound=True))
+    n = p.generate(seg)
+    a = DoorsPlanner(s, x0, b, make_estimator(improvement))
+    assert n <= a.generate()
+    kept, every = list(p.active), list(a.active)
+    for f in fractions:
+        x = (x0[0] + f * (end[0] - x0[0]), x0[1] + f * (end[1] - x0[1]))
+        a.active = list(every)
+        a.prune(x)
+        p.active = list(kept)
+        p.prune(x)
+        assert state(p, x) == state(a, x), f"at {f} of the segment {x0} → {end}"
+
+
+ROOTS = [(0.0, 0.0), (0.0, 300.0), (37.5, 123.25), (-100.0, 400.0)]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.sampled_from(ROOTS),
+    st.floats(-math.pi, math.pi),
+    st.floats(0.0, 900.0),
+    st.sampled_from([math.inf, 1000.0, 100.0, 10.0, 2.0, 0.5]),
+    st.sampled_from([0.2, 0.5, 0.8]),
+    st.sampled_from(["learned", "optimistic"]),
+    st.lists(st.floats(0.0, 1.0), min_size=1, max_size=4),
+)
+def test_the_root_pruned_for_a_random_segment_is_the_same_anywhere_on_it(
+    x0, heading, length, accel, p0, improvement, fractions
+):
+    """Random segments from random roots, random accelerations (the driving robot's form)."""
+    s = dataclasses.replace(SMALL.with_p0(p0), dynamics=Dynamics(accel, 1.0, 2.0))
+    end = (x0[0] + length * math.cos(heading), x0[1] + length * math.sin(heading))
+    _root_pruned_on_segment_matches(s, x0, end, improvement, [0.0, 1.0, *fractions])
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.data(),
+    st.floats(-math.pi, math.pi),
+    st.floats(0.0, 600.0),
+    st.sampled_from([math.inf, 100.0, 5.0, 1.0]),
+)
+def test_random_scenarios_root_pruned_on_a_segment_is_the_same_anywhere_on_it(
+    data, heading, length, accel
+):
+    s = random_scenario(data)
+    s = dataclasses.replace(s, dynamics=Dynamics(accel, 1.0, 2.0))
+    x0 = s.start
+    end = (x0[0] + length * math.cos(heading), x0[1] + length * math.sin(heading))
+    _root_pruned_on_segment_matches(s, x0, end, "optimistic", [0.0, 0.25, 0.5, 0.75, 1.0])

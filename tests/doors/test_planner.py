@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ import pytest
 from doors.reference import OUT, PASS_, Ref, RefPlanner, learned_rho
 from golden_traces import doors_building
 from pacs.core.jit import AVAILABLE
+from pacs.core.motion import Dynamics
 from pacs.domains import load_scenario
 from pacs.doors.learning import load_default, make_estimator
 from pacs.doors.model import PASSABLE, RULED_OUT, normalise, prior_belief
@@ -56,6 +58,125 @@ def test_planner_matches_reference(p0, where, improvement):
         assert fast.best_cost(x) == pytest.approx(cost, abs=1e-9)
         assert fast.best_target(x) == sub
         assert np.allclose(fast.costs(x), ref.costs(x), atol=1e-9, rtol=0)
+
+
+#: Roots for the driving robot: the start, a lattice point, a point off the lattice
+#: (after motion), and each door point with its door ruled out (one door left: the
+#: exact tie of tour now and observe at its door, spec §5).
+DRIVING_ROOTS = {
+    "start": lambda s, b: (s.start, b),
+    "lattice": lambda s, b: ((0.0, 300.0), b),
+    "off-lattice": lambda s, b: ((37.5, 123.25), b),
+    "G1-ruled-out": lambda s, b: (s.doors[0].position, (RULED_OUT, *b[1:])),
+    "G2-ruled-out": lambda s, b: (s.doors[1].position, (b[0], RULED_OUT)),
+}
+#: Where costs are also compared after each step (a cost is T(|x y_p|) + rest_p).
+ELSEWHERE = [(0.0, 0.0), (-150.0, 450.0), (250.0, 600.0), (600.0, 100.0), (10.0, 5.0)]
+
+
+@pytest.mark.parametrize("accel", [100.0, 10.0, 2.0])
+@pytest.mark.parametrize("p0", [0.3, 0.5, 0.8])
+@pytest.mark.parametrize("where", sorted(DRIVING_ROOTS))
+@pytest.mark.parametrize("improvement", ["exhaustive", "optimistic"])
+def test_planner_matches_reference_for_a_robot_that_drives(accel, p0, where, improvement):
+    """Doors spec §2, model §6.4: every leg of length d is charged T(d), rest to rest."""
+    _compare_driving(accel, p0, where, improvement)
+
+
+@pytest.mark.parametrize("accel", [10.0, 2.0])
+@pytest.mark.parametrize("p0", [0.3, 0.8])
+@pytest.mark.parametrize("where", ["start", "G2-ruled-out"])
+def test_learned_planner_matches_reference_for_a_robot_that_drives(accel, p0, where):
+    _compare_driving(accel, p0, where, "learned")
+
+
+def _compare_driving(accel, p0, where, improvement):
+    s = dataclasses.replace(
+        load_scenario("building-small").with_p0(p0), dynamics=Dynamics(accel, 1.0, 2.0)
+    )
+    x, b = DRIVING_ROOTS[where](s, prior_belief(s))
+    fast = DoorsPlanner(s, x, b, make_estimator(improvement))
+    r = Ref(s)
+    if improvement == "learned":
+        r.rho = learned_rho(r, load_default())
+    ref = RefPlanner(r, x, to_ref(b), improvement)
+    assert not r.ideal
+    for step in range(4):
+        if step == 0:
+            n_fast, n_ref = fast.generate(), ref.generate()
+        else:
+            if not fast.has_open():
+                break
+            n_fast, n_ref = fast.iterate(), ref.iterate()
+        assert np.allclose(fast.costs(x), ref.costs(x), atol=1e-9, rtol=0), f"step {step}"
+        fast.prune(x)
+        ref.prune(x)
+        assert n_fast == n_ref, f"step {step}"
+        assert len(fast.active) == len(ref.active), f"step {step}"
+        cost, sub = ref.best(x)
+        assert fast.best_cost(x) == pytest.approx(cost, abs=1e-9)
+        assert fast.best_target(x) == sub
+        for y in [x, *ELSEWHERE]:
+            assert np.allclose(fast.costs(y), ref.costs(y), atol=1e-9, rtol=0), (step, y)
+        assert [tuple(q) for q in fast.fss().tolist()] == [ref.cands[i][0] for i in ref.active]
+
+
+@pytest.mark.parametrize("accel", [math.inf, 20.0, 2.0])
+def test_collinear_doors_lattice_is_the_segment_in_both(accel):
+    """Spec §4: S and both door points on a line; the region is the segment, not the line."""
+    from pacs.doors.scenario import scenario_from_dict, scenario_to_dict
+
+    d = scenario_to_dict(load_scenario("building-small"))
+    d["doors"][0].update(position=[-300.0, 300.0], route_length=862.0, p0=0.6)
+    d["doors"][1].update(position=[-400.0, 400.0], route_length=722.0, p0=0.85)
+    d["fallback"]["length"] = 3000.0
+    if accel != math.inf:
+        d["robot"]["accel"] = accel
+    s = scenario_from_dict(d, "collinear")
+    x, b = (0.0, 300.0), prior_belief(s)
+    r = Ref(s)
+    assert [p[:2] for p in r.points] == [
+        (-400.0, 400.0),
+        (-300.0, 300.0),
+        *[(-200.0, 200.0), (-100.0, 100.0), (0.0, 0.0)],
+    ]
+    fast = DoorsPlanner(s, x, b, make_estimator("optimistic"))
+    ref = RefPlanner(r, x, to_ref(b), "optimistic")
+    assert fast.generate() == ref.generate()
+    fast.prune(x)
+    ref.prune(x)
+    assert np.allclose(fast.costs(x), ref.costs(x), atol=1e-9, rtol=0)
+
+
+def test_the_reference_trapezoid_is_model_6_3():
+    """T(d) = d/c + c/a beyond c²/a, 2·sqrt(d/a) below (and at c = ∞), d/c at a = ∞, 0 at d ≤ 0."""
+    from doors.reference import trapezoid
+
+    assert trapezoid(0.0, 50.0, 2.0) == 0.0 == trapezoid(-1.0, 50.0, 2.0)
+    assert trapezoid(100.0, 50.0, math.inf) == 2.0
+    assert trapezoid(1250.0, 50.0, 2.0) == pytest.approx(50.0)  # the switch: 2·sqrt(625) = 25 + 25
+    assert trapezoid(5000.0, 50.0, 2.0) == 100.0 + 25.0
+    assert trapezoid(200.0, 50.0, 2.0) == 2 * math.sqrt(100.0)
+    assert trapezoid(200.0, math.inf, 2.0) == 20.0
+
+
+@pytest.mark.parametrize("accel", [math.inf, 100.0, 10.0, 2.0])
+@pytest.mark.parametrize("p0", [0.1, 0.3, 0.5, 0.8, 0.95])
+@pytest.mark.parametrize("where", sorted(DRIVING_ROOTS))
+@pytest.mark.parametrize("improvement", ["exhaustive", "optimistic"])
+def test_pre_fss_matches_the_spec_for_a_robot_that_drives(accel, p0, where, improvement):
+    """Spec §12 (pre-FSS): its entries, their bounds and the cap, T⁻¹ of half the margin."""
+    from doors.reference import pre_fss
+
+    s = dataclasses.replace(
+        load_scenario("building-small").with_p0(p0), dynamics=Dynamics(accel, 1.0, 2.0)
+    )
+    x, b = DRIVING_ROOTS[where](s, prior_belief(s))
+    pre = DoorsPlanner(s, x, b, make_estimator(improvement)).pre_fss()
+    points, bounds, cap = pre_fss(Ref(s), x, to_ref(b), improvement)
+    assert [tuple(q) for q in pre.points.tolist()] == points
+    assert np.allclose(pre.bounds, bounds, atol=1e-9, rtol=0)
+    assert pre.cap == pytest.approx(cap, rel=1e-12, abs=1e-9)
 
 
 def test_numba_and_numpy_searches_are_identical():
