@@ -323,3 +323,13 @@ def test_random_scenarios_root_pruned_on_a_segment_is_the_same_anywhere_on_it(
     x0 = s.start
     end = (x0[0] + length * math.cos(heading), x0[1] + length * math.sin(heading))
     _root_pruned_on_segment_matches(s, x0, end, "optimistic", [0.0, 0.25, 0.5, 0.75, 1.0])
+
+
+def test_a_segment_that_does_not_start_at_the_root_is_refused():
+    """Found by an independent check: ``near.start`` was read as the root whatever it was."""
+    s = pruned(SMALL)
+    p = DoorsPlanner(
+        s, s.start, prior_belief(s), make_estimator("learned"), Searcher(s, prune_by_bound=True)
+    )
+    with pytest.raises(ValueError, match="not the root"):
+        p.generate(Segment((400.0, 700.0), s.start))

@@ -83,9 +83,10 @@ class AnytimePlanner(Protocol):
     def generate(self, near: Segment | None = None) -> int:
         """Initial FSS computation; returns nodes searched.
 
-        ``near``: where the robot may be when :meth:`prune` is next called (default:
-        the root). A planner may leave out candidates that pruning anywhere in it
-        would drop (bound pruning); the FSS after that pruning is the same.
+        ``near``: where the robot may be when :meth:`prune` is next called, a
+        segment from the root (default: the root itself). A planner may leave out
+        candidates that pruning anywhere in it would drop (bound pruning); the FSS
+        after that pruning is the same.
         """
         ...
 

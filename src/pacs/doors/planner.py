@@ -201,11 +201,16 @@ class DoorsPlanner:
         """Initial FSS computation: one candidate per root option; returns nodes searched.
 
         Args:
-            near: where the robot may be when the candidates are pruned next
-                (default: the root). With ``prune_by_bound`` and a pruning
-                estimator, the options that cannot survive that pruning anywhere
-                in it are not costed and make no candidate (spec §12).
+            near: where the robot may be when the candidates are pruned next, a
+                segment from the root (default: the root). With ``prune_by_bound``
+                and a pruning estimator, the options that cannot survive that
+                pruning anywhere in it are not costed and make no candidate (spec §12).
+
+        Raises:
+            ValueError: ``near`` does not start at the root (one line).
         """
+        if near is not None and (float(near.start[0]), float(near.start[1])) != self.x0:
+            raise ValueError(f"generate(near): the segment starts at {near.start}, not the root")
         r = self._root_search(near)
         n = r.nodes
         s, pts = self.s, self.searcher.points
