@@ -1,12 +1,13 @@
 """The gap the dynamics open: the ideal robot against the IR-SIM robot, every mode.
 
-Run (both worlds, 20 seeds; about 12 minutes on 2 cores, the two worlds in parallel):
+Run (both worlds, 20 seeds; about 3 and 11 minutes on 2 cores, one after the other):
 
-    .venv/bin/python benchmarks/irsim_gap.py --scenario miura-shirai --time-scale 200 \\
-        --seeds 20 --out results/irsim/miura-shirai.jsonl &
     .venv/bin/python benchmarks/irsim_gap.py --scenario building-small --time-scale 100 \\
-        --seeds 20 --out results/irsim/building-small.jsonl
-    .venv/bin/python benchmarks/irsim_gap.py --table results/irsim/*.jsonl
+        --seeds 20 --robots ideal,irsim,irsim-keep --out results/irsim/building-small.jsonl
+    .venv/bin/python benchmarks/irsim_gap.py --scenario miura-shirai --time-scale 200 \\
+        --seeds 20 --robots ideal,irsim,irsim-keep --out results/irsim/miura-shirai.jsonl
+    .venv/bin/python benchmarks/irsim_gap.py --table results/irsim/miura-shirai.jsonl \\
+        results/irsim/building-small.jsonl
 
 Per seed and mode it runs ``pacs live`` three times on the same draws (the same
 seed: the same truth and measurements): the ideal robot, the IR-SIM robot

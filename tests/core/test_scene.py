@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from pacs.core.scene import Opening, wall_with_openings
+from pacs.core.scene import CLEARANCE, Opening, wall_with_openings
 from pacs.domains import load_scenario, spec_of
 
 
@@ -17,15 +17,17 @@ def _scene(name: str, truth: dict[str, object] | None):
     return s, hook(s, truth)
 
 
-def test_gate_wall_leaves_exactly_the_true_width_at_the_gate() -> None:
+def test_gate_wall_leaves_exactly_the_true_width_beyond_the_gate_point() -> None:
+    """The wall stands 30 + 10 cm beyond G (the robot's radius and the clearance)."""
     s, sc = _scene("miura-shirai", {"width": 47.5})
     (a, b), (c, d) = sc.walls
     assert b[0] == pytest.approx(s.gate[0] - 47.5 / 2) and c[0] == pytest.approx(
         s.gate[0] + 47.5 / 2
     )
-    assert {a[1], b[1], c[1], d[1]} == {s.gate[1]}
+    assert {a[1], b[1], c[1], d[1]} == {s.gate[1] + 30.0 + CLEARANCE}
     (gate,) = sc.openings
     assert gate.passable is False  # 47.5 cm < the robot's 60 cm
+    assert gate.centre == (s.gate[0], s.gate[1] + 40.0)
 
 
 def test_the_detour_passes_round_the_wall_end() -> None:
@@ -42,7 +44,8 @@ def test_doors_lie_in_one_wall_with_their_widths_cut_out() -> None:
     assert [o.passable for o in sc.openings] == [False, True]
     gaps = [(b[0], c[0]) for (_, b), (c, _) in zip(sc.walls, sc.walls[1:], strict=False)]
     assert gaps == [pytest.approx((-225.0, -175.0)), pytest.approx((210.0, 290.0))]
-    assert all(p[1] == 600.0 for w in sc.walls for p in w)
+    assert all(p[1] == 640.0 for w in sc.walls for p in w)  # 40 cm beyond the door points
+    assert [o.centre for o in sc.openings] == [(-200.0, 640.0), (250.0, 640.0)]
     assert sc.point("start") == s.start and len(sc.observation_area) >= 3
 
 

@@ -158,30 +158,36 @@ def test_stray_is_the_distance_to_the_segment() -> None:
     assert path_stray([(0.0, 2.0)], ((0.0, 0.0),)) == 2.0
 
 
-def test_route_path_enters_an_opening_square_and_reports_the_charged_length() -> None:
+def test_route_path_drives_the_drawn_route_and_reports_the_charged_length() -> None:
+    """The gate route goes on square to the wall: no exit point, G then D."""
     s = load_scenario("miura-shirai")
     scene = spec_of(s).scene(s, {"width": 61.0})
     at = (-25.0, 225.0)
     waypoints, drawn, charged = route_path(scene, at, "gate")
-    assert waypoints[0] == pytest.approx((-150.0, 450.0 - 40.0))  # 30 + 10 cm before the wall
-    assert waypoints[1:] == ((-150.0, 450.0), (-150.0, 650.0))
-    assert charged == pytest.approx(math.dist(at, s.gate) + 200.0)
-    assert drawn > charged  # entering square is a little longer
+    assert waypoints == (s.gate, s.destination)  # G is 30 + 10 cm before the wall
+    assert charged == pytest.approx(math.dist(at, s.gate) + 200.0) == drawn
+    waypoints, drawn, charged = route_path(scene, s.gate, "gate")
+    assert waypoints == (s.destination,) and drawn == charged == pytest.approx(200.0)
     waypoints, drawn, charged = route_path(scene, at, "detour")
     assert waypoints[-1] == s.destination and charged > drawn  # schematic
     assert charged == pytest.approx(math.dist(at, s.detour_entrance) + s.detour_length)
 
 
-def test_a_route_that_leaves_its_opening_at_a_slant_is_charged_from_the_opening() -> None:
-    """An exit point beyond the opening (the route turns after it) leaves the charged
-    length as the planner charges it: to the opening, then the route's length."""
+@pytest.mark.parametrize("start", [(0.0, 0.0), (0.0, 800.0)])
+def test_a_route_that_turns_beyond_its_opening_leaves_it_square_first(start) -> None:
+    """An exit point 2·(25 + 10) cm beyond the front point, on the side away from the
+    start, before the route turns; charged as the planner charges it: to the front
+    point, then the route's length."""
     gate, turn, goal = (0.0, 400.0), (300.0, 550.0), (0.0, 700.0)
     route = Route("gate", (gate, turn, goal), math.dist(gate, turn) + math.dist(turn, goal))
-    long_way = Route("fallback", corridor((500.0, 0.0), goal), 1500.0)
-    points = (("start", (0.0, 0.0)), ("destination", goal))
+    long_way = Route("fallback", corridor((500.0, start[1]), goal), 1500.0)
+    points = (("start", start), ("destination", goal))
     scene = wall_scene([("gate", gate, 90.0)], 50.0, points, [route], long_way)
-    at = (0.0, 300.0)
+    away = 1.0 if start[1] < gate[1] else -1.0
+    (opening,) = scene.openings
+    assert opening.centre == pytest.approx((0.0, 400.0 + away * 35.0))
+    at = (0.0, 300.0 if away > 0 else 500.0)
     waypoints, drawn, charged = route_path(scene, at, "gate")
-    assert waypoints[0] == pytest.approx((0.0, 400.0 - 35.0)) and waypoints[1] == gate  # square in
-    assert waypoints[2] == pytest.approx((0.0, 400.0 + 35.0)) and waypoints[3:] == (turn, goal)
+    assert waypoints[0] == gate and waypoints[1] == pytest.approx((0.0, 400.0 + away * 70.0))
+    assert waypoints[2:] == (turn, goal)
     assert charged == pytest.approx(100.0 + route.length) and drawn > charged

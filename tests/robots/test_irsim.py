@@ -127,9 +127,12 @@ def test_a_robot_committed_to_its_stopping_point_comes_to_rest_exactly_there() -
 
 
 def _blocked_scene(width: float) -> Scene:
-    """A wall at y = 100 cm with an opening of ``width`` at x = 0; start below, goal above."""
+    """A wall at y = 100 cm with an opening of ``width`` at x = 0; start below, goal above.
+
+    The opening's front point is 30 + 10 cm before it (:func:`wall_scene`).
+    """
     pts = [("start", (0.0, 0.0)), ("destination", (0.0, 250.0))]
-    return wall_scene([("gate", (0.0, 100.0), width)], 60.0, pts, [], _far_route(), margin=200.0)
+    return wall_scene([("gate", (0.0, 60.0), width)], 60.0, pts, [], _far_route(), margin=200.0)
 
 
 def _far_route() -> Route:
@@ -406,17 +409,32 @@ def test_a_wall_crossed_between_two_contact_checks_is_a_collision(p, q, hit) -> 
     assert swept_walls(scene, p, q) == (("wall 1",) if hit else ())
 
 
-def test_a_route_from_the_door_point_itself_leaves_on_the_far_side() -> None:
-    """Deciding in the opening, the robot leaves square to it away from the start
-    (it left on the start side, crossing the opening at a slant, before)."""
-    from pacs.core.scene import Opening, Route, Scene
-    from pacs.robots.control import route_path
+def _drive(r: IrSimRobot, target, speed: float, timeout: float = 20.0) -> None:
+    """Drive to ``target``; return when there or when the robot touched a wall."""
+    r.move_towards(target, speed)
+    end = time.perf_counter() + timeout
+    while r.moving() and r.collision is None:
+        assert time.perf_counter() < end, "the robot never finished its command"
+        time.sleep(0.001)
 
-    door = Opening("door 1", (0.0, 400.0), (1.0, 0.0), 50.0, True)
-    route = Route("door 1", ((0.0, 400.0), (300.0, 700.0)), 300.0 * 2**0.5)
-    for start in ((0.0, 0.0), (0.0, 800.0)):
-        scene = Scene((), (door,), (("start", start), ("destination", (300.0, 700.0))),
-                      (route,), 40.0)  # fmt: skip
-        waypoints, _, _ = route_path(scene, (0.0, 400.0), "door 1")
-        exit_ = waypoints[0]
-        assert exit_[0] == 0.0 and (exit_[1] - 400.0) * (start[1] - 400.0) < 0
+
+def test_observing_at_a_door_narrower_than_the_robot_touches_no_wall() -> None:
+    """Seed 11 of ``building-small`` (docs/robots.md, *Collisions*): door 2 is 59.97 cm
+    wide, the robot 60 cm. From the observation at (200, 500) the robot drove at a
+    slant to the door point G_2, which was the opening's centre, and its body touched
+    the wall's end 20 cm before it. G_2 now stands 40 cm in front of the wall."""
+    r = robot(scenario=SMALL, seed=11)
+    g2 = SMALL.doors[1].position
+    assert r.truth[1] < SMALL.robot_width  # narrower than the robot
+    for target in ((200.0, 500.0), g2):
+        _drive(r, target, 50.0)
+    assert r.collision is None and math.dist(r.position(), g2) <= POS_TOL
+
+
+def test_seed_11_of_building_small_observes_at_the_narrow_door_and_collides_nowhere() -> None:
+    trial = run_irsim(make_domain(SMALL), SMALL, "sequential", 11, SCALE)
+    sm = trial.summary()
+    at = [tuple(e["position"]) for e in trial.events if e["event"] == "observe"]
+    assert sm["robot"]["collision"] is None and not sm.get("cancelled")
+    assert any(math.dist(p, SMALL.doors[1].position) <= POS_TOL for p in at)  # at G_2
+    assert sm["route"] == "fallback" and trial.t_arrive > trial.t_decide > 0

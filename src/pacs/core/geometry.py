@@ -1,4 +1,4 @@
-"""Plane geometry used by the gate world (model §2, §4).
+"""Plane geometry shared by the worlds (model §2, §4; the doors world's hull, doors spec §4).
 
 All lengths are in centimetres. Points are ``(x, y)`` tuples of floats or
 arrays whose last axis has length 2. Every function here is pure.
@@ -75,6 +75,30 @@ def in_triangle(
     pos = (c1 >= -tol) & (c2 >= -tol) & (c3 >= -tol)
     neg = (c1 <= tol) & (c2 <= tol) & (c3 <= tol)
     return np.asarray(pos | neg)
+
+
+def convex_hull(points: list[Point]) -> list[Point]:
+    """Counter-clockwise convex hull (Andrew's monotone chain), collinear points dropped.
+
+    Returns one point when all coincide and two for a degenerate (collinear) set.
+    """
+    pts = sorted(set(points))
+    if len(pts) <= 2:
+        return pts
+
+    def half(seq: list[Point]) -> list[Point]:
+        out: list[Point] = []
+        for p in seq:
+            while len(out) >= 2 and float(cross(out[-2], out[-1], p)) <= 0.0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    hull = lower[:-1] + upper[:-1]
+    if len(hull) < 3:  # collinear: the two extreme points
+        return [pts[0], pts[-1]]
+    return hull
 
 
 def line_distance(a: ArrayLike, b: ArrayLike, p: ArrayLike) -> NDArray[np.float64]:

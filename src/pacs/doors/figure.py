@@ -12,8 +12,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from pacs.core.drawing import draw_corridor, mark_points
+from pacs.core.geometry import convex_hull
 from pacs.core.scene import Route, Scene, corridor, truth_value, wall_scene
-from pacs.doors.geometry import convex_hull
 from pacs.doors.model import make_points
 from pacs.doors.scenario import DoorsScenario
 
@@ -96,7 +96,10 @@ def scene(s: DoorsScenario, truth: Mapping[str, Any] | None = None) -> Scene:
         for (name, _, _), d in zip(openings, s.doors, strict=True)
     ]
     fallback = Route("fallback", corridor(s.fallback_entrance, s.destination), s.fallback_length)
-    hull = convex_hull([s.start, *(d.position for d in s.doors)])
+    # The hull of S and the door points, and of every observation point: the spec's
+    # tolerance admits lattice points just outside a sliver of a hull (doors spec §4).
+    pts = [(float(x), float(y)) for x, y in make_points(s).xy]
+    hull = convex_hull([s.start, *(d.position for d in s.doors), *pts])
     return wall_scene(
         openings, s.robot_width, points, routes, fallback,
         priors=[s.prior(k) for k in range(s.k)],

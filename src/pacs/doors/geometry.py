@@ -10,35 +10,13 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from pacs.core.geometry import Point, cross
+from pacs.core.geometry import Point, convex_hull, cross
+
+__all__ = ["HULL_TOL", "convex_hull", "in_hull", "lattice_box", "observation_points"]
 
 #: Tolerance (cm²) on cross products with the hull edges, and (cm) on the distance to
 #: a degenerate hull's segment and to a door point.
 HULL_TOL = 1e-9
-
-
-def convex_hull(points: list[Point]) -> list[Point]:
-    """Counter-clockwise convex hull (Andrew's monotone chain), collinear points dropped.
-
-    Returns one point when all coincide and two for a degenerate (collinear) set.
-    """
-    pts = sorted(set(points))
-    if len(pts) <= 2:
-        return pts
-
-    def half(seq: list[Point]) -> list[Point]:
-        out: list[Point] = []
-        for p in seq:
-            while len(out) >= 2 and float(cross(out[-2], out[-1], p)) <= 0.0:
-                out.pop()
-            out.append(p)
-        return out
-
-    lower, upper = half(pts), half(pts[::-1])
-    hull = lower[:-1] + upper[:-1]
-    if len(hull) < 3:  # collinear: the two extreme points
-        return [pts[0], pts[-1]]
-    return hull
 
 
 def lattice_box(points: list[Point], spacing: float) -> tuple[int, int, int, int]:

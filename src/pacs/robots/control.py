@@ -251,19 +251,12 @@ def _polyline_length(points: tuple[Point, ...]) -> float:
     return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
 
 
-def route_path(
-    scene: Scene, at: Point, route: str, clearance: float = 10.0
-) -> tuple[tuple[Point, ...], float, float]:
+def route_path(scene: Scene, at: Point, route: str) -> tuple[tuple[Point, ...], float, float]:
     """The waypoints the robot drives for ``route`` from ``at`` after the decision.
 
-    The scene's drawn polyline of ``route``; when it starts in an opening, an
-    approach point first, on the perpendicular through the opening's centre,
-    ``robot_width / 2 + clearance`` (cm) before the wall on ``at``'s side, so that
-    the body enters the opening square to it (an opening barely wider than the
-    robot cannot be entered, or left, at a slant), and as far beyond it (on the
-    side away from the start when ``at`` is in the opening itself) an exit
-    point unless the route goes on along the perpendicular. A route the scene does not have is the
-    straight line to the destination.
+    The scene's drawn polyline of ``route`` (which a scene drawn by
+    :func:`~pacs.core.scene.wall_scene` takes square through its opening); a
+    route the scene does not have is the straight line to the destination.
 
     Returns:
         ``(waypoints, drawn, charged)``: the waypoints in order (the first after
@@ -276,28 +269,8 @@ def route_path(
     if found is None:
         dest = scene.point("destination")
         return (dest,), math.dist(at, dest), math.dist(at, dest)
-    pts = found.points
-    first = pts[0]  # where the charged length starts (pts loses it if an exit is added)
-    opening = next((o for o in scene.openings if math.dist(o.centre, first) <= 1.0), None)
-    head: tuple[Point, ...] = ()
-    if opening is not None:
-        (cx, cy), (ux, uy) = opening.centre, opening.along
-        nx, ny = -uy, ux
-        side = own = (at[0] - cx) * nx + (at[1] - cy) * ny
-        if abs(own) <= POS_TOL:  # in the opening itself: it came from the start's side
-            sx, sy = scene.point("start")
-            side = (sx - cx) * nx + (sy - cy) * ny
-        sign = 1.0 if side >= 0.0 else -1.0
-        back = scene.robot_width / 2.0 + clearance
-        approach = (cx + sign * back * nx, cy + sign * back * ny)
-        if math.dist(at, approach) > POS_TOL and abs(own) > back:
-            head = (approach,)
-        exit_ = (cx - sign * back * nx, cy - sign * back * ny)
-        if len(pts) > 1 and segment_distance(exit_, Segment(pts[0], pts[1])) > POS_TOL:
-            head = (*head, pts[0], exit_)  # leaves square too, unless the route does
-            pts = pts[1:]
-    waypoints = (*head, *pts)
+    waypoints = found.points
     if math.dist(at, waypoints[0]) <= POS_TOL:
         waypoints = waypoints[1:]
     drawn = _polyline_length((at, *waypoints))
-    return waypoints, drawn, math.dist(at, first) + found.length
+    return waypoints, drawn, math.dist(at, found.points[0]) + found.length

@@ -94,6 +94,10 @@ def parse_truth(s: PassagesScenario, fields: Mapping[str, Any]) -> Truth:
 def scene(s: PassagesScenario, truth: Mapping[str, Any] | None = None) -> Scene:
     """The world as geometry (cm) for IR-SIM and recordings; a blocked passage is walled up.
 
+    :func:`~pacs.core.scene.wall_scene` draws the wall half the robot's width and
+    10 cm beyond each passage's point, where its route starts, so that the robot
+    standing there clears every wall.
+
     Args:
         s: the scenario.
         truth: a trial's ``{"open": [1.0, 0.0]}``; ``None``: not known.
