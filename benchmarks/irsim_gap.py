@@ -64,6 +64,7 @@ def one(name: str, robot: str, mode: str, seed: int, scale: float) -> dict[str, 
     domain = make_domain(s)
     if robot.startswith("dynamic"):
         driving = override(s, robot="dynamic")
+        domain = make_domain(driving)  # its planner charges the driving robot's legs
         measured = planning_defaults(driving).with_options(clock=Clock.MEASURED)
         keep = robot == "dynamic-keep"
         tr = run_trial(

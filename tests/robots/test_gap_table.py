@@ -40,3 +40,13 @@ def test_the_agreement_table_is_the_committed_runs_table() -> None:
     assert block == _gap_module().agreement(runs)
     rows = [line for line in block.splitlines()[2:]]
     assert len(rows) == 20  # both worlds, both pairs, every mode
+
+
+def test_the_building_table_is_the_committed_runs_table() -> None:
+    """docs/robots.md's `building` in real time (×1): what --agreement prints of its runs."""
+    runs = [str(ROOT / "results" / "irsim-building" / "building.jsonl")]
+    text = (ROOT / "docs" / "robots.md").read_text("utf-8")
+    block = text.split("<!-- table:agreement-building -->\n", 1)[1]
+    block = block.split("\n<!-- /table:agreement-building -->")[0]
+    assert block == _gap_module().agreement(runs)
+    assert len(block.splitlines()[2:]) == 5  # one pair, every mode
