@@ -31,25 +31,36 @@ def root(s, name):
     return s.doors[0].position, (RULED_OUT, *b[1:])
 
 
+def _planners(s, x, b, improvement):
+    """The planner and the naive reference (with its ``Ref``) from ``(x, b)``."""
+    fast = DoorsPlanner(s, x, b, make_estimator(improvement))
+    r = Ref(s)
+    if improvement == "learned":
+        r.rho = learned_rho(r, load_default())
+    return fast, r, RefPlanner(r, x, to_ref(b), improvement)
+
+
+def _advance(fast, ref, step):
+    """Generate (step 0) or iterate both; their node counts, ``None`` when nothing is open."""
+    if step == 0:
+        return fast.generate(), ref.generate()
+    if not fast.has_open():
+        return None
+    return fast.iterate(), ref.iterate()
+
+
 @pytest.mark.parametrize("p0", [0.3, 0.5, 0.8])
 @pytest.mark.parametrize("where", ["start", "G1-ruled-out"])
 @pytest.mark.parametrize("improvement", ["exhaustive", "optimistic", "learned"])
 def test_planner_matches_reference(p0, where, improvement):
     s = load_scenario("building-small").with_p0(p0)
     x, b = root(s, where)
-    fast = DoorsPlanner(s, x, b, make_estimator(improvement))
-    r = Ref(s)
-    if improvement == "learned":
-        r.rho = learned_rho(r, load_default())
-    ref = RefPlanner(r, x, to_ref(b), improvement)
+    fast, _, ref = _planners(s, x, b, improvement)
     steps = 3
     for step in range(steps + 1):
-        if step == 0:
-            n_fast, n_ref = fast.generate(), ref.generate()
-        else:
-            if not fast.has_open():
-                break
-            n_fast, n_ref = fast.iterate(), ref.iterate()
+        if (counts := _advance(fast, ref, step)) is None:
+            break
+        n_fast, n_ref = counts
         fast.prune(x)
         ref.prune(x)
         assert n_fast == n_ref
@@ -95,19 +106,12 @@ def _compare_driving(accel, p0, where, improvement):
         load_scenario("building-small").with_p0(p0), dynamics=Dynamics(accel, 1.0, 2.0)
     )
     x, b = DRIVING_ROOTS[where](s, prior_belief(s))
-    fast = DoorsPlanner(s, x, b, make_estimator(improvement))
-    r = Ref(s)
-    if improvement == "learned":
-        r.rho = learned_rho(r, load_default())
-    ref = RefPlanner(r, x, to_ref(b), improvement)
+    fast, r, ref = _planners(s, x, b, improvement)
     assert not r.ideal
     for step in range(4):
-        if step == 0:
-            n_fast, n_ref = fast.generate(), ref.generate()
-        else:
-            if not fast.has_open():
-                break
-            n_fast, n_ref = fast.iterate(), ref.iterate()
+        if (counts := _advance(fast, ref, step)) is None:
+            break
+        n_fast, n_ref = counts
         assert np.allclose(fast.costs(x), ref.costs(x), atol=1e-9, rtol=0), f"step {step}"
         fast.prune(x)
         ref.prune(x)
