@@ -8,6 +8,7 @@ import pytest
 
 from pacs import ScenarioError, load_scenario, parse_scenario, scenario_to_toml
 from pacs.core import resources
+from pacs.core.legs import LegTime
 from pacs.domains import builtin_text
 from pacs.gate.scenario import BUILTIN_SCENARIOS
 
@@ -235,3 +236,15 @@ def test_file_name_fallback_is_printable(tmp_path) -> None:
     path = tmp_path / "odd\tname.toml"
     path.write_text(builtin_text("miura-shirai").replace('name = "miura-shirai"', ""))
     assert load_scenario(path).name == "odd?name"
+
+
+def test_route_times_charge_the_robot_that_drives() -> None:
+    """model §6.4: ``gate(p)`` and ``detour(p)`` (and so validation) leg by leg, ``T(d)`` each."""
+    s = load_scenario("miura-shirai")
+    d = s.replace(robot={"accel": 10.0})
+    leg = LegTime(s.robot.max_speed, 10.0)
+    sg, gd = math.dist(s.start, s.gate), math.dist(s.gate, s.destination)
+    assert s.gate_time(s.start) == (sg + gd) / s.robot.max_speed
+    assert d.gate_time(s.start) == leg(sg) + leg(gd) > s.gate_time(s.start)
+    se = math.dist(s.start, s.detour_entrance)
+    assert d.detour_time(s.start) == leg(se) + leg(s.detour_length)

@@ -29,6 +29,7 @@ from typing import Any
 from pacs.core.config import DEFAULT_NODE_TIME, MAX_NODE_TIME, PlanningConfig
 from pacs.core.estimators import ESTIMATOR_NAMES as IMPROVEMENTS
 from pacs.core.geometry import Point, cross, dist
+from pacs.core.legs import LegTime
 from pacs.core.motion import DYNAMICS_KEYS, Dynamics, limit_value, limits_table
 from pacs.core.registry import ScenarioCodec
 from pacs.core.resources import (
@@ -178,12 +179,14 @@ class Scenario:
 
     # -- route times -------------------------------------------------------
     def gate_time(self, p: Point) -> float:
-        """``gate(p) = (|pG| + |GD|)/v`` (s)."""
-        return (dist(p, self.gate) + dist(self.gate, self.destination)) / self.robot.max_speed
+        """``gate(p) = (|pG| + |GD|)/v`` (s); ``T(|pG|) + T(|GD|)`` for a robot that drives."""
+        leg = LegTime.of(self.robot.max_speed, self.robot.dynamics)
+        return leg.route(dist(p, self.gate), dist(self.gate, self.destination))
 
     def detour_time(self, p: Point) -> float:
-        """``detour(p) = (|pE| + L)/v`` (s)."""
-        return (dist(p, self.detour_entrance) + self.detour_length) / self.robot.max_speed
+        """``detour(p) = (|pE| + L)/v`` (s); ``T(|pE|) + T(L)`` for a robot that drives."""
+        leg = LegTime.of(self.robot.max_speed, self.robot.dynamics)
+        return leg.route(dist(p, self.detour_entrance), self.detour_length)
 
     def error(self, p: Point) -> float:
         """Error half-width ``e(p) = k·|pG|²`` (cm) of an observation at ``p``."""
