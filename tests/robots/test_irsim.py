@@ -24,7 +24,7 @@ from pacs.core.motion import Dynamics
 from pacs.core.scene import Route, Scene, corridor, wall_scene
 from pacs.core.scheduler import Case, Decision
 from pacs.core.sim import MODES
-from pacs.domains import override, spec_of
+from pacs.domains import builtin_text, override, spec_of
 from pacs.robots import executor, irsim, registry
 from pacs.robots.control import POS_TOL, stray
 from pacs.robots.executor import STRAY_TOL, IrSimCheck, run_irsim, scene_builder
@@ -463,3 +463,18 @@ def test_pacs_live_plans_for_the_robot_that_drives(tmp_path, capsys, ramp) -> No
     assert first["best_cost"] == pytest.approx(first_cost(driving), abs=1e-9)
     assert first["best_cost"] > first_cost(SMALL) + 0.1
     assert registry.robot_spec("irsim").limits is not None
+
+
+def test_the_file_s_limits_bound_the_run_and_are_not_overridden_by_ramp(tmp_path, capsys) -> None:
+    """A scenario's accel is what IR-SIM drives with: --ramp is refused against it, and the
+    wall-time bound counts its ramps (a new user's findings)."""
+    text = builtin_text("building-small").replace("[robot]\n", "[robot]\naccel = 1e-6\n", 1)
+    slow = tmp_path / "slow.toml"
+    slow.write_text(text, encoding="utf-8")
+    code = main(["live", "--robot", "irsim", "--scenario", str(slow), "--time-scale", "1"])
+    err = capsys.readouterr().err
+    assert code == 2 and "this run would take at least" in err and err.count("\n") == 1
+    code = main(["live", "--robot", "irsim", "--scenario", str(slow), "--ramp", "1.0"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("pacs live: --ramp: the scenario gives [robot] accel")
+    assert err.count("\n") == 1

@@ -44,6 +44,7 @@ from pacs.cli.reports import (
 )
 from pacs.core.config import Clock
 from pacs.core.files import atomic_path
+from pacs.core.legs import LegTime
 from pacs.core.modes import MODES
 from pacs.core.planning import plan_steps
 from pacs.core.protocols import checked_legs
@@ -260,20 +261,24 @@ def _live(args: argparse.Namespace, cancel: threading.Event, received: list[int]
         )
     _check_trial_args(args)
     robot, options = _robot_config(args)
-    config = options.get("config")
     plotting = _plotting_module(args)
     animation = _animation_module(args)
     recording = _recording_module(args)
     s = _scenario(args)
     truth = _fixed_truth(s, args)
     domain = _domain(s, args, clock=Clock.MEASURED)  # live runs plan on the measured clock
+    if args.ramp is not None and math.isfinite(domain.body.dynamics.accel):
+        raise UsageError(
+            f"--ramp: the scenario gives [robot] accel = {domain.body.dynamics.accel:g} cm/s², "
+            "which IR-SIM's robot drives with; drop --ramp or the file's accel"
+        )
     if robot.limits is not None:  # the planner charges the robot that drives (model §6.4)
         body = domain.body
         limits = robot.limits(options, body.speed, body.dynamics)
         if limits != body.dynamics and "robot" in override_options(s):
             s = override(s, robot=limits)
             domain = _domain(s, args, clock=Clock.MEASURED)
-    _check_duration(domain, args.time_scale, config)
+    _check_duration(domain, args.time_scale)
     if args.strict:
         domain = strict(domain)
     try:
@@ -350,20 +355,19 @@ def _broken_rule(trial: Trial, stop: dict[str, Any] | None) -> str | None:
     return None
 
 
-def _check_duration(domain: Any, time_scale: float, config: IrSimConfig | None) -> None:
+def _check_duration(domain: Any, time_scale: float) -> None:
     """Refuse a live run whose always-feasible plan alone outlasts :data:`MAX_LIVE_WALL`.
 
     The plan drives to the fallback target, observes and takes the fallback route:
-    its robot time (plus the IR-SIM robot's ramps), over the time scale, is a lower
-    bound on what the run may take (a drive of 10⁹ s at ``--speed 1e-6``, say).
+    its robot time, each leg ``T(d)`` of the robot the domain plans for (its ramps:
+    model §6.4; turns left out), over the time scale, is a lower bound on what the
+    run may take (a drive of 10⁹ s at ``--speed 1e-6``, or ramps at 1e-6 cm/s²).
     """
     body = domain.body
     x, target = domain.start(), domain.fallback_target()
     legs = checked_legs(domain.route_legs(target, domain.fallback_route()))
-    length = math.dist(x, target) + sum(d for _, d in legs)
-    robot = length / body.speed + body.observation_time
-    if config is not None:
-        robot += 2.0 * config.ramp * (len(legs) + 1)
+    leg = LegTime.of(body.speed, body.dynamics)
+    robot = leg.route(math.dist(x, target), *(d for _, d in legs)) + body.observation_time
     wall = robot / time_scale
     if not wall <= MAX_LIVE_WALL:
         raise UsageError(

@@ -405,7 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="--robot irsim: seconds (s) from rest to full speed, braking alike, in "
-        f"[0.001, 60] (acceleration = speed / ramp; default {IrSimConfig().ramp:g})",
+        f"[0.001, 60] (acceleration = speed / ramp, for a scenario without [robot] accel; "
+        f"default {IrSimConfig().ramp:g})",
     )
     p.add_argument(
         "--keep-moving",

@@ -240,7 +240,8 @@ def limit_value(where: str, value: Any) -> float:
         ScenarioError: one line naming ``where``.
     """
     if not is_number(value) or math.isnan(value):
-        raise ScenarioError(f"{where} must be a number or inf, got {str(value)[:40]!r}")
+        hint = " (write inf unquoted)" if str(value).strip().lower() in ("inf", "+inf") else ""
+        raise ScenarioError(f"{where} must be a number or inf{hint}, got {str(value)[:40]!r}")
     x = float(value)
     if x != math.inf and not MIN_LIMIT <= x <= MAX_LIMIT:
         raise ScenarioError(f"{where} must be in [{MIN_LIMIT:g}, {MAX_LIMIT:g}] or inf, got {x:g}")
