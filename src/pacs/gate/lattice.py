@@ -24,7 +24,6 @@ from pacs.core.geometry import (
     lexsort_points,
     line_distance,
 )
-from pacs.core.legs import LegTime
 from pacs.gate.scenario import Scenario, validate
 from pacs.sensing import BIN_SLACK
 
@@ -122,7 +121,7 @@ class Lattice:
         self.w_r = s.robot.width
         self.v = v
         #: What a leg costs (model §6.4): ``d/v``, or the driving robot's ``T(d)``.
-        self.leg = leg = LegTime(v, s.robot.accel)
+        self.leg = leg = s.robot.leg
         self.t_obs = s.sensor.observation_time
         self.k = s.sensor.error_coefficient
         self.gamma = s.planner.reobserve_ratio

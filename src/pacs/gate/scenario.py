@@ -111,6 +111,11 @@ class Robot:
         """The limits of its motion (model §6.3); the paper's robot has none."""
         return Dynamics(self.accel, self.turn_rate, self.turn_accel)
 
+    @property
+    def leg(self) -> LegTime:
+        """What a leg of the plans costs (model §6.4): ``d/v``, or ``T(d)`` when it drives."""
+        return LegTime.of(self.max_speed, self.dynamics)
+
 
 @dataclass(frozen=True, slots=True)
 class Sensor:
@@ -180,13 +185,11 @@ class Scenario:
     # -- route times -------------------------------------------------------
     def gate_time(self, p: Point) -> float:
         """``gate(p) = (|pG| + |GD|)/v`` (s); ``T(|pG|) + T(|GD|)`` for a robot that drives."""
-        leg = LegTime.of(self.robot.max_speed, self.robot.dynamics)
-        return leg.route(dist(p, self.gate), dist(self.gate, self.destination))
+        return self.robot.leg.route(dist(p, self.gate), dist(self.gate, self.destination))
 
     def detour_time(self, p: Point) -> float:
         """``detour(p) = (|pE| + L)/v`` (s); ``T(|pE|) + T(L)`` for a robot that drives."""
-        leg = LegTime.of(self.robot.max_speed, self.robot.dynamics)
-        return leg.route(dist(p, self.detour_entrance), self.detour_length)
+        return self.robot.leg.route(dist(p, self.detour_entrance), self.detour_length)
 
     def error(self, p: Point) -> float:
         """Error half-width ``e(p) = k·|pG|²`` (cm) of an observation at ``p``."""
